@@ -1,0 +1,43 @@
+// The JSON wire format of control queries and answers (SPEC section 4), shared
+// by `flatmpc eval`, the HTTP server and the clients so that they cannot drift
+// apart. Units are SI (m, m/s, m/s^2, rad).
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "flatmpc/index/control.hpp"
+#include "flatmpc/index/status.hpp"
+
+namespace flatmpc::api {
+
+// Error codes of the {"error": {"code": ..., "message": ...}} object.
+inline constexpr const char* kBadRequest = "bad_request";
+inline constexpr const char* kOutsideFeasibleSet = "outside_feasible_set";
+inline constexpr const char* kSolverFailure = "solver_failure";
+inline constexpr const char* kPayloadTooLarge = "payload_too_large";
+inline constexpr const char* kNotFound = "not_found";
+
+struct ControlQuery {
+  index::StateVector x = index::StateVector::Zero();
+  double psi = 0.0;
+  index::LookupMode mode = index::LookupMode::kStrict;
+  std::optional<int> hint;  // region id to start a walk from
+};
+
+// {"x": [6 numbers], "psi": number, "mode": "strict"|"nearest", "hint": int};
+// only "x" is required. Fails with a message naming the field.
+index::Result<ControlQuery> parse_control_query(const nlohmann::json& body);
+index::Result<ControlQuery> parse_control_query(const std::string& text);
+
+// {"region", "v", "u": {"thrust", "roll", "pitch"}, "cost", "sequence", "fallback"}.
+nlohmann::ordered_json control_to_json(const index::Control& control);
+
+nlohmann::ordered_json error_to_json(const std::string& code, const std::string& message);
+
+// The answer to one query as HTTP would give it: the control, or the error
+// object for an outside state or a solver failure.
+nlohmann::ordered_json answer_to_json(index::EvalStatus status, const index::Control& control);
+
+}  // namespace flatmpc::api

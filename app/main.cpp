@@ -1,0 +1,154 @@
+// The one flatmpc binary: subcommands of SPEC section 3.
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <iostream>
+#include <string>
+
+#include "cli_util.hpp"
+#include "eval_command.hpp"
+#include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/partition/config.hpp"
+
+namespace flatmpc::app {
+namespace {
+
+struct EvalArgs {
+  std::string store, config, x, mode = "strict", locator;
+  double psi = 0.0;
+};
+
+int run_eval(const EvalArgs& a) {
+  const std::string cmd = "eval";
+  if (a.store.empty() == a.config.empty()) {
+    return fail(cmd, "give exactly one of --store or --config", kExitUsage);
+  }
+  if (!a.store.empty()) {
+    return fail(cmd, "--store is not implemented yet (issue #3, the partition builder); use --config",
+                kExitUsage);
+  }
+  if (!a.locator.empty() && a.locator != "online_qp") {
+    return fail(cmd, "with --config the only locator is online_qp (no store is loaded)", kExitUsage);
+  }
+  if (!std::isfinite(a.psi)) return fail(cmd, "--psi must be finite", kExitUsage);
+  auto problem = partition::load_config(a.config);
+  if (!problem) return fail(cmd, problem.error().message);
+  auto mpc = index::OnlineMpc::create(problem.value());
+  if (!mpc) return fail(cmd, mpc.error().message);
+  index::OnlineMpc& online = mpc.value();
+  const Evaluator evaluate = [&](const api::ControlQuery& q, index::Control* c) {
+    return online.evaluate(q.x, q.psi, q.mode, c);
+  };
+  if (a.x.empty()) {
+    run_eval_stream(std::cin, std::cout, evaluate);
+    return kExitOk;
+  }
+  std::string error;
+  auto x = parse_state(a.x, &error);
+  if (!x) return fail(cmd, "--x: " + error, kExitUsage);
+  api::ControlQuery q;
+  q.x = *x;
+  q.psi = a.psi;
+  q.mode = a.mode == "nearest" ? index::LookupMode::kNearest : index::LookupMode::kStrict;
+  index::Control control;
+  const index::EvalStatus status = evaluate(q, &control);
+  std::cout << api::answer_to_json(status, control).dump() << '\n';
+  return status == index::EvalStatus::kOk ? kExitOk : kExitFailure;
+}
+
+int not_yet(const std::string& command, int issue) {
+  return fail(command,
+              "not implemented yet (tracked in issue #" + std::to_string(issue) + ")", kExitUsage);
+}
+
+}  // namespace
+}  // namespace flatmpc::app
+
+int main(int argc, char** argv) {
+  using namespace flatmpc::app;
+  CLI::App app{"flatmpc: explicit MPC of a quadcopter via differential flatness.\n"
+               "Builds the exact piecewise-affine MPC law, stores it compactly, and serves it."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "flatmpc 0.1.0");
+
+  std::string out = "data/paper.fmpc", config = "data/paper.json", store;
+  int threads = 0, samples = 10000, queries = 20000, steps = 400;
+  bool json = false;
+
+  auto* build = app.add_subcommand("build", "Solve the multi-parametric QP and write a region store");
+  build->add_option("--config", config, "Problem configuration (JSON)")->capture_default_str();
+  build->add_option("--out", out, "Store file to write (atomically)")->capture_default_str();
+  build->add_option("--threads", threads, "Worker threads (0: all cores)")->capture_default_str();
+
+  auto* verify = app.add_subcommand("verify", "Check a store against the online QP; nonzero exit on any mismatch");
+  verify->add_option("--store", store, "Region store")->required();
+  verify->add_option("--samples", samples, "Number of random and near-boundary states")->capture_default_str();
+
+  auto* info = app.add_subcommand("info", "Describe a store");
+  info->add_option("--store", store, "Region store")->required();
+  info->add_flag("--json", json, "Print the GET /v1/store object");
+
+  EvalArgs ev;
+  auto* eval = app.add_subcommand(
+      "eval",
+      "Evaluate the control at a state. Without --x, read one JSON query per line on stdin\n"
+      "({\"x\":[6],\"psi\":p,\"mode\":\"strict\"}) and write one JSON answer per line");
+  eval->add_option("--store", ev.store, "Region store (explicit law)");
+  eval->add_option("--config", ev.config, "Problem configuration: solve online (locator online_qp, region -1)");
+  eval->add_option("--x", ev.x, "State x,y,z,vx,vy,vz (m, m/s)");
+  eval->add_option("--psi", ev.psi, "Yaw angle (rad)")->capture_default_str();
+  eval->add_option("--mode", ev.mode, "strict | nearest")
+      ->check(CLI::IsMember({"strict", "nearest"}))
+      ->capture_default_str();
+  eval->add_option("--locator", ev.locator, "Point-location method (with --config: online_qp)");
+
+  std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
+  auto* serve = app.add_subcommand("serve", "Serve a store over HTTP (JSON) and binary TCP");
+  serve->add_option("--store", store, "Region store")->required();
+  serve->add_option("--http", http, "HTTP listen address")->capture_default_str();
+  serve->add_option("--tcp", tcp, "TCP listen address")->capture_default_str();
+
+  std::string server = "http://127.0.0.1:8080", file, x, x0 = "1.2,-1.0,0.8,0,0,0", csv, fallback;
+  double psi = 0.0;
+  auto* query = app.add_subcommand("query", "Ask a server for the control (ground station)");
+  query->add_option("--server", server, "Server URL")->capture_default_str();
+  query->add_option("--x", x, "State x,y,z,vx,vy,vz (m, m/s)");
+  query->add_option("--psi", psi, "Yaw angle (rad)");
+  query->add_option("--file", file, "File of JSON queries, one per line ('-' for stdin)");
+  query->add_flag("--json", json, "Machine-readable output");
+
+  auto* sim = app.add_subcommand("sim", "Fly the closed loop on the nonlinear model (vehicle)");
+  sim->add_option("--store", store, "Region store (embedded controller)");
+  sim->add_option("--server", server, "tcp://HOST:PORT or http://HOST:PORT");
+  sim->add_option("--fallback", fallback, "embedded: use --store when the server fails");
+  sim->add_option("--x0", x0, "Initial state")->capture_default_str();
+  sim->add_option("--steps", steps, "Number of steps")->capture_default_str();
+  sim->add_option("--out", csv, "CSV output file");
+
+  auto* bench = app.add_subcommand("bench", "Benchmark point location against linear search and the online QP");
+  bench->add_option("--store", store, "Region store")->required();
+  bench->add_option("--queries", queries, "Number of queries per workload")->capture_default_str();
+  bench->add_flag("--json", json, "Print one JSON object (SPEC section 8)");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::Success& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    std::cerr << "flatmpc: " << e.what() << " (see flatmpc --help)\n";
+    return kExitUsage;
+  }
+
+  if (*eval) return run_eval(ev);
+  if (*build) return not_yet("build", 3);
+  if (*verify) return not_yet("verify", 3);
+  if (*info) return not_yet("info", 3);
+  if (*serve) return not_yet("serve", 5);
+  if (*query) return not_yet("query", 6);
+  if (*sim) return not_yet("sim", 6);
+  if (*bench) return not_yet("bench", 4);
+  return kExitUsage;
+}

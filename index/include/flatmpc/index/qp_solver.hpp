@@ -1,0 +1,109 @@
+// Dense, strictly convex QP solver: a dual active-set method on the
+// least-distance form of the problem (in the spirit of DAQP, Arnstrom,
+// Bemporad and Axehill 2022).
+//
+//   min 1/2 z'Hz + f'z   s.t.   G z <= b          (H symmetric positive definite)
+//
+// With H = R'R and u = R z + R^{-T} f the problem becomes the least-distance
+// problem  min 1/2 |u|^2  s.t.  M u <= d,  M = G R^{-1},  d = b + M R^{-T} f,
+// whose dual  min 1/2 l'MM'l + d'l, l >= 0  is solved by a primal active-set
+// method: the working set holds linearly independent rows of M, kept in an
+// incrementally updated Cholesky factor of M_A M_A'. Linear dependence (LICQ
+// failure, more active rows than variables) is resolved by a step in the
+// null space; an unbounded dual ray proves the QP infeasible.
+//
+// Thread-safety: a solver owns its workspace, so solve() mutates it. Use one
+// solver per thread; copies are independent.
+#pragma once
+
+#include <Eigen/Core>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "flatmpc/index/status.hpp"
+
+namespace flatmpc::index {
+
+struct QpOptions {
+  // Largest number of working-set changes before giving up.
+  int max_iterations = 500;
+  // A constraint counts as violated when its slack, scaled to unit row norm in
+  // the least-distance space, is below -primal_tol.
+  double primal_tol = 1e-11;
+  // A multiplier counts as negative when below -dual_tol (scaled by its row
+  // norm).
+  double dual_tol = 1e-12;
+  // A new row is linearly dependent on the working set when the Cholesky pivot
+  // falls below singular_tol times its squared norm.
+  double singular_tol = 1e-11;
+
+  Status is_valid() const;
+};
+
+// What a solve that ran found; separate from call errors (Result/Error).
+enum class QpOutcome { kOptimal, kInfeasible, kIterationLimit };
+const char* to_string(QpOutcome outcome);
+
+class DenseQpSolver {
+ public:
+  // Fails if the sizes disagree, H is not symmetric positive definite, a
+  // matrix holds a non-finite number, or the options are invalid.
+  static Result<DenseQpSolver> create(const Eigen::MatrixXd& H, const Eigen::MatrixXd& G,
+                                      const QpOptions& options = {});
+
+  int num_variables() const { return n_; }
+  int num_constraints() const { return m_; }
+
+  // Solves for the given f (n) and b (m). warm_start lists row indices to try
+  // as the initial working set (dependent or out-of-range rows are skipped).
+  // Precondition: sizes match; finite entries.
+  QpOutcome solve(const Eigen::VectorXd& f, const Eigen::VectorXd& b,
+                  std::span<const int> warm_start = {});
+
+  // The least-distance core, for callers that form d themselves (the
+  // parametric fast path). After it, u() holds the minimiser; z is R^{-1}u - H^{-1}f.
+  QpOutcome solve_least_distance(const Eigen::VectorXd& d, std::span<const int> warm_start = {});
+
+  // Results of the last solve (meaningful when it returned kOptimal).
+  const Eigen::VectorXd& z() const { return z_; }
+  const Eigen::VectorXd& u() const { return u_; }
+  // Multipliers of all m rows; zero outside the working set.
+  Eigen::VectorXd lambda() const;
+  // The final working set, sorted: linearly independent rows held active.
+  std::vector<int> active_set() const;
+  int iterations() const { return iterations_; }
+
+  // R^{-1} (upper triangular), so that z = R^{-1} u - H^{-1} f.
+  const Eigen::MatrixXd& r_inverse() const { return r_inv_; }
+  // M = G R^{-1}.
+  const Eigen::MatrixXd& m_matrix() const { return M_; }
+
+ private:
+  DenseQpSolver() = default;
+  bool add_row(int j);         // false when j is dependent; fills dep_ then
+  void remove_at(int pos);     // drops working-set entry pos, refactors
+  void refactor_from(int pos); // recomputes Cholesky rows pos..k-1
+  double w_entry(int i, int j) const { return Mr_.row(i).dot(Mr_.row(j)); }
+  void solve_working(Eigen::Ref<Eigen::VectorXd> rhs_to_sol) const;  // (L L') x = rhs in place
+
+  int n_ = 0, m_ = 0;
+  QpOptions options_;
+  Eigen::MatrixXd r_inv_;  // n x n
+  Eigen::MatrixXd h_inv_;  // n x n
+  Eigen::MatrixXd M_;      // m x n, column-major for M u
+  Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Mr_;  // rows contiguous
+  Eigen::VectorXd norm2_;     // |M_i|^2
+  Eigen::VectorXd inv_norm_;  // 1/|M_i| (1 for zero rows)
+
+  // Workspace.
+  int k_ = 0;                  // working-set size
+  std::vector<int> ws_;        // working set, capacity n
+  std::vector<char> in_ws_;    // m flags
+  Eigen::MatrixXd L_;          // n x n, lower Cholesky factor of M_A M_A'
+  Eigen::VectorXd lam_, lam_star_, tmp_, dep_;  // capacity n (dep_: n+1)
+  Eigen::VectorXd u_, z_, mu_, d_, rhs_;
+  int iterations_ = 0;
+};
+
+}  // namespace flatmpc::index

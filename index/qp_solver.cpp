@@ -1,0 +1,245 @@
+#include "flatmpc/index/qp_solver.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace flatmpc::index {
+
+Status QpOptions::is_valid() const {
+  if (max_iterations < 1) return make_error(ErrorCode::kInvalidArgument, "max_iterations must be >= 1");
+  if (!(primal_tol > 0 && primal_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "primal_tol must be in (0, 1)");
+  if (!(dual_tol > 0 && dual_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "dual_tol must be in (0, 1)");
+  if (!(singular_tol > 0 && singular_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "singular_tol must be in (0, 1)");
+  return Ok{};
+}
+
+const char* to_string(QpOutcome outcome) {
+  switch (outcome) {
+    case QpOutcome::kOptimal: return "optimal";
+    case QpOutcome::kInfeasible: return "infeasible";
+    case QpOutcome::kIterationLimit: return "iteration_limit";
+  }
+  return "unknown";
+}
+
+Result<DenseQpSolver> DenseQpSolver::create(const Eigen::MatrixXd& H, const Eigen::MatrixXd& G,
+                                            const QpOptions& options) {
+  if (auto s = options.is_valid(); !s) return s.error();
+  const Eigen::Index n = H.rows();
+  if (n == 0 || H.cols() != n) return make_error(ErrorCode::kInvalidArgument, "H must be square and non-empty");
+  if (G.cols() != n) return make_error(ErrorCode::kInvalidArgument, "G must have as many columns as H");
+  if (!H.allFinite() || !G.allFinite()) return make_error(ErrorCode::kInvalidArgument, "H and G must be finite");
+  const double scale = std::max(1.0, H.cwiseAbs().maxCoeff());
+  if ((H - H.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) {
+    return make_error(ErrorCode::kInvalidArgument, "H must be symmetric");
+  }
+  Eigen::LLT<Eigen::MatrixXd> llt(H);
+  if (llt.info() != Eigen::Success || llt.matrixL().toDenseMatrix().diagonal().minCoeff() <= 0) {
+    return make_error(ErrorCode::kInvalidArgument, "H must be positive definite");
+  }
+  DenseQpSolver s;
+  s.n_ = static_cast<int>(n);
+  s.m_ = static_cast<int>(G.rows());
+  s.options_ = options;
+  const Eigen::MatrixXd R = llt.matrixU();
+  s.r_inv_ = R.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(n, n));
+  s.h_inv_ = s.r_inv_ * s.r_inv_.transpose();
+  s.M_ = G * s.r_inv_;
+  s.Mr_ = s.M_;
+  s.norm2_ = s.M_.rowwise().squaredNorm();
+  s.inv_norm_.resize(s.m_);
+  for (int i = 0; i < s.m_; ++i) {
+    s.inv_norm_(i) = s.norm2_(i) > 0 ? 1.0 / std::sqrt(s.norm2_(i)) : 1.0;
+  }
+  s.ws_.assign(s.n_, -1);
+  s.in_ws_.assign(s.m_, 0);
+  s.L_ = Eigen::MatrixXd::Zero(n, n);
+  s.lam_ = Eigen::VectorXd::Zero(n);
+  s.lam_star_ = Eigen::VectorXd::Zero(n);
+  s.tmp_ = Eigen::VectorXd::Zero(n);
+  s.dep_ = Eigen::VectorXd::Zero(n);
+  s.u_ = Eigen::VectorXd::Zero(n);
+  s.z_ = Eigen::VectorXd::Zero(n);
+  s.rhs_ = Eigen::VectorXd::Zero(n);
+  s.mu_ = Eigen::VectorXd::Zero(s.m_);
+  s.d_ = Eigen::VectorXd::Zero(s.m_);
+  return s;
+}
+
+void DenseQpSolver::solve_working(Eigen::Ref<Eigen::VectorXd> x) const {
+  const int k = k_;
+  for (int i = 0; i < k; ++i) {
+    double s = x(i);
+    for (int l = 0; l < i; ++l) s -= L_(i, l) * x(l);
+    x(i) = s / L_(i, i);
+  }
+  for (int i = k - 1; i >= 0; --i) {
+    double s = x(i);
+    for (int l = i + 1; l < k; ++l) s -= L_(l, i) * x(l);
+    x(i) = s / L_(i, i);
+  }
+}
+
+bool DenseQpSolver::add_row(int j) {
+  const int k = k_;
+  // l = L^{-1} W(A, j)
+  for (int i = 0; i < k; ++i) {
+    double s = w_entry(ws_[i], j);
+    for (int l = 0; l < i; ++l) s -= L_(i, l) * tmp_(l);
+    tmp_(i) = s / L_(i, i);
+  }
+  const double pivot = norm2_(j) - tmp_.head(k).squaredNorm();
+  if (k == n_ || norm2_(j) == 0.0 || pivot <= options_.singular_tol * norm2_(j)) {
+    // dep = L'^{-1} l: the coefficients of M_j in the working rows.
+    for (int i = k - 1; i >= 0; --i) {
+      double s = tmp_(i);
+      for (int l = i + 1; l < k; ++l) s -= L_(l, i) * dep_(l);
+      dep_(i) = s / L_(i, i);
+    }
+    return false;
+  }
+  for (int l = 0; l < k; ++l) L_(k, l) = tmp_(l);
+  L_(k, k) = std::sqrt(pivot);
+  ws_[k] = j;
+  in_ws_[j] = 1;
+  lam_(k) = 0.0;
+  ++k_;
+  return true;
+}
+
+void DenseQpSolver::refactor_from(int pos) {
+  for (int i = pos; i < k_; ++i) {
+    for (int j = 0; j <= i; ++j) {
+      double s = w_entry(ws_[i], ws_[j]);
+      for (int l = 0; l < j; ++l) s -= L_(i, l) * L_(j, l);
+      if (j < i) {
+        L_(i, j) = s / L_(j, j);
+      } else {
+        L_(i, i) = std::sqrt(std::max(s, std::numeric_limits<double>::min()));
+      }
+    }
+  }
+}
+
+void DenseQpSolver::remove_at(int pos) {
+  in_ws_[ws_[pos]] = 0;
+  for (int i = pos; i + 1 < k_; ++i) {
+    ws_[i] = ws_[i + 1];
+    lam_(i) = lam_(i + 1);
+  }
+  --k_;
+  refactor_from(pos);
+}
+
+QpOutcome DenseQpSolver::solve(const Eigen::VectorXd& f, const Eigen::VectorXd& b,
+                               std::span<const int> warm_start) {
+  rhs_.noalias() = r_inv_.transpose() * f;  // R^{-T} f
+  d_ = b;
+  d_.noalias() += M_ * rhs_;
+  const QpOutcome outcome = solve_least_distance(d_, warm_start);
+  z_.noalias() = r_inv_ * (u_ - rhs_);
+  return outcome;
+}
+
+QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
+                                              std::span<const int> warm_start) {
+  for (int i = 0; i < k_; ++i) in_ws_[ws_[i]] = 0;
+  k_ = 0;
+  for (int j : warm_start) {
+    if (j >= 0 && j < m_ && !in_ws_[j] && k_ < n_) add_row(j);
+  }
+  lam_.head(k_).setZero();
+  iterations_ = 0;
+
+  bool singular = false;
+  int pending = -1;
+  while (iterations_ < options_.max_iterations) {
+    if (singular) {
+      // M_pending = sum_i dep_i M_{ws_i}: move along the dual null-space
+      // direction (lam_A -= t dep, lam_pending = t) until a multiplier hits 0.
+      const double ref = std::sqrt(norm2_(pending));
+      double t = std::numeric_limits<double>::infinity();
+      int block = -1;
+      for (int i = 0; i < k_; ++i) {
+        if (dep_(i) * std::sqrt(norm2_(ws_[i])) > 1e-12 * ref) {
+          const double ti = lam_(i) / dep_(i);
+          if (ti < t) {
+            t = ti;
+            block = i;
+          }
+        }
+      }
+      ++iterations_;
+      if (block < 0) {
+        u_.setZero();
+        return QpOutcome::kInfeasible;
+      }
+      lam_.head(k_) -= t * dep_.head(k_);
+      lam_(block) = 0.0;
+      remove_at(block);
+      if (!add_row(pending)) return QpOutcome::kIterationLimit;  // numerical breakdown
+      lam_(k_ - 1) = t;
+      singular = false;
+      continue;
+    }
+
+    for (int i = 0; i < k_; ++i) lam_star_(i) = -d(ws_[i]);
+    solve_working(lam_star_.head(k_));
+    double t = 1.0;
+    int block = -1;
+    for (int i = 0; i < k_; ++i) {
+      if (lam_star_(i) * std::sqrt(norm2_(ws_[i])) < -options_.dual_tol) {
+        const double ti = lam_(i) / (lam_(i) - lam_star_(i));
+        if (ti < t) {
+          t = ti;
+          block = i;
+        }
+      }
+    }
+    if (block >= 0) {
+      lam_.head(k_) += t * (lam_star_.head(k_) - lam_.head(k_));
+      lam_(block) = 0.0;
+      remove_at(block);
+      ++iterations_;
+      continue;
+    }
+    lam_.head(k_) = lam_star_.head(k_);
+    u_.setZero();
+    for (int i = 0; i < k_; ++i) u_.noalias() -= lam_(i) * Mr_.row(ws_[i]).transpose();
+    mu_ = d;
+    mu_.noalias() -= M_ * u_;
+    int worst = -1;
+    double worst_val = -options_.primal_tol;
+    for (int j = 0; j < m_; ++j) {
+      if (in_ws_[j]) continue;
+      const double v = mu_(j) * inv_norm_(j);
+      if (v < worst_val) {
+        worst_val = v;
+        worst = j;
+      }
+    }
+    if (worst < 0) return QpOutcome::kOptimal;
+    ++iterations_;
+    if (!add_row(worst)) {
+      singular = true;
+      pending = worst;
+    }
+  }
+  return QpOutcome::kIterationLimit;
+}
+
+Eigen::VectorXd DenseQpSolver::lambda() const {
+  Eigen::VectorXd out = Eigen::VectorXd::Zero(m_);
+  for (int i = 0; i < k_; ++i) out(ws_[i]) = lam_(i);
+  return out;
+}
+
+std::vector<int> DenseQpSolver::active_set() const {
+  std::vector<int> out(ws_.begin(), ws_.begin() + k_);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace flatmpc::index
