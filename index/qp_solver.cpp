@@ -11,6 +11,7 @@ Status QpOptions::is_valid() const {
   if (max_iterations < 1) return make_error(ErrorCode::kInvalidArgument, "max_iterations must be >= 1");
   if (!(primal_tol > 0 && primal_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "primal_tol must be in (0, 1)");
   if (!(dual_tol > 0 && dual_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "dual_tol must be in (0, 1)");
+  if (!(infeasibility_tol >= primal_tol && infeasibility_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "infeasibility_tol must be in [primal_tol, 1)");
   if (!(singular_tol > 0 && singular_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "singular_tol must be in (0, 1)");
   return Ok{};
 }
@@ -155,6 +156,7 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
 
   bool singular = false;
   int pending = -1;
+  double pending_violation = 0.0;
   while (iterations_ < options_.max_iterations) {
     if (singular) {
       // M_pending = sum_i dep_i M_{ws_i}: move along the dual null-space
@@ -173,6 +175,9 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
       }
       ++iterations_;
       if (block < 0) {
+        // A dual ray: the QP is infeasible, unless the violation that led
+        // here is round-off at an (over-determined) optimal vertex.
+        if (pending_violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
         u_.setZero();
         return QpOutcome::kInfeasible;
       }
@@ -225,6 +230,7 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
     if (!add_row(worst)) {
       singular = true;
       pending = worst;
+      pending_violation = worst_val;
     }
   }
   return QpOutcome::kIterationLimit;

@@ -148,7 +148,7 @@ index::Result<index::Problem> parse_config(const std::string& text) {
   json root;
   try {
     root = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
     return index::make_error(ErrorCode::kBadConfig, std::string("not valid JSON: ") + e.what());
   }
   if (!root.is_object()) return bad("(top level)", "must be an object");

@@ -1,1 +1,29 @@
+# Unit, property and end-to-end tests. Every case is registered with ctest
+# through gtest_discover_tests.
+set(FLATMPC_TEST_DEFS FLATMPC_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 
+function(flatmpc_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE ${FLATMPC_TEST_DEFS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+flatmpc_test(index_test
+  SOURCES flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp online_mpc_test.cpp
+  LIBS flatmpc::index flatmpc::partition)
+flatmpc_test(partition_test
+  SOURCES config_test.cpp flat_input_set_test.cpp
+  LIBS flatmpc::partition nlohmann_json::nlohmann_json)
+# The exact oracle (CGAL) in a binary of its own: CGAL TUs are slow to compile.
+flatmpc_test(cgal_oracle_test
+  SOURCES qp_solver_cgal_test.cpp
+  LIBS flatmpc::index flatmpc::partition CGAL::CGAL)
+flatmpc_test(app_test
+  SOURCES eval_command_test.cpp
+  LIBS flatmpc_cli flatmpc::partition)
+flatmpc_test(cli_test SOURCES cli_test.cpp LIBS flatmpc::partition nlohmann_json::nlohmann_json)
+target_compile_definitions(cli_test PRIVATE FLATMPC_BINARY="$<TARGET_FILE:flatmpc>")
+add_dependencies(cli_test flatmpc)

@@ -30,7 +30,11 @@ struct QpOptions {
   int max_iterations = 500;
   // A constraint counts as violated when its slack, scaled to unit row norm in
   // the least-distance space, is below -primal_tol.
-  double primal_tol = 1e-11;
+  double primal_tol = 1e-10;
+  // A proof of infeasibility (a dual ray) is accepted only when the violated
+  // row misses by more than this (same scaling); below it, the violation is
+  // round-off at an over-determined vertex and the point is returned optimal.
+  double infeasibility_tol = 1e-8;
   // A multiplier counts as negative when below -dual_tol (scaled by its row
   // norm).
   double dual_tol = 1e-12;

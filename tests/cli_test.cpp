@@ -1,0 +1,109 @@
+// The flatmpc binary end to end: every subcommand of SPEC section 3 in
+// --help, one-line errors with nonzero exits, and eval --config's answers.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <map>
+#include <sstream>
+#include <vector>
+
+#include "test_support.hpp"
+
+namespace flatmpc {
+namespace {
+
+struct CliRun {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+std::string slurp(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+CliRun run(const std::string& args, const std::string& stdin_text = "") {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("flatmpc_cli_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "in") << stdin_text;
+  const std::string cmd = std::string(FLATMPC_BINARY) + " " + args + " <" + (dir / "in").string() +
+                          " >" + (dir / "out").string() + " 2>" + (dir / "err").string();
+  const int status = std::system(cmd.c_str());
+  CliRun r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = slurp(dir / "out");
+  r.err = slurp(dir / "err");
+  std::filesystem::remove_all(dir);
+  return r;
+}
+
+int count_lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+
+TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
+  const CliRun top = run("--help");
+  EXPECT_EQ(top.exit_code, 0);
+  const std::map<std::string, std::vector<std::string>> commands = {
+      {"build", {"--config", "--out", "--threads"}},
+      {"verify", {"--store", "--samples"}},
+      {"info", {"--store", "--json"}},
+      {"eval", {"--store", "--config", "--x", "--psi", "--mode", "--locator"}},
+      {"serve", {"--store", "--http", "--tcp"}},
+      {"query", {"--server", "--x", "--psi", "--file", "--json"}},
+      {"sim", {"--store", "--server", "--fallback", "--x0", "--steps", "--out"}},
+      {"bench", {"--store", "--queries", "--json"}},
+  };
+  for (const auto& [name, flags] : commands) {
+    EXPECT_NE(top.out.find(name), std::string::npos) << name;
+    const CliRun help = run(name + " --help");
+    EXPECT_EQ(help.exit_code, 0) << name;
+    for (const auto& flag : flags) EXPECT_NE(help.out.find(flag), std::string::npos) << name << " " << flag;
+  }
+}
+
+TEST(Cli, CommandsNotBuiltYetSaySoAndExitTwo) {
+  const CliRun r = run("build --config " + testing::data_path("paper.json"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("not implemented yet"), std::string::npos) << r.err;
+  EXPECT_EQ(count_lines(r.err), 1);
+}
+
+TEST(Cli, BadArgumentsGiveOneLineAndNonzeroExit) {
+  for (const std::string& args : std::vector<std::string>{"eval --bogus", "frobnicate", "eval --config " + testing::data_path("paper.json") + " --x 1,2,3",
+                                 "eval", "eval --config " + testing::data_path("paper.json") + " --mode fast"}) {
+    const CliRun r = run(args);
+    EXPECT_NE(r.exit_code, 0) << args;
+    EXPECT_EQ(count_lines(r.err), 1) << args << ": " << r.err;
+  }
+  const CliRun missing = run("eval --config /nonexistent.json --x 0,0,0,0,0,0");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("/nonexistent.json"), std::string::npos);
+  EXPECT_EQ(count_lines(missing.err), 1);
+}
+
+TEST(Cli, EvalConfigAnswersOneStateAndJsonLines) {
+  const std::string cfg = "--config " + testing::data_path("paper.json");
+  const CliRun one = run("eval " + cfg + " --x 1.2,-1.0,0.8,0,0,0 --psi 0.3");
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const auto j = nlohmann::json::parse(one.out);
+  EXPECT_EQ(j["region"], -1);
+  EXPECT_EQ(j["sequence"].size(), 3u);
+  EXPECT_GT(j["u"]["thrust"].get<double>(), 0.0);
+
+  const CliRun outside = run("eval " + cfg + " --x 2,0,0,0,0,0");
+  EXPECT_EQ(outside.exit_code, 1);
+  EXPECT_EQ(nlohmann::json::parse(outside.out)["error"]["code"], "outside_feasible_set");
+
+  const CliRun lines = run("eval " + cfg, "{\"x\":[0,0,0,0,0,0]}\nbad\n{\"x\":[0.1,0,0,0,0,0]}\n");
+  ASSERT_EQ(lines.exit_code, 0) << lines.err;
+  EXPECT_EQ(count_lines(lines.out), 3);
+}
+
+}  // namespace
+}  // namespace flatmpc
