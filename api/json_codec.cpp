@@ -75,11 +75,13 @@ nlohmann::ordered_json error_to_json(const std::string& code, const std::string&
 
 nlohmann::ordered_json answer_to_json(index::EvalStatus status, const index::Control& control) {
   switch (status) {
-    case index::EvalStatus::kOk: return control_to_json(control);
+    case index::EvalStatus::kOk:
+      return control_to_json(control);
     case index::EvalStatus::kOutsideFeasibleSet:
       return error_to_json(kOutsideFeasibleSet,
                            "the state is outside the feasible set of the MPC (strict mode)");
-    case index::EvalStatus::kFailed: break;
+    case index::EvalStatus::kFailed:
+      break;
   }
   return error_to_json(kSolverFailure, "the online solver did not converge");
 }

@@ -15,8 +15,8 @@ EvalStreamSummary run_eval_stream(std::istream& in, std::ostream& out, const Eva
     ++summary.lines;
     nlohmann::ordered_json answer;
     if (line.size() > max_line_bytes) {
-      answer = api::error_to_json(api::kBadRequest, "line longer than " +
-                                                        std::to_string(max_line_bytes) + " bytes");
+      answer = api::error_to_json(api::kBadRequest,
+                                  "line longer than " + std::to_string(max_line_bytes) + " bytes");
     } else if (auto q = api::parse_control_query(line); !q) {
       answer = api::error_to_json(api::kBadRequest, q.error().message);
     } else {

@@ -23,11 +23,13 @@ int run_eval(const EvalArgs& a) {
     return fail(cmd, "give exactly one of --store or --config", kExitUsage);
   }
   if (!a.store.empty()) {
-    return fail(cmd, "--store is not implemented yet (issue #3, the partition builder); use --config",
+    return fail(cmd,
+                "--store is not implemented yet (issue #3, the partition builder); use --config",
                 kExitUsage);
   }
   if (!a.locator.empty() && a.locator != "online_qp") {
-    return fail(cmd, "with --config the only locator is online_qp (no store is loaded)", kExitUsage);
+    return fail(cmd, "with --config the only locator is online_qp (no store is loaded)",
+                kExitUsage);
   }
   if (!std::isfinite(a.psi)) return fail(cmd, "--psi must be finite", kExitUsage);
   auto problem = partition::load_config(a.config);
@@ -56,8 +58,8 @@ int run_eval(const EvalArgs& a) {
 }
 
 int not_yet(const std::string& command, int issue) {
-  return fail(command,
-              "not implemented yet (tracked in issue #" + std::to_string(issue) + ")", kExitUsage);
+  return fail(command, "not implemented yet (tracked in issue #" + std::to_string(issue) + ")",
+              kExitUsage);
 }
 
 }  // namespace
@@ -65,8 +67,9 @@ int not_yet(const std::string& command, int issue) {
 
 int main(int argc, char** argv) {
   using namespace flatmpc::app;
-  CLI::App app{"flatmpc: explicit MPC of a quadcopter via differential flatness.\n"
-               "Builds the exact piecewise-affine MPC law, stores it compactly, and serves it."};
+  CLI::App app{
+      "flatmpc: explicit MPC of a quadcopter via differential flatness.\n"
+      "Builds the exact piecewise-affine MPC law, stores it compactly, and serves it."};
   app.require_subcommand(1);
   app.set_version_flag("--version", "flatmpc 0.1.0");
 
@@ -74,14 +77,17 @@ int main(int argc, char** argv) {
   int threads = 0, samples = 10000, queries = 20000, steps = 400;
   bool json = false;
 
-  auto* build = app.add_subcommand("build", "Solve the multi-parametric QP and write a region store");
+  auto* build =
+      app.add_subcommand("build", "Solve the multi-parametric QP and write a region store");
   build->add_option("--config", config, "Problem configuration (JSON)")->capture_default_str();
   build->add_option("--out", out, "Store file to write (atomically)")->capture_default_str();
   build->add_option("--threads", threads, "Worker threads (0: all cores)")->capture_default_str();
 
-  auto* verify = app.add_subcommand("verify", "Check a store against the online QP; nonzero exit on any mismatch");
+  auto* verify = app.add_subcommand(
+      "verify", "Check a store against the online QP; nonzero exit on any mismatch");
   verify->add_option("--store", store, "Region store")->required();
-  verify->add_option("--samples", samples, "Number of random and near-boundary states")->capture_default_str();
+  verify->add_option("--samples", samples, "Number of random and near-boundary states")
+      ->capture_default_str();
 
   auto* info = app.add_subcommand("info", "Describe a store");
   info->add_option("--store", store, "Region store")->required();
@@ -93,7 +99,8 @@ int main(int argc, char** argv) {
       "Evaluate the control at a state. Without --x, read one JSON query per line on stdin\n"
       "({\"x\":[6],\"psi\":p,\"mode\":\"strict\"}) and write one JSON answer per line");
   eval->add_option("--store", ev.store, "Region store (explicit law)");
-  eval->add_option("--config", ev.config, "Problem configuration: solve online (locator online_qp, region -1)");
+  eval->add_option("--config", ev.config,
+                   "Problem configuration: solve online (locator online_qp, region -1)");
   eval->add_option("--x", ev.x, "State x,y,z,vx,vy,vz (m, m/s)");
   eval->add_option("--psi", ev.psi, "Yaw angle (rad)")->capture_default_str();
   eval->add_option("--mode", ev.mode, "strict | nearest")
@@ -124,7 +131,8 @@ int main(int argc, char** argv) {
   sim->add_option("--steps", steps, "Number of steps")->capture_default_str();
   sim->add_option("--out", csv, "CSV output file");
 
-  auto* bench = app.add_subcommand("bench", "Benchmark point location against linear search and the online QP");
+  auto* bench = app.add_subcommand(
+      "bench", "Benchmark point location against linear search and the online QP");
   bench->add_option("--store", store, "Region store")->required();
   bench->add_option("--queries", queries, "Number of queries per workload")->capture_default_str();
   bench->add_flag("--json", json, "Print one JSON object (SPEC section 8)");

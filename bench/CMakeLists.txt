@@ -1,1 +1,4 @@
-
+# Google Benchmark programs (not tests: no timing is asserted anywhere).
+add_executable(qp_solver_benchmark qp_solver_benchmark.cpp)
+target_link_libraries(qp_solver_benchmark PRIVATE flatmpc::index flatmpc::partition benchmark::benchmark)
+target_compile_definitions(qp_solver_benchmark PRIVATE FLATMPC_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

@@ -27,8 +27,8 @@ CondensedMpqp condense(const Problem& problem) {
   out.F = Eigen::MatrixXd::Zero(nz, nx);
   out.Y = Eigen::MatrixXd::Zero(nx, nx);
   for (int k = 0; k <= Np; ++k) {
-    const Eigen::MatrixXd Wk = (k < Np) ? Eigen::MatrixXd(problem.mpc.Q)
-                                        : Eigen::MatrixXd(problem.mpc.P);
+    const Eigen::MatrixXd Wk =
+        (k < Np) ? Eigen::MatrixXd(problem.mpc.Q) : Eigen::MatrixXd(problem.mpc.P);
     out.H += 2.0 * Gamma[k].transpose() * Wk * Gamma[k];
     out.F += 2.0 * Gamma[k].transpose() * Wk * Phi[k];
     out.Y += Phi[k].transpose() * Wk * Phi[k];

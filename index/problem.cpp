@@ -8,11 +8,16 @@ namespace flatmpc::index {
 
 const char* to_string(ErrorCode code) {
   switch (code) {
-    case ErrorCode::kInvalidArgument: return "invalid_argument";
-    case ErrorCode::kBadConfig: return "bad_config";
-    case ErrorCode::kIo: return "io_error";
-    case ErrorCode::kCorrupt: return "corrupt";
-    case ErrorCode::kUnsupported: return "unsupported";
+    case ErrorCode::kInvalidArgument:
+      return "invalid_argument";
+    case ErrorCode::kBadConfig:
+      return "bad_config";
+    case ErrorCode::kIo:
+      return "io_error";
+    case ErrorCode::kCorrupt:
+      return "corrupt";
+    case ErrorCode::kUnsupported:
+      return "unsupported";
   }
   return "unknown";
 }

@@ -8,19 +8,27 @@
 namespace flatmpc::index {
 
 Status QpOptions::is_valid() const {
-  if (max_iterations < 1) return make_error(ErrorCode::kInvalidArgument, "max_iterations must be >= 1");
-  if (!(primal_tol > 0 && primal_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "primal_tol must be in (0, 1)");
-  if (!(dual_tol > 0 && dual_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "dual_tol must be in (0, 1)");
-  if (!(infeasibility_tol >= primal_tol && infeasibility_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "infeasibility_tol must be in [primal_tol, 1)");
-  if (!(singular_tol > 0 && singular_tol < 1)) return make_error(ErrorCode::kInvalidArgument, "singular_tol must be in (0, 1)");
+  if (max_iterations < 1)
+    return make_error(ErrorCode::kInvalidArgument, "max_iterations must be >= 1");
+  if (!(primal_tol > 0 && primal_tol < 1))
+    return make_error(ErrorCode::kInvalidArgument, "primal_tol must be in (0, 1)");
+  if (!(dual_tol > 0 && dual_tol < 1))
+    return make_error(ErrorCode::kInvalidArgument, "dual_tol must be in (0, 1)");
+  if (!(infeasibility_tol >= primal_tol && infeasibility_tol < 1))
+    return make_error(ErrorCode::kInvalidArgument, "infeasibility_tol must be in [primal_tol, 1)");
+  if (!(singular_tol > 0 && singular_tol < 1))
+    return make_error(ErrorCode::kInvalidArgument, "singular_tol must be in (0, 1)");
   return Ok{};
 }
 
 const char* to_string(QpOutcome outcome) {
   switch (outcome) {
-    case QpOutcome::kOptimal: return "optimal";
-    case QpOutcome::kInfeasible: return "infeasible";
-    case QpOutcome::kIterationLimit: return "iteration_limit";
+    case QpOutcome::kOptimal:
+      return "optimal";
+    case QpOutcome::kInfeasible:
+      return "infeasible";
+    case QpOutcome::kIterationLimit:
+      return "iteration_limit";
   }
   return "unknown";
 }
@@ -29,9 +37,12 @@ Result<DenseQpSolver> DenseQpSolver::create(const Eigen::MatrixXd& H, const Eige
                                             const QpOptions& options) {
   if (auto s = options.is_valid(); !s) return s.error();
   const Eigen::Index n = H.rows();
-  if (n == 0 || H.cols() != n) return make_error(ErrorCode::kInvalidArgument, "H must be square and non-empty");
-  if (G.cols() != n) return make_error(ErrorCode::kInvalidArgument, "G must have as many columns as H");
-  if (!H.allFinite() || !G.allFinite()) return make_error(ErrorCode::kInvalidArgument, "H and G must be finite");
+  if (n == 0 || H.cols() != n)
+    return make_error(ErrorCode::kInvalidArgument, "H must be square and non-empty");
+  if (G.cols() != n)
+    return make_error(ErrorCode::kInvalidArgument, "G must have as many columns as H");
+  if (!H.allFinite() || !G.allFinite())
+    return make_error(ErrorCode::kInvalidArgument, "H and G must be finite");
   const double scale = std::max(1.0, H.cwiseAbs().maxCoeff());
   if ((H - H.transpose()).cwiseAbs().maxCoeff() > 1e-12 * scale) {
     return make_error(ErrorCode::kInvalidArgument, "H must be symmetric");
@@ -49,7 +60,8 @@ Result<DenseQpSolver> DenseQpSolver::create(const Eigen::MatrixXd& H, const Eige
   s.h_inv_ = s.r_inv_ * s.r_inv_.transpose();
   s.M_ = G * s.r_inv_;
   s.Mr_ = s.M_;
-  s.norm2_ = s.M_.rowwise().squaredNorm();
+  s.W_ = s.M_ * s.M_.transpose();
+  s.norm2_ = s.W_.diagonal();
   s.inv_norm_.resize(s.m_);
   for (int i = 0; i < s.m_; ++i) {
     s.inv_norm_(i) = s.norm2_(i) > 0 ? 1.0 / std::sqrt(s.norm2_(i)) : 1.0;

@@ -24,7 +24,6 @@ Error bad(const std::string& field, const std::string& what) {
 // dotted path of the field it failed on.
 class Reader {
  public:
-
   index::Result<const json*> object(const json& parent, const std::string& path,
                                     const std::string& key) const {
     if (!parent.contains(key)) return bad(path + key, "missing");
@@ -60,7 +59,8 @@ class Reader {
                                                      int n) {
     if (!v.is_array()) return bad(field, "must be an array of " + std::to_string(n) + " numbers");
     if (static_cast<int>(v.size()) != n) {
-      return bad(field, "must have " + std::to_string(n) + " entries, has " + std::to_string(v.size()));
+      return bad(field,
+                 "must have " + std::to_string(n) + " entries, has " + std::to_string(v.size()));
     }
     Eigen::VectorXd out(n);
     for (int i = 0; i < n; ++i) {
@@ -79,7 +79,8 @@ class Reader {
     const json& v = parent.at(key);
     Eigen::MatrixXd W;
     if (v.is_array() && !v.empty() && v[0].is_array()) {
-      if (static_cast<int>(v.size()) != n) return bad(field, "must have " + std::to_string(n) + " rows");
+      if (static_cast<int>(v.size()) != n)
+        return bad(field, "must have " + std::to_string(n) + " rows");
       W.resize(n, n);
       for (int i = 0; i < n; ++i) {
         auto row = vector_value(v[i], field + "[" + std::to_string(i) + "]", n);
@@ -91,7 +92,8 @@ class Reader {
       if (!diag) return diag.error();
       W = diag.value().asDiagonal();
     }
-    if ((W - W.transpose()).cwiseAbs().maxCoeff() > 1e-12 * std::max(1.0, W.cwiseAbs().maxCoeff())) {
+    if ((W - W.transpose()).cwiseAbs().maxCoeff() >
+        1e-12 * std::max(1.0, W.cwiseAbs().maxCoeff())) {
       return bad(field, "must be symmetric");
     }
     Eigen::LLT<Eigen::MatrixXd> llt(W);
@@ -113,7 +115,8 @@ class Reader {
       if (!hi) return hi.error();
       for (int i = 0; i < n; ++i) {
         if (!(lo.value()(i) < hi.value()(i))) {
-          return bad(field, "lower[" + std::to_string(i) + "] must be below upper[" + std::to_string(i) + "]");
+          return bad(field, "lower[" + std::to_string(i) + "] must be below upper[" +
+                                std::to_string(i) + "]");
         }
       }
       return index::box_polytope(lo.value(), hi.value());
@@ -139,7 +142,6 @@ class Reader {
     }
     return p;
   }
-
 };
 
 }  // namespace
@@ -169,8 +171,10 @@ index::Result<index::Problem> parse_config(const std::string& text) {
   if (!eps) return eps.error();
   if (!(Ts.value() > 0)) return bad("model.Ts", "must be positive");
   if (!(g.value() > 0)) return bad("model.g", "must be positive");
-  if (!(Tmax.value() > g.value())) return bad("model.Tmax", "must exceed model.g (the drone must be able to hover)");
-  if (!(eps.value() > 0 && eps.value() < std::numbers::pi / 2)) return bad("model.eps_max", "must be in (0, pi/2)");
+  if (!(Tmax.value() > g.value()))
+    return bad("model.Tmax", "must exceed model.g (the drone must be able to hover)");
+  if (!(eps.value() > 0 && eps.value() < std::numbers::pi / 2))
+    return bad("model.eps_max", "must be in (0, pi/2)");
   p.model = {Ts.value(), g.value(), Tmax.value(), eps.value()};
 
   auto sv = rd.object(root, "", "flat_input_set");
@@ -205,8 +209,8 @@ index::Result<index::Problem> parse_config(const std::string& text) {
     p.mpc.terminal_cost = index::TerminalCost::kNone;
   } else if (tc == "riccati") {
     p.mpc.terminal_cost = index::TerminalCost::kRiccati;
-    auto P = index::solve_dare(index::state_matrix(p.model), index::input_matrix(p.model),
-                               p.mpc.Q, p.mpc.R);
+    auto P = index::solve_dare(index::state_matrix(p.model), index::input_matrix(p.model), p.mpc.Q,
+                               p.mpc.R);
     if (!P) return P.error();
     p.mpc.P = P.value();
   } else {

@@ -69,13 +69,15 @@ struct Facet {
 
 }  // namespace
 
-index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& model, int s1,
-                                                        int s2) {
+index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& model, int s1, int s2) {
   using index::ErrorCode;
   using index::make_error;
-  if (s1 < 4) return make_error(ErrorCode::kBadConfig, "flat_input_set.s1: must be >= 4 (three distinct angles)");
+  if (s1 < 4)
+    return make_error(ErrorCode::kBadConfig,
+                      "flat_input_set.s1: must be >= 4 (three distinct angles)");
   if (s2 < 2) return make_error(ErrorCode::kBadConfig, "flat_input_set.s2: must be >= 2");
-  if (s1 > 1000 || s2 > 1000) return make_error(ErrorCode::kBadConfig, "flat_input_set: s1 and s2 must be <= 1000");
+  if (s1 > 1000 || s2 > 1000)
+    return make_error(ErrorCode::kBadConfig, "flat_input_set: s1 and s2 must be <= 1000");
 
   const std::vector<Vec3> pts = generator_points(model, s1, s2);
   std::vector<Point> cgal_pts;
@@ -108,7 +110,8 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
     for (double& c : n) c /= len;
     auto it = std::find_if(facets.begin(), facets.end(), [&](const Facet& g) {
       return std::abs(g.normal[0] - n[0]) < kSameNormal &&
-             std::abs(g.normal[1] - n[1]) < kSameNormal && std::abs(g.normal[2] - n[2]) < kSameNormal;
+             std::abs(g.normal[1] - n[1]) < kSameNormal &&
+             std::abs(g.normal[2] - n[2]) < kSameNormal;
     });
     if (it == facets.end()) {
       facets.push_back({n, 0.0, {}});
@@ -153,7 +156,8 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
   out.s2 = s2;
   out.vertices.resize(static_cast<Eigen::Index>(vertices.size()), index::kInputDim);
   for (size_t i = 0; i < vertices.size(); ++i) {
-    out.vertices.row(static_cast<Eigen::Index>(i)) << vertices[i][0], vertices[i][1], vertices[i][2];
+    out.vertices.row(static_cast<Eigen::Index>(i)) << vertices[i][0], vertices[i][1],
+        vertices[i][2];
   }
   out.facets.H.resize(static_cast<Eigen::Index>(facets.size()), index::kInputDim);
   out.facets.h.resize(static_cast<Eigen::Index>(facets.size()));
@@ -166,10 +170,10 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
   for (Eigen::Index i = 0; i < out.vertices.rows(); ++i) {
     const index::InputVector v = out.vertices.row(i).transpose();
     if (!index::in_yaw_free_set(v, model, kFlatSetTolerance)) {
-      return make_error(ErrorCode::kBadConfig,
-                        "flat_input_set: vertex (" + std::to_string(v(0)) + ", " +
-                            std::to_string(v(1)) + ", " + std::to_string(v(2)) +
-                            ") of S_v lies outside V*");
+      return make_error(ErrorCode::kBadConfig, "flat_input_set: vertex (" + std::to_string(v(0)) +
+                                                   ", " + std::to_string(v(1)) + ", " +
+                                                   std::to_string(v(2)) +
+                                                   ") of S_v lies outside V*");
     }
   }
   return out;

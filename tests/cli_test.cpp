@@ -6,8 +6,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <vector>
 
@@ -29,8 +29,8 @@ std::string slurp(const std::filesystem::path& p) {
 }
 
 CliRun run(const std::string& args, const std::string& stdin_text = "") {
-  const auto dir = std::filesystem::temp_directory_path() /
-                   ("flatmpc_cli_test_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("flatmpc_cli_test_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "in") << stdin_text;
   const std::string cmd = std::string(FLATMPC_BINARY) + " " + args + " <" + (dir / "in").string() +
@@ -44,7 +44,9 @@ CliRun run(const std::string& args, const std::string& stdin_text = "") {
   return r;
 }
 
-int count_lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+int count_lines(const std::string& s) {
+  return static_cast<int>(std::count(s.begin(), s.end(), '\n'));
+}
 
 TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
   const CliRun top = run("--help");
@@ -63,7 +65,8 @@ TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
     EXPECT_NE(top.out.find(name), std::string::npos) << name;
     const CliRun help = run(name + " --help");
     EXPECT_EQ(help.exit_code, 0) << name;
-    for (const auto& flag : flags) EXPECT_NE(help.out.find(flag), std::string::npos) << name << " " << flag;
+    for (const auto& flag : flags)
+      EXPECT_NE(help.out.find(flag), std::string::npos) << name << " " << flag;
   }
 }
 
@@ -75,8 +78,10 @@ TEST(Cli, CommandsNotBuiltYetSaySoAndExitTwo) {
 }
 
 TEST(Cli, BadArgumentsGiveOneLineAndNonzeroExit) {
-  for (const std::string& args : std::vector<std::string>{"eval --bogus", "frobnicate", "eval --config " + testing::data_path("paper.json") + " --x 1,2,3",
-                                 "eval", "eval --config " + testing::data_path("paper.json") + " --mode fast"}) {
+  for (const std::string& args : std::vector<std::string>{
+           "eval --bogus", "frobnicate",
+           "eval --config " + testing::data_path("paper.json") + " --x 1,2,3", "eval",
+           "eval --config " + testing::data_path("paper.json") + " --mode fast"}) {
     const CliRun r = run(args);
     EXPECT_NE(r.exit_code, 0) << args;
     EXPECT_EQ(count_lines(r.err), 1) << args << ": " << r.err;

@@ -80,7 +80,11 @@ const BadCase kBadCases[] = {
     {"eps_null", [](json& j) { j["model"]["eps_max"] = nullptr; }, "model.eps_max"},
     {"Np_zero", [](json& j) { j["mpc"]["Np"] = 0; }, "mpc.Np"},
     {"Np_fraction", [](json& j) { j["mpc"]["Np"] = 2.5; }, "mpc.Np"},
-    {"Q_short", [](json& j) { j["mpc"]["Q"] = {50, 50, 50, 5, 5}; }, "mpc.Q"},
+    {"Q_short",
+     [](json& j) {
+       j["mpc"]["Q"] = {50, 50, 50, 5, 5};
+     },
+     "mpc.Q"},
     {"Q_not_pd", [](json& j) { j["mpc"]["Q"][2] = 0; }, "mpc.Q"},
     {"Q_negative", [](json& j) { j["mpc"]["Q"][4] = -5; }, "mpc.Q"},
     {"Q_full_not_symmetric",
@@ -94,14 +98,25 @@ const BadCase kBadCases[] = {
        j["mpc"]["Q"] = Q;
      },
      "mpc.Q"},
-    {"R_not_pd", [](json& j) { j["mpc"]["R"] = {5, -1, 5}; }, "mpc.R"},
+    {"R_not_pd",
+     [](json& j) {
+       j["mpc"]["R"] = {5, -1, 5};
+     },
+     "mpc.R"},
     {"R_string_entry", [](json& j) { j["mpc"]["R"][1] = "5"; }, "mpc.R[1]"},
     {"X_missing", [](json& j) { j["mpc"].erase("X"); }, "mpc.X"},
     {"X_inverted", [](json& j) { j["mpc"]["X"]["lower"][0] = 2.0; }, "mpc.X"},
-    {"X_short", [](json& j) { j["mpc"]["X"]["upper"] = {1, 1, 1}; }, "mpc.X.upper"},
-    {"terminal_cost_unknown", [](json& j) { j["mpc"]["terminal_cost"] = "lqr"; }, "mpc.terminal_cost"},
+    {"X_short",
+     [](json& j) {
+       j["mpc"]["X"]["upper"] = {1, 1, 1};
+     },
+     "mpc.X.upper"},
+    {"terminal_cost_unknown", [](json& j) { j["mpc"]["terminal_cost"] = "lqr"; },
+     "mpc.terminal_cost"},
     {"terminal_set_zero_row",
-     [](json& j) { j["mpc"]["terminal_set"] = {{"H", {{0, 0, 0, 0, 0, 0}}}, {"h", {1}}}; },
+     [](json& j) {
+       j["mpc"]["terminal_set"] = {{"H", {{0, 0, 0, 0, 0, 0}}}, {"h", {1}}};
+     },
      "mpc.terminal_set.H[0]"},
     {"s1_too_small", [](json& j) { j["flat_input_set"]["s1"] = 3; }, "flat_input_set.s1"},
     {"s2_missing", [](json& j) { j["flat_input_set"].erase("s2"); }, "flat_input_set.s2"},

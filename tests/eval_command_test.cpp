@@ -83,10 +83,10 @@ TEST(JsonCodec, ParsesQueriesAndRefusesBadFields) {
   EXPECT_EQ(defaults.value().psi, 0.0);
   EXPECT_EQ(defaults.value().mode, index::LookupMode::kStrict);
   EXPECT_FALSE(defaults.value().hint.has_value());
-  for (const char* bad : {"{}", "{\"x\":[0,0,0,0,0]}", "{\"x\":[0,0,0,0,0,0,0]}",
-                          "{\"x\":[0,0,0,0,0,1e999]}", "{\"x\":[0,0,0,0,0,0],\"psi\":\"0\"}",
-                          "{\"x\":[0,0,0,0,0,0],\"hint\":1.5}", "{\"x\":\"0,0,0,0,0,0\"}",
-                          "{\"x\":[0,0,0,0,0,0],\"psi\":1e999}", "null", ""}) {
+  for (const char* bad :
+       {"{}", "{\"x\":[0,0,0,0,0]}", "{\"x\":[0,0,0,0,0,0,0]}", "{\"x\":[0,0,0,0,0,1e999]}",
+        "{\"x\":[0,0,0,0,0,0],\"psi\":\"0\"}", "{\"x\":[0,0,0,0,0,0],\"hint\":1.5}",
+        "{\"x\":\"0,0,0,0,0,0\"}", "{\"x\":[0,0,0,0,0,0],\"psi\":1e999}", "null", ""}) {
     EXPECT_FALSE(api::parse_control_query(std::string(bad)).ok()) << bad;
   }
 }
@@ -97,8 +97,8 @@ TEST(CliUtil, ParsesStateVectors) {
   ASSERT_TRUE(x.has_value()) << err;
   EXPECT_EQ((*x)(0), 1.2);
   EXPECT_EQ((*x)(5), 1e-3);
-  for (const char* bad : {"", "1,2,3", "1,2,3,4,5,6,7", "1,2,,4,5,6", "1,2,3,4,5,x", "1,2,3,4,5,inf",
-                          "1,2,3,4,5,nan"}) {
+  for (const char* bad : {"", "1,2,3", "1,2,3,4,5,6,7", "1,2,,4,5,6", "1,2,3,4,5,x",
+                          "1,2,3,4,5,inf", "1,2,3,4,5,nan"}) {
     EXPECT_FALSE(app::parse_state(bad, &err).has_value()) << bad;
     EXPECT_FALSE(err.empty());
   }

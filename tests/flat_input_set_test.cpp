@@ -16,15 +16,17 @@ namespace {
 
 constexpr double kSpecRounding = 2e-4;  // SPEC prints 4-5 significant digits
 
-index::Model paper_model() { return index::Model{}; }
+index::Model paper_model() {
+  return index::Model{};
+}
 
 TEST(FlatInputSet, DefaultHasTheSpecVertices) {
   auto r = partition::build_flat_input_set(paper_model(), 5, 2);
   ASSERT_TRUE(r.ok()) << r.error().message;
   const auto& V = r.value().vertices;
-  const std::vector<index::InputVector> expected = {
-      {0, 0, -9.81},         {0, 0, 4.4145},         {2.4696, 0, 4.1985},
-      {-2.4696, 0, 4.1985},  {0, 2.4696, 4.1985},    {0, -2.4696, 4.1985}};
+  const std::vector<index::InputVector> expected = {{0, 0, -9.81},       {0, 0, 4.4145},
+                                                    {2.4696, 0, 4.1985}, {-2.4696, 0, 4.1985},
+                                                    {0, 2.4696, 4.1985}, {0, -2.4696, 4.1985}};
   ASSERT_EQ(V.rows(), 6);
   for (const auto& e : expected) {
     double best = INFINITY;
@@ -91,8 +93,8 @@ TEST_P(FlatInputSetVariants, IsAValidInnerApproximation) {
   }
   // Oracle 3: inside V* (SPEC tolerance), hence phi_psi(S_v) in U.
   for (Eigen::Index i = 0; i < S.vertices.rows(); ++i) {
-    EXPECT_TRUE(index::in_yaw_free_set(S.vertices.row(i).transpose(), m,
-                                       partition::kFlatSetTolerance));
+    EXPECT_TRUE(
+        index::in_yaw_free_set(S.vertices.row(i).transpose(), m, partition::kFlatSetTolerance));
   }
   // Facet normals are pairwise distinct: coplanar triangles were merged.
   for (Eigen::Index a = 0; a < S.facets.rows(); ++a) {

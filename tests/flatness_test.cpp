@@ -80,8 +80,8 @@ TEST(Flatness, YawFreeSetMatchesSweepOverYaw) {
     // The sweep samples 720 yaws, so it may miss a violation the closed form
     // sees only within a hair of the boundary.
     if (all_yaws != closed_form) {
-      const bool near = index::in_yaw_free_set(v, p.model, 1e-4) &&
-                        !index::in_yaw_free_set(v, p.model, -1e-4);
+      const bool near =
+          index::in_yaw_free_set(v, p.model, 1e-4) && !index::in_yaw_free_set(v, p.model, -1e-4);
       ASSERT_TRUE(near) << "v = " << v.transpose() << " sweep " << all_yaws << " closed "
                         << closed_form;
     }

@@ -85,7 +85,9 @@ TEST(Condense, PaperProblemHasNineVariablesAndSixtyRows) {
   EXPECT_EQ(llt.info(), Eigen::Success);
 }
 
-TEST(Condense, MatchesRolloutOnThePaperProblem) { expect_matches_rollout(testing::paper_problem(), 1); }
+TEST(Condense, MatchesRolloutOnThePaperProblem) {
+  expect_matches_rollout(testing::paper_problem(), 1);
+}
 
 TEST(Condense, MatchesRolloutWithTerminalCostAndSetAndLongerHorizon) {
   index::Problem p = testing::paper_problem();

@@ -53,8 +53,8 @@ void expect_kkt(const RandomQp& q, index::DenseQpSolver& s, const std::string& w
   const testing::KktResiduals r = testing::kkt_residuals(q.H, q.f, q.G, q.b, s.z(), s.lambda());
   const double scale = std::max({1.0, q.f.cwiseAbs().maxCoeff(), q.b.cwiseAbs().maxCoeff()});
   EXPECT_LE(r.worst(), kKktTol * scale)
-      << what << ": stationarity " << r.stationarity << " primal " << r.primal << " dual "
-      << r.dual << " complementarity " << r.complementarity;
+      << what << ": stationarity " << r.stationarity << " primal " << r.primal << " dual " << r.dual
+      << " complementarity " << r.complementarity;
 }
 
 TEST(DenseQpSolver, RandomFeasibleQpsSatisfyKkt) {
@@ -191,8 +191,9 @@ TEST(DenseQpSolver, CreateRefusesBadInput) {
   Eigen::MatrixXd H(2, 2);
   H << 1, 2, 2, 1;  // indefinite
   EXPECT_FALSE(index::DenseQpSolver::create(H, Eigen::MatrixXd::Zero(1, 2)).ok());
-  EXPECT_FALSE(index::DenseQpSolver::create(Eigen::MatrixXd::Identity(2, 2),
-                                            Eigen::MatrixXd::Zero(1, 3)).ok());
+  EXPECT_FALSE(
+      index::DenseQpSolver::create(Eigen::MatrixXd::Identity(2, 2), Eigen::MatrixXd::Zero(1, 3))
+          .ok());
   Eigen::MatrixXd N = Eigen::MatrixXd::Identity(2, 2);
   N(0, 1) = NAN;
   EXPECT_FALSE(index::DenseQpSolver::create(N, Eigen::MatrixXd::Zero(1, 2)).ok());
@@ -200,7 +201,8 @@ TEST(DenseQpSolver, CreateRefusesBadInput) {
   bad.max_iterations = 0;
   EXPECT_FALSE(bad.is_valid().ok());
   EXPECT_FALSE(index::DenseQpSolver::create(Eigen::MatrixXd::Identity(2, 2),
-                                            Eigen::MatrixXd::Zero(1, 2), bad).ok());
+                                            Eigen::MatrixXd::Zero(1, 2), bad)
+                   .ok());
 }
 
 TEST(DenseQpSolver, IterationLimitIsAnOutcome) {

@@ -25,12 +25,12 @@ enum class EvalStatus {
 };
 
 struct Control {
-  int region = -1;           // critical region id; -1 when solved online
+  int region = -1;                      // critical region id; -1 when solved online
   InputVector v = InputVector::Zero();  // first flat input v*_0, m/s^2
-  Attitude u;                // phi_psi(v*_0, psi)
-  double cost = 0.0;         // J*(x), the MPC objective
-  Eigen::VectorXd sequence;  // z* = [v_0; ...; v_{Np-1}], m/s^2
-  bool fallback = false;     // true when nearest mode answered outside the set
+  Attitude u;                           // phi_psi(v*_0, psi)
+  double cost = 0.0;                    // J*(x), the MPC objective
+  Eigen::VectorXd sequence;             // z* = [v_0; ...; v_{Np-1}], m/s^2
+  bool fallback = false;                // true when nearest mode answered outside the set
 };
 
 }  // namespace flatmpc::index

@@ -28,13 +28,13 @@ struct RowOrigin {
 };
 
 struct CondensedMpqp {
-  Eigen::MatrixXd H;  // nz x nz, symmetric positive definite
-  Eigen::MatrixXd F;  // nz x nx
-  Eigen::MatrixXd Y;  // nx x nx, symmetric positive semidefinite
-  Eigen::MatrixXd G;  // m x nz
-  Eigen::VectorXd w;  // m
-  Eigen::MatrixXd S;  // m x nx
-  Polytope domain;    // the parameter set X (x_0 in X)
+  Eigen::MatrixXd H;              // nz x nz, symmetric positive definite
+  Eigen::MatrixXd F;              // nz x nx
+  Eigen::MatrixXd Y;              // nx x nx, symmetric positive semidefinite
+  Eigen::MatrixXd G;              // m x nz
+  Eigen::VectorXd w;              // m
+  Eigen::MatrixXd S;              // m x nx
+  Polytope domain;                // the parameter set X (x_0 in X)
   std::vector<RowOrigin> origin;  // one per row of G
 
   int num_decisions() const { return static_cast<int>(H.rows()); }

@@ -22,10 +22,10 @@ using InputVector = Eigen::Matrix<double, kInputDim, 1>;
 
 // Translational dynamics x+ = A x + B h_psi(u) (paper eq. 1-3).
 struct Model {
-  double Ts = 0.1;         // sampling time, s
-  double g = 9.81;         // gravity, m/s^2
-  double Tmax = 14.2245;   // maximal normalised thrust, m/s^2 (1.45 g)
-  double eps_max = 0.1745; // bound on |roll| and |pitch|, rad
+  double Ts = 0.1;          // sampling time, s
+  double g = 9.81;          // gravity, m/s^2
+  double Tmax = 14.2245;    // maximal normalised thrust, m/s^2 (1.45 g)
+  double eps_max = 0.1745;  // bound on |roll| and |pitch|, rad
 };
 
 // A polytope {y : H y <= h}; rows are unit-normalised where documented.

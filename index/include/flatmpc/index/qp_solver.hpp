@@ -85,10 +85,10 @@ class DenseQpSolver {
 
  private:
   DenseQpSolver() = default;
-  bool add_row(int j);         // false when j is dependent; fills dep_ then
-  void remove_at(int pos);     // drops working-set entry pos, refactors
-  void refactor_from(int pos); // recomputes Cholesky rows pos..k-1
-  double w_entry(int i, int j) const { return Mr_.row(i).dot(Mr_.row(j)); }
+  bool add_row(int j);          // false when j is dependent; fills dep_ then
+  void remove_at(int pos);      // drops working-set entry pos, refactors
+  void refactor_from(int pos);  // recomputes Cholesky rows pos..k-1
+  double w_entry(int i, int j) const { return W_(i, j); }
   void solve_working(Eigen::Ref<Eigen::VectorXd> rhs_to_sol) const;  // (L L') x = rhs in place
 
   int n_ = 0, m_ = 0;
@@ -97,14 +97,15 @@ class DenseQpSolver {
   Eigen::MatrixXd h_inv_;  // n x n
   Eigen::MatrixXd M_;      // m x n, column-major for M u
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Mr_;  // rows contiguous
+  Eigen::MatrixXd W_;         // M M' (m x m), the dual Hessian
   Eigen::VectorXd norm2_;     // |M_i|^2
   Eigen::VectorXd inv_norm_;  // 1/|M_i| (1 for zero rows)
 
   // Workspace.
-  int k_ = 0;                  // working-set size
-  std::vector<int> ws_;        // working set, capacity n
-  std::vector<char> in_ws_;    // m flags
-  Eigen::MatrixXd L_;          // n x n, lower Cholesky factor of M_A M_A'
+  int k_ = 0;                                   // working-set size
+  std::vector<int> ws_;                         // working set, capacity n
+  std::vector<char> in_ws_;                     // m flags
+  Eigen::MatrixXd L_;                           // n x n, lower Cholesky factor of M_A M_A'
   Eigen::VectorXd lam_, lam_star_, tmp_, dep_;  // capacity n (dep_: n+1)
   Eigen::VectorXd u_, z_, mu_, d_, rhs_;
   int iterations_ = 0;

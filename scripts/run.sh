@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The main job: set up, build, and run flatmpc on the paper's problem as far
+# as it exists today. Now: the online MPC (own dense QP solver) answers the
+# paper's problem, and the solver benchmark prints its median and p99.
+# Next (issues #3-#6): build the store, serve it, fly the vehicle, TAB. 1.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+bash scripts/setup.sh
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
+cmake --build build --parallel "$(nproc)"
+
+flatmpc=build/app/flatmpc
+echo
+echo "== Online MPC of the paper (data/paper.json), x0 = (1.2, -1.0, 0.8, 0, 0, 0), psi = 0"
+"$flatmpc" eval --config data/paper.json --x 1.2,-1.0,0.8,0,0,0
+echo
+echo "== The same through the JSON-lines interface, three states (the last is outside)"
+printf '%s\n' '{"x":[0.5,0,0,0,0,0]}' '{"x":[0,0,-1,0,0,0.5],"psi":0.7}' '{"x":[1.5,0,0,1,0,0]}' |
+  "$flatmpc" eval --config data/paper.json
+echo
+echo "== Dense QP solver on the paper's QP, cold, 20,000 random feasible states"
+build/bench/qp_solver_benchmark --benchmark_filter='Paper' 2>/dev/null
+echo
+echo "Not yet: flatmpc build/serve/sim/bench (issues #3-#6)."
