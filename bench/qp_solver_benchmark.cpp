@@ -139,9 +139,9 @@ DenseQps& random_qps() {
       for (int i = 0; i < 9; ++i) z0(i) = nd(rng), f(i) = 10 * nd(rng);
       Eigen::VectorXd b = G * z0;
       for (int i = 0; i < 60; ++i) b(i) += u(rng);
-      out.solvers.push_back(
-          flatmpc::index::DenseQpSolver::create(A.transpose() * A + 0.1 * Eigen::MatrixXd::Identity(9, 9), G)
-              .value());
+      out.solvers.push_back(flatmpc::index::DenseQpSolver::create(
+                                A.transpose() * A + 0.1 * Eigen::MatrixXd::Identity(9, 9), G)
+                                .value());
       out.f.push_back(f);
       out.b.push_back(b);
       out.G.push_back(G);
