@@ -1,8 +1,14 @@
 # The one `flatmpc` binary (CLI11 subcommands). The command logic lives in a
 # small library so that tests can drive it in-process.
-add_library(flatmpc_cli STATIC cli_util.cpp eval_command.cpp)
+add_library(flatmpc_cli STATIC
+  build_command.cpp
+  cli_util.cpp
+  eval_command.cpp
+  info_command.cpp
+  verify_command.cpp
+)
 target_include_directories(flatmpc_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(flatmpc_cli PUBLIC flatmpc::api flatmpc::index)
+target_link_libraries(flatmpc_cli PUBLIC flatmpc::api flatmpc::index flatmpc::partition)
 
 add_executable(flatmpc main.cpp)
-target_link_libraries(flatmpc PRIVATE flatmpc_cli flatmpc::partition CLI11::CLI11)
+target_link_libraries(flatmpc PRIVATE flatmpc_cli CLI11::CLI11)

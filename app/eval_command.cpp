@@ -1,5 +1,15 @@
 #include "eval_command.hpp"
 
+#include <cmath>
+#include <iostream>
+#include <optional>
+
+#include "cli_util.hpp"
+#include "commands.hpp"
+#include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/partition/config.hpp"
+
 #include <istream>
 #include <ostream>
 #include <string>
@@ -32,6 +42,68 @@ EvalStreamSummary run_eval_stream(std::istream& in, std::ostream& out, const Eva
   }
   out.flush();
   return summary;
+}
+
+}  // namespace flatmpc::app
+
+namespace flatmpc::app {
+namespace {
+
+int answer_one(const std::string& x_text, double psi, const std::string& mode,
+               const Evaluator& evaluate) {
+  std::string error;
+  auto x = parse_state(x_text, &error);
+  if (!x) return fail("eval", "--x: " + error, kExitUsage);
+  api::ControlQuery q;
+  q.x = *x;
+  q.psi = psi;
+  q.mode = mode == "nearest" ? index::LookupMode::kNearest : index::LookupMode::kStrict;
+  index::Control control;
+  const index::EvalStatus status = evaluate(q, &control);
+  std::cout << api::answer_to_json(status, control).dump() << '\n';
+  return status == index::EvalStatus::kOk ? kExitOk : kExitFailure;
+}
+
+}  // namespace
+
+int run_eval(const EvalArgs& a) {
+  const std::string cmd = "eval";
+  if (a.store.empty() == a.config.empty()) {
+    return fail(cmd, "give exactly one of --store or --config", kExitUsage);
+  }
+  if (!std::isfinite(a.psi)) return fail(cmd, "--psi must be finite", kExitUsage);
+  Evaluator evaluate;
+  std::optional<index::OnlineMpc> online;
+  std::optional<index::ExplicitMpc> explicit_mpc;
+  if (!a.config.empty()) {
+    if (!a.locator.empty() && a.locator != "online_qp") {
+      return fail(cmd, "with --config the only locator is online_qp (no store is loaded)",
+                  kExitUsage);
+    }
+    auto problem = partition::load_config(a.config);
+    if (!problem) return fail(cmd, problem.error().message);
+    auto mpc = index::OnlineMpc::create(problem.value());
+    if (!mpc) return fail(cmd, mpc.error().message);
+    online.emplace(std::move(mpc).value());
+    evaluate = [&](const api::ControlQuery& q, index::Control* c) {
+      return online->evaluate(q.x, q.psi, q.mode, c);
+    };
+  } else {
+    if (!a.locator.empty() && a.locator != "linear") {
+      return fail(cmd, "unknown locator \"" + a.locator + "\" (available: linear)", kExitUsage);
+    }
+    auto mpc = index::ExplicitMpc::load(a.store);
+    if (!mpc) return fail(cmd, mpc.error().message);
+    explicit_mpc.emplace(std::move(mpc).value());
+    evaluate = [&](const api::ControlQuery& q, index::Control* c) {
+      return explicit_mpc->evaluate(q.x, q.psi, q.mode, c);
+    };
+  }
+  if (a.x.empty()) {
+    run_eval_stream(std::cin, std::cout, evaluate);
+    return kExitOk;
+  }
+  return answer_one(a.x, a.psi, a.mode, evaluate);
 }
 
 }  // namespace flatmpc::app

@@ -5,57 +5,10 @@
 #include <string>
 
 #include "cli_util.hpp"
-#include "eval_command.hpp"
-#include "flatmpc/index/online_mpc.hpp"
-#include "flatmpc/partition/config.hpp"
+#include "commands.hpp"
 
 namespace flatmpc::app {
 namespace {
-
-struct EvalArgs {
-  std::string store, config, x, mode = "strict", locator;
-  double psi = 0.0;
-};
-
-int run_eval(const EvalArgs& a) {
-  const std::string cmd = "eval";
-  if (a.store.empty() == a.config.empty()) {
-    return fail(cmd, "give exactly one of --store or --config", kExitUsage);
-  }
-  if (!a.store.empty()) {
-    return fail(cmd,
-                "--store is not implemented yet (issue #3, the partition builder); use --config",
-                kExitUsage);
-  }
-  if (!a.locator.empty() && a.locator != "online_qp") {
-    return fail(cmd, "with --config the only locator is online_qp (no store is loaded)",
-                kExitUsage);
-  }
-  if (!std::isfinite(a.psi)) return fail(cmd, "--psi must be finite", kExitUsage);
-  auto problem = partition::load_config(a.config);
-  if (!problem) return fail(cmd, problem.error().message);
-  auto mpc = index::OnlineMpc::create(problem.value());
-  if (!mpc) return fail(cmd, mpc.error().message);
-  index::OnlineMpc& online = mpc.value();
-  const Evaluator evaluate = [&](const api::ControlQuery& q, index::Control* c) {
-    return online.evaluate(q.x, q.psi, q.mode, c);
-  };
-  if (a.x.empty()) {
-    run_eval_stream(std::cin, std::cout, evaluate);
-    return kExitOk;
-  }
-  std::string error;
-  auto x = parse_state(a.x, &error);
-  if (!x) return fail(cmd, "--x: " + error, kExitUsage);
-  api::ControlQuery q;
-  q.x = *x;
-  q.psi = a.psi;
-  q.mode = a.mode == "nearest" ? index::LookupMode::kNearest : index::LookupMode::kStrict;
-  index::Control control;
-  const index::EvalStatus status = evaluate(q, &control);
-  std::cout << api::answer_to_json(status, control).dump() << '\n';
-  return status == index::EvalStatus::kOk ? kExitOk : kExitFailure;
-}
 
 int not_yet(const std::string& command, int issue) {
   return fail(command, "not implemented yet (tracked in issue #" + std::to_string(issue) + ")",
@@ -73,25 +26,29 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "flatmpc 0.1.0");
 
-  std::string out = "data/paper.fmpc", config = "data/paper.json", store;
-  int threads = 0, samples = 10000, queries = 20000, steps = 400;
+  std::string store;
+  int queries = 20000, steps = 400;
   bool json = false;
+  BuildArgs bu;
+  InfoArgs in;
+  VerifyArgs ve;
 
   auto* build =
       app.add_subcommand("build", "Solve the multi-parametric QP and write a region store");
-  build->add_option("--config", config, "Problem configuration (JSON)")->capture_default_str();
-  build->add_option("--out", out, "Store file to write (atomically)")->capture_default_str();
-  build->add_option("--threads", threads, "Worker threads (0: all cores)")->capture_default_str();
+  build->add_option("--config", bu.config, "Problem configuration (JSON)")->capture_default_str();
+  build->add_option("--out", bu.out, "Store file to write (atomically)")->capture_default_str();
+  build->add_option("--threads", bu.threads, "Worker threads (0: all cores)")
+      ->capture_default_str();
 
   auto* verify = app.add_subcommand(
       "verify", "Check a store against the online QP; nonzero exit on any mismatch");
-  verify->add_option("--store", store, "Region store")->required();
-  verify->add_option("--samples", samples, "Number of random and near-boundary states")
+  verify->add_option("--store", ve.store, "Region store")->required();
+  verify->add_option("--samples", ve.samples, "Number of random and near-boundary states")
       ->capture_default_str();
 
   auto* info = app.add_subcommand("info", "Describe a store");
-  info->add_option("--store", store, "Region store")->required();
-  info->add_flag("--json", json, "Print the GET /v1/store object");
+  info->add_option("--store", in.store, "Region store")->required();
+  info->add_flag("--json", in.json, "Print the GET /v1/store object");
 
   EvalArgs ev;
   auto* eval = app.add_subcommand(
@@ -151,9 +108,9 @@ int main(int argc, char** argv) {
   }
 
   if (*eval) return run_eval(ev);
-  if (*build) return not_yet("build", 3);
-  if (*verify) return not_yet("verify", 3);
-  if (*info) return not_yet("info", 3);
+  if (*build) return run_build(bu);
+  if (*verify) return run_verify(ve);
+  if (*info) return run_info(in);
   if (*serve) return not_yet("serve", 5);
   if (*query) return not_yet("query", 6);
   if (*sim) return not_yet("sim", 6);

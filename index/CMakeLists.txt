@@ -1,11 +1,14 @@
 # flatmpc::index — the runtime core: problem data, flatness maps, the condensed
 # mpQP, the dense QP solver (online MPC). Eigen and Boost only.
 add_library(flatmpc_index
+  active_set_law.cpp
+  explicit_mpc.cpp
   flatness.cpp
   mpqp.cpp
   online_mpc.cpp
   problem.cpp
   qp_solver.cpp
+  store.cpp
 )
 add_library(flatmpc::index ALIAS flatmpc_index)
 set_target_properties(flatmpc_index PROPERTIES EXPORT_NAME index OUTPUT_NAME flatmpc_index)

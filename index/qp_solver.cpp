@@ -14,6 +14,7 @@ Status QpOptions::is_valid() const {
     return make_error(ErrorCode::kInvalidArgument, "primal_tol must be in (0, 1)");
   if (!(dual_tol > 0 && dual_tol < 1))
     return make_error(ErrorCode::kInvalidArgument, "dual_tol must be in (0, 1)");
+  if (bland_after < 0) return make_error(ErrorCode::kInvalidArgument, "bland_after must be >= 0");
   if (!(infeasibility_tol >= primal_tol && infeasibility_tol < 1))
     return make_error(ErrorCode::kInvalidArgument, "infeasibility_tol must be in [primal_tol, 1)");
   if (!(singular_tol > 0 && singular_tol < 1))
@@ -60,8 +61,9 @@ Result<DenseQpSolver> DenseQpSolver::create(const Eigen::MatrixXd& H, const Eige
   s.h_inv_ = s.r_inv_ * s.r_inv_.transpose();
   s.M_ = G * s.r_inv_;
   s.Mr_ = s.M_;
-  s.W_ = s.M_ * s.M_.transpose();
-  s.norm2_ = s.W_.diagonal();
+  s.gram_ = options.precompute_gram;
+  if (s.gram_) s.W_ = s.M_ * s.M_.transpose();
+  s.norm2_ = s.M_.rowwise().squaredNorm();
   s.inv_norm_.resize(s.m_);
   for (int i = 0; i < s.m_; ++i) {
     s.inv_norm_(i) = s.norm2_(i) > 0 ? 1.0 / std::sqrt(s.norm2_(i)) : 1.0;
@@ -169,6 +171,9 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
   bool singular = false;
   int pending = -1;
   double pending_violation = 0.0;
+  double pending_lambda = 0.0;
+  int last_added = -1;
+  double last_violation = 0.0;
   while (iterations_ < options_.max_iterations) {
     if (singular) {
       // M_pending = sum_i dep_i M_{ws_i}: move along the dual null-space
@@ -178,9 +183,20 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
       int block = -1;
       for (int i = 0; i < k_; ++i) {
         if (dep_(i) * std::sqrt(norm2_(ws_[i])) > 1e-12 * ref) {
-          const double ti = lam_(i) / dep_(i);
-          if (ti < t) {
-            t = ti;
+          t = std::min(t, lam_(i) / dep_(i));
+        }
+      }
+      // Among the rows that block first (ties are common at t = 0), swap out
+      // the one with the largest coefficient: the pending row then enters
+      // with the best-conditioned pivot.
+      // Under Bland's rule the lowest row id leaves instead.
+      const bool bland = iterations_ >= options_.bland_after;
+      double best_weight = 0.0;
+      for (int i = 0; i < k_; ++i) {
+        const double weight = dep_(i) * std::sqrt(norm2_(ws_[i]));
+        if (weight > 1e-12 * ref && lam_(i) / dep_(i) <= t + 1e-12 * (1.0 + t)) {
+          if (bland ? (block < 0 || ws_[i] < ws_[block]) : weight > best_weight) {
+            best_weight = weight;
             block = i;
           }
         }
@@ -188,17 +204,30 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
       ++iterations_;
       if (block < 0) {
         // A dual ray: the QP is infeasible, unless the violation that led
-        // here is round-off at an (over-determined) optimal vertex.
+        // here is round-off at an (over-determined) optimal vertex, or the
+        // ray is no certificate (M_pending is not in the span after all).
         if (pending_violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
-        u_.setZero();
-        return QpOutcome::kInfeasible;
+        rhs_ = Mr_.row(pending).transpose();
+        for (int i = 0; i < k_; ++i) rhs_.noalias() -= dep_(i) * Mr_.row(ws_[i]).transpose();
+        if (rhs_.norm() <= 1e-8 * ref) {
+          u_.setZero();
+          return QpOutcome::kInfeasible;
+        }
+        // Not a certificate: leave the row out and go on from this point.
+        singular = false;
+        continue;
       }
       lam_.head(k_) -= t * dep_.head(k_);
       lam_(block) = 0.0;
+      pending_lambda += t;
       remove_at(block);
-      if (!add_row(pending)) return QpOutcome::kIterationLimit;  // numerical breakdown
-      lam_(k_ - 1) = t;
-      singular = false;
+      // With nearly dependent working rows the pending row can still look
+      // dependent; add_row() then left its new coefficients in dep_, and the
+      // next step along the new null-space direction removes another row.
+      if (add_row(pending)) {
+        lam_(k_ - 1) = pending_lambda;
+        singular = false;
+      }
       continue;
     }
 
@@ -206,20 +235,25 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
     solve_working(lam_star_.head(k_));
     double t = 1.0;
     int block = -1;
+    const bool bland = iterations_ >= options_.bland_after;
     for (int i = 0; i < k_; ++i) {
       if (lam_star_(i) * std::sqrt(norm2_(ws_[i])) < -options_.dual_tol) {
         const double ti = lam_(i) / (lam_(i) - lam_star_(i));
-        if (ti < t) {
+        if (ti < t || (bland && ti == t && block >= 0 && ws_[i] < ws_[block])) {
           t = ti;
           block = i;
         }
       }
     }
     if (block >= 0) {
+      // The row that just entered leaving at once, with no step, means its
+      // violation was round-off: the previous point is optimal.
+      const bool bounce = ws_[block] == last_added && t == 0.0;
       lam_.head(k_) += t * (lam_star_.head(k_) - lam_.head(k_));
       lam_(block) = 0.0;
       remove_at(block);
       ++iterations_;
+      if (bounce && last_violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
       continue;
     }
     lam_.head(k_) = lam_star_.head(k_);
@@ -227,6 +261,8 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
     for (int i = 0; i < k_; ++i) u_.noalias() -= lam_(i) * Mr_.row(ws_[i]).transpose();
     mu_ = d;
     mu_.noalias() -= M_ * u_;
+    // The most violated row enters; after bland_after changes, the first
+    // violated one (Bland's rule), which cannot cycle on degenerate vertices.
     int worst = -1;
     double worst_val = -options_.primal_tol;
     for (int j = 0; j < m_; ++j) {
@@ -235,14 +271,21 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
       if (v < worst_val) {
         worst_val = v;
         worst = j;
+        if (bland) break;
       }
     }
     if (worst < 0) return QpOutcome::kOptimal;
     ++iterations_;
+    last_added = worst;
+    last_violation = worst_val;
     if (!add_row(worst)) {
+      // A dependent row missing by round-off only: the point is optimal
+      // (swapping rows here could cycle between near-parallel rows).
+      if (worst_val >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
       singular = true;
       pending = worst;
       pending_violation = worst_val;
+      pending_lambda = 0.0;
     }
   }
   return QpOutcome::kIterationLimit;

@@ -15,7 +15,7 @@ flatmpc_test(index_test
   SOURCES flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp online_mpc_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
-  SOURCES config_test.cpp flat_input_set_test.cpp
+  SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp store_test.cpp
   LIBS flatmpc::partition nlohmann_json::nlohmann_json)
 # The exact oracle (CGAL) in a binary of its own: CGAL TUs are slow to compile.
 flatmpc_test(cgal_oracle_test

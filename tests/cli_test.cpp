@@ -71,7 +71,7 @@ TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
 }
 
 TEST(Cli, CommandsNotBuiltYetSaySoAndExitTwo) {
-  const CliRun r = run("build --config " + testing::data_path("paper.json"));
+  const CliRun r = run("serve --store none.fmpc");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("not implemented yet"), std::string::npos) << r.err;
   EXPECT_EQ(count_lines(r.err), 1);

@@ -28,6 +28,10 @@ namespace flatmpc::index {
 struct QpOptions {
   // Largest number of working-set changes before giving up.
   int max_iterations = 500;
+  // After this many working-set changes the entering and leaving rows are
+  // chosen by lowest index (Bland's rule), which ends cycling on degenerate
+  // vertices at the price of slower progress.
+  int bland_after = 60;
   // A constraint counts as violated when its slack, scaled to unit row norm in
   // the least-distance space, is below -primal_tol.
   double primal_tol = 1e-10;
@@ -41,6 +45,9 @@ struct QpOptions {
   // A new row is linearly dependent on the working set when the Cholesky pivot
   // falls below singular_tol times its squared norm.
   double singular_tol = 1e-11;
+  // Precompute MM' (m x m) at create(): the fastest choice for a solver that
+  // is reused; one-shot solvers (the builder's LPs) skip it.
+  bool precompute_gram = true;
 
   Status is_valid() const;
 };
@@ -88,7 +95,7 @@ class DenseQpSolver {
   bool add_row(int j);          // false when j is dependent; fills dep_ then
   void remove_at(int pos);      // drops working-set entry pos, refactors
   void refactor_from(int pos);  // recomputes Cholesky rows pos..k-1
-  double w_entry(int i, int j) const { return W_(i, j); }
+  double w_entry(int i, int j) const { return gram_ ? W_(i, j) : Mr_.row(i).dot(Mr_.row(j)); }
   void solve_working(Eigen::Ref<Eigen::VectorXd> rhs_to_sol) const;  // (L L') x = rhs in place
 
   int n_ = 0, m_ = 0;
@@ -97,7 +104,8 @@ class DenseQpSolver {
   Eigen::MatrixXd h_inv_;  // n x n
   Eigen::MatrixXd M_;      // m x n, column-major for M u
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> Mr_;  // rows contiguous
-  Eigen::MatrixXd W_;         // M M' (m x m), the dual Hessian
+  bool gram_ = true;
+  Eigen::MatrixXd W_;         // M M' (m x m), the dual Hessian, if gram_
   Eigen::VectorXd norm2_;     // |M_i|^2
   Eigen::VectorXd inv_norm_;  // 1/|M_i| (1 for zero rows)
 

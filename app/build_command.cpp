@@ -1,0 +1,64 @@
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+
+#include "cli_util.hpp"
+#include "commands.hpp"
+#include "flatmpc/partition/builder.hpp"
+#include "flatmpc/partition/config.hpp"
+#include "progress.hpp"
+
+namespace flatmpc::app {
+
+int run_build(const BuildArgs& a) {
+  const std::string cmd = "build";
+  if (a.threads < 0) return fail(cmd, "--threads must be >= 0", kExitUsage);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto problem = partition::load_config(a.config);
+  if (!problem) return fail(cmd, problem.error().message);
+  partition::ExplorerOptions options;
+  options.threads = a.threads;
+  Progress progress;
+  options.progress = [&](const partition::ExploreProgress& p) {
+    char line[160];
+    std::snprintf(line, sizeof line,
+                  "build: %lld regions, %lld candidates tested, %lld open, %.0f regions/s",
+                  p.regions, p.candidates, p.open, p.seconds > 0 ? p.regions / p.seconds : 0.0);
+    progress.show(line);
+  };
+  auto built = partition::build_partition(problem.value(), options);
+  progress.done();
+  if (!built) return fail(cmd, built.error().message);
+  auto written = index::write_store(a.out, built.value().data);
+  if (!written) return fail(cmd, written.error().message);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const int threads = a.threads > 0
+                          ? a.threads
+                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const auto& b = built.value();
+  std::printf(
+      "built %s from %s: %zu critical regions in %.2f s (%d threads; %lld active sets tested, "
+      "%lld LPs); %.1f facets per region, smallest Chebyshev radius %.2e; store %llu bytes "
+      "(%.1f bytes per region), checksum %016llx\n",
+      a.out.c_str(), a.config.c_str(), b.data.regions.size(), seconds, threads, b.stats.candidates,
+      b.stats.lps, b.mean_facets, b.min_radius,
+      static_cast<unsigned long long>(written.value().bytes),
+      b.data.regions.empty() ? 0.0 : double(written.value().bytes) / b.data.regions.size(),
+      static_cast<unsigned long long>(written.value().checksum));
+  if (b.stats.undecided_lps > 0) {
+    std::printf(
+        "note: %lld LPs on degenerate regions were answered conservatively (half-space kept or box "
+        "widened)\n",
+        b.stats.undecided_lps);
+  }
+  if (b.stats.lp_failures > 0) {
+    return fail(cmd, std::to_string(b.stats.lp_failures) +
+                         " candidate regions could not be decided (LP failures); the store may "
+                         "have holes: run flatmpc verify");
+  }
+  return kExitOk;
+}
+
+}  // namespace flatmpc::app

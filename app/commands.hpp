@@ -1,0 +1,34 @@
+// The subcommands of the flatmpc binary (SPEC section 3). Each returns the
+// process exit code (cli_util.hpp) and prints errors as one line.
+#pragma once
+
+#include <string>
+
+namespace flatmpc::app {
+
+struct BuildArgs {
+  std::string config = "data/paper.json";
+  std::string out = "data/paper.fmpc";
+  int threads = 0;
+};
+int run_build(const BuildArgs& args);
+
+struct InfoArgs {
+  std::string store;
+  bool json = false;
+};
+int run_info(const InfoArgs& args);
+
+struct VerifyArgs {
+  std::string store;
+  long long samples = 10000;
+};
+int run_verify(const VerifyArgs& args);
+
+struct EvalArgs {
+  std::string store, config, x, mode = "strict", locator;
+  double psi = 0.0;
+};
+int run_eval(const EvalArgs& args);
+
+}  // namespace flatmpc::app

@@ -1,0 +1,41 @@
+#include <cstdio>
+#include <iostream>
+
+#include "cli_util.hpp"
+#include "commands.hpp"
+#include "flatmpc/api/store_json.hpp"
+#include "flatmpc/index/explicit_mpc.hpp"
+
+namespace flatmpc::app {
+
+int run_info(const InfoArgs& a) {
+  auto mpc = index::ExplicitMpc::load(a.store);
+  if (!mpc) return fail("info", mpc.error().message);
+  const index::ExplicitMpc& m = mpc.value();
+  if (a.json) {
+    std::cout << api::store_to_json(m).dump() << '\n';
+    return kExitOk;
+  }
+  const index::Problem& p = m.problem();
+  double facets = 0;
+  for (const auto& r : m.regions()) facets += static_cast<double>(r.facets.size());
+  std::printf("store       %s (format %u, %llu bytes, checksum %016llx)\n", a.store.c_str(),
+              m.file_info().version, static_cast<unsigned long long>(m.file_info().bytes),
+              static_cast<unsigned long long>(m.file_info().checksum));
+  std::printf(
+      "problem     %s: Ts %.3g s, g %.4g m/s^2, Tmax %.6g m/s^2, eps_max %.4g rad (%.2f deg)\n",
+      p.name.c_str(), p.model.Ts, p.model.g, p.model.Tmax, p.model.eps_max,
+      p.model.eps_max * 57.29577951308232);
+  std::printf(
+      "mpc         Np %d, %d decisions, %d constraints, terminal cost %s, terminal set %d rows\n",
+      p.mpc.Np, m.mpqp().num_decisions(), m.mpqp().num_constraints(),
+      p.mpc.terminal_cost == index::TerminalCost::kRiccati ? "riccati" : "none",
+      p.mpc.terminal_set.rows());
+  std::printf("S_v         s1 %d, s2 %d: %d vertices, %d facets\n", p.sv.s1, p.sv.s2,
+              static_cast<int>(p.sv.vertices.rows()), p.sv.facets.rows());
+  std::printf("regions     %zu (%.1f facets each on average)\n", m.regions().size(),
+              m.regions().empty() ? 0.0 : facets / m.regions().size());
+  return kExitOk;
+}
+
+}  // namespace flatmpc::app

@@ -1,0 +1,165 @@
+#include "flatmpc/index/active_set_law.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+
+#include "flatmpc/index/qp_solver.hpp"
+
+namespace flatmpc::index {
+namespace {
+
+// Relative size below which a pivot of M_A M_A' marks dependent rows; equal
+// to the online solver's default so that both agree on LICQ.
+constexpr double kSingularTol = 1e-11;
+// A row whose x-coefficients are below this (relative to the problem's
+// scale) is constant.
+constexpr double kConstantRowTol = 1e-10;
+// Perturbation coefficients below this are zero in the lexicographic test.
+constexpr double kLexZeroTol = 1e-9;
+
+}  // namespace
+
+Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
+  auto solver = DenseQpSolver::create(q.H, q.G);
+  if (!solver) return solver.error();
+  MpqpMaps maps;
+  maps.mpqp_ = q;
+  maps.m_ = q.num_constraints();
+  maps.n_ = q.num_decisions();
+  maps.r_inv_ = solver.value().r_inverse();
+  maps.M_ = solver.value().m_matrix();
+  maps.W_ = maps.M_ * maps.M_.transpose();
+  maps.D_ = q.S + maps.M_ * maps.r_inv_.transpose() * q.F;
+  maps.K_ = maps.r_inv_ * maps.r_inv_.transpose() * q.F;
+  maps.domain_H_ = q.domain.H;
+  maps.domain_h_ = q.domain.h;
+  double scale = 1.0;
+  for (int j = 0; j < maps.m_; ++j) scale = std::max(scale, maps.D_.row(j).norm());
+  maps.zero_tol_ = kConstantRowTol * scale;
+  return maps;
+}
+
+std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
+  const int k = static_cast<int>(active.size());
+  if (k > n_) return std::nullopt;
+  for (int i = 0; i < k; ++i) {
+    if (active[i] < 0 || active[i] >= m_ || (i > 0 && active[i] <= active[i - 1])) {
+      return std::nullopt;
+    }
+  }
+  ActiveSetLaw out;
+  out.active.assign(active.begin(), active.end());
+  Eigen::MatrixXd WAA(k, k), DA(k, kStateDim), MA(k, n_);
+  Eigen::VectorXd wA(k);
+  for (int i = 0; i < k; ++i) {
+    for (int l = 0; l < k; ++l) WAA(i, l) = W_(active[i], active[l]);
+    DA.row(i) = D_.row(active[i]);
+    MA.row(i) = M_.row(active[i]);
+    wA(i) = mpqp_.w(active[i]);
+  }
+  Eigen::LLT<Eigen::MatrixXd> llt(WAA);
+  if (k > 0) {
+    if (llt.info() != Eigen::Success) return std::nullopt;
+    const Eigen::MatrixXd L = llt.matrixL();
+    for (int i = 0; i < k; ++i) {
+      if (L(i, i) * L(i, i) <= kSingularTol * WAA(i, i)) return std::nullopt;
+    }
+    out.w_inv = llt.solve(Eigen::MatrixXd::Identity(k, k));
+  } else {
+    out.w_inv.resize(0, 0);
+  }
+  // lambda_A(x) = Lam x + lam0;  u(x) = -M_A' lambda_A(x);  z = R^{-1} u - K x.
+  const Eigen::MatrixXd Lam =
+      k > 0 ? Eigen::MatrixXd(-out.w_inv * DA) : Eigen::MatrixXd(0, kStateDim);
+  const Eigen::VectorXd lam0 = k > 0 ? Eigen::VectorXd(-out.w_inv * wA) : Eigen::VectorXd(0);
+  out.Fz = -r_inv_ * MA.transpose() * Lam - K_;
+  out.fz = -r_inv_ * MA.transpose() * lam0;
+
+  // Cost J = 1/2 z'Hz + x'F'z + x'Yx with z = Fz x + fz.
+  const Eigen::MatrixXd& H = mpqp_.H;
+  const Eigen::MatrixXd& F = mpqp_.F;
+  Eigen::MatrixXd gamma = 0.5 * out.Fz.transpose() * H * out.Fz +
+                          0.5 * (F.transpose() * out.Fz + out.Fz.transpose() * F) + mpqp_.Y;
+  out.gamma = 0.5 * (gamma + gamma.transpose());
+  out.alpha = out.Fz.transpose() * H * out.fz + F.transpose() * out.fz;
+  out.beta = 0.5 * out.fz.dot(H * out.fz);
+
+  // Candidate rows. Slack of row j: mu_j(x) = D_j x + w_j + W_jA lambda_A(x).
+  const int rows = num_candidate_rows();
+  out.rows.resize(rows, kStateDim);
+  out.rhs.resize(rows);
+  out.constant.assign(rows, 0);
+  std::vector<int> pos(m_, -1);
+  for (int i = 0; i < k; ++i) pos[active[i]] = i;
+  Eigen::Matrix<double, 1, kStateDim> a;
+  for (int j = 0; j < m_; ++j) {
+    double b;
+    if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
+      a = -Lam.row(pos[j]);
+      b = lam0(pos[j]);
+    } else {  // mu_j(x) >= 0  <=>  -(D_j + W_jA Lam) x <= w_j + W_jA lam0
+      Eigen::RowVectorXd WjA(k);
+      for (int i = 0; i < k; ++i) WjA(i) = W_(j, active[i]);
+      a = -(D_.row(j) +
+            (k > 0 ? Eigen::RowVectorXd(WjA * Lam) : Eigen::RowVectorXd::Zero(kStateDim)));
+      b = mpqp_.w(j) + (k > 0 ? WjA.dot(lam0) : 0.0);
+    }
+    const double norm = a.norm();
+    if (norm <= zero_tol_) {
+      out.rows.row(j).setZero();
+      out.rhs(j) = b;
+      out.constant[j] = 1;
+    } else {
+      out.rows.row(j) = a / norm;
+      out.rhs(j) = b / norm;
+    }
+  }
+  for (int r = 0; r < static_cast<int>(domain_h_.size()); ++r) {
+    out.rows.row(m_ + r) = domain_H_.row(r);
+    out.rhs(m_ + r) = domain_h_(r);
+  }
+  return out;
+}
+
+Eigen::VectorXd MpqpMaps::dependency(const ActiveSetLaw& law, int j) const {
+  const int k = static_cast<int>(law.active.size());
+  Eigen::VectorXd WAj(k);
+  for (int i = 0; i < k; ++i) WAj(i) = W_(law.active[i], j);
+  return law.w_inv * WAj;
+}
+
+bool MpqpMaps::depends_on(const ActiveSetLaw& law, int j) const {
+  const int k = static_cast<int>(law.active.size());
+  if (k == 0) return W_(j, j) == 0.0;
+  if (k >= n_) return true;
+  Eigen::VectorXd WAj(k);
+  for (int i = 0; i < k; ++i) WAj(i) = W_(law.active[i], j);
+  const double pivot = W_(j, j) - WAj.dot(law.w_inv * WAj);
+  return pivot <= kSingularTol * W_(j, j);
+}
+
+bool MpqpMaps::lex_positive(const ActiveSetLaw& law, int id) const {
+  if (id >= m_) return law.rhs(id) >= 0;  // domain rows are never perturbed
+  const int k = static_cast<int>(law.active.size());
+  // Coefficients of the row's slack on the perturbations eps_l, l in rows.
+  std::vector<std::pair<int, double>> coef;
+  const auto it = std::find(law.active.begin(), law.active.end(), id);
+  if (it != law.active.end()) {
+    const int i = static_cast<int>(it - law.active.begin());
+    for (int l = 0; l < k; ++l) coef.emplace_back(law.active[l], -law.w_inv(i, l));
+  } else {
+    const Eigen::VectorXd a = dependency(law, id);
+    coef.emplace_back(id, 1.0);
+    for (int l = 0; l < k; ++l) coef.emplace_back(law.active[l], -a(l));
+  }
+  std::sort(coef.begin(), coef.end());
+  double scale = 0.0;
+  for (const auto& c : coef) scale = std::max(scale, std::abs(c.second));
+  for (const auto& c : coef) {
+    if (std::abs(c.second) > kLexZeroTol * scale) return c.second > 0;
+  }
+  return true;
+}
+
+}  // namespace flatmpc::index

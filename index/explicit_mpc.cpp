@@ -1,0 +1,163 @@
+#include "flatmpc/index/explicit_mpc.hpp"
+
+#include <algorithm>
+#include <map>
+
+#include "flatmpc/index/qp_solver.hpp"
+
+namespace flatmpc::index {
+
+bool Region::contains(const StateVector& x, double tol) const {
+  for (Eigen::Index i = 0; i < H.rows(); ++i) {
+    if (H.row(i).dot(x) - h(i) > tol) return false;
+  }
+  return true;
+}
+
+Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
+  StoreFileInfo info;
+  auto data = read_store(path, &info);
+  if (!data) return data.error();
+  auto out = from_data(std::move(data).value(), info);
+  if (!out) return make_error(out.error().code, path + ": " + out.error().message);
+  return out;
+}
+
+Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& info) {
+  auto maps = MpqpMaps::create(condense(data.problem));
+  if (!maps) return make_error(ErrorCode::kCorrupt, "store problem: " + maps.error().message);
+  ExplicitMpc mpc(std::move(data.problem), std::move(maps).value());
+  mpc.info_ = info;
+  const int candidate_rows = mpc.maps_.num_candidate_rows();
+  mpc.regions_.reserve(data.regions.size());
+  std::map<std::vector<int>, int> by_active;
+  for (StoredRegion& s : data.regions) {
+    const auto law = mpc.maps_.law(s.active);
+    if (!law) return make_error(ErrorCode::kCorrupt, "a region's active set is linearly dependent");
+    Region r;
+    r.H.resize(static_cast<Eigen::Index>(s.facets.size()), kStateDim);
+    r.h.resize(static_cast<Eigen::Index>(s.facets.size()));
+    for (size_t i = 0; i < s.facets.size(); ++i) {
+      if (s.facets[i] >= candidate_rows || law->constant[s.facets[i]]) {
+        return make_error(ErrorCode::kCorrupt, "a region refers to a half-space it does not have");
+      }
+      r.H.row(static_cast<Eigen::Index>(i)) = law->rows.row(s.facets[i]);
+      r.h(static_cast<Eigen::Index>(i)) = law->rhs(s.facets[i]);
+    }
+    r.Fz = law->Fz;
+    r.fz = law->fz;
+    r.F = law->Fz.topRows<kInputDim>();
+    r.mu = law->fz.head<kInputDim>();
+    r.gamma = law->gamma;
+    r.alpha = law->alpha;
+    r.beta = law->beta;
+    r.lower = s.lower;
+    r.upper = s.upper;
+    r.active = std::move(s.active);
+    r.facets = std::move(s.facets);
+    if (!by_active.emplace(r.active, static_cast<int>(mpc.regions_.size())).second) {
+      return make_error(ErrorCode::kCorrupt, "two regions share an active set");
+    }
+    mpc.regions_.push_back(std::move(r));
+  }
+  // Neighbours by the builder's rule: across a facet of row j lies the region
+  // whose active set differs by j (or by j swapped for a dependent row).
+  const int m = mpc.maps_.num_constraints();
+  for (int id = 0; id < static_cast<int>(mpc.regions_.size()); ++id) {
+    const Region& r = mpc.regions_[id];
+    for (int j : r.facets) {
+      if (j >= m) continue;
+      std::vector<int> other = r.active;
+      const auto it = std::lower_bound(other.begin(), other.end(), j);
+      if (it != other.end() && *it == j) {
+        other.erase(it);
+      } else {
+        other.insert(it, j);
+      }
+      auto add = [&](const std::vector<int>& key) {
+        const auto f = by_active.find(key);
+        if (f == by_active.end()) return;
+        mpc.regions_[id].neighbors.push_back(f->second);
+        mpc.regions_[f->second].neighbors.push_back(id);
+      };
+      add(other);
+      if (other.size() > r.active.size()) {  // swaps, for dependent rows
+        for (int drop : r.active) {
+          std::vector<int> swapped;
+          for (int v : other) {
+            if (v != drop) swapped.push_back(v);
+          }
+          add(swapped);
+        }
+      }
+    }
+  }
+  for (Region& r : mpc.regions_) {
+    std::sort(r.neighbors.begin(), r.neighbors.end());
+    r.neighbors.erase(std::unique(r.neighbors.begin(), r.neighbors.end()), r.neighbors.end());
+  }
+  return mpc;
+}
+
+int ExplicitMpc::locate_linear(const StateVector& x, long long* candidates) const {
+  for (int id = 0; id < static_cast<int>(regions_.size()); ++id) {
+    if (candidates) ++*candidates;
+    if (regions_[id].contains(x)) return id;
+  }
+  return -1;
+}
+
+void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {
+  const Region& r = regions_[id];
+  out->region = id;
+  out->sequence = r.Fz * x + r.fz;
+  out->v = out->sequence.head<kInputDim>();
+  out->u = phi_psi(out->v, psi, problem_.model.g);
+  out->cost = r.cost(x);
+  out->fallback = false;
+}
+
+int ExplicitMpc::least_violated(const StateVector& x) const {
+  int best = -1;
+  double best_v = INFINITY;
+  for (int id = 0; id < static_cast<int>(regions_.size()); ++id) {
+    const double v = regions_[id].violation(x);
+    if (v < best_v) {
+      best_v = v;
+      best = id;
+    }
+  }
+  return best;
+}
+
+void ExplicitMpc::clip_plan_into_sv(Eigen::VectorXd* plan) const {
+  const Polytope& S = problem_.sv.facets;
+  auto solver = DenseQpSolver::create(Eigen::MatrixXd::Identity(kInputDim, kInputDim), S.H);
+  if (!solver) return;
+  for (Eigen::Index k = 0; k + kInputDim <= plan->size(); k += kInputDim) {
+    const Eigen::VectorXd v = plan->segment(k, kInputDim);
+    if (S.max_violation(v) <= 0) continue;
+    if (solver.value().solve(-v, S.h) == QpOutcome::kOptimal) {
+      plan->segment(k, kInputDim) = solver.value().z();
+    }
+  }
+}
+
+EvalStatus ExplicitMpc::evaluate(const StateVector& x, double psi, LookupMode mode,
+                                 Control* out) const {
+  const int id = locate_linear(x);
+  if (id >= 0) {
+    control_in(id, x, psi, out);
+    return EvalStatus::kOk;
+  }
+  if (mode == LookupMode::kStrict || regions_.empty()) return EvalStatus::kOutsideFeasibleSet;
+  const int near = least_violated(x);
+  control_in(near, x, psi, out);
+  clip_plan_into_sv(&out->sequence);
+  out->v = out->sequence.head<kInputDim>();
+  out->u = phi_psi(out->v, psi, problem_.model.g);
+  out->fallback = true;
+  return EvalStatus::kOk;
+}
+
+}  // namespace flatmpc::index

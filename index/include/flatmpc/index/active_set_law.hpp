@@ -1,0 +1,79 @@
+// The affine pieces of the condensed mpQP for a fixed active set A: the plan
+// z(x), the multipliers, the cost J(x), and the candidate half-spaces of the
+// critical region {x : lambda_A(x) >= 0, slack_j(x) >= 0 (j not in A), x in X}.
+//
+// Both the builder (to explore regions) and the store loader (to rebuild each
+// region from its active set and facet ids) call the same code, so a loaded
+// region equals the built one bit for bit.
+//
+// Candidate row ids: id < m is constraint row id of G (its multiplier when id
+// is in A, its slack otherwise); id >= m is row id - m of the domain X.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "flatmpc/index/mpqp.hpp"
+#include "flatmpc/index/status.hpp"
+
+namespace flatmpc::index {
+
+using RowMatrix6 = Eigen::Matrix<double, Eigen::Dynamic, kStateDim, Eigen::RowMajor>;
+
+struct ActiveSetLaw {
+  std::vector<int> active;  // sorted rows of G, linearly independent
+  Eigen::MatrixXd Fz;       // z(x) = Fz x + fz, nz x 6
+  Eigen::VectorXd fz;
+  // J(x) = x' gamma x + alpha' x + beta, the MPC cost on the region.
+  Eigen::Matrix<double, kStateDim, kStateDim> gamma;
+  Eigen::Matrix<double, kStateDim, 1> alpha;
+  double beta = 0.0;
+  // Candidate half-spaces rows.row(id) x <= rhs(id), unit-normalised, or with
+  // constant(id) set when the row does not depend on x (then rows.row(id) is
+  // zero and the row holds iff rhs(id) >= 0).
+  RowMatrix6 rows;
+  Eigen::VectorXd rhs;
+  std::vector<char> constant;
+  // (M_A M_A')^{-1}, k x k: the multipliers' response to right-hand sides.
+  Eigen::MatrixXd w_inv;
+};
+
+class MpqpMaps {
+ public:
+  static Result<MpqpMaps> create(const CondensedMpqp& mpqp);
+
+  int num_constraints() const { return m_; }
+  int num_candidate_rows() const { return m_ + static_cast<int>(domain_h_.size()); }
+  const CondensedMpqp& mpqp() const { return mpqp_; }
+
+  // The law of A (sorted, no duplicates). nullopt when A's rows are linearly
+  // dependent or an id is out of range.
+  std::optional<ActiveSetLaw> law(std::span<const int> active) const;
+
+  // Coefficients a of row j (not in A) on A's rows: M_j = sum_i a_i M_{A_i}
+  // in the least-squares sense; exact when j depends on A.
+  Eigen::VectorXd dependency(const ActiveSetLaw& law, int j) const;
+  // True when row j (not in A) is linearly dependent on A's rows, by the
+  // same pivot test as law().
+  bool depends_on(const ActiveSetLaw& law, int j) const;
+
+  // Sign of a constant row under the lexicographic perturbation
+  // w_l -> w_l + eps^(l+1) of the constraint right-hand sides: true when the
+  // row's slack is lexicographically positive, i.e. the region survives the
+  // perturbation. It decides between active sets that tie in degenerate
+  // problems (LICQ failure, identically weakly active rows), so that the
+  // accepted regions have disjoint interiors.
+  bool lex_positive(const ActiveSetLaw& law, int id) const;
+
+ private:
+  CondensedMpqp mpqp_;
+  int m_ = 0, n_ = 0;
+  Eigen::MatrixXd M_, W_, D_, K_, r_inv_;
+  RowMatrix6 domain_H_;
+  Eigen::VectorXd domain_h_;
+  double zero_tol_ = 0.0;
+};
+
+}  // namespace flatmpc::index

@@ -1,0 +1,75 @@
+// The explicit MPC loaded from a store: every critical region with its
+// half-spaces, laws and cost rebuilt from its active set, the neighbours
+// across its facets, and the evaluation of (x, psi) -> control.
+//
+// Thread-safety: an ExplicitMpc is immutable after load(); all const member
+// functions are safe for concurrent readers.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "flatmpc/index/active_set_law.hpp"
+#include "flatmpc/index/control.hpp"
+#include "flatmpc/index/store.hpp"
+
+namespace flatmpc::index {
+
+struct Region {
+  std::vector<int> active;  // sorted rows of G
+  std::vector<int> facets;  // candidate row ids of the half-spaces below
+  RowMatrix6 H;             // unit rows: the region is {x : H x <= h}
+  Eigen::VectorXd h;
+  Eigen::Matrix<double, kInputDim, kStateDim> F;  // first move v*_0 = F x + mu
+  Eigen::Matrix<double, kInputDim, 1> mu;
+  Eigen::MatrixXd Fz;  // whole plan z* = Fz x + fz
+  Eigen::VectorXd fz;
+  Eigen::Matrix<double, kStateDim, kStateDim> gamma;  // J* = x'gamma x + alpha'x + beta
+  Eigen::Matrix<double, kStateDim, 1> alpha;
+  double beta = 0.0;
+  StateVector lower, upper;    // bounding box
+  std::vector<int> neighbors;  // regions across a facet (sorted, symmetric)
+
+  // max_i (H_i x - h_i): <= kBoundaryTolerance means inside (SPEC section 2).
+  double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
+  bool contains(const StateVector& x, double tol = kBoundaryTolerance) const;
+  double cost(const StateVector& x) const { return x.dot(gamma * x) + alpha.dot(x) + beta; }
+};
+
+class ExplicitMpc {
+ public:
+  static Result<ExplicitMpc> load(const std::string& path);
+  static Result<ExplicitMpc> from_data(StoreData data, const StoreFileInfo& info = {});
+
+  const Problem& problem() const { return problem_; }
+  const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
+  const std::vector<Region>& regions() const { return regions_; }
+  const StoreFileInfo& file_info() const { return info_; }
+
+  // The paper's sequential search: the first region containing x (boundary
+  // tolerance), testing rows in order and leaving a region at its first
+  // violated row. -1 when none. candidates (optional) counts regions tested.
+  int locate_linear(const StateVector& x, long long* candidates = nullptr) const;
+
+  // The control of region id at x. Precondition: 0 <= id < regions().size().
+  void control_in(int id, const StateVector& x, double psi, Control* out) const;
+
+  // Locates x (linear search) and answers; in nearest mode a state outside
+  // every region gets the law of the least-violated region, its plan clipped
+  // into S_v, and fallback = true.
+  EvalStatus evaluate(const StateVector& x, double psi, LookupMode mode, Control* out) const;
+
+  // The region whose half-spaces x violates least (the nearest in that sense).
+  int least_violated(const StateVector& x) const;
+  // Projects each move of the plan onto S_v.
+  void clip_plan_into_sv(Eigen::VectorXd* plan) const;
+
+ private:
+  ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
+  Problem problem_;
+  MpqpMaps maps_;
+  std::vector<Region> regions_;
+  StoreFileInfo info_;
+};
+
+}  // namespace flatmpc::index

@@ -1,0 +1,344 @@
+#include "flatmpc/partition/explorer.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <thread>
+#include <unordered_set>
+
+#include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/partition/lp.hpp"
+
+namespace flatmpc::partition {
+namespace {
+
+constexpr double kRadiusCap = 1e3;        // bounds the Chebyshev LP; regions are far smaller
+constexpr double kDependencyZero = 1e-9;  // relative size of a zero dependency coefficient
+
+struct ActiveSetHash {
+  size_t operator()(const std::vector<int>& a) const {
+    size_t h = 1469598103934665603ull;
+    for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
+    return h;
+  }
+};
+
+std::vector<int> with(const std::vector<int>& a, int add, int drop) {
+  std::vector<int> out;
+  out.reserve(a.size() + 1);
+  for (int v : a) {
+    if (v != drop) out.push_back(v);
+  }
+  if (add >= 0) out.insert(std::upper_bound(out.begin(), out.end(), add), add);
+  return out;
+}
+
+// The active sets one move across row id away: drop it when active, add it
+// when independent, else swap it for each row it depends on.
+void add_moves(const index::MpqpMaps& maps, const index::ActiveSetLaw& law,
+               const std::vector<int>& active, int id, std::vector<std::vector<int>>* out) {
+  if (std::binary_search(active.begin(), active.end(), id)) {
+    out->push_back(with(active, -1, id));
+  } else if (!maps.depends_on(law, id)) {
+    out->push_back(with(active, id, -1));
+  } else {
+    const Eigen::VectorXd a = maps.dependency(law, id);
+    const double scale = a.size() ? a.cwiseAbs().maxCoeff() : 0.0;
+    for (Eigen::Index l = 0; l < a.size(); ++l) {
+      if (std::abs(a(l)) > kDependencyZero * scale) out->push_back(with(active, id, active[l]));
+    }
+  }
+}
+
+// The bounding box of the parameter domain (a box in every configuration).
+void domain_bounds(const index::Polytope& X, Eigen::VectorXd* lo, Eigen::VectorXd* hi) {
+  lo->setConstant(index::kStateDim, -INFINITY);
+  hi->setConstant(index::kStateDim, INFINITY);
+  for (int r = 0; r < X.rows(); ++r) {
+    for (int d = 0; d < index::kStateDim; ++d) {
+      if (X.H(r, d) > 0) (*hi)(d) = std::min((*hi)(d), X.h(r) / X.H(r, d));
+      if (X.H(r, d) < 0) (*lo)(d) = std::max((*lo)(d), X.h(r) / X.H(r, d));
+    }
+  }
+}
+
+struct Evaluation {
+  std::optional<BuiltRegion> region;
+  std::vector<std::vector<int>> candidates;
+  long long lps = 0;
+  bool lp_failed = false;   // the candidate was dropped because an LP failed
+  long long undecided = 0;  // LPs answered conservatively (row kept, box widened)
+};
+
+// Clarkson's redundancy removal: marks the rows of {A x <= b} that are
+// facets, given a strictly interior point. Each row is tested by an LP over
+// the facets known so far; when the row moves that LP's optimum outside, a
+// ray from the interior point to the optimum hits a new facet first.
+void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
+                 const Eigen::VectorXd& interior, double tol, std::vector<char>* facet,
+                 long long* lps, long long* undecided) {
+  const int r = static_cast<int>(A.rows());
+  std::vector<int> known;
+  const Eigen::VectorXd slack = b - A * interior;
+  auto first_hit = [&](const Eigen::VectorXd& dir) {
+    int best = -1;
+    double best_t = INFINITY;
+    for (int j = 0; j < r; ++j) {
+      const double rate = A.row(j).dot(dir);
+      if (rate <= 0) continue;
+      const double t = slack(j) / rate;
+      if (t < best_t) {
+        best_t = t;
+        best = j;
+      }
+    }
+    return best;
+  };
+  auto add = [&](int j) {
+    if (j >= 0 && !(*facet)[j]) {
+      (*facet)[j] = 1;
+      known.push_back(j);
+    }
+  };
+  // Rays along the axes find most facets for the price of a product each.
+  for (int d = 0; d < A.cols(); ++d) {
+    Eigen::VectorXd dir = Eigen::VectorXd::Zero(A.cols());
+    dir(d) = 1.0;
+    add(first_hit(dir));
+    dir(d) = -1.0;
+    add(first_hit(dir));
+  }
+  for (int i = 0; i < r; ++i) {
+    while (!(*facet)[i]) {
+      const int k = static_cast<int>(known.size());
+      Eigen::MatrixXd As(k + 1, A.cols());
+      Eigen::VectorXd bs(k + 1);
+      for (int l = 0; l < k; ++l) {
+        As.row(l) = A.row(known[l]);
+        bs(l) = b(known[l]);
+      }
+      As.row(k) = A.row(i);
+      bs(k) = b(i) + 1.0;
+      auto lp = LpSolver::create(As);
+      ++*lps;
+      if (!lp || lp.value().minimize(-A.row(i).transpose(), bs, interior) != LpOutcome::kOptimal) {
+        // Undecided: keeping the row is safe (the region is the same; only
+        // its list of half-spaces is longer than needed).
+        add(i);
+        ++*undecided;
+        break;
+      }
+      if (-lp.value().value() <= b(i) + tol) break;  // redundant
+      const int hit = first_hit(lp.value().y() - interior);
+      if (hit < 0 || (*facet)[hit]) {
+        add(i);  // round-off: the ray found nothing new, so i itself bounds
+      } else {
+        add(hit);
+      }
+    }
+  }
+}
+
+Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
+                    const ExplorerOptions& opt) {
+  Evaluation ev;
+  const auto law = maps.law(active);
+  if (!law) return ev;
+  const int total = maps.num_candidate_rows();
+  std::vector<int> ids;
+  ids.reserve(total);
+  for (int id = 0; id < total; ++id) {
+    if (law->constant[id]) {
+      if (law->rhs(id) < -opt.constant_tol) return ev;  // empty
+      if (law->rhs(id) <= opt.constant_tol && !maps.lex_positive(*law, id)) {
+        // A tie lost to the lexicographic rule: the region belongs to the
+        // active set that differs by this row, so try that one instead.
+        add_moves(maps, *law, active, id, &ev.candidates);
+        return ev;
+      }
+      continue;
+    }
+    ids.push_back(id);
+  }
+  const int r = static_cast<int>(ids.size());
+  Eigen::MatrixXd A(r, index::kStateDim);
+  Eigen::VectorXd b(r);
+  for (int i = 0; i < r; ++i) {
+    A.row(i) = law->rows.row(ids[i]);
+    b(i) = law->rhs(ids[i]);
+  }
+  const ChebyshevBall ball =
+      chebyshev_ball(A, b, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
+  ++ev.lps;
+  if (!ball.ok) {
+    ev.lp_failed = true;
+    return ev;
+  }
+  if (ball.radius < opt.min_radius) return ev;
+
+  BuiltRegion reg;
+  reg.active = active;
+  reg.center = ball.center;
+  reg.radius = ball.radius;
+  std::vector<char> alive(r, 0);
+  mark_facets(A, b, ball.center, opt.redundancy_tol, &alive, &ev.lps, &ev.undecided);
+  std::vector<int> facet_rows;
+  for (int i = 0; i < r; ++i) {
+    if (alive[i]) facet_rows.push_back(i);
+  }
+  const int nf = static_cast<int>(facet_rows.size());
+  Eigen::MatrixXd Af(nf, index::kStateDim);
+  Eigen::VectorXd bf(nf);
+  for (int i = 0; i < nf; ++i) {
+    Af.row(i) = A.row(facet_rows[i]);
+    bf(i) = b(facet_rows[i]);
+  }
+  auto lp = LpSolver::create(Af);
+  if (!lp) return ev;
+  Eigen::VectorXd opt_lo, opt_hi;
+  domain_bounds(maps.mpqp().domain, &opt_lo, &opt_hi);
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(index::kStateDim);
+  for (int d = 0; d < index::kStateDim; ++d) {
+    for (const double sign : {1.0, -1.0}) {
+      c.setZero();
+      c(d) = sign;
+      ++ev.lps;
+      const bool solved = lp.value().minimize(c, bf, ball.center) == LpOutcome::kOptimal;
+      ev.undecided += !solved;
+      // Without an answer the parameter box's bound is a safe outer bound.
+      (sign > 0 ? reg.lower : reg.upper)(d) =
+          solved ? lp.value().y()(d) : (sign > 0 ? opt_lo(d) : opt_hi(d));
+    }
+  }
+  const int m = maps.num_constraints();
+  for (int i = 0; i < r; ++i) {
+    if (!alive[i]) continue;
+    const int id = ids[i];
+    reg.facets.push_back(id);
+    if (id >= m) continue;  // the parameter box: no neighbour
+    add_moves(maps, *law, active, id, &ev.candidates);
+  }
+  ev.region = std::move(reg);
+  return ev;
+}
+
+}  // namespace
+
+index::Status ExplorerOptions::is_valid() const {
+  using index::ErrorCode;
+  if (threads < 0) return index::make_error(ErrorCode::kInvalidArgument, "threads must be >= 0");
+  if (!(min_radius > 0))
+    return index::make_error(ErrorCode::kInvalidArgument, "min_radius must be > 0");
+  if (!(redundancy_tol >= 0))
+    return index::make_error(ErrorCode::kInvalidArgument, "redundancy_tol must be >= 0");
+  if (!(constant_tol >= 0))
+    return index::make_error(ErrorCode::kInvalidArgument, "constant_tol must be >= 0");
+  if (random_seeds < 0)
+    return index::make_error(ErrorCode::kInvalidArgument, "random_seeds must be >= 0");
+  if (max_regions < 1)
+    return index::make_error(ErrorCode::kInvalidArgument, "max_regions must be >= 1");
+  return index::Ok{};
+}
+
+std::optional<BuiltRegion> build_region(const index::MpqpMaps& maps, const std::vector<int>& active,
+                                        const ExplorerOptions& options, long long* lps) {
+  Evaluation ev = evaluate(maps, active, options);
+  if (lps) *lps += ev.lps;
+  return std::move(ev.region);
+}
+
+index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const ExplorerOptions& options) {
+  if (auto s = options.is_valid(); !s) return s.error();
+  const auto t0 = std::chrono::steady_clock::now();
+  const index::CondensedMpqp& q = maps.mpqp();
+  auto solver = index::DenseQpSolver::create(q.H, q.G);
+  if (!solver) return solver.error();
+  const int threads = options.threads > 0
+                          ? options.threads
+                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+
+  std::unordered_set<std::vector<int>, ActiveSetHash> visited;
+  std::vector<std::vector<int>> frontier;
+  ExploreResult result;
+
+  // Seeds: the optimal working set at the centre of the domain, then at
+  // random states of the domain (fixed seed) once the walk runs dry.
+  const ChebyshevBall dom =
+      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
+  std::mt19937_64 rng(options.seed);
+  Eigen::VectorXd lo, hi;
+  domain_bounds(q.domain, &lo, &hi);
+  auto seed_at = [&](const Eigen::VectorXd& x) {
+    const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
+    if (solver.value().solve(f, b) != index::QpOutcome::kOptimal) return false;
+    std::vector<int> a = solver.value().active_set();
+    if (!visited.insert(a).second) return false;
+    frontier.push_back(std::move(a));
+    return true;
+  };
+  if (dom.ok) seed_at(dom.center);
+  int seeds_left = options.random_seeds;
+
+  long long lps = 0;
+  while (true) {
+    if (frontier.empty()) {
+      while (frontier.empty() && seeds_left > 0) {
+        --seeds_left;
+        Eigen::VectorXd x(index::kStateDim);
+        for (int d = 0; d < index::kStateDim; ++d) {
+          x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+        }
+        if (q.domain.max_violation(x) <= 0 && seed_at(x)) ++result.stats.seeds_used;
+      }
+      if (frontier.empty()) break;
+    }
+    std::vector<Evaluation> evals(frontier.size());
+    std::atomic<size_t> next{0};
+    auto worker = [&] {
+      for (size_t i; (i = next.fetch_add(1)) < frontier.size();) {
+        evals[i] = evaluate(maps, frontier[i], options);
+      }
+    };
+    const int n_threads = static_cast<int>(std::min<size_t>(threads, frontier.size()));
+    std::vector<std::thread> pool;
+    for (int t = 1; t < n_threads; ++t) pool.emplace_back(worker);
+    worker();
+    for (auto& th : pool) th.join();
+
+    result.stats.candidates += static_cast<long long>(frontier.size());
+    std::vector<std::vector<int>> upcoming;
+    for (Evaluation& ev : evals) {
+      lps += ev.lps;
+      result.stats.lp_failures += ev.lp_failed;
+      result.stats.undecided_lps += ev.undecided;
+      if (ev.region) result.regions.push_back(std::move(*ev.region));
+      for (auto& c : ev.candidates) {
+        if (visited.insert(c).second) upcoming.push_back(std::move(c));
+      }
+    }
+    frontier = std::move(upcoming);
+    if (static_cast<long long>(result.regions.size()) > options.max_regions) {
+      return index::make_error(index::ErrorCode::kUnsupported,
+                               "more than " + std::to_string(options.max_regions) +
+                                   " regions; raise max_regions or simplify the problem");
+    }
+    if (options.progress) {
+      ExploreProgress p;
+      p.regions = static_cast<long long>(result.regions.size());
+      p.candidates = result.stats.candidates;
+      p.open = static_cast<long long>(frontier.size());
+      p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      options.progress(p);
+    }
+  }
+  std::sort(result.regions.begin(), result.regions.end(),
+            [](const BuiltRegion& a, const BuiltRegion& b) { return a.active < b.active; });
+  result.stats.lps = lps;
+  result.stats.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return result;
+}
+
+}  // namespace flatmpc::partition

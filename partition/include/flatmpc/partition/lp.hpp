@@ -1,0 +1,70 @@
+// Small dense linear programs for the builder, solved by the proximal-point
+// method on the project's dual active-set QP solver:
+//   y+ = argmin c'y + rho/2 |y - y_k|^2  s.t.  A y <= b,
+// which is finite for LPs: it stops when a step no longer moves. One LpSolver
+// keeps its matrix A and solves for many (c, b), warm-starting each QP.
+//
+// Preconditions: the feasible set is bounded (the builder always includes the
+// parameter box). A solve the proximal method cannot finish (degenerate
+// vertices) is retried with tie-breaking relaxations, then handed to GLPK.
+// Not thread-safe; one per thread.
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "flatmpc/index/qp_solver.hpp"
+
+namespace flatmpc::partition {
+
+struct LpOptions {
+  double rho = 1e-4;            // proximal weight (relative to |c| = 1)
+  int max_outer = 60;           // proximal steps
+  double singular_tol = 1e-11;  // the QP solver's dependency test (see QpOptions)
+  // When the active-set method fails on a degenerate vertex, the solve is
+  // retried with every right-hand side relaxed by a distinct amount of at
+  // most this (absolute), which breaks the ties; answers move by as much.
+  double tie_break = 2e-9;
+  double step_tol = 1e-9;  // relative step (inf-norm) that ends the solve on a fixed face
+};
+
+enum class LpOutcome { kOptimal, kInfeasible, kFailed };
+
+class LpSolver {
+ public:
+  // Fails when A has non-finite entries.
+  static index::Result<LpSolver> create(const Eigen::MatrixXd& A, const LpOptions& options = {});
+
+  // min c'y s.t. A y <= b, starting from y0 (any point; the solve moves from it).
+  LpOutcome minimize(const Eigen::VectorXd& c, const Eigen::VectorXd& b, const Eigen::VectorXd& y0);
+
+  const Eigen::VectorXd& y() const { return y_; }
+  double value() const { return value_; }
+  int qp_solves() const { return qp_solves_; }
+  // Solves handed to GLPK after the proximal method failed twice.
+  int fallbacks() const { return fallbacks_; }
+
+ private:
+  LpSolver(index::DenseQpSolver s, LpOptions o) : qp_(std::move(s)), options_(o) {}
+  LpOutcome proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b, const Eigen::VectorXd& y0);
+  index::DenseQpSolver qp_;
+  LpOptions options_;
+  Eigen::MatrixXd A_;
+  int fallbacks_ = 0;
+  Eigen::VectorXd y_, f_;
+  std::vector<int> warm_;
+  double value_ = 0.0;
+  int qp_solves_ = 0;
+};
+
+// The largest ball {|y - center| <= radius} inside {A y <= b} (rows of A unit
+// norm). radius < 0 means the set is empty; a tiny radius means it is thin.
+struct ChebyshevBall {
+  Eigen::VectorXd center;
+  double radius = -1.0;
+  bool ok = false;  // false when the LP failed
+};
+ChebyshevBall chebyshev_ball(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
+                             const Eigen::VectorXd& hint, double radius_cap);
+
+}  // namespace flatmpc::partition

@@ -1,0 +1,223 @@
+#include "flatmpc/partition/validator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <optional>
+#include <random>
+#include <sstream>
+
+#include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/partition/lp.hpp"
+
+namespace flatmpc::partition {
+namespace {
+
+std::string describe(const index::StateVector& x) {
+  std::ostringstream s;
+  s.precision(17);
+  s << "x = [" << x(0);
+  for (int i = 1; i < index::kStateDim; ++i) s << ", " << x(i);
+  s << "]";
+  return s.str();
+}
+
+struct Sampler {
+  index::StateVector lo, hi;
+  std::mt19937_64 rng;
+  index::StateVector uniform() {
+    index::StateVector x;
+    for (int d = 0; d < index::kStateDim; ++d) {
+      x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+    }
+    return x;
+  }
+};
+
+Sampler make_sampler(const index::Problem& p, unsigned long long seed) {
+  Sampler s{index::StateVector::Constant(-1.0), index::StateVector::Constant(1.0),
+            std::mt19937_64(seed)};
+  const index::Polytope& X = p.mpc.X;
+  for (int r = 0; r < X.rows(); ++r) {
+    for (int c = 0; c < index::kStateDim; ++c) {
+      if (X.H(r, c) > 0) s.hi(c) = X.h(r) / X.H(r, c);
+      if (X.H(r, c) < 0) s.lo(c) = X.h(r) / X.H(r, c);
+    }
+  }
+  return s;
+}
+
+// True when x stays feasible with every constraint tightened by margin (in
+// units of the row's norm over (z, x)): feasible with room to spare, so a
+// missing region there is a real hole, not a question of tolerance at the
+// boundary of the feasible set.
+class RobustFeasibility {
+ public:
+  explicit RobustFeasibility(const index::CondensedMpqp& q, double margin) : q_(q) {
+    auto s = index::DenseQpSolver::create(q.H, q.G);
+    if (s) solver_.emplace(std::move(s).value());
+    shrink_.resize(q.num_constraints());
+    for (int i = 0; i < q.num_constraints(); ++i) {
+      shrink_(i) = margin * std::sqrt(q.G.row(i).squaredNorm() + q.S.row(i).squaredNorm());
+    }
+  }
+  bool operator()(const index::StateVector& x) {
+    if (!solver_) return true;
+    const Eigen::VectorXd f = q_.F * x, b = q_.w + q_.S * x - shrink_;
+    return solver_->solve(f, b) == index::QpOutcome::kOptimal;
+  }
+
+ private:
+  const index::CondensedMpqp& q_;
+  std::optional<index::DenseQpSolver> solver_;
+  Eigen::VectorXd shrink_;
+};
+
+// Margin below which a feasible state may lie outside every region (SPEC
+// section 2's boundary tolerance, with room for the QP's own tolerances).
+constexpr double kBoundaryMargin = 1e-6;
+
+}  // namespace
+
+VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOptions& options) {
+  VerifyReport rep;
+  auto online = index::OnlineMpc::create(mpc.problem());
+  if (!online) {
+    rep.mismatches = 1;
+    rep.first_failure = online.error().message;
+    return rep;
+  }
+  Sampler sampler = make_sampler(mpc.problem(), options.seed);
+  RobustFeasibility robust(mpc.mpqp(), kBoundaryMargin);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  index::Control qp, ex;
+  auto feasible = [&](const index::StateVector& x) {
+    return online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp) ==
+           index::EvalStatus::kOk;
+  };
+  const long long report_every = std::max<long long>(1, options.samples / 100);
+  for (long long s = 0; s < options.samples; ++s) {
+    index::StateVector x = sampler.uniform();
+    if (unit(sampler.rng) < options.boundary_share) {
+      // Bisect between a feasible and an infeasible state to land within
+      // 1e-5 of the boundary of the feasible set, on either side.
+      index::StateVector in = index::StateVector::Zero(), out = x;
+      if (feasible(out)) {
+        const index::StateVector dir = sampler.uniform().normalized();
+        out = x + 4.0 * dir;
+      }
+      if (!feasible(out) && feasible(in)) {
+        for (int it = 0; it < 60 && (out - in).norm() > 1e-5; ++it) {
+          const index::StateVector mid = 0.5 * (in + out);
+          (feasible(mid) ? in : out) = mid;
+        }
+        x = unit(sampler.rng) < 0.5 ? in : out;
+        ++rep.near_boundary;
+      }
+    }
+    ++rep.samples;
+    const index::EvalStatus qs = online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp);
+    const int id = mpc.locate_linear(x);
+    if (qs == index::EvalStatus::kFailed) {
+      ++rep.mismatches;
+      if (rep.first_failure.empty()) rep.first_failure = "online QP failed at " + describe(x);
+      continue;
+    }
+    if (qs == index::EvalStatus::kOk) {
+      ++rep.feasible;
+      if (id < 0) {
+        if (!robust(x)) {
+          ++rep.boundary_tolerated;  // feasible by less than the margin
+          continue;
+        }
+        ++rep.mismatches;
+        if (rep.first_failure.empty()) {
+          rep.first_failure = "feasible state in no region: " + describe(x);
+        }
+        continue;
+      }
+      mpc.control_in(id, x, 0.0, &ex);
+      const double err = (ex.sequence - qp.sequence).cwiseAbs().maxCoeff();
+      rep.worst_law_error = std::max(rep.worst_law_error, err);
+      if (err > options.law_tol) {
+        ++rep.mismatches;
+        if (rep.first_failure.empty()) {
+          std::ostringstream s;
+          s << "law differs from the QP by " << err << " in region " << id << " at " << describe(x);
+          rep.first_failure = s.str();
+        }
+      }
+    } else {
+      ++rep.infeasible;
+      // Inside only within the boundary tolerance is allowed (SPEC section 2).
+      if (id >= 0 && mpc.regions()[id].violation(x) <= 0.0) {
+        ++rep.mismatches;
+        if (rep.first_failure.empty()) {
+          rep.first_failure =
+              "infeasible state strictly inside region " + std::to_string(id) + ": " + describe(x);
+        }
+      }
+    }
+    if (options.progress && (s + 1) % report_every == 0) options.progress(s + 1, options.samples);
+  }
+  return rep;
+}
+
+InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long samples,
+                                 unsigned long long seed) {
+  InvariantReport rep;
+  const auto& regions = mpc.regions();
+  rep.regions = static_cast<long long>(regions.size());
+  rep.min_radius = INFINITY;
+  auto online = index::OnlineMpc::create(mpc.problem());
+  index::Control qp, ex;
+  for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
+    const index::Region& r = regions[id];
+    const ChebyshevBall ball = chebyshev_ball(r.H, r.h, (r.lower + r.upper) / 2, 1e3);
+    if (!ball.ok || ball.radius <= 0) {
+      if (rep.first_failure.empty())
+        rep.first_failure = "region " + std::to_string(id) + " is empty";
+    }
+    rep.min_radius = std::min(rep.min_radius, ball.ok ? ball.radius : -1.0);
+    for (int nb : r.neighbors) {
+      const auto& back = regions[nb].neighbors;
+      if (!std::binary_search(back.begin(), back.end(), id)) ++rep.asymmetric_neighbors;
+    }
+    if (ball.ok && online) {
+      const index::StateVector c = ball.center;
+      if (online.value().evaluate(c, 0.0, index::LookupMode::kStrict, &qp) !=
+          index::EvalStatus::kOk) {
+        ++rep.law_mismatches;
+      } else {
+        mpc.control_in(id, c, 0.0, &ex);
+        if ((ex.sequence - qp.sequence).cwiseAbs().maxCoeff() > 1e-6) ++rep.law_mismatches;
+      }
+      if (rep.law_mismatches == 1 && rep.first_failure.empty()) {
+        rep.first_failure =
+            "region " + std::to_string(id) + "'s law differs from the QP at its centre";
+      }
+    }
+  }
+  Sampler sampler = make_sampler(mpc.problem(), seed);
+  for (long long s = 0; s < samples; ++s) {
+    const index::StateVector x = sampler.uniform();
+    int strictly = 0, loosely = 0;
+    for (const index::Region& r : regions) {
+      const double v = r.violation(x);
+      strictly += v < -index::kBoundaryTolerance;
+      loosely += v <= index::kBoundaryTolerance;
+    }
+    if (strictly > 1) {
+      ++rep.overlaps;
+      if (rep.first_failure.empty()) rep.first_failure = "two regions overlap at " + describe(x);
+    }
+    if (online && loosely == 0 &&
+        online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp) ==
+            index::EvalStatus::kOk) {
+      ++rep.uncovered;
+      if (rep.first_failure.empty()) rep.first_failure = "feasible state uncovered: " + describe(x);
+    }
+  }
+  return rep;
+}
+
+}  // namespace flatmpc::partition
