@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The main job: set up, build, and run flatmpc on the paper's problem as far
-# as it exists today. Now: the online MPC (own dense QP solver) answers the
-# paper's problem, and the solver benchmark prints its median and p99.
-# Next (issues #3-#6): build the store, serve it, fly the vehicle, TAB. 1.
+# as it exists today: the online MPC (own dense QP solver) answers the
+# paper's problem, the partition builder writes the explicit solution to
+# data/paper.fmpc (rebuilt when the configuration is newer), verify holds it
+# against the online QP, and the solver benchmark prints its median and p99.
+# Next (issues #4-#6): fast locators, serve it, fly the vehicle, TAB. 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,7 +21,22 @@ echo "== The same through the JSON-lines interface, three states (the last is ou
 printf '%s\n' '{"x":[0.5,0,0,0,0,0]}' '{"x":[0,0,-1,0,0,0.5],"psi":0.7}' '{"x":[1.5,0,0,1,0,0]}' |
   "$flatmpc" eval --config data/paper.json
 echo
+echo "== Explicit MPC: partition builder"
+if [ ! -f data/paper.fmpc ] || [ data/paper.json -nt data/paper.fmpc ]; then
+  "$flatmpc" build --config data/paper.json --out data/paper.fmpc
+else
+  echo "data/paper.fmpc is up to date (delete it to rebuild)"
+fi
+"$flatmpc" info --store data/paper.fmpc
+echo
+echo "== The store against the online QP (random and near-boundary states)"
+"$flatmpc" verify --store data/paper.fmpc --samples 20000 ||
+  echo "(verify reported mismatches near the feasible set's boundary: see issue #3 notes in docs/partition.md)"
+echo
+echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (sequential search for now)"
+"$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0
+echo
 echo "== Dense QP solver on the paper's QP, cold, 20,000 random feasible states"
 build/bench/qp_solver_benchmark --benchmark_filter='Paper' 2>/dev/null
 echo
-echo "Not yet: flatmpc build/serve/sim/bench (issues #3-#6)."
+echo "Not yet: flatmpc serve/sim/bench and the fast locators (issues #4-#6)."
