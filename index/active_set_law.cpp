@@ -1,6 +1,7 @@
 #include "flatmpc/index/active_set_law.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
 
@@ -15,6 +16,8 @@ constexpr double kSingularTol = 1e-11;
 // A row whose x-coefficients are below this (relative to the problem's
 // scale) is constant.
 constexpr double kConstantRowTol = 1e-10;
+// Relative residual below which a row is in the span of the active rows.
+constexpr double kStructuralTol = 1e-12;
 // Perturbation coefficients below this are zero in the lexicographic test.
 constexpr double kLexZeroTol = 1e-9;
 
@@ -32,6 +35,10 @@ Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
   maps.W_ = maps.M_ * maps.M_.transpose();
   maps.D_ = q.S + maps.M_ * maps.r_inv_.transpose() * q.F;
   maps.K_ = maps.r_inv_ * maps.r_inv_.transpose() * q.F;
+  maps.ext_all_.resize(maps.n_ + kStateDim, maps.m_);
+  maps.ext_all_.topRows(maps.n_) = q.G.transpose();
+  maps.ext_all_.bottomRows(kStateDim) = q.S.transpose();
+  maps.ext_norm_ = maps.ext_all_.colwise().norm().transpose();
   maps.domain_H_ = q.domain.H;
   maps.domain_h_ = q.domain.h;
   double scale = 1.0;
@@ -93,8 +100,33 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
   std::vector<int> pos(m_, -1);
   for (int i = 0; i < k; ++i) pos[active[i]] = i;
   Eigen::Matrix<double, 1, kStateDim> a;
+  // Rows whose (G_j, S_j) lie in the span of the active rows' (G_A, S_A)
+  // have a slack that does not depend on x: w_j - a'w_A, computed from the
+  // problem data directly. Deciding this structurally, rather than from the
+  // x-coefficients below, avoids the round-off that (M_A M_A')^{-1} adds
+  // when the active rows are nearly dependent (e.g. four facets of S_v
+  // meeting at a vertex).
+  Eigen::MatrixXd ext(n_ + kStateDim, k);
+  for (int i = 0; i < k; ++i) {
+    ext.col(i) << mpqp_.G.row(active[i]).transpose(), mpqp_.S.row(active[i]).transpose();
+  }
+  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(ext);
+  Eigen::MatrixXd residual;  // (I - QQ') [G S]', one column per row
+  if (k > 0) {
+    const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(n_ + kStateDim, k);
+    residual = ext_all_ - Q * (Q.transpose() * ext_all_);
+  }
   for (int j = 0; j < m_; ++j) {
     double b;
+    if (pos[j] < 0 && k > 0 && residual.col(j).norm() <= kStructuralTol * ext_norm_(j)) {
+      const Eigen::VectorXd coef = qr.solve(Eigen::VectorXd(ext_all_.col(j)));
+      Eigen::VectorXd wa(k);
+      for (int i = 0; i < k; ++i) wa(i) = mpqp_.w(active[i]);
+      out.rows.row(j).setZero();
+      out.rhs(j) = mpqp_.w(j) - coef.dot(wa);
+      out.constant[j] = 1;
+      continue;
+    }
     if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
       a = -Lam.row(pos[j]);
       b = lam0(pos[j]);

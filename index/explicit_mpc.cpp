@@ -99,12 +99,31 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
   return mpc;
 }
 
+double Region::violation_upto(const StateVector& x, double tol) const {
+  double worst = -INFINITY;
+  for (Eigen::Index i = 0; i < H.rows(); ++i) {
+    worst = std::max(worst, H.row(i).dot(x) - h(i));
+    if (worst > tol) return worst;
+  }
+  return worst;
+}
+
 int ExplicitMpc::locate_linear(const StateVector& x, long long* candidates) const {
+  // A region that holds x exactly ends the search; one that holds it only
+  // within the boundary tolerance is kept in case an exact one follows (laws
+  // can be steep across a facet, so the exact one is the better answer).
+  int best = -1;
+  double best_violation = INFINITY;
   for (int id = 0; id < static_cast<int>(regions_.size()); ++id) {
     if (candidates) ++*candidates;
-    if (regions_[id].contains(x)) return id;
+    const double v = regions_[id].violation_upto(x, kBoundaryTolerance);
+    if (v <= 0.0) return id;
+    if (v <= kBoundaryTolerance && v < best_violation) {
+      best_violation = v;
+      best = id;
+    }
   }
-  return -1;
+  return best;
 }
 
 void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {

@@ -71,6 +71,8 @@ class MpqpMaps {
   CondensedMpqp mpqp_;
   int m_ = 0, n_ = 0;
   Eigen::MatrixXd M_, W_, D_, K_, r_inv_;
+  Eigen::MatrixXd ext_all_;  // [G S]', one column per constraint row
+  Eigen::VectorXd ext_norm_;
   RowMatrix6 domain_H_;
   Eigen::VectorXd domain_h_;
   double zero_tol_ = 0.0;

@@ -33,6 +33,8 @@ struct Region {
   // max_i (H_i x - h_i): <= kBoundaryTolerance means inside (SPEC section 2).
   double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
   bool contains(const StateVector& x, double tol = kBoundaryTolerance) const;
+  // violation(x), or any value above tol as soon as one row exceeds it.
+  double violation_upto(const StateVector& x, double tol) const;
   double cost(const StateVector& x) const { return x.dot(gamma * x) + alpha.dot(x) + beta; }
 };
 
@@ -46,9 +48,11 @@ class ExplicitMpc {
   const std::vector<Region>& regions() const { return regions_; }
   const StoreFileInfo& file_info() const { return info_; }
 
-  // The paper's sequential search: the first region containing x (boundary
-  // tolerance), testing rows in order and leaving a region at its first
-  // violated row. -1 when none. candidates (optional) counts regions tested.
+  // The paper's sequential search: the first region containing x, testing
+  // rows in order and leaving a region at its first row violated by more than
+  // the boundary tolerance. A region holding x only within the tolerance
+  // counts when no region holds it exactly (the least violated one wins).
+  // -1 when none. candidates (optional) counts regions tested.
   int locate_linear(const StateVector& x, long long* candidates = nullptr) const;
 
   // The control of region id at x. Precondition: 0 <= id < regions().size().
