@@ -40,10 +40,11 @@ int run_build(const BuildArgs& a) {
   const auto& b = built.value();
   std::printf(
       "built %s from %s: %zu critical regions in %.2f s (%d threads; %lld active sets tested, "
-      "%lld LPs); %.1f facets per region, smallest Chebyshev radius %.2e; store %llu bytes "
+      "%lld LPs); %.1f facets per region, smallest Chebyshev radius %.2e (%lld below 1e-6, "
+      "%lld below 1e-4); store %llu bytes "
       "(%.1f bytes per region), checksum %016llx\n",
       a.out.c_str(), a.config.c_str(), b.data.regions.size(), seconds, threads, b.stats.candidates,
-      b.stats.lps, b.mean_facets, b.min_radius,
+      b.stats.lps, b.mean_facets, b.min_radius, b.thinner_than_1e6, b.thinner_than_1e4,
       static_cast<unsigned long long>(written.value().bytes),
       b.data.regions.empty() ? 0.0 : double(written.value().bytes) / b.data.regions.size(),
       static_cast<unsigned long long>(written.value().checksum));

@@ -1,3 +1,4 @@
+#include <chrono>
 #include <cstdio>
 #include <iostream>
 
@@ -9,8 +10,11 @@
 namespace flatmpc::app {
 
 int run_info(const InfoArgs& a) {
+  const auto t0 = std::chrono::steady_clock::now();
   auto mpc = index::ExplicitMpc::load(a.store);
   if (!mpc) return fail("info", mpc.error().message);
+  const double load_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const index::ExplicitMpc& m = mpc.value();
   if (a.json) {
     std::cout << api::store_to_json(m).dump() << '\n';
@@ -35,6 +39,7 @@ int run_info(const InfoArgs& a) {
               static_cast<int>(p.sv.vertices.rows()), p.sv.facets.rows());
   std::printf("regions     %zu (%.1f facets each on average)\n", m.regions().size(),
               m.regions().empty() ? 0.0 : facets / m.regions().size());
+  std::printf("loaded in  %.0f ms (laws and half-spaces rebuilt from the active sets)\n", load_ms);
   return kExitOk;
 }
 

@@ -17,6 +17,8 @@ index::Result<BuildResult> build_partition(const index::Problem& problem,
   double facets = 0;
   for (BuiltRegion& r : explored.value().regions) {
     out.min_radius = std::min(out.min_radius, r.radius);
+    out.thinner_than_1e6 += r.radius < 1e-6;
+    out.thinner_than_1e4 += r.radius < 1e-4;
     facets += static_cast<double>(r.facets.size());
     index::StoredRegion s;
     s.active = std::move(r.active);

@@ -110,5 +110,59 @@ TEST(Cli, EvalConfigAnswersOneStateAndJsonLines) {
   EXPECT_EQ(count_lines(lines.out), 3);
 }
 
+TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
+  // The paper's setup with Np = 1 builds in milliseconds.
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("flatmpc_cli_store_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ifstream in(testing::data_path("paper.json"));
+  nlohmann::json cfg = nlohmann::json::parse(in);
+  cfg["mpc"]["Np"] = 1;
+  const std::string config = (dir / "np1.json").string(), store = (dir / "np1.fmpc").string();
+  std::ofstream(config) << cfg.dump();
+
+  const CliRun build = run("build --config " + config + " --out " + store + " --threads 2");
+  ASSERT_EQ(build.exit_code, 0) << build.err;
+  EXPECT_NE(build.out.find("critical regions"), std::string::npos);
+  EXPECT_TRUE(build.err.empty()) << "progress must stay off when stderr is not a terminal: "
+                                 << build.err;
+
+  const CliRun info = run("info --store " + store + " --json");
+  ASSERT_EQ(info.exit_code, 0) << info.err;
+  const auto j = nlohmann::json::parse(info.out);
+  EXPECT_GT(j["regions"].get<int>(), 10);
+  EXPECT_EQ(j["horizon"], 1);
+  EXPECT_EQ(j["dimensions"]["constraints"], 20);
+  EXPECT_EQ(j["S_v"]["vertices"].size(), 6u);
+  EXPECT_EQ(j["store_bytes"].get<long long>(),
+            static_cast<long long>(std::filesystem::file_size(store)));
+
+  const CliRun verify = run("verify --store " + store + " --samples 2000");
+  EXPECT_EQ(verify.exit_code, 0) << verify.out << verify.err;
+  EXPECT_NE(verify.out.find("0 mismatches"), std::string::npos) << verify.out;
+
+  // eval --store agrees with eval --config (online QP) on the plan.
+  const CliRun ex = run("eval --store " + store + " --x 0.3,-0.2,0.1,0.1,0,0");
+  const CliRun on = run("eval --config " + config + " --x 0.3,-0.2,0.1,0.1,0,0");
+  ASSERT_EQ(ex.exit_code, 0) << ex.err;
+  ASSERT_EQ(on.exit_code, 0) << on.err;
+  const auto a = nlohmann::json::parse(ex.out), b = nlohmann::json::parse(on.out);
+  EXPECT_GE(a["region"].get<int>(), 0);
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(a["v"][i].get<double>(), b["v"][i].get<double>(), 1e-9);
+  EXPECT_NEAR(a["cost"].get<double>(), b["cost"].get<double>(), 1e-7);
+
+  // A damaged store is refused with one line and exit 1.
+  {
+    std::fstream f(store, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(100);
+    f.put('\x7f');
+  }
+  const CliRun bad = run("info --store " + store);
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(count_lines(bad.err), 1) << bad.err;
+  EXPECT_NE(bad.err.find("checksum"), std::string::npos) << bad.err;
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace flatmpc
