@@ -7,6 +7,7 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/online_mpc.hpp"
 #include "flatmpc/partition/config.hpp"
 
@@ -75,6 +76,7 @@ int run_eval(const EvalArgs& a) {
   Evaluator evaluate;
   std::optional<index::OnlineMpc> online;
   std::optional<index::ExplicitMpc> explicit_mpc;
+  std::unique_ptr<index::Locator> locator;
   if (!a.config.empty()) {
     if (!a.locator.empty() && a.locator != "online_qp") {
       return fail(cmd, "with --config the only locator is online_qp (no store is loaded)",
@@ -89,14 +91,18 @@ int run_eval(const EvalArgs& a) {
       return online->evaluate(q.x, q.psi, q.mode, c);
     };
   } else {
-    if (!a.locator.empty() && a.locator != "linear") {
-      return fail(cmd, "unknown locator \"" + a.locator + "\" (available: linear)", kExitUsage);
-    }
     auto mpc = index::ExplicitMpc::load(a.store);
     if (!mpc) return fail(cmd, mpc.error().message);
     explicit_mpc.emplace(std::move(mpc).value());
+    const std::string name = a.locator.empty() ? index::kDefaultLocator : a.locator;
+    locator = index::make_locator(name, *explicit_mpc);
+    if (!locator) {
+      std::string names;
+      for (const auto& n : index::locator_names()) names += (names.empty() ? "" : ", ") + n;
+      return fail(cmd, "unknown locator \"" + name + "\" (available: " + names + ")", kExitUsage);
+    }
     evaluate = [&](const api::ControlQuery& q, index::Control* c) {
-      return explicit_mpc->evaluate(q.x, q.psi, q.mode, c);
+      return index::evaluate(*explicit_mpc, *locator, q.x, q.psi, q.mode, c, q.hint.value_or(-1));
     };
   }
   if (a.x.empty()) {

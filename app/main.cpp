@@ -63,7 +63,10 @@ int main(int argc, char** argv) {
   eval->add_option("--mode", ev.mode, "strict | nearest")
       ->check(CLI::IsMember({"strict", "nearest"}))
       ->capture_default_str();
-  eval->add_option("--locator", ev.locator, "Point-location method (with --config: online_qp)");
+  eval->add_option(
+      "--locator", ev.locator,
+      "Point location with --store: rtree (default), walk (uses the query's hint), linear;\n"
+      "with --config: online_qp");
 
   std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
   auto* serve = app.add_subcommand("serve", "Serve a store over HTTP (JSON) and binary TCP");

@@ -4,6 +4,7 @@ add_library(flatmpc_index
   active_set_law.cpp
   explicit_mpc.cpp
   flatness.cpp
+  locator.cpp
   mpqp.cpp
   online_mpc.cpp
   problem.cpp

@@ -65,7 +65,9 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
   const int m = mpc.maps_.num_constraints();
   for (int id = 0; id < static_cast<int>(mpc.regions_.size()); ++id) {
     const Region& r = mpc.regions_[id];
-    for (int j : r.facets) {
+    mpc.regions_[id].facet_neighbor.assign(r.facets.size(), -1);
+    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
+      const int j = r.facets[fi];
       if (j >= m) continue;
       std::vector<int> other = r.active;
       const auto it = std::lower_bound(other.begin(), other.end(), j);
@@ -79,6 +81,8 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
         if (f == by_active.end()) return;
         mpc.regions_[id].neighbors.push_back(f->second);
         mpc.regions_[f->second].neighbors.push_back(id);
+        if (mpc.regions_[id].facet_neighbor[fi] < 0)
+          mpc.regions_[id].facet_neighbor[fi] = f->second;
       };
       add(other);
       if (other.size() > r.active.size()) {  // swaps, for dependent rows
@@ -169,6 +173,11 @@ EvalStatus ExplicitMpc::evaluate(const StateVector& x, double psi, LookupMode mo
     control_in(id, x, psi, out);
     return EvalStatus::kOk;
   }
+  return evaluate_outside(x, psi, mode, out);
+}
+
+EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, LookupMode mode,
+                                         Control* out) const {
   if (mode == LookupMode::kStrict || regions_.empty()) return EvalStatus::kOutsideFeasibleSet;
   const int near = least_violated(x);
   control_in(near, x, psi, out);

@@ -14,6 +14,7 @@ endfunction()
 flatmpc_test(index_test
   SOURCES flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp online_mpc_test.cpp
   LIBS flatmpc::index flatmpc::partition)
+flatmpc_test(locator_test SOURCES locator_test.cpp LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
   SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp store_test.cpp
   LIBS flatmpc::partition nlohmann_json::nlohmann_json)

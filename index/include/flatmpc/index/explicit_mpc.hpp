@@ -29,6 +29,9 @@ struct Region {
   double beta = 0.0;
   StateVector lower, upper;    // bounding box
   std::vector<int> neighbors;  // regions across a facet (sorted, symmetric)
+  // Per row of H: the region across that facet by the builder's move rule,
+  // or -1 (the boundary of the feasible set or of X, or not found).
+  std::vector<int> facet_neighbor;
 
   // max_i (H_i x - h_i): <= kBoundaryTolerance means inside (SPEC section 2).
   double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
@@ -62,6 +65,11 @@ class ExplicitMpc {
   // every region gets the law of the least-violated region, its plan clipped
   // into S_v, and fallback = true.
   EvalStatus evaluate(const StateVector& x, double psi, LookupMode mode, Control* out) const;
+
+  // The answer for a state no region holds: outside (strict) or the
+  // nearest law (nearest mode).
+  EvalStatus evaluate_outside(const StateVector& x, double psi, LookupMode mode,
+                              Control* out) const;
 
   // The region whose half-spaces x violates least (the nearest in that sense).
   int least_violated(const StateVector& x) const;

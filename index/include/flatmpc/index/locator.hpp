@@ -1,0 +1,48 @@
+// Point location: which critical region holds a state. Every locator gives
+// the answer of ExplicitMpc::locate_linear (the paper's sequential search):
+// a region holding x exactly, else the least violated one within the
+// boundary tolerance, else -1.
+//
+// Thread-safety: locators are immutable after construction; locate() is
+// const and safe for concurrent readers. A locator refers to the
+// ExplicitMpc it was built from, which must outlive it.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flatmpc/index/explicit_mpc.hpp"
+
+namespace flatmpc::index {
+
+struct LocateStats {
+  long long candidates = 0;  // regions tested exactly
+  int walk_steps = 0;        // facets crossed (walk)
+  bool fell_back = false;    // the walk handed over to its cold locator
+};
+
+class Locator {
+ public:
+  virtual ~Locator() = default;
+  virtual std::string name() const = 0;
+  // hint: a region id to start from (-1: none); only the walk uses it.
+  virtual int locate(const StateVector& x, int hint = -1, LocateStats* stats = nullptr) const = 0;
+  // Bytes of the locator's own index (not the regions).
+  virtual std::size_t memory_bytes() const = 0;
+};
+
+// Locates x with the locator and answers as ExplicitMpc::evaluate() does
+// (nearest mode: the least-violated region's law, clipped into S_v).
+EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
+                    double psi, LookupMode mode, Control* out, int hint = -1);
+
+// The default cold locator: the fastest one that is correct.
+inline constexpr const char* kDefaultLocator = "rtree";
+
+// Names accepted by make_locator(): "linear", "rtree", "walk".
+std::vector<std::string> locator_names();
+// nullptr for an unknown name.
+std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc);
+
+}  // namespace flatmpc::index

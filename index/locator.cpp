@@ -1,0 +1,163 @@
+#include "flatmpc/index/locator.hpp"
+
+#define BOOST_ALLOW_DEPRECATED_HEADERS
+#include <boost/function_output_iterator.hpp>
+#include <boost/geometry.hpp>
+#include <boost/geometry/index/rtree.hpp>
+
+namespace flatmpc::index {
+namespace {
+
+namespace bg = boost::geometry;
+namespace bgi = boost::geometry::index;
+using BoxPoint = bg::model::point<double, kStateDim, bg::cs::cartesian>;
+using Box = bg::model::box<BoxPoint>;
+using Entry = std::pair<Box, int>;
+using Tree = bgi::rtree<Entry, bgi::rstar<16>>;
+
+// Boxes grow by this so that states within the boundary tolerance of a
+// region (SPEC section 2) still fall in its box.
+constexpr double kBoxMargin = 2 * kBoundaryTolerance;
+
+// Keeps the answer locate_linear() gives: the lowest-id region holding x
+// exactly, else the least violated (lowest id on ties) within tolerance.
+struct Choice {
+  int exact = -1;
+  int loose = -1;
+  double loose_violation = INFINITY;
+  void offer(int id, double v) {
+    if (v <= 0.0) {
+      if (exact < 0 || id < exact) exact = id;
+    } else if (v <= kBoundaryTolerance &&
+               (v < loose_violation || (v == loose_violation && id < loose))) {
+      loose_violation = v;
+      loose = id;
+    }
+  }
+  int best() const { return exact >= 0 ? exact : loose; }
+};
+
+class LinearLocator final : public Locator {
+ public:
+  explicit LinearLocator(const ExplicitMpc& mpc) : mpc_(mpc) {}
+  std::string name() const override { return "linear"; }
+  int locate(const StateVector& x, int, LocateStats* stats) const override {
+    long long n = 0;
+    const int id = mpc_.locate_linear(x, &n);
+    if (stats) stats->candidates += n;
+    return id;
+  }
+  std::size_t memory_bytes() const override { return 0; }
+
+ private:
+  const ExplicitMpc& mpc_;
+};
+
+class RTreeLocator final : public Locator {
+ public:
+  explicit RTreeLocator(const ExplicitMpc& mpc) : mpc_(mpc) {
+    std::vector<Entry> entries;
+    entries.reserve(mpc.regions().size());
+    for (int id = 0; id < static_cast<int>(mpc.regions().size()); ++id) {
+      const Region& r = mpc.regions()[id];
+      BoxPoint lo, hi;
+      set(lo, r.lower, -kBoxMargin);
+      set(hi, r.upper, kBoxMargin);
+      entries.emplace_back(Box(lo, hi), id);
+    }
+    tree_ = Tree(entries.begin(), entries.end());  // packing construction
+  }
+  std::string name() const override { return "rtree"; }
+  int locate(const StateVector& x, int, LocateStats* stats) const override {
+    BoxPoint p;
+    set(p, x, 0.0);
+    Choice choice;
+    long long n = 0;
+    tree_.query(bgi::intersects(p), boost::make_function_output_iterator([&](const Entry& e) {
+                  ++n;
+                  choice.offer(e.second,
+                               mpc_.regions()[e.second].violation_upto(x, kBoundaryTolerance));
+                }));
+    if (stats) stats->candidates += n;
+    return choice.best();
+  }
+  std::size_t memory_bytes() const override {
+    // Entries plus the R*-tree's nodes (about one per 10 entries at fill 16).
+    return tree_.size() * sizeof(Entry) * 11 / 10 + sizeof(Tree);
+  }
+
+ private:
+  static void set(BoxPoint& p, const StateVector& v, double shift) {
+    bg::set<0>(p, v(0) + shift);
+    bg::set<1>(p, v(1) + shift);
+    bg::set<2>(p, v(2) + shift);
+    bg::set<3>(p, v(3) + shift);
+    bg::set<4>(p, v(4) + shift);
+    bg::set<5>(p, v(5) + shift);
+  }
+  const ExplicitMpc& mpc_;
+  Tree tree_;
+};
+
+class WalkLocator final : public Locator {
+ public:
+  WalkLocator(const ExplicitMpc& mpc) : mpc_(mpc), cold_(mpc) {}
+  std::string name() const override { return "walk"; }
+  int locate(const StateVector& x, int hint, LocateStats* stats) const override {
+    const auto& regions = mpc_.regions();
+    int at = hint;
+    for (int step = 0; at >= 0 && at < static_cast<int>(regions.size()) && step < kMaxSteps;
+         ++step) {
+      const Region& r = regions[at];
+      if (stats) ++stats->candidates;
+      Eigen::Index worst = 0;
+      double worst_v = -INFINITY;
+      for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
+        const double v = r.H.row(i).dot(x) - r.h(i);
+        if (v > worst_v) {
+          worst_v = v;
+          worst = i;
+        }
+      }
+      // Inside exactly: the answer, unless a lower-id region holds x too
+      // (x on a shared facet), which the cold locator settles.
+      if (worst_v < 0.0) return at;
+      if (worst_v == 0.0) break;
+      at = r.facet_neighbor[worst];
+      if (stats) ++stats->walk_steps;
+    }
+    if (stats) stats->fell_back = true;
+    return cold_.locate(x, -1, stats);
+  }
+  std::size_t memory_bytes() const override { return cold_.memory_bytes(); }
+
+ private:
+  static constexpr int kMaxSteps = 32;
+  const ExplicitMpc& mpc_;
+  RTreeLocator cold_;
+};
+
+}  // namespace
+
+EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
+                    double psi, LookupMode mode, Control* out, int hint) {
+  const int id = locator.locate(x, hint);
+  if (id >= 0) {
+    mpc.control_in(id, x, psi, out);
+    return EvalStatus::kOk;
+  }
+  return mpc.evaluate_outside(x, psi, mode, out);
+}
+
+std::vector<std::string> locator_names() {
+  return {"linear", "rtree", "walk"};
+}
+
+std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc) {
+  if (name == "linear") return std::make_unique<LinearLocator>(mpc);
+  if (name == "rtree") return std::make_unique<RTreeLocator>(mpc);
+  if (name == "walk") return std::make_unique<WalkLocator>(mpc);
+  return nullptr;
+}
+
+}  // namespace flatmpc::index

@@ -1,0 +1,148 @@
+// Every locator against the paper's sequential search (linear) on 100,000
+// states of the paper's setup with Np = 2 (1,523 regions): uniform in X,
+// within 1e-6 of region facets on either side, and along closed-loop
+// trajectories where the walk starts from the previous region. Also
+// concurrent readers on one locator (run under the sanitizers in CI).
+#include "flatmpc/index/locator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+#include <thread>
+
+#include "flatmpc/partition/builder.hpp"
+#include "test_support.hpp"
+
+namespace flatmpc {
+namespace {
+
+const index::ExplicitMpc& np2_mpc() {
+  static const index::ExplicitMpc mpc = [] {
+    index::Problem p = testing::paper_problem();
+    p.mpc.Np = 2;
+    auto built = partition::build_partition(p, {});
+    return index::ExplicitMpc::from_data(std::move(built).value().data).value();
+  }();
+  return mpc;
+}
+
+struct Sample {
+  index::StateVector x;
+  int hint = -1;
+};
+
+std::vector<Sample> samples(const index::ExplicitMpc& mpc, int uniform, int near_facet,
+                            int trajectories, int steps) {
+  std::mt19937_64 rng(31);
+  std::vector<Sample> out;
+  for (int i = 0; i < uniform; ++i) out.push_back({testing::random_state_in_box(rng), -1});
+  const auto& regions = mpc.regions();
+  std::uniform_int_distribution<int> pick(0, static_cast<int>(regions.size()) - 1);
+  std::uniform_real_distribution<double> offset(-1e-6, 1e-6), unit(0.0, 1.0);
+  for (int i = 0; i < near_facet; ++i) {
+    const index::Region& r = regions[pick(rng)];
+    const int f = std::uniform_int_distribution<int>(0, static_cast<int>(r.H.rows()) - 1)(rng);
+    // A point of the box centre's projection onto facet f, moved off it.
+    index::StateVector c = (r.lower + r.upper) / 2;
+    const Eigen::Matrix<double, 1, 6> a = r.H.row(f);
+    c -= (a.dot(c) - r.h(f)) * a.transpose();
+    out.push_back({c + offset(rng) * a.transpose(), -1});
+  }
+  const auto A = index::state_matrix(mpc.problem().model);
+  const auto B = index::input_matrix(mpc.problem().model);
+  for (int t = 0; t < trajectories; ++t) {
+    index::StateVector x = 0.6 * testing::random_state_in_box(rng);
+    int region = mpc.locate_linear(x);
+    for (int k = 0; k < steps && region >= 0; ++k) {
+      out.push_back({x, region});
+      index::Control c;
+      mpc.control_in(region, x, 0.0, &c);
+      x = A * x + B * c.v;
+      const int next = mpc.locate_linear(x);
+      region = next;
+    }
+  }
+  return out;
+}
+
+void expect_same_answer(const index::ExplicitMpc& mpc, const index::StateVector& x, int expected,
+                        int got, const std::string& who) {
+  if (expected == got) return;
+  // Only on a shared facet may two regions both hold x; their laws agree there.
+  ASSERT_GE(expected, 0) << who << " found " << got
+                         << " where linear found none, x = " << x.transpose();
+  ASSERT_GE(got, 0) << who << " found none where linear found " << expected
+                    << ", x = " << x.transpose();
+  index::Control a, b;
+  mpc.control_in(expected, x, 0.0, &a);
+  mpc.control_in(got, x, 0.0, &b);
+  ASSERT_LE((a.sequence - b.sequence).cwiseAbs().maxCoeff(), 1e-8)
+      << who << " at x = " << x.transpose();
+  ASSERT_LE(mpc.regions()[got].violation(x), index::kBoundaryTolerance);
+}
+
+TEST(Locators, AgreeWithLinearOnAHundredThousandStates) {
+  const index::ExplicitMpc& mpc = np2_mpc();
+  const std::vector<Sample> s = samples(mpc, 40000, 30000, 300, 100);
+  ASSERT_GE(s.size(), 100000u);
+  std::vector<int> expected(s.size());
+  int inside = 0;
+  for (size_t i = 0; i < s.size(); ++i) {
+    expected[i] = mpc.locate_linear(s[i].x);
+    inside += expected[i] >= 0;
+  }
+  EXPECT_GT(inside, 60000);
+  for (const std::string& name : index::locator_names()) {
+    auto loc = index::make_locator(name, mpc);
+    ASSERT_TRUE(loc) << name;
+    index::LocateStats stats;
+    for (size_t i = 0; i < s.size(); ++i) {
+      const int got = loc->locate(s[i].x, s[i].hint, &stats);
+      expect_same_answer(mpc, s[i].x, expected[i], got, name);
+    }
+    EXPECT_GT(stats.candidates, 0) << name;
+  }
+  EXPECT_EQ(index::make_locator("nope", mpc), nullptr);
+}
+
+TEST(Locators, WalkFromThePreviousRegionRarelyFallsBack) {
+  const index::ExplicitMpc& mpc = np2_mpc();
+  const std::vector<Sample> s = samples(mpc, 0, 0, 100, 100);
+  auto walk = index::make_locator("walk", mpc);
+  long long fallbacks = 0, steps = 0;
+  for (const Sample& q : s) {
+    index::LocateStats st;
+    walk->locate(q.x, q.hint, &st);
+    fallbacks += st.fell_back;
+    steps += st.walk_steps;
+  }
+  EXPECT_LT(fallbacks, static_cast<long long>(s.size()) / 10);
+  EXPECT_LT(steps, static_cast<long long>(s.size()) * 2);
+}
+
+TEST(Locators, ConcurrentReadersAgree) {
+  const index::ExplicitMpc& mpc = np2_mpc();
+  const std::vector<Sample> s = samples(mpc, 4000, 0, 20, 50);
+  auto rtree = index::make_locator("rtree", mpc);
+  auto walk = index::make_locator("walk", mpc);
+  std::vector<int> expected(s.size());
+  for (size_t i = 0; i < s.size(); ++i) expected[i] = rtree->locate(s[i].x);
+  std::vector<long long> wrong(4, 0);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      for (size_t i = t; i < s.size(); i += 2) {
+        const int a = rtree->locate(s[i].x);
+        const int b = walk->locate(s[i].x, s[i].hint);
+        wrong[t] +=
+            (a != expected[i]) + (b >= 0 && expected[i] >= 0 &&
+                                  mpc.regions()[b].violation(s[i].x) > index::kBoundaryTolerance);
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (long long w : wrong) EXPECT_EQ(w, 0);
+}
+
+}  // namespace
+}  // namespace flatmpc
