@@ -67,13 +67,9 @@ EvalStatus OnlineMpc::evaluate(const StateVector& x, double psi, LookupMode mode
   }
   // Nearest: clip into the parameter box (X is a box, see partition/config)
   // and drop the state constraints, which keeps the inputs in S_v.
-  StateVector xc = x;
-  for (int r = 0; r < X.rows(); ++r) {
-    for (int c = 0; c < kStateDim; ++c) {
-      if (X.H(r, c) > 0) xc(c) = std::min(xc(c), X.h(r) / X.H(r, c));
-      if (X.H(r, c) < 0) xc(c) = std::max(xc(c), X.h(r) / X.H(r, c));
-    }
-  }
+  Eigen::VectorXd lo, hi;
+  X.axis_bounds(&lo, &hi);
+  const StateVector xc = x.cwiseMax(lo).cwiseMin(hi);
   if (solve(relaxed_, xc, {}) != EvalStatus::kOk) return EvalStatus::kFailed;
   fill(relaxed_, xc, psi, out);
   out->fallback = true;

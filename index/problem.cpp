@@ -2,6 +2,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 
 namespace flatmpc::index {
@@ -25,6 +26,27 @@ const char* to_string(ErrorCode code) {
 double Polytope::max_violation(const Eigen::VectorXd& y) const {
   if (H.rows() == 0) return -INFINITY;
   return (H * y - h).maxCoeff();
+}
+
+void Polytope::axis_bounds(Eigen::VectorXd* lower, Eigen::VectorXd* upper) const {
+  lower->setConstant(dim(), -INFINITY);
+  upper->setConstant(dim(), INFINITY);
+  for (Eigen::Index r = 0; r < H.rows(); ++r) {
+    Eigen::Index nonzero = 0, axis = -1;
+    for (Eigen::Index c = 0; c < H.cols(); ++c) {
+      if (H(r, c) != 0.0) {
+        ++nonzero;
+        axis = c;
+      }
+    }
+    if (nonzero != 1) continue;
+    const double bound = h(r) / H(r, axis);
+    if (H(r, axis) > 0) {
+      (*upper)(axis) = std::min((*upper)(axis), bound);
+    } else {
+      (*lower)(axis) = std::max((*lower)(axis), bound);
+    }
+  }
 }
 
 Eigen::Matrix<double, kStateDim, kStateDim> state_matrix(const Model& model) {

@@ -132,14 +132,10 @@ Error corrupt(const std::string& what) {
 
 // The parameter box of X (the config only allows boxes).
 void domain_box(const Polytope& X, StateVector* lo, StateVector* hi) {
-  lo->setConstant(-1.0);
-  hi->setConstant(1.0);
-  for (int r = 0; r < X.rows(); ++r) {
-    for (int c = 0; c < kStateDim; ++c) {
-      if (X.H(r, c) > 0) (*hi)(c) = X.h(r) / X.H(r, c);
-      if (X.H(r, c) < 0) (*lo)(c) = X.h(r) / X.H(r, c);
-    }
-  }
+  Eigen::VectorXd l, u;
+  X.axis_bounds(&l, &u);
+  *lo = l.cwiseMax(-1e300);
+  *hi = u.cwiseMin(1e300);
 }
 
 double decode_grid(double lo, double span, double q) {

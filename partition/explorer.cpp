@@ -52,18 +52,6 @@ void add_moves(const index::MpqpMaps& maps, const index::ActiveSetLaw& law,
   }
 }
 
-// The bounding box of the parameter domain (a box in every configuration).
-void domain_bounds(const index::Polytope& X, Eigen::VectorXd* lo, Eigen::VectorXd* hi) {
-  lo->setConstant(index::kStateDim, -INFINITY);
-  hi->setConstant(index::kStateDim, INFINITY);
-  for (int r = 0; r < X.rows(); ++r) {
-    for (int d = 0; d < index::kStateDim; ++d) {
-      if (X.H(r, d) > 0) (*hi)(d) = std::min((*hi)(d), X.h(r) / X.H(r, d));
-      if (X.H(r, d) < 0) (*lo)(d) = std::max((*lo)(d), X.h(r) / X.H(r, d));
-    }
-  }
-}
-
 struct Evaluation {
   std::optional<BuiltRegion> region;
   std::vector<std::vector<int>> candidates;
@@ -198,7 +186,7 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
   auto lp = LpSolver::create(Af);
   if (!lp) return ev;
   Eigen::VectorXd opt_lo, opt_hi;
-  domain_bounds(maps.mpqp().domain, &opt_lo, &opt_hi);
+  maps.mpqp().domain.axis_bounds(&opt_lo, &opt_hi);
   Eigen::VectorXd c = Eigen::VectorXd::Zero(index::kStateDim);
   for (int d = 0; d < index::kStateDim; ++d) {
     for (const double sign : {1.0, -1.0}) {
@@ -269,7 +257,7 @@ index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const Explorer
       chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
   std::mt19937_64 rng(options.seed);
   Eigen::VectorXd lo, hi;
-  domain_bounds(q.domain, &lo, &hi);
+  q.domain.axis_bounds(&lo, &hi);
   auto seed_at = [&](const Eigen::VectorXd& x) {
     const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
     if (solver.value().solve(f, b) != index::QpOutcome::kOptimal) return false;

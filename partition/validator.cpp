@@ -36,13 +36,10 @@ struct Sampler {
 Sampler make_sampler(const index::Problem& p, unsigned long long seed) {
   Sampler s{index::StateVector::Constant(-1.0), index::StateVector::Constant(1.0),
             std::mt19937_64(seed)};
-  const index::Polytope& X = p.mpc.X;
-  for (int r = 0; r < X.rows(); ++r) {
-    for (int c = 0; c < index::kStateDim; ++c) {
-      if (X.H(r, c) > 0) s.hi(c) = X.h(r) / X.H(r, c);
-      if (X.H(r, c) < 0) s.lo(c) = X.h(r) / X.H(r, c);
-    }
-  }
+  Eigen::VectorXd lo, hi;
+  p.mpc.X.axis_bounds(&lo, &hi);
+  s.lo = lo;
+  s.hi = hi;
   return s;
 }
 

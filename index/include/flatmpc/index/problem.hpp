@@ -37,6 +37,10 @@ struct Polytope {
   int dim() const { return static_cast<int>(H.cols()); }
   // Largest violation max_i (H_i y - h_i); <= 0 means inside.
   double max_violation(const Eigen::VectorXd& y) const;
+  // The bounds implied by the axis-aligned rows (+-e_i' y <= h); a
+  // coordinate no such row bounds gets -inf / +inf. For the parameter box X
+  // (always a box, see partition/config) these are its lower and upper ends.
+  void axis_bounds(Eigen::VectorXd* lower, Eigen::VectorXd* upper) const;
 };
 
 // The inner approximation S_v of the yaw-independent feasible set V*.
