@@ -61,6 +61,7 @@ class Reader {
   explicit Reader(std::span<const std::uint8_t> b) : b_(b) {}
   bool ok() const { return ok_; }
   bool at_end() const { return pos_ == b_.size(); }
+  void fail() { ok_ = false; }
   template <typename T>
   T fixed() {
     T v{};
@@ -292,7 +293,7 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
     StoredRegion& r = data.regions[i];
     r.active = rd.ids(m);
     r.facets = rd.ids(candidate_rows);
-    if (static_cast<int>(r.active.size()) > kInputDim * p.mpc.Np) rd.count(0, 0);  // marks bad
+    if (static_cast<int>(r.active.size()) > kInputDim * p.mpc.Np) rd.fail();
     for (int d = 0; d < kStateDim; ++d) {
       const double span = dhi(d) - dlo(d);
       r.lower(d) = decode_grid(dlo(d), span, rd.fixed<std::uint16_t>());
