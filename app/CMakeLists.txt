@@ -1,6 +1,7 @@
 # The one `flatmpc` binary (CLI11 subcommands). The command logic lives in a
 # small library so that tests can drive it in-process.
 add_library(flatmpc_cli STATIC
+  bench_command.cpp
   build_command.cpp
   cli_util.cpp
   eval_command.cpp

@@ -31,4 +31,11 @@ struct EvalArgs {
 };
 int run_eval(const EvalArgs& args);
 
+struct BenchArgs {
+  std::string store;
+  long long queries = 20000;
+  bool json = false;
+};
+int run_bench(const BenchArgs& args);
+
 }  // namespace flatmpc::app

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "flatmpc 0.1.0");
 
   std::string store;
-  int queries = 20000, steps = 400;
+  int steps = 400;
   bool json = false;
   BuildArgs bu;
   InfoArgs in;
@@ -93,9 +93,11 @@ int main(int argc, char** argv) {
 
   auto* bench = app.add_subcommand(
       "bench", "Benchmark point location against linear search and the online QP");
-  bench->add_option("--store", store, "Region store")->required();
-  bench->add_option("--queries", queries, "Number of queries per workload")->capture_default_str();
-  bench->add_flag("--json", json, "Print one JSON object (SPEC section 8)");
+  BenchArgs be;
+  bench->add_option("--store", be.store, "Region store")->required();
+  bench->add_option("--queries", be.queries, "Number of queries per workload")
+      ->capture_default_str();
+  bench->add_flag("--json", be.json, "Print one JSON object (SPEC section 8)");
 
   try {
     app.parse(argc, argv);
@@ -117,6 +119,6 @@ int main(int argc, char** argv) {
   if (*serve) return not_yet("serve", 5);
   if (*query) return not_yet("query", 6);
   if (*sim) return not_yet("sim", 6);
-  if (*bench) return not_yet("bench", 4);
+  if (*bench) return run_bench(be);
   return kExitUsage;
 }

@@ -33,10 +33,13 @@ echo "== The store against the online QP (random and near-boundary states)"
 "$flatmpc" verify --store data/paper.fmpc --samples 20000 ||
   echo "(verify reported mismatches near the feasible set's boundary: see issue #3 notes in docs/partition.md)"
 echo
-echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (sequential search for now)"
+echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (R-tree locator)"
 "$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0
+echo
+echo "== TAB. 1: the paper's figures beside ours (flatmpc bench)"
+"$flatmpc" bench --store data/paper.fmpc --queries 20000
 echo
 echo "== Dense QP solver on the paper's QP, cold, 20,000 random feasible states"
 build/bench/qp_solver_benchmark --benchmark_filter='Paper' 2>/dev/null
 echo
-echo "Not yet: flatmpc serve/sim/bench and the fast locators (issues #4-#6)."
+echo "Not yet: a cold locator faster than the online QP, serve, sim (issues #4-#6)."

@@ -151,6 +151,24 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(a["v"][i].get<double>(), b["v"][i].get<double>(), 1e-9);
   EXPECT_NEAR(a["cost"].get<double>(), b["cost"].get<double>(), 1e-7);
 
+  // bench --json: SPEC section 8's layout.
+  const CliRun bench = run("bench --store " + store + " --queries 300 --json");
+  ASSERT_EQ(bench.exit_code, 0) << bench.err;
+  const auto bj = nlohmann::json::parse(bench.out);
+  for (const char* key : {"regions", "store_bytes", "queries", "cold", "trajectory", "speedup"}) {
+    EXPECT_TRUE(bj.contains(key)) << key;
+  }
+  for (const char* m : {"linear", "rtree", "online_qp"}) {
+    ASSERT_TRUE(bj["cold"].contains(m)) << m;
+    for (const char* f : {"median_ns", "p99_ns", "max_ns"})
+      EXPECT_TRUE(bj["cold"][m].contains(f)) << m << f;
+  }
+  EXPECT_TRUE(bj["cold"]["rtree"].contains("mean_candidates"));
+  EXPECT_TRUE(bj["cold"]["rtree"].contains("memory_bytes"));
+  EXPECT_TRUE(bj["trajectory"].contains("walk"));
+  EXPECT_TRUE(bj["speedup"]["cold"].contains("rtree_vs_linear"));
+  EXPECT_TRUE(bj["speedup"]["trajectory"].contains("walk_vs_online_qp"));
+
   // A damaged store is refused with one line and exit 1.
   {
     std::fstream f(store, std::ios::in | std::ios::out | std::ios::binary);

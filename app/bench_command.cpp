@@ -1,0 +1,246 @@
+// `flatmpc bench` (SPEC section 8). Workloads, the same for every method:
+//  cold:       random states of X that the online QP finds feasible (fixed
+//              seed), no hint;
+//  trajectory: closed-loop runs of the linear model under the explicit law
+//              from random starts in 0.8 X, each state with the previous
+//              step's region as hint (the walk) or the previous active set
+//              as warm start (online_qp).
+// Each query is timed alone with steady_clock (its own cost, measured and
+// subtracted) and includes the whole answer: region, plan, u = phi_psi(v),
+// cost. Ratios are taken within this one run.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "cli_util.hpp"
+#include "commands.hpp"
+#include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/online_mpc.hpp"
+#include "progress.hpp"
+
+namespace flatmpc::app {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using nlohmann::ordered_json;
+
+struct Query {
+  index::StateVector x;
+  int hint = -1;
+  std::vector<int> warm;  // the previous step's active set (online_qp)
+};
+
+struct Stats {
+  double median = 0, p99 = 0, max = 0, mean = 0;
+  double mean_candidates = -1;  // < 0: not a locator
+  std::size_t memory_bytes = 0;
+};
+
+double clock_cost_ns() {
+  std::vector<double> t(10000);
+  for (double& v : t) {
+    const auto a = Clock::now();
+    const auto b = Clock::now();
+    v = std::chrono::duration<double, std::nano>(b - a).count();
+  }
+  std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+  return t[t.size() / 2];
+}
+
+Stats summarize(std::vector<double> ns, double overhead) {
+  Stats s;
+  for (double& v : ns) v = std::max(0.0, v - overhead);
+  std::sort(ns.begin(), ns.end());
+  s.median = ns[ns.size() / 2];
+  s.p99 = ns[static_cast<std::size_t>(0.99 * (ns.size() - 1))];
+  s.max = ns.back();
+  double sum = 0;
+  for (double v : ns) sum += v;
+  s.mean = sum / ns.size();
+  return s;
+}
+
+ordered_json to_json(const Stats& s) {
+  ordered_json j = {
+      {"median_ns", s.median}, {"p99_ns", s.p99}, {"max_ns", s.max}, {"mean_ns", s.mean}};
+  if (s.mean_candidates >= 0) {
+    j["mean_candidates"] = s.mean_candidates;
+    j["memory_bytes"] = s.memory_bytes;
+  }
+  return j;
+}
+
+Stats time_locator(const index::ExplicitMpc& mpc, const index::Locator& loc,
+                   const std::vector<Query>& qs, bool use_hint, double overhead) {
+  std::vector<double> ns;
+  ns.reserve(qs.size());
+  index::LocateStats st;
+  index::Control c;
+  for (const Query& q : qs) {
+    const auto a = Clock::now();
+    const int id = loc.locate(q.x, use_hint ? q.hint : -1, &st);
+    if (id >= 0) mpc.control_in(id, q.x, 0.0, &c);
+    const auto b = Clock::now();
+    ns.push_back(std::chrono::duration<double, std::nano>(b - a).count());
+  }
+  Stats s = summarize(std::move(ns), overhead);
+  s.mean_candidates = static_cast<double>(st.candidates) / qs.size();
+  s.memory_bytes = loc.memory_bytes();
+  return s;
+}
+
+Stats time_online(index::OnlineMpc& online, const std::vector<Query>& qs, bool warm,
+                  double overhead) {
+  std::vector<double> ns;
+  ns.reserve(qs.size());
+  index::Control c;
+  for (const Query& q : qs) {
+    const auto a = Clock::now();
+    online.evaluate(q.x, 0.0, index::LookupMode::kStrict, &c,
+                    warm ? std::span<const int>(q.warm) : std::span<const int>());
+    const auto b = Clock::now();
+    ns.push_back(std::chrono::duration<double, std::nano>(b - a).count());
+  }
+  return summarize(std::move(ns), overhead);
+}
+
+}  // namespace
+
+int run_bench(const BenchArgs& a) {
+  const std::string cmd = "bench";
+  if (a.queries < 100) return fail(cmd, "--queries must be >= 100", kExitUsage);
+  auto loaded = index::ExplicitMpc::load(a.store);
+  if (!loaded) return fail(cmd, loaded.error().message);
+  const index::ExplicitMpc& mpc = loaded.value();
+  auto created = index::OnlineMpc::create(mpc.problem());
+  if (!created) return fail(cmd, created.error().message);
+  index::OnlineMpc& online = created.value();
+  Progress progress;
+
+  // Workloads.
+  Eigen::VectorXd lo, hi;
+  mpc.problem().mpc.X.axis_bounds(&lo, &hi);
+  std::mt19937_64 rng(20261213);
+  auto uniform = [&](double scale) {
+    index::StateVector x;
+    for (int d = 0; d < index::kStateDim; ++d) {
+      x(d) = scale * std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+    }
+    return x;
+  };
+  index::Control c;
+  std::vector<Query> cold;
+  for (long long tries = 0;
+       static_cast<long long>(cold.size()) < a.queries && tries < 100 * a.queries; ++tries) {
+    const index::StateVector x = uniform(1.0);
+    if (online.evaluate(x, 0.0, index::LookupMode::kStrict, &c) == index::EvalStatus::kOk)
+      cold.push_back({x, -1, {}});
+  }
+  auto rtree = index::make_locator("rtree", mpc);
+  const auto A = index::state_matrix(mpc.problem().model);
+  const auto B = index::input_matrix(mpc.problem().model);
+  std::vector<Query> traj;
+  for (long long run = 0; static_cast<long long>(traj.size()) < a.queries && run < a.queries;
+       ++run) {
+    index::StateVector x = uniform(0.8);
+    int prev = -1;
+    std::vector<int> warm;
+    for (int k = 0; k < 200 && static_cast<long long>(traj.size()) < a.queries; ++k) {
+      const int id = rtree->locate(x);
+      if (id < 0) break;
+      if (prev >= 0) traj.push_back({x, prev, warm});
+      online.evaluate(x, 0.0, index::LookupMode::kStrict, &c);
+      warm = online.solver().active_set();
+      mpc.control_in(id, x, 0.0, &c);
+      x = A * x + B * c.v;
+      prev = id;
+    }
+  }
+  if (cold.empty() || traj.empty())
+    return fail(cmd, "could not sample feasible states from the store's X");
+
+  const double overhead = clock_cost_ns();
+  ordered_json cold_j, traj_j;
+  std::map<std::string, Stats> cs, ts;
+  for (const std::string& name : index::locator_names()) {
+    if (name == "walk") continue;  // without a hint the walk is its cold locator
+    progress.show("bench: cold, " + name);
+    auto loc = index::make_locator(name, mpc);
+    cs[name] = time_locator(mpc, *loc, cold, false, overhead);
+    cold_j[name] = to_json(cs[name]);
+  }
+  progress.show("bench: cold, online_qp");
+  cs["online_qp"] = time_online(online, cold, false, overhead);
+  cold_j["online_qp"] = to_json(cs["online_qp"]);
+  for (const std::string& name : index::locator_names()) {
+    progress.show("bench: trajectory, " + name);
+    auto loc = index::make_locator(name, mpc);
+    ts[name] = time_locator(mpc, *loc, traj, true, overhead);
+    traj_j[name] = to_json(ts[name]);
+  }
+  progress.show("bench: trajectory, online_qp (warm start)");
+  ts["online_qp"] = time_online(online, traj, true, overhead);
+  traj_j["online_qp"] = to_json(ts["online_qp"]);
+  progress.done();
+
+  auto ratios = [](const std::map<std::string, Stats>& s) {
+    ordered_json r;
+    for (const auto& [name, st] : s) {
+      if (name == "linear" || name == "online_qp") continue;
+      r[name + "_vs_linear"] = s.at("linear").median / std::max(1.0, st.median);
+      r[name + "_vs_linear_mean"] = s.at("linear").mean / std::max(1.0, st.mean);
+      r[name + "_vs_online_qp"] = s.at("online_qp").median / std::max(1.0, st.median);
+      r[name + "_vs_online_qp_p99"] = s.at("online_qp").p99 / std::max(1.0, st.p99);
+    }
+    return r;
+  };
+  ordered_json out = {{"regions", mpc.regions().size()},
+                      {"store_bytes", mpc.file_info().bytes},
+                      {"queries", cold.size()},
+                      {"trajectory_queries", traj.size()},
+                      {"cold", cold_j},
+                      {"trajectory", traj_j},
+                      {"speedup", {{"cold", ratios(cs)}, {"trajectory", ratios(ts)}}}};
+  if (a.json) {
+    std::cout << out.dump() << '\n';
+    return kExitOk;
+  }
+  std::string best = "rtree";
+  for (const auto& [name, st] : cs) {
+    if (name != "linear" && name != "online_qp" && st.median < cs[best].median) best = name;
+  }
+  std::printf("TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold and %zu trajectory queries\n\n",
+              cold.size(), traj.size());
+  std::printf("%-34s %14s %14s\n", "", "paper", "flatmpc");
+  std::printf("%-34s %14s %14zu\n", "Number of regions (M)", "19612", mpc.regions().size());
+  std::printf("%-34s %14s %11.1f us\n", "Average computation time, linear", "34.79 ms",
+              cs["linear"].mean / 1e3);
+  std::printf("%-34s %14s %11.3f us\n", ("Average computation time, " + best).c_str(), "-",
+              cs[best].mean / 1e3);
+  std::printf("%-34s %14s %11.1f KB\n", "Size of exported data", "45 MB",
+              mpc.file_info().bytes / 1e3);
+  std::printf("\n%-12s %-10s %10s %10s %10s %12s\n", "workload", "method", "median us", "p99 us",
+              "max us", "candidates");
+  auto row = [](const char* w, const std::string& n, const Stats& s) {
+    std::printf(
+        "%-12s %-10s %10.3f %10.3f %10.1f %12s\n", w, n.c_str(), s.median / 1e3, s.p99 / 1e3,
+        s.max / 1e3,
+        s.mean_candidates >= 0 ? std::to_string(s.mean_candidates).substr(0, 8).c_str() : "-");
+  };
+  for (const auto& [n, s] : cs) row("cold", n, s);
+  for (const auto& [n, s] : ts) row("trajectory", n, s);
+  std::printf(
+      "\n%s against linear: %.2fx at the median, %.1fx on average; against the online QP: "
+      "%.2fx at the median, %.2fx at p99 (cold, same queries).\n",
+      best.c_str(), cs["linear"].median / std::max(1.0, cs[best].median),
+      cs["linear"].mean / std::max(1.0, cs[best].mean),
+      cs["online_qp"].median / std::max(1.0, cs[best].median),
+      cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
+  return kExitOk;
+}
+
+}  // namespace flatmpc::app
