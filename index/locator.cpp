@@ -1,7 +1,6 @@
 #include "flatmpc/index/locator.hpp"
 
 #define BOOST_ALLOW_DEPRECATED_HEADERS
-#include <boost/function_output_iterator.hpp>
 #include <boost/geometry.hpp>
 #include <boost/geometry/index/rtree.hpp>
 
@@ -73,11 +72,17 @@ class RTreeLocator final : public Locator {
     set(p, x, 0.0);
     Choice choice;
     long long n = 0;
-    tree_.query(bgi::intersects(p), boost::make_function_output_iterator([&](const Entry& e) {
-                  ++n;
-                  choice.offer(e.second,
-                               mpc_.regions()[e.second].violation_upto(x, kBoundaryTolerance));
-                }));
+    for (auto it = tree_.qbegin(bgi::intersects(p)); it != tree_.qend(); ++it) {
+      ++n;
+      const double v = mpc_.regions()[it->second].violation_upto(x, kBoundaryTolerance);
+      // Strictly inside: no other region can hold x exactly (interiors are
+      // disjoint), so this is the sequential search's answer too.
+      if (v < 0.0) {
+        choice.exact = it->second;
+        break;
+      }
+      choice.offer(it->second, v);
+    }
     if (stats) stats->candidates += n;
     return choice.best();
   }
