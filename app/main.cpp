@@ -65,7 +65,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   eval->add_option(
       "--locator", ev.locator,
-      "Point location with --store: rtree (default), walk (uses the query's hint), linear;\n"
+      "Point location with --store: grid (default), rtree, walk (uses the query's hint),\n"
+                   "linear;\n"
       "with --config: online_qp");
 
   std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";

@@ -4,6 +4,8 @@
 #include <boost/geometry.hpp>
 #include <boost/geometry/index/rtree.hpp>
 
+#include <algorithm>
+
 namespace flatmpc::index {
 namespace {
 
@@ -142,6 +144,47 @@ class WalkLocator final : public Locator {
   RTreeLocator cold_;
 };
 
+// A coarse grid over the parameter box, each cell seeded with the region
+// that holds its centre (or the least violated one); a query walks from its
+// cell's seed. Most cold queries end in the seed itself or one step away;
+// the walk's own fallback (the R-tree) bounds the rest.
+class GridWalkLocator final : public Locator {
+ public:
+  explicit GridWalkLocator(const ExplicitMpc& mpc) : walk_(mpc) {
+    mpc.problem().mpc.X.axis_bounds(&lo_, &hi_);
+    int cells = 1;
+    for (int d = 0; d < kStateDim; ++d) cells *= kCellsPerAxis;
+    seeds_.assign(cells, -1);
+    RTreeLocator rtree(mpc);
+    for (int c = 0; c < cells; ++c) {
+      StateVector centre;
+      for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {
+        centre(d) = lo_(d) + (rest % kCellsPerAxis + 0.5) * (hi_(d) - lo_(d)) / kCellsPerAxis;
+      }
+      const int id = rtree.locate(centre, -1, nullptr);
+      seeds_[c] = id >= 0 ? id : mpc.least_violated(centre);
+    }
+  }
+  std::string name() const override { return "grid"; }
+  int locate(const StateVector& x, int, LocateStats* stats) const override {
+    int cell = 0;
+    for (int d = kStateDim - 1; d >= 0; --d) {
+      const int i = static_cast<int>((x(d) - lo_(d)) / (hi_(d) - lo_(d)) * kCellsPerAxis);
+      cell = cell * kCellsPerAxis + std::clamp(i, 0, kCellsPerAxis - 1);
+    }
+    return walk_.locate(x, seeds_[cell], stats);
+  }
+  std::size_t memory_bytes() const override {
+    return seeds_.size() * sizeof(int) + walk_.memory_bytes();
+  }
+
+ private:
+  static constexpr int kCellsPerAxis = 4;
+  WalkLocator walk_;
+  Eigen::VectorXd lo_, hi_;
+  std::vector<int> seeds_;
+};
+
 }  // namespace
 
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
@@ -155,13 +198,14 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 }
 
 std::vector<std::string> locator_names() {
-  return {"linear", "rtree", "walk"};
+  return {"linear", "rtree", "walk", "grid"};
 }
 
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc) {
   if (name == "linear") return std::make_unique<LinearLocator>(mpc);
   if (name == "rtree") return std::make_unique<RTreeLocator>(mpc);
   if (name == "walk") return std::make_unique<WalkLocator>(mpc);
+  if (name == "grid") return std::make_unique<GridWalkLocator>(mpc);
   return nullptr;
 }
 

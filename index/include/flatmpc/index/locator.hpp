@@ -38,9 +38,9 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
                     double psi, LookupMode mode, Control* out, int hint = -1);
 
 // The default cold locator: the fastest one that is correct.
-inline constexpr const char* kDefaultLocator = "rtree";
+inline constexpr const char* kDefaultLocator = "grid";
 
-// Names accepted by make_locator(): "linear", "rtree", "walk".
+// Names accepted by make_locator(): "linear", "rtree", "walk", "grid".
 std::vector<std::string> locator_names();
 // nullptr for an unknown name.
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc);
