@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
   eval->add_option(
       "--locator", ev.locator,
       "Point location with --store: grid (default), rtree, walk (uses the query's hint),\n"
-                   "linear;\n"
+      "linear;\n"
       "with --config: online_qp");
 
   std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
