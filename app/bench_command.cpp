@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
 
@@ -166,25 +167,25 @@ int run_bench(const BenchArgs& a) {
   const double overhead = clock_cost_ns();
   ordered_json cold_j, traj_j;
   std::map<std::string, Stats> cs, ts;
-  for (const std::string& name : index::locator_names()) {
-    if (name == "walk") continue;  // without a hint the walk is its cold locator
-    progress.show("bench: cold, " + name);
-    auto loc = index::make_locator(name, mpc);
-    cs[name] = time_locator(mpc, *loc, cold, false, overhead);
-    cold_j[name] = to_json(cs[name]);
-  }
-  progress.show("bench: cold, online_qp");
-  cs["online_qp"] = time_online(online, cold, false, overhead);
-  cold_j["online_qp"] = to_json(cs["online_qp"]);
-  for (const std::string& name : index::locator_names()) {
-    progress.show("bench: trajectory, " + name);
-    auto loc = index::make_locator(name, mpc);
-    ts[name] = time_locator(mpc, *loc, traj, true, overhead);
-    traj_j[name] = to_json(ts[name]);
-  }
-  progress.show("bench: trajectory, online_qp (warm start)");
-  ts["online_qp"] = time_online(online, traj, true, overhead);
-  traj_j["online_qp"] = to_json(ts["online_qp"]);
+  std::vector<std::unique_ptr<index::Locator>> locators;
+  for (const std::string& name : index::locator_names())
+    locators.push_back(index::make_locator(name, mpc));
+  // One workload: every locator (the walk only with hints: without one it is
+  // its cold locator), then the online QP (warm-started with hints).
+  auto measure = [&](const char* label, const std::vector<Query>& qs, bool hinted,
+                     std::map<std::string, Stats>& stats, ordered_json& out) {
+    for (const auto& loc : locators) {
+      if (loc->name() == "walk" && !hinted) continue;
+      progress.show(std::string("bench: ") + label + ", " + loc->name());
+      stats[loc->name()] = time_locator(mpc, *loc, qs, hinted, overhead);
+      out[loc->name()] = to_json(stats[loc->name()]);
+    }
+    progress.show(std::string("bench: ") + label + ", online_qp");
+    stats["online_qp"] = time_online(online, qs, hinted, overhead);
+    out["online_qp"] = to_json(stats["online_qp"]);
+  };
+  measure("cold", cold, false, cs, cold_j);
+  measure("trajectory", traj, true, ts, traj_j);
   progress.done();
 
   auto ratios = [](const std::map<std::string, Stats>& s) {
