@@ -7,13 +7,6 @@
 
 namespace flatmpc::index {
 
-bool Region::contains(const StateVector& x, double tol) const {
-  for (Eigen::Index i = 0; i < H.rows(); ++i) {
-    if (H.row(i).dot(x) - h(i) > tol) return false;
-  }
-  return true;
-}
-
 Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
   StoreFileInfo info;
   auto data = read_store(path, &info);
@@ -164,16 +157,6 @@ void ExplicitMpc::clip_plan_into_sv(Eigen::VectorXd* plan) const {
       plan->segment(k, kInputDim) = solver.value().z();
     }
   }
-}
-
-EvalStatus ExplicitMpc::evaluate(const StateVector& x, double psi, LookupMode mode,
-                                 Control* out) const {
-  const int id = locate_linear(x);
-  if (id >= 0) {
-    control_in(id, x, psi, out);
-    return EvalStatus::kOk;
-  }
-  return evaluate_outside(x, psi, mode, out);
 }
 
 EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, LookupMode mode,

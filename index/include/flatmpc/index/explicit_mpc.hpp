@@ -1,6 +1,6 @@
 // The explicit MPC loaded from a store: every critical region with its
 // half-spaces, laws and cost rebuilt from its active set, the neighbours
-// across its facets, and the evaluation of (x, psi) -> control.
+// across its facets, and the control of a region at (x, psi).
 //
 // Thread-safety: an ExplicitMpc is immutable after load(); all const member
 // functions are safe for concurrent readers.
@@ -35,7 +35,6 @@ struct Region {
 
   // max_i (H_i x - h_i): <= kBoundaryTolerance means inside (SPEC section 2).
   double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
-  bool contains(const StateVector& x, double tol = kBoundaryTolerance) const;
   // violation(x), or any value above tol as soon as one row exceeds it.
   double violation_upto(const StateVector& x, double tol) const;
   double cost(const StateVector& x) const { return x.dot(gamma * x) + alpha.dot(x) + beta; }
@@ -61,13 +60,10 @@ class ExplicitMpc {
   // The control of region id at x. Precondition: 0 <= id < regions().size().
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
 
-  // Locates x (linear search) and answers; in nearest mode a state outside
-  // every region gets the law of the least-violated region, its plan clipped
-  // into S_v, and fallback = true.
-  EvalStatus evaluate(const StateVector& x, double psi, LookupMode mode, Control* out) const;
-
-  // The answer for a state no region holds: outside (strict) or the
-  // nearest law (nearest mode).
+  // The answer for a state no region holds: outside (strict mode), or in
+  // nearest mode the law of the least-violated region, its plan clipped into
+  // S_v, and fallback = true. (index::evaluate() in locator.hpp locates and
+  // answers in one call.)
   EvalStatus evaluate_outside(const StateVector& x, double psi, LookupMode mode,
                               Control* out) const;
 
