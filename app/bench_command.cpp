@@ -21,6 +21,7 @@
 #include "commands.hpp"
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/index/tree_locator.hpp"
 #include "progress.hpp"
 
 namespace flatmpc::app {
@@ -194,6 +195,7 @@ int run_bench(const BenchArgs& a) {
       if (name == "linear" || name == "online_qp") continue;
       r[name + "_vs_linear"] = s.at("linear").median / std::max(1.0, st.median);
       r[name + "_vs_linear_mean"] = s.at("linear").mean / std::max(1.0, st.mean);
+      r[name + "_vs_linear_p99"] = s.at("linear").p99 / std::max(1.0, st.p99);
       r[name + "_vs_online_qp"] = s.at("online_qp").median / std::max(1.0, st.median);
       r[name + "_vs_online_qp_p99"] = s.at("online_qp").p99 / std::max(1.0, st.p99);
     }
@@ -235,12 +237,22 @@ int run_bench(const BenchArgs& a) {
   for (const auto& [n, s] : cs) row("cold", n, s);
   for (const auto& [n, s] : ts) row("trajectory", n, s);
   std::printf(
-      "\n%s against linear: %.2fx at the median, %.1fx on average; against the online QP: "
-      "%.2fx at the median, %.2fx at p99 (cold, same queries).\n",
+      "\n%s against linear: %.2fx at the median, %.1fx on average, %.0fx at p99; against the "
+      "online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
       best.c_str(), cs["linear"].median / std::max(1.0, cs[best].median),
       cs["linear"].mean / std::max(1.0, cs[best].mean),
+      cs["linear"].p99 / std::max(1.0, cs[best].p99),
       cs["online_qp"].median / std::max(1.0, cs[best].median),
       cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
+  for (const auto& loc : locators) {
+    if (const auto* tree = dynamic_cast<const index::TreeLocator*>(loc.get())) {
+      const index::TreeShape& t = tree->shape();
+      std::printf(
+          "tree: depth %d, %lld leaves, at most %d regions (%lld rows) in a leaf, built in %.1f "
+          "s.\n",
+          t.depth, t.leaves, t.max_leaf, t.max_leaf_rows, t.build_seconds);
+    }
+  }
   return kExitOk;
 }
 

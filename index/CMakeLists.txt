@@ -10,6 +10,7 @@ add_library(flatmpc_index
   problem.cpp
   qp_solver.cpp
   store.cpp
+  tree_locator.cpp
 )
 add_library(flatmpc::index ALIAS flatmpc_index)
 set_target_properties(flatmpc_index PROPERTIES EXPORT_NAME index OUTPUT_NAME flatmpc_index)

@@ -6,6 +6,13 @@
 
 #include <algorithm>
 
+#include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/index/tree_locator.hpp"
+#include "region_choice.hpp"
+
+#ifndef GRID_CELLS
+#define GRID_CELLS 4
+#endif
 namespace flatmpc::index {
 namespace {
 
@@ -19,24 +26,6 @@ using Tree = bgi::rtree<Entry, bgi::rstar<16>>;
 // Boxes grow by this so that states within the boundary tolerance of a
 // region (SPEC section 2) still fall in its box.
 constexpr double kBoxMargin = 2 * kBoundaryTolerance;
-
-// Keeps the answer locate_linear() gives: the lowest-id region holding x
-// exactly, else the least violated (lowest id on ties) within tolerance.
-struct Choice {
-  int exact = -1;
-  int loose = -1;
-  double loose_violation = INFINITY;
-  void offer(int id, double v) {
-    if (v <= 0.0) {
-      if (exact < 0 || id < exact) exact = id;
-    } else if (v <= kBoundaryTolerance &&
-               (v < loose_violation || (v == loose_violation && id < loose))) {
-      loose_violation = v;
-      loose = id;
-    }
-  }
-  int best() const { return exact >= 0 ? exact : loose; }
-};
 
 class LinearLocator final : public Locator {
  public:
@@ -108,7 +97,24 @@ class RTreeLocator final : public Locator {
 
 class WalkLocator final : public Locator {
  public:
-  WalkLocator(const ExplicitMpc& mpc) : mpc_(mpc), cold_(mpc) {}
+  explicit WalkLocator(const ExplicitMpc& mpc) : mpc_(mpc), cold_(mpc) {
+    // Across each facet, the builder's move rule's neighbour; where the rule
+    // found none (the neighbour's active set differs by more than one row,
+    // or the facet bounds the feasible set or X), the region just beyond the
+    // facet, found by a point query.
+    const auto& regions = mpc.regions();
+    const int m = static_cast<int>(mpc.mpqp().G.rows());
+    offsets_.reserve(regions.size() + 1);
+    offsets_.push_back(0);
+    for (const Region& r : regions) {
+      for (size_t i = 0; i < r.facets.size(); ++i) {
+        int next = r.facet_neighbor[i];
+        if (next < 0 && r.facets[i] < m) next = region_beyond(r, static_cast<Eigen::Index>(i));
+        across_.push_back(next);
+      }
+      offsets_.push_back(static_cast<int>(across_.size()));
+    }
+  }
   std::string name() const override { return "walk"; }
   int locate(const StateVector& x, int hint, LocateStats* stats) const override {
     const auto& regions = mpc_.regions();
@@ -117,31 +123,60 @@ class WalkLocator final : public Locator {
          ++step) {
       const Region& r = regions[at];
       if (stats) ++stats->candidates;
-      Eigen::Index worst = 0;
-      double worst_v = -INFINITY;
+      // The most violated facet, and the most violated one with a region
+      // behind it: a facet on the boundary of the feasible set is no way
+      // on when x lies inside (the feasible set is convex).
+      Eigen::Index worst = -1;
+      double worst_v = -INFINITY, worst_crossable = 0.0;
       for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
         const double v = r.H.row(i).dot(x) - r.h(i);
-        if (v > worst_v) {
-          worst_v = v;
+        worst_v = std::max(worst_v, v);
+        if (v > worst_crossable && across_[offsets_[at] + i] >= 0) {
+          worst_crossable = v;
           worst = i;
         }
       }
       // Inside exactly: the answer, unless a lower-id region holds x too
       // (x on a shared facet), which the cold locator settles.
       if (worst_v < 0.0) return at;
-      if (worst_v == 0.0) break;
-      at = r.facet_neighbor[worst];
+      if (worst < 0) break;
+      at = across_[offsets_[at] + worst];
       if (stats) ++stats->walk_steps;
     }
     if (stats) stats->fell_back = true;
     return cold_.locate(x, -1, stats);
   }
-  std::size_t memory_bytes() const override { return cold_.memory_bytes(); }
+  std::size_t memory_bytes() const override {
+    return cold_.memory_bytes() + (across_.size() + offsets_.size()) * sizeof(int);
+  }
 
  private:
+  // The region holding a point just outside facet i of r (a point of the
+  // facet nearest to r's box centre, moved 1e-6 out), or -1.
+  int region_beyond(const Region& r, Eigen::Index i) const {
+    const Eigen::Index rows = r.H.rows();
+    Eigen::MatrixXd G(rows + 1, kStateDim);
+    Eigen::VectorXd b(rows + 1);
+    G.topRows(rows) = r.H;
+    b.head(rows) = r.h;
+    G.row(rows) = -r.H.row(i);
+    b(rows) = -r.h(i) + 1e-9;
+    QpOptions options;
+    options.precompute_gram = false;
+    auto solver =
+        DenseQpSolver::create(Eigen::MatrixXd::Identity(kStateDim, kStateDim), G, options);
+    if (!solver) return -1;
+    const Eigen::VectorXd centre = 0.5 * (r.lower + r.upper);
+    if (solver.value().solve(-centre, b) != QpOutcome::kOptimal) return -1;
+    const StateVector beyond = solver.value().z() + 1e-6 * r.H.row(i).transpose();
+    return cold_.locate(beyond, -1, nullptr);
+  }
+
   static constexpr int kMaxSteps = 32;
   const ExplicitMpc& mpc_;
   RTreeLocator cold_;
+  std::vector<int> across_;   // per region and facet: the region beyond, or -1
+  std::vector<int> offsets_;  // region id -> its first entry in across_
 };
 
 // A coarse grid over the parameter box, each cell seeded with the region
@@ -179,7 +214,7 @@ class GridWalkLocator final : public Locator {
   }
 
  private:
-  static constexpr int kCellsPerAxis = 4;
+  static constexpr int kCellsPerAxis = GRID_CELLS;
   WalkLocator walk_;
   Eigen::VectorXd lo_, hi_;
   std::vector<int> seeds_;
@@ -198,7 +233,7 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 }
 
 std::vector<std::string> locator_names() {
-  return {"linear", "rtree", "walk", "grid"};
+  return {"linear", "rtree", "walk", "grid", "tree"};
 }
 
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc) {
@@ -206,6 +241,7 @@ std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc
   if (name == "rtree") return std::make_unique<RTreeLocator>(mpc);
   if (name == "walk") return std::make_unique<WalkLocator>(mpc);
   if (name == "grid") return std::make_unique<GridWalkLocator>(mpc);
+  if (name == "tree") return std::make_unique<TreeLocator>(mpc);
   return nullptr;
 }
 

@@ -4,6 +4,7 @@
 // trajectories where the walk starts from the previous region. Also
 // concurrent readers on one locator (run under the sanitizers in CI).
 #include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/tree_locator.hpp"
 
 #include <gtest/gtest.h>
 
@@ -118,6 +119,33 @@ TEST(Locators, WalkFromThePreviousRegionRarelyFallsBack) {
   }
   EXPECT_LT(fallbacks, static_cast<long long>(s.size()) / 10);
   EXPECT_LT(steps, static_cast<long long>(s.size()) * 2);
+}
+
+TEST(TreeLocator, WorstCaseIsTheReportedShape) {
+  const index::ExplicitMpc& mpc = np2_mpc();
+  index::TreeOptions options;
+  const index::TreeLocator tree(mpc, options);
+  const index::TreeShape& shape = tree.shape();
+  EXPECT_LE(shape.depth, options.max_depth);
+  EXPECT_GT(shape.leaves, 1);
+  EXPECT_EQ(shape.nodes, 2 * shape.leaves - 1);
+  EXPECT_GE(shape.entries, static_cast<long long>(mpc.regions().size()));
+  // No query inside X tests more regions than the fullest leaf holds, and
+  // every region is listed somewhere.
+  const std::vector<Sample> s = samples(mpc, 20000, 10000, 0, 0);
+  Eigen::VectorXd lo, hi;
+  mpc.problem().mpc.X.axis_bounds(&lo, &hi);
+  int inside = 0;
+  for (const Sample& q : s) {
+    // Outside X the tree hands over to the sequential search.
+    if ((q.x.array() < lo.array()).any() || (q.x.array() > hi.array()).any()) continue;
+    ++inside;
+    index::LocateStats st;
+    tree.locate(q.x, -1, &st);
+    ASSERT_LE(st.candidates, shape.max_leaf);
+  }
+  EXPECT_GT(inside, 25000);
+  EXPECT_GT(tree.memory_bytes(), 0u);
 }
 
 TEST(Locators, ConcurrentReadersAgree) {

@@ -40,7 +40,7 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 // The default cold locator: the fastest one that is correct.
 inline constexpr const char* kDefaultLocator = "grid";
 
-// Names accepted by make_locator(): "linear", "rtree", "walk", "grid".
+// Names accepted by make_locator(): "linear", "rtree", "walk", "grid", "tree".
 std::vector<std::string> locator_names();
 // nullptr for an unknown name.
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc);
