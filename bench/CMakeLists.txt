@@ -2,3 +2,7 @@
 add_executable(qp_solver_benchmark qp_solver_benchmark.cpp)
 target_link_libraries(qp_solver_benchmark PRIVATE flatmpc::index flatmpc::partition benchmark::benchmark)
 target_compile_definitions(qp_solver_benchmark PRIVATE FLATMPC_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+
+add_executable(locator_benchmark locator_benchmark.cpp)
+target_link_libraries(locator_benchmark PRIVATE flatmpc::index benchmark::benchmark)
+target_compile_definitions(locator_benchmark PRIVATE FLATMPC_DATA_DIR="${PROJECT_SOURCE_DIR}/data")

@@ -14,7 +14,8 @@ endfunction()
 flatmpc_test(index_test
   SOURCES flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp online_mpc_test.cpp
   LIBS flatmpc::index flatmpc::partition)
-flatmpc_test(locator_test SOURCES locator_test.cpp LIBS flatmpc::index flatmpc::partition)
+flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp
+  LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
   SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp store_test.cpp
   LIBS flatmpc::partition nlohmann_json::nlohmann_json)
@@ -28,3 +29,15 @@ flatmpc_test(app_test
 flatmpc_test(cli_test SOURCES cli_test.cpp LIBS flatmpc::partition nlohmann_json::nlohmann_json)
 target_compile_definitions(cli_test PRIVATE FLATMPC_BINARY="$<TARGET_FILE:flatmpc>")
 add_dependencies(cli_test flatmpc)
+
+# The embeddable facade used from outside: find_package(flatmpc) from the
+# build tree and from an install prefix (SPEC section 7).
+set(FLATMPC_CONSUMER_LINK_FLAGS "")
+if(FLATMPC_SANITIZE)
+  set(FLATMPC_CONSUMER_LINK_FLAGS "-fsanitize=address,undefined")
+endif()
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.sh $<TARGET_FILE:flatmpc>
+    ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/consumer
+    ${CMAKE_CXX_COMPILER} "${FLATMPC_CONSUMER_LINK_FLAGS}")
+set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 300)

@@ -1,0 +1,111 @@
+// The facade <flatmpc/flatmpc.hpp>: opening stores (good, missing, corrupt),
+// choosing locators, and answers equal to the layer below (index::evaluate
+// with the sequential search) for every locator, from several threads.
+#include "flatmpc/flatmpc.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <thread>
+
+#include <unistd.h>
+
+#include "flatmpc/partition/builder.hpp"
+#include "test_support.hpp"
+
+namespace flatmpc {
+namespace {
+
+const std::string& np2_store() {
+  static const std::string path = [] {
+    index::Problem p = testing::paper_problem();
+    p.mpc.Np = 2;
+    auto built = partition::build_partition(p, {});
+    const std::string out = (std::filesystem::temp_directory_path() /
+                             ("flatmpc_controller_test_" + std::to_string(getpid()) + ".fmpc"))
+                                .string();
+    EXPECT_TRUE(index::write_store(out, built.value().data));
+    return out;
+  }();
+  return path;
+}
+
+TEST(Controller, OpensAStoreAndAnswersLikeTheIndexLayer) {
+  auto ctl = Controller::open(np2_store());
+  ASSERT_TRUE(ctl) << ctl.error().message;
+  EXPECT_EQ(ctl.value().locator().name(), index::kDefaultLocator);
+  EXPECT_EQ(ctl.value().regions(), 1523u);
+  const auto linear = index::make_locator("linear", ctl.value().mpc());
+  std::mt19937_64 rng(7);
+  for (const std::string& name : Controller::locator_names()) {
+    auto other = ctl.value().with_locator(name);
+    ASSERT_TRUE(other) << name;
+    EXPECT_EQ(&other.value().mpc(), &ctl.value().mpc()) << "the store is shared";
+    for (int i = 0; i < 2000; ++i) {
+      const StateVector x = testing::random_state_in_box(rng);
+      Control a, b;
+      const EvalStatus sa = other.value().evaluate(x, 0.3, &a, LookupMode::kNearest);
+      const EvalStatus sb =
+          index::evaluate(ctl.value().mpc(), *linear, x, 0.3, LookupMode::kNearest, &b);
+      ASSERT_EQ(sa, sb) << name;
+      ASSERT_LE((a.sequence - b.sequence).cwiseAbs().maxCoeff(), 1e-8) << name;
+      ASSERT_NEAR(a.u.thrust, b.u.thrust, 1e-8) << name;
+      ASSERT_EQ(a.fallback, b.fallback) << name;
+    }
+  }
+}
+
+TEST(Controller, RefusesMissingCorruptAndUnknown) {
+  auto missing = Controller::open("/nonexistent/dir/x.fmpc");
+  ASSERT_FALSE(missing);
+  EXPECT_NE(missing.error().message.find("/nonexistent/dir/x.fmpc"), std::string::npos);
+
+  const std::string bad = (std::filesystem::temp_directory_path() /
+                           ("flatmpc_bad_" + std::to_string(getpid()) + ".fmpc"))
+                              .string();
+  std::ofstream(bad) << "not a store";
+  EXPECT_FALSE(Controller::open(bad));
+
+  auto unknown = Controller::open(np2_store(), "kdtree9");
+  ASSERT_FALSE(unknown);
+  EXPECT_NE(unknown.error().message.find("kdtree9"), std::string::npos);
+}
+
+TEST(Controller, ConcurrentReadersAgreeWithOne) {
+  auto ctl = Controller::open(np2_store(), "walk");
+  ASSERT_TRUE(ctl);
+  const Controller& c = ctl.value();
+  std::mt19937_64 rng(11);
+  std::vector<StateVector> xs;
+  for (int i = 0; i < 3000; ++i) xs.push_back(testing::random_state_in_box(rng));
+  std::vector<int> expected;
+  for (const StateVector& x : xs) {
+    Control out;
+    expected.push_back(c.evaluate(x, 0.0, &out) == EvalStatus::kOk ? out.region : -1);
+  }
+  std::vector<int> wrong(4, 0);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      int last = -1;
+      for (size_t i = 0; i < xs.size(); ++i) {
+        Control out;
+        const int got = c.evaluate(xs[i], 0.0, &out, LookupMode::kStrict, last) == EvalStatus::kOk
+                            ? out.region
+                            : -1;
+        last = got;
+        if (got != expected[i] &&
+            (got < 0 || expected[i] < 0 ||
+             c.mpc().regions()[got].violation(xs[i]) > index::kBoundaryTolerance))
+          ++wrong[t];
+      }
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (int w : wrong) EXPECT_EQ(w, 0);
+}
+
+}  // namespace
+}  // namespace flatmpc
