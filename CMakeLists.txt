@@ -26,12 +26,16 @@ find_package(Boost 1.74 CONFIG REQUIRED)
 find_package(nlohmann_json 3 CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+# Debian's cpp-httplib is a compiled library with a .pc file (DEPENDENCIES.md).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 find_package(CGAL CONFIG REQUIRED)
 include(CGAL_Eigen3_support)
 
 add_subdirectory(index)
 add_subdirectory(partition)
 add_subdirectory(api)
+add_subdirectory(server)
 add_subdirectory(app)
 
 if(FLATMPC_BUILD_TESTS)

@@ -2,6 +2,7 @@
 // process exit code (cli_util.hpp) and prints errors as one line.
 #pragma once
 
+#include <cstddef>
 #include <string>
 
 namespace flatmpc::app {
@@ -37,5 +38,17 @@ struct BenchArgs {
   bool json = false;
 };
 int run_bench(const BenchArgs& args);
+
+struct ServeArgs {
+  std::string store;
+  std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
+  int threads = 32;
+  int max_connections = 256;
+  std::size_t max_body_bytes = 4u << 20;
+  int read_timeout_s = 5, idle_timeout_s = 30;
+  std::string locator;
+  bool log_requests = false;
+};
+int run_serve(const ServeArgs& args);
 
 }  // namespace flatmpc::app

@@ -69,11 +69,34 @@ int main(int argc, char** argv) {
       "linear;\n"
       "with --config: online_qp");
 
-  std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
-  auto* serve = app.add_subcommand("serve", "Serve a store over HTTP (JSON) and binary TCP");
-  serve->add_option("--store", store, "Region store")->required();
-  serve->add_option("--http", http, "HTTP listen address")->capture_default_str();
-  serve->add_option("--tcp", tcp, "TCP listen address")->capture_default_str();
+  ServeArgs se;
+  auto* serve = app.add_subcommand(
+      "serve",
+      "Serve a store over HTTP (JSON) and binary TCP until SIGINT/SIGTERM; SIGHUP reloads\n"
+      "the store (a bad file is refused and the old store keeps serving)");
+  serve->add_option("--store", se.store, "Region store")->required();
+  serve->add_option("--http", se.http, "HTTP listen address HOST:PORT (port 0: any; off)")
+      ->capture_default_str();
+  serve->add_option("--tcp", se.tcp, "TCP listen address HOST:PORT (port 0: any; off)")
+      ->capture_default_str();
+  serve
+      ->add_option("--threads", se.threads,
+                   "HTTP worker threads (each serves one keep-alive connection at a time)")
+      ->capture_default_str();
+  serve
+      ->add_option("--max-connections", se.max_connections,
+                   "TCP connections served at once; more are closed at once")
+      ->capture_default_str();
+  serve->add_option("--max-body", se.max_body_bytes, "Largest HTTP body in bytes (else 413)")
+      ->capture_default_str();
+  serve->add_option("--read-timeout", se.read_timeout_s, "Seconds to wait for a whole HTTP request")
+      ->capture_default_str();
+  serve
+      ->add_option("--idle-timeout", se.idle_timeout_s,
+                   "Seconds before a silent connection is closed")
+      ->capture_default_str();
+  serve->add_option("--locator", se.locator, "Cold locator (default: grid)");
+  serve->add_flag("--log-requests", se.log_requests, "Log every request (default: errors only)");
 
   std::string server = "http://127.0.0.1:8080", file, x, x0 = "1.2,-1.0,0.8,0,0,0", csv, fallback;
   double psi = 0.0;
@@ -117,7 +140,7 @@ int main(int argc, char** argv) {
   if (*build) return run_build(bu);
   if (*verify) return run_verify(ve);
   if (*info) return run_info(in);
-  if (*serve) return not_yet("serve", 5);
+  if (*serve) return run_serve(se);
   if (*query) return not_yet("query", 6);
   if (*sim) return not_yet("sim", 6);
   if (*bench) return run_bench(be);

@@ -3,8 +3,9 @@
 # as it exists today: the online MPC (own dense QP solver) answers the
 # paper's problem, the partition builder writes the explicit solution to
 # data/paper.fmpc (rebuilt when the configuration is newer), verify holds it
-# against the online QP, and the solver benchmark prints its median and p99.
-# Next (issues #4-#6): fast locators, serve it, fly the vehicle, TAB. 1.
+# against the online QP, bench prints TAB. 1 beside the paper's, and the
+# server answers over HTTP and TCP (and its load benchmark runs).
+# Next (issue #6): the vehicle client flies the closed loop, figures.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -33,7 +34,7 @@ echo "== The store against the online QP (random and near-boundary states)"
 "$flatmpc" verify --store data/paper.fmpc --samples 20000 ||
   echo "(verify reported mismatches near the feasible set's boundary: see issue #3 notes in docs/partition.md)"
 echo
-echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (R-tree locator)"
+echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (default locator)"
 "$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0
 echo
 echo "== TAB. 1: the paper's figures beside ours (flatmpc bench)"
@@ -42,4 +43,23 @@ echo
 echo "== Dense QP solver on the paper's QP, cold, 20,000 random feasible states"
 build/bench/qp_solver_benchmark --benchmark_filter='Paper' 2>/dev/null
 echo
-echo "Not yet: a cold locator faster than the online QP, serve, sim (issues #4-#6)."
+echo "== Serve the store (HTTP + TCP on free loopback ports), ask it, stop it"
+log=$(mktemp)
+"$flatmpc" serve --store data/paper.fmpc --http 127.0.0.1:0 --tcp 127.0.0.1:0 >"$log" 2>"$log.err" &
+server_pid=$!
+trap 'kill "$server_pid" 2>/dev/null || true' EXIT
+for _ in $(seq 100); do grep -q "http://" "$log" && break; sleep 0.1; done
+cat "$log"
+url=$(grep -o 'http://[0-9.]*:[0-9]*' "$log")
+curl -s -X POST "$url/v1/control" -d '{"x":[1.2,-1.0,0.8,0,0,0],"psi":0.1}'
+echo
+curl -s "$url/metrics" | grep -E '^flatmpc_(http_requests_total|store_regions)'
+kill -TERM "$server_pid"
+wait "$server_pid" || true
+cat "$log" | tail -1
+trap - EXIT
+echo
+echo "== Server load: HTTP keep-alive and TCP latency and throughput (in-process server)"
+build/bench/server_load --store data/paper.fmpc --requests 20000 --seconds 3 2>/dev/null
+echo
+echo "Not yet: the vehicle client (sim), the ground-station client (query), figures (issue #6)."

@@ -41,3 +41,6 @@ add_test(NAME consumer_find_package
     ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/consumer
     ${CMAKE_CXX_COMPILER} "${FLATMPC_CONSUMER_LINK_FLAGS}")
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 300)
+
+flatmpc_test(server_test SOURCES server_test.cpp
+  LIBS flatmpc::server flatmpc::api flatmpc::partition PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)

@@ -1,8 +1,13 @@
 // The flatmpc binary end to end: every subcommand of SPEC section 3 in
 // --help, one-line errors with nonzero exits, and eval --config's answers.
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -44,6 +49,18 @@ CliRun run(const std::string& args, const std::string& stdin_text = "") {
   return r;
 }
 
+// Runs a shell command and returns its stdout.
+std::string run_shell(const std::string& cmd) {
+  std::string out;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return out;
+  char buf[4096];
+  std::size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) out.append(buf, n);
+  ::pclose(p);
+  return out;
+}
+
 int count_lines(const std::string& s) {
   return static_cast<int>(std::count(s.begin(), s.end(), '\n'));
 }
@@ -71,10 +88,97 @@ TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
 }
 
 TEST(Cli, CommandsNotBuiltYetSaySoAndExitTwo) {
-  const CliRun r = run("serve --store none.fmpc");
+  const CliRun r = run("query --x 0,0,0,0,0,0");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("not implemented yet"), std::string::npos) << r.err;
   EXPECT_EQ(count_lines(r.err), 1);
+}
+
+TEST(Cli, ServeRefusesBadStoresAndAddresses) {
+  const CliRun missing = run("serve --store /nonexistent.fmpc --http 127.0.0.1:0 --tcp off");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("/nonexistent.fmpc"), std::string::npos) << missing.err;
+  EXPECT_EQ(count_lines(missing.err), 1) << missing.err;
+  for (const char* args : {"serve --store x.fmpc --http nowhere", "serve --store x.fmpc --tcp :1",
+                           "serve --store x.fmpc --http off --tcp off"}) {
+    const CliRun r = run(args);
+    EXPECT_EQ(r.exit_code, 2) << args;
+    EXPECT_EQ(count_lines(r.err), 1) << args << ": " << r.err;
+  }
+}
+
+// Starts `flatmpc serve` on free ports, reads its ready line, and returns
+// the pid and the line; stderr (the structured log) goes to log_path.
+pid_t spawn_server(const std::string& store, const std::string& log_path, std::string* line) {
+  int out[2];
+  if (::pipe(out) != 0) return -1;
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::dup2(out[1], 1);
+    const int log = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(log, 2);
+    ::close(out[0]);
+    ::execl(FLATMPC_BINARY, FLATMPC_BINARY, "serve", "--store", store.c_str(), "--http",
+            "127.0.0.1:0", "--tcp", "127.0.0.1:0", static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::close(out[1]);
+  char c;
+  pollfd p{out[0], POLLIN, 0};
+  while (::poll(&p, 1, 30000) > 0 && ::read(out[0], &c, 1) == 1 && c != '\n') *line += c;
+  ::close(out[0]);
+  return pid;
+}
+
+int wait_exit(pid_t pid, int seconds) {
+  for (int i = 0; i < seconds * 100; ++i) {
+    int status = 0;
+    if (::waitpid(pid, &status, WNOHANG) == pid)
+      return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    ::usleep(10000);
+  }
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, nullptr, 0);
+  return -2;
+}
+
+TEST(Cli, ServeAnswersReloadsOnSighupAndStopsOnSigterm) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("flatmpc_cli_serve_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::string config = slurp(testing::data_path("paper.json"));
+  config.replace(config.find("\"Np\": 3"), 7, "\"Np\": 1");
+  std::ofstream(dir / "np1.json") << config;
+  const std::string store = (dir / "s.fmpc").string();
+  const CliRun built = run("build --config " + (dir / "np1.json").string() + " --out " + store);
+  ASSERT_EQ(built.exit_code, 0) << built.err;
+  std::string line;
+  const pid_t pid = spawn_server(store, (dir / "log").string(), &line);
+  ASSERT_GT(pid, 0);
+  const auto at = line.find("http://127.0.0.1:");
+  ASSERT_NE(at, std::string::npos) << line;
+  const std::string url = line.substr(at, line.find(',', at) - at);
+  auto curl = [&](const std::string& args) { return run_shell("curl -s -m 10 " + args); };
+  const std::string answer =
+      curl("-X POST -d '{\"x\":[0.5,-0.3,0.2,0,0,0]}' " + url + "/v1/control");
+  EXPECT_NE(answer.find("\"region\":"), std::string::npos) << answer;
+  // A corrupt file under the same path: SIGHUP is refused, service goes on.
+  const std::string good = slurp(store);
+  std::ofstream(store, std::ios::binary) << good.substr(0, good.size() / 2);
+  ::kill(pid, SIGHUP);
+  ::usleep(300000);
+  EXPECT_EQ(curl(url + "/healthz"), "{\"status\":\"ok\"}");
+  std::ofstream(store, std::ios::binary) << good;
+  ::kill(pid, SIGHUP);
+  ::usleep(300000);
+  EXPECT_NE(curl(url + "/metrics").find("flatmpc_reloads_total{result=\"ok\"} 1"),
+            std::string::npos);
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(wait_exit(pid, 20), 0);
+  const std::string log = slurp(dir / "log");
+  EXPECT_NE(log.find("\"event\":\"reload_refused\""), std::string::npos) << log;
+  EXPECT_NE(log.find("\"event\":\"reloaded\""), std::string::npos) << log;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, BadArgumentsGiveOneLineAndNonzeroExit) {

@@ -10,26 +10,13 @@
 #include <random>
 #include <thread>
 
-#include <unistd.h>
-
-#include "flatmpc/partition/builder.hpp"
-#include "test_support.hpp"
+#include "store_fixture.hpp"
 
 namespace flatmpc {
 namespace {
 
 const std::string& np2_store() {
-  static const std::string path = [] {
-    index::Problem p = testing::paper_problem();
-    p.mpc.Np = 2;
-    auto built = partition::build_partition(p, {});
-    const std::string out = (std::filesystem::temp_directory_path() /
-                             ("flatmpc_controller_test_" + std::to_string(getpid()) + ".fmpc"))
-                                .string();
-    EXPECT_TRUE(index::write_store(out, built.value().data));
-    return out;
-  }();
-  return path;
+  return testing::store_with_horizon(2);
 }
 
 TEST(Controller, OpensAStoreAndAnswersLikeTheIndexLayer) {
@@ -62,9 +49,7 @@ TEST(Controller, RefusesMissingCorruptAndUnknown) {
   ASSERT_FALSE(missing);
   EXPECT_NE(missing.error().message.find("/nonexistent/dir/x.fmpc"), std::string::npos);
 
-  const std::string bad = (std::filesystem::temp_directory_path() /
-                           ("flatmpc_bad_" + std::to_string(getpid()) + ".fmpc"))
-                              .string();
+  const std::string bad = testing::temp_path("bad") + ".fmpc";
   std::ofstream(bad) << "not a store";
   EXPECT_FALSE(Controller::open(bad));
 

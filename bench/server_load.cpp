@@ -1,0 +1,265 @@
+// Load benchmark of the server (not a test): starts `flatmpc serve`'s server
+// in-process on loopback with the given store, then measures
+//   - HTTP POST /v1/control, one keep-alive connection: latency percentiles;
+//   - HTTP throughput with C keep-alive connections for a fixed time;
+//   - TCP frame round trip, one connection, one frame in flight: percentiles;
+//   - TCP throughput with C connections, 32 frames in flight each;
+// and the server's resident memory before and after. Every loop is bounded
+// by a count and a time. Usage:
+//   server_load [--store data/paper.fmpc] [--requests 20000] [--connections 4] [--seconds 3]
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "flatmpc/api/tcp_frame.hpp"
+#include "flatmpc/flatmpc.hpp"
+#include "flatmpc/server/server.hpp"
+
+// After Eigen: <resolv.h>, which httplib pulls in, defines a macro _res.
+#include <httplib.h>
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using flatmpc::StateVector;
+
+long rss_kb() {
+  std::ifstream in("/proc/self/status");
+  std::string key;
+  long value = 0;
+  while (in >> key) {
+    if (key == "VmRSS:") {
+      in >> value;
+      return value;
+    }
+    in.ignore(1 << 10, '\n');
+  }
+  return -1;
+}
+
+struct Percentiles {
+  double p50 = 0, p99 = 0, max = 0;
+};
+
+Percentiles percentiles(std::vector<double> us) {
+  std::sort(us.begin(), us.end());
+  if (us.empty()) return {};
+  return {us[us.size() / 2], us[static_cast<std::size_t>(0.99 * (us.size() - 1))], us.back()};
+}
+
+std::vector<StateVector> feasible_states(const flatmpc::Controller& c, int n) {
+  std::mt19937_64 rng(99);
+  Eigen::VectorXd lo, hi;
+  c.mpc().problem().mpc.X.axis_bounds(&lo, &hi);
+  std::vector<StateVector> out;
+  flatmpc::Control ctl;
+  for (int tries = 0; static_cast<int>(out.size()) < n && tries < 100 * n; ++tries) {
+    StateVector x;
+    for (int d = 0; d < 6; ++d) x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+    if (c.evaluate(x, 0.0, &ctl) == flatmpc::EvalStatus::kOk) out.push_back(x);
+  }
+  return out;
+}
+
+std::string body(const StateVector& x) {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "{\"x\":[%.17g,%.17g,%.17g,%.17g,%.17g,%.17g],\"psi\":0.1}", x(0),
+                x(1), x(2), x(3), x(4), x(5));
+  return buf;
+}
+
+int tcp_connect(int port) {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  const int one = 1;
+  ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+  return fd;
+}
+
+bool read_all(int fd, std::uint8_t* p, std::size_t n) {
+  while (n > 0) {
+    const ssize_t r = ::recv(fd, p, n, 0);
+    if (r <= 0) return false;
+    p += r;
+    n -= static_cast<std::size_t>(r);
+  }
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string store = FLATMPC_DATA_DIR "/paper.fmpc";
+  long requests = 20000;
+  int connections = 4;
+  double seconds = 3.0;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string k = argv[i];
+    if (k == "--store")
+      store = argv[i + 1];
+    else if (k == "--requests")
+      requests = std::stol(argv[i + 1]);
+    else if (k == "--connections")
+      connections = std::stoi(argv[i + 1]);
+    else if (k == "--seconds")
+      seconds = std::stod(argv[i + 1]);
+    else {
+      std::fprintf(stderr, "server_load: unknown option %s\n", k.c_str());
+      return 2;
+    }
+  }
+  flatmpc::server::ServerOptions o;
+  o.store_path = store;
+  o.http.port = 0;
+  o.tcp.port = 0;
+  o.http_threads = std::max(8, connections + 2);
+  auto started = flatmpc::server::Server::start(o);
+  if (!started) {
+    std::fprintf(stderr, "server_load: %s\n", started.error().message.c_str());
+    return 1;
+  }
+  auto& server = *started.value();
+  auto ctl = flatmpc::Controller::open(store, "rtree");
+  const std::vector<StateVector> states = feasible_states(ctl.value(), 2000);
+  // The latency records are allocated and touched before the first memory
+  // sample, so that the samples show the server's memory, not the client's.
+  std::vector<double> http_us(static_cast<std::size_t>(requests), 0.0);
+  std::vector<double> tcp_us(static_cast<std::size_t>(requests), 0.0);
+  std::size_t http_n = 0, tcp_n = 0;
+  const long rss_start = rss_kb();
+  long errors = 0;
+
+  // HTTP latency, one keep-alive connection.
+  {
+    httplib::Client c("127.0.0.1", server.http_port());
+    c.set_tcp_nodelay(true);
+    c.set_keep_alive(true);
+    const auto deadline = Clock::now() + std::chrono::duration<double>(4 * seconds);
+    for (long i = 0; i < requests && Clock::now() < deadline; ++i) {
+      const std::string b = body(states[i % states.size()]);
+      const auto t0 = Clock::now();
+      auto r = c.Post("/v1/control", b, "application/json");
+      const auto t1 = Clock::now();
+      if (!r || r->status != 200) ++errors;
+      http_us[http_n++] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+    }
+  }
+  const long rss_http_latency = rss_kb();
+  // HTTP throughput, C connections.
+  std::atomic<long> http_done{0};
+  {
+    std::vector<std::thread> th;
+    const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
+    for (int k = 0; k < connections; ++k) {
+      th.emplace_back([&, k] {
+        httplib::Client c("127.0.0.1", server.http_port());
+        c.set_tcp_nodelay(true);
+        c.set_keep_alive(true);
+        for (long i = k; Clock::now() < deadline && i < 100 * requests; i += connections) {
+          auto r = c.Post("/v1/control", body(states[i % states.size()]), "application/json");
+          if (!r || r->status != 200) {
+            ++errors;
+          } else {
+            ++http_done;
+          }
+        }
+      });
+    }
+    for (auto& t : th) t.join();
+  }
+  const long rss_http_throughput = rss_kb();
+  // TCP round trip, one frame in flight.
+  {
+    const int fd = tcp_connect(server.tcp_port());
+    const auto deadline = Clock::now() + std::chrono::duration<double>(4 * seconds);
+    for (long i = 0; fd >= 0 && i < requests && Clock::now() < deadline; ++i) {
+      flatmpc::api::RequestFrame f;
+      f.id = static_cast<std::uint32_t>(i);
+      f.x = states[i % states.size()];
+      const auto req = flatmpc::api::encode(f);
+      std::uint8_t resp[flatmpc::api::kResponseBytes];
+      const auto t0 = Clock::now();
+      const bool ok =
+          ::send(fd, req.data(), req.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(req.size()) &&
+          read_all(fd, resp, sizeof resp);
+      const auto t1 = Clock::now();
+      if (!ok || flatmpc::api::decode_response(resp).id != f.id) ++errors;
+      tcp_us[tcp_n++] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+    }
+    if (fd >= 0) ::close(fd);
+  }
+  const long rss_tcp_latency = rss_kb();
+  // TCP throughput, C connections, 32 frames in flight each.
+  std::atomic<long> tcp_done{0};
+  {
+    std::vector<std::thread> th;
+    const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
+    for (int k = 0; k < connections; ++k) {
+      th.emplace_back([&, k] {
+        const int fd = tcp_connect(server.tcp_port());
+        if (fd < 0) {
+          ++errors;
+          return;
+        }
+        constexpr int kWindow = 32;
+        std::vector<std::uint8_t> out(kWindow * flatmpc::api::kRequestBytes);
+        std::vector<std::uint8_t> in(kWindow * flatmpc::api::kResponseBytes);
+        for (long round = 0; Clock::now() < deadline && round < requests; ++round) {
+          for (int j = 0; j < kWindow; ++j) {
+            flatmpc::api::RequestFrame f;
+            f.id = static_cast<std::uint32_t>(j);
+            f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
+            const auto b = flatmpc::api::encode(f);
+            std::memcpy(out.data() + j * b.size(), b.data(), b.size());
+          }
+          if (::send(fd, out.data(), out.size(), MSG_NOSIGNAL) !=
+                  static_cast<ssize_t>(out.size()) ||
+              !read_all(fd, in.data(), in.size())) {
+            ++errors;
+            break;
+          }
+          tcp_done += kWindow;
+        }
+        ::close(fd);
+      });
+    }
+    for (auto& t : th) t.join();
+  }
+  const long rss_end = rss_kb();
+  server.stop();
+  http_us.resize(http_n);
+  tcp_us.resize(tcp_n);
+  const Percentiles h = percentiles(http_us), t = percentiles(tcp_us);
+  std::printf(
+      "{\"store\":\"%s\",\"http\":{\"requests\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%."
+      "1f,"
+      "\"throughput_rps\":%.0f,\"connections\":%d},"
+      "\"tcp\":{\"frames\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
+      "\"throughput_fps\":%.0f,\"connections\":%d,\"in_flight\":32},"
+      "\"errors\":%ld,\"rss_kb\":{\"start\":%ld,\"after_http_latency\":%ld,"
+      "\"after_http_throughput\":%ld,\"after_tcp_latency\":%ld,\"end\":%ld}}\n",
+      store.c_str(), http_us.size(), h.p50, h.p99, h.max, http_done / seconds, connections,
+      tcp_us.size(), t.p50, t.p99, t.max, tcp_done / seconds, connections, errors, rss_start,
+      rss_http_latency, rss_http_throughput, rss_tcp_latency, rss_end);
+  return errors == 0 ? 0 : 1;
+}

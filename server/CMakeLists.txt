@@ -1,0 +1,16 @@
+# flatmpc::server — HTTP (cpp-httplib) and binary TCP over one loaded store.
+add_library(flatmpc_server
+  http_service.cpp
+  log.cpp
+  metrics.cpp
+  server.cpp
+  server_state.cpp
+  tcp_service.cpp
+)
+add_library(flatmpc::server ALIAS flatmpc_server)
+target_compile_features(flatmpc_server PUBLIC cxx_std_20)
+target_include_directories(flatmpc_server PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
+target_link_libraries(flatmpc_server
+  PUBLIC flatmpc::index
+  PRIVATE flatmpc::api PkgConfig::HTTPLIB Threads::Threads)

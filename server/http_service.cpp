@@ -1,0 +1,243 @@
+#include "http_service.hpp"
+
+#include <httplib.h>
+
+#include <chrono>
+#include <thread>
+
+#include "flatmpc/api/store_json.hpp"
+#include "log.hpp"
+
+namespace flatmpc::server {
+namespace {
+
+using nlohmann::ordered_json;
+using Clock = std::chrono::steady_clock;
+
+constexpr std::size_t kMaxBatch = 10000;
+constexpr const char* kJson = "application/json";
+
+void send_json(httplib::Response& res, int status, const ordered_json& body) {
+  res.status = status;
+  res.set_content(body.dump(-1, ' ', false, ordered_json::error_handler_t::replace), kJson);
+}
+
+void send_error(httplib::Response& res, int status, const char* code, const std::string& message) {
+  send_json(res, status, api::error_to_json(code, message));
+}
+
+int status_for(EvalStatus s) {
+  switch (s) {
+    case EvalStatus::kOk:
+      return 200;
+    case EvalStatus::kOutsideFeasibleSet:
+      return 422;
+    case EvalStatus::kFailed:
+      return 500;
+  }
+  return 500;
+}
+
+}  // namespace
+
+class HttpService::Impl {
+ public:
+  explicit Impl(ServerState& state) : state_(state) {}
+
+  void routes() {
+    const ServerOptions& o = state_.options();
+    svr_.set_tcp_nodelay(true);  // else ~88 ms a keep-alive request (DEPENDENCIES.md)
+    // httplib's default also sets SO_REUSEPORT, which lets a second server
+    // bind the same port and share its traffic; a busy port must fail.
+    svr_.set_socket_options([](socket_t sock) {
+      const int one = 1;
+      ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+    });
+    svr_.set_keep_alive_max_count(1 << 30);
+    svr_.set_keep_alive_timeout(o.idle_timeout_s);
+    svr_.set_read_timeout(o.read_timeout_s, 0);
+    svr_.set_write_timeout(o.read_timeout_s, 0);
+    svr_.set_payload_max_length(o.max_body_bytes);
+    const int threads = o.http_threads;
+    svr_.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+
+    svr_.Post("/v1/control", [this](const httplib::Request& req, httplib::Response& res) {
+      timed("/v1/control", req, res, [&] { control(req, res); });
+    });
+    svr_.Post("/v1/control/batch", [this](const httplib::Request& req, httplib::Response& res) {
+      timed("/v1/control/batch", req, res, [&] { batch(req, res); });
+    });
+    svr_.Get("/v1/store", [this](const httplib::Request& req, httplib::Response& res) {
+      timed("/v1/store", req, res, [&] {
+        const auto snap = state_.current();
+        ordered_json body = api::store_to_json(snap->cold.mpc());
+        send_json(res, 200, body);
+      });
+    });
+    svr_.Get(R"(/v1/regions/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
+      timed("/v1/regions/{id}", req, res, [&] { region(req, res); });
+    });
+    svr_.Get("/healthz", [this](const httplib::Request& req, httplib::Response& res) {
+      timed("/healthz", req, res, [&] { send_json(res, 200, {{"status", "ok"}}); });
+    });
+    svr_.Get("/metrics", [this](const httplib::Request& req, httplib::Response& res) {
+      timed("/metrics", req, res, [&] {
+        const auto snap = state_.current();
+        res.status = 200;
+        res.set_content(state_.metrics().render(static_cast<long long>(snap->cold.regions()),
+                                                snap->checksum, snap->bytes),
+                        "text/plain; version=0.0.4");
+      });
+    });
+    // Answers httplib makes itself (unknown path or method, oversized or
+    // malformed request) get the JSON error body too.
+    svr_.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
+      if (!res.body.empty()) return;
+      const char* code = res.status == 404   ? api::kNotFound
+                         : res.status == 413 ? api::kPayloadTooLarge
+                                             : api::kBadRequest;
+      std::string message =
+          res.status == 404 ? "no such endpoint: " + req.method + " " + req.path
+          : res.status == 413
+              ? "body larger than " + std::to_string(state_.options().max_body_bytes) + " bytes"
+              : "malformed request";
+      send_error(res, res.status, code, message);
+      state_.metrics().count_http("other", res.status, 0.0);
+      log_event(LogLevel::kWarn, "http_refused",
+                {{"status", res.status}, {"method", req.method}, {"path", req.path}});
+    });
+    svr_.set_exception_handler(
+        [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+          std::string what = "unknown";
+          try {
+            if (ep) std::rethrow_exception(ep);
+          } catch (const std::exception& e) {
+            what = e.what();
+          } catch (...) {
+          }
+          log_event(LogLevel::kError, "http_exception", {{"path", req.path}, {"what", what}});
+          send_error(res, 500, "internal_error", "internal error");
+        });
+  }
+
+  index::Result<int> bind(const Endpoint& e) {
+    int port = e.port;
+    if (port == 0) {
+      port = svr_.bind_to_any_port(e.host.c_str());
+      if (port < 0) return index::make_error(index::ErrorCode::kIo, "cannot bind http " + e.host);
+    } else if (!svr_.bind_to_port(e.host.c_str(), port)) {
+      return index::make_error(index::ErrorCode::kIo, "cannot bind http " + e.host + ":" +
+                                                          std::to_string(port) +
+                                                          " (in use, or not a local address?)");
+    }
+    thread_ = std::thread([this] { svr_.listen_after_bind(); });
+    return port;
+  }
+
+  void stop() {
+    if (stopped_) return;
+    stopped_ = true;
+    svr_.stop();
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  template <typename F>
+  void timed(const char* endpoint, const httplib::Request& req, httplib::Response& res, F&& f) {
+    const auto start = Clock::now();
+    f();
+    const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    state_.metrics().count_http(endpoint, res.status, seconds);
+    if (res.status >= 400 && res.status != 422) {
+      log_event(LogLevel::kWarn, "http_bad_request",
+                {{"endpoint", endpoint},
+                 {"status", res.status},
+                 {"remote", req.remote_addr},
+                 {"answer", res.body.substr(0, 200)}});
+    } else if (state_.options().log_requests) {
+      log_event(LogLevel::kInfo, "http_request",
+                {{"endpoint", endpoint}, {"status", res.status}, {"us", seconds * 1e6}});
+    }
+  }
+
+  void control(const httplib::Request& req, httplib::Response& res) {
+    auto q = api::parse_control_query(req.body);
+    if (!q) return send_error(res, 400, api::kBadRequest, q.error().message);
+    const auto snap = state_.current();
+    Control c;
+    const auto start = Clock::now();
+    const EvalStatus s = snap->evaluate(q.value(), &c);
+    state_.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
+    send_json(res, status_for(s), api::answer_to_json(s, c));
+  }
+
+  void batch(const httplib::Request& req, httplib::Response& res) {
+    const nlohmann::json body = nlohmann::json::parse(req.body, nullptr, false);
+    if (body.is_discarded()) return send_error(res, 400, api::kBadRequest, "body is not JSON");
+    if (!body.is_object() || !body.contains("queries") || !body["queries"].is_array()) {
+      return send_error(res, 400, api::kBadRequest, "queries: must be an array of queries");
+    }
+    const auto& queries = body["queries"];
+    if (queries.size() > kMaxBatch) {
+      return send_error(res, 413, api::kPayloadTooLarge,
+                        "queries: at most " + std::to_string(kMaxBatch) + " a request, got " +
+                            std::to_string(queries.size()));
+    }
+    const auto snap = state_.current();
+    ordered_json results = ordered_json::array();
+    for (const auto& item : queries) {
+      auto q = api::parse_control_query(item);
+      if (!q) {
+        results.push_back(api::error_to_json(api::kBadRequest, q.error().message));
+        continue;
+      }
+      Control c;
+      const auto start = Clock::now();
+      const EvalStatus s = snap->evaluate(q.value(), &c);
+      state_.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
+      results.push_back(api::answer_to_json(s, c));
+    }
+    send_json(res, 200, {{"results", std::move(results)}});
+  }
+
+  void region(const httplib::Request& req, httplib::Response& res) {
+    const std::string text = req.matches[1];
+    const auto snap = state_.current();
+    const long long n = static_cast<long long>(snap->cold.regions());
+    long long id = -1;
+    bool digits = !text.empty() && text.size() <= 12 &&
+                  text.find_first_not_of("0123456789") == std::string::npos;
+    if (digits) id = std::stoll(text);
+    if (!digits || id >= n) {
+      return send_error(
+          res, 404, api::kNotFound,
+          "no region '" + text.substr(0, 40) + "' (ids are 0.." + std::to_string(n - 1) + ")");
+    }
+    send_json(res, 200, api::region_to_json(snap->cold.mpc(), static_cast<int>(id)));
+  }
+
+  ServerState& state_;
+  httplib::Server svr_;
+  std::thread thread_;
+  bool stopped_ = false;
+};
+
+index::Result<std::unique_ptr<HttpService>> HttpService::start(ServerState& state) {
+  std::unique_ptr<HttpService> s(new HttpService);
+  s->impl_ = std::make_unique<Impl>(state);
+  s->impl_->routes();
+  auto port = s->impl_->bind(state.options().http);
+  if (!port) return port.error();
+  s->port_ = port.value();
+  return s;
+}
+
+HttpService::~HttpService() {
+  stop();
+}
+
+void HttpService::stop() {
+  if (impl_) impl_->stop();
+}
+
+}  // namespace flatmpc::server

@@ -1,0 +1,38 @@
+#include "server_state.hpp"
+
+#include <cstdio>
+
+namespace flatmpc::server {
+
+EvalStatus Snapshot::evaluate(const api::ControlQuery& q, Control* out) const {
+  if (q.hint) return walk.evaluate(q.x, q.psi, out, q.mode, *q.hint);
+  return cold.evaluate(q.x, q.psi, out, q.mode);
+}
+
+index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,
+                                                             const std::string& locator) {
+  auto cold = Controller::open(path, locator.empty() ? index::kDefaultLocator : locator);
+  if (!cold) return cold.error();
+  auto walk = cold.value().with_locator("walk");
+  if (!walk) return walk.error();
+  char checksum[32];
+  const auto& info = cold.value().mpc().file_info();
+  std::snprintf(checksum, sizeof checksum, "%016llx",
+                static_cast<unsigned long long>(info.checksum));
+  return std::make_shared<const Snapshot>(Snapshot{std::move(cold).value(), std::move(walk).value(),
+                                                   path, checksum,
+                                                   static_cast<long long>(info.bytes)});
+}
+
+index::Status ServerState::load(const std::string& path) {
+  auto snapshot = open_snapshot(path, options_.locator);
+  if (!snapshot) return snapshot.error();
+  std::shared_ptr<const Snapshot> fresh = std::move(snapshot).value();
+  {
+    std::lock_guard lock(mutex_);
+    std::swap(snapshot_, fresh);
+  }
+  return index::Ok{};  // the old store is freed here, outside the lock, once unused
+}
+
+}  // namespace flatmpc::server

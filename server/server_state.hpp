@@ -1,0 +1,52 @@
+// Internal to the server: what the HTTP and TCP services share — the store
+// being served (swapped atomically on reload), the options and the metrics.
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "flatmpc/api/json_codec.hpp"
+#include "flatmpc/flatmpc.hpp"
+#include "flatmpc/server/server.hpp"
+#include "metrics.hpp"
+
+namespace flatmpc::server {
+
+// One loaded store with its two locators: cold queries use `cold`, queries
+// with a hint (HTTP "hint", a TCP connection's previous region) the walk.
+struct Snapshot {
+  Controller cold;
+  Controller walk;
+  std::string path;
+  std::string checksum;  // 16 hex digits
+  long long bytes = 0;
+
+  EvalStatus evaluate(const api::ControlQuery& q, Control* out) const;
+};
+
+index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,
+                                                             const std::string& locator);
+
+class ServerState {
+ public:
+  explicit ServerState(ServerOptions options) : options_(std::move(options)) {}
+  const ServerOptions& options() const { return options_; }
+  Metrics& metrics() { return metrics_; }
+
+  std::shared_ptr<const Snapshot> current() const {
+    std::lock_guard lock(mutex_);
+    return snapshot_;
+  }
+  // Loads path and swaps it in; the old snapshot stays on failure.
+  index::Status load(const std::string& path);
+
+ private:
+  ServerOptions options_;
+  Metrics metrics_;
+  mutable std::mutex mutex_;
+  std::shared_ptr<const Snapshot> snapshot_;
+};
+
+}  // namespace flatmpc::server

@@ -1,0 +1,209 @@
+#include "tcp_service.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <vector>
+
+#include "flatmpc/api/tcp_frame.hpp"
+#include "log.hpp"
+
+namespace flatmpc::server {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Writes all of buf, or fails (peer gone, or send timeout).
+bool send_all(int fd, const std::uint8_t* buf, std::size_t n) {
+  while (n > 0) {
+    const ssize_t w = ::send(fd, buf, n, MSG_NOSIGNAL);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) return false;
+    buf += w;
+    n -= static_cast<std::size_t>(w);
+  }
+  return true;
+}
+
+}  // namespace
+
+index::Result<std::unique_ptr<TcpService>> TcpService::start(ServerState& state) {
+  const Endpoint& e = state.options().tcp;
+  std::unique_ptr<TcpService> s(new TcpService(state));
+  auto io_error = [&](const std::string& what) {
+    return index::make_error(index::ErrorCode::kIo, "tcp " + e.host + ":" + std::to_string(e.port) +
+                                                        ": " + what + ": " + std::strerror(errno));
+  };
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(static_cast<std::uint16_t>(e.port));
+  if (inet_pton(AF_INET, e.host.c_str(), &addr.sin_addr) != 1) {
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             "tcp host '" + e.host + "' is not an IPv4 address");
+  }
+  s->listen_fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (s->listen_fd_ < 0) return io_error("socket");
+  const int one = 1;
+  ::setsockopt(s->listen_fd_, SOL_SOCKET, SO_REUSEADDR, &one, sizeof one);
+  if (::bind(s->listen_fd_, reinterpret_cast<sockaddr*>(&addr), sizeof addr) < 0)
+    return io_error("cannot bind");
+  if (::listen(s->listen_fd_, 128) < 0) return io_error("listen");
+  socklen_t len = sizeof addr;
+  ::getsockname(s->listen_fd_, reinterpret_cast<sockaddr*>(&addr), &len);
+  s->port_ = ntohs(addr.sin_port);
+  if (::pipe2(s->wake_, O_CLOEXEC) < 0) return io_error("pipe");
+  s->acceptor_ = std::thread([raw = s.get()] { raw->accept_loop(); });
+  return s;
+}
+
+TcpService::~TcpService() {
+  stop();
+  for (int fd : {listen_fd_, wake_[0], wake_[1]})
+    if (fd >= 0) ::close(fd);
+}
+
+void TcpService::stop() {
+  {
+    std::lock_guard lock(mutex_);
+    if (stopped_) return;
+    stopped_ = true;
+  }
+  if (wake_[1] >= 0) {
+    const char c = 'x';
+    [[maybe_unused]] const ssize_t w = ::write(wake_[1], &c, 1);
+  }
+  if (acceptor_.joinable()) acceptor_.join();
+  std::unique_lock lock(mutex_);
+  // Connections finish the batch they are answering, then see end of input.
+  for (int fd : open_) ::shutdown(fd, SHUT_RD);
+  idle_.wait(lock, [this] { return active_ == 0; });
+}
+
+void TcpService::accept_loop() {
+  for (;;) {
+    pollfd fds[2] = {{listen_fd_, POLLIN, 0}, {wake_[0], POLLIN, 0}};
+    if (::poll(fds, 2, -1) < 0) {
+      if (errno == EINTR) continue;
+      log_event(LogLevel::kError, "tcp_poll_failed", {{"error", std::strerror(errno)}});
+      return;
+    }
+    if (fds[1].revents) return;
+    if (!(fds[0].revents & POLLIN)) continue;
+    const int fd = ::accept4(listen_fd_, nullptr, nullptr, SOCK_CLOEXEC);
+    if (fd < 0) {
+      if (errno != EINTR && errno != EAGAIN && errno != ECONNABORTED) {
+        log_event(LogLevel::kWarn, "tcp_accept_failed", {{"error", std::strerror(errno)}});
+        if (errno == EMFILE || errno == ENFILE) ::usleep(10000);
+      }
+      continue;
+    }
+    {
+      std::lock_guard lock(mutex_);
+      if (active_ >= state_.options().max_tcp_connections) {
+        state_.metrics().tcp_connection_refused();
+        ::close(fd);
+        log_event(LogLevel::kWarn, "tcp_connection_refused",
+                  {{"reason", "too many connections"}, {"limit", active_}});
+        continue;
+      }
+      ++active_;
+      open_.insert(fd);
+    }
+    const int one = 1;
+    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    timeval tv{state_.options().idle_timeout_s, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    state_.metrics().tcp_connection_opened();
+    std::thread([this, fd] {
+      serve_connection(fd);
+      state_.metrics().tcp_connection_closed();
+      std::lock_guard lock(mutex_);
+      open_.erase(fd);
+      ::close(fd);  // under the lock: stop() never shuts down a reused fd
+      if (--active_ == 0) idle_.notify_all();
+    }).detach();
+  }
+}
+
+void TcpService::serve_connection(int fd) {
+  std::vector<std::uint8_t> in;
+  std::vector<std::uint8_t> out;
+  std::uint8_t chunk[64 * 1024];
+  int hint = -1;  // the previous answer's region: the walk's start
+  const Snapshot* hinted_for = nullptr;
+  for (;;) {
+    // Blocking receive (no poll: one system call less a frame); the idle
+    // timeout is SO_RCVTIMEO, and stop() wakes it with shutdown().
+    const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+      log_event(LogLevel::kInfo, "tcp_idle_closed", {{"idle_s", state_.options().idle_timeout_s}});
+      return;
+    }
+    if (n <= 0) {
+      if (!in.empty() && !stopping()) {
+        log_event(LogLevel::kWarn, "tcp_truncated_frame",
+                  {{"bytes", in.size()}, {"reason", "client closed mid-frame"}});
+      }
+      return;
+    }
+    in.insert(in.end(), chunk, chunk + n);
+    const std::size_t frames = in.size() / api::kRequestBytes;
+    if (frames == 0) continue;
+    const auto snap = state_.current();
+    if (snap.get() != hinted_for) {
+      hint = -1;
+      hinted_for = snap.get();
+    }
+    out.clear();
+    bool close_after = false;
+    std::size_t used = 0;
+    for (std::size_t f = 0; f < frames; ++f, used += api::kRequestBytes) {
+      const api::RequestFrame req =
+          api::decode_request(std::span<const std::uint8_t>(in.data() + used, api::kRequestBytes));
+      api::ResponseFrame resp;
+      if (!req.magic_ok()) {
+        resp = api::bad_request_response(req.id);
+        close_after = true;
+        log_event(LogLevel::kWarn, "tcp_bad_magic", {{"magic", req.magic}});
+      } else if (!req.finite()) {
+        resp = api::bad_request_response(req.id);
+        log_event(LogLevel::kWarn, "tcp_bad_request", {{"id", req.id}, {"reason", "non-finite"}});
+      } else {
+        Control c;
+        const auto start = Clock::now();
+        const EvalStatus s =
+            hint >= 0 ? snap->walk.evaluate(req.x, req.psi, &c, LookupMode::kStrict, hint)
+                      : snap->cold.evaluate(req.x, req.psi, &c);
+        state_.metrics().observe_lookup(
+            std::chrono::duration<double>(Clock::now() - start).count());
+        resp = api::response_for(req, s, c);
+        hint = s == EvalStatus::kOk ? c.region : -1;
+      }
+      state_.metrics().count_tcp_frame(static_cast<int>(resp.status));
+      const auto bytes = api::encode(resp);
+      out.insert(out.end(), bytes.begin(), bytes.end());
+      if (close_after) {
+        used += api::kRequestBytes;
+        break;
+      }
+    }
+    in.erase(in.begin(), in.begin() + static_cast<std::ptrdiff_t>(used));
+    if (!send_all(fd, out.data(), out.size())) {
+      log_event(LogLevel::kWarn, "tcp_send_failed", {{"reason", "peer gone or send timeout"}});
+      return;
+    }
+    if (close_after) return;
+  }
+}
+
+}  // namespace flatmpc::server

@@ -1,0 +1,603 @@
+// The server end to end on loopback: every HTTP endpoint and code, bad input
+// of every kind, the TCP protocol (pipelining, bad frames, cut-off clients,
+// the connection limit), answers equal to the embedded facade, concurrent
+// clients and reload under load. Servers bind 127.0.0.1 on free ports and
+// stop with the test; every loop is bounded.
+#include "flatmpc/server/server.hpp"
+
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <thread>
+
+#include "flatmpc/api/tcp_frame.hpp"
+#include "flatmpc/flatmpc.hpp"
+#include "store_fixture.hpp"
+
+// After Eigen: <resolv.h>, which httplib pulls in, defines a macro _res.
+#include <httplib.h>
+
+namespace flatmpc {
+namespace {
+
+using nlohmann::json;
+
+std::unique_ptr<server::Server> start_server(server::ServerOptions o = {}) {
+  if (o.store_path.empty()) o.store_path = testing::store_with_horizon(2);
+  o.http.port = 0;
+  o.tcp.port = 0;
+  o.http_threads = 8;
+  auto s = server::Server::start(o);
+  EXPECT_TRUE(s) << s.error().message;
+  return s ? std::move(s).value() : nullptr;
+}
+
+httplib::Client client(const server::Server& s) {
+  httplib::Client c("127.0.0.1", s.http_port());
+  c.set_tcp_nodelay(true);
+  c.set_read_timeout(10, 0);
+  return c;
+}
+
+// A blocking loopback TCP connection with a receive timeout.
+class TcpConn {
+ public:
+  explicit TcpConn(int port) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(port));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    ok_ = ::connect(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0;
+    const int one = 1;
+    ::setsockopt(fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    timeval tv{10, 0};
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  }
+  ~TcpConn() { ::close(fd_); }
+  bool ok() const { return ok_; }
+  bool send_bytes(const void* p, std::size_t n) {
+    return ::send(fd_, p, n, MSG_NOSIGNAL) == static_cast<ssize_t>(n);
+  }
+  bool send_frame(const api::RequestFrame& f) {
+    const auto b = api::encode(f);
+    return send_bytes(b.data(), b.size());
+  }
+  // Reads exactly n bytes; false on close or timeout.
+  bool recv_bytes(std::uint8_t* p, std::size_t n) {
+    while (n > 0) {
+      const ssize_t r = ::recv(fd_, p, n, 0);
+      if (r <= 0) return false;
+      p += r;
+      n -= static_cast<std::size_t>(r);
+    }
+    return true;
+  }
+  std::optional<api::ResponseFrame> recv_frame() {
+    std::uint8_t b[api::kResponseBytes];
+    if (!recv_bytes(b, sizeof b)) return std::nullopt;
+    return api::decode_response(b);
+  }
+  // True when the server closed the connection (EOF) within the timeout,
+  // after sending nothing more (or, with any_answer, after anything).
+  bool closed_by_peer(bool any_answer = false, std::string* answer = nullptr) {
+    std::uint8_t b[4096];
+    for (int i = 0; i < 1000; ++i) {
+      const ssize_t r = ::recv(fd_, b, sizeof b, 0);
+      if (r == 0) return true;
+      if (r < 0 || !any_answer) return false;
+      if (answer) answer->append(reinterpret_cast<char*>(b), static_cast<std::size_t>(r));
+    }
+    return false;
+  }
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+};
+
+api::RequestFrame frame(std::uint32_t id, const StateVector& x, double psi = 0.0) {
+  api::RequestFrame f;
+  f.id = id;
+  f.x = x;
+  f.psi = psi;
+  return f;
+}
+
+std::string query_body(const StateVector& x, double psi = 0.0) {
+  return json({{"x", {x(0), x(1), x(2), x(3), x(4), x(5)}}, {"psi", psi}}).dump();
+}
+
+const Controller& embedded() {
+  static const Controller c = Controller::open(testing::store_with_horizon(2)).value();
+  return c;
+}
+
+TEST(Server, EveryEndpointAndCode) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  StateVector x;
+  x << 0.5, -0.3, 0.2, 0, 0, 0;
+  auto r = c.Post("/v1/control", query_body(x, 0.2), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json");
+  const json ok = json::parse(r->body);
+  Control want;
+  ASSERT_EQ(embedded().evaluate(x, 0.2, &want), EvalStatus::kOk);
+  EXPECT_EQ(ok["region"], want.region);
+  EXPECT_NEAR(ok["u"]["thrust"].get<double>(), want.u.thrust, 1e-12);
+  EXPECT_EQ(ok["sequence"].size(), 2u);
+  EXPECT_EQ(ok["fallback"], false);
+
+  StateVector far;
+  far << 1.5, 1.5, 1.5, 1, 1, 1;
+  r = c.Post("/v1/control", query_body(far), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 422);
+  EXPECT_EQ(json::parse(r->body)["error"]["code"], "outside_feasible_set");
+  r = c.Post("/v1/control", R"({"x":[1.5,1.5,1.5,1,1,1],"mode":"nearest"})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(json::parse(r->body)["fallback"], true);
+
+  // With a hint (the walk) the answer is the same.
+  r = c.Post("/v1/control",
+             json({{"x", {0.5, -0.3, 0.2, 0, 0, 0}}, {"psi", 0.2}, {"hint", 3}}).dump(),
+             "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(json::parse(r->body)["region"], want.region);
+
+  r = c.Post("/v1/control/batch",
+             R"({"queries":[{"x":[0,0,0,0,0,0]},{"x":[1]},{"x":[1.5,1.5,1.5,1,1,1]}]})",
+             "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  const json batch = json::parse(r->body)["results"];
+  ASSERT_EQ(batch.size(), 3u);
+  EXPECT_EQ(batch[0]["u"]["thrust"], 9.81);
+  EXPECT_EQ(batch[1]["error"]["code"], "bad_request");
+  EXPECT_EQ(batch[2]["error"]["code"], "outside_feasible_set");
+
+  r = c.Get("/v1/store");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  const json store = json::parse(r->body);
+  EXPECT_EQ(store["regions"], 1523);
+  EXPECT_EQ(store["problem"]["Np"], 2);
+
+  r = c.Get("/v1/regions/7");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  const json region = json::parse(r->body);
+  EXPECT_EQ(region["H"].size(), embedded().mpc().regions()[7].H.rows());
+  EXPECT_TRUE(region.contains("F") && region.contains("mu") && region.contains("neighbors"));
+  for (const char* bad : {"/v1/regions/1523", "/v1/regions/-1", "/v1/regions/abc",
+                          "/v1/regions/99999999999999999999", "/nope", "/v1/control"}) {
+    r = c.Get(bad);
+    ASSERT_TRUE(r) << bad;
+    EXPECT_EQ(r->status, 404) << bad;
+    EXPECT_EQ(json::parse(r->body)["error"]["code"], "not_found") << bad;
+  }
+
+  r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->body, R"({"status":"ok"})");
+  r = c.Get("/metrics");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  for (const char* want_line :
+       {"flatmpc_http_requests_total{endpoint=\"/v1/control\",status=\"200\"}",
+        "flatmpc_http_requests_total{endpoint=\"/v1/control\",status=\"422\"}",
+        "flatmpc_http_request_duration_seconds_bucket{endpoint=\"/v1/control\",le=\"+Inf\"}",
+        "flatmpc_lookup_duration_seconds_count", "flatmpc_store_regions 1523",
+        "flatmpc_store_info{checksum=\""}) {
+    EXPECT_NE(r->body.find(want_line), std::string::npos) << want_line;
+  }
+}
+
+TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
+  server::ServerOptions o;
+  o.max_body_bytes = 64 * 1024;
+  o.read_timeout_s = 1;
+  o.idle_timeout_s = 2;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  const std::vector<std::string> bodies = {
+      "",
+      "{",
+      "not json",
+      "[]",
+      R"({"x":[1,2,3]})",
+      R"({"x":[1,2,3,4,5,6,7]})",
+      R"({"x":"abc"})",
+      R"({"x":[1,2,3,4,5,null]})",
+      R"({"x":[1e999,0,0,0,0,0]})",
+      R"({"x":[NaN,0,0,0,0,0]})",
+      R"({"x":[0,0,0,0,0,0],"psi":"north"})",
+      R"({"x":[0,0,0,0,0,0],"mode":"loose"})",
+      R"({"x":[0,0,0,0,0,0],"hint":1.5})",
+      std::string("\xff\xfe{\"x\":[0,0,0,0,0,0]}"),
+  };
+  for (const std::string& b : bodies) {
+    auto r = c.Post("/v1/control", b, "application/json");
+    ASSERT_TRUE(r) << b;
+    EXPECT_EQ(r->status, 400) << b;
+    EXPECT_EQ(json::parse(r->body)["error"]["code"], "bad_request") << b;
+  }
+  for (const std::string& b : {std::string("{"), std::string(R"({"queries":3})")}) {
+    auto r = c.Post("/v1/control/batch", b, "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 400) << b;
+  }
+  // Oversized: one body over the limit, one batch over 10,000 queries.
+  auto r = c.Post("/v1/control", std::string(70 * 1024, ' '), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 413);
+  EXPECT_EQ(json::parse(r->body)["error"]["code"], "payload_too_large");
+  {
+    server::ServerOptions big;
+    auto s2 = start_server(big);
+    auto c2 = client(*s2);
+    std::string many = R"({"queries":[)";
+    for (int i = 0; i < 10001; ++i) many += std::string(i ? "," : "") + R"({"x":[0,0,0,0,0,0]})";
+    many += "]}";
+    r = c2.Post("/v1/control/batch", many, "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 413);
+  }
+  // A half-sent request is answered 400 after the read timeout and the
+  // connection closed by the idle timeout at the latest; others are served
+  // meanwhile.
+  TcpConn slow(s->http_port());
+  ASSERT_TRUE(slow.ok());
+  const std::string partial =
+      "POST /v1/control HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n{";
+  ASSERT_TRUE(slow.send_bytes(partial.data(), partial.size()));
+  r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  std::string answer;
+  EXPECT_TRUE(slow.closed_by_peer(true, &answer));
+  if (!answer.empty()) {
+    EXPECT_EQ(answer.substr(0, 12), "HTTP/1.1 400") << answer;
+  }
+  // Garbage instead of HTTP.
+  TcpConn junk(s->http_port());
+  const std::string garbage = "\x01\x02 nonsense\r\n\r\n";
+  junk.send_bytes(garbage.data(), garbage.size());
+  std::uint8_t buf[512];
+  junk.recv_bytes(buf, 12);
+  EXPECT_EQ(std::string(reinterpret_cast<char*>(buf), 12), "HTTP/1.1 400");
+  r = c.Post("/v1/control", R"({"x":[0,0,0,0,0,0]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
+TEST(Server, TcpAnswersPipelinedFramesInOrderAsTheFacadeDoes) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  TcpConn conn(s->tcp_port());
+  ASSERT_TRUE(conn.ok());
+  std::mt19937_64 rng(3);
+  std::vector<api::RequestFrame> frames;
+  std::vector<std::uint8_t> wire;
+  for (std::uint32_t i = 0; i < 500; ++i) {
+    frames.push_back(frame(1000 + i, testing::random_state_in_box(rng), 0.01 * i));
+    const auto b = api::encode(frames.back());
+    wire.insert(wire.end(), b.begin(), b.end());
+  }
+  // One write in uneven pieces, so frames straddle reads.
+  for (std::size_t at = 0; at < wire.size();) {
+    const std::size_t n = std::min<std::size_t>(wire.size() - at, 1 + (at * 7919) % 300);
+    ASSERT_TRUE(conn.send_bytes(wire.data() + at, n));
+    at += n;
+  }
+  int inside = 0;
+  for (const api::RequestFrame& f : frames) {
+    auto resp = conn.recv_frame();
+    ASSERT_TRUE(resp);
+    EXPECT_EQ(resp->magic, api::kResponseMagic);
+    ASSERT_EQ(resp->id, f.id);
+    Control want;
+    const EvalStatus st = embedded().evaluate(f.x, f.psi, &want);
+    if (st == EvalStatus::kOk) {
+      ++inside;
+      ASSERT_EQ(resp->status, api::FrameStatus::kOk);
+      EXPECT_EQ(resp->region, want.region);
+      EXPECT_NEAR(resp->thrust, want.u.thrust, 1e-12);
+      EXPECT_NEAR(resp->roll, want.u.roll, 1e-12);
+      EXPECT_NEAR(resp->pitch, want.u.pitch, 1e-12);
+      EXPECT_NEAR(resp->cost, want.cost, 1e-9);
+      EXPECT_LE((resp->v - want.v).cwiseAbs().maxCoeff(), 1e-12);
+    } else {
+      EXPECT_EQ(resp->status, api::FrameStatus::kOutsideFeasibleSet);
+      EXPECT_EQ(resp->region, -1);
+      EXPECT_EQ(resp->thrust, 0.0);
+    }
+  }
+  EXPECT_GT(inside, 200);
+  // And HTTP gives the same as TCP for the same states.
+  auto c = client(*s);
+  for (int i = 0; i < 50; ++i) {
+    auto r = c.Post("/v1/control", query_body(frames[i].x, frames[i].psi), "application/json");
+    ASSERT_TRUE(r);
+    Control want;
+    if (embedded().evaluate(frames[i].x, frames[i].psi, &want) != EvalStatus::kOk) continue;
+    EXPECT_EQ(json::parse(r->body)["region"], want.region);
+    EXPECT_DOUBLE_EQ(json::parse(r->body)["u"]["roll"].get<double>(), want.u.roll);
+  }
+}
+
+TEST(Server, BadTcpFrames) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  StateVector zero = StateVector::Zero();
+  {  // Non-finite numbers: status 2, the connection stays usable.
+    TcpConn conn(s->tcp_port());
+    auto bad = frame(7, zero);
+    bad.x(2) = std::numeric_limits<double>::quiet_NaN();
+    ASSERT_TRUE(conn.send_frame(bad));
+    bad.x(2) = 0;
+    bad.psi = INFINITY;
+    ASSERT_TRUE(conn.send_frame(bad));
+    ASSERT_TRUE(conn.send_frame(frame(8, zero)));
+    for (std::uint32_t id : {7u, 7u}) {
+      auto r = conn.recv_frame();
+      ASSERT_TRUE(r);
+      EXPECT_EQ(r->id, id);
+      EXPECT_EQ(r->status, api::FrameStatus::kBadRequest);
+    }
+    auto r = conn.recv_frame();
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->id, 8u);
+    EXPECT_EQ(r->status, api::FrameStatus::kOk);
+    EXPECT_DOUBLE_EQ(r->thrust, 9.81);
+  }
+  {  // Wrong magic: a status-2 reply, then the server closes.
+    TcpConn conn(s->tcp_port());
+    ASSERT_TRUE(conn.send_frame(frame(1, zero)));
+    auto f = frame(2, zero);
+    f.magic = 0xDEADBEEF;
+    ASSERT_TRUE(conn.send_frame(f));
+    ASSERT_TRUE(conn.send_frame(frame(3, zero)));
+    auto r1 = conn.recv_frame();
+    ASSERT_TRUE(r1);
+    EXPECT_EQ(r1->status, api::FrameStatus::kOk);
+    auto r2 = conn.recv_frame();
+    ASSERT_TRUE(r2);
+    EXPECT_EQ(r2->id, 2u);
+    EXPECT_EQ(r2->status, api::FrameStatus::kBadRequest);
+    EXPECT_TRUE(conn.closed_by_peer());
+  }
+  {  // Cut off mid-frame: no answer, and others are not held up.
+    auto half = std::make_unique<TcpConn>(s->tcp_port());
+    const auto b = api::encode(frame(9, zero));
+    ASSERT_TRUE(half->send_bytes(b.data(), 30));
+    TcpConn other(s->tcp_port());
+    ASSERT_TRUE(other.send_frame(frame(10, zero)));
+    auto r = other.recv_frame();
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->id, 10u);
+    half.reset();  // disconnect mid-frame
+    ASSERT_TRUE(other.send_frame(frame(11, zero)));
+    r = other.recv_frame();
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->id, 11u);
+  }
+}
+
+TEST(Server, TooManyTcpConnectionsAreClosedCleanly) {
+  server::ServerOptions o;
+  o.max_tcp_connections = 2;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  TcpConn a(s->tcp_port()), b(s->tcp_port());
+  ASSERT_TRUE(a.send_frame(frame(1, StateVector::Zero())));
+  ASSERT_TRUE(b.send_frame(frame(2, StateVector::Zero())));
+  ASSERT_TRUE(a.recv_frame());
+  ASSERT_TRUE(b.recv_frame());
+  TcpConn c(s->tcp_port());
+  EXPECT_TRUE(c.closed_by_peer());
+  EXPECT_EQ(s->stats().tcp_connections_refused, 1);
+  ASSERT_TRUE(a.send_frame(frame(3, StateVector::Zero())));
+  auto r = a.recv_frame();
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->id, 3u);
+}
+
+TEST(Server, ConcurrentClientsAndReloadUnderLoad) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  const std::string np2 = testing::store_with_horizon(2);
+  const std::string np1 = testing::store_with_horizon(1);
+  const std::string corrupt = testing::temp_path("corrupt") + ".fmpc";
+  {
+    std::ifstream in(np2, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    bytes[bytes.size() / 2] ^= 0x5a;
+    std::ofstream(corrupt, std::ios::binary) << bytes;
+  }
+  const Controller one = Controller::open(np1).value();
+  std::atomic<bool> done{false};
+  std::atomic<long long> answered{0}, wrong{0};
+  // Every answer must be the law of one of the two stores at that state.
+  auto matches = [&](const StateVector& x, int region, double thrust) {
+    for (const Controller* c : {&embedded(), &one}) {
+      Control want;
+      if (c->evaluate(x, 0.0, &want) == EvalStatus::kOk && want.region == region &&
+          std::abs(want.u.thrust - thrust) < 1e-9)
+        return true;
+    }
+    return false;
+  };
+  std::vector<std::thread> clients;
+  for (int t = 0; t < 4; ++t) {
+    clients.emplace_back([&, t] {
+      std::mt19937_64 rng(100 + t);
+      auto c = client(*s);
+      for (int i = 0; i < 400 && !done; ++i) {
+        const StateVector x = 0.3 * testing::random_state_in_box(rng);
+        auto r = c.Post("/v1/control", query_body(x), "application/json");
+        if (!r || r->status != 200) {
+          ++wrong;
+          continue;
+        }
+        const json j = json::parse(r->body);
+        wrong += !matches(x, j["region"], j["u"]["thrust"]);
+        ++answered;
+      }
+    });
+    clients.emplace_back([&, t] {
+      std::mt19937_64 rng(200 + t);
+      TcpConn conn(s->tcp_port());
+      for (std::uint32_t i = 0; i < 400 && !done; ++i) {
+        const StateVector x = 0.3 * testing::random_state_in_box(rng);
+        if (!conn.send_frame(frame(i, x))) {
+          ++wrong;
+          break;
+        }
+        auto r = conn.recv_frame();
+        if (!r || r->id != i || r->status != api::FrameStatus::kOk) {
+          ++wrong;
+          break;
+        }
+        wrong += !matches(x, r->region, r->thrust);
+        ++answered;
+      }
+    });
+  }
+  for (int k = 0; k < 3; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    EXPECT_TRUE(s->reload(k % 2 == 0 ? np1 : np2));
+    EXPECT_FALSE(s->reload(corrupt));  // refused; the last good store keeps serving
+    EXPECT_FALSE(s->reload("/nonexistent.fmpc"));
+  }
+  for (auto& th : clients) th.join();
+  done = true;
+  EXPECT_EQ(wrong, 0);
+  EXPECT_EQ(answered, 8 * 400);
+  EXPECT_EQ(s->stats().reloads, 3);
+  EXPECT_EQ(s->stats().reload_failures, 6);
+  EXPECT_EQ(s->store_path(), np1);
+  auto c = client(*s);
+  auto r = c.Get("/v1/store");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(json::parse(r->body)["problem"]["Np"], 1);
+}
+
+TEST(Server, RefusesBadOptionsAndBusyPorts) {
+  server::ServerOptions o;
+  o.store_path = "/nonexistent.fmpc";
+  EXPECT_FALSE(server::Server::start(o));
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  server::ServerOptions busy;
+  busy.store_path = testing::store_with_horizon(2);
+  busy.http = {"127.0.0.1", s->http_port(), true};
+  busy.tcp.port = 0;
+  auto clash = server::Server::start(busy);
+  ASSERT_FALSE(clash);
+  EXPECT_NE(clash.error().message.find(std::to_string(s->http_port())), std::string::npos);
+  for (const char* bad : {"8080", "host:", ":80", "h:99999", "h:12x"})
+    EXPECT_FALSE(server::parse_endpoint(bad)) << bad;
+  EXPECT_EQ(server::parse_endpoint("0.0.0.0:81").value().port, 81);
+  EXPECT_FALSE(server::parse_endpoint("off").value().enabled);
+}
+
+TEST(Server, StopLetsInFlightRequestsFinish) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  std::string many = R"({"queries":[)";
+  for (int i = 0; i < 5000; ++i) many += std::string(i ? "," : "") + R"({"x":[0.1,0,0,0,0,0]})";
+  many += "]}";
+  std::atomic<int> status{0};
+  std::thread t([&] {
+    auto c = client(*s);
+    auto r = c.Post("/v1/control/batch", many, "application/json");
+    status = r ? r->status : -1;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  s->stop();
+  t.join();
+  // Either answered in full before the stop, or never accepted.
+  EXPECT_TRUE(status == 200 || status == -1) << status;
+}
+
+}  // namespace
+}  // namespace flatmpc
+
+namespace flatmpc {
+namespace {
+
+// The hex blocks of docs/protocol.md's "Test vector" section, in order.
+std::vector<std::string> documented_vectors() {
+  std::ifstream in(FLATMPC_DATA_DIR "/../docs/protocol.md");
+  std::string line, block;
+  std::vector<std::string> blocks;
+  bool in_section = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("## ", 0) == 0) in_section = line == "## Test vector";
+    if (!in_section) continue;
+    const bool hex = line.rfind("    ", 0) == 0 &&
+                     line.find_first_not_of("0123456789abcdef ", 4) == std::string::npos;
+    if (hex) {
+      for (char c : line)
+        if (c != ' ') block += c;
+    } else if (!block.empty()) {
+      blocks.push_back(block);
+      block.clear();
+    }
+  }
+  if (!block.empty()) blocks.push_back(block);
+  return blocks;
+}
+
+template <std::size_t N>
+std::string hex(const std::array<std::uint8_t, N>& bytes) {
+  static const char* digits = "0123456789abcdef";
+  std::string out;
+  for (std::uint8_t b : bytes) {
+    out += digits[b >> 4];
+    out += digits[b & 15];
+  }
+  return out;
+}
+
+TEST(Protocol, DocumentedTestVectors) {
+  const std::vector<std::string> v = documented_vectors();
+  ASSERT_EQ(v.size(), 3u);
+  StateVector x;
+  x << 0.5, -0.3, 0.2, 0, 0, 0;
+  EXPECT_EQ(hex(api::encode(frame(1, x, 0.25))), v[0]);
+  const api::RequestFrame hover = frame(3, StateVector::Zero());
+  EXPECT_EQ(hex(api::encode(hover)), v[1]);
+  // Decoding is the inverse of encoding.
+  const api::RequestFrame back = api::decode_request(api::encode(frame(1, x, 0.25)));
+  EXPECT_EQ(back.id, 1u);
+  EXPECT_EQ(back.x, x);
+  EXPECT_EQ(back.psi, 0.25);
+
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  TcpConn conn(s->tcp_port());
+  ASSERT_TRUE(conn.send_frame(hover));
+  std::array<std::uint8_t, api::kResponseBytes> got{};
+  ASSERT_TRUE(conn.recv_bytes(got.data(), got.size()));
+  EXPECT_EQ(hex(got), v[2]);
+  EXPECT_EQ(hex(api::encode(api::decode_response(got))), v[2]);
+}
+
+}  // namespace
+}  // namespace flatmpc
