@@ -32,14 +32,16 @@ add_dependencies(cli_test flatmpc)
 
 # The embeddable facade used from outside: find_package(flatmpc) from the
 # build tree and from an install prefix (SPEC section 7).
-set(FLATMPC_CONSUMER_LINK_FLAGS "")
+# A sanitizer build's library must be used by sanitized code: Eigen's
+# allocator differs under __SANITIZE_ADDRESS__.
+set(FLATMPC_CONSUMER_FLAGS "")
 if(FLATMPC_SANITIZE)
-  set(FLATMPC_CONSUMER_LINK_FLAGS "-fsanitize=address,undefined")
+  set(FLATMPC_CONSUMER_FLAGS "-fsanitize=address,undefined")
 endif()
 add_test(NAME consumer_find_package
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.sh $<TARGET_FILE:flatmpc>
     ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/consumer
-    ${CMAKE_CXX_COMPILER} "${FLATMPC_CONSUMER_LINK_FLAGS}")
+    ${CMAKE_CXX_COMPILER} "${FLATMPC_CONSUMER_FLAGS}")
 set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 300)
 
 flatmpc_test(server_test SOURCES server_test.cpp

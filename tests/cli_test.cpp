@@ -165,19 +165,24 @@ TEST(Cli, ServeAnswersReloadsOnSighupAndStopsOnSigterm) {
   // A corrupt file under the same path: SIGHUP is refused, service goes on.
   const std::string good = slurp(store);
   std::ofstream(store, std::ios::binary) << good.substr(0, good.size() / 2);
+  // Waits (bounded) until the log shows an event.
+  auto await_log = [&](const std::string& event) {
+    for (int i = 0; i < 300; ++i) {
+      if (slurp(dir / "log").find("\"event\":\"" + event + "\"") != std::string::npos) return true;
+      ::usleep(50000);
+    }
+    return false;
+  };
   ::kill(pid, SIGHUP);
-  ::usleep(300000);
+  EXPECT_TRUE(await_log("reload_refused"));
   EXPECT_EQ(curl(url + "/healthz"), "{\"status\":\"ok\"}");
   std::ofstream(store, std::ios::binary) << good;
   ::kill(pid, SIGHUP);
-  ::usleep(300000);
+  EXPECT_TRUE(await_log("reloaded"));
   EXPECT_NE(curl(url + "/metrics").find("flatmpc_reloads_total{result=\"ok\"} 1"),
             std::string::npos);
   ::kill(pid, SIGTERM);
   EXPECT_EQ(wait_exit(pid, 20), 0);
-  const std::string log = slurp(dir / "log");
-  EXPECT_NE(log.find("\"event\":\"reload_refused\""), std::string::npos) << log;
-  EXPECT_NE(log.find("\"event\":\"reloaded\""), std::string::npos) << log;
   std::filesystem::remove_all(dir);
 }
 

@@ -2,9 +2,9 @@
 # ctest: builds tests/consumer against flatmpc from the build tree and from an
 # install prefix, runs both on a small store, and checks their answer against
 # `flatmpc eval` on the same store.
-#   run_consumer_test.sh FLATMPC_BINARY SOURCE_DIR BUILD_DIR WORK_DIR CXX [LINK_FLAGS]
+#   run_consumer_test.sh FLATMPC_BINARY SOURCE_DIR BUILD_DIR WORK_DIR CXX [CXX_AND_LINK_FLAGS]
 set -euo pipefail
-flatmpc=$1 src=$2 build=$3 work=$4 cxx=$5 link_flags=${6:-}
+flatmpc=$1 src=$2 build=$3 work=$4 cxx=$5 flags=${6:-}
 rm -rf "$work" && mkdir -p "$work"
 # A quick store: the paper's problem with horizon 1 (35 regions).
 sed 's/"Np": 3/"Np": 1/' "$src/data/paper.json" > "$work/np1.json"
@@ -14,7 +14,7 @@ grep -q '"Np": 1' "$work/np1.json"
 consume() {  # name, extra cmake arguments...
   local name=$1; shift
   cmake -S "$src/tests/consumer" -B "$work/$name" -DCMAKE_CXX_COMPILER="$cxx" \
-    -DCMAKE_EXE_LINKER_FLAGS="$link_flags" "$@" > "$work/$name.log" 2>&1 ||
+    -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags" "$@" > "$work/$name.log" 2>&1 ||
     { cat "$work/$name.log"; exit 1; }
   cmake --build "$work/$name" >> "$work/$name.log" 2>&1 || { cat "$work/$name.log"; exit 1; }
   "$work/$name/consumer" "$work/np1.fmpc"
