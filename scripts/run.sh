@@ -56,7 +56,8 @@ echo
 curl -s "$url/metrics" | grep -E '^flatmpc_(http_requests_total|store_regions)'
 kill -TERM "$server_pid"
 wait "$server_pid" || true
-cat "$log" | tail -1
+tail -1 "$log"
+rm -f "$log" "$log.err"
 trap - EXIT
 echo
 echo "== Server load: HTTP keep-alive and TCP latency and throughput (in-process server)"
