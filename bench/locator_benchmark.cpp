@@ -22,7 +22,7 @@ using flatmpc::StateVector;
 
 struct Workload {
   std::shared_ptr<flatmpc::Controller> controller;
-  std::vector<StateVector> cold;
+  std::vector<std::pair<StateVector, int>> cold;        // state, -1
   std::vector<std::pair<StateVector, int>> trajectory;  // state, previous region
 };
 
@@ -50,7 +50,7 @@ const Workload& workload() {
     };
     while (out.cold.size() < 20000) {
       const StateVector x = draw(1.0);
-      if (mpc.locate_linear(x) >= 0) out.cold.push_back(x);
+      if (mpc.locate_linear(x) >= 0) out.cold.emplace_back(x, -1);
     }
     const auto A = flatmpc::index::state_matrix(mpc.problem().model);
     const auto B = flatmpc::index::input_matrix(mpc.problem().model);
@@ -71,9 +71,10 @@ const Workload& workload() {
   return w;
 }
 
-void BM_Cold(benchmark::State& state, const std::string& name) {
-  const Workload& w = workload();
-  auto ctl = w.controller->with_locator(name);
+// Cycles over the states of one workload; hinted: pass the previous region.
+template <typename Queries>
+void run(benchmark::State& state, const std::string& name, const Queries& queries, bool hinted) {
+  auto ctl = workload().controller->with_locator(name);
   if (!ctl) {
     state.SkipWithError(ctl.error().message.c_str());
     return;
@@ -81,28 +82,21 @@ void BM_Cold(benchmark::State& state, const std::string& name) {
   Control c;
   size_t i = 0;
   for (auto _ : state) {
-    benchmark::DoNotOptimize(ctl.value().evaluate(w.cold[i], 0.0, &c));
+    const auto& [x, hint] = queries[i];
+    benchmark::DoNotOptimize(
+        ctl.value().evaluate(x, 0.0, &c, flatmpc::LookupMode::kStrict, hinted ? hint : -1));
     benchmark::DoNotOptimize(c.v);
-    if (++i == w.cold.size()) i = 0;
+    if (++i == queries.size()) i = 0;
   }
   state.counters["memory_bytes"] = static_cast<double>(ctl.value().locator().memory_bytes());
 }
 
+void BM_Cold(benchmark::State& state, const std::string& name) {
+  run(state, name, workload().cold, false);
+}
+
 void BM_Trajectory(benchmark::State& state, const std::string& name) {
-  const Workload& w = workload();
-  auto ctl = w.controller->with_locator(name);
-  if (!ctl) {
-    state.SkipWithError(ctl.error().message.c_str());
-    return;
-  }
-  Control c;
-  size_t i = 0;
-  for (auto _ : state) {
-    const auto& [x, hint] = w.trajectory[i];
-    benchmark::DoNotOptimize(ctl.value().evaluate(x, 0.0, &c, flatmpc::LookupMode::kStrict, hint));
-    benchmark::DoNotOptimize(c.v);
-    if (++i == w.trajectory.size()) i = 0;
-  }
+  run(state, name, workload().trajectory, true);
 }
 
 const bool registered = [] {
