@@ -10,9 +10,6 @@
 #include "flatmpc/index/tree_locator.hpp"
 #include "region_choice.hpp"
 
-#ifndef GRID_CELLS
-#define GRID_CELLS 4
-#endif
 namespace flatmpc::index {
 namespace {
 
@@ -214,7 +211,7 @@ class GridWalkLocator final : public Locator {
   }
 
  private:
-  static constexpr int kCellsPerAxis = GRID_CELLS;
+  static constexpr int kCellsPerAxis = 4;
   WalkLocator walk_;
   Eigen::VectorXd lo_, hi_;
   std::vector<int> seeds_;
