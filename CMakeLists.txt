@@ -36,6 +36,7 @@ add_subdirectory(index)
 add_subdirectory(partition)
 add_subdirectory(api)
 add_subdirectory(server)
+add_subdirectory(clients)
 add_subdirectory(app)
 
 if(FLATMPC_BUILD_TESTS)

@@ -69,6 +69,48 @@ nlohmann::ordered_json control_to_json(const index::Control& c) {
           {"fallback", c.fallback}};
 }
 
+index::Result<index::Control> control_from_json(const nlohmann::json& b) {
+  auto number = [](const nlohmann::json& j) { return j.is_number(); };
+  auto triple = [&](const nlohmann::json& j) {
+    return j.is_array() && j.size() == 3 && number(j[0]) && number(j[1]) && number(j[2]);
+  };
+  if (!b.is_object() || !b.contains("region") || !b["region"].is_number_integer() ||
+      !b.contains("v") || !triple(b["v"]) || !b.contains("u") || !b["u"].is_object() ||
+      !b["u"].contains("thrust") || !number(b["u"]["thrust"]) || !b["u"].contains("roll") ||
+      !number(b["u"]["roll"]) || !b["u"].contains("pitch") || !number(b["u"]["pitch"]) ||
+      !b.contains("cost") || !number(b["cost"])) {
+    return index::make_error(index::ErrorCode::kCorrupt,
+                             "not a control answer (region, v, u, cost expected)");
+  }
+  index::Control c;
+  c.region = b["region"].get<int>();
+  for (int i = 0; i < index::kInputDim; ++i) c.v(i) = b["v"][i].get<double>();
+  c.u.thrust = b["u"]["thrust"].get<double>();
+  c.u.roll = b["u"]["roll"].get<double>();
+  c.u.pitch = b["u"]["pitch"].get<double>();
+  c.cost = b["cost"].get<double>();
+  c.fallback = b.value("fallback", false);
+  if (b.contains("sequence") && b["sequence"].is_array()) {
+    const auto& seq = b["sequence"];
+    c.sequence.resize(static_cast<Eigen::Index>(seq.size() * index::kInputDim));
+    for (size_t k = 0; k < seq.size(); ++k) {
+      if (!triple(seq[k])) return index::make_error(index::ErrorCode::kCorrupt, "bad sequence");
+      for (int i = 0; i < index::kInputDim; ++i)
+        c.sequence(static_cast<Eigen::Index>(k * index::kInputDim + i)) = seq[k][i].get<double>();
+    }
+  }
+  return c;
+}
+
+nlohmann::ordered_json query_to_json(const ControlQuery& q) {
+  nlohmann::ordered_json j = {
+      {"x", {q.x(0), q.x(1), q.x(2), q.x(3), q.x(4), q.x(5)}},
+      {"psi", q.psi},
+      {"mode", q.mode == index::LookupMode::kNearest ? "nearest" : "strict"}};
+  if (q.hint) j["hint"] = *q.hint;
+  return j;
+}
+
 nlohmann::ordered_json error_to_json(const std::string& code, const std::string& message) {
   return {{"error", {{"code", code}, {"message", message}}}};
 }

@@ -2,7 +2,13 @@
 
 #include <httplib.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <charconv>
 #include <chrono>
+#include <filesystem>
 #include <thread>
 
 #include "flatmpc/api/store_json.hpp"
@@ -130,6 +136,7 @@ class HttpService::Impl {
                                                           std::to_string(port) +
                                                           " (in use, or not a local address?)");
     }
+    port_ = port;
     thread_ = std::thread([this] { svr_.listen_after_bind(); });
     return port;
   }
@@ -138,6 +145,7 @@ class HttpService::Impl {
     if (stopped_) return;
     stopped_ = true;
     svr_.stop();
+    end_idle_connections();
     if (thread_.joinable()) thread_.join();
   }
 
@@ -216,8 +224,34 @@ class HttpService::Impl {
     send_json(res, 200, api::region_to_json(snap->cold.mpc(), static_cast<int>(id)));
   }
 
+  // cpp-httplib 0.11 keeps an idle keep-alive connection open until its
+  // timeout even after stop(), and its worker pool waits for it. Shutting
+  // down the reading side of this server's accepted sockets (found in
+  // /proc/self/fd by their local port) ends those waits at once; a request
+  // already read still gets its answer written.
+  void end_idle_connections() const {
+    std::error_code ec;
+    for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
+      int fd = -1;
+      const std::string name = entry.path().filename().string();
+      if (std::from_chars(name.data(), name.data() + name.size(), fd).ec != std::errc()) continue;
+      sockaddr_storage addr{};
+      socklen_t len = sizeof addr;
+      if (::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len) != 0) continue;
+      int port = -1;
+      if (addr.ss_family == AF_INET) port = ntohs(reinterpret_cast<sockaddr_in*>(&addr)->sin_port);
+      if (addr.ss_family == AF_INET6)
+        port = ntohs(reinterpret_cast<sockaddr_in6*>(&addr)->sin6_port);
+      sockaddr_storage peer{};
+      socklen_t peer_len = sizeof peer;
+      const bool connected = ::getpeername(fd, reinterpret_cast<sockaddr*>(&peer), &peer_len) == 0;
+      if (port == port_ && connected) ::shutdown(fd, SHUT_RD);
+    }
+  }
+
   ServerState& state_;
   httplib::Server svr_;
+  int port_ = -1;
   std::thread thread_;
   bool stopped_ = false;
 };

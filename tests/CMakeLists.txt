@@ -46,3 +46,5 @@ set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 300)
 
 flatmpc_test(server_test SOURCES server_test.cpp
   LIBS flatmpc::server flatmpc::api flatmpc::partition PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
+flatmpc_test(client_test SOURCES client_test.cpp
+  LIBS flatmpc::client flatmpc::server flatmpc::partition)

@@ -34,6 +34,13 @@ index::Result<ControlQuery> parse_control_query(const std::string& text);
 // {"region", "v", "u": {"thrust", "roll", "pitch"}, "cost", "sequence", "fallback"}.
 nlohmann::ordered_json control_to_json(const index::Control& control);
 
+// The inverse of control_to_json (what a client reads); fails with a message
+// when a field is missing or of the wrong type.
+index::Result<index::Control> control_from_json(const nlohmann::json& body);
+
+// The body a client sends for q (the inverse of parse_control_query).
+nlohmann::ordered_json query_to_json(const ControlQuery& q);
+
 nlohmann::ordered_json error_to_json(const std::string& code, const std::string& message);
 
 // The answer to one query as HTTP would give it: the control, or the error

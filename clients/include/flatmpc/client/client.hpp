@@ -1,0 +1,50 @@
+// Clients of the control server (SPEC sections 4 and 5): the vehicle's TCP
+// client and the ground station's HTTP client, with timeouts, one reconnect
+// on a broken connection, and one-line errors that name the server.
+//
+// Thread-safety: a client owns one connection; use one client per thread.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "flatmpc/api/json_codec.hpp"
+#include "flatmpc/index/control.hpp"
+#include "flatmpc/index/status.hpp"
+
+namespace flatmpc::client {
+
+struct ServerUrl {
+  enum class Scheme { kHttp, kTcp } scheme = Scheme::kHttp;
+  std::string host;
+  int port = 0;
+  std::string text() const;  // "http://host:port"
+};
+
+// "http://HOST:PORT" or "tcp://HOST:PORT"; a one-line error otherwise.
+index::Result<ServerUrl> parse_server_url(const std::string& url);
+
+struct ClientOptions {
+  double connect_timeout_s = 2.0;
+  double timeout_s = 2.0;  // per request, send and receive
+  int reconnects = 1;      // after a broken connection, tries this often again
+};
+
+struct Reply {
+  index::EvalStatus status = index::EvalStatus::kOk;  // kOk or kOutsideFeasibleSet
+  index::Control control;                             // when kOk (TCP answers carry no sequence)
+};
+
+class ControlClient {
+ public:
+  virtual ~ControlClient() = default;
+  // An error when the server cannot be reached, times out, refuses the
+  // query as bad, or answers something that is not an answer.
+  virtual index::Result<Reply> control(const api::ControlQuery& q) = 0;
+  virtual std::string url() const = 0;
+};
+
+// Connects lazily (the first query) and again after a broken connection.
+std::unique_ptr<ControlClient> make_client(const ServerUrl& url, const ClientOptions& options = {});
+
+}  // namespace flatmpc::client

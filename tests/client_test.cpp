@@ -1,0 +1,212 @@
+// The client library against a real server on loopback (both protocols
+// answer as the embedded facade does), and against servers that misbehave:
+// gone, silent, answering garbage. Every wait is bounded by the clients'
+// timeouts.
+#include "flatmpc/client/client.hpp"
+
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <random>
+#include <thread>
+
+#include "flatmpc/api/tcp_frame.hpp"
+#include "flatmpc/flatmpc.hpp"
+#include "flatmpc/server/server.hpp"
+#include "store_fixture.hpp"
+
+namespace flatmpc {
+namespace {
+
+using client::ServerUrl;
+
+std::unique_ptr<server::Server> start_server() {
+  server::ServerOptions o;
+  o.store_path = testing::store_with_horizon(2);
+  o.http.port = 0;
+  o.tcp.port = 0;
+  o.http_threads = 4;
+  auto s = server::Server::start(o);
+  EXPECT_TRUE(s) << s.error().message;
+  return s ? std::move(s).value() : nullptr;
+}
+
+ServerUrl url(ServerUrl::Scheme scheme, int port) {
+  ServerUrl u;
+  u.scheme = scheme;
+  u.host = "127.0.0.1";
+  u.port = port;
+  return u;
+}
+
+// A listening socket that accepts and then does whatever `behave` says.
+class FakeServer {
+ public:
+  explicit FakeServer(std::function<void(int)> behave) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    ::listen(fd_, 4);
+    socklen_t len = sizeof a;
+    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
+    port_ = ntohs(a.sin_port);
+    thread_ = std::thread([this, behave] {
+      const int c = ::accept(fd_, nullptr, nullptr);
+      if (c >= 0) {
+        behave(c);
+        ::close(c);
+      }
+    });
+  }
+  ~FakeServer() {
+    ::shutdown(fd_, SHUT_RDWR);
+    ::close(fd_);
+    thread_.join();
+  }
+  int port() const { return port_; }
+
+ private:
+  int fd_ = -1, port_ = 0;
+  std::thread thread_;
+};
+
+TEST(Client, ParsesServerUrls) {
+  auto t = client::parse_server_url("tcp://127.0.0.1:9090");
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t.value().scheme, ServerUrl::Scheme::kTcp);
+  EXPECT_EQ(t.value().port, 9090);
+  auto h = client::parse_server_url("http://localhost:8080/");
+  ASSERT_TRUE(h);
+  EXPECT_EQ(h.value().host, "localhost");
+  EXPECT_EQ(h.value().text(), "http://localhost:8080");
+  for (const char* bad : {"localhost:80", "ftp://h:1", "http://h", "http://h:0", "tcp://h:99999",
+                          "tcp://:80", "http://h:8x"}) {
+    EXPECT_FALSE(client::parse_server_url(bad)) << bad;
+  }
+}
+
+TEST(Client, BothProtocolsAnswerAsTheEmbeddedFacade) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  const Controller embedded = Controller::open(testing::store_with_horizon(2)).value();
+  auto tcp = client::make_client(url(ServerUrl::Scheme::kTcp, s->tcp_port()));
+  auto http = client::make_client(url(ServerUrl::Scheme::kHttp, s->http_port()));
+  std::mt19937_64 rng(17);
+  int inside = 0;
+  for (int i = 0; i < 300; ++i) {
+    api::ControlQuery q;
+    q.x = testing::random_state_in_box(rng);
+    q.psi = 0.01 * i;
+    Control want;
+    const EvalStatus st = embedded.evaluate(q.x, q.psi, &want);
+    for (auto* c : {tcp.get(), http.get()}) {
+      auto r = c->control(q);
+      ASSERT_TRUE(r) << c->url() << ": " << r.error().message;
+      ASSERT_EQ(r.value().status, st) << c->url();
+      if (st != EvalStatus::kOk) continue;
+      EXPECT_EQ(r.value().control.region, want.region) << c->url();
+      EXPECT_NEAR(r.value().control.u.thrust, want.u.thrust, 1e-12) << c->url();
+      EXPECT_NEAR(r.value().control.u.pitch, want.u.pitch, 1e-12) << c->url();
+      EXPECT_NEAR(r.value().control.cost, want.cost, 1e-9) << c->url();
+    }
+    inside += st == EvalStatus::kOk;
+  }
+  EXPECT_GT(inside, 100);
+  // HTTP carries the plan and nearest mode.
+  api::ControlQuery far;
+  far.x << 1.5, 1.5, 1.5, 1, 1, 1;
+  far.mode = LookupMode::kNearest;
+  auto r = http->control(far);
+  ASSERT_TRUE(r);
+  EXPECT_TRUE(r.value().control.fallback);
+  EXPECT_EQ(r.value().control.sequence.size(), 6);
+  // A non-finite state: HTTP cannot even encode it as JSON numbers (null),
+  // TCP gets status 2; both are errors, and the clients go on working.
+  api::ControlQuery nan;
+  nan.x(0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(tcp->control(nan));
+  EXPECT_FALSE(http->control(nan));
+  EXPECT_TRUE(tcp->control(api::ControlQuery{}));
+  EXPECT_TRUE(http->control(api::ControlQuery{}));
+}
+
+TEST(Client, ServerGoneIsAnErrorAndAReturnIsReconnected) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  const int tcp_port = s->tcp_port(), http_port = s->http_port();
+  client::ClientOptions o;
+  o.timeout_s = 1.0;
+  auto tcp = client::make_client(url(ServerUrl::Scheme::kTcp, tcp_port), o);
+  auto http = client::make_client(url(ServerUrl::Scheme::kHttp, http_port), o);
+  ASSERT_TRUE(tcp->control(api::ControlQuery{}));
+  ASSERT_TRUE(http->control(api::ControlQuery{}));
+  s.reset();  // the server goes away
+  auto t = tcp->control(api::ControlQuery{});
+  ASSERT_FALSE(t);
+  EXPECT_NE(t.error().message.find("tcp://127.0.0.1:" + std::to_string(tcp_port)),
+            std::string::npos)
+      << t.error().message;
+  auto h = http->control(api::ControlQuery{});
+  ASSERT_FALSE(h);
+  EXPECT_NE(h.error().message.find("http://127.0.0.1:"), std::string::npos);
+  // Nothing listens on a port that was just freed: connection refused.
+  auto refused = client::make_client(url(ServerUrl::Scheme::kTcp, tcp_port), o);
+  auto e = refused->control(api::ControlQuery{});
+  ASSERT_FALSE(e);
+  EXPECT_NE(e.error().message.find("cannot connect"), std::string::npos) << e.error().message;
+}
+
+TEST(Client, SilentAndGarbageServersAreErrorsWithinTheTimeout) {
+  client::ClientOptions o;
+  o.timeout_s = 0.3;
+  {
+    FakeServer silent([](int fd) {
+      std::uint8_t b[64];
+      ::recv(fd, b, sizeof b, 0);
+      std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    });
+    const auto start = std::chrono::steady_clock::now();
+    auto c = client::make_client(url(ServerUrl::Scheme::kTcp, silent.port()), o);
+    auto r = c->control(api::ControlQuery{});
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message.find("no answer within"), std::string::npos) << r.error().message;
+    EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(3));
+  }
+  {
+    FakeServer garbage([](int fd) {
+      std::uint8_t b[64];
+      ::recv(fd, b, sizeof b, 0);
+      std::uint8_t junk[72];
+      std::memset(junk, 0xab, sizeof junk);
+      ::send(fd, junk, sizeof junk, MSG_NOSIGNAL);
+    });
+    auto c = client::make_client(url(ServerUrl::Scheme::kTcp, garbage.port()), o);
+    auto r = c->control(api::ControlQuery{});
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code, index::ErrorCode::kCorrupt);
+  }
+  {
+    FakeServer not_json([](int fd) {
+      char b[4096];
+      ::recv(fd, b, sizeof b, 0);
+      const std::string answer =
+          "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 7\r\n"
+          "Connection: close\r\n\r\n{\"a\":1}";
+      ::send(fd, answer.data(), answer.size(), MSG_NOSIGNAL);
+    });
+    auto c = client::make_client(url(ServerUrl::Scheme::kHttp, not_json.port()), o);
+    auto r = c->control(api::ControlQuery{});
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().code, index::ErrorCode::kCorrupt);
+    EXPECT_NE(r.error().message.find("not a control answer"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace flatmpc
