@@ -6,12 +6,13 @@ add_library(flatmpc_cli STATIC
   cli_util.cpp
   eval_command.cpp
   info_command.cpp
+  query_command.cpp
   serve_command.cpp
   verify_command.cpp
 )
 target_include_directories(flatmpc_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatmpc_cli PUBLIC flatmpc::api flatmpc::index flatmpc::partition
-  flatmpc::server)
+  flatmpc::server flatmpc::client)
 
 add_executable(flatmpc main.cpp)
 target_link_libraries(flatmpc PRIVATE flatmpc_cli CLI11::CLI11)

@@ -51,4 +51,13 @@ struct ServeArgs {
 };
 int run_serve(const ServeArgs& args);
 
+struct QueryArgs {
+  std::string server = "http://127.0.0.1:8080";
+  std::string x, file, input;  // input: "-" reads stdin
+  double psi = 0.0;
+  double timeout_s = 2.0;
+  bool json = false;
+};
+int run_query(const QueryArgs& args);
+
 }  // namespace flatmpc::app

@@ -28,7 +28,6 @@ int main(int argc, char** argv) {
 
   std::string store;
   int steps = 400;
-  bool json = false;
   BuildArgs bu;
   InfoArgs in;
   VerifyArgs ve;
@@ -98,14 +97,21 @@ int main(int argc, char** argv) {
   serve->add_option("--locator", se.locator, "Cold locator (default: grid)");
   serve->add_flag("--log-requests", se.log_requests, "Log every request (default: errors only)");
 
-  std::string server = "http://127.0.0.1:8080", file, x, x0 = "1.2,-1.0,0.8,0,0,0", csv, fallback;
-  double psi = 0.0;
-  auto* query = app.add_subcommand("query", "Ask a server for the control (ground station)");
-  query->add_option("--server", server, "Server URL")->capture_default_str();
-  query->add_option("--x", x, "State x,y,z,vx,vy,vz (m, m/s)");
-  query->add_option("--psi", psi, "Yaw angle (rad)");
-  query->add_option("--file", file, "File of JSON queries, one per line ('-' for stdin)");
-  query->add_flag("--json", json, "Machine-readable output");
+  std::string server = "http://127.0.0.1:8080", x0 = "1.2,-1.0,0.8,0,0,0", csv, fallback;
+  QueryArgs qu;
+  auto* query = app.add_subcommand(
+      "query",
+      "Ask a server for the control (ground station): one state (--x) or one JSON query a\n"
+      "line from --file F or '-' (stdin); thrust in m/s^2, roll and pitch in degrees");
+  query->add_option("--server", qu.server, "http://HOST:PORT or tcp://HOST:PORT")
+      ->capture_default_str();
+  query->add_option("--x", qu.x, "State x,y,z,vx,vy,vz (m, m/s)");
+  query->add_option("--psi", qu.psi, "Yaw angle (rad)")->capture_default_str();
+  query->add_option("--file", qu.file, "File of JSON queries, one per line ('-' for stdin)");
+  query->add_option("input", qu.input, "'-': read JSON queries from stdin");
+  query->add_option("--timeout", qu.timeout_s, "Seconds to wait for the server")
+      ->capture_default_str();
+  query->add_flag("--json", qu.json, "One JSON object a line (the answer body + latency_us)");
 
   auto* sim = app.add_subcommand("sim", "Fly the closed loop on the nonlinear model (vehicle)");
   sim->add_option("--store", store, "Region store (embedded controller)");
@@ -141,7 +147,7 @@ int main(int argc, char** argv) {
   if (*verify) return run_verify(ve);
   if (*info) return run_info(in);
   if (*serve) return run_serve(se);
-  if (*query) return not_yet("query", 6);
+  if (*query) return run_query(qu);
   if (*sim) return not_yet("sim", 6);
   if (*bench) return run_bench(be);
   return kExitUsage;

@@ -35,10 +35,7 @@ class HttpClient final : public ControlClient {
          ++attempt) {
       r = http_.Post("/v1/control", body, "application/json");
     }
-    if (!r) {
-      return index::make_error(index::ErrorCode::kIo,
-                               url_.text() + ": " + httplib::to_string(r.error()));
-    }
+    if (!r) return index::make_error(index::ErrorCode::kIo, url_.text() + ": " + why(r.error()));
     const nlohmann::json j = nlohmann::json::parse(r->body, nullptr, false);
     if (r->status == 422) {
       Reply reply;
@@ -63,6 +60,21 @@ class HttpClient final : public ControlClient {
   }
 
  private:
+  std::string why(httplib::Error e) const {
+    switch (e) {
+      case httplib::Error::Connection:
+        return "cannot connect (refused or unreachable)";
+      case httplib::Error::ConnectionTimeout:
+        return "connect timed out";
+      case httplib::Error::Read:
+        return "no answer within " + std::to_string(options_.timeout_s) + " s";
+      case httplib::Error::Write:
+        return "connection broken while sending";
+      default:
+        return httplib::to_string(e);
+    }
+  }
+
   ServerUrl url_;
   httplib::Client http_;
   ClientOptions options_;

@@ -53,7 +53,11 @@ cat "$log"
 url=$(grep -o 'http://[0-9.]*:[0-9]*' "$log")
 curl -s -X POST "$url/v1/control" -d '{"x":[1.2,-1.0,0.8,0,0,0],"psi":0.1}'
 echo
-curl -s "$url/metrics" | grep -E '^flatmpc_(http_requests_total|store_regions)'
+tcp=$(grep -o 'tcp://[0-9.]*:[0-9]*' "$log")
+echo "-- the ground-station client over HTTP and over TCP"
+"$flatmpc" query --server "$url" --x 1.2,-1.0,0.8,0,0,0 --psi 0.3
+"$flatmpc" query --server "$tcp" --x 1.2,-1.0,0.8,0,0,0 --psi 0.3
+curl -s "$url/metrics" | grep -E '^flatmpc_(http_requests_total|tcp_frames_total|store_regions)'
 kill -TERM "$server_pid"
 wait "$server_pid" || true
 tail -1 "$log"
@@ -63,4 +67,4 @@ echo
 echo "== Server load: HTTP keep-alive and TCP latency and throughput (in-process server)"
 build/bench/server_load --store data/paper.fmpc --requests 20000 --seconds 3 2>/dev/null
 echo
-echo "Not yet: the vehicle client (sim), the ground-station client (query), figures (issue #6)."
+echo "Not yet: the vehicle client (sim) and the figures (issue #6)."

@@ -88,7 +88,7 @@ TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
 }
 
 TEST(Cli, CommandsNotBuiltYetSaySoAndExitTwo) {
-  const CliRun r = run("query --x 0,0,0,0,0,0");
+  const CliRun r = run("sim --store none.fmpc");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("not implemented yet"), std::string::npos) << r.err;
   EXPECT_EQ(count_lines(r.err), 1);
@@ -162,6 +162,31 @@ TEST(Cli, ServeAnswersReloadsOnSighupAndStopsOnSigterm) {
   const std::string answer =
       curl("-X POST -d '{\"x\":[0.5,-0.3,0.2,0,0,0]}' " + url + "/v1/control");
   EXPECT_NE(answer.find("\"region\":"), std::string::npos) << answer;
+  // The ground-station client: one state over HTTP and TCP, and JSON lines.
+  const auto tcp_at = line.find("tcp://");
+  ASSERT_NE(tcp_at, std::string::npos) << line;
+  const std::string tcp_url = line.substr(tcp_at, line.find(' ', tcp_at) - tcp_at);
+  const CliRun eval = run("eval --store " + store + " --x 0.5,-0.3,0.2,0,0,0");
+  ASSERT_EQ(eval.exit_code, 0) << eval.out << eval.err;
+  const int region = nlohmann::json::parse(eval.out)["region"];
+  for (const std::string& server : {url, tcp_url}) {
+    const CliRun q = run("query --server " + server + " --x 0.5,-0.3,0.2,0,0,0 --json");
+    ASSERT_EQ(q.exit_code, 0) << server << ": " << q.out << q.err;
+    const auto j = nlohmann::json::parse(q.out);
+    EXPECT_EQ(j["region"], region) << server;
+    EXPECT_EQ(j["u"]["thrust"], nlohmann::json::parse(eval.out)["u"]["thrust"]) << server;
+    EXPECT_TRUE(j.contains("latency_us"));
+    const CliRun human = run("query --server " + server + " --x 0.5,-0.3,0.2,0,0,0");
+    EXPECT_NE(human.out.find("region " + std::to_string(region)), std::string::npos) << human.out;
+    EXPECT_NE(human.out.find(" deg"), std::string::npos) << human.out;
+  }
+  const CliRun lines = run("query --server " + tcp_url + " - --json",
+                           "{\"x\":[0,0,0,0,0,0]}\nnot json\n{\"x\":[1.5,1.5,1.5,1,1,1]}\n");
+  EXPECT_EQ(lines.exit_code, 1);
+  EXPECT_EQ(count_lines(lines.out), 3) << lines.out;
+  const CliRun gone = run("query --server http://127.0.0.1:1 --x 0,0,0,0,0,0");
+  EXPECT_EQ(gone.exit_code, 1);
+  EXPECT_EQ(count_lines(gone.err), 1) << gone.err;
   // A corrupt file under the same path: SIGHUP is refused, service goes on.
   const std::string good = slurp(store);
   std::ofstream(store, std::ios::binary) << good.substr(0, good.size() / 2);
