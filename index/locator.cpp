@@ -6,8 +6,8 @@
 
 #include <algorithm>
 
-#include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/tree_locator.hpp"
+#include "nearest_point.hpp"
 #include "region_choice.hpp"
 
 namespace flatmpc::index {
@@ -146,6 +146,8 @@ class WalkLocator final : public Locator {
   std::size_t memory_bytes() const override {
     return cold_.memory_bytes() + (across_.size() + offsets_.size()) * sizeof(int);
   }
+  // The cold locator the walk falls back to.
+  const Locator& cold() const { return cold_; }
 
  private:
   // The region holding a point just outside facet i of r (a point of the
@@ -158,14 +160,9 @@ class WalkLocator final : public Locator {
     b.head(rows) = r.h;
     G.row(rows) = -r.H.row(i);
     b(rows) = -r.h(i) + 1e-9;
-    QpOptions options;
-    options.precompute_gram = false;
-    auto solver =
-        DenseQpSolver::create(Eigen::MatrixXd::Identity(kStateDim, kStateDim), G, options);
-    if (!solver) return -1;
-    const Eigen::VectorXd centre = 0.5 * (r.lower + r.upper);
-    if (solver.value().solve(-centre, b) != QpOutcome::kOptimal) return -1;
-    const StateVector beyond = solver.value().z() + 1e-6 * r.H.row(i).transpose();
+    const NearestPoint on_facet = nearest_point(G, b, 0.5 * (r.lower + r.upper));
+    if (on_facet.outcome != QpOutcome::kOptimal) return -1;
+    const StateVector beyond = on_facet.point + 1e-6 * r.H.row(i).transpose();
     return cold_.locate(beyond, -1, nullptr);
   }
 
@@ -187,7 +184,7 @@ class GridWalkLocator final : public Locator {
     int cells = 1;
     for (int d = 0; d < kStateDim; ++d) cells *= kCellsPerAxis;
     seeds_.assign(cells, -1);
-    RTreeLocator rtree(mpc);
+    const Locator& rtree = walk_.cold();
     for (int c = 0; c < cells; ++c) {
       StateVector centre;
       for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {

@@ -4,7 +4,7 @@
 #include <chrono>
 #include <numeric>
 
-#include "flatmpc/index/qp_solver.hpp"
+#include "nearest_point.hpp"
 #include "region_choice.hpp"
 
 namespace flatmpc::index {
@@ -193,16 +193,9 @@ class TreeLocator::Builder {
     b_.segment(rows, kStateDim) = hi.array() + kCellMargin;
     G_.bottomRows(kStateDim) = -Eigen::MatrixXd::Identity(kStateDim, kStateDim);
     b_.tail(kStateDim) = -(lo.array() - kCellMargin);
-    QpOptions options;
-    options.precompute_gram = false;
-    auto solver =
-        DenseQpSolver::create(Eigen::MatrixXd::Identity(kStateDim, kStateDim), G_, options);
-    *witness = start;
-    if (!solver) return true;
-    const Eigen::VectorXd f = -start;
-    const QpOutcome outcome = solver.value().solve(f, b_);
-    if (outcome == QpOutcome::kOptimal) *witness = solver.value().z();
-    return outcome != QpOutcome::kInfeasible;
+    const NearestPoint near = nearest_point(G_, b_, start);
+    if (near.outcome == QpOutcome::kOptimal) *witness = near.point;
+    return near.outcome != QpOutcome::kInfeasible;
   }
 
   void make_leaf(std::uint32_t node, const StateVector& lo, const StateVector& hi,

@@ -10,7 +10,8 @@ EvalStatus Snapshot::evaluate(const api::ControlQuery& q, Control* out) const {
 }
 
 index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,
-                                                             const std::string& locator) {
+                                                             const std::string& locator,
+                                                             unsigned long long generation) {
   auto cold = Controller::open(path, locator.empty() ? index::kDefaultLocator : locator);
   if (!cold) return cold.error();
   auto walk = cold.value().with_locator("walk");
@@ -21,11 +22,11 @@ index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& 
                 static_cast<unsigned long long>(info.checksum));
   return std::make_shared<const Snapshot>(Snapshot{std::move(cold).value(), std::move(walk).value(),
                                                    path, checksum,
-                                                   static_cast<long long>(info.bytes)});
+                                                   static_cast<long long>(info.bytes), generation});
 }
 
 index::Status ServerState::load(const std::string& path) {
-  auto snapshot = open_snapshot(path, options_.locator);
+  auto snapshot = open_snapshot(path, options_.locator, ++loads_);
   if (!snapshot) return snapshot.error();
   std::shared_ptr<const Snapshot> fresh = std::move(snapshot).value();
   {

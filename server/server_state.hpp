@@ -2,6 +2,7 @@
 // being served (swapped atomically on reload), the options and the metrics.
 #pragma once
 
+#include <atomic>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -22,12 +23,14 @@ struct Snapshot {
   std::string path;
   std::string checksum;  // 16 hex digits
   long long bytes = 0;
+  unsigned long long generation = 0;  // unique per load: 1, 2, ...
 
   EvalStatus evaluate(const api::ControlQuery& q, Control* out) const;
 };
 
 index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,
-                                                             const std::string& locator);
+                                                             const std::string& locator,
+                                                             unsigned long long generation);
 
 class ServerState {
  public:
@@ -47,6 +50,7 @@ class ServerState {
   Metrics metrics_;
   mutable std::mutex mutex_;
   std::shared_ptr<const Snapshot> snapshot_;
+  std::atomic<unsigned long long> loads_{0};  // numbers the snapshots
 };
 
 }  // namespace flatmpc::server

@@ -138,8 +138,8 @@ void TcpService::serve_connection(int fd) {
   std::vector<std::uint8_t> in;
   std::vector<std::uint8_t> out;
   std::uint8_t chunk[64 * 1024];
-  int hint = -1;  // the previous answer's region: the walk's start
-  const Snapshot* hinted_for = nullptr;
+  int hint = -1;                      // the previous answer's region: the walk's start
+  unsigned long long hinted_for = 0;  // the snapshot generation the hint belongs to
   for (;;) {
     // Blocking receive (no poll: one system call less a frame); the idle
     // timeout is SO_RCVTIMEO, and stop() wakes it with shutdown().
@@ -160,9 +160,9 @@ void TcpService::serve_connection(int fd) {
     const std::size_t frames = in.size() / api::kRequestBytes;
     if (frames == 0) continue;
     const auto snap = state_.current();
-    if (snap.get() != hinted_for) {
+    if (snap->generation != hinted_for) {  // a reload: the old region ids mean nothing
       hint = -1;
-      hinted_for = snap.get();
+      hinted_for = snap->generation;
     }
     out.clear();
     bool close_after = false;

@@ -17,23 +17,14 @@
 #include "flatmpc/api/tcp_frame.hpp"
 #include "flatmpc/flatmpc.hpp"
 #include "flatmpc/server/server.hpp"
-#include "store_fixture.hpp"
+#include "server_fixture.hpp"
 
 namespace flatmpc {
 namespace {
 
 using client::ServerUrl;
 
-std::unique_ptr<server::Server> start_server() {
-  server::ServerOptions o;
-  o.store_path = testing::store_with_horizon(2);
-  o.http.port = 0;
-  o.tcp.port = 0;
-  o.http_threads = 4;
-  auto s = server::Server::start(o);
-  EXPECT_TRUE(s) << s.error().message;
-  return s ? std::move(s).value() : nullptr;
-}
+using testing::start_server;
 
 ServerUrl url(ServerUrl::Scheme scheme, int port) {
   ServerUrl u;

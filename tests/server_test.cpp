@@ -21,7 +21,7 @@
 
 #include "flatmpc/api/tcp_frame.hpp"
 #include "flatmpc/flatmpc.hpp"
-#include "store_fixture.hpp"
+#include "server_fixture.hpp"
 
 // After Eigen: <resolv.h>, which httplib pulls in, defines a macro _res.
 #include <httplib.h>
@@ -31,15 +31,7 @@ namespace {
 
 using nlohmann::json;
 
-std::unique_ptr<server::Server> start_server(server::ServerOptions o = {}) {
-  if (o.store_path.empty()) o.store_path = testing::store_with_horizon(2);
-  o.http.port = 0;
-  o.tcp.port = 0;
-  o.http_threads = 8;
-  auto s = server::Server::start(o);
-  EXPECT_TRUE(s) << s.error().message;
-  return s ? std::move(s).value() : nullptr;
-}
+using testing::start_server;
 
 httplib::Client client(const server::Server& s) {
   httplib::Client c("127.0.0.1", s.http_port());
