@@ -6,6 +6,7 @@
 #include <netinet/in.h>
 #include <sys/socket.h>
 
+#include <atomic>
 #include <charconv>
 #include <chrono>
 #include <filesystem>
@@ -137,7 +138,16 @@ class HttpService::Impl {
                                                           " (in use, or not a local address?)");
     }
     port_ = port;
-    thread_ = std::thread([this] { svr_.listen_after_bind(); });
+    listening_ = true;
+    thread_ = std::thread([this] {
+      svr_.listen_after_bind();
+      listening_ = false;
+    });
+    // httplib's stop() does nothing until listen_after_bind() has marked the
+    // server running, so a stop right after start would leave the listener
+    // blocked in accept() for good: return only once it runs (bounded).
+    for (int i = 0; i < 5000 && listening_ && !svr_.is_running(); ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
     return port;
   }
 
@@ -253,6 +263,7 @@ class HttpService::Impl {
   httplib::Server svr_;
   int port_ = -1;
   std::thread thread_;
+  std::atomic<bool> listening_{false};  // the listener thread has not returned
   bool stopped_ = false;
 };
 
