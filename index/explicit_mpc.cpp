@@ -4,6 +4,7 @@
 #include <map>
 
 #include "flatmpc/index/qp_solver.hpp"
+#include "nearest_point.hpp"
 
 namespace flatmpc::index {
 
@@ -128,7 +129,7 @@ void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* 
   out->region = id;
   out->sequence = r.Fz * x + r.fz;
   out->v = out->sequence.head<kInputDim>();
-  out->u = phi_psi(out->v, psi, problem_.model.g);
+  out->u = applied_input(out->v, psi, problem_.model);
   out->cost = r.cost(x);
   out->fallback = false;
 }
@@ -159,14 +160,27 @@ void ExplicitMpc::clip_plan_into_sv(Eigen::VectorXd* plan) const {
   }
 }
 
+StateVector ExplicitMpc::clip_into_domain(const StateVector& x) const {
+  Eigen::VectorXd lo, hi;
+  problem_.mpc.X.axis_bounds(&lo, &hi);
+  return x.cwiseMax(lo).cwiseMin(hi);
+}
+
 EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, LookupMode mode,
-                                         Control* out) const {
+                                         Control* out, int clipped_region) const {
   if (mode == LookupMode::kStrict || regions_.empty()) return EvalStatus::kOutsideFeasibleSet;
-  const int near = least_violated(x);
-  control_in(near, x, psi, out);
+  const StateVector xc = clip_into_domain(x);
+  if (clipped_region >= 0 && clipped_region < static_cast<int>(regions_.size())) {
+    control_in(clipped_region, xc, psi, out);
+  } else {
+    const int near = least_violated(xc);
+    const Region& r = regions_[near];
+    const NearestPoint p = nearest_point(r.H, r.h, xc);
+    control_in(near, p.outcome == QpOutcome::kOptimal ? p.point : xc, psi, out);
+  }
   clip_plan_into_sv(&out->sequence);
   out->v = out->sequence.head<kInputDim>();
-  out->u = phi_psi(out->v, psi, problem_.model.g);
+  out->u = applied_input(out->v, psi, problem_.model);
   out->fallback = true;
   return EvalStatus::kOk;
 }

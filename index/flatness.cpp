@@ -33,6 +33,14 @@ bool in_input_set(const Attitude& u, const Model& model, double tol) {
          std::abs(u.roll) <= model.eps_max + tol && std::abs(u.pitch) <= model.eps_max + tol;
 }
 
+Attitude applied_input(const InputVector& v, double psi, const Model& model) {
+  Attitude u = phi_psi(v, psi, model.g);
+  u.thrust = std::clamp(u.thrust, 0.0, model.Tmax);
+  u.roll = std::clamp(u.roll, -model.eps_max, model.eps_max);
+  u.pitch = std::clamp(u.pitch, -model.eps_max, model.eps_max);
+  return u;
+}
+
 bool in_yaw_free_set(const InputVector& v, const Model& model, double rel_tol) {
   const double w1 = v(0), w2 = v(1), w3 = v(2) + model.g;
   const double r = std::hypot(w1, w2);

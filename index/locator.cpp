@@ -223,7 +223,10 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
     mpc.control_in(id, x, psi, out);
     return EvalStatus::kOk;
   }
-  return mpc.evaluate_outside(x, psi, mode, out);
+  if (mode == LookupMode::kStrict) return EvalStatus::kOutsideFeasibleSet;
+  const StateVector xc = mpc.clip_into_domain(x);
+  const int clipped_region = xc != x ? locator.locate(xc, hint) : -1;
+  return mpc.evaluate_outside(x, psi, mode, out, clipped_region);
 }
 
 std::vector<std::string> locator_names() {

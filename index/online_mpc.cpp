@@ -47,7 +47,7 @@ void OnlineMpc::fill(const Stage& stage, const StateVector& x, double psi, Contr
   out->region = -1;
   out->sequence = z_;
   out->v = z_.head<kInputDim>();
-  out->u = phi_psi(out->v, psi, problem_.model.g);
+  out->u = applied_input(out->v, psi, problem_.model);
   out->cost = stage.mpqp.cost(x, z_);
 }
 

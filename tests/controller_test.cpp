@@ -10,6 +10,7 @@
 #include <random>
 #include <thread>
 
+#include "flatmpc/index/flatness.hpp"
 #include "store_fixture.hpp"
 
 namespace flatmpc {
@@ -42,6 +43,43 @@ TEST(Controller, OpensAStoreAndAnswersLikeTheIndexLayer) {
       ASSERT_EQ(a.fallback, b.fallback) << name;
     }
   }
+}
+
+// Nearest mode evaluates a law only where it is valid: outside X, at the
+// clipped state when a region holds it; otherwise at a point of the nearest
+// region. So the plan is in S_v before any clipping, and a vehicle far
+// outside, falling fast, is told to brake (full thrust up), not to fall.
+TEST(Controller, NearestModeUsesLawsWhereTheyHold) {
+  auto ctl = Controller::open(np2_store());
+  ASSERT_TRUE(ctl) << ctl.error().message;
+  const auto& mpc = ctl.value().mpc();
+  const auto& sv = mpc.problem().sv.facets;
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> far(-40.0, 40.0);
+  int clipped_inside = 0;
+  for (int i = 0; i < 3000; ++i) {
+    StateVector x;
+    for (int k = 0; k < 6; ++k) x(k) = far(rng);
+    Control c;
+    ASSERT_EQ(ctl.value().evaluate(x, 0.2, &c, LookupMode::kNearest), EvalStatus::kOk);
+    ASSERT_TRUE(c.fallback);
+    for (int k = 0; k < c.sequence.size(); k += 3)
+      ASSERT_LE(sv.max_violation(c.sequence.segment(k, 3)), 1e-9) << x.transpose();
+    ASSERT_TRUE(index::in_input_set(c.u, mpc.problem().model));
+    const StateVector xc = mpc.clip_into_domain(x);
+    Control strict;
+    if (ctl.value().evaluate(xc, 0.2, &strict) == EvalStatus::kOk) {
+      ++clipped_inside;
+      ASSERT_LE((strict.sequence - c.sequence).cwiseAbs().maxCoeff(), 1e-9);
+    }
+  }
+  EXPECT_GT(clipped_inside, 100);
+  StateVector falling;
+  falling << 0.3, -0.2, -60.0, 0.1, 0.0, -30.0;
+  Control c;
+  ASSERT_EQ(ctl.value().evaluate(falling, 0.0, &c, LookupMode::kNearest), EvalStatus::kOk);
+  EXPECT_GT(c.v(2), 4.0) << "v = " << c.v.transpose();  // S_v's top is 4.41 m/s^2
+  EXPECT_NEAR(c.u.thrust, mpc.problem().model.Tmax, 0.5);
 }
 
 TEST(Controller, RefusesMissingCorruptAndUnknown) {

@@ -64,6 +64,40 @@ TEST(Flatness, PhiMapsSvIntoUForEveryYaw) {
   EXPECT_GT(tested, 19000);
 }
 
+// Laws put v on the apex of S_v up to round-off, where phi_psi's angles are
+// meaningless (0.6 rad was seen for a thrust of 1e-12 m/s^2): the applied
+// input stays in U, reproduces v to within the thrust, and equals phi_psi
+// away from the apex.
+TEST(Flatness, AppliedInputStaysInUAtTheApex) {
+  const index::Problem& p = testing::paper_problem();
+  const index::InputVector apex(0.0, 0.0, -p.model.g);
+  std::mt19937_64 rng(12);
+  std::uniform_real_distribution<double> dir(-1.0, 1.0), yaw(-std::numbers::pi, std::numbers::pi);
+  std::uniform_int_distribution<int> exponent(-14, -6);
+  int wild = 0;
+  for (int i = 0; i < 20000; ++i) {
+    const double size = std::pow(10.0, exponent(rng));
+    const index::InputVector v = apex + size * index::InputVector(dir(rng), dir(rng), dir(rng));
+    const double psi = yaw(rng);
+    const index::Attitude raw = index::phi_psi(v, psi, p.model.g);
+    wild += !index::in_input_set(raw, p.model);
+    const index::Attitude u = index::applied_input(v, psi, p.model);
+    ASSERT_TRUE(index::in_input_set(u, p.model)) << v.transpose();
+    ASSERT_LE((index::h_psi(u, psi, p.model.g) - v).norm(), 2.0 * (v - apex).norm() + 1e-15);
+  }
+  EXPECT_GT(wild, 1000);  // the raw map does leave U here: the clamp is needed
+  // Inside S_v, away from the apex: nothing changes.
+  for (int i = 0; i < 2000; ++i) {
+    const index::InputVector v(0.3 * dir(rng), 0.3 * dir(rng), dir(rng));
+    const double psi = yaw(rng);
+    const index::Attitude a = index::phi_psi(v, psi, p.model.g);
+    const index::Attitude b = index::applied_input(v, psi, p.model);
+    ASSERT_EQ(a.thrust, b.thrust);
+    ASSERT_EQ(a.roll, b.roll);
+    ASSERT_EQ(a.pitch, b.pitch);
+  }
+}
+
 TEST(Flatness, YawFreeSetMatchesSweepOverYaw) {
   const index::Problem& p = testing::paper_problem();
   std::mt19937_64 rng(13);

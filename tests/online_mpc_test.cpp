@@ -43,7 +43,8 @@ TEST(OnlineMpc, PlansSatisfyKktAndControlsAreConsistent) {
     EXPECT_GE(c.cost, 0.0);
     EXPECT_TRUE(index::in_input_set(c.u, p.model, 1e-9));
     const index::Attitude u = index::phi_psi(c.v, psi, p.model.g);
-    EXPECT_EQ(u.thrust, c.u.thrust);
+    EXPECT_NEAR(u.thrust, c.u.thrust, 1e-12);  // applied_input clamps round-off into U
+    EXPECT_EQ(index::applied_input(c.v, psi, p.model).thrust, c.u.thrust);
   }
   EXPECT_GT(feasible, 200);
 }

@@ -60,12 +60,20 @@ class ExplicitMpc {
   // The control of region id at x. Precondition: 0 <= id < regions().size().
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
 
-  // The answer for a state no region holds: outside (strict mode), or in
-  // nearest mode the law of the least-violated region, its plan clipped into
-  // S_v, and fallback = true. (index::evaluate() in locator.hpp locates and
-  // answers in one call.)
-  EvalStatus evaluate_outside(const StateVector& x, double psi, LookupMode mode,
-                              Control* out) const;
+  // x clipped into the parameter box X (X is a box, see partition/config).
+  StateVector clip_into_domain(const StateVector& x) const;
+
+  // The answer for a state x no region holds: outside (strict mode), or in
+  // nearest mode, with fallback = true, a law evaluated where it is valid:
+  // at xc = clip_into_domain(x) when region clipped_region holds xc (the
+  // caller's locator found it; -1: none), else the least-violated region's
+  // law at the point of that region nearest to xc. Either way the plan is
+  // feasible (in S_v); it is still projected onto S_v against round-off. An
+  // affine law extrapolated far from its region can point the wrong way (a
+  // vehicle falling at 60 m/s got zero thrust), so it is never evaluated
+  // there. (index::evaluate() in locator.hpp locates and answers in one call.)
+  EvalStatus evaluate_outside(const StateVector& x, double psi, LookupMode mode, Control* out,
+                              int clipped_region = -1) const;
 
   // The region whose half-spaces x violates least (the nearest in that sense).
   int least_violated(const StateVector& x) const;

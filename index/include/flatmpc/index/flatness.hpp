@@ -27,6 +27,13 @@ InputVector h_psi(const Attitude& u, double psi, double g);
 // each bound relaxed by tol (absolute).
 bool in_input_set(const Attitude& u, const Model& model, double tol = 0.0);
 
+// The applied input for a flat input v of a law (v in S_v up to round-off):
+// phi_psi(v) with thrust and angles clamped into U. Near the apex a round-off
+// of 1e-13 in v can swing the angles by tenths of a radian although the
+// thrust is ~0, so the clamp keeps u in U while h_psi(u) stays within the
+// thrust (and the round-off) of v; away from the apex it changes nothing.
+Attitude applied_input(const InputVector& v, double psi, const Model& model);
+
 // True when v is in V* = {r <= tan(eps_max) w3, |w| <= Tmax}, w = v + g e3,
 // r = |(w1, w2)|, each inequality relaxed by rel_tol * Tmax.
 bool in_yaw_free_set(const InputVector& v, const Model& model, double rel_tol = 0.0);
