@@ -2,6 +2,7 @@
 # mpQP, the dense QP solver (online MPC). Eigen and Boost only.
 add_library(flatmpc_index
   active_set_law.cpp
+  atomic_file.cpp
   controller.cpp
   explicit_mpc.cpp
   flatness.cpp

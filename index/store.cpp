@@ -1,5 +1,7 @@
 #include "flatmpc/index/store.hpp"
 
+#include "flatmpc/index/atomic_file.hpp"
+
 #include <unistd.h>
 
 #include <bit>
@@ -311,34 +313,9 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
 
 Result<StoreFileInfo> write_store(const std::string& path, const StoreData& data) {
   const std::vector<std::uint8_t> bytes = encode_store(data);
-  const std::filesystem::path target(path);
-  std::string tmp_name = ".";
-  tmp_name += target.filename().string();
-  tmp_name += ".tmp.";
-  tmp_name += std::to_string(::getpid());
-  const std::filesystem::path tmp = target.parent_path() / tmp_name;
-  {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f)
-      return make_error(ErrorCode::kIo,
-                        path + ": cannot create " + tmp.string() + ": " + std::strerror(errno));
-    const bool written = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    const bool flushed = std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
-    const int saved = errno;
-    const bool closed = std::fclose(f) == 0;
-    if (!written || !flushed || !closed) {
-      std::error_code ec;
-      std::filesystem::remove(tmp, ec);
-      return make_error(ErrorCode::kIo,
-                        path + ": write failed: " + std::strerror(saved ? saved : EIO));
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, target, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    return make_error(ErrorCode::kIo, path + ": cannot rename the new store into place");
-  }
+  const Status written = write_file_atomically(
+      path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+  if (!written) return written.error();
   StoreFileInfo info;
   info.bytes = bytes.size();
   info.checksum = fnv1a64(std::span(bytes).subspan(kHeaderBytes));
