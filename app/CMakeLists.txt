@@ -8,6 +8,7 @@ add_library(flatmpc_cli STATIC
   info_command.cpp
   query_command.cpp
   serve_command.cpp
+  sim_command.cpp
   verify_command.cpp
 )
 target_include_directories(flatmpc_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

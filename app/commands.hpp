@@ -60,4 +60,17 @@ struct QueryArgs {
 };
 int run_query(const QueryArgs& args);
 
+struct SimArgs {
+  std::string store, server, fallback, config;
+  std::string x0 = "1.2,-1.0,0.8,0,0,0";
+  std::string out;  // CSV
+  std::string locator = "walk", mode = "nearest";
+  int steps = 400;
+  double psi0 = 0.0, yaw_rate = 0.0, disturbance = 0.0, noise = 0.0;
+  unsigned long long seed = 1;
+  double timeout_s = 0.5, settle = 0.05;
+  bool json = false;
+};
+int run_sim(const SimArgs& args);
+
 }  // namespace flatmpc::app

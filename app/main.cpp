@@ -7,17 +7,6 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 
-namespace flatmpc::app {
-namespace {
-
-int not_yet(const std::string& command, int issue) {
-  return fail(command, "not implemented yet (tracked in issue #" + std::to_string(issue) + ")",
-              kExitUsage);
-}
-
-}  // namespace
-}  // namespace flatmpc::app
-
 int main(int argc, char** argv) {
   using namespace flatmpc::app;
   CLI::App app{
@@ -26,8 +15,6 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "flatmpc 0.1.0");
 
-  std::string store;
-  int steps = 400;
   BuildArgs bu;
   InfoArgs in;
   VerifyArgs ve;
@@ -97,7 +84,6 @@ int main(int argc, char** argv) {
   serve->add_option("--locator", se.locator, "Cold locator (default: grid)");
   serve->add_flag("--log-requests", se.log_requests, "Log every request (default: errors only)");
 
-  std::string server = "http://127.0.0.1:8080", x0 = "1.2,-1.0,0.8,0,0,0", csv, fallback;
   QueryArgs qu;
   auto* query = app.add_subcommand(
       "query",
@@ -113,13 +99,45 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   query->add_flag("--json", qu.json, "One JSON object a line (the answer body + latency_us)");
 
-  auto* sim = app.add_subcommand("sim", "Fly the closed loop on the nonlinear model (vehicle)");
-  sim->add_option("--store", store, "Region store (embedded controller)");
-  sim->add_option("--server", server, "tcp://HOST:PORT or http://HOST:PORT");
-  sim->add_option("--fallback", fallback, "embedded: use --store when the server fails");
-  sim->add_option("--x0", x0, "Initial state")->capture_default_str();
-  sim->add_option("--steps", steps, "Number of steps")->capture_default_str();
-  sim->add_option("--out", csv, "CSV output file");
+  SimArgs si;
+  auto* sim = app.add_subcommand(
+      "sim",
+      "Fly the closed loop on the nonlinear model (the vehicle) from x0 with the control of an\n"
+      "embedded store (--store), a server (--server), or a server backed by the store\n"
+      "(--fallback embedded); write the CSV of SPEC section 3 and a summary");
+  sim->add_option("--store", si.store, "Region store: the embedded controller");
+  sim->add_option("--server", si.server,
+                  "tcp://HOST:PORT or http://HOST:PORT: a remote controller");
+  sim->add_option(
+      "--fallback", si.fallback,
+      "embedded: fly on with --store when the server fails (with --server and --store)");
+  sim->add_option("--x0", si.x0, "Initial state x,y,z,vx,vy,vz (m, m/s)")->capture_default_str();
+  sim->add_option("--steps", si.steps, "Number of control steps of Ts")->capture_default_str();
+  sim->add_option("--out", si.out, "CSV to write (atomically), one line per step");
+  sim->add_option("--psi0", si.psi0, "Initial yaw angle (rad)")->capture_default_str();
+  sim->add_option("--yaw-rate", si.yaw_rate, "Constant yaw rate (rad/s)")->capture_default_str();
+  sim->add_option("--disturbance", si.disturbance,
+                  "Std of a random acceleration added each step (m/s^2)")
+      ->capture_default_str();
+  sim->add_option("--noise", si.noise, "Std of the measurement noise on the state (m, m/s)")
+      ->capture_default_str();
+  sim->add_option("--seed", si.seed, "Seed of the disturbance and noise")->capture_default_str();
+  sim->add_option("--locator", si.locator,
+                  "Embedded controller: walk (from the last region), grid, rtree, tree, linear,\n"
+                  "or online_qp (solve the store's QP at every step)")
+      ->capture_default_str();
+  sim->add_option("--mode", si.mode,
+                  "strict (outside the feasible set: no control, hover) or nearest;\n"
+                  "the TCP protocol is always strict")
+      ->capture_default_str();
+  sim->add_option("--config", si.config,
+                  "The vehicle's model (Ts, g, Tmax, eps_max); default: the store's problem,\n"
+                  "or data/paper.json with --server alone");
+  sim->add_option("--timeout", si.timeout_s, "Seconds to wait for the server per step")
+      ->capture_default_str();
+  sim->add_option("--settle", si.settle, "Distance to hover (max |x_i|) counted as settled")
+      ->capture_default_str();
+  sim->add_flag("--json", si.json, "Print the summary as one JSON object");
 
   auto* bench = app.add_subcommand(
       "bench", "Benchmark point location against linear search and the online QP");
@@ -148,7 +166,7 @@ int main(int argc, char** argv) {
   if (*info) return run_info(in);
   if (*serve) return run_serve(se);
   if (*query) return run_query(qu);
-  if (*sim) return not_yet("sim", 6);
+  if (*sim) return run_sim(si);
   if (*bench) return run_bench(be);
   return kExitUsage;
 }

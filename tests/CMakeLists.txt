@@ -48,4 +48,5 @@ flatmpc_test(server_test SOURCES server_test.cpp
   LIBS flatmpc::server flatmpc::api flatmpc::partition PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
 flatmpc_test(client_test SOURCES client_test.cpp
   LIBS flatmpc::client flatmpc::server flatmpc::partition)
-flatmpc_test(simulator_test SOURCES simulator_test.cpp LIBS flatmpc::client flatmpc::partition)
+flatmpc_test(simulator_test SOURCES simulator_test.cpp
+  LIBS flatmpc::client flatmpc::server flatmpc::partition)

@@ -87,11 +87,25 @@ TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
   }
 }
 
-TEST(Cli, CommandsNotBuiltYetSaySoAndExitTwo) {
-  const CliRun r = run("sim --store none.fmpc");
-  EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("not implemented yet"), std::string::npos) << r.err;
-  EXPECT_EQ(count_lines(r.err), 1);
+TEST(Cli, SimRefusesBadArgumentsWithOneLine) {
+  for (const char* args :
+       {"sim", "sim --store a.fmpc --server tcp://127.0.0.1:1", "sim --server nowhere:1",
+        "sim --store a.fmpc --x0 1,2", "sim --store a.fmpc --x0 1,2,3,4,5,nan",
+        "sim --store a.fmpc --locator nope", "sim --store a.fmpc --steps 0",
+        "sim --server tcp://127.0.0.1:1 --fallback embedded",
+        "sim --store a.fmpc --server tcp://127.0.0.1:1 --fallback local",
+        "sim --store a.fmpc --noise -1", "sim --store a.fmpc --mode fuzzy",
+        "sim --server tcp://127.0.0.1:1 --locator grid", "sim --store a.fmpc --timeout 0"}) {
+    const CliRun r = run(args);
+    EXPECT_EQ(r.exit_code, 2) << args << ": " << r.err;
+    EXPECT_EQ(count_lines(r.err), 1) << args << ": " << r.err;
+  }
+  const CliRun missing = run("sim --store /nonexistent.fmpc");
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_NE(missing.err.find("/nonexistent.fmpc"), std::string::npos) << missing.err;
+  const CliRun folder = run("sim --store /nonexistent.fmpc --out /nonexistent/dir/run.csv");
+  EXPECT_EQ(folder.exit_code, 1);
+  EXPECT_NE(folder.err.find("/nonexistent/dir"), std::string::npos) << folder.err;
 }
 
 TEST(Cli, ServeRefusesBadStoresAndAddresses) {
@@ -208,6 +222,86 @@ TEST(Cli, ServeAnswersReloadsOnSighupAndStopsOnSigterm) {
             std::string::npos);
   ::kill(pid, SIGTERM);
   EXPECT_EQ(wait_exit(pid, 20), 0);
+  std::filesystem::remove_all(dir);
+}
+
+// The CSV without its last column (lookup_ns, a time): what the flight did.
+std::string flight_of(const std::string& csv) {
+  std::stringstream in(csv), out;
+  for (std::string line; std::getline(in, line);) out << line.substr(0, line.rfind(',')) << '\n';
+  return out.str();
+}
+
+TEST(Cli, SimFliesEmbeddedAndThroughTheServerAndFallsBack) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("flatmpc_cli_sim_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::ifstream in(testing::data_path("paper.json"));
+  nlohmann::json cfg = nlohmann::json::parse(in);
+  cfg["mpc"]["Np"] = 2;
+  const std::string config = (dir / "np2.json").string(), store = (dir / "np2.fmpc").string();
+  std::ofstream(config) << cfg.dump();
+  ASSERT_EQ(run("build --config " + config + " --out " + store).exit_code, 0);
+
+  const std::string flight = " --x0 1.2,-1.0,0.8,0,0,0 --steps 300 --yaw-rate 0.2 --mode strict";
+  const CliRun embedded = run("sim --store " + store + flight + " --out " +
+                              (dir / "embedded.csv").string() + " --json");
+  ASSERT_EQ(embedded.exit_code, 0) << embedded.err;
+  const auto summary = nlohmann::json::parse(embedded.out);
+  EXPECT_EQ(summary["steps"], 300);
+  EXPECT_TRUE(summary["complete"].get<bool>());
+  EXPECT_TRUE(summary["inputs_in_U"].get<bool>());
+  EXPECT_LT(summary["final_error"].get<double>(), 0.5);  // Np = 2 damps slowly: on its way
+  const std::string csv = slurp(dir / "embedded.csv");
+  EXPECT_EQ(count_lines(csv), 301);
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "step,t,x,y,z,vx,vy,vz,psi,region,v1,v2,v3,thrust,roll,pitch,lookup_ns");
+  const CliRun human = run("sim --store " + store + flight);
+  EXPECT_NE(human.out.find("all inside U"), std::string::npos) << human.out;
+
+  std::string line;
+  const pid_t pid = spawn_server(store, (dir / "log").string(), &line);
+  ASSERT_GT(pid, 0);
+  const auto http_at = line.find("http://"), tcp_at = line.find("tcp://");
+  ASSERT_NE(tcp_at, std::string::npos) << line;
+  const std::string http = line.substr(http_at, line.find(',', http_at) - http_at);
+  const std::string tcp = line.substr(tcp_at, line.find(' ', tcp_at) - tcp_at);
+  // Over either protocol the vehicle flies exactly the embedded flight.
+  for (const std::string& server : {tcp, http}) {
+    const std::string out = (dir / "remote.csv").string();
+    const CliRun remote =
+        run("sim --server " + server + " --config " + config + flight + " --out " + out);
+    ASSERT_EQ(remote.exit_code, 0) << server << ": " << remote.err;
+    EXPECT_EQ(flight_of(slurp(out)), flight_of(csv)) << server;
+  }
+  // The server goes away in mid-flight: with --fallback embedded the
+  // vehicle says so once and flies on; every step is flown.
+  const std::string long_flight = " --steps 100000 --json";
+  std::string sim_out = (dir / "sim_out").string(), sim_err = (dir / "sim_err").string();
+  const pid_t sim = ::fork();
+  if (sim == 0) {
+    const std::string cmd = std::string(FLATMPC_BINARY) + " sim --server " + tcp + " --store " +
+                            store + " --fallback embedded" + long_flight + " >" + sim_out + " 2>" +
+                            sim_err;
+    ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::usleep(300000);
+  ::kill(pid, SIGTERM);
+  EXPECT_EQ(wait_exit(pid, 20), 0);
+  EXPECT_EQ(wait_exit(sim, 120), 0) << slurp(sim_err);
+  const auto rescued = nlohmann::json::parse(slurp(sim_out));
+  EXPECT_EQ(rescued["steps"], 100000);
+  EXPECT_TRUE(rescued["fallback_step"].is_number()) << rescued.dump();
+  EXPECT_EQ(count_lines(slurp(sim_err)), 1) << slurp(sim_err);
+  EXPECT_NE(slurp(sim_err).find("flying on with the embedded store"), std::string::npos);
+
+  // No server and no fallback: one line, exit 1, the steps flown kept.
+  const CliRun gone =
+      run("sim --server " + tcp + " --config " + config + " --out " + (dir / "gone.csv").string());
+  EXPECT_EQ(gone.exit_code, 1);
+  EXPECT_EQ(count_lines(gone.err), 1) << gone.err;
+  EXPECT_EQ(count_lines(slurp(dir / "gone.csv")), 1);  // the header: no step was flown
   std::filesystem::remove_all(dir);
 }
 

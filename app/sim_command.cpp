@@ -1,0 +1,253 @@
+// `flatmpc sim` (the vehicle): flies the closed loop on the nonlinear model
+// (1) with the control from an embedded store (--store; walk locator with
+// the last region as hint, or any locator, or online_qp), from a server
+// (--server tcp://|http://), or from a server backed by the store
+// (--fallback embedded). Writes SPEC's CSV (--out) and a summary for people
+// or, with --json, one JSON object.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <optional>
+#include <sstream>
+
+#include "cli_util.hpp"
+#include "commands.hpp"
+#include "flatmpc/client/control_sources.hpp"
+#include "flatmpc/index/atomic_file.hpp"
+#include "flatmpc/partition/config.hpp"
+
+namespace flatmpc::app {
+namespace {
+
+constexpr double kDeg = 180.0 / 3.14159265358979323846;
+constexpr const char* kDefaultVehicleConfig = "data/paper.json";
+
+std::string vec(const index::StateVector& x) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "(%.4g, %.4g, %.4g, %.4g, %.4g, %.4g)", x(0), x(1), x(2), x(3),
+                x(4), x(5));
+  return buf;
+}
+
+std::string duration_ns(double ns) {
+  char buf[32];
+  if (ns < 1e4) {
+    std::snprintf(buf, sizeof buf, "%.0f ns", ns);
+  } else if (ns < 1e7) {
+    std::snprintf(buf, sizeof buf, "%.1f us", ns / 1e3);
+  } else {
+    std::snprintf(buf, sizeof buf, "%.1f ms", ns / 1e6);
+  }
+  return buf;
+}
+
+void print_summary(const SimArgs& a, const index::Model& m, const std::string& source,
+                   const client::SimSummary& s, int fallback_step, bool complete) {
+  std::printf("flown         %d of %d steps of %g s from x0 = %s, psi %g rad + %g rad/s\n",
+              s.steps, a.steps, m.Ts, a.x0.c_str(), a.psi0, a.yaw_rate);
+  std::printf("controller    %s\n", source.c_str());
+  if (fallback_step >= 0)
+    std::printf("fallback      the server failed at step %d; the embedded store flew on\n",
+                fallback_step);
+  if (s.steps == 0) return;
+  std::printf("final state   %s, max |x_i| = %.4g: ", vec(s.final_x).c_str(), s.final_error);
+  if (s.settled_step >= 0) {
+    std::printf("within %g of hover from step %d (t = %.1f s)\n", a.settle, s.settled_step,
+                s.settled_step * m.Ts);
+  } else {
+    std::printf("not within %g of hover at the end\n", a.settle);
+  }
+  std::printf(
+      "inputs        %s: thrust %.3f..%.3f m/s^2 (Tmax %.3f), |roll| <= %.2f deg, "
+      "|pitch| <= %.2f deg (eps_max %.2f deg)\n",
+      s.outside_u == 0 ? "all inside U" : (std::to_string(s.outside_u) + " OUTSIDE U").c_str(),
+      s.thrust_min, s.thrust_max, m.Tmax, s.max_abs_roll * kDeg, s.max_abs_pitch * kDeg,
+      m.eps_max * kDeg);
+  std::printf("regions       %d visited; %d steps without a control (hover)\n", s.regions_visited,
+              s.unanswered);
+  std::printf("lookup        median %s, p99 %s, max %s (the source's time per step)\n",
+              duration_ns(s.lookup_p50_ns).c_str(), duration_ns(s.lookup_p99_ns).c_str(),
+              duration_ns(s.lookup_max_ns).c_str());
+  if (!a.out.empty()) std::printf("csv           %s (%d rows)\n", a.out.c_str(), s.steps);
+  if (!complete) std::printf("stopped early: the control source failed\n");
+}
+
+void print_json(const SimArgs& a, const index::Model& m, const std::string& source,
+                const client::SimSummary& s, int fallback_step, bool complete) {
+  nlohmann::ordered_json j;
+  j["steps"] = s.steps;
+  j["steps_requested"] = a.steps;
+  j["complete"] = complete;
+  j["Ts"] = m.Ts;
+  j["source"] = source;
+  j["fallback_step"] = fallback_step >= 0 ? nlohmann::json(fallback_step) : nlohmann::json();
+  j["final_state"] = std::vector<double>(s.final_x.data(), s.final_x.data() + s.final_x.size());
+  j["final_error"] = s.final_error;
+  j["settle_tolerance"] = a.settle;
+  j["settled_step"] = s.settled_step >= 0 ? nlohmann::json(s.settled_step) : nlohmann::json();
+  j["inputs_in_U"] = s.outside_u == 0;
+  j["outside_U"] = s.outside_u;
+  j["thrust_range"] = {s.thrust_min, s.thrust_max};
+  j["max_abs_roll"] = s.max_abs_roll;
+  j["max_abs_pitch"] = s.max_abs_pitch;
+  j["regions_visited"] = s.regions_visited;
+  j["unanswered"] = s.unanswered;
+  j["lookup_ns"] = {{"median", s.lookup_p50_ns}, {"p99", s.lookup_p99_ns}, {"max", s.lookup_max_ns}};
+  j["csv"] = a.out.empty() ? nlohmann::json() : nlohmann::json(a.out);
+  std::cout << j.dump() << '\n';
+}
+
+}  // namespace
+
+int run_sim(const SimArgs& a) {
+  const std::string cmd = "sim";
+  // Arguments first: nothing is loaded or asked before they are all good.
+  if (a.store.empty() && a.server.empty())
+    return fail(cmd, "give --store (embedded), --server (remote), or both", kExitUsage);
+  if (!a.fallback.empty() && a.fallback != "embedded")
+    return fail(cmd, "--fallback: the only fallback is 'embedded'", kExitUsage);
+  if (!a.fallback.empty() && (a.store.empty() || a.server.empty()))
+    return fail(cmd, "--fallback embedded needs both --server and --store", kExitUsage);
+  if (a.fallback.empty() && !a.store.empty() && !a.server.empty())
+    return fail(cmd,
+                "--store and --server together need --fallback embedded (else say which one "
+                "flies)",
+                kExitUsage);
+  if (a.steps < 1 || a.steps > 100'000'000)
+    return fail(cmd, "--steps must be between 1 and 100000000", kExitUsage);
+  for (auto [name, v] : {std::pair{"--psi0", a.psi0}, {"--yaw-rate", a.yaw_rate}})
+    if (!std::isfinite(v)) return fail(cmd, std::string(name) + " must be finite", kExitUsage);
+  for (auto [name, v] : {std::pair{"--disturbance", a.disturbance}, {"--noise", a.noise},
+                         {"--settle", a.settle}})
+    if (!std::isfinite(v) || v < 0)
+      return fail(cmd, std::string(name) + " must be a finite number >= 0", kExitUsage);
+  if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
+    return fail(cmd, "--timeout must be a positive number of seconds", kExitUsage);
+  if (a.mode != "strict" && a.mode != "nearest")
+    return fail(cmd, "--mode must be strict or nearest", kExitUsage);
+  std::string error;
+  const auto x0 = parse_state(a.x0, &error);
+  if (!x0) return fail(cmd, "--x0: " + error, kExitUsage);
+  std::optional<client::ServerUrl> url;
+  if (!a.server.empty()) {
+    auto u = client::parse_server_url(a.server);
+    if (!u) return fail(cmd, "--server: " + u.error().message, kExitUsage);
+    url = u.value();
+  }
+  if (!a.out.empty()) {
+    const auto folder = std::filesystem::path(a.out).parent_path();
+    if (!folder.empty() && !std::filesystem::is_directory(folder))
+      return fail(cmd, "--out: folder " + folder.string() + " does not exist");
+  }
+  const auto names = Controller::locator_names();
+  if (a.locator != "online_qp" && std::find(names.begin(), names.end(), a.locator) == names.end()) {
+    std::string list;
+    for (const auto& n : names) list += n + ", ";
+    return fail(cmd, "unknown locator '" + a.locator + "' (available: " + list + "online_qp)",
+                kExitUsage);
+  }
+  const index::LookupMode mode =
+      a.mode == "nearest" ? index::LookupMode::kNearest : index::LookupMode::kStrict;
+
+  // The embedded controller, when there is a store.
+  std::optional<Controller> controller;
+  if (!a.store.empty()) {
+    const std::string locator = a.locator == "online_qp" ? "linear" : a.locator;
+    auto c = Controller::open(a.store, locator);
+    if (!c) return fail(cmd, c.error().message);
+    controller.emplace(std::move(c).value());
+  } else if (a.locator != "walk") {
+    return fail(cmd, "--locator chooses the embedded controller: it needs --store", kExitUsage);
+  }
+
+  // The vehicle's model: the configuration if given, else the store's
+  // problem, else the paper's configuration file.
+  index::Model model;
+  if (!a.config.empty() || !controller) {
+    const std::string path = a.config.empty() ? kDefaultVehicleConfig : a.config;
+    auto p = partition::load_config(path);
+    if (!p)
+      return fail(cmd, "the vehicle's model: " + p.error().message +
+                           (a.config.empty() ? " (give --config or --store)" : ""));
+    model = p.value().model;
+  } else {
+    model = controller->mpc().problem().model;
+  }
+
+  std::string description;
+  client::ControlSource embedded;
+  if (controller) {
+    if (a.locator == "online_qp") {
+      auto qp = index::OnlineMpc::create(controller->mpc().problem());
+      if (!qp) return fail(cmd, qp.error().message);
+      embedded = client::online_source(std::move(qp).value(), mode);
+    } else {
+      embedded = client::embedded_source(*controller, mode);
+    }
+    description = "embedded store " + a.store + " (" + std::to_string(controller->regions()) +
+                  " regions, " + a.locator + ", " + a.mode + ")";
+  }
+  std::unique_ptr<client::ControlClient> remote_client;
+  client::ControlSource source = embedded;
+  int steps_asked = 0, fallback_step = -1;
+  if (url) {
+    client::ClientOptions options;
+    options.timeout_s = a.timeout_s;
+    options.connect_timeout_s = a.timeout_s;
+    remote_client = client::make_client(*url, options);
+    const bool tcp = url->scheme == client::ServerUrl::Scheme::kTcp;
+    client::ControlSource remote = client::remote_source(*remote_client, mode);
+    const std::string server_text =
+        "server " + url->text() + (tcp ? " (binary protocol, strict)" : " (" + a.mode + ")");
+    if (controller) {
+      source = client::with_fallback(remote, embedded, [&](const index::Error& e) {
+        fallback_step = steps_asked - 1;
+        std::cerr << "flatmpc sim: step " << fallback_step << ": " << e.message
+                  << "; flying on with the embedded store " << a.store << '\n';
+      });
+      description = server_text + ", falling back to the " + description;
+    } else {
+      source = remote;
+      description = server_text;
+    }
+  }
+  client::ControlSource counted = [&](const index::StateVector& x, double psi, int hint,
+                                      double* ns) {
+    ++steps_asked;
+    return source(x, psi, hint, ns);
+  };
+
+  client::SimOptions o;
+  o.x0 = *x0;
+  o.steps = a.steps;
+  o.psi0 = a.psi0;
+  o.yaw_rate = a.yaw_rate;
+  o.disturbance_std = a.disturbance;
+  o.noise_std = a.noise;
+  o.seed = a.seed;
+  std::vector<client::SimStep> steps;
+  const index::Status flown = client::simulate(model, o, counted, &steps);
+
+  // The steps flown are written even when the source failed part-way.
+  if (!a.out.empty()) {
+    std::ostringstream csv;
+    client::write_csv(csv, steps);
+    const index::Status written = index::write_file_atomically(a.out, csv.str());
+    if (!written) return fail(cmd, written.error().message);
+  }
+  const client::SimSummary summary = client::summarize(model, steps, a.settle);
+  if (a.json) {
+    print_json(a, model, description, summary, fallback_step, static_cast<bool>(flown));
+  } else {
+    print_summary(a, model, description, summary, fallback_step, static_cast<bool>(flown));
+  }
+  std::cout.flush();
+  if (!flown) return fail(cmd, "step " + std::to_string(steps.size()) + ": " + flown.error().message);
+  if (summary.outside_u > 0)
+    return fail(cmd, std::to_string(summary.outside_u) + " applied inputs outside U");
+  return kExitOk;
+}
+
+}  // namespace flatmpc::app
