@@ -1,11 +1,9 @@
 #!/usr/bin/env bash
-# The main job: set up, build, and run flatmpc on the paper's problem as far
-# as it exists today: the online MPC (own dense QP solver) answers the
-# paper's problem, the partition builder writes the explicit solution to
-# data/paper.fmpc (rebuilt when the configuration is newer), verify holds it
-# against the online QP, bench prints TAB. 1 beside the paper's, and the
-# server answers over HTTP and TCP (and its load benchmark runs).
-# Next (issue #6): the vehicle client flies the closed loop, figures.
+# The main job on a fresh Debian 12 machine: set up, build, build the paper's
+# store (reused while data/paper.json is older), check it against the online
+# QP, serve it, fly the vehicle client over TCP, ask the ground-station client
+# over HTTP, stop the server, and write FIG. 1, FIG. 2 and TAB. 1 (with our
+# figures beside the paper's) into out/ (or $FLATMPC_OUT).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -14,6 +12,8 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build --parallel "$(nproc)"
 
 flatmpc=build/app/flatmpc
+out=${FLATMPC_OUT:-out}
+mkdir -p "$out"
 echo
 echo "== Online MPC of the paper (data/paper.json), x0 = (1.2, -1.0, 0.8, 0, 0, 0), psi = 0"
 "$flatmpc" eval --config data/paper.json --x 1.2,-1.0,0.8,0,0,0
@@ -37,13 +37,14 @@ echo
 echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (default locator)"
 "$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0
 echo
-echo "== TAB. 1: the paper's figures beside ours (flatmpc bench)"
-"$flatmpc" bench --store data/paper.fmpc --queries 20000
+echo "== Benchmark: every locator and the online QP on the same 20,000 states (TAB. 1 below)"
+"$flatmpc" bench --store data/paper.fmpc --queries 20000 --json >"$out/bench.json"
+echo "wrote $out/bench.json"
 echo
 echo "== Dense QP solver on the paper's QP, cold, 20,000 random feasible states"
 build/bench/qp_solver_benchmark --benchmark_filter='Paper' 2>/dev/null
 echo
-echo "== Serve the store (HTTP + TCP on free loopback ports), ask it, stop it"
+echo "== Serve the store (HTTP + TCP on free loopback ports), fly the vehicle, ask it, stop it"
 log=$(mktemp)
 "$flatmpc" serve --store data/paper.fmpc --http 127.0.0.1:0 --tcp 127.0.0.1:0 >"$log" 2>"$log.err" &
 server_pid=$!
@@ -57,6 +58,12 @@ tcp=$(grep -o 'tcp://[0-9.]*:[0-9]*' "$log")
 echo "-- the ground-station client over HTTP and over TCP"
 "$flatmpc" query --server "$url" --x 1.2,-1.0,0.8,0,0,0 --psi 0.3
 "$flatmpc" query --server "$tcp" --x 1.2,-1.0,0.8,0,0,0 --psi 0.3
+echo "-- the vehicle over TCP: 400 steps from x0 = (1.2, -1.0, 0.8, 0, 0, 0), yaw turning at 0.2 rad/s"
+"$flatmpc" sim --server "$tcp" --store data/paper.fmpc --fallback embedded \
+  --x0 1.2,-1.0,0.8,0,0,0 --steps 400 --yaw-rate 0.2 --out "$out/flight_tcp.csv"
+echo "-- the ground station over HTTP, at the vehicle's last state"
+last=$(tail -1 "$out/flight_tcp.csv" | cut -d, -f3-8)
+"$flatmpc" query --server "$url" --x "$last"
 curl -s "$url/metrics" | grep -E '^flatmpc_(http_requests_total|tcp_frames_total|store_regions)'
 kill -TERM "$server_pid"
 wait "$server_pid" || true
@@ -67,4 +74,9 @@ echo
 echo "== Server load: HTTP keep-alive and TCP latency and throughput (in-process server)"
 build/bench/server_load --store data/paper.fmpc --requests 20000 --seconds 3 2>/dev/null
 echo
-echo "Not yet: the vehicle client (sim) and the figures (issue #6)."
+echo "== FIG. 1, FIG. 2 and TAB. 1 from our own runs"
+/usr/bin/python3 scripts/figures.py --flatmpc "$flatmpc" --store data/paper.fmpc --out "$out" \
+  --bench "$out/bench.json"
+echo
+echo "Outputs in $out/: fig1_sets.png, fig2_time_and_regions.png, tab1.md, tab1.png,"
+echo "bench.json, flight_tcp.csv (the vehicle over TCP) and sim_*.csv (the flights of FIG. 2)."

@@ -50,3 +50,8 @@ flatmpc_test(client_test SOURCES client_test.cpp
   LIBS flatmpc::client flatmpc::server flatmpc::partition)
 flatmpc_test(simulator_test SOURCES simulator_test.cpp
   LIBS flatmpc::client flatmpc::server flatmpc::partition)
+
+add_test(NAME figures_script
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/figures_smoke_test.sh $<TARGET_FILE:flatmpc>
+    ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/figures)
+set_tests_properties(figures_script PROPERTIES TIMEOUT 300)
