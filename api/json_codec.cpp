@@ -56,6 +56,25 @@ index::Result<ControlQuery> parse_control_query(const std::string& text) {
   return parse_control_query(body);
 }
 
+index::Result<std::vector<index::Result<ControlQuery>>> parse_batch_queries(
+    const std::string& text, std::size_t max_queries) {
+  const nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (body.is_discarded()) return bad("body is not JSON");
+  if (!body.is_object() || !body.contains("queries") || !body["queries"].is_array()) {
+    return bad("queries: must be an array of queries");
+  }
+  const auto& queries = body["queries"];
+  if (queries.size() > max_queries) {
+    return index::make_error(index::ErrorCode::kUnsupported,
+                             "queries: at most " + std::to_string(max_queries) +
+                                 " a request, got " + std::to_string(queries.size()));
+  }
+  std::vector<index::Result<ControlQuery>> out;
+  out.reserve(queries.size());
+  for (const auto& item : queries) out.push_back(parse_control_query(item));
+  return out;
+}
+
 nlohmann::ordered_json control_to_json(const index::Control& c) {
   nlohmann::ordered_json seq = nlohmann::ordered_json::array();
   for (Eigen::Index k = 0; k + 2 < c.sequence.size(); k += index::kInputDim) {

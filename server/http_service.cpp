@@ -190,21 +190,16 @@ class HttpService::Impl {
   }
 
   void batch(const httplib::Request& req, httplib::Response& res) {
-    const nlohmann::json body = nlohmann::json::parse(req.body, nullptr, false);
-    if (body.is_discarded()) return send_error(res, 400, api::kBadRequest, "body is not JSON");
-    if (!body.is_object() || !body.contains("queries") || !body["queries"].is_array()) {
-      return send_error(res, 400, api::kBadRequest, "queries: must be an array of queries");
-    }
-    const auto& queries = body["queries"];
-    if (queries.size() > kMaxBatch) {
-      return send_error(res, 413, api::kPayloadTooLarge,
-                        "queries: at most " + std::to_string(kMaxBatch) + " a request, got " +
-                            std::to_string(queries.size()));
+    auto queries = api::parse_batch_queries(req.body, kMaxBatch);
+    if (!queries) {
+      const bool too_many = queries.error().code == index::ErrorCode::kUnsupported;
+      return send_error(res, too_many ? 413 : 400,
+                        too_many ? api::kPayloadTooLarge : api::kBadRequest,
+                        queries.error().message);
     }
     const auto snap = state_.current();
     ordered_json results = ordered_json::array();
-    for (const auto& item : queries) {
-      auto q = api::parse_control_query(item);
+    for (const auto& q : queries.value()) {
       if (!q) {
         results.push_back(api::error_to_json(api::kBadRequest, q.error().message));
         continue;

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "flatmpc/index/control.hpp"
 #include "flatmpc/index/status.hpp"
@@ -30,6 +31,13 @@ struct ControlQuery {
 // only "x" is required. Fails with a message naming the field.
 index::Result<ControlQuery> parse_control_query(const nlohmann::json& body);
 index::Result<ControlQuery> parse_control_query(const std::string& text);
+
+// The body of POST /v1/control/batch, {"queries": [query, ...]}: one parsed
+// query (or its error) per item. Fails with kInvalidArgument when the body is
+// not such an object, and with kUnsupported when it holds more than
+// max_queries items (the server answers 413).
+index::Result<std::vector<index::Result<ControlQuery>>> parse_batch_queries(
+    const std::string& text, std::size_t max_queries);
 
 // {"region", "v", "u": {"thrust", "roll", "pitch"}, "cost", "sequence", "fallback"}.
 nlohmann::ordered_json control_to_json(const index::Control& control);
