@@ -12,7 +12,8 @@ function(flatmpc_test name)
 endfunction()
 
 flatmpc_test(index_test
-  SOURCES flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp online_mpc_test.cpp
+  SOURCES atomic_file_test.cpp flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp
+    online_mpc_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp
   LIBS flatmpc::index flatmpc::partition)
@@ -46,6 +47,7 @@ set_tests_properties(consumer_find_package PROPERTIES TIMEOUT 300)
 
 flatmpc_test(server_test SOURCES server_test.cpp
   LIBS flatmpc::server flatmpc::api flatmpc::partition PkgConfig::HTTPLIB nlohmann_json::nlohmann_json)
+target_include_directories(server_test PRIVATE ${PROJECT_SOURCE_DIR}/server)
 flatmpc_test(client_test SOURCES client_test.cpp
   LIBS flatmpc::client flatmpc::server flatmpc::partition)
 flatmpc_test(simulator_test SOURCES simulator_test.cpp

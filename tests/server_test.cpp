@@ -21,6 +21,7 @@
 
 #include "flatmpc/api/tcp_frame.hpp"
 #include "flatmpc/flatmpc.hpp"
+#include "log.hpp"  // server-internal: the warning budget
 #include "server_fixture.hpp"
 
 // After Eigen: <resolv.h>, which httplib pulls in, defines a macro _res.
@@ -388,6 +389,32 @@ TEST(Server, BadTcpFrames) {
     ASSERT_TRUE(r);
     EXPECT_EQ(r->id, 11u);
   }
+}
+
+// A client sending bad frames as fast as it can must not flood the log:
+// warnings of one event are limited a second, and the next printed line
+// says how many were dropped.
+TEST(Server, BadFramesDoNotFloodTheLog) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  TcpConn conn(s->tcp_port());
+  auto bad = frame(5, StateVector::Zero());
+  bad.psi = std::numeric_limits<double>::quiet_NaN();
+  ::testing::internal::CaptureStderr();
+  constexpr int kBad = 500;
+  for (int i = 0; i < kBad; ++i) ASSERT_TRUE(conn.send_frame(bad));
+  for (int i = 0; i < kBad; ++i) {
+    auto r = conn.recv_frame();
+    ASSERT_TRUE(r);
+    ASSERT_EQ(r->status, api::FrameStatus::kBadRequest);
+  }
+  const std::string log = ::testing::internal::GetCapturedStderr();
+  int lines = 0;
+  for (std::size_t at = 0; (at = log.find("\"tcp_bad_request\"", at)) != std::string::npos; ++at)
+    ++lines;
+  EXPECT_GE(lines, 1);
+  // 500 frames take well under a second here; allow for a second boundary.
+  EXPECT_LE(lines, 2 * server::kWarnLinesPerSecond) << log.substr(0, 2000);
 }
 
 TEST(Server, TooManyTcpConnectionsAreClosedCleanly) {
