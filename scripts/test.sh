@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Sets up, configures, builds and runs the whole test suite. Exit status is
-# ctest's. Usage: scripts/test.sh [--sanitize]   (ASan + UBSan build in build-asan/)
+# ctest's. Usage: scripts/test.sh [--sanitize | --tsan]
+#   --sanitize  the whole suite under ASan + UBSan, in build-asan/
+#   --tsan      the concurrency tests (server, clients, concurrent readers of
+#               one store) under ThreadSanitizer, in build-tsan/
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,9 +14,19 @@ if [ "${1:-}" = "--sanitize" ]; then
   cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLATMPC_SANITIZE=ON -DFLATMPC_BUILD_BENCHMARKS=OFF)
 fi
 
+targets=()
+tests=()
+if [ "${1:-}" = "--tsan" ]; then
+  build_dir=build-tsan
+  cmake_args=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DFLATMPC_TSAN=ON -DFLATMPC_BUILD_BENCHMARKS=OFF)
+  targets=(--target server_test client_test locator_test)
+  tests=(-R "^(Server\.|Client|Controller\.Concurrent)")
+  export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}
+fi
+
 bash scripts/setup.sh
 cmake -S . -B "$build_dir" -G Ninja "${cmake_args[@]}"
-cmake --build "$build_dir" --parallel "$(nproc)"
+cmake --build "$build_dir" --parallel "$(nproc)" "${targets[@]}"
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-ctest --test-dir "$build_dir" --output-on-failure --parallel "$(nproc)" --timeout 600
+ctest --test-dir "$build_dir" --output-on-failure --parallel "$(nproc)" --timeout 600 "${tests[@]}"
