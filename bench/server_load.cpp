@@ -7,6 +7,11 @@
 // and the server's resident memory before and after. Every loop is bounded
 // by a count and a time. Usage:
 //   server_load [--store data/paper.fmpc] [--requests 20000] [--connections 4] [--seconds 3]
+// With --soak SECONDS it runs the soak instead (issue #7, not in CI): for
+// SECONDS, C HTTP clients (controls, batches of 100, bad bodies, unknown
+// regions, health), C TCP clients (pipelined windows with a bad frame in
+// each) and one client that connects and hangs up, all at once, with the
+// process's memory sampled every 10 s; every answer is checked.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
@@ -16,6 +21,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -106,13 +112,131 @@ bool read_all(int fd, std::uint8_t* p, std::size_t n) {
   return true;
 }
 
+// The soak: mixed traffic of every kind for `seconds`, memory sampled.
+int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states, int connections,
+         double seconds, const std::string& store) {
+  std::atomic<long> http_ok{0}, frames_ok{0}, churns{0}, errors{0};
+  std::atomic<bool> done{false};
+  const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
+  std::vector<std::thread> th;
+  for (int k = 0; k < connections; ++k) {
+    th.emplace_back([&, k] {  // HTTP: 1 in 50 a batch, 1 in 20 a bad body, 1 in 25 a region
+      httplib::Client c("127.0.0.1", server.http_port());
+      c.set_tcp_nodelay(true);
+      c.set_keep_alive(true);
+      std::string batch = "{\"queries\":[";
+      for (int j = 0; j < 100; ++j) {
+        if (j > 0) batch += ',';
+        batch += body(states[(k + j) % states.size()]);
+      }
+      batch += "]}";
+      for (long i = k; Clock::now() < deadline; i += connections) {
+        const int want = i % 50 == 0 ? 200 : i % 20 == 0 ? 400 : i % 25 == 0 ? 404 : 200;
+        auto r = i % 50 == 0   ? c.Post("/v1/control/batch", batch, "application/json")
+                 : i % 20 == 0 ? c.Post("/v1/control", "{\"x\":[1,2,", "application/json")
+                 : i % 25 == 0 ? c.Get("/v1/regions/99999999")
+                 : i % 101 == 0
+                     ? c.Get("/healthz")
+                     : c.Post("/v1/control", body(states[i % states.size()]), "application/json");
+        if (r && r->status == want) {
+          ++http_ok;
+        } else {
+          ++errors;
+        }
+      }
+    });
+    th.emplace_back([&, k] {  // TCP: windows of 32 frames, the last with a NaN
+      const int fd = tcp_connect(server.tcp_port());
+      if (fd < 0) {
+        ++errors;
+        return;
+      }
+      constexpr int kWindow = 32;
+      std::vector<std::uint8_t> out(kWindow * flatmpc::api::kRequestBytes);
+      std::vector<std::uint8_t> in(kWindow * flatmpc::api::kResponseBytes);
+      for (long round = 0; Clock::now() < deadline; ++round) {
+        for (int j = 0; j < kWindow; ++j) {
+          flatmpc::api::RequestFrame f;
+          f.id = static_cast<std::uint32_t>(round * kWindow + j);
+          f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
+          if (j == kWindow - 1) f.psi = std::nan("");
+          const auto b = flatmpc::api::encode(f);
+          std::memcpy(out.data() + j * b.size(), b.data(), b.size());
+        }
+        if (::send(fd, out.data(), out.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(out.size()) ||
+            !read_all(fd, in.data(), in.size())) {
+          ++errors;
+          break;
+        }
+        for (int j = 0; j < kWindow; ++j) {
+          const auto r = flatmpc::api::decode_response(std::span<const std::uint8_t>(in).subspan(
+              j * flatmpc::api::kResponseBytes, flatmpc::api::kResponseBytes));
+          const auto want = j == kWindow - 1 ? flatmpc::api::FrameStatus::kBadRequest
+                                             : flatmpc::api::FrameStatus::kOk;
+          if (r.id == static_cast<std::uint32_t>(round * kWindow + j) && r.status == want) {
+            ++frames_ok;
+          } else {
+            ++errors;
+          }
+        }
+      }
+      ::close(fd);
+    });
+  }
+  th.emplace_back([&] {  // connection churn: connect, send half a frame, hang up
+    while (Clock::now() < deadline) {
+      const int fd = tcp_connect(server.tcp_port());
+      if (fd >= 0) {
+        const std::uint8_t half[20] = {0x46, 0x4d, 0x50, 0x51};
+        ::send(fd, half, sizeof half, MSG_NOSIGNAL);
+        ::close(fd);
+        ++churns;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  });
+  std::vector<std::pair<double, long>> samples;
+  const auto t0 = Clock::now();
+  samples.emplace_back(0.0, rss_kb());
+  while (Clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    const double t = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (t >= 10.0 * static_cast<double>(samples.size())) {
+      samples.emplace_back(t, rss_kb());
+      std::fprintf(stderr, "soak %5.0f s: rss %ld kB, %ld HTTP, %ld frames, %ld errors\n", t,
+                   samples.back().second, http_ok.load(), frames_ok.load(), errors.load());
+    }
+  }
+  for (auto& t : th) t.join();
+  done = true;
+  samples.emplace_back(std::chrono::duration<double>(Clock::now() - t0).count(), rss_kb());
+  server.stop();
+  long peak = 0;
+  std::string series;
+  for (const auto& [t, kb] : samples) {
+    peak = std::max(peak, kb);
+    char item[64];
+    std::snprintf(item, sizeof item, "%s[%.0f,%ld]", series.empty() ? "" : ",", t, kb);
+    series += item;
+  }
+  // Growth after the warm-up: the first sample past 10 s against the last.
+  const long warm = samples.size() > 2 ? samples[1].second : samples.front().second;
+  std::printf(
+      "{\"store\":\"%s\",\"soak_seconds\":%.0f,\"connections\":%d,\"http_answers\":%ld,"
+      "\"tcp_frames\":%ld,\"connections_churned\":%ld,\"errors\":%ld,"
+      "\"rss_kb\":{\"after_warmup\":%ld,\"end\":%ld,\"peak\":%ld,\"samples\":[%s]}}\n",
+      store.c_str(), seconds, connections, http_ok.load(), frames_ok.load(), churns.load(),
+      errors.load(), warm, samples.back().second, peak, series.c_str());
+  return errors == 0 ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::string store = FLATMPC_DATA_DIR "/paper.fmpc";
   long requests = 20000;
   int connections = 4;
-  double seconds = 3.0;
+  double seconds = 3.0, soak_seconds = 0.0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
     if (k == "--store")
@@ -123,6 +247,8 @@ int main(int argc, char** argv) {
       connections = std::stoi(argv[i + 1]);
     else if (k == "--seconds")
       seconds = std::stod(argv[i + 1]);
+    else if (k == "--soak")
+      soak_seconds = std::stod(argv[i + 1]);
     else {
       std::fprintf(stderr, "server_load: unknown option %s\n", k.c_str());
       return 2;
@@ -141,6 +267,7 @@ int main(int argc, char** argv) {
   auto& server = *started.value();
   auto ctl = flatmpc::Controller::open(store, "rtree");
   const std::vector<StateVector> states = feasible_states(ctl.value(), 2000);
+  if (soak_seconds > 0) return soak(server, states, connections, soak_seconds, store);
   // The latency records are allocated and touched before the first memory
   // sample, so that the samples show the server's memory, not the client's.
   std::vector<double> http_us(static_cast<std::size_t>(requests), 0.0);
