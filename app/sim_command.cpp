@@ -45,8 +45,8 @@ std::string duration_ns(double ns) {
 
 void print_summary(const SimArgs& a, const index::Model& m, const std::string& source,
                    const client::SimSummary& s, int fallback_step, bool complete) {
-  std::printf("flown         %d of %d steps of %g s from x0 = %s, psi %g rad + %g rad/s\n",
-              s.steps, a.steps, m.Ts, a.x0.c_str(), a.psi0, a.yaw_rate);
+  std::printf("flown         %d of %d steps of %g s from x0 = %s, psi %g rad + %g rad/s\n", s.steps,
+              a.steps, m.Ts, a.x0.c_str(), a.psi0, a.yaw_rate);
   std::printf("controller    %s\n", source.c_str());
   if (fallback_step >= 0)
     std::printf("fallback      the server failed at step %d; the embedded store flew on\n",
@@ -94,7 +94,8 @@ void print_json(const SimArgs& a, const index::Model& m, const std::string& sour
   j["max_abs_pitch"] = s.max_abs_pitch;
   j["regions_visited"] = s.regions_visited;
   j["unanswered"] = s.unanswered;
-  j["lookup_ns"] = {{"median", s.lookup_p50_ns}, {"p99", s.lookup_p99_ns}, {"max", s.lookup_max_ns}};
+  j["lookup_ns"] = {
+      {"median", s.lookup_p50_ns}, {"p99", s.lookup_p99_ns}, {"max", s.lookup_max_ns}};
   j["csv"] = a.out.empty() ? nlohmann::json() : nlohmann::json(a.out);
   std::cout << j.dump() << '\n';
 }
@@ -119,8 +120,8 @@ int run_sim(const SimArgs& a) {
     return fail(cmd, "--steps must be between 1 and 100000000", kExitUsage);
   for (auto [name, v] : {std::pair{"--psi0", a.psi0}, {"--yaw-rate", a.yaw_rate}})
     if (!std::isfinite(v)) return fail(cmd, std::string(name) + " must be finite", kExitUsage);
-  for (auto [name, v] : {std::pair{"--disturbance", a.disturbance}, {"--noise", a.noise},
-                         {"--settle", a.settle}})
+  for (auto [name, v] :
+       {std::pair{"--disturbance", a.disturbance}, {"--noise", a.noise}, {"--settle", a.settle}})
     if (!std::isfinite(v) || v < 0)
       return fail(cmd, std::string(name) + " must be a finite number >= 0", kExitUsage);
   if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
@@ -244,7 +245,8 @@ int run_sim(const SimArgs& a) {
     print_summary(a, model, description, summary, fallback_step, static_cast<bool>(flown));
   }
   std::cout.flush();
-  if (!flown) return fail(cmd, "step " + std::to_string(steps.size()) + ": " + flown.error().message);
+  if (!flown)
+    return fail(cmd, "step " + std::to_string(steps.size()) + ": " + flown.error().message);
   if (summary.outside_u > 0)
     return fail(cmd, std::to_string(summary.outside_u) + " applied inputs outside U");
   return kExitOk;

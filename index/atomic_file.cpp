@@ -36,8 +36,8 @@ Status write_file_atomically(const std::string& path, std::string_view bytes) {
   std::filesystem::rename(tmp, target, ec);
   if (ec) {
     std::filesystem::remove(tmp, ec);
-    return make_error(ErrorCode::kIo, path + ": cannot rename the new file into place: " +
-                                          ec.message());
+    return make_error(ErrorCode::kIo,
+                      path + ": cannot rename the new file into place: " + ec.message());
   }
   return Ok{};
 }
