@@ -192,7 +192,9 @@ int run_bench(const BenchArgs& a) {
   auto ratios = [](const std::map<std::string, Stats>& s) {
     ordered_json r;
     for (const auto& [name, st] : s) {
-      if (name == "linear" || name == "online_qp") continue;
+      if (name == "linear" || name == "sequential" || name == "online_qp") continue;
+      r[name + "_vs_sequential"] = s.at("sequential").median / std::max(1.0, st.median);
+      r[name + "_vs_sequential_p99"] = s.at("sequential").p99 / std::max(1.0, st.p99);
       r[name + "_vs_linear"] = s.at("linear").median / std::max(1.0, st.median);
       r[name + "_vs_linear_mean"] = s.at("linear").mean / std::max(1.0, st.mean);
       r[name + "_vs_linear_p99"] = s.at("linear").p99 / std::max(1.0, st.p99);
@@ -214,13 +216,17 @@ int run_bench(const BenchArgs& a) {
   }
   std::string best = "rtree";
   for (const auto& [name, st] : cs) {
-    if (name != "linear" && name != "online_qp" && st.median < cs[best].median) best = name;
+    if (name != "linear" && name != "sequential" && name != "online_qp" &&
+        st.median < cs[best].median)
+      best = name;
   }
   std::printf("TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold and %zu trajectory queries\n\n",
               cold.size(), traj.size());
   std::printf("%-34s %14s %14s\n", "", "paper", "flatmpc");
   std::printf("%-34s %14s %14zu\n", "Number of regions (M)", "19612", mpc.regions().size());
-  std::printf("%-34s %14s %11.1f us\n", "Average computation time, linear", "34.79 ms",
+  std::printf("%-34s %14s %11.1f us\n", "Average time, sequential search", "34.79 ms",
+              cs["sequential"].mean / 1e3);
+  std::printf("%-34s %14s %11.1f us\n", "Average time, linear (first hit)", "-",
               cs["linear"].mean / 1e3);
   std::printf("%-34s %14s %11.3f us\n", ("Average computation time, " + best).c_str(), "-",
               cs[best].mean / 1e3);
@@ -236,8 +242,11 @@ int run_bench(const BenchArgs& a) {
   };
   for (const auto& [n, s] : cs) row("cold", n, s);
   for (const auto& [n, s] : ts) row("trajectory", n, s);
+  std::printf("\n%s against the paper's sequential search: %.0fx at the median, %.0fx at p99.\n",
+              best.c_str(), cs["sequential"].median / std::max(1.0, cs[best].median),
+              cs["sequential"].p99 / std::max(1.0, cs[best].p99));
   std::printf(
-      "\n%s against linear: %.2fx at the median, %.1fx on average, %.0fx at p99; against the "
+      "%s against linear: %.2fx at the median, %.1fx on average, %.0fx at p99; against the "
       "online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
       best.c_str(), cs["linear"].median / std::max(1.0, cs[best].median),
       cs["linear"].mean / std::max(1.0, cs[best].mean),

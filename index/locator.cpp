@@ -40,6 +40,44 @@ class LinearLocator final : public Locator {
   const ExplicitMpc& mpc_;
 };
 
+// The paper's search as MPT3 exports it: every region is tested, and among
+// those holding x the one with the least cost wins (MPT3's tie-break).
+// Unlike `linear` it never stops early, so its time does not depend on the
+// regions' order. As in locate_linear, a region holding x only within the
+// boundary tolerance counts when none holds it exactly (the least violated).
+class SequentialLocator final : public Locator {
+ public:
+  explicit SequentialLocator(const ExplicitMpc& mpc) : mpc_(mpc) {}
+  std::string name() const override { return "sequential"; }
+  int locate(const StateVector& x, int, LocateStats* stats) const override {
+    const auto& regions = mpc_.regions();
+    int best = -1, near = -1;
+    double best_cost = INFINITY, near_violation = INFINITY;
+    for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
+      const double v = regions[id].violation_upto(x, kBoundaryTolerance);
+      if (v > kBoundaryTolerance) continue;
+      if (v > 0.0) {
+        if (v < near_violation) {
+          near_violation = v;
+          near = id;
+        }
+        continue;
+      }
+      const double cost = regions[id].cost(x);
+      if (cost < best_cost) {
+        best_cost = cost;
+        best = id;
+      }
+    }
+    if (stats) stats->candidates += static_cast<long long>(regions.size());
+    return best >= 0 ? best : near;
+  }
+  std::size_t memory_bytes() const override { return 0; }
+
+ private:
+  const ExplicitMpc& mpc_;
+};
+
 class RTreeLocator final : public Locator {
  public:
   explicit RTreeLocator(const ExplicitMpc& mpc) : mpc_(mpc) {
@@ -230,11 +268,12 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 }
 
 std::vector<std::string> locator_names() {
-  return {"linear", "rtree", "walk", "grid", "tree"};
+  return {"linear", "sequential", "rtree", "walk", "grid", "tree"};
 }
 
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc) {
   if (name == "linear") return std::make_unique<LinearLocator>(mpc);
+  if (name == "sequential") return std::make_unique<SequentialLocator>(mpc);
   if (name == "rtree") return std::make_unique<RTreeLocator>(mpc);
   if (name == "walk") return std::make_unique<WalkLocator>(mpc);
   if (name == "grid") return std::make_unique<GridWalkLocator>(mpc);

@@ -40,7 +40,9 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 // The default cold locator: the fastest one that is correct.
 inline constexpr const char* kDefaultLocator = "grid";
 
-// Names accepted by make_locator(): "linear", "rtree", "walk", "grid", "tree".
+// Names accepted by make_locator(): "linear", "sequential", "rtree", "walk",
+// "grid", "tree". "sequential" is the paper's search (every region tested,
+// the least cost among those holding x), the baseline of TAB. 1.
 std::vector<std::string> locator_names();
 // nullptr for an unknown name.
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc);
