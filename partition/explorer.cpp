@@ -283,16 +283,39 @@ index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const Explorer
       if (frontier.empty()) break;
     }
     std::vector<Evaluation> evals(frontier.size());
-    std::atomic<size_t> next{0};
+    std::atomic<size_t> next{0}, done_in_round{0}, accepted_in_round{0};
     auto worker = [&] {
       for (size_t i; (i = next.fetch_add(1)) < frontier.size();) {
         evals[i] = evaluate(maps, frontier[i], options);
+        if (evals[i].region) ++accepted_in_round;
+        ++done_in_round;
+      }
+    };
+    // A round of a long horizon holds 10^5 candidates and takes minutes: the
+    // calling thread reports progress within it about once a second (the
+    // callback is only ever called from this thread).
+    auto last_report = std::chrono::steady_clock::now();
+    auto reporting_worker = [&] {
+      for (size_t i; (i = next.fetch_add(1)) < frontier.size();) {
+        evals[i] = evaluate(maps, frontier[i], options);
+        if (evals[i].region) ++accepted_in_round;
+        ++done_in_round;
+        const auto now = std::chrono::steady_clock::now();
+        if (options.progress && now - last_report > std::chrono::seconds(1)) {
+          last_report = now;
+          ExploreProgress p;
+          p.regions = static_cast<long long>(result.regions.size() + accepted_in_round.load());
+          p.candidates = result.stats.candidates + static_cast<long long>(done_in_round.load());
+          p.open = static_cast<long long>(frontier.size() - done_in_round.load());
+          p.seconds = std::chrono::duration<double>(now - t0).count();
+          options.progress(p);
+        }
       }
     };
     const int n_threads = static_cast<int>(std::min<size_t>(threads, frontier.size()));
     std::vector<std::thread> pool;
     for (int t = 1; t < n_threads; ++t) pool.emplace_back(worker);
-    worker();
+    reporting_worker();
     for (auto& th : pool) th.join();
 
     result.stats.candidates += static_cast<long long>(frontier.size());

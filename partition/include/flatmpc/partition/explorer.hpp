@@ -26,7 +26,7 @@ namespace flatmpc::partition {
 struct ExploreProgress {
   long long regions = 0;     // accepted so far
   long long candidates = 0;  // active sets tested so far
-  long long open = 0;        // candidates waiting
+  long long open = 0;        // candidates waiting (in a round: of this round)
   double seconds = 0.0;
 };
 
@@ -38,7 +38,9 @@ struct ExplorerOptions {
   int random_seeds = 500;         // online-QP seeds tried after the walk
   unsigned long long seed = 1;    // of the random seeds (fixed: deterministic)
   long long max_regions = 5'000'000;
-  std::function<void(const ExploreProgress&)> progress;  // called between rounds
+  // Called between rounds and about once a second within one, always from
+  // the thread that called explore().
+  std::function<void(const ExploreProgress&)> progress;
 
   index::Status is_valid() const;
 };
