@@ -8,8 +8,13 @@
 namespace flatmpc::partition {
 namespace {
 
-// GLPK's dual simplex, the fallback for the rare degenerate LPs on which the
-// proximal method fails. Slower (about 0.1 ms), but immune to cycling.
+// GLPK's simplex, the fallback for the rare degenerate LPs on which the
+// proximal method fails: the dual simplex with tight tolerances, then the
+// primal one with GLPK's own. Slower (about 0.1 ms). Each run is bounded in
+// iterations and time: with the tight tolerances the dual simplex was seen
+// to run for ever on one LP of the Np = 4 partition (a stalled build); an
+// LP that hits a bound is kFailed, which the explorer answers
+// conservatively.
 LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
                         const Eigen::VectorXd& b, Eigen::VectorXd* y, double* value) {
   const int m = static_cast<int>(A.rows()), n = static_cast<int>(A.cols());
@@ -33,15 +38,22 @@ LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
     }
   }
   glp_load_matrix(lp, static_cast<int>(ia.size()) - 1, ia.data(), ja.data(), ar.data());
-  glp_smcp parm;
-  glp_init_smcp(&parm);
-  parm.msg_lev = GLP_MSG_OFF;
-  parm.meth = GLP_DUALP;
-  parm.tol_bnd = 1e-10;  // thin regions are narrower than the default 1e-7
-  parm.tol_dj = 1e-10;
-  const int rc = glp_simplex(lp, &parm);
   LpOutcome out = LpOutcome::kFailed;
-  if (rc == 0) {
+  for (int attempt = 0; attempt < 2 && out == LpOutcome::kFailed; ++attempt) {
+    glp_smcp parm;
+    glp_init_smcp(&parm);
+    parm.msg_lev = GLP_MSG_OFF;
+    parm.it_lim = 50 * (m + n) + 1000;
+    parm.tm_lim = 2000;  // ms
+    if (attempt == 0) {
+      parm.meth = GLP_DUALP;
+      parm.tol_bnd = 1e-10;  // thin regions are narrower than the default 1e-7
+      parm.tol_dj = 1e-10;
+    } else {
+      parm.meth = GLP_PRIMAL;
+      glp_std_basis(lp);
+    }
+    if (glp_simplex(lp, &parm) != 0) continue;  // a bound hit, or a singular basis
     const int status = glp_get_status(lp);
     if (status == GLP_OPT) {
       y->resize(n);
