@@ -217,7 +217,7 @@ def fig2(runs, hard, path):
     ax.set_ylim(0.02, 2e5)
     ax.set_title("Computation time per control step, x0 = (%s), embedded, one flight each"
                  % PAPER_X0)
-    ax.legend(fontsize=8, ncol=3, loc="upper right", bbox_to_anchor=(1.0, 0.8))
+    ax.legend(fontsize=8, ncol=3, loc="center right", bbox_to_anchor=(1.0, 0.45))
     ax.grid(True, which="both", alpha=0.3)
 
     for ax, (label, data) in zip(axes[1:], [("x0 = (%s)" % PAPER_X0, runs["walk"]),
