@@ -1,10 +1,11 @@
 // write_file_atomically: a reader sees the old file or the new one, never a
-// part, even when the writer is killed at a random moment; an unwritable
-// folder is one clear error and leaves the old file alone.
+// part, even when the writer is killed at a random moment; a full disk and
+// an unwritable folder are one clear error and leave the old file alone.
 #include "flatmpc/index/atomic_file.hpp"
 
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -49,6 +50,37 @@ TEST(AtomicFile, KilledWriterLeavesTheOldOrTheNewFile) {
     ASSERT_TRUE(index::write_file_atomically(path, old_content));  // back to the old one
   }
   EXPECT_GT(saw_new + saw_old, 0);
+  std::filesystem::remove_all(dir);
+}
+
+// A full disk, as a file-size limit: the write fails with one line, the
+// temporary file is removed and the old file is untouched.
+TEST(AtomicFile, FullDiskIsOneClearErrorAndKeepsTheOldFile) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("flatmpc_full_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "store.fmpc").string();
+  const std::string old_content(1000, 'a');
+  ASSERT_TRUE(index::write_file_atomically(path, old_content));
+  const pid_t child = ::fork();
+  if (child == 0) {
+    ::signal(SIGXFSZ, SIG_IGN);  // a write past the limit then fails with EFBIG
+    const rlimit limit{1 << 16, 1 << 16};
+    ::setrlimit(RLIMIT_FSIZE, &limit);
+    const auto r = index::write_file_atomically(path, std::string(1 << 20, 'b'));
+    const bool clear = !r && r.error().code == index::ErrorCode::kIo &&
+                       r.error().message.find("write failed") != std::string::npos &&
+                       r.error().message.find(path) != std::string::npos;
+    ::_exit(clear ? 0 : 1);
+  }
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "no clear error for a full disk";
+  EXPECT_EQ(slurp(path), old_content);
+  int files = 0;
+  for ([[maybe_unused]] const auto& f : std::filesystem::directory_iterator(dir)) ++files;
+  EXPECT_EQ(files, 1) << "the temporary file was left behind";
   std::filesystem::remove_all(dir);
 }
 
