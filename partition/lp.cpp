@@ -65,6 +65,10 @@ LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
     }
   }
   glp_delete_prob(lp);
+  // GLPK keeps an environment per thread until glp_free_env(); the builder's
+  // worker threads end without one, which LeakSanitizer reports. The
+  // fallback is rare, so the environment is freed after every use.
+  glp_free_env();
   return out;
 }
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package the build, the tests and the scripts need.
 # Idempotent: packages already present are skipped without touching apt.
-# clang and its runtime (libFuzzer) are for scripts/fuzz.sh.
+# clang and its runtime (libFuzzer) are for scripts/fuzz.sh; ccache lets the
+# three builds of CI reuse what an earlier run compiled.
 set -euo pipefail
 
 packages=(
@@ -10,7 +11,7 @@ packages=(
   libcpp-httplib-dev libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev libzstd-dev libglpk-dev
   clang-format curl python3 python3-matplotlib python3-numpy
-  clang libclang-rt-14-dev
+  clang libclang-rt-14-dev ccache
 )
 
 missing=()

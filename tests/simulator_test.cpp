@@ -1,14 +1,16 @@
 // The closed-loop simulator: model (1) with u = phi_psi(v) is the linear
-// model x+ = A x + B v (to 1e-9); the paper's explicit controller flies
-// x0 = (1.2, -1.0, 0.8, 0, 0, 0) to within 0.05 of hover in 400 steps with
-// inputs inside U, whether psi is constant or rotating; the same flight over
-// TCP and HTTP equals the embedded one; the online QP flies the same
-// trajectory (the oracle); a server lost mid-flight stops the run or, with a
-// fallback, hands over to the embedded store; the CSV has SPEC's columns.
+// model x+ = A x + B v (to 1e-9); the paper's explicit controller (Np = 3)
+// flies x0 = (1.2, -1.0, 0.8, 0, 0, 0) to within 0.05 of hover in 400 steps
+// with inputs inside U, whether psi is constant or rotating; on the Np = 2
+// store: the same flight over TCP and HTTP equals the embedded one; the
+// online QP flies the same trajectory (the oracle); a server lost mid-flight
+// stops the run or, with a fallback, hands over to the embedded store; the
+// CSV has SPEC's columns.
 #include "flatmpc/client/simulator.hpp"
 
 #include <gtest/gtest.h>
 
+#include <map>
 #include <random>
 #include <sstream>
 
@@ -27,13 +29,28 @@ client::SimOptions paper_start() {
   return o;
 }
 
-const Controller& paper_walk() {
-  static const Controller c = [] {
-    auto r = Controller::open(testing::store_with_horizon(testing::paper_problem().mpc.Np), "walk");
+// The walk over a store of the paper's problem with horizon Np. Most cases
+// fly the Np = 2 store (1,523 regions, built in 0.3 s); the settling case
+// needs the paper's Np = 3 (20,009 regions, minutes under the sanitizers).
+const Controller& walk_over(int Np) {
+  static std::map<int, Controller> controllers;
+  auto it = controllers.find(Np);
+  if (it == controllers.end()) {
+    auto r = Controller::open(testing::store_with_horizon(Np), "walk");
     EXPECT_TRUE(r) << r.error().message;
-    return std::move(r).value();
-  }();
-  return c;
+    it = controllers.emplace(Np, std::move(r).value()).first;
+  }
+  return it->second;
+}
+
+const Controller& paper_walk() {
+  return walk_over(2);
+}
+
+index::Problem problem_with_horizon(int Np) {
+  index::Problem p = testing::paper_problem();
+  p.mpc.Np = Np;
+  return p;
 }
 
 double max_state_gap(const std::vector<client::SimStep>& a, const std::vector<client::SimStep>& b) {
@@ -60,8 +77,12 @@ TEST(Simulator, NonlinearModelWithPhiIsTheLinearModel) {
 }
 
 TEST(Simulator, ThePapersControllerSettlesWithInputsInU) {
+#ifdef FLATMPC_SANITIZED_BUILD
+  GTEST_SKIP() << "builds the 20,009-region store: minutes under the sanitizers; the Release "
+                  "suite runs it, and every other case flies the same code on Np = 2";
+#endif
   const index::Problem& p = testing::paper_problem();
-  const auto source = client::embedded_source(paper_walk(), LookupMode::kStrict);
+  const auto source = client::embedded_source(walk_over(p.mpc.Np), LookupMode::kStrict);
   for (double yaw_rate : {0.0, 0.5}) {
     client::SimOptions o = paper_start();
     o.yaw_rate = yaw_rate;
@@ -86,7 +107,7 @@ TEST(Simulator, ThePapersControllerSettlesWithInputsInU) {
 }
 
 TEST(Simulator, OnlineQpFliesTheSameTrajectory) {
-  const index::Problem& p = testing::paper_problem();
+  const index::Problem p = problem_with_horizon(2);
   auto qp = index::OnlineMpc::create(p);
   ASSERT_TRUE(qp);
   std::vector<client::SimStep> explicit_run, online_run;
@@ -117,9 +138,7 @@ TEST(Simulator, NoiseAndDisturbanceAreSeeded) {
 }
 
 TEST(Simulator, OverTcpAndHttpEqualsEmbedded) {
-  server::ServerOptions so;
-  so.store_path = testing::store_with_horizon(testing::paper_problem().mpc.Np);
-  auto s = testing::start_server(so);
+  auto s = testing::start_server();  // the Np = 2 store, as paper_walk()
   ASSERT_TRUE(s);
   const index::Problem& p = testing::paper_problem();
   client::SimOptions o = paper_start();
