@@ -25,6 +25,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <random>
 #include <string>
 #include <thread>
@@ -112,6 +113,28 @@ bool read_all(int fd, std::uint8_t* p, std::size_t n) {
   return true;
 }
 
+// One round trip of a window of kWindow pipelined frames on fd: request j
+// is frame(j); the answers, in order, go to *answers. False when the
+// connection failed.
+constexpr int kWindow = 32;
+bool exchange_window(int fd, const std::function<flatmpc::api::RequestFrame(int)>& frame,
+                     std::vector<flatmpc::api::ResponseFrame>* answers) {
+  std::uint8_t out[kWindow * flatmpc::api::kRequestBytes];
+  std::uint8_t in[kWindow * flatmpc::api::kResponseBytes];
+  for (int j = 0; j < kWindow; ++j) {
+    const auto b = flatmpc::api::encode(frame(j));
+    std::memcpy(out + j * b.size(), b.data(), b.size());
+  }
+  if (::send(fd, out, sizeof out, MSG_NOSIGNAL) != static_cast<ssize_t>(sizeof out) ||
+      !read_all(fd, in, sizeof in))
+    return false;
+  answers->clear();
+  for (int j = 0; j < kWindow; ++j)
+    answers->push_back(flatmpc::api::decode_response(std::span<const std::uint8_t>(in).subspan(
+        j * flatmpc::api::kResponseBytes, flatmpc::api::kResponseBytes)));
+  return true;
+}
+
 // The soak: mixed traffic of every kind for `seconds`, memory sampled.
 int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states, int connections,
          double seconds, const std::string& store) {
@@ -151,29 +174,24 @@ int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states
         ++errors;
         return;
       }
-      constexpr int kWindow = 32;
-      std::vector<std::uint8_t> out(kWindow * flatmpc::api::kRequestBytes);
-      std::vector<std::uint8_t> in(kWindow * flatmpc::api::kResponseBytes);
+      std::vector<flatmpc::api::ResponseFrame> answers;
       for (long round = 0; Clock::now() < deadline; ++round) {
-        for (int j = 0; j < kWindow; ++j) {
+        const auto frame = [&](int j) {
           flatmpc::api::RequestFrame f;
           f.id = static_cast<std::uint32_t>(round * kWindow + j);
           f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
           if (j == kWindow - 1) f.psi = std::nan("");
-          const auto b = flatmpc::api::encode(f);
-          std::memcpy(out.data() + j * b.size(), b.data(), b.size());
-        }
-        if (::send(fd, out.data(), out.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(out.size()) ||
-            !read_all(fd, in.data(), in.size())) {
+          return f;
+        };
+        if (!exchange_window(fd, frame, &answers)) {
           ++errors;
           break;
         }
         for (int j = 0; j < kWindow; ++j) {
-          const auto r = flatmpc::api::decode_response(std::span<const std::uint8_t>(in).subspan(
-              j * flatmpc::api::kResponseBytes, flatmpc::api::kResponseBytes));
           const auto want = j == kWindow - 1 ? flatmpc::api::FrameStatus::kBadRequest
                                              : flatmpc::api::FrameStatus::kOk;
-          if (r.id == static_cast<std::uint32_t>(round * kWindow + j) && r.status == want) {
+          if (answers[j].id == static_cast<std::uint32_t>(round * kWindow + j) &&
+              answers[j].status == want) {
             ++frames_ok;
           } else {
             ++errors;
@@ -348,20 +366,15 @@ int main(int argc, char** argv) {
           ++errors;
           return;
         }
-        constexpr int kWindow = 32;
-        std::vector<std::uint8_t> out(kWindow * flatmpc::api::kRequestBytes);
-        std::vector<std::uint8_t> in(kWindow * flatmpc::api::kResponseBytes);
+        std::vector<flatmpc::api::ResponseFrame> answers;
         for (long round = 0; Clock::now() < deadline && round < requests; ++round) {
-          for (int j = 0; j < kWindow; ++j) {
+          const auto frame = [&](int j) {
             flatmpc::api::RequestFrame f;
             f.id = static_cast<std::uint32_t>(j);
             f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
-            const auto b = flatmpc::api::encode(f);
-            std::memcpy(out.data() + j * b.size(), b.data(), b.size());
-          }
-          if (::send(fd, out.data(), out.size(), MSG_NOSIGNAL) !=
-                  static_cast<ssize_t>(out.size()) ||
-              !read_all(fd, in.data(), in.size())) {
+            return f;
+          };
+          if (!exchange_window(fd, frame, &answers)) {
             ++errors;
             break;
           }
