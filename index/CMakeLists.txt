@@ -5,6 +5,7 @@ add_library(flatmpc_index
   atomic_file.cpp
   controller.cpp
   explicit_mpc.cpp
+  facet_walk.cpp
   flatness.cpp
   locator.cpp
   mpqp.cpp

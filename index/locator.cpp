@@ -6,8 +6,8 @@
 
 #include <algorithm>
 
+#include "facet_walk.hpp"
 #include "flatmpc/index/tree_locator.hpp"
-#include "nearest_point.hpp"
 #include "region_choice.hpp"
 
 namespace flatmpc::index {
@@ -132,83 +132,21 @@ class RTreeLocator final : public Locator {
 
 class WalkLocator final : public Locator {
  public:
-  explicit WalkLocator(const ExplicitMpc& mpc) : mpc_(mpc), cold_(mpc) {
-    // Across each facet, the builder's move rule's neighbour; where the rule
-    // found none (the neighbour's active set differs by more than one row,
-    // or the facet bounds the feasible set or X), the region just beyond the
-    // facet, found by a point query.
-    const auto& regions = mpc.regions();
-    const int m = static_cast<int>(mpc.mpqp().G.rows());
-    offsets_.reserve(regions.size() + 1);
-    offsets_.push_back(0);
-    for (const Region& r : regions) {
-      for (size_t i = 0; i < r.facets.size(); ++i) {
-        int next = r.facet_neighbor[i];
-        if (next < 0 && r.facets[i] < m) next = region_beyond(r, static_cast<Eigen::Index>(i));
-        across_.push_back(next);
-      }
-      offsets_.push_back(static_cast<int>(across_.size()));
-    }
-  }
+  explicit WalkLocator(const ExplicitMpc& mpc) : cold_(mpc), walk_(mpc, cold_) {}
   std::string name() const override { return "walk"; }
   int locate(const StateVector& x, int hint, LocateStats* stats) const override {
-    const auto& regions = mpc_.regions();
-    int at = hint;
-    for (int step = 0; at >= 0 && at < static_cast<int>(regions.size()) && step < kMaxSteps;
-         ++step) {
-      const Region& r = regions[at];
-      if (stats) ++stats->candidates;
-      // The most violated facet, and the most violated one with a region
-      // behind it: a facet on the boundary of the feasible set is no way
-      // on when x lies inside (the feasible set is convex).
-      Eigen::Index worst = -1;
-      double worst_v = -INFINITY, worst_crossable = 0.0;
-      for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
-        const double v = r.H.row(i).dot(x) - r.h(i);
-        worst_v = std::max(worst_v, v);
-        if (v > worst_crossable && across_[offsets_[at] + i] >= 0) {
-          worst_crossable = v;
-          worst = i;
-        }
-      }
-      // Inside exactly: the answer, unless a lower-id region holds x too
-      // (x on a shared facet), which the cold locator settles.
-      if (worst_v < 0.0) return at;
-      if (worst < 0) break;
-      at = across_[offsets_[at] + worst];
-      if (stats) ++stats->walk_steps;
-    }
+    const int id = walk_.walk(x, hint, stats);
+    if (id >= 0) return id;
     if (stats) stats->fell_back = true;
     return cold_.locate(x, -1, stats);
   }
-  std::size_t memory_bytes() const override {
-    return cold_.memory_bytes() + (across_.size() + offsets_.size()) * sizeof(int);
-  }
+  std::size_t memory_bytes() const override { return cold_.memory_bytes() + walk_.memory_bytes(); }
   // The cold locator the walk falls back to.
   const Locator& cold() const { return cold_; }
 
  private:
-  // The region holding a point just outside facet i of r (a point of the
-  // facet nearest to r's box centre, moved 1e-6 out), or -1.
-  int region_beyond(const Region& r, Eigen::Index i) const {
-    const Eigen::Index rows = r.H.rows();
-    Eigen::MatrixXd G(rows + 1, kStateDim);
-    Eigen::VectorXd b(rows + 1);
-    G.topRows(rows) = r.H;
-    b.head(rows) = r.h;
-    G.row(rows) = -r.H.row(i);
-    b(rows) = -r.h(i) + 1e-9;
-    const NearestPoint on_facet = nearest_point(G, b, 0.5 * (r.lower + r.upper));
-    if (on_facet.outcome != QpOutcome::kOptimal) return -1;
-    const StateVector beyond = on_facet.point + 1e-6 * r.H.row(i).transpose();
-    return cold_.locate(beyond, -1, nullptr);
-  }
-
-  static constexpr int kMaxSteps = 32;
-  const ExplicitMpc& mpc_;
   RTreeLocator cold_;
-  std::vector<int> across_;   // per region and facet: the region beyond, or -1
-  std::vector<int> offsets_;  // region id -> its first entry in across_
+  internal::FacetWalk walk_;
 };
 
 // A coarse grid over the parameter box, each cell seeded with the region

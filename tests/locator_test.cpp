@@ -106,6 +106,27 @@ TEST(Locators, AgreeWithLinearOnAHundredThousandStates) {
   EXPECT_EQ(index::make_locator("nope", mpc), nullptr);
 }
 
+// States far outside X, some beyond single precision (the walk steers in
+// float): every locator still gives the sequential search's answer.
+TEST(Locators, StatesBeyondSinglePrecisionAgree) {
+  const index::ExplicitMpc& mpc = np2_mpc();
+  std::mt19937_64 rng(5);
+  std::vector<Sample> s;
+  for (double scale : {10.0, 1e20, 1e39, 1e300}) {
+    for (int i = 0; i < 50; ++i) {
+      index::StateVector x = testing::random_state_in_box(rng);
+      x(i % index::kStateDim) *= scale;
+      s.push_back({x, i % 3 == 0 ? 0 : -1});
+    }
+  }
+  for (const std::string& name : index::locator_names()) {
+    auto loc = index::make_locator(name, mpc);
+    for (const Sample& q : s) {
+      expect_same_answer(mpc, q.x, mpc.locate_linear(q.x), loc->locate(q.x, q.hint), name);
+    }
+  }
+}
+
 TEST(Locators, WalkFromThePreviousRegionRarelyFallsBack) {
   const index::ExplicitMpc& mpc = np2_mpc();
   const std::vector<Sample> s = samples(mpc, 0, 0, 100, 100);

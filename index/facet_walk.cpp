@@ -1,0 +1,109 @@
+#include "facet_walk.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "nearest_point.hpp"
+
+namespace flatmpc::index::internal {
+namespace {
+
+// A bound on |fl(H_i x - h_i) - (H_i x - h_i)| in single precision, relative
+// to 1 + |x|_1 + max|h|: rows are unit vectors, so the seven products and
+// sums and the rounding of H, h and x to float each add at most 2^-24 of
+// that scale; 1e-5 leaves a margin of more than ten.
+constexpr double kFloatSlack = 1e-5;
+
+// The region holding a point just outside facet i of r (a point of the facet
+// nearest to r's box centre, moved 1e-6 out), or -1.
+int region_beyond(const Region& r, Eigen::Index i, const Locator& point_query) {
+  const Eigen::Index rows = r.H.rows();
+  Eigen::MatrixXd G(rows + 1, kStateDim);
+  Eigen::VectorXd b(rows + 1);
+  G.topRows(rows) = r.H;
+  b.head(rows) = r.h;
+  G.row(rows) = -r.H.row(i);
+  b(rows) = -r.h(i) + 1e-9;
+  const NearestPoint on_facet = nearest_point(G, b, 0.5 * (r.lower + r.upper));
+  if (on_facet.outcome != QpOutcome::kOptimal) return -1;
+  const StateVector beyond = on_facet.point + 1e-6 * r.H.row(i).transpose();
+  return point_query.locate(beyond, -1, nullptr);
+}
+
+}  // namespace
+
+FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(mpc) {
+  // Across each facet, the builder's move rule's neighbour; where the rule
+  // found none (the neighbour's active set differs by more than one row, or
+  // the facet bounds the feasible set or X), the region just beyond the
+  // facet, found by a point query.
+  const auto& regions = mpc.regions();
+  const int m = static_cast<int>(mpc.mpqp().G.rows());
+  first_.reserve(regions.size() + 1);
+  for (const Region& r : regions) {
+    first_.push_back(static_cast<std::int32_t>(blocks_.size()));
+    const Eigen::Index rows = r.H.rows();
+    for (Eigen::Index start = 0; start < rows; start += 4) {
+      Block block{};
+      for (int lane = 0; lane < 4; ++lane) {
+        // A region's last block is padded with copies of its last row,
+        // which change neither the most violated row nor the one crossed.
+        const Eigen::Index i = std::min<Eigen::Index>(start + lane, rows - 1);
+        for (int d = 0; d < kStateDim; ++d) block.a[d][lane] = static_cast<float>(r.H(i, d));
+        block.b[lane] = static_cast<float>(r.h(i));
+        h_bound_ = std::max(h_bound_, std::abs(block.b[lane]));
+        int next = r.facet_neighbor[i];
+        if (next < 0 && r.facets[i] < m) next = region_beyond(r, i, point_query);
+        block.next[lane] = next;
+      }
+      blocks_.push_back(block);
+    }
+  }
+  first_.push_back(static_cast<std::int32_t>(blocks_.size()));
+}
+
+int FacetWalk::walk(const StateVector& x, int start, LocateStats* stats) const {
+  const int n = static_cast<int>(first_.size()) - 1;
+  const float slack = static_cast<float>(kFloatSlack * (1.0 + x.lpNorm<1>() + h_bound_));
+  Lanes xs[kStateDim];
+  for (int d = 0; d < kStateDim; ++d) {
+    const float v = static_cast<float>(x(d));
+    xs[d] = Lanes{v, v, v, v};
+  }
+  int at = start;
+  for (int step = 0; at >= 0 && at < n && step < kMaxSteps; ++step) {
+    if (stats) ++stats->candidates;
+    // The most violated row, and the most violated one with a region behind
+    // it: a facet on the boundary of the feasible set is no way on when x
+    // lies inside (the feasible set is convex).
+    float worst = -INFINITY, worst_crossable = 0.0f;
+    int next = -1;
+    for (int k = first_[at]; k < first_[at + 1]; ++k) {
+      const Block& blk = blocks_[k];
+      const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
+                      blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
+      for (int lane = 0; lane < 4; ++lane) {
+        const float v = s[lane];
+        worst = std::max(worst, v);
+        if (v > worst_crossable && blk.next[lane] >= 0) {
+          worst_crossable = v;
+          next = blk.next[lane];
+        }
+      }
+    }
+    // Inside exactly: the answer, unless a lower-id region holds x too
+    // (x on a shared facet), which the caller's cold locator settles.
+    if (worst < -slack) return at;
+    if (worst <= slack && mpc_.regions()[at].violation(x) < 0.0) return at;
+    if (next < 0) return -1;
+    at = next;
+    if (stats) ++stats->walk_steps;
+  }
+  return -1;
+}
+
+std::size_t FacetWalk::memory_bytes() const {
+  return blocks_.size() * sizeof(Block) + first_.size() * sizeof(std::int32_t);
+}
+
+}  // namespace flatmpc::index::internal

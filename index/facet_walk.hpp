@@ -1,0 +1,57 @@
+// Internal to the index library: the walk across facets, on a table laid
+// out for it. From a start region the walk steps across the most violated
+// facet that has a region behind it until the state is inside.
+//
+// Why a table of its own: a walk step is bound by memory, not arithmetic. A
+// Region keeps H, h and its neighbours in separate heap blocks, so a step
+// waited on three or four dependent cache misses. Here a region's rows sit
+// in one run of 128-byte blocks of four rows (coefficients and right-hand
+// sides in single precision, with the region beyond each row), so a step
+// costs one miss and a short stream. Single precision only steers the walk:
+// a region is the answer when it holds the state by more than the rounding
+// bound, or, within that bound, when the double-precision test
+// (Region::violation) says so, so the answer is the one the double-precision
+// walk gives.
+//
+// Thread-safety: immutable after construction; walk() is const.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "flatmpc/index/locator.hpp"
+
+namespace flatmpc::index::internal {
+
+class FacetWalk {
+ public:
+  // point_query locates the region beyond a facet where the builder's move
+  // rule named none; it is used during construction only.
+  FacetWalk(const ExplicitMpc& mpc, const Locator& point_query);
+
+  // The region holding x exactly (max_i H_i x - h_i < 0), reached from
+  // start; -1 when the walk leaves the partition, cannot go on, or takes
+  // more than kMaxSteps steps (the caller falls back to a cold locator).
+  // stats (optional): candidates += regions tested, walk_steps += steps.
+  int walk(const StateVector& x, int start, LocateStats* stats = nullptr) const;
+
+  std::size_t memory_bytes() const;
+
+  static constexpr int kMaxSteps = 32;
+
+ private:
+  using Lanes = float __attribute__((vector_size(16)));  // four rows
+  struct Block {
+    Lanes a[kStateDim];    // H, column by column
+    Lanes b;               // h
+    std::int32_t next[4];  // the region beyond each row, or -1
+  };
+  static_assert(sizeof(Block) == 128);
+
+  const ExplicitMpc& mpc_;
+  std::vector<Block> blocks_;
+  std::vector<std::int32_t> first_;  // region -> its first block; size regions + 1
+  float h_bound_ = 0.0f;             // max |h_i| over all rows
+};
+
+}  // namespace flatmpc::index::internal
