@@ -7,7 +7,11 @@
 //              as warm start (online_qp).
 // Each query is timed alone with steady_clock (its own cost, measured and
 // subtracted) and includes the whole answer: region, plan, u = phi_psi(v),
-// cost. Ratios are taken within this one run.
+// cost. Before its timed pass every method answers a warm-up set (other
+// states of the same kind, untimed, at most kWarmUpSeconds), so that the
+// figures are the steady state of a process that serves queries, not the
+// first touch of memory the previous method evicted. Ratios are taken within
+// this one run.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -29,6 +33,8 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using nlohmann::ordered_json;
+
+constexpr double kWarmUpSeconds = 1.0;
 
 struct Query {
   index::StateVector x;
@@ -76,12 +82,27 @@ ordered_json to_json(const Stats& s) {
   return j;
 }
 
+// Runs answer(q) over qs untimed, for at most kWarmUpSeconds.
+template <typename Answer>
+void warm_up(const std::vector<Query>& qs, Answer answer) {
+  const auto until = Clock::now() + std::chrono::duration<double>(kWarmUpSeconds);
+  for (std::size_t i = 0; i < qs.size(); ++i) {
+    answer(qs[i]);
+    if (i % 64 == 63 && Clock::now() > until) break;
+  }
+}
+
 Stats time_locator(const index::ExplicitMpc& mpc, const index::Locator& loc,
-                   const std::vector<Query>& qs, bool use_hint, double overhead) {
+                   const std::vector<Query>& qs, const std::vector<Query>& warm, bool use_hint,
+                   double overhead) {
   std::vector<double> ns;
   ns.reserve(qs.size());
   index::LocateStats st;
   index::Control c;
+  warm_up(warm, [&](const Query& q) {
+    const int id = loc.locate(q.x, use_hint ? q.hint : -1);
+    if (id >= 0) mpc.control_in(id, q.x, 0.0, &c);
+  });
   for (const Query& q : qs) {
     const auto a = Clock::now();
     const int id = loc.locate(q.x, use_hint ? q.hint : -1, &st);
@@ -95,11 +116,15 @@ Stats time_locator(const index::ExplicitMpc& mpc, const index::Locator& loc,
   return s;
 }
 
-Stats time_online(index::OnlineMpc& online, const std::vector<Query>& qs, bool warm,
-                  double overhead) {
+Stats time_online(index::OnlineMpc& online, const std::vector<Query>& qs,
+                  const std::vector<Query>& warm_qs, bool warm, double overhead) {
   std::vector<double> ns;
   ns.reserve(qs.size());
   index::Control c;
+  warm_up(warm_qs, [&](const Query& q) {
+    online.evaluate(q.x, 0.0, index::LookupMode::kStrict, &c,
+                    warm ? std::span<const int>(q.warm) : std::span<const int>());
+  });
   for (const Query& q : qs) {
     const auto a = Clock::now();
     online.evaluate(q.x, 0.0, index::LookupMode::kStrict, &c,
@@ -126,43 +151,48 @@ int run_bench(const BenchArgs& a) {
   // Workloads.
   Eigen::VectorXd lo, hi;
   mpc.problem().mpc.X.axis_bounds(&lo, &hi);
-  std::mt19937_64 rng(20261213);
-  auto uniform = [&](double scale) {
-    index::StateVector x;
-    for (int d = 0; d < index::kStateDim; ++d) {
-      x(d) = scale * std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
-    }
-    return x;
-  };
-  index::Control c;
-  std::vector<Query> cold;
-  for (long long tries = 0;
-       static_cast<long long>(cold.size()) < a.queries && tries < 100 * a.queries; ++tries) {
-    const index::StateVector x = uniform(1.0);
-    if (online.evaluate(x, 0.0, index::LookupMode::kStrict, &c) == index::EvalStatus::kOk)
-      cold.push_back({x, -1, {}});
-  }
   auto rtree = index::make_locator("rtree", mpc);
   const auto A = index::state_matrix(mpc.problem().model);
   const auto B = index::input_matrix(mpc.problem().model);
-  std::vector<Query> traj;
-  for (long long run = 0; static_cast<long long>(traj.size()) < a.queries && run < a.queries;
-       ++run) {
-    index::StateVector x = uniform(0.8);
-    int prev = -1;
-    std::vector<int> warm;
-    for (int k = 0; k < 200 && static_cast<long long>(traj.size()) < a.queries; ++k) {
-      const int id = rtree->locate(x);
-      if (id < 0) break;
-      if (prev >= 0) traj.push_back({x, prev, warm});
-      online.evaluate(x, 0.0, index::LookupMode::kStrict, &c);
-      warm = online.solver().active_set();
-      mpc.control_in(id, x, 0.0, &c);
-      x = A * x + B * c.v;
-      prev = id;
+  index::Control c;
+  // n random feasible states of X (cold), and n states along closed-loop
+  // runs from random starts in 0.8 X (trajectory), from one seed.
+  auto sample = [&](std::uint64_t seed, long long n, std::vector<Query>* cold,
+                    std::vector<Query>* traj) {
+    std::mt19937_64 rng(seed);
+    auto uniform = [&](double scale) {
+      index::StateVector x;
+      for (int d = 0; d < index::kStateDim; ++d) {
+        x(d) = scale * std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+      }
+      return x;
+    };
+    for (long long tries = 0; static_cast<long long>(cold->size()) < n && tries < 100 * n;
+         ++tries) {
+      const index::StateVector x = uniform(1.0);
+      if (online.evaluate(x, 0.0, index::LookupMode::kStrict, &c) == index::EvalStatus::kOk)
+        cold->push_back({x, -1, {}});
     }
-  }
-  if (cold.empty() || traj.empty())
+    for (long long run = 0; static_cast<long long>(traj->size()) < n && run < n; ++run) {
+      index::StateVector x = uniform(0.8);
+      int prev = -1;
+      std::vector<int> warm;
+      for (int k = 0; k < 200 && static_cast<long long>(traj->size()) < n; ++k) {
+        const int id = rtree->locate(x);
+        if (id < 0) break;
+        if (prev >= 0) traj->push_back({x, prev, warm});
+        online.evaluate(x, 0.0, index::LookupMode::kStrict, &c);
+        warm = online.solver().active_set();
+        mpc.control_in(id, x, 0.0, &c);
+        x = A * x + B * c.v;
+        prev = id;
+      }
+    }
+  };
+  std::vector<Query> cold, traj, warm_cold, warm_traj;
+  sample(20261213, a.queries, &cold, &traj);
+  sample(20261214, a.queries, &warm_cold, &warm_traj);
+  if (cold.empty() || traj.empty() || warm_cold.empty() || warm_traj.empty())
     return fail(cmd, "could not sample feasible states from the store's X");
 
   const double overhead = clock_cost_ns();
@@ -173,20 +203,21 @@ int run_bench(const BenchArgs& a) {
     locators.push_back(index::make_locator(name, mpc));
   // One workload: every locator (the walk only with hints: without one it is
   // its cold locator), then the online QP (warm-started with hints).
-  auto measure = [&](const char* label, const std::vector<Query>& qs, bool hinted,
+  auto measure = [&](const char* label, const std::vector<Query>& qs,
+                     const std::vector<Query>& warm, bool hinted,
                      std::map<std::string, Stats>& stats, ordered_json& out) {
     for (const auto& loc : locators) {
       if (loc->name() == "walk" && !hinted) continue;
       progress.show(std::string("bench: ") + label + ", " + loc->name());
-      stats[loc->name()] = time_locator(mpc, *loc, qs, hinted, overhead);
+      stats[loc->name()] = time_locator(mpc, *loc, qs, warm, hinted, overhead);
       out[loc->name()] = to_json(stats[loc->name()]);
     }
     progress.show(std::string("bench: ") + label + ", online_qp");
-    stats["online_qp"] = time_online(online, qs, hinted, overhead);
+    stats["online_qp"] = time_online(online, qs, warm, hinted, overhead);
     out["online_qp"] = to_json(stats["online_qp"]);
   };
-  measure("cold", cold, false, cs, cold_j);
-  measure("trajectory", traj, true, ts, traj_j);
+  measure("cold", cold, warm_cold, false, cs, cold_j);
+  measure("trajectory", traj, warm_traj, true, ts, traj_j);
   progress.done();
 
   auto ratios = [](const std::map<std::string, Stats>& s) {
