@@ -141,6 +141,8 @@ nlohmann::ordered_json answer_to_json(index::EvalStatus status, const index::Con
     case index::EvalStatus::kOutsideFeasibleSet:
       return error_to_json(kOutsideFeasibleSet,
                            "the state is outside the feasible set of the MPC (strict mode)");
+    case index::EvalStatus::kInvalidInput:
+      return error_to_json(kBadRequest, "the state and the yaw must be finite");
     case index::EvalStatus::kFailed:
       break;
   }

@@ -89,7 +89,8 @@ ResponseFrame bad_request_response(std::uint32_t id) {
 
 ResponseFrame response_for(const RequestFrame& request, index::EvalStatus status,
                            const index::Control& control) {
-  if (!request.magic_ok() || !request.finite()) return bad_request_response(request.id);
+  if (!request.magic_ok() || !request.finite() || status == index::EvalStatus::kInvalidInput)
+    return bad_request_response(request.id);
   ResponseFrame r;
   r.id = request.id;
   if (status != index::EvalStatus::kOk) {

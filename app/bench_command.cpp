@@ -220,17 +220,20 @@ int run_bench(const BenchArgs& a) {
   measure("trajectory", traj, warm_traj, true, ts, traj_j);
   progress.done();
 
+  // Against linear (the paper's sequential search), first_hit (our early-exit
+  // scan; its median is the cost of region 0, tested first) and the QP.
   auto ratios = [](const std::map<std::string, Stats>& s) {
     ordered_json r;
+    auto ratio = [](double base, double value) { return base / std::max(1.0, value); };
     for (const auto& [name, st] : s) {
-      if (name == "linear" || name == "sequential" || name == "online_qp") continue;
-      r[name + "_vs_sequential"] = s.at("sequential").median / std::max(1.0, st.median);
-      r[name + "_vs_sequential_p99"] = s.at("sequential").p99 / std::max(1.0, st.p99);
-      r[name + "_vs_linear"] = s.at("linear").median / std::max(1.0, st.median);
-      r[name + "_vs_linear_mean"] = s.at("linear").mean / std::max(1.0, st.mean);
-      r[name + "_vs_linear_p99"] = s.at("linear").p99 / std::max(1.0, st.p99);
-      r[name + "_vs_online_qp"] = s.at("online_qp").median / std::max(1.0, st.median);
-      r[name + "_vs_online_qp_p99"] = s.at("online_qp").p99 / std::max(1.0, st.p99);
+      if (name == "linear" || name == "first_hit" || name == "online_qp") continue;
+      r[name + "_vs_linear"] = ratio(s.at("linear").median, st.median);
+      r[name + "_vs_linear_p99"] = ratio(s.at("linear").p99, st.p99);
+      r[name + "_vs_first_hit"] = ratio(s.at("first_hit").median, st.median);
+      r[name + "_vs_first_hit_mean"] = ratio(s.at("first_hit").mean, st.mean);
+      r[name + "_vs_first_hit_p99"] = ratio(s.at("first_hit").p99, st.p99);
+      r[name + "_vs_online_qp"] = ratio(s.at("online_qp").median, st.median);
+      r[name + "_vs_online_qp_p99"] = ratio(s.at("online_qp").p99, st.p99);
     }
     return r;
   };
@@ -247,7 +250,7 @@ int run_bench(const BenchArgs& a) {
   }
   std::string best = "rtree";
   for (const auto& [name, st] : cs) {
-    if (name != "linear" && name != "sequential" && name != "online_qp" &&
+    if (name != "linear" && name != "first_hit" && name != "online_qp" &&
         st.median < cs[best].median)
       best = name;
   }
@@ -256,9 +259,8 @@ int run_bench(const BenchArgs& a) {
   std::printf("%-34s %14s %14s\n", "", "paper", "flatmpc");
   std::printf("%-34s %14s %14zu\n", "Number of regions (M)", "19612", mpc.regions().size());
   std::printf("%-34s %14s %11.1f us\n", "Average time, sequential search", "34.79 ms",
-              cs["sequential"].mean / 1e3);
-  std::printf("%-34s %14s %11.1f us\n", "Average time, linear (first hit)", "-",
               cs["linear"].mean / 1e3);
+  std::printf("%-34s %14s %11.1f us\n", "Average time, first hit", "-", cs["first_hit"].mean / 1e3);
   std::printf("%-34s %14s %11.3f us\n", ("Average computation time, " + best).c_str(), "-",
               cs[best].mean / 1e3);
   std::printf("%-34s %14s %11.1f KB\n", "Size of exported data", "45 MB",
@@ -273,17 +275,17 @@ int run_bench(const BenchArgs& a) {
   };
   for (const auto& [n, s] : cs) row("cold", n, s);
   for (const auto& [n, s] : ts) row("trajectory", n, s);
-  std::printf("\n%s against the paper's sequential search: %.0fx at the median, %.0fx at p99.\n",
-              best.c_str(), cs["sequential"].median / std::max(1.0, cs[best].median),
-              cs["sequential"].p99 / std::max(1.0, cs[best].p99));
   std::printf(
-      "%s against linear: %.2fx at the median, %.1fx on average, %.0fx at p99; against the "
-      "online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
+      "\n%s against linear (the paper's sequential search): %.0fx at the median, %.0fx at p99; "
+      "against the online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
       best.c_str(), cs["linear"].median / std::max(1.0, cs[best].median),
-      cs["linear"].mean / std::max(1.0, cs[best].mean),
       cs["linear"].p99 / std::max(1.0, cs[best].p99),
       cs["online_qp"].median / std::max(1.0, cs[best].median),
       cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
+  std::printf("%s against first_hit: %.2fx at the median, %.1fx on average, %.0fx at p99.\n",
+              best.c_str(), cs["first_hit"].median / std::max(1.0, cs[best].median),
+              cs["first_hit"].mean / std::max(1.0, cs[best].mean),
+              cs["first_hit"].p99 / std::max(1.0, cs[best].p99));
   for (const auto& loc : locators) {
     if (const auto* tree = dynamic_cast<const index::TreeLocator*>(loc.get())) {
       const index::TreeShape& t = tree->shape();

@@ -52,7 +52,8 @@ int main(int argc, char** argv) {
   eval->add_option(
       "--locator", ev.locator,
       "Point location with --store: grid (default), rtree, tree, walk (uses the query's\n"
-      "hint), linear (first hit), sequential (the paper's: every region);\n"
+      "hint), linear (the paper's sequential search: every region; alias sequential),\n"
+      "first_hit (the same scan, stopping at the first region holding x);\n"
       "with --config: online_qp");
 
   ServeArgs se;
@@ -124,7 +125,7 @@ int main(int argc, char** argv) {
   sim->add_option("--seed", si.seed, "Seed of the disturbance and noise")->capture_default_str();
   sim->add_option("--locator", si.locator,
                   "Embedded controller: walk (from the last region), grid, rtree, tree, linear,\n"
-                  "sequential, or online_qp (solve the store's QP at every step)")
+                  "first_hit, or online_qp (solve the store's QP at every step)")
       ->capture_default_str();
   sim->add_option("--mode", si.mode,
                   "strict (outside the feasible set: no control, hover) or nearest;\n"

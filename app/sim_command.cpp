@@ -143,7 +143,8 @@ int run_sim(const SimArgs& a) {
       return fail(cmd, "--out: folder " + folder.string() + " does not exist");
   }
   const auto names = Controller::locator_names();
-  if (a.locator != "online_qp" && std::find(names.begin(), names.end(), a.locator) == names.end()) {
+  if (a.locator != "online_qp" && a.locator != "sequential" &&
+      std::find(names.begin(), names.end(), a.locator) == names.end()) {
     std::string list;
     for (const auto& n : names) list += n + ", ";
     return fail(cmd, "unknown locator '" + a.locator + "' (available: " + list + "online_qp)",
@@ -155,7 +156,7 @@ int run_sim(const SimArgs& a) {
   // The embedded controller, when there is a store.
   std::optional<Controller> controller;
   if (!a.store.empty()) {
-    const std::string locator = a.locator == "online_qp" ? "linear" : a.locator;
+    const std::string locator = a.locator == "online_qp" ? "first_hit" : a.locator;
     auto c = Controller::open(a.store, locator);
     if (!c) return fail(cmd, c.error().message);
     controller.emplace(std::move(c).value());

@@ -50,18 +50,18 @@ const Workload& workload() {
     };
     while (out.cold.size() < 20000) {
       const StateVector x = draw(1.0);
-      if (mpc.locate_linear(x) >= 0) out.cold.emplace_back(x, -1);
+      if (mpc.locate_first_hit(x) >= 0) out.cold.emplace_back(x, -1);
     }
     const auto A = flatmpc::index::state_matrix(mpc.problem().model);
     const auto B = flatmpc::index::input_matrix(mpc.problem().model);
     while (out.trajectory.size() < 20000) {
       StateVector x = draw(0.8);
-      int prev = mpc.locate_linear(x);
+      int prev = mpc.locate_first_hit(x);
       for (int k = 0; k < 200 && prev >= 0 && out.trajectory.size() < 20000; ++k) {
         Control c;
         mpc.control_in(prev, x, 0.0, &c);
         x = A * x + B * c.v;
-        const int next = mpc.locate_linear(x);
+        const int next = mpc.locate_first_hit(x);
         if (next >= 0) out.trajectory.emplace_back(x, prev);
         prev = next;
       }

@@ -106,7 +106,7 @@ double Region::violation_upto(const StateVector& x, double tol) const {
   return worst;
 }
 
-int ExplicitMpc::locate_linear(const StateVector& x, long long* candidates) const {
+int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) const {
   // A region that holds x exactly ends the search; one that holds it only
   // within the boundary tolerance is kept in case an exact one follows (laws
   // can be steep across a facet, so the exact one is the better answer).

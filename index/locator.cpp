@@ -5,6 +5,7 @@
 #include <boost/geometry/index/rtree.hpp>
 
 #include <algorithm>
+#include <cmath>
 
 #include "facet_walk.hpp"
 #include "flatmpc/index/tree_locator.hpp"
@@ -24,13 +25,18 @@ using Tree = bgi::rtree<Entry, bgi::rstar<16>>;
 // region (SPEC section 2) still fall in its box.
 constexpr double kBoxMargin = 2 * kBoundaryTolerance;
 
-class LinearLocator final : public Locator {
+// The sequential search with an early exit: regions in id order, each left
+// at its first row violated by more than the tolerance, stopping at the
+// first region that holds x exactly (ExplicitMpc::locate_first_hit). Its
+// time depends on the regions' order: region 0, the unconstrained law, holds
+// most random states and is tested first.
+class FirstHitLocator final : public Locator {
  public:
-  explicit LinearLocator(const ExplicitMpc& mpc) : mpc_(mpc) {}
-  std::string name() const override { return "linear"; }
+  explicit FirstHitLocator(const ExplicitMpc& mpc) : mpc_(mpc) {}
+  std::string name() const override { return "first_hit"; }
   int locate(const StateVector& x, int, LocateStats* stats) const override {
     long long n = 0;
-    const int id = mpc_.locate_linear(x, &n);
+    const int id = mpc_.locate_first_hit(x, &n);
     if (stats) stats->candidates += n;
     return id;
   }
@@ -40,15 +46,16 @@ class LinearLocator final : public Locator {
   const ExplicitMpc& mpc_;
 };
 
-// The paper's search as MPT3 exports it: every region is tested, and among
-// those holding x the one with the least cost wins (MPT3's tie-break).
-// Unlike `linear` it never stops early, so its time does not depend on the
-// regions' order. As in locate_linear, a region holding x only within the
-// boundary tolerance counts when none holds it exactly (the least violated).
-class SequentialLocator final : public Locator {
+// The paper's sequential search as MPT3 evaluates and exports it: every
+// region is tested, and among those holding x the one with the least cost
+// wins (MPT3's tie-break; on a shared facet the laws agree). It never stops
+// early, so its time does not depend on the regions' order. As in
+// locate_first_hit, a region holding x only within the boundary tolerance
+// counts when none holds it exactly (the least violated).
+class LinearLocator final : public Locator {
  public:
-  explicit SequentialLocator(const ExplicitMpc& mpc) : mpc_(mpc) {}
-  std::string name() const override { return "sequential"; }
+  explicit LinearLocator(const ExplicitMpc& mpc) : mpc_(mpc) {}
+  std::string name() const override { return "linear"; }
   int locate(const StateVector& x, int, LocateStats* stats) const override {
     const auto& regions = mpc_.regions();
     int best = -1, near = -1;
@@ -194,6 +201,7 @@ class GridWalkLocator final : public Locator {
 
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
                     double psi, LookupMode mode, Control* out, int hint) {
+  if (!x.allFinite() || !std::isfinite(psi)) return EvalStatus::kInvalidInput;
   const int id = locator.locate(x, hint);
   if (id >= 0) {
     mpc.control_in(id, x, psi, out);
@@ -206,12 +214,12 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 }
 
 std::vector<std::string> locator_names() {
-  return {"linear", "sequential", "rtree", "walk", "grid", "tree"};
+  return {"linear", "first_hit", "rtree", "walk", "grid", "tree"};
 }
 
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc) {
-  if (name == "linear") return std::make_unique<LinearLocator>(mpc);
-  if (name == "sequential") return std::make_unique<SequentialLocator>(mpc);
+  if (name == "linear" || name == "sequential") return std::make_unique<LinearLocator>(mpc);
+  if (name == "first_hit") return std::make_unique<FirstHitLocator>(mpc);
   if (name == "rtree") return std::make_unique<RTreeLocator>(mpc);
   if (name == "walk") return std::make_unique<WalkLocator>(mpc);
   if (name == "grid") return std::make_unique<GridWalkLocator>(mpc);

@@ -8,7 +8,7 @@
 
 namespace flatmpc::index {
 
-// Keeps the answer locate_linear() gives: the lowest-id region holding x
+// Keeps the answer locate_first_hit() gives: the lowest-id region holding x
 // exactly, else the least violated (lowest id on ties) within tolerance.
 struct Choice {
   int exact = -1;

@@ -263,7 +263,7 @@ TreeLocator::TreeLocator(const ExplicitMpc& mpc, const TreeOptions& options) : m
 int TreeLocator::locate(const StateVector& x, int, LocateStats* stats) const {
   if ((x.array() < lo_.array()).any() || (x.array() > hi_.array()).any()) {
     long long n = 0;
-    const int id = mpc_.locate_linear(x, &n);
+    const int id = mpc_.locate_first_hit(x, &n);
     if (stats) stats->candidates += n;
     return id;
   }

@@ -113,7 +113,7 @@ VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOption
     }
     ++rep.samples;
     const index::EvalStatus qs = online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp);
-    const int id = mpc.locate_linear(x);
+    const int id = mpc.locate_first_hit(x);
     if (qs == index::EvalStatus::kFailed) {
       ++rep.mismatches;
       if (rep.first_failure.empty()) rep.first_failure = "online QP failed at " + describe(x);

@@ -35,8 +35,8 @@ PAPER = {"regions": 19612, "mean_ms": 34.79, "bytes": 45e6}
 PAPER_X0 = "1.2,-1.0,0.8,0,0,0"
 # A start that meets the constraints: at the edge of the box, moving fast.
 HARD_X0 = "1.27,-1.31,1.14,0.92,0.79,-0.24"
-METHODS = ["sequential", "linear", "rtree", "grid", "walk", "online_qp"]
-COLOURS = {"sequential": "k", "linear": "tab:red", "rtree": "tab:orange", "grid": "tab:blue",
+METHODS = ["linear", "first_hit", "rtree", "grid", "walk", "online_qp"]
+COLOURS = {"linear": "k", "first_hit": "tab:red", "rtree": "tab:orange", "grid": "tab:blue",
            "walk": "tab:green", "online_qp": "tab:purple", "tree": "tab:brown"}
 
 
@@ -206,7 +206,7 @@ def fig2(runs, hard, path):
     ax = axes[0]
     for method, data in runs.items():
         us = np.maximum(data["lookup_ns"], 1.0) / 1e3
-        note = " (region 0 is its first test)" if method == "linear" else ""
+        note = " (region 0 is its first test)" if method == "first_hit" else ""
         ax.semilogy(data["t"], us, color=COLOURS.get(method, "k"), linewidth=0.9,
                     label="%s: median %.2f us%s" % (method, float(np.median(us)), note))
     ax.axhline(PAPER["mean_ms"] * 1e3, color="k", linestyle="--", linewidth=1)
@@ -247,25 +247,25 @@ def fig2(runs, hard, path):
 # ---------------------------------------------------------------- TAB. 1
 def table(info, bench):
     cold, traj, sp = bench["cold"], bench["trajectory"], bench["speedup"]["cold"]
-    best = min((m for m in cold if m not in ("linear", "sequential", "online_qp")),
+    best = min((m for m in cold if m not in ("linear", "first_hit", "online_qp")),
                key=lambda m: cold[m]["median_ns"])
     us = lambda ns: "%.3f us" % (ns / 1e3)  # noqa: E731
     rows = [
         ("Number of regions (M)", "%d" % PAPER["regions"], "%d" % info["regions"]),
-        ("Average computation time, sequential search (every region)",
-         "%.2f ms" % PAPER["mean_ms"], us(cold["sequential"]["mean_ns"])),
-        ("Average computation time, linear (stops at the first hit)", "-",
-         us(cold["linear"]["mean_ns"])),
+        ("Average computation time, sequential search (linear: every region)",
+         "%.2f ms" % PAPER["mean_ms"], us(cold["linear"]["mean_ns"])),
+        ("Average computation time, first_hit (stops at the first region holding x)", "-",
+         us(cold["first_hit"]["mean_ns"])),
         ("Average computation time, %s (default)" % best, "-", us(cold[best]["mean_ns"])),
         ("Median / p99 / max, %s" % best, "-", "%s / %s / %s" % (
             us(cold[best]["median_ns"]), us(cold[best]["p99_ns"]), us(cold[best]["max_ns"]))),
         ("Median / p99, online QP (own solver)", "-", "%s / %s" % (
             us(cold["online_qp"]["median_ns"]), us(cold["online_qp"]["p99_ns"]))),
         ("Median, walk along trajectories", "-", us(traj["walk"]["median_ns"])),
-        ("%s vs sequential search (median / p99)" % best, "-", "%.0fx / %.0fx" % (
-            sp["%s_vs_sequential" % best], sp["%s_vs_sequential_p99" % best])),
-        ("%s vs linear (mean / p99)" % best, "-", "%.0fx / %.0fx" % (
-            sp["%s_vs_linear_mean" % best], sp["%s_vs_linear_p99" % best])),
+        ("%s vs linear, the sequential search (median / p99)" % best, "-", "%.0fx / %.0fx" % (
+            sp["%s_vs_linear" % best], sp["%s_vs_linear_p99" % best])),
+        ("%s vs first_hit (mean / p99)" % best, "-", "%.0fx / %.0fx" % (
+            sp["%s_vs_first_hit_mean" % best], sp["%s_vs_first_hit_p99" % best])),
         ("%s vs online QP (median / p99)" % best, "-", "%.1fx / %.1fx" % (
             sp["%s_vs_online_qp" % best], sp["%s_vs_online_qp_p99" % best])),
         ("Size of exported data", "45 MB", "%.3f MB" % (info["store_bytes"] / 1e6)),

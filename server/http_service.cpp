@@ -39,6 +39,8 @@ int status_for(EvalStatus s) {
       return 200;
     case EvalStatus::kOutsideFeasibleSet:
       return 422;
+    case EvalStatus::kInvalidInput:  // the parser refuses these first
+      return 400;
     case EvalStatus::kFailed:
       return 500;
   }

@@ -386,7 +386,7 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   for (const char* key : {"regions", "store_bytes", "queries", "cold", "trajectory", "speedup"}) {
     EXPECT_TRUE(bj.contains(key)) << key;
   }
-  for (const char* m : {"linear", "rtree", "online_qp"}) {
+  for (const char* m : {"linear", "first_hit", "rtree", "grid", "tree", "online_qp"}) {
     ASSERT_TRUE(bj["cold"].contains(m)) << m;
     for (const char* f : {"median_ns", "p99_ns", "max_ns"})
       EXPECT_TRUE(bj["cold"][m].contains(f)) << m << f;
@@ -395,6 +395,8 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_TRUE(bj["cold"]["rtree"].contains("memory_bytes"));
   EXPECT_TRUE(bj["trajectory"].contains("walk"));
   EXPECT_TRUE(bj["speedup"]["cold"].contains("rtree_vs_linear"));
+  EXPECT_TRUE(bj["speedup"]["cold"].contains("grid_vs_linear_p99"));
+  EXPECT_TRUE(bj["speedup"]["cold"].contains("grid_vs_first_hit_mean"));
   EXPECT_TRUE(bj["speedup"]["trajectory"].contains("walk_vs_online_qp"));
 
   // A damaged store is refused with one line and exit 1.

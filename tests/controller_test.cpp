@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <thread>
 
@@ -42,6 +43,31 @@ TEST(Controller, OpensAStoreAndAnswersLikeTheIndexLayer) {
       ASSERT_NEAR(a.u.thrust, b.u.thrust, 1e-8) << name;
       ASSERT_EQ(a.fallback, b.fallback) << name;
     }
+  }
+}
+
+// A NaN or an infinity is refused before any locator sees it, in both modes.
+TEST(Controller, NonFiniteInputIsRefused) {
+  auto ctl = Controller::open(np2_store());
+  ASSERT_TRUE(ctl) << ctl.error().message;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const std::string& name : Controller::locator_names()) {
+    auto c = ctl.value().with_locator(name);
+    ASSERT_TRUE(c) << name;
+    for (int i = 0; i < 6; ++i) {
+      StateVector x = StateVector::Zero();
+      x(i) = i % 2 ? inf : nan;
+      Control out;
+      out.region = 12345;
+      for (LookupMode mode : {LookupMode::kStrict, LookupMode::kNearest}) {
+        EXPECT_EQ(c.value().evaluate(x, 0.0, &out, mode, 0), EvalStatus::kInvalidInput) << name;
+        EXPECT_EQ(out.region, 12345) << name << ": out was touched";
+      }
+    }
+    Control out;
+    EXPECT_EQ(c.value().evaluate(StateVector::Zero(), nan, &out), EvalStatus::kInvalidInput);
+    EXPECT_EQ(c.value().evaluate(StateVector::Zero(), 0.0, &out), EvalStatus::kOk) << name;
   }
 }
 

@@ -53,13 +53,13 @@ std::vector<Sample> samples(const index::ExplicitMpc& mpc, int uniform, int near
   const auto B = index::input_matrix(mpc.problem().model);
   for (int t = 0; t < trajectories; ++t) {
     index::StateVector x = 0.6 * testing::random_state_in_box(rng);
-    int region = mpc.locate_linear(x);
+    int region = mpc.locate_first_hit(x);
     for (int k = 0; k < steps && region >= 0; ++k) {
       out.push_back({x, region});
       index::Control c;
       mpc.control_in(region, x, 0.0, &c);
       x = A * x + B * c.v;
-      const int next = mpc.locate_linear(x);
+      const int next = mpc.locate_first_hit(x);
       region = next;
     }
   }
@@ -89,7 +89,7 @@ TEST(Locators, AgreeWithLinearOnAHundredThousandStates) {
   std::vector<int> expected(s.size());
   int inside = 0;
   for (size_t i = 0; i < s.size(); ++i) {
-    expected[i] = mpc.locate_linear(s[i].x);
+    expected[i] = mpc.locate_first_hit(s[i].x);
     inside += expected[i] >= 0;
   }
   EXPECT_GT(inside, 60000);
@@ -122,7 +122,7 @@ TEST(Locators, StatesBeyondSinglePrecisionAgree) {
   for (const std::string& name : index::locator_names()) {
     auto loc = index::make_locator(name, mpc);
     for (const Sample& q : s) {
-      expect_same_answer(mpc, q.x, mpc.locate_linear(q.x), loc->locate(q.x, q.hint), name);
+      expect_same_answer(mpc, q.x, mpc.locate_first_hit(q.x), loc->locate(q.x, q.hint), name);
     }
   }
 }

@@ -45,7 +45,8 @@ class Controller {
   // The control at state x (m, m/s) and yaw psi (rad). hint: a region id to
   // start from (the previous answer's region; only "walk" uses it), -1 none.
   // kOk fills out; kOutsideFeasibleSet in strict mode leaves it untouched;
-  // nearest mode always answers (fallback = true outside).
+  // nearest mode always answers (fallback = true outside); kInvalidInput
+  // (out untouched) when x or psi is not finite.
   EvalStatus evaluate(const StateVector& x, double psi, Control* out,
                       LookupMode mode = LookupMode::kStrict, int hint = -1) const {
     return index::evaluate(*mpc_, *locator_, x, psi, mode, out, hint);

@@ -22,6 +22,7 @@ enum class EvalStatus {
   kOk,
   kOutsideFeasibleSet,  // strict mode, and no region / the QP is infeasible
   kFailed,              // the online solver hit its iteration limit
+  kInvalidInput,        // x or psi is not finite: nothing was evaluated
 };
 
 struct Control {

@@ -50,12 +50,12 @@ class ExplicitMpc {
   const std::vector<Region>& regions() const { return regions_; }
   const StoreFileInfo& file_info() const { return info_; }
 
-  // The paper's sequential search: the first region containing x, testing
+  // The sequential search stopping at the first region containing x, testing
   // rows in order and leaving a region at its first row violated by more than
   // the boundary tolerance. A region holding x only within the tolerance
   // counts when no region holds it exactly (the least violated one wins).
   // -1 when none. candidates (optional) counts regions tested.
-  int locate_linear(const StateVector& x, long long* candidates = nullptr) const;
+  int locate_first_hit(const StateVector& x, long long* candidates = nullptr) const;
 
   // The control of region id at x. Precondition: 0 <= id < regions().size().
   void control_in(int id, const StateVector& x, double psi, Control* out) const;

@@ -1,7 +1,8 @@
 // Point location: which critical region holds a state. Every locator gives
-// the answer of ExplicitMpc::locate_linear (the paper's sequential search):
-// a region holding x exactly, else the least violated one within the
-// boundary tolerance, else -1.
+// the answer of the paper's sequential search: a region holding x exactly
+// (on a shared facet, where two regions hold x, either: their laws agree
+// there), else the least violated one within the boundary tolerance, else -1
+// (ExplicitMpc::locate_first_hit is the reference of the tests).
 //
 // Thread-safety: locators are immutable after construction; locate() is
 // const and safe for concurrent readers. A locator refers to the
@@ -27,22 +28,26 @@ class Locator {
   virtual ~Locator() = default;
   virtual std::string name() const = 0;
   // hint: a region id to start from (-1: none); only the walk uses it.
+  // Precondition: x is finite (index::evaluate() checks it).
   virtual int locate(const StateVector& x, int hint = -1, LocateStats* stats = nullptr) const = 0;
   // Bytes of the locator's own index (not the regions).
   virtual std::size_t memory_bytes() const = 0;
 };
 
 // Locates x with the locator and answers as ExplicitMpc::evaluate() does
-// (nearest mode: the least-violated region's law, clipped into S_v).
+// (nearest mode: the least-violated region's law, clipped into S_v);
+// kInvalidInput when x or psi is not finite.
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
                     double psi, LookupMode mode, Control* out, int hint = -1);
 
 // The default cold locator: the fastest one that is correct.
 inline constexpr const char* kDefaultLocator = "grid";
 
-// Names accepted by make_locator(): "linear", "sequential", "rtree", "walk",
-// "grid", "tree". "sequential" is the paper's search (every region tested,
-// the least cost among those holding x), the baseline of TAB. 1.
+// Names accepted by make_locator(): "linear" (the paper's sequential search:
+// every region tested, the least cost among those holding x; the baseline of
+// TAB. 1), "first_hit" (the same scan stopping at the first region holding
+// x), "rtree", "walk", "grid", "tree". "sequential" is accepted as another
+// name for "linear".
 std::vector<std::string> locator_names();
 // nullptr for an unknown name.
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc);
