@@ -7,6 +7,7 @@ add_library(flatmpc_index
   explicit_mpc.cpp
   facet_walk.cpp
   flatness.cpp
+  grid_locator.cpp
   locator.cpp
   mpqp.cpp
   online_mpc.cpp

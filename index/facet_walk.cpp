@@ -62,41 +62,57 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
   first_.push_back(static_cast<std::int32_t>(blocks_.size()));
 }
 
-int FacetWalk::walk(const StateVector& x, int start, LocateStats* stats) const {
-  const int n = static_cast<int>(first_.size()) - 1;
-  const float slack = static_cast<float>(kFloatSlack * (1.0 + x.lpNorm<1>() + h_bound_));
-  Lanes xs[kStateDim];
+FacetWalk::Query FacetWalk::query(const StateVector& x) const {
+  Query q{x, static_cast<float>(kFloatSlack * (1.0 + x.lpNorm<1>() + h_bound_)), {}};
   for (int d = 0; d < kStateDim; ++d) {
     const float v = static_cast<float>(x(d));
-    xs[d] = Lanes{v, v, v, v};
+    q.lanes[d] = Lanes{v, v, v, v};
   }
+  return q;
+}
+
+FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
+  // The most violated row, and the most violated one with a region behind
+  // it: a facet on the boundary of the feasible set is no way on when x
+  // lies inside (the feasible set is convex).
+  Probe p;
+  float worst = -INFINITY;
+  const Lanes* xs = q.lanes;
+  for (int k = first_[at]; k < first_[at + 1]; ++k) {
+    const Block& blk = blocks_[k];
+    const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
+                    blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
+    for (int lane = 0; lane < 4; ++lane) {
+      const float v = s[lane];
+      worst = std::max(worst, v);
+      if (v > p.violation && blk.next[lane] >= 0) {
+        p.violation = v;
+        p.next = blk.next[lane];
+        p.row = 4 * (k - first_[at]) + lane;
+      }
+    }
+  }
+  // Inside exactly: the answer, unless a lower-id region holds x too (x on a
+  // shared facet), which the caller's cold locator settles.
+  p.inside = worst < -q.slack || (worst <= q.slack && mpc_.regions()[at].violation(q.x) < 0.0);
+  return p;
+}
+
+FacetWalk::Probe FacetWalk::probe(const StateVector& x, int region) const {
+  if (region < 0 || region + 1 >= static_cast<int>(first_.size())) return {};
+  return test(query(x), region);
+}
+
+int FacetWalk::walk(const StateVector& x, int start, LocateStats* stats) const {
+  const int n = static_cast<int>(first_.size()) - 1;
+  const Query q = query(x);
   int at = start;
   for (int step = 0; at >= 0 && at < n && step < kMaxSteps; ++step) {
     if (stats) ++stats->candidates;
-    // The most violated row, and the most violated one with a region behind
-    // it: a facet on the boundary of the feasible set is no way on when x
-    // lies inside (the feasible set is convex).
-    float worst = -INFINITY, worst_crossable = 0.0f;
-    int next = -1;
-    for (int k = first_[at]; k < first_[at + 1]; ++k) {
-      const Block& blk = blocks_[k];
-      const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
-                      blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
-      for (int lane = 0; lane < 4; ++lane) {
-        const float v = s[lane];
-        worst = std::max(worst, v);
-        if (v > worst_crossable && blk.next[lane] >= 0) {
-          worst_crossable = v;
-          next = blk.next[lane];
-        }
-      }
-    }
-    // Inside exactly: the answer, unless a lower-id region holds x too
-    // (x on a shared facet), which the caller's cold locator settles.
-    if (worst < -slack) return at;
-    if (worst <= slack && mpc_.regions()[at].violation(x) < 0.0) return at;
-    if (next < 0) return -1;
-    at = next;
+    const Probe p = test(q, at);
+    if (p.inside) return at;
+    if (p.next < 0) return -1;
+    at = p.next;
     if (stats) ++stats->walk_steps;
   }
   return -1;

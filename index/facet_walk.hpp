@@ -29,6 +29,17 @@ class FacetWalk {
   // rule named none; it is used during construction only.
   FacetWalk(const ExplicitMpc& mpc, const Locator& point_query);
 
+  // One region tested at x: whether it holds x exactly (as walk() decides),
+  // else the most violated of its rows with a region behind it, how far x
+  // lies beyond that row, and that region (row, next -1: none).
+  struct Probe {
+    bool inside = false;
+    int row = -1;
+    float violation = 0.0f;
+    int next = -1;
+  };
+  Probe probe(const StateVector& x, int region) const;
+
   // The region holding x exactly (max_i H_i x - h_i < 0), reached from
   // start; -1 when the walk leaves the partition, cannot go on, or takes
   // more than kMaxSteps steps (the caller falls back to a cold locator).
@@ -47,6 +58,13 @@ class FacetWalk {
     std::int32_t next[4];  // the region beyond each row, or -1
   };
   static_assert(sizeof(Block) == 128);
+  struct Query {
+    const StateVector& x;
+    float slack;  // the rounding bound of a row's violation at x
+    Lanes lanes[kStateDim];
+  };
+  Query query(const StateVector& x) const;
+  Probe test(const Query& q, int region) const;
 
   const ExplicitMpc& mpc_;
   std::vector<Block> blocks_;

@@ -9,6 +9,7 @@
 
 #include "facet_walk.hpp"
 #include "flatmpc/index/tree_locator.hpp"
+#include "grid_locator.hpp"
 #include "region_choice.hpp"
 
 namespace flatmpc::index {
@@ -148,53 +149,10 @@ class WalkLocator final : public Locator {
     return cold_.locate(x, -1, stats);
   }
   std::size_t memory_bytes() const override { return cold_.memory_bytes() + walk_.memory_bytes(); }
-  // The cold locator the walk falls back to.
-  const Locator& cold() const { return cold_; }
 
  private:
   RTreeLocator cold_;
   internal::FacetWalk walk_;
-};
-
-// A coarse grid over the parameter box, each cell seeded with the region
-// that holds its centre (or the least violated one); a query walks from its
-// cell's seed. Most cold queries end in the seed itself or one step away;
-// the walk's own fallback (the R-tree) bounds the rest.
-class GridWalkLocator final : public Locator {
- public:
-  explicit GridWalkLocator(const ExplicitMpc& mpc) : walk_(mpc) {
-    mpc.problem().mpc.X.axis_bounds(&lo_, &hi_);
-    int cells = 1;
-    for (int d = 0; d < kStateDim; ++d) cells *= kCellsPerAxis;
-    seeds_.assign(cells, -1);
-    const Locator& rtree = walk_.cold();
-    for (int c = 0; c < cells; ++c) {
-      StateVector centre;
-      for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {
-        centre(d) = lo_(d) + (rest % kCellsPerAxis + 0.5) * (hi_(d) - lo_(d)) / kCellsPerAxis;
-      }
-      const int id = rtree.locate(centre, -1, nullptr);
-      seeds_[c] = id >= 0 ? id : mpc.least_violated(centre);
-    }
-  }
-  std::string name() const override { return "grid"; }
-  int locate(const StateVector& x, int, LocateStats* stats) const override {
-    int cell = 0;
-    for (int d = kStateDim - 1; d >= 0; --d) {
-      const int i = static_cast<int>((x(d) - lo_(d)) / (hi_(d) - lo_(d)) * kCellsPerAxis);
-      cell = cell * kCellsPerAxis + std::clamp(i, 0, kCellsPerAxis - 1);
-    }
-    return walk_.locate(x, seeds_[cell], stats);
-  }
-  std::size_t memory_bytes() const override {
-    return seeds_.size() * sizeof(int) + walk_.memory_bytes();
-  }
-
- private:
-  static constexpr int kCellsPerAxis = 4;
-  WalkLocator walk_;
-  Eigen::VectorXd lo_, hi_;
-  std::vector<int> seeds_;
 };
 
 }  // namespace
@@ -222,7 +180,7 @@ std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc
   if (name == "first_hit") return std::make_unique<FirstHitLocator>(mpc);
   if (name == "rtree") return std::make_unique<RTreeLocator>(mpc);
   if (name == "walk") return std::make_unique<WalkLocator>(mpc);
-  if (name == "grid") return std::make_unique<GridWalkLocator>(mpc);
+  if (name == "grid") return internal::make_grid_locator(mpc);
   if (name == "tree") return std::make_unique<TreeLocator>(mpc);
   return nullptr;
 }

@@ -1,0 +1,193 @@
+#include "grid_locator.hpp"
+
+#include <algorithm>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <random>
+#include <utility>
+#include <vector>
+
+#include "facet_walk.hpp"
+
+namespace flatmpc::index::internal {
+namespace {
+
+// A coarse grid over X, each cell seeded with the region holding its centre
+// (region 0, the unconstrained law, for most cells); a query tests its
+// cell's seed and, when the seed does not hold it, walks on.
+//
+// Why an exit table: just outside the unconstrained region the partition is
+// an onion of thin layers, one more active constraint each, so a query there
+// walked 4 to 8 steps from the seed whatever the grid's resolution (seeds of
+// finer grids lie in the same big region). What tells the layers apart is
+// how far the state lies beyond the seed's facet it leaves by. So each seed
+// keeps, per facet and per depth beyond it, the region most sampled states
+// there lie in (sampled in the cells the seed serves), and the walk goes on
+// from that one. The table is small (region 0 has 36 facets), so it stays
+// in cache.
+class GridWalkLocator final : public Locator {
+ public:
+  explicit GridWalkLocator(const ExplicitMpc& mpc);
+  std::string name() const override { return "grid"; }
+  int locate(const StateVector& x, int hint, LocateStats* stats) const override;
+  std::size_t memory_bytes() const override;
+
+ private:
+  static constexpr int kCellsPerAxis = 4;
+  static constexpr int kCells = 4096;  // kCellsPerAxis^6
+  // States sampled per cell to fill the exit table (fixed seeds).
+  static constexpr int kExitSamples = 256;
+  // Depths beyond a facet, each 1/32 of the narrowest cell side; deeper
+  // states share the last.
+  static constexpr int kExitDepths = 16;
+
+  int cell_of(const StateVector& x) const;
+  // The depth bucket of a violation > 0 (an infinite one goes last).
+  int depth_of(float violation) const {
+    const float t = violation * depth_per_unit_;
+    return t < kExitDepths ? static_cast<int>(t) : kExitDepths - 1;
+  }
+  int exit_region(int cell, const FacetWalk::Probe& p) const;
+  void build_exit_table(const ExplicitMpc& mpc);
+
+  std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
+  FacetWalk walk_;
+  StateVector lo_, width_, per_unit_;  // X's corner, cell sides, cells per unit
+  std::vector<int> seeds_;
+  // cell -> first slot in facet_first_ (one per row of its seed, shared by
+  // the cells of one seed), or -1; slot -> first of kExitDepths regions in
+  // exit_, or -1.
+  std::vector<std::int32_t> cell_first_, facet_first_, exit_;
+  float depth_per_unit_ = 0.0f;
+};
+
+GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
+    : cold_(make_locator("rtree", mpc)), walk_(mpc, *cold_) {
+  static_assert(kCells == kCellsPerAxis * kCellsPerAxis * kCellsPerAxis * kCellsPerAxis *
+                              kCellsPerAxis * kCellsPerAxis);
+  Eigen::VectorXd lo, hi;
+  mpc.problem().mpc.X.axis_bounds(&lo, &hi);
+  lo_ = lo;
+  width_ = (hi - lo) / kCellsPerAxis;
+  per_unit_ = width_.cwiseInverse();
+  depth_per_unit_ = static_cast<float>(32.0 / width_.minCoeff());
+  seeds_.assign(kCells, -1);
+  for (int c = 0; c < kCells; ++c) {
+    StateVector centre;
+    for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {
+      centre(d) = lo_(d) + (rest % kCellsPerAxis + 0.5) * width_(d);
+    }
+    const int id = cold_->locate(centre, -1, nullptr);
+    seeds_[c] = id >= 0 ? id : mpc.least_violated(centre);
+  }
+  build_exit_table(mpc);
+}
+
+int GridWalkLocator::cell_of(const StateVector& x) const {
+  int cell = 0;
+  for (int d = kStateDim - 1; d >= 0; --d) {
+    // Clamped before the conversion: a state far outside X (or a NaN) must
+    // not overflow the int.
+    const double t = (x(d) - lo_(d)) * per_unit_(d);
+    const int i = t > 0.0 ? static_cast<int>(std::min(t, kCellsPerAxis - 1.0)) : 0;
+    cell = cell * kCellsPerAxis + i;
+  }
+  return cell;
+}
+
+void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
+  // votes[seed][(row, depth)][region]: sampled states that leave the seed
+  // there, pooled over the cells the seed serves.
+  std::map<int, std::map<std::pair<int, int>, std::map<int, int>>> votes;
+  for (int c = 0; c < kCells; ++c) {
+    const int seed = seeds_[c];
+    if (seed < 0) continue;
+    StateVector corner;
+    for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {
+      corner(d) = lo_(d) + (rest % kCellsPerAxis) * width_(d);
+    }
+    std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<std::uint64_t>(c));
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    for (int s = 0; s < kExitSamples; ++s) {
+      StateVector x;
+      for (int d = 0; d < kStateDim; ++d) x(d) = corner(d) + unit(rng) * width_(d);
+      const FacetWalk::Probe p = walk_.probe(x, seed);
+      if (p.inside || p.next < 0) continue;
+      int region = walk_.walk(x, p.next);
+      if (region < 0) region = cold_->locate(x, -1, nullptr);
+      if (region >= 0) ++votes[seed][{p.row, depth_of(p.violation)}][region];
+    }
+  }
+  std::map<int, std::int32_t> first_of_seed;
+  for (const auto& [seed, tallies] : votes) {
+    const auto first = static_cast<std::int32_t>(facet_first_.size());
+    first_of_seed[seed] = first;
+    facet_first_.resize(facet_first_.size() + mpc.regions()[seed].H.rows(), -1);
+    for (auto it = tallies.begin(); it != tallies.end();) {
+      const int row = it->first.first;
+      std::vector<std::int32_t> best(kExitDepths, -1);
+      for (; it != tallies.end() && it->first.first == row; ++it) {
+        const auto& tally = it->second;
+        best[it->first.second] =
+            std::max_element(tally.begin(), tally.end(), [](const auto& a, const auto& b) {
+              return a.second < b.second || (a.second == b.second && a.first > b.first);
+            })->first;
+      }
+      // Depths no sample reached take the nearest sampled depth's region.
+      for (int k = 0; k < kExitDepths; ++k) {
+        for (int off = 1; best[k] < 0 && off < kExitDepths; ++off) {
+          if (k - off >= 0 && best[k - off] >= 0) best[k] = best[k - off];
+          if (best[k] < 0 && k + off < kExitDepths && best[k + off] >= 0) best[k] = best[k + off];
+        }
+      }
+      facet_first_[first + row] = static_cast<std::int32_t>(exit_.size());
+      exit_.insert(exit_.end(), best.begin(), best.end());
+    }
+  }
+  cell_first_.assign(kCells, -1);
+  for (int c = 0; c < kCells; ++c) {
+    const auto it = first_of_seed.find(seeds_[c]);
+    if (it != first_of_seed.end()) cell_first_[c] = it->second;
+  }
+}
+
+int GridWalkLocator::exit_region(int cell, const FacetWalk::Probe& p) const {
+  const std::int32_t first = cell_first_[cell];
+  if (first < 0 || p.row < 0) return -1;
+  const std::int32_t slot = facet_first_[first + p.row];
+  if (slot < 0) return -1;
+  return exit_[slot + depth_of(p.violation)];
+}
+
+int GridWalkLocator::locate(const StateVector& x, int, LocateStats* stats) const {
+  const int cell = cell_of(x);
+  const int seed = seeds_[cell];
+  if (stats) ++stats->candidates;
+  const FacetWalk::Probe p = walk_.probe(x, seed);
+  if (p.inside) return seed;
+  const int exit = exit_region(cell, p);
+  const int start = exit >= 0 ? exit : p.next;
+  if (start >= 0) {
+    if (stats) ++stats->walk_steps;
+    const int id = walk_.walk(x, start, stats);
+    if (id >= 0) return id;
+  }
+  if (stats) stats->fell_back = true;
+  return cold_->locate(x, -1, stats);
+}
+
+std::size_t GridWalkLocator::memory_bytes() const {
+  return cold_->memory_bytes() + walk_.memory_bytes() +
+         (seeds_.size() + cell_first_.size() + facet_first_.size() + exit_.size()) *
+             sizeof(std::int32_t);
+}
+
+}  // namespace
+
+std::unique_ptr<Locator> make_grid_locator(const ExplicitMpc& mpc) {
+  return std::make_unique<GridWalkLocator>(mpc);
+}
+
+}  // namespace flatmpc::index::internal
