@@ -30,7 +30,7 @@ const Workload& workload() {
   static const Workload w = [] {
     const char* env = std::getenv("FLATMPC_STORE");
     const std::string path = env ? env : FLATMPC_DATA_DIR "/paper.fmpc";
-    auto opened = flatmpc::Controller::open(path, "linear");
+    auto opened = flatmpc::Controller::open(path, "first_hit");
     if (!opened) {
       std::fprintf(stderr, "locator_benchmark: %s (run flatmpc build first)\n",
                    opened.error().message.c_str());
