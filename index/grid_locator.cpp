@@ -16,7 +16,9 @@ namespace {
 
 // A coarse grid over X, each cell seeded with the region holding its centre
 // (region 0, the unconstrained law, for most cells); a query tests its
-// cell's seed and, when the seed does not hold it, walks on.
+// cell's seed and, when the seed does not hold it, walks on. With a hint
+// the walk starts there instead, as the walk locator's does, so one grid
+// serves both kinds of query (the server keeps one table, not two).
 //
 // Why an exit table: just outside the unconstrained region the partition is
 // an onion of thin layers, one more active constraint each, so a query there
@@ -161,7 +163,13 @@ int GridWalkLocator::exit_region(int cell, const FacetWalk::Probe& p) const {
   return exit_[slot + depth_of(p.violation)];
 }
 
-int GridWalkLocator::locate(const StateVector& x, int, LocateStats* stats) const {
+int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) const {
+  // A hint (the previous answer's region) is the walk's best start; if the
+  // walk from it fails, the grid starts afresh.
+  if (hint >= 0) {
+    const int id = walk_.walk(x, hint, stats);
+    if (id >= 0) return id;
+  }
   const int cell = cell_of(x);
   const int seed = seeds_[cell];
   if (stats) ++stats->candidates;

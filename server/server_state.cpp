@@ -14,7 +14,9 @@ index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& 
                                                              unsigned long long generation) {
   auto cold = Controller::open(path, locator.empty() ? index::kDefaultLocator : locator);
   if (!cold) return cold.error();
-  auto walk = cold.value().with_locator("walk");
+  // The grid walks from a hint itself; other cold locators get the walk.
+  auto walk = cold.value().locator().name() == "grid" ? Result<Controller>(cold.value())
+                                                      : cold.value().with_locator("walk");
   if (!walk) return walk.error();
   char checksum[32];
   const auto& info = cold.value().mpc().file_info();

@@ -16,7 +16,8 @@
 namespace flatmpc::server {
 
 // One loaded store with its two locators: cold queries use `cold`, queries
-// with a hint (HTTP "hint", a TCP connection's previous region) the walk.
+// with a hint (HTTP "hint", a TCP connection's previous region) `walk`,
+// which is `cold` itself (one shared locator) when that is the grid.
 struct Snapshot {
   Controller cold;
   Controller walk;

@@ -43,7 +43,7 @@ class Controller {
                                  const std::string& locator = index::kDefaultLocator);
 
   // The control at state x (m, m/s) and yaw psi (rad). hint: a region id to
-  // start from (the previous answer's region; only "walk" uses it), -1 none.
+  // start from (the previous answer's region; "walk" and "grid" use it), -1 none.
   // kOk fills out; kOutsideFeasibleSet in strict mode leaves it untouched;
   // nearest mode always answers (fallback = true outside); kInvalidInput
   // (out untouched) when x or psi is not finite.

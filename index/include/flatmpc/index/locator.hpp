@@ -27,7 +27,7 @@ class Locator {
  public:
   virtual ~Locator() = default;
   virtual std::string name() const = 0;
-  // hint: a region id to start from (-1: none); only the walk uses it.
+  // hint: a region id to start from (-1: none); "walk" and "grid" use it.
   // Precondition: x is finite (index::evaluate() checks it).
   virtual int locate(const StateVector& x, int hint = -1, LocateStats* stats = nullptr) const = 0;
   // Bytes of the locator's own index (not the regions).
