@@ -4,7 +4,6 @@
 // (--server tcp://|http://), or from a server backed by the store
 // (--fallback embedded). Writes SPEC's CSV (--out) and a summary for people
 // or, with --json, one JSON object.
-#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -142,11 +141,9 @@ int run_sim(const SimArgs& a) {
     if (!folder.empty() && !std::filesystem::is_directory(folder))
       return fail(cmd, "--out: folder " + folder.string() + " does not exist");
   }
-  const auto names = Controller::locator_names();
-  if (a.locator != "online_qp" && a.locator != "sequential" &&
-      std::find(names.begin(), names.end(), a.locator) == names.end()) {
+  if (a.locator != "online_qp" && !index::is_locator_name(a.locator)) {
     std::string list;
-    for (const auto& n : names) list += n + ", ";
+    for (const auto& n : Controller::locator_names()) list += n + ", ";
     return fail(cmd, "unknown locator '" + a.locator + "' (available: " + list + "online_qp)",
                 kExitUsage);
   }

@@ -63,7 +63,7 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
 }
 
 FacetWalk::Query FacetWalk::query(const StateVector& x) const {
-  Query q{x, static_cast<float>(kFloatSlack * (1.0 + x.lpNorm<1>() + h_bound_)), {}};
+  Query q(x, static_cast<float>(kFloatSlack * (1.0 + x.lpNorm<1>() + h_bound_)));
   for (int d = 0; d < kStateDim; ++d) {
     const float v = static_cast<float>(x(d));
     q.lanes[d] = Lanes{v, v, v, v};
@@ -98,14 +98,13 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
   return p;
 }
 
-FacetWalk::Probe FacetWalk::probe(const StateVector& x, int region) const {
+FacetWalk::Probe FacetWalk::probe(const Query& q, int region) const {
   if (region < 0 || region + 1 >= static_cast<int>(first_.size())) return {};
-  return test(query(x), region);
+  return test(q, region);
 }
 
-int FacetWalk::walk(const StateVector& x, int start, LocateStats* stats) const {
+int FacetWalk::walk(const Query& q, int start, LocateStats* stats) const {
   const int n = static_cast<int>(first_.size()) - 1;
-  const Query q = query(x);
   int at = start;
   for (int step = 0; at >= 0 && at < n && step < kMaxSteps; ++step) {
     if (stats) ++stats->candidates;

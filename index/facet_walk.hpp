@@ -29,42 +29,50 @@ class FacetWalk {
   // rule named none; it is used during construction only.
   FacetWalk(const ExplicitMpc& mpc, const Locator& point_query);
 
-  // One region tested at x: whether it holds x exactly (as walk() decides),
-  // else the most violated of its rows with a region behind it, how far x
-  // lies beyond that row, and that region (row, next -1: none).
+  // A state prepared for tests: x, its rounding bound, and x in float lanes.
+  // The caller keeps x alive while the query is used.
+  class Query {
+   private:
+    friend class FacetWalk;
+    using Lanes = float __attribute__((vector_size(16)));  // four rows
+    Query(const StateVector& x, float slack) : x(x), slack(slack) {}
+    const StateVector& x;
+    float slack;  // the rounding bound of a row's violation at x
+    Lanes lanes[kStateDim];
+  };
+  Query query(const StateVector& x) const;
+
+  // One region tested: whether it holds x exactly (as walk() decides), else
+  // the most violated of its rows with a region behind it, how far x lies
+  // beyond that row, and that region (row, next -1: none; also for a region
+  // id out of range).
   struct Probe {
     bool inside = false;
     int row = -1;
     float violation = 0.0f;
     int next = -1;
   };
-  Probe probe(const StateVector& x, int region) const;
+  Probe probe(const Query& q, int region) const;
 
   // The region holding x exactly (max_i H_i x - h_i < 0), reached from
   // start; -1 when the walk leaves the partition, cannot go on, or takes
   // more than kMaxSteps steps (the caller falls back to a cold locator).
   // stats (optional): candidates += regions tested, walk_steps += steps.
-  int walk(const StateVector& x, int start, LocateStats* stats = nullptr) const;
+  int walk(const Query& q, int start, LocateStats* stats = nullptr) const;
 
   std::size_t memory_bytes() const;
 
   static constexpr int kMaxSteps = 32;
 
  private:
-  using Lanes = float __attribute__((vector_size(16)));  // four rows
+  using Lanes = Query::Lanes;
   struct Block {
     Lanes a[kStateDim];    // H, column by column
     Lanes b;               // h
     std::int32_t next[4];  // the region beyond each row, or -1
   };
   static_assert(sizeof(Block) == 128);
-  struct Query {
-    const StateVector& x;
-    float slack;  // the rounding bound of a row's violation at x
-    Lanes lanes[kStateDim];
-  };
-  Query query(const StateVector& x) const;
-  Probe test(const Query& q, int region) const;
+  Probe test(const Query& q, int region) const;  // region in range
 
   const ExplicitMpc& mpc_;
   std::vector<Block> blocks_;

@@ -46,6 +46,7 @@ class GridWalkLocator final : public Locator {
   static constexpr int kExitDepths = 16;
 
   int cell_of(const StateVector& x) const;
+  StateVector corner_of(int cell) const;  // the cell's lowest corner
   // The depth bucket of a violation > 0 (an infinite one goes last).
   int depth_of(float violation) const {
     const float t = violation * depth_per_unit_;
@@ -77,14 +78,19 @@ GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
   depth_per_unit_ = static_cast<float>(32.0 / width_.minCoeff());
   seeds_.assign(kCells, -1);
   for (int c = 0; c < kCells; ++c) {
-    StateVector centre;
-    for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {
-      centre(d) = lo_(d) + (rest % kCellsPerAxis + 0.5) * width_(d);
-    }
+    const StateVector centre = corner_of(c) + 0.5 * width_;
     const int id = cold_->locate(centre, -1, nullptr);
     seeds_[c] = id >= 0 ? id : mpc.least_violated(centre);
   }
   build_exit_table(mpc);
+}
+
+StateVector GridWalkLocator::corner_of(int cell) const {
+  StateVector corner;
+  for (int d = 0; d < kStateDim; ++d, cell /= kCellsPerAxis) {
+    corner(d) = lo_(d) + (cell % kCellsPerAxis) * width_(d);
+  }
+  return corner;
 }
 
 int GridWalkLocator::cell_of(const StateVector& x) const {
@@ -106,18 +112,16 @@ void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
   for (int c = 0; c < kCells; ++c) {
     const int seed = seeds_[c];
     if (seed < 0) continue;
-    StateVector corner;
-    for (int d = 0, rest = c; d < kStateDim; ++d, rest /= kCellsPerAxis) {
-      corner(d) = lo_(d) + (rest % kCellsPerAxis) * width_(d);
-    }
+    const StateVector corner = corner_of(c);
     std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<std::uint64_t>(c));
     std::uniform_real_distribution<double> unit(0.0, 1.0);
     for (int s = 0; s < kExitSamples; ++s) {
       StateVector x;
       for (int d = 0; d < kStateDim; ++d) x(d) = corner(d) + unit(rng) * width_(d);
-      const FacetWalk::Probe p = walk_.probe(x, seed);
+      const FacetWalk::Query q = walk_.query(x);
+      const FacetWalk::Probe p = walk_.probe(q, seed);
       if (p.inside || p.next < 0) continue;
-      int region = walk_.walk(x, p.next);
+      int region = walk_.walk(q, p.next);
       if (region < 0) region = cold_->locate(x, -1, nullptr);
       if (region >= 0) ++votes[seed][{p.row, depth_of(p.violation)}][region];
     }
@@ -166,20 +170,21 @@ int GridWalkLocator::exit_region(int cell, const FacetWalk::Probe& p) const {
 int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) const {
   // A hint (the previous answer's region) is the walk's best start; if the
   // walk from it fails, the grid starts afresh.
+  const FacetWalk::Query q = walk_.query(x);
   if (hint >= 0) {
-    const int id = walk_.walk(x, hint, stats);
+    const int id = walk_.walk(q, hint, stats);
     if (id >= 0) return id;
   }
   const int cell = cell_of(x);
   const int seed = seeds_[cell];
   if (stats) ++stats->candidates;
-  const FacetWalk::Probe p = walk_.probe(x, seed);
+  const FacetWalk::Probe p = walk_.probe(q, seed);
   if (p.inside) return seed;
   const int exit = exit_region(cell, p);
   const int start = exit >= 0 ? exit : p.next;
   if (start >= 0) {
     if (stats) ++stats->walk_steps;
-    const int id = walk_.walk(x, start, stats);
+    const int id = walk_.walk(q, start, stats);
     if (id >= 0) return id;
   }
   if (stats) stats->fell_back = true;

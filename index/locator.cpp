@@ -143,7 +143,7 @@ class WalkLocator final : public Locator {
   explicit WalkLocator(const ExplicitMpc& mpc) : cold_(mpc), walk_(mpc, cold_) {}
   std::string name() const override { return "walk"; }
   int locate(const StateVector& x, int hint, LocateStats* stats) const override {
-    const int id = walk_.walk(x, hint, stats);
+    const int id = walk_.walk(walk_.query(x), hint, stats);
     if (id >= 0) return id;
     if (stats) stats->fell_back = true;
     return cold_.locate(x, -1, stats);
@@ -173,6 +173,11 @@ EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateV
 
 std::vector<std::string> locator_names() {
   return {"linear", "first_hit", "rtree", "walk", "grid", "tree"};
+}
+
+bool is_locator_name(const std::string& name) {
+  const auto names = locator_names();
+  return name == "sequential" || std::find(names.begin(), names.end(), name) != names.end();
 }
 
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc) {

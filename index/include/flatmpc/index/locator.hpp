@@ -49,6 +49,8 @@ inline constexpr const char* kDefaultLocator = "grid";
 // x), "rtree", "walk", "grid", "tree". "sequential" is accepted as another
 // name for "linear".
 std::vector<std::string> locator_names();
+// True for every name make_locator() accepts (the above and "sequential").
+bool is_locator_name(const std::string& name);
 // nullptr for an unknown name.
 std::unique_ptr<Locator> make_locator(const std::string& name, const ExplicitMpc& mpc);
 
