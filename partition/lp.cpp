@@ -8,13 +8,18 @@
 namespace flatmpc::partition {
 namespace {
 
+// Shortfall of a Chebyshev centre's achieved radius against the LP's radius
+// variable above which the proximal answer is not trusted.
+constexpr double kChebyshevSlack = 1e-9;
+constexpr double kRefineBelow = 1e-6;
+
 // GLPK's simplex, the fallback for the rare degenerate LPs on which the
 // proximal method fails: the dual simplex with tight tolerances, then the
 // primal one with GLPK's own. Slower (about 0.1 ms). Each run is bounded in
-// iterations and time: with the tight tolerances the dual simplex was seen
-// to run for ever on one LP of the Np = 4 partition (a stalled build); an
-// LP that hits a bound is kFailed, which the explorer answers
-// conservatively.
+// iterations (never in time, so the answer does not depend on the machine's
+// load): with the tight tolerances the dual simplex was seen to cycle for
+// ever on one LP of the Np = 4 partition (a stalled build); an LP that hits
+// the bound is kFailed, which the explorer answers conservatively.
 LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
                         const Eigen::VectorXd& b, Eigen::VectorXd* y, double* value) {
   const int m = static_cast<int>(A.rows()), n = static_cast<int>(A.cols());
@@ -43,8 +48,9 @@ LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
     glp_smcp parm;
     glp_init_smcp(&parm);
     parm.msg_lev = GLP_MSG_OFF;
+    // Bounded by iterations only: a time limit would make the result depend
+    // on how busy the machine is, and the store must not.
     parm.it_lim = 50 * (m + n) + 1000;
-    parm.tm_lim = 2000;  // ms
     if (attempt == 0) {
       parm.meth = GLP_DUALP;
       parm.tol_bnd = 1e-10;  // thin regions are narrower than the default 1e-7
@@ -103,17 +109,35 @@ LpOutcome LpSolver::minimize(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
   qp_solves_ += solves;
   if (second == LpOutcome::kOptimal) return second;
   ++fallbacks_;
+  return minimize_by_simplex(c, b);
+}
+
+LpOutcome LpSolver::minimize_by_simplex(const Eigen::VectorXd& c, const Eigen::VectorXd& b) {
   // GLPK keeps global state; one solve at a time.
   static std::mutex glpk_mutex;
   std::lock_guard<std::mutex> lock(glpk_mutex);
+  gap_ = 0.0;  // the simplex's optimum is a vertex: exact up to its tolerances
   return glpk_minimize(c, A_, b, &y_, &value_);
+}
+
+double LpSolver::ray_to_boundary(const Eigen::VectorXd& b, const Eigen::VectorXd& y,
+                                 const Eigen::VectorXd& dir) const {
+  const Eigen::VectorXd rate = A_ * dir, slack = b - A_ * y;
+  const double tiny = 1e-9 * dir.norm();
+  double t = INFINITY;
+  for (Eigen::Index j = 0; j < rate.size(); ++j) {
+    if (rate(j) > tiny) t = std::min(t, std::max(0.0, slack(j)) / rate(j));
+  }
+  return std::isfinite(t) ? t : 0.0;
 }
 
 LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
                              const Eigen::VectorXd& y0) {
   y_ = y0;
   qp_solves_ = 0;
+  gap_ = INFINITY;
   warm_.clear();
+  double settled_bound = INFINITY;  // the gap bound of y_ when y_ is a step's answer on one face
   for (int it = 0; it < options_.max_outer; ++it) {
     f_ = c - options_.rho * y_;
     index::QpOutcome o = qp_.solve(f_, b, warm_);
@@ -126,17 +150,48 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
     }
     if (o == index::QpOutcome::kInfeasible) return LpOutcome::kInfeasible;
     if (o != index::QpOutcome::kOptimal) return LpOutcome::kFailed;
-    const double step = (qp_.z() - y_).cwiseAbs().maxCoeff();
+    const Eigen::VectorXd dir = qp_.z() - y_;
+    const double step = dir.cwiseAbs().maxCoeff();
     y_ = qp_.z();
     std::vector<int> active = qp_.active_set();
     const bool same_face = it > 0 && active == warm_;
     warm_ = std::move(active);
-    // Round-off in z is about 1e-16 |f| / rho, so a step is only measured
-    // relative to that scale; on an unchanged face a tiny step is the end.
-    if (same_face && step <= options_.step_tol * std::max(1.0, y_.cwiseAbs().maxCoeff())) break;
+    // The step's optimality condition, c + rho (y+ - y) + A'lambda = 0 with
+    // lambda >= 0, makes y+ optimal for a cost rho |y+ - y| away from c, so
+    // its objective is within rho * step * diameter of the LP's optimum; the
+    // diameter is bounded by the feasible set's size, estimated from |y|.
+    // On an unchanged face that bound is the stopping test (round-off keeps
+    // the step at a few 1e-9 on nearly parallel rows, so it never reaches 0).
+    const double diameter =
+        2.0 * std::sqrt(static_cast<double>(y_.size())) * std::max(1.0, y_.cwiseAbs().maxCoeff());
+    const double bound = options_.rho * step * diameter;
+    if (same_face && bound <= options_.gap_tol) {
+      value_ = c.dot(y_);
+      gap_ = bound;
+      return LpOutcome::kOptimal;
+    }
+    // On an unchanged face the proximal step only moves by |c along the
+    // face| / rho, which crawls where c is nearly normal to a long edge (a
+    // fifth of the builder's LPs took over 60 such steps). The objective is
+    // linear, so going on in the step's direction to the first row it meets
+    // is as good a step as any, and ends the crawl. A step of round-off size
+    // is not followed: its direction is noise.
+    const bool crawling = same_face && bound > 10.0 * options_.gap_tol;
+    settled_bound = same_face && !crawling ? bound : INFINITY;
+    if (crawling) y_ += ray_to_boundary(b, y_, dir) * dir;
   }
-  value_ = c.dot(y_);
-  return LpOutcome::kOptimal;
+  // Out of steps. On nearly parallel rows the QP's round-off keeps the step
+  // at 1e-8..1e-7, so the tight test above may never pass although y is
+  // optimal to within the bound: y is then answered with that bound in gap(),
+  // which callers add to their decisions. Otherwise y need not be optimal
+  // (taking it as the optimum once dropped facets and shrank boxes): the
+  // caller retries, then asks GLPK.
+  if (settled_bound <= options_.loose_gap_tol) {
+    value_ = c.dot(y_);
+    gap_ = settled_bound;
+    return LpOutcome::kOptimal;
+  }
+  return LpOutcome::kFailed;
 }
 
 ChebyshevBall chebyshev_ball(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
@@ -162,6 +217,24 @@ ChebyshevBall chebyshev_ball(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   ball.center = lp.value().y().head(n);
   // The radius actually achieved at this center (robust to LP round-off).
   ball.radius = (b - A * ball.center).minCoeff();
+  // On nearly parallel rows (multipliers of 1e6) the proximal answer can be
+  // off by more than a thin region's radius: a centre outside the set while
+  // the region is 1e-7 thick. When the achieved radius falls short of the
+  // LP's own and either could be a thin region's (below kRefineBelow), the
+  // simplex decides, and the better centre is kept. (Thicker regions are
+  // full-dimensional either way; far emptier sets are empty either way.)
+  const double lp_radius = lp.value().y()(n);
+  if (ball.radius < lp_radius - kChebyshevSlack && ball.radius < kRefineBelow &&
+      lp_radius > -kRefineBelow) {
+    if (lp.value().minimize_by_simplex(c, bb) == LpOutcome::kOptimal) {
+      const Eigen::VectorXd centre = lp.value().y().head(n);
+      const double radius = (b - A * centre).minCoeff();
+      if (radius > ball.radius) {
+        ball.center = centre;
+        ball.radius = radius;
+      }
+    }
+  }
   return ball;
 }
 

@@ -25,7 +25,12 @@ struct LpOptions {
   // retried with every right-hand side relaxed by a distinct amount of at
   // most this (absolute), which breaks the ties; answers move by as much.
   double tie_break = 2e-9;
-  double step_tol = 1e-9;  // relative step (inf-norm) that ends the solve on a fixed face
+  // Bound on the objective's gap (|c| = 1) that ends a solve on a fixed face
+  // (see LpSolver::proximal); well below the builder's redundancy_tol.
+  double gap_tol = 5e-11;
+  // A solve that runs out of steps on one face with a gap bound below this is
+  // still answered (with the bound in gap()); above it, it fails.
+  double loose_gap_tol = 1e-8;
 };
 
 enum class LpOutcome { kOptimal, kInfeasible, kFailed };
@@ -38,8 +43,14 @@ class LpSolver {
   // min c'y s.t. A y <= b, starting from y0 (any point; the solve moves from it).
   LpOutcome minimize(const Eigen::VectorXd& c, const Eigen::VectorXd& b, const Eigen::VectorXd& y0);
 
+  // The same LP by GLPK's simplex alone (about 0.1 ms; one at a time).
+  LpOutcome minimize_by_simplex(const Eigen::VectorXd& c, const Eigen::VectorXd& b);
+
   const Eigen::VectorXd& y() const { return y_; }
   double value() const { return value_; }
+  // After kOptimal: value() exceeds the LP's optimum by at most gap() (0 when
+  // GLPK answered). Decisions made on value() must allow for it.
+  double gap() const { return gap_; }
   int qp_solves() const { return qp_solves_; }
   // Solves handed to GLPK after the proximal method failed twice.
   int fallbacks() const { return fallbacks_; }
@@ -47,6 +58,10 @@ class LpSolver {
  private:
   LpSolver(index::DenseQpSolver s, LpOptions o) : qp_(std::move(s)), options_(o) {}
   LpOutcome proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b, const Eigen::VectorXd& y0);
+  // The largest t >= 0 with A (y + t dir) <= b on the rows dir moves towards
+  // (0 when none bounds it).
+  double ray_to_boundary(const Eigen::VectorXd& b, const Eigen::VectorXd& y,
+                         const Eigen::VectorXd& dir) const;
   index::DenseQpSolver qp_;
   LpOptions options_;
   Eigen::MatrixXd A_;
@@ -54,6 +69,7 @@ class LpSolver {
   Eigen::VectorXd y_, f_;
   std::vector<int> warm_;
   double value_ = 0.0;
+  double gap_ = 0.0;
   int qp_solves_ = 0;
 };
 
