@@ -96,6 +96,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
   const int rows = num_candidate_rows();
   out.rows.resize(rows, kStateDim);
   out.rhs.resize(rows);
+  out.rhs_scale.resize(rows);
   out.constant.assign(rows, 0);
   std::vector<int> pos(m_, -1);
   for (int i = 0; i < k; ++i) pos[active[i]] = i;
@@ -116,40 +117,47 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
     const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(n_ + kStateDim, k);
     residual = ext_all_ - Q * (Q.transpose() * ext_all_);
   }
+  Eigen::VectorXd wa_abs = wA.cwiseAbs();
+  const Eigen::VectorXd lam0_scale =
+      k > 0 ? Eigen::VectorXd(out.w_inv.cwiseAbs() * wa_abs) : Eigen::VectorXd(0);
   for (int j = 0; j < m_; ++j) {
-    double b;
+    double b, scale;
     if (pos[j] < 0 && k > 0 && residual.col(j).norm() <= kStructuralTol * ext_norm_(j)) {
       const Eigen::VectorXd coef = qr.solve(Eigen::VectorXd(ext_all_.col(j)));
-      Eigen::VectorXd wa(k);
-      for (int i = 0; i < k; ++i) wa(i) = mpqp_.w(active[i]);
       out.rows.row(j).setZero();
-      out.rhs(j) = mpqp_.w(j) - coef.dot(wa);
+      out.rhs(j) = mpqp_.w(j) - coef.dot(wA);
+      out.rhs_scale(j) = std::abs(mpqp_.w(j)) + coef.cwiseAbs().dot(wa_abs);
       out.constant[j] = 1;
       continue;
     }
     if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
       a = -Lam.row(pos[j]);
       b = lam0(pos[j]);
+      scale = lam0_scale(pos[j]);
     } else {  // mu_j(x) >= 0  <=>  -(D_j + W_jA Lam) x <= w_j + W_jA lam0
       Eigen::RowVectorXd WjA(k);
       for (int i = 0; i < k; ++i) WjA(i) = W_(j, active[i]);
       a = -(D_.row(j) +
             (k > 0 ? Eigen::RowVectorXd(WjA * Lam) : Eigen::RowVectorXd::Zero(kStateDim)));
       b = mpqp_.w(j) + (k > 0 ? WjA.dot(lam0) : 0.0);
+      scale = std::abs(mpqp_.w(j)) + (k > 0 ? WjA.cwiseAbs().dot(lam0_scale) : 0.0);
     }
     const double norm = a.norm();
     if (norm <= zero_tol_) {
       out.rows.row(j).setZero();
       out.rhs(j) = b;
+      out.rhs_scale(j) = scale;
       out.constant[j] = 1;
     } else {
       out.rows.row(j) = a / norm;
       out.rhs(j) = b / norm;
+      out.rhs_scale(j) = scale / norm;
     }
   }
   for (int r = 0; r < static_cast<int>(domain_h_.size()); ++r) {
     out.rows.row(m_ + r) = domain_H_.row(r);
     out.rhs(m_ + r) = domain_h_(r);
+    out.rhs_scale(m_ + r) = std::abs(domain_h_(r));
   }
   return out;
 }

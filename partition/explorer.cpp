@@ -17,13 +17,15 @@ namespace {
 constexpr double kRadiusCap = 1e3;        // bounds the Chebyshev LP; regions are far smaller
 constexpr double kDependencyZero = 1e-9;  // relative size of a zero dependency coefficient
 
-struct ActiveSetHash {
-  size_t operator()(const std::vector<int>& a) const {
-    size_t h = 1469598103934665603ull;
-    for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
-    return h;
-  }
-};
+}  // namespace
+
+size_t Explorer::ActiveSetHash::operator()(const std::vector<int>& a) const {
+  size_t h = 1469598103934665603ull;
+  for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
+  return h;
+}
+
+namespace {
 
 std::vector<int> with(const std::vector<int>& a, int add, int drop) {
   std::vector<int> out;
@@ -63,10 +65,14 @@ struct Evaluation {
 // Clarkson's redundancy removal: marks the rows of {A x <= b} that are
 // facets, given a strictly interior point. Each row is tested by an LP over
 // the facets known so far; when the row moves that LP's optimum outside, a
-// ray from the interior point to the optimum hits a new facet first.
+// ray from the interior point to the optimum hits a new facet first. The
+// rows listed in bounding (the parameter box) are in every LP, facets or
+// not: the set they bound contains the region, so the test stays exact, and
+// the LPs stay bounded and small (without them an LP's optimum lay 50 away,
+// where the proximal steps crawl).
 void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
-                 const Eigen::VectorXd& interior, double tol, std::vector<char>* facet,
-                 long long* lps, long long* undecided) {
+                 const std::vector<int>& bounding, const Eigen::VectorXd& interior, double tol,
+                 std::vector<char>* facet, long long* lps, long long* undecided) {
   const int r = static_cast<int>(A.rows());
   std::vector<int> known;
   const Eigen::VectorXd slack = b - A * interior;
@@ -100,12 +106,16 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   }
   for (int i = 0; i < r; ++i) {
     while (!(*facet)[i]) {
-      const int k = static_cast<int>(known.size());
+      std::vector<int> rows = known;
+      for (int j : bounding) {
+        if (!(*facet)[j] && j != i) rows.push_back(j);
+      }
+      const int k = static_cast<int>(rows.size());
       Eigen::MatrixXd As(k + 1, A.cols());
       Eigen::VectorXd bs(k + 1);
       for (int l = 0; l < k; ++l) {
-        As.row(l) = A.row(known[l]);
-        bs(l) = b(known[l]);
+        As.row(l) = A.row(rows[l]);
+        bs(l) = b(rows[l]);
       }
       As.row(k) = A.row(i);
       bs(k) = b(i) + 1.0;
@@ -118,7 +128,8 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
         ++*undecided;
         break;
       }
-      if (-lp.value().value() <= b(i) + tol) break;  // redundant
+      // The row's largest value is at most -value + gap.
+      if (-lp.value().value() + lp.value().gap() <= b(i) + tol) break;  // redundant
       const int hit = first_hit(lp.value().y() - interior);
       if (hit < 0 || (*facet)[hit]) {
         add(i);  // round-off: the ray found nothing new, so i itself bounds
@@ -139,8 +150,10 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
   ids.reserve(total);
   for (int id = 0; id < total; ++id) {
     if (law->constant[id]) {
-      if (law->rhs(id) < -opt.constant_tol) return ev;  // empty
-      if (law->rhs(id) <= opt.constant_tol && !maps.lex_positive(*law, id)) {
+      // Round-off in a constant row grows with the terms that formed it.
+      const double tie = opt.constant_tol + opt.constant_rel_tol * law->rhs_scale(id);
+      if (law->rhs(id) < -tie) return ev;  // empty
+      if (law->rhs(id) <= tie && !maps.lex_positive(*law, id)) {
         // A tie lost to the lexicographic rule: the region belongs to the
         // active set that differs by this row, so try that one instead.
         add_moves(maps, *law, active, id, &ev.candidates);
@@ -171,7 +184,11 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
   reg.center = ball.center;
   reg.radius = ball.radius;
   std::vector<char> alive(r, 0);
-  mark_facets(A, b, ball.center, opt.redundancy_tol, &alive, &ev.lps, &ev.undecided);
+  std::vector<int> box_rows;
+  for (int i = 0; i < r; ++i) {
+    if (ids[i] >= maps.num_constraints()) box_rows.push_back(i);
+  }
+  mark_facets(A, b, box_rows, ball.center, opt.redundancy_tol, &alive, &ev.lps, &ev.undecided);
   std::vector<int> facet_rows;
   for (int i = 0; i < r; ++i) {
     if (alive[i]) facet_rows.push_back(i);
@@ -196,8 +213,10 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
       const bool solved = lp.value().minimize(c, bf, ball.center) == LpOutcome::kOptimal;
       ev.undecided += !solved;
       // Without an answer the parameter box's bound is a safe outer bound.
+      // Widened by the LP's gap bound, so that the box always contains the
+      // region.
       (sign > 0 ? reg.lower : reg.upper)(d) =
-          solved ? lp.value().y()(d) : (sign > 0 ? opt_lo(d) : opt_hi(d));
+          solved ? lp.value().y()(d) - sign * lp.value().gap() : (sign > 0 ? opt_lo(d) : opt_hi(d));
     }
   }
   const int m = maps.num_constraints();
@@ -223,6 +242,8 @@ index::Status ExplorerOptions::is_valid() const {
     return index::make_error(ErrorCode::kInvalidArgument, "redundancy_tol must be >= 0");
   if (!(constant_tol >= 0))
     return index::make_error(ErrorCode::kInvalidArgument, "constant_tol must be >= 0");
+  if (!(constant_rel_tol >= 0 && constant_rel_tol < 1e-3))
+    return index::make_error(ErrorCode::kInvalidArgument, "constant_rel_tol must be in [0, 1e-3)");
   if (random_seeds < 0)
     return index::make_error(ErrorCode::kInvalidArgument, "random_seeds must be >= 0");
   if (max_regions < 1)
@@ -237,119 +258,141 @@ std::optional<BuiltRegion> build_region(const index::MpqpMaps& maps, const std::
   return std::move(ev.region);
 }
 
-index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const ExplorerOptions& options) {
+index::Result<Explorer> Explorer::create(const index::MpqpMaps& maps,
+                                         const ExplorerOptions& options) {
   if (auto s = options.is_valid(); !s) return s.error();
-  const auto t0 = std::chrono::steady_clock::now();
   const index::CondensedMpqp& q = maps.mpqp();
   auto solver = index::DenseQpSolver::create(q.H, q.G);
   if (!solver) return solver.error();
-  const int threads = options.threads > 0
-                          ? options.threads
-                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  Explorer ex(maps, options, std::move(solver).value());
+  ex.threads_ = options.threads > 0
+                    ? options.threads
+                    : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  return ex;
+}
 
-  std::unordered_set<std::vector<int>, ActiveSetHash> visited;
-  std::vector<std::vector<int>> frontier;
-  ExploreResult result;
+Explorer::Explorer(const index::MpqpMaps& maps, const ExplorerOptions& options,
+                   index::DenseQpSolver solver)
+    : maps_(&maps),
+      options_(options),
+      solver_(std::move(solver)),
+      t0_(std::chrono::steady_clock::now()) {}
 
-  // Seeds: the optimal working set at the centre of the domain, then at
-  // random states of the domain (fixed seed) once the walk runs dry.
-  const ChebyshevBall dom =
-      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
-  std::mt19937_64 rng(options.seed);
-  Eigen::VectorXd lo, hi;
-  q.domain.axis_bounds(&lo, &hi);
-  auto seed_at = [&](const Eigen::VectorXd& x) {
-    const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
-    if (solver.value().solve(f, b) != index::QpOutcome::kOptimal) return false;
-    std::vector<int> a = solver.value().active_set();
-    if (!visited.insert(a).second) return false;
-    frontier.push_back(std::move(a));
-    return true;
+bool Explorer::seed_at(const index::StateVector& x) {
+  const index::CondensedMpqp& q = maps_->mpqp();
+  const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
+  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return false;
+  std::vector<int> a = solver_.active_set();
+  if (!visited_.insert(a).second) return false;
+  frontier_.push_back(std::move(a));
+  return true;
+}
+
+index::Status Explorer::run_round() {
+  std::vector<Evaluation> evals(frontier_.size());
+  std::atomic<size_t> next{0}, done_in_round{0}, accepted_in_round{0};
+  // A round of a long horizon holds 10^5 candidates and takes minutes: the
+  // calling thread reports progress within it about once a second (the
+  // callback is only ever called from this thread).
+  auto last_report = std::chrono::steady_clock::now();
+  auto work = [&](bool reporting) {
+    for (size_t i; (i = next.fetch_add(1)) < frontier_.size();) {
+      evals[i] = evaluate(*maps_, frontier_[i], options_);
+      if (evals[i].region) ++accepted_in_round;
+      ++done_in_round;
+      const auto now = std::chrono::steady_clock::now();
+      if (reporting && options_.progress && now - last_report > std::chrono::seconds(1)) {
+        last_report = now;
+        ExploreProgress p = progress();
+        p.regions += static_cast<long long>(accepted_in_round.load());
+        p.candidates += static_cast<long long>(done_in_round.load());
+        p.open = static_cast<long long>(frontier_.size() - done_in_round.load());
+        options_.progress(p);
+      }
+    }
   };
-  if (dom.ok) seed_at(dom.center);
-  int seeds_left = options.random_seeds;
+  const int n_threads = static_cast<int>(std::min<size_t>(threads_, frontier_.size()));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < n_threads; ++t) pool.emplace_back(work, false);
+  work(true);
+  for (auto& th : pool) th.join();
 
-  long long lps = 0;
-  while (true) {
-    if (frontier.empty()) {
-      while (frontier.empty() && seeds_left > 0) {
-        --seeds_left;
-        Eigen::VectorXd x(index::kStateDim);
-        for (int d = 0; d < index::kStateDim; ++d) {
-          x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
-        }
-        if (q.domain.max_violation(x) <= 0 && seed_at(x)) ++result.stats.seeds_used;
-      }
-      if (frontier.empty()) break;
-    }
-    std::vector<Evaluation> evals(frontier.size());
-    std::atomic<size_t> next{0}, done_in_round{0}, accepted_in_round{0};
-    auto worker = [&] {
-      for (size_t i; (i = next.fetch_add(1)) < frontier.size();) {
-        evals[i] = evaluate(maps, frontier[i], options);
-        if (evals[i].region) ++accepted_in_round;
-        ++done_in_round;
-      }
-    };
-    // A round of a long horizon holds 10^5 candidates and takes minutes: the
-    // calling thread reports progress within it about once a second (the
-    // callback is only ever called from this thread).
-    auto last_report = std::chrono::steady_clock::now();
-    auto reporting_worker = [&] {
-      for (size_t i; (i = next.fetch_add(1)) < frontier.size();) {
-        evals[i] = evaluate(maps, frontier[i], options);
-        if (evals[i].region) ++accepted_in_round;
-        ++done_in_round;
-        const auto now = std::chrono::steady_clock::now();
-        if (options.progress && now - last_report > std::chrono::seconds(1)) {
-          last_report = now;
-          ExploreProgress p;
-          p.regions = static_cast<long long>(result.regions.size() + accepted_in_round.load());
-          p.candidates = result.stats.candidates + static_cast<long long>(done_in_round.load());
-          p.open = static_cast<long long>(frontier.size() - done_in_round.load());
-          p.seconds = std::chrono::duration<double>(now - t0).count();
-          options.progress(p);
-        }
-      }
-    };
-    const int n_threads = static_cast<int>(std::min<size_t>(threads, frontier.size()));
-    std::vector<std::thread> pool;
-    for (int t = 1; t < n_threads; ++t) pool.emplace_back(worker);
-    reporting_worker();
-    for (auto& th : pool) th.join();
-
-    result.stats.candidates += static_cast<long long>(frontier.size());
-    std::vector<std::vector<int>> upcoming;
-    for (Evaluation& ev : evals) {
-      lps += ev.lps;
-      result.stats.lp_failures += ev.lp_failed;
-      result.stats.undecided_lps += ev.undecided;
-      if (ev.region) result.regions.push_back(std::move(*ev.region));
-      for (auto& c : ev.candidates) {
-        if (visited.insert(c).second) upcoming.push_back(std::move(c));
-      }
-    }
-    frontier = std::move(upcoming);
-    if (static_cast<long long>(result.regions.size()) > options.max_regions) {
-      return index::make_error(index::ErrorCode::kUnsupported,
-                               "more than " + std::to_string(options.max_regions) +
-                                   " regions; raise max_regions or simplify the problem");
-    }
-    if (options.progress) {
-      ExploreProgress p;
-      p.regions = static_cast<long long>(result.regions.size());
-      p.candidates = result.stats.candidates;
-      p.open = static_cast<long long>(frontier.size());
-      p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      options.progress(p);
+  result_.stats.candidates += static_cast<long long>(frontier_.size());
+  std::vector<std::vector<int>> upcoming;
+  for (Evaluation& ev : evals) {
+    result_.stats.lps += ev.lps;
+    result_.stats.lp_failures += ev.lp_failed;
+    result_.stats.undecided_lps += ev.undecided;
+    if (ev.region) result_.regions.push_back(std::move(*ev.region));
+    for (auto& c : ev.candidates) {
+      if (visited_.insert(c).second) upcoming.push_back(std::move(c));
     }
   }
-  std::sort(result.regions.begin(), result.regions.end(),
+  frontier_ = std::move(upcoming);
+  if (static_cast<long long>(result_.regions.size()) > options_.max_regions) {
+    return index::make_error(index::ErrorCode::kUnsupported,
+                             "more than " + std::to_string(options_.max_regions) +
+                                 " regions; raise max_regions or simplify the problem");
+  }
+  if (options_.progress) options_.progress(progress());
+  return index::Ok{};
+}
+
+index::Status Explorer::run() {
+  while (!frontier_.empty()) {
+    if (auto s = run_round(); !s) return s;
+  }
+  return index::Ok{};
+}
+
+index::Status Explorer::run_with_random_seeds() {
+  const index::CondensedMpqp& q = maps_->mpqp();
+  std::mt19937_64 rng(options_.seed);
+  Eigen::VectorXd lo, hi;
+  q.domain.axis_bounds(&lo, &hi);
+  int seeds_left = options_.random_seeds;
+  while (true) {
+    if (auto s = run(); !s) return s;
+    while (frontier_.empty() && seeds_left > 0) {
+      --seeds_left;
+      Eigen::VectorXd x(index::kStateDim);
+      for (int d = 0; d < index::kStateDim; ++d) {
+        x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+      }
+      if (q.domain.max_violation(x) <= 0 && seed_at(x)) ++result_.stats.seeds_used;
+    }
+    if (frontier_.empty()) return index::Ok{};
+  }
+}
+
+ExploreProgress Explorer::progress() const {
+  ExploreProgress p;
+  p.regions = static_cast<long long>(result_.regions.size());
+  p.candidates = result_.stats.candidates;
+  p.open = static_cast<long long>(frontier_.size());
+  p.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  return p;
+}
+
+ExploreResult Explorer::sorted_result() const {
+  ExploreResult out = result_;
+  std::sort(out.regions.begin(), out.regions.end(),
             [](const BuiltRegion& a, const BuiltRegion& b) { return a.active < b.active; });
-  result.stats.lps = lps;
-  result.stats.seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return result;
+  out.stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+  return out;
+}
+
+index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const ExplorerOptions& options) {
+  auto ex = Explorer::create(maps, options);
+  if (!ex) return ex.error();
+  // Seeds: the optimal working set at the centre of the domain, then at
+  // random states of the domain (fixed seed) once the walk runs dry.
+  const index::CondensedMpqp& q = maps.mpqp();
+  const ChebyshevBall dom =
+      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
+  if (dom.ok) ex.value().seed_at(dom.center);
+  if (auto s = ex.value().run_with_random_seeds(); !s) return s.error();
+  return ex.value().sorted_result();
 }
 
 }  // namespace flatmpc::partition

@@ -36,6 +36,11 @@ struct ActiveSetLaw {
   RowMatrix6 rows;
   Eigen::VectorXd rhs;
   std::vector<char> constant;
+  // Per candidate row: the size of the terms summed to form rhs(id) (same
+  // normalisation). Round-off in rhs is a small multiple of eps times this,
+  // so a constant row is decided relative to it (a multiplier of 2e4 and a
+  // round-off of 1e-10 in a tied one are the same scale).
+  Eigen::VectorXd rhs_scale;
   // (M_A M_A')^{-1}, k x k: the multipliers' response to right-hand sides.
   Eigen::MatrixXd w_inv;
 };

@@ -15,10 +15,13 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <chrono>
 #include <functional>
+#include <unordered_set>
 #include <vector>
 
 #include "flatmpc/index/active_set_law.hpp"
+#include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/status.hpp"
 
 namespace flatmpc::partition {
@@ -34,9 +37,15 @@ struct ExplorerOptions {
   int threads = 0;                // 0: all cores
   double min_radius = 1e-8;       // thinner regions count as lower-dimensional
   double redundancy_tol = 1e-10;  // a row moving by less than this is redundant
-  double constant_tol = 1e-10;    // |rhs| of a constant row below which it ties
-  int random_seeds = 500;         // online-QP seeds tried after the walk
-  unsigned long long seed = 1;    // of the random seeds (fixed: deterministic)
+  // A constant row (one that does not depend on x) ties when
+  // |rhs| <= constant_tol + constant_rel_tol * rhs_scale (ActiveSetLaw): its
+  // round-off grows with the terms summed to form it. An absolute test alone
+  // once rejected a region of the paper's setup whose identically zero
+  // multiplier came out as -1.08e-10 from terms of 2e3 (a hole of radius 7e-4).
+  double constant_tol = 1e-10;
+  double constant_rel_tol = 1e-10;
+  int random_seeds = 500;       // online-QP seeds tried after the walk
+  unsigned long long seed = 1;  // of the random seeds (fixed: deterministic)
   long long max_regions = 5'000'000;
   // Called between rounds and about once a second within one, always from
   // the thread that called explore().
@@ -68,6 +77,49 @@ struct ExploreResult {
   ExploreStats stats;
 };
 
+// The walk itself, resumable: seed it, run it until no candidate is left,
+// seed it again (the builder's coverage certificate seeds it with the states
+// it finds uncovered), and take the regions sorted by active set.
+// Not thread-safe (it runs its own worker threads inside run()).
+class Explorer {
+ public:
+  // Fails when the options are invalid or the QP cannot be set up.
+  static index::Result<Explorer> create(const index::MpqpMaps& maps,
+                                        const ExplorerOptions& options);
+
+  // Queues the optimal active set of the QP at x, unless it was seen before.
+  // False when the QP is infeasible at x or the set is not new.
+  bool seed_at(const index::StateVector& x);
+  // Explores until no candidate is left.
+  index::Status run();
+  // run(), then options.random_seeds random states of the domain (fixed
+  // seed), each seeding run() again whenever the walk ran dry.
+  index::Status run_with_random_seeds();
+
+  long long regions() const { return static_cast<long long>(result_.regions.size()); }
+  ExploreProgress progress() const;
+  // The regions so far, sorted by active set (independent of the thread count).
+  ExploreResult sorted_result() const;
+
+ private:
+  struct ActiveSetHash {
+    size_t operator()(const std::vector<int>& a) const;
+  };
+  Explorer(const index::MpqpMaps& maps, const ExplorerOptions& options,
+           index::DenseQpSolver solver);
+  index::Status run_round();
+
+  const index::MpqpMaps* maps_;
+  ExplorerOptions options_;
+  index::DenseQpSolver solver_;
+  int threads_ = 1;
+  std::chrono::steady_clock::time_point t0_;
+  std::unordered_set<std::vector<int>, ActiveSetHash> visited_;
+  std::vector<std::vector<int>> frontier_;
+  ExploreResult result_;
+};
+
+// Seeds at the domain's centre, runs with random seeds, returns the sorted regions.
 index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const ExplorerOptions& options);
 
 // The region of one active set, or nullopt when it is not full-dimensional
