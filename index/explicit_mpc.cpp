@@ -1,12 +1,39 @@
 #include "flatmpc/index/explicit_mpc.hpp"
 
 #include <algorithm>
-#include <map>
+#include <atomic>
+#include <system_error>
+#include <thread>
+#include <unordered_map>
 
 #include "flatmpc/index/qp_solver.hpp"
 #include "nearest_point.hpp"
 
 namespace flatmpc::index {
+namespace {
+
+struct ActiveSetHash {
+  size_t operator()(const std::vector<int>& a) const {
+    size_t h = 1469598103934665603ull;
+    for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
+    return h;
+  }
+};
+
+// Unit half-spaces within this of each other (row and right-hand side) are
+// one hyperplane.
+constexpr double kSameHyperplane = 1e-7;
+
+bool has_reversed_row(const Region& o, const Eigen::Matrix<double, 1, kStateDim>& a, double b) {
+  for (Eigen::Index k = 0; k < o.H.rows(); ++k) {
+    if ((o.H.row(k) + a).cwiseAbs().maxCoeff() <= kSameHyperplane &&
+        std::abs(o.h(k) + b) <= kSameHyperplane)
+      return true;
+  }
+  return false;
+}
+
+}  // namespace
 
 Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
   StoreFileInfo info;
@@ -22,41 +49,18 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
   if (!maps) return make_error(ErrorCode::kCorrupt, "store problem: " + maps.error().message);
   ExplicitMpc mpc(std::move(data.problem), std::move(maps).value());
   mpc.info_ = info;
-  const int candidate_rows = mpc.maps_.num_candidate_rows();
-  mpc.regions_.reserve(data.regions.size());
-  std::map<std::vector<int>, int> by_active;
-  for (StoredRegion& s : data.regions) {
-    const auto law = mpc.maps_.law(s.active);
-    if (!law) return make_error(ErrorCode::kCorrupt, "a region's active set is linearly dependent");
-    Region r;
-    r.H.resize(static_cast<Eigen::Index>(s.facets.size()), kStateDim);
-    r.h.resize(static_cast<Eigen::Index>(s.facets.size()));
-    for (size_t i = 0; i < s.facets.size(); ++i) {
-      if (s.facets[i] >= candidate_rows || law->constant[s.facets[i]]) {
-        return make_error(ErrorCode::kCorrupt, "a region refers to a half-space it does not have");
-      }
-      r.H.row(static_cast<Eigen::Index>(i)) = law->rows.row(s.facets[i]);
-      r.h(static_cast<Eigen::Index>(i)) = law->rhs(s.facets[i]);
-    }
-    r.Fz = law->Fz;
-    r.fz = law->fz;
-    r.F = law->Fz.topRows<kInputDim>();
-    r.mu = law->fz.head<kInputDim>();
-    r.gamma = law->gamma;
-    r.alpha = law->alpha;
-    r.beta = law->beta;
-    r.lower = s.lower;
-    r.upper = s.upper;
-    r.active = std::move(s.active);
-    r.facets = std::move(s.facets);
-    if (!by_active.emplace(r.active, static_cast<int>(mpc.regions_.size())).second) {
+  if (auto s = mpc.rebuild_regions(data.regions); !s) return s.error();
+  std::unordered_map<std::vector<int>, int, ActiveSetHash> by_active;
+  by_active.reserve(mpc.regions_.size());
+  for (int id = 0; id < static_cast<int>(mpc.regions_.size()); ++id) {
+    if (!by_active.emplace(mpc.regions_[id].active, id).second) {
       return make_error(ErrorCode::kCorrupt, "two regions share an active set");
     }
-    mpc.regions_.push_back(std::move(r));
   }
   // Neighbours by the builder's rule: across a facet of row j lies the region
   // whose active set differs by j (or by j swapped for a dependent row).
   const int m = mpc.maps_.num_constraints();
+  std::vector<int> swapped;
   for (int id = 0; id < static_cast<int>(mpc.regions_.size()); ++id) {
     const Region& r = mpc.regions_[id];
     mpc.regions_[id].facet_neighbor.assign(r.facets.size(), -1);
@@ -75,13 +79,18 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
         if (f == by_active.end()) return;
         mpc.regions_[id].neighbors.push_back(f->second);
         mpc.regions_[f->second].neighbors.push_back(id);
-        if (mpc.regions_[id].facet_neighbor[fi] < 0)
+        // Of the sets the rule names (a full-rank set swaps the added row
+        // for each active one in turn), the region across is the one with
+        // this facet's hyperplane reversed among its own.
+        if (mpc.regions_[id].facet_neighbor[fi] < 0 &&
+            has_reversed_row(mpc.regions_[f->second], r.H.row(static_cast<Eigen::Index>(fi)),
+                             r.h(static_cast<Eigen::Index>(fi))))
           mpc.regions_[id].facet_neighbor[fi] = f->second;
       };
       add(other);
       if (other.size() > r.active.size()) {  // swaps, for dependent rows
         for (int drop : r.active) {
-          std::vector<int> swapped;
+          swapped.clear();
           for (int v : other) {
             if (v != drop) swapped.push_back(v);
           }
@@ -95,6 +104,67 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
     r.neighbors.erase(std::unique(r.neighbors.begin(), r.neighbors.end()), r.neighbors.end());
   }
   return mpc;
+}
+
+Status ExplicitMpc::rebuild_regions(std::vector<StoredRegion>& stored) {
+  const int candidate_rows = maps_.num_candidate_rows();
+  const int n = static_cast<int>(stored.size());
+  regions_.assign(n, Region{});
+  // Each region's law is rebuilt independently (about 30 us each): split
+  // over the cores, each worker writing its own slots, the first error in
+  // region order reported.
+  std::vector<std::string> errors(n);
+  std::atomic<int> next{0};
+  auto work = [&] {
+    for (int id; (id = next.fetch_add(64)) < n;) {
+      for (int k = id; k < std::min(n, id + 64); ++k)
+        errors[k] = rebuild_region(stored[k], candidate_rows, &regions_[k]);
+    }
+  };
+  const int threads =
+      n < 1024 ? 1
+               : std::max(1, std::min(8, static_cast<int>(std::thread::hardware_concurrency())));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) {
+    try {
+      pool.emplace_back(work);
+    } catch (const std::system_error&) {
+      break;  // fewer threads: the calling one does the rest
+    }
+  }
+  work();
+  for (auto& th : pool) th.join();
+  for (const std::string& e : errors) {
+    if (!e.empty()) return make_error(ErrorCode::kCorrupt, e);
+  }
+  return Ok{};
+}
+
+std::string ExplicitMpc::rebuild_region(StoredRegion& s, int candidate_rows, Region* out) const {
+  const auto law = maps_.law(s.active);
+  if (!law) return "a region's active set is linearly dependent";
+  Region& r = *out;
+  r.H.resize(static_cast<Eigen::Index>(s.facets.size()), kStateDim);
+  r.h.resize(static_cast<Eigen::Index>(s.facets.size()));
+  for (size_t i = 0; i < s.facets.size(); ++i) {
+    if (s.facets[i] >= candidate_rows || law->constant[s.facets[i]]) {
+      return "a region refers to a half-space it does not have";
+    }
+    r.H.row(static_cast<Eigen::Index>(i)) = law->rows.row(s.facets[i]);
+    r.h(static_cast<Eigen::Index>(i)) = law->rhs(s.facets[i]);
+  }
+  r.Fz = law->Fz;
+  r.fz = law->fz;
+  r.F = law->Fz.topRows<kInputDim>();
+  r.mu = law->fz.head<kInputDim>();
+  r.gamma = law->gamma;
+  r.alpha = law->alpha;
+  r.beta = law->beta;
+  r.lower = s.lower;
+  r.upper = s.upper;
+  r.active = std::move(s.active);
+  r.facets = std::move(s.facets);
+  return {};
 }
 
 double Region::violation_upto(const StateVector& x, double tol) const {

@@ -72,6 +72,9 @@ class RobustFeasibility {
 // Margin below which a feasible state may lie outside every region (SPEC
 // section 2's boundary tolerance, with room for the QP's own tolerances).
 constexpr double kBoundaryMargin = 1e-6;
+// Two unit half-spaces are one facet seen from both sides when their rows
+// and right-hand sides are opposite to within this.
+constexpr double kSharedFacetTol = 1e-7;
 
 }  // namespace
 
@@ -175,9 +178,29 @@ InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long sample
         rep.first_failure = "region " + std::to_string(id) + " is empty";
     }
     rep.min_radius = std::min(rep.min_radius, ball.ok ? ball.radius : -1.0);
-    for (int nb : r.neighbors) {
-      const auto& back = regions[nb].neighbors;
-      if (!std::binary_search(back.begin(), back.end(), id)) ++rep.asymmetric_neighbors;
+    // The region named across a facet must lie on its other side: it has
+    // the same hyperplane with the normal reversed among its facets. (The
+    // neighbour lists are symmetric by construction, so symmetry alone
+    // proves nothing.)
+    for (size_t fi = 0; fi < r.facet_neighbor.size(); ++fi) {
+      const int nb = r.facet_neighbor[fi];
+      if (nb < 0) continue;
+      ++rep.facet_neighbors;
+      const index::Region& o = regions[nb];
+      bool shared = false;
+      for (Eigen::Index k = 0; k < o.H.rows() && !shared; ++k) {
+        shared = (o.H.row(k) + r.H.row(static_cast<Eigen::Index>(fi))).cwiseAbs().maxCoeff() <=
+                     kSharedFacetTol &&
+                 std::abs(o.h(k) + r.h(static_cast<Eigen::Index>(fi))) <= kSharedFacetTol;
+      }
+      if (!shared) {
+        ++rep.misplaced_neighbors;
+        if (rep.first_failure.empty()) {
+          rep.first_failure = "region " + std::to_string(nb) + ", named across facet " +
+                              std::to_string(r.facets[fi]) + " of region " + std::to_string(id) +
+                              ", does not share that facet";
+        }
+      }
     }
     if (ball.ok && online) {
       const index::StateVector c = ball.center;

@@ -82,6 +82,11 @@ class ExplicitMpc {
 
  private:
   ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
+  // Rebuilds every region's half-spaces, laws and cost from its active set
+  // (in parallel); consumes the stored active sets and facet ids.
+  Status rebuild_regions(std::vector<StoredRegion>& stored);
+  // One region; an error message, or empty.
+  std::string rebuild_region(StoredRegion& s, int candidate_rows, Region* out) const;
   Problem problem_;
   MpqpMaps maps_;
   std::vector<Region> regions_;

@@ -35,14 +35,15 @@ VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOption
 
 struct InvariantReport {
   long long regions = 0;
-  double min_radius = 0.0;  // smallest Chebyshev radius (must be > 0)
-  long long asymmetric_neighbors = 0;
-  long long overlaps = 0;        // sampled states strictly inside two regions
-  long long uncovered = 0;       // sampled feasible states in no region
-  long long law_mismatches = 0;  // region centres where the law differs from the QP
+  double min_radius = 0.0;            // smallest Chebyshev radius (must be > 0)
+  long long facet_neighbors = 0;      // facets with a region named across (the move rule)
+  long long misplaced_neighbors = 0;  // ... where that region does not share the facet
+  long long overlaps = 0;             // sampled states strictly inside two regions
+  long long uncovered = 0;            // sampled feasible states in no region
+  long long law_mismatches = 0;       // region centres where the law differs from the QP
   std::string first_failure;
   bool ok() const {
-    return min_radius > 0 && asymmetric_neighbors == 0 && overlaps == 0 && uncovered == 0 &&
+    return min_radius > 0 && misplaced_neighbors == 0 && overlaps == 0 && uncovered == 0 &&
            law_mismatches == 0;
   }
 };
