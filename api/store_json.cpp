@@ -54,6 +54,8 @@ ordered_json store_to_json(const index::ExplicitMpc& mpc) {
       {"terminal_set", p.mpc.terminal_set.rows() ? polytope(p.mpc.terminal_set) : ordered_json()},
   };
   return {{"regions", mpc.regions().size()},
+          {"distinct_laws",
+           {{"plans", mpc.distinct_plans()}, {"first_moves", mpc.distinct_first_moves()}}},
           {"dimensions",
            {{"state", index::kStateDim},
             {"input", index::kInputDim},

@@ -27,9 +27,23 @@ int run_build(const BuildArgs& a) {
                   p.regions, p.candidates, p.open, p.seconds > 0 ? p.regions / p.seconds : 0.0);
     progress.show(line);
   };
-  auto built = partition::build_partition(problem.value(), options);
+  partition::CertificateOptions certificate;
+  certificate.on_round = [&](int round, long long regions) {
+    progress.show("build: " + std::to_string(regions) + " regions; coverage certificate, pass " +
+                  std::to_string(round));
+  };
+  auto built = partition::build_partition(problem.value(), options, certificate);
   progress.done();
   if (!built) return fail(cmd, built.error().message);
+  const partition::CertificateStats& cert = built.value().certificate;
+  // A store known to have holes is not written: the old file, if any, stays.
+  if (!cert.certified()) {
+    return fail(cmd, "the coverage certificate failed after " + std::to_string(cert.rounds) +
+                         " passes: " + std::to_string(cert.uncovered) +
+                         " feasible states beyond facets are in no region, " +
+                         std::to_string(cert.lp_failures) +
+                         " facets could not be probed; nothing written");
+  }
   auto written = index::write_store(a.out, built.value().data);
   if (!written) return fail(cmd, written.error().message);
   const double seconds =
@@ -48,6 +62,10 @@ int run_build(const BuildArgs& a) {
       static_cast<unsigned long long>(written.value().bytes),
       b.data.regions.empty() ? 0.0 : double(written.value().bytes) / b.data.regions.size(),
       static_cast<unsigned long long>(written.value().checksum));
+  std::printf(
+      "coverage certified: %lld facet points checked in %d passes (%.2f s of the %.2f s); the "
+      "certificate's seeds added %lld regions\n",
+      cert.facet_points, cert.rounds, cert.seconds, seconds, cert.regions_added);
   if (b.stats.undecided_lps > 0) {
     std::printf(
         "note: %lld LPs on degenerate regions were answered conservatively (half-space kept or box "

@@ -23,6 +23,9 @@ int run_info(const InfoArgs& args);
 struct VerifyArgs {
   std::string store;
   long long samples = 10000;
+  bool coverage = false;  // the facet certificate instead of sampling
+  bool json = false;
+  int threads = 0;
 };
 int run_verify(const VerifyArgs& args);
 

@@ -39,6 +39,8 @@ int run_info(const InfoArgs& a) {
               static_cast<int>(p.sv.vertices.rows()), p.sv.facets.rows());
   std::printf("regions     %zu (%.1f facets each on average)\n", m.regions().size(),
               m.regions().empty() ? 0.0 : facets / m.regions().size());
+  std::printf("laws        %d distinct plans (and costs), %d distinct first moves v0\n",
+              m.distinct_plans(), m.distinct_first_moves());
   std::printf("loaded in  %.0f ms (laws and half-spaces rebuilt from the active sets)\n", load_ms);
   return kExitOk;
 }

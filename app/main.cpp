@@ -31,6 +31,12 @@ int main(int argc, char** argv) {
   verify->add_option("--store", ve.store, "Region store")->required();
   verify->add_option("--samples", ve.samples, "Number of random and near-boundary states")
       ->capture_default_str();
+  verify->add_flag("--coverage", ve.coverage,
+                   "Certify coverage instead: points beyond every facet of every region are\n"
+                   "held by a region or infeasible; prints uncovered states as eval input lines");
+  verify->add_flag("--json", ve.json, "With --coverage: print {\"coverage\": {...}} as JSON");
+  verify->add_option("--threads", ve.threads, "Worker threads for --coverage (0: all cores)")
+      ->capture_default_str();
 
   auto* info = app.add_subcommand("info", "Describe a store");
   info->add_option("--store", in.store, "Region store")->required();

@@ -1,17 +1,89 @@
 #include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
 
 #include "cli_util.hpp"
 #include "commands.hpp"
+#include "flatmpc/partition/coverage.hpp"
 #include "flatmpc/partition/validator.hpp"
 #include "progress.hpp"
 
 namespace flatmpc::app {
+namespace {
+
+constexpr int kUncoveredShown = 10;  // uncovered states printed as eval input lines
+
+nlohmann::json coverage_json(const partition::CoverageReport& r) {
+  nlohmann::json first = nlohmann::json::array();
+  for (const auto& u : r.uncovered_points) {
+    if (static_cast<int>(first.size()) == kUncoveredShown) break;
+    first.push_back({{"x", std::vector<double>(u.x.data(), u.x.data() + u.x.size())},
+                     {"region", u.region},
+                     {"facet", u.facet},
+                     {"active", u.active}});
+  }
+  return {{"coverage",
+           {{"regions", r.regions},
+            {"facets", r.facets},
+            {"thin_facets", r.thin_facets},
+            {"facet_points", r.facet_points},
+            {"by_neighbor", r.by_neighbor},
+            {"by_other_region", r.by_other},
+            {"boundary", r.boundary},
+            {"uncovered", r.uncovered},
+            {"lp_failures", r.lp_failures},
+            {"seconds", r.seconds},
+            {"first_uncovered", first}}}};
+}
+
+int run_coverage(const VerifyArgs& a, const index::ExplicitMpc& mpc) {
+  const std::string cmd = "verify";
+  Progress progress;
+  partition::CoverageOptions options;
+  options.threads = a.threads;
+  options.max_reported = kUncoveredShown;
+  options.progress = [&](long long done, long long total) {
+    progress.show("verify --coverage: " + std::to_string(done) + " / " + std::to_string(total) +
+                  " regions");
+  };
+  auto rep = partition::certify_coverage(mpc, options);
+  progress.done();
+  if (!rep) return fail(cmd, rep.error().message);
+  const partition::CoverageReport& r = rep.value();
+  if (a.json) {
+    std::cout << coverage_json(r).dump() << '\n';
+  } else {
+    std::printf(
+        "verify --coverage %s: %lld regions, %lld facets (%lld too thin to probe), %lld facet "
+        "points checked in %.2f s: %lld held by the region across, %lld by another region, %lld "
+        "beyond the feasible set, %lld uncovered%s\n",
+        a.store.c_str(), r.regions, r.facets, r.thin_facets, r.facet_points, r.seconds,
+        r.by_neighbor, r.by_other, r.boundary, r.uncovered,
+        r.lp_failures ? (", " + std::to_string(r.lp_failures) + " facet LPs failed").c_str() : "");
+    for (const auto& u : r.uncovered_points) {
+      std::printf("{\"x\":[%.17g,%.17g,%.17g,%.17g,%.17g,%.17g]}\n", u.x(0), u.x(1), u.x(2), u.x(3),
+                  u.x(4), u.x(5));
+    }
+  }
+  if (r.uncovered > 0)
+    return fail(cmd, std::to_string(r.uncovered) +
+                         " feasible states beyond facets are in no region (holes); the first are "
+                         "printed above as eval input");
+  if (r.lp_failures > 0)
+    return fail(cmd, std::to_string(r.lp_failures) + " facets could not be probed (LP failures)");
+  return kExitOk;
+}
+
+}  // namespace
 
 int run_verify(const VerifyArgs& a) {
   const std::string cmd = "verify";
   if (a.samples < 1) return fail(cmd, "--samples must be >= 1", kExitUsage);
+  if (a.threads < 0) return fail(cmd, "--threads must be >= 0", kExitUsage);
+  if (a.json && !a.coverage) return fail(cmd, "--json needs --coverage", kExitUsage);
   auto mpc = index::ExplicitMpc::load(a.store);
   if (!mpc) return fail(cmd, mpc.error().message);
+  if (a.coverage) return run_coverage(a, mpc.value());
   Progress progress;
   partition::VerifyOptions options;
   options.samples = a.samples;

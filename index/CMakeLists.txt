@@ -4,6 +4,7 @@ add_library(flatmpc_index
   active_set_law.cpp
   atomic_file.cpp
   controller.cpp
+  distinct_laws.cpp
   explicit_mpc.cpp
   facet_walk.cpp
   flatness.cpp

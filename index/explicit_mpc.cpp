@@ -6,6 +6,7 @@
 #include <thread>
 #include <unordered_map>
 
+#include "flatmpc/index/distinct_laws.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "nearest_point.hpp"
 
@@ -103,6 +104,9 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
     std::sort(r.neighbors.begin(), r.neighbors.end());
     r.neighbors.erase(std::unique(r.neighbors.begin(), r.neighbors.end()), r.neighbors.end());
   }
+  const DistinctLaws laws = distinct_laws(mpc.regions_);
+  mpc.distinct_plans_ = laws.plans;
+  mpc.distinct_first_moves_ = laws.first_moves;
   return mpc;
 }
 

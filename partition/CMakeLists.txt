@@ -3,6 +3,7 @@
 add_library(flatmpc_partition
   builder.cpp
   config.cpp
+  coverage.cpp
   flat_input_set.cpp
   explorer.cpp
   lp.cpp

@@ -1,31 +1,111 @@
 #include "flatmpc/partition/builder.hpp"
 
 #include <algorithm>
+#include <chrono>
+#include <map>
+
+#include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/partition/lp.hpp"
 
 namespace flatmpc::partition {
+namespace {
+
+index::StoreData to_store_data(const index::Problem& problem, const ExploreResult& explored) {
+  index::StoreData data;
+  data.problem = problem;
+  data.regions.reserve(explored.regions.size());
+  for (const BuiltRegion& r : explored.regions) {
+    index::StoredRegion s;
+    s.active = r.active;
+    s.facets = r.facets;
+    s.lower = r.lower;
+    s.upper = r.upper;
+    data.regions.push_back(std::move(s));
+  }
+  return data;
+}
+
+// Certifies coverage, seeding the explorer at every uncovered state and
+// walking on, until a pass finds no hole (or nothing new can be seeded).
+// Each pass after the first checks only the regions that are new and those
+// whose facets had uncovered states.
+index::Status certify(const index::Problem& problem, const CertificateOptions& opt, Explorer* ex,
+                      CertificateStats* stats) {
+  std::map<std::vector<int>, char> checked;  // active sets whose facets passed or were re-queued
+  std::vector<std::vector<int>> recheck;     // regions to check again (by active set)
+  const long long before = ex->regions();
+  for (int round = 1; round <= opt.max_rounds; ++round) {
+    if (opt.on_round) opt.on_round(round, ex->regions());
+    const auto t0 = std::chrono::steady_clock::now();
+    auto mpc = index::ExplicitMpc::from_data(to_store_data(problem, ex->sorted_result()));
+    if (!mpc) return mpc.error();
+    const auto& regions = mpc.value().regions();
+    std::vector<int> ids;
+    std::map<std::vector<int>, int> id_of;
+    for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
+      id_of.emplace(regions[id].active, id);
+      if (!checked.count(regions[id].active)) ids.push_back(id);
+    }
+    for (const auto& a : recheck) {
+      const auto it = id_of.find(a);
+      if (it != id_of.end()) ids.push_back(it->second);
+    }
+    std::sort(ids.begin(), ids.end());
+    ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+    if (ids.empty()) break;
+    auto rep = certify_coverage(mpc.value(), opt.coverage, ids);
+    if (!rep) return rep.error();
+    stats->rounds = round;
+    stats->facet_points += rep.value().facet_points;
+    stats->uncovered = rep.value().uncovered;
+    stats->lp_failures = rep.value().lp_failures;
+    stats->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    for (int id : ids) checked.emplace(regions[id].active, 1);
+    recheck.clear();
+    int seeded = 0;
+    for (const UncoveredPoint& u : rep.value().uncovered_points) {
+      recheck.push_back(regions[u.region].active);
+      seeded += ex->seed_at(u.x);
+    }
+    if (rep.value().uncovered == 0 || seeded == 0) break;
+    if (auto s = ex->run(); !s) return s;
+  }
+  stats->regions_added = ex->regions() - before;
+  return index::Ok{};
+}
+
+}  // namespace
 
 index::Result<BuildResult> build_partition(const index::Problem& problem,
-                                           const ExplorerOptions& options) {
+                                           const ExplorerOptions& options,
+                                           const CertificateOptions& certificate) {
   auto maps = index::MpqpMaps::create(index::condense(problem));
   if (!maps) return maps.error();
-  auto explored = explore(maps.value(), options);
-  if (!explored) return explored.error();
+  auto ex = Explorer::create(maps.value(), options);
+  if (!ex) return ex.error();
+  // Seeds: the optimal working set at the centre of the domain, then at
+  // random states of the domain (fixed seed) once the walk runs dry.
+  const index::CondensedMpqp& q = maps.value().mpqp();
+  const ChebyshevBall dom =
+      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), 1e3);
+  if (dom.ok) ex.value().seed_at(dom.center);
+  if (auto s = ex.value().run_with_random_seeds(); !s) return s.error();
   BuildResult out;
-  out.data.problem = problem;
-  out.stats = explored.value().stats;
+  if (certificate.max_rounds > 0) {
+    CertificateOptions opt = certificate;
+    if (opt.coverage.threads == 0) opt.coverage.threads = options.threads;
+    if (auto s = certify(problem, opt, &ex.value(), &out.certificate); !s) return s.error();
+  }
+  const ExploreResult explored = ex.value().sorted_result();
+  out.data = to_store_data(problem, explored);
+  out.stats = explored.stats;
   out.min_radius = INFINITY;
   double facets = 0;
-  for (BuiltRegion& r : explored.value().regions) {
+  for (const BuiltRegion& r : explored.regions) {
     out.min_radius = std::min(out.min_radius, r.radius);
     out.thinner_than_1e6 += r.radius < 1e-6;
     out.thinner_than_1e4 += r.radius < 1e-4;
     facets += static_cast<double>(r.facets.size());
-    index::StoredRegion s;
-    s.active = std::move(r.active);
-    s.facets = std::move(r.facets);
-    s.lower = r.lower;
-    s.upper = r.upper;
-    out.data.regions.push_back(std::move(s));
   }
   if (!out.data.regions.empty()) out.mean_facets = facets / out.data.regions.size();
   return out;

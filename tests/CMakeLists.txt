@@ -18,7 +18,7 @@ flatmpc_test(index_test
 flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
-  SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp store_test.cpp
+  SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp lp_test.cpp store_test.cpp
   LIBS flatmpc::partition nlohmann_json::nlohmann_json)
 # The exact oracle (CGAL) in a binary of its own: CGAL TUs are slow to compile.
 flatmpc_test(cgal_oracle_test
@@ -57,3 +57,8 @@ add_test(NAME figures_script
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/figures_smoke_test.sh $<TARGET_FILE:flatmpc>
     ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/figures)
 set_tests_properties(figures_script PROPERTIES TIMEOUT 300)
+
+# The coverage certificate and the invariants on the paper's store (built once
+# per binary, shared through store_fixture.hpp).
+flatmpc_test(coverage_test SOURCES coverage_test.cpp
+  LIBS flatmpc::index flatmpc::partition)

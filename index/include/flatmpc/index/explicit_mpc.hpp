@@ -49,6 +49,10 @@ class ExplicitMpc {
   const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
   const std::vector<Region>& regions() const { return regions_; }
   const StoreFileInfo& file_info() const { return info_; }
+  // Distinct whole-plan laws and distinct first-move laws among the regions
+  // (distinct_laws.hpp), counted at load.
+  int distinct_plans() const { return distinct_plans_; }
+  int distinct_first_moves() const { return distinct_first_moves_; }
 
   // The sequential search stopping at the first region containing x, testing
   // rows in order and leaving a region at its first row violated by more than
@@ -91,6 +95,7 @@ class ExplicitMpc {
   MpqpMaps maps_;
   std::vector<Region> regions_;
   StoreFileInfo info_;
+  int distinct_plans_ = 0, distinct_first_moves_ = 0;
 };
 
 }  // namespace flatmpc::index

@@ -1,15 +1,37 @@
 // `flatmpc build`: configuration -> condensed mpQP -> explored regions ->
+// coverage certificate (seeding the walk again where it finds holes) ->
 // store data (regions sorted by active set: deterministic).
 #pragma once
 
 #include "flatmpc/index/store.hpp"
+#include "flatmpc/partition/coverage.hpp"
 #include "flatmpc/partition/explorer.hpp"
 
 namespace flatmpc::partition {
 
+struct CertificateOptions {
+  CoverageOptions coverage;
+  // Rounds of "certify, seed the walk at the uncovered states, walk again";
+  // 0 skips the certificate.
+  int max_rounds = 8;
+  // Called when a round of the certificate starts (round from 1).
+  std::function<void(int round, long long regions)> on_round;
+};
+
+struct CertificateStats {
+  int rounds = 0;               // certificate passes run
+  long long facet_points = 0;   // points checked, over all passes
+  long long regions_added = 0;  // regions found from the seeds the certificate gave
+  long long uncovered = 0;      // left uncovered by the last pass (0: certified)
+  long long lp_failures = 0;    // facets the last pass could not probe
+  double seconds = 0.0;         // in the certificate (the walks it seeded excluded)
+  bool certified() const { return rounds > 0 && uncovered == 0 && lp_failures == 0; }
+};
+
 struct BuildResult {
   index::StoreData data;
   ExploreStats stats;
+  CertificateStats certificate;
   double min_radius = 0.0;         // smallest Chebyshev radius among the regions
   double mean_facets = 0.0;        // facets per region
   long long thinner_than_1e6 = 0;  // regions with Chebyshev radius below 1e-6
@@ -17,6 +39,7 @@ struct BuildResult {
 };
 
 index::Result<BuildResult> build_partition(const index::Problem& problem,
-                                           const ExplorerOptions& options);
+                                           const ExplorerOptions& options,
+                                           const CertificateOptions& certificate = {});
 
 }  // namespace flatmpc::partition

@@ -1,0 +1,166 @@
+// The coverage certificate and the invariant checker on the paper's store,
+// and on stores with a region taken out (the certificate must find the hole
+// and name the missing region's active set: the QP at the hole is the
+// oracle). Also the two states of issue 13 that the session-4 store left in
+// no region: every locator must now give the QP's answer there.
+#include "flatmpc/partition/coverage.hpp"
+
+#include <gtest/gtest.h>
+
+#include "flatmpc/index/distinct_laws.hpp"
+#include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/partition/builder.hpp"
+#include "flatmpc/partition/validator.hpp"
+#include "store_fixture.hpp"
+
+namespace flatmpc {
+namespace {
+
+constexpr double kLawTol = 1e-6;  // SPEC section 2
+
+const index::ExplicitMpc& paper_mpc() {
+  static const index::ExplicitMpc mpc =
+      index::ExplicitMpc::load(testing::store_with_horizon(3)).value();
+  return mpc;
+}
+
+TEST(Coverage, ThePapersStoreIsCertified) {
+  const index::ExplicitMpc& mpc = paper_mpc();
+  auto rep = partition::certify_coverage(mpc, {});
+  ASSERT_TRUE(rep.ok()) << rep.error().message;
+  const partition::CoverageReport& r = rep.value();
+  EXPECT_EQ(r.uncovered, 0) << "first uncovered state: "
+                            << (r.uncovered_points.empty()
+                                    ? std::string("-")
+                                    : std::to_string(r.uncovered_points[0].x(0)) + ", ...");
+  EXPECT_EQ(r.lp_failures, 0);
+  EXPECT_EQ(r.regions, static_cast<long long>(mpc.regions().size()));
+  EXPECT_GT(r.facet_points, 8 * r.facets);  // the centre and up to ten probes per facet
+  EXPECT_GT(r.by_neighbor, r.facet_points / 2);
+  EXPECT_GT(r.boundary, 0);  // the feasible set ends somewhere
+}
+
+TEST(Coverage, TheReportedHoleStatesGetTheQpAnswerFromEveryLocator) {
+  const index::ExplicitMpc& mpc = paper_mpc();
+  auto online = index::OnlineMpc::create(mpc.problem());
+  ASSERT_TRUE(online.ok());
+  index::StateVector hole, mirror;
+  hole << -1.44477988859, -1.498822481199, 1.220949278037, -0.495902189269, -0.009472327967,
+      0.580143487;
+  mirror << hole(1), hole(0), hole(2), hole(4), hole(3), hole(5);
+  for (const std::string& name : index::locator_names()) {
+    const auto loc = index::make_locator(name, mpc);
+    for (const index::StateVector& x : {hole, mirror}) {
+      index::Control qp;
+      ASSERT_EQ(online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp),
+                index::EvalStatus::kOk);
+      index::Control ex;
+      ASSERT_EQ(index::evaluate(mpc, *loc, x, 0.0, index::LookupMode::kStrict, &ex),
+                index::EvalStatus::kOk)
+          << name << " finds no region at " << x.transpose();
+      EXPECT_LE((ex.sequence - qp.sequence).cwiseAbs().maxCoeff(), kLawTol) << name;
+    }
+  }
+}
+
+TEST(Invariants, ThePapersStoreHoldsThem) {
+  const index::ExplicitMpc& mpc = paper_mpc();
+  const partition::InvariantReport inv = partition::check_invariants(mpc, 1000);
+  EXPECT_TRUE(inv.ok()) << inv.first_failure;
+  EXPECT_GT(inv.min_radius, 0.0);
+  EXPECT_EQ(inv.misplaced_neighbors, 0);
+  EXPECT_EQ(inv.overlaps, 0);
+  EXPECT_EQ(inv.uncovered, 0);
+  EXPECT_EQ(inv.law_mismatches, 0);
+  // Most interior facets name the region across them.
+  EXPECT_GT(inv.facet_neighbors, static_cast<long long>(mpc.regions().size()) * 5);
+}
+
+// Regions of the Np = 2 store taken out one at a time: the certificate must
+// report feasible states in no region, and the QP's active set at one of them
+// must be the removed region's.
+TEST(Coverage, FindsTheHoleLeftByARemovedRegion) {
+  auto data = index::read_store(testing::store_with_horizon(2));
+  ASSERT_TRUE(data.ok()) << data.error().message;
+  const auto full = index::ExplicitMpc::from_data(data.value()).value();
+  int tried = 0;
+  for (int victim = 1; victim < static_cast<int>(full.regions().size()) && tried < 3;
+       victim += 397) {
+    ++tried;
+    index::StoreData holed = data.value();
+    const std::vector<int> removed = holed.regions[victim].active;
+    holed.regions.erase(holed.regions.begin() + victim);
+    auto mpc = index::ExplicitMpc::from_data(std::move(holed));
+    ASSERT_TRUE(mpc.ok()) << mpc.error().message;
+    auto rep = partition::certify_coverage(mpc.value(), {});
+    ASSERT_TRUE(rep.ok());
+    EXPECT_GT(rep.value().uncovered, 0) << "region " << victim << " removed, no hole found";
+    bool named = false;
+    for (const auto& u : rep.value().uncovered_points) named = named || u.active == removed;
+    EXPECT_TRUE(named) << "no uncovered state has the removed region's active set";
+  }
+}
+
+// Distinct laws against a pairwise comparison of every two regions.
+TEST(DistinctLaws, MatchAPairwiseComparison) {
+  const auto mpc = index::ExplicitMpc::load(testing::store_with_horizon(2)).value();
+  const auto& regions = mpc.regions();
+  constexpr double kTol = 1e-9;
+  auto same_move = [&](const index::Region& a, const index::Region& b) {
+    return (a.F - b.F).cwiseAbs().maxCoeff() <= kTol && (a.mu - b.mu).cwiseAbs().maxCoeff() <= kTol;
+  };
+  auto same_plan = [&](const index::Region& a, const index::Region& b) {
+    return (a.Fz - b.Fz).cwiseAbs().maxCoeff() <= kTol &&
+           (a.fz - b.fz).cwiseAbs().maxCoeff() <= kTol;
+  };
+  int plans = 0, moves = 0;
+  for (size_t i = 0; i < regions.size(); ++i) {
+    bool seen_plan = false, seen_move = false;
+    for (size_t j = 0; j < i && !(seen_plan && seen_move); ++j) {
+      seen_plan = seen_plan || same_plan(regions[i], regions[j]);
+      seen_move = seen_move || same_move(regions[i], regions[j]);
+    }
+    plans += !seen_plan;
+    moves += !seen_move;
+  }
+  const index::DistinctLaws d = index::distinct_laws(regions, kTol);
+  EXPECT_EQ(d.plans, plans);
+  EXPECT_EQ(d.first_moves, moves);
+  EXPECT_EQ(mpc.distinct_plans(), plans);
+  EXPECT_LT(moves, plans);  // the first move is shared far more than the plan
+  ASSERT_EQ(d.first_move_of_region.size(), regions.size());
+  for (size_t i = 0; i < regions.size(); ++i) {
+    for (size_t j = i + 1; j < regions.size(); j += 97) {
+      EXPECT_EQ(d.first_move_of_region[i] == d.first_move_of_region[j],
+                same_move(regions[i], regions[j]))
+          << "regions " << i << " and " << j;
+    }
+  }
+}
+
+TEST(Coverage, OptionsAreChecked) {
+  partition::CoverageOptions o;
+  EXPECT_TRUE(o.is_valid().ok());
+  o.step_out = 1e-9;  // inside the boundary tolerance: the region itself would hold the point
+  EXPECT_FALSE(o.is_valid().ok());
+  o = {};
+  o.edge_share = 1.0;
+  EXPECT_FALSE(o.is_valid().ok());
+  EXPECT_FALSE(partition::certify_coverage(paper_mpc(), {}, {-1}).ok());
+}
+
+TEST(Builder, SummaryCountsTheCertificate) {
+  index::Problem p = testing::paper_problem();
+  p.mpc.Np = 2;
+  auto built = partition::build_partition(p, {});
+  ASSERT_TRUE(built.ok());
+  const partition::CertificateStats& c = built.value().certificate;
+  EXPECT_TRUE(c.certified());
+  EXPECT_GE(c.rounds, 1);
+  EXPECT_GT(c.facet_points, 1000);
+  EXPECT_EQ(c.uncovered, 0);
+}
+
+}  // namespace
+}  // namespace flatmpc
