@@ -37,12 +37,12 @@ int run_build(const BuildArgs& a) {
   if (!built) return fail(cmd, built.error().message);
   const partition::CertificateStats& cert = built.value().certificate;
   // A store known to have holes is not written: the old file, if any, stays.
-  if (!cert.certified()) {
-    return fail(cmd, "the coverage certificate failed after " + std::to_string(cert.rounds) +
-                         " passes: " + std::to_string(cert.uncovered) +
-                         " feasible states beyond facets are in no region, " +
-                         std::to_string(cert.lp_failures) +
-                         " facets could not be probed; nothing written");
+  const std::string holes = "the coverage certificate failed after " + std::to_string(cert.rounds) +
+                            " passes: " + std::to_string(cert.uncovered) +
+                            " feasible states beyond facets are in no region, " +
+                            std::to_string(cert.lp_failures) + " facets could not be probed";
+  if (!cert.certified() && !a.allow_holes) {
+    return fail(cmd, holes + "; nothing written (--allow-holes writes it anyway)");
   }
   auto written = index::write_store(a.out, built.value().data);
   if (!written) return fail(cmd, written.error().message);
@@ -63,9 +63,12 @@ int run_build(const BuildArgs& a) {
       b.data.regions.empty() ? 0.0 : double(written.value().bytes) / b.data.regions.size(),
       static_cast<unsigned long long>(written.value().checksum));
   std::printf(
-      "coverage certified: %lld facet points checked in %d passes (%.2f s of the %.2f s); the "
-      "certificate's seeds added %lld regions\n",
-      cert.facet_points, cert.rounds, cert.seconds, seconds, cert.regions_added);
+      "coverage %s: %lld facet points checked in %d passes (%.2f s of the %.2f s); the "
+      "certificate's seeds added %lld regions (%lld kept against a tie no set won)\n",
+      cert.certified() ? "certified" : "NOT certified", cert.facet_points, cert.rounds,
+      cert.seconds, seconds, cert.regions_added, cert.adopted);
+  if (!cert.certified())
+    std::printf("warning: %s; written because of --allow-holes\n", holes.c_str());
   if (b.stats.undecided_lps > 0) {
     std::printf(
         "note: %lld LPs on degenerate regions were answered conservatively (half-space kept or box "

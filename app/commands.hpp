@@ -11,6 +11,7 @@ struct BuildArgs {
   std::string config = "data/paper.json";
   std::string out = "data/paper.fmpc";
   int threads = 0;
+  bool allow_holes = false;  // write the store even when the certificate finds holes
 };
 int run_build(const BuildArgs& args);
 

@@ -25,6 +25,9 @@ int main(int argc, char** argv) {
   build->add_option("--out", bu.out, "Store file to write (atomically)")->capture_default_str();
   build->add_option("--threads", bu.threads, "Worker threads (0: all cores)")
       ->capture_default_str();
+  build->add_flag("--allow-holes", bu.allow_holes,
+                  "Write the store even when the coverage certificate finds feasible states\n"
+                  "in no region (the summary counts them; without it nothing is written)");
 
   auto* verify = app.add_subcommand(
       "verify", "Check a store against the online QP; nonzero exit on any mismatch");

@@ -34,6 +34,7 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
   std::map<std::vector<int>, char> checked;  // active sets whose facets passed or were re-queued
   std::vector<std::vector<int>> recheck;     // regions to check again (by active set)
   const long long before = ex->regions();
+  const long long adopted_before = ex->stats().adopted;
   for (int round = 1; round <= opt.max_rounds; ++round) {
     if (opt.on_round) opt.on_round(round, ex->regions());
     const auto t0 = std::chrono::steady_clock::now();
@@ -65,12 +66,13 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     int seeded = 0;
     for (const UncoveredPoint& u : rep.value().uncovered_points) {
       recheck.push_back(regions[u.region].active);
-      seeded += ex->seed_at(u.x);
+      seeded += ex->seed_at(u.x) || ex->adopt_region_at(u.x);
     }
     if (rep.value().uncovered == 0 || seeded == 0) break;
     if (auto s = ex->run(); !s) return s;
   }
   stats->regions_added = ex->regions() - before;
+  stats->adopted = ex->stats().adopted - adopted_before;
   return index::Ok{};
 }
 

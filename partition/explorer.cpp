@@ -8,6 +8,7 @@
 #include <thread>
 #include <unordered_set>
 
+#include "flatmpc/index/control.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/partition/lp.hpp"
 
@@ -140,8 +141,13 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   }
 }
 
+// ties: kLexicographic breaks ties of constant rows by the lexicographic
+// rule; kKeep keeps the set whatever its tied rows say (for a set whose
+// region the rule handed to sets that none of them accepted).
+enum class Ties { kLexicographic, kKeep };
+
 Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
-                    const ExplorerOptions& opt) {
+                    const ExplorerOptions& opt, Ties ties = Ties::kLexicographic) {
   Evaluation ev;
   const auto law = maps.law(active);
   if (!law) return ev;
@@ -153,7 +159,7 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
       // Round-off in a constant row grows with the terms that formed it.
       const double tie = opt.constant_tol + opt.constant_rel_tol * law->rhs_scale(id);
       if (law->rhs(id) < -tie) return ev;  // empty
-      if (law->rhs(id) <= tie && !maps.lex_positive(*law, id)) {
+      if (ties == Ties::kLexicographic && law->rhs(id) <= tie && !maps.lex_positive(*law, id)) {
         // A tie lost to the lexicographic rule: the region belongs to the
         // active set that differs by this row, so try that one instead.
         add_moves(maps, *law, active, id, &ev.candidates);
@@ -288,6 +294,31 @@ bool Explorer::seed_at(const index::StateVector& x) {
   return true;
 }
 
+bool Explorer::adopt_region_at(const index::StateVector& x) {
+  const index::CondensedMpqp& q = maps_->mpqp();
+  const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
+  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return false;
+  const std::vector<int> a = solver_.active_set();
+  if (accepted_.count(a)) return false;  // accepted already: x is a question of tolerance
+  if (std::find(frontier_.begin(), frontier_.end(), a) != frontier_.end()) return false;
+  Evaluation ev = evaluate(*maps_, a, options_, Ties::kKeep);
+  result_.stats.lps += ev.lps;
+  if (!ev.region) return false;
+  // Only a region that holds x with room to spare is adopted.
+  const auto law = maps_->law(a);
+  double worst = -INFINITY;
+  for (int id : ev.region->facets) worst = std::max(worst, law->rows.row(id).dot(x) - law->rhs(id));
+  if (!(worst < -index::kBoundaryTolerance)) return false;
+  visited_.insert(a);
+  accepted_.insert(a);
+  result_.regions.push_back(std::move(*ev.region));
+  ++result_.stats.adopted;
+  for (auto& c : ev.candidates) {
+    if (visited_.insert(c).second) frontier_.push_back(std::move(c));
+  }
+  return true;
+}
+
 index::Status Explorer::run_round() {
   std::vector<Evaluation> evals(frontier_.size());
   std::atomic<size_t> next{0}, done_in_round{0}, accepted_in_round{0};
@@ -323,7 +354,10 @@ index::Status Explorer::run_round() {
     result_.stats.lps += ev.lps;
     result_.stats.lp_failures += ev.lp_failed;
     result_.stats.undecided_lps += ev.undecided;
-    if (ev.region) result_.regions.push_back(std::move(*ev.region));
+    if (ev.region) {
+      accepted_.insert(ev.region->active);
+      result_.regions.push_back(std::move(*ev.region));
+    }
     for (auto& c : ev.candidates) {
       if (visited_.insert(c).second) upcoming.push_back(std::move(c));
     }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a fresh Debian 12 machine: set up, build, build the paper's
-# store (reused while data/paper.json is older), check it against the online
-# QP, serve it, fly the vehicle client over TCP, ask the ground-station client
+# store (reused while data/paper.json and the binary are older), check it against the online
+# QP and certify its coverage (either failing stops the job), serve it, fly the vehicle client over TCP, ask the ground-station client
 # over HTTP, stop the server, and write FIG. 1, FIG. 2 and TAB. 1 (with our
 # figures beside the paper's) into out/ (or $FLATMPC_OUT).
 set -euo pipefail
@@ -23,16 +23,20 @@ printf '%s\n' '{"x":[0.5,0,0,0,0,0]}' '{"x":[0,0,-1,0,0,0.5],"psi":0.7}' '{"x":[
   "$flatmpc" eval --config data/paper.json
 echo
 echo "== Explicit MPC: partition builder"
-if [ ! -f data/paper.fmpc ] || [ data/paper.json -nt data/paper.fmpc ]; then
+# Rebuilt when the configuration or the builder is newer than the store.
+if [ ! -f data/paper.fmpc ] || [ data/paper.json -nt data/paper.fmpc ] ||
+  [ "$flatmpc" -nt data/paper.fmpc ]; then
   "$flatmpc" build --config data/paper.json --out data/paper.fmpc
 else
-  echo "data/paper.fmpc is up to date (delete it to rebuild)"
+  echo "data/paper.fmpc is newer than data/paper.json and the binary (delete it to rebuild)"
 fi
 "$flatmpc" info --store data/paper.fmpc
 echo
 echo "== The store against the online QP (random and near-boundary states)"
-"$flatmpc" verify --store data/paper.fmpc --samples 20000 ||
-  echo "(verify reported mismatches near the feasible set's boundary: see issue #3 notes in docs/partition.md)"
+"$flatmpc" verify --store data/paper.fmpc --samples 20000
+echo
+echo "== Coverage certificate: beyond every facet of every region lies a region or the end of the feasible set"
+"$flatmpc" verify --store data/paper.fmpc --coverage
 echo
 echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (default locator)"
 "$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0

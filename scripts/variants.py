@@ -52,8 +52,8 @@ def main():
     args = ap.parse_args()
     base = json.load(open(args.config))
     names = args.names or list(VARIANTS)
-    print("| variant | change | regions | build s (%d threads) | store bytes |" % args.threads)
-    print("|---|---|---|---|---|")
+    print("| variant | change | regions | build s (%d threads) | store bytes | coverage |" % args.threads)
+    print("|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             changes = VARIANTS[name]
@@ -64,16 +64,21 @@ def main():
             t0 = time.time()
             try:
                 r = subprocess.run([args.flatmpc, "build", "--config", cfg, "--out", store,
-                                    "--threads", str(args.threads)],
+                                    "--threads", str(args.threads), "--allow-holes"],
                                    capture_output=True, text=True, timeout=args.timeout)
             except subprocess.TimeoutExpired:
-                print("| %s | %s | not finished | > %.0f | |" % (name, change, args.timeout), flush=True)
+                print("| %s | %s | not finished | > %.0f | | |" % (name, change, args.timeout), flush=True)
                 continue
             m = re.search(r": (\d+) critical regions in ([\d.]+) s .* store (\d+) bytes", r.stdout)
             if r.returncode != 0 or not m:
-                print("| %s | %s | failed: %s | | |" % (name, change, (r.stderr or r.stdout).strip()[:80]), flush=True)
+                print("| %s | %s | failed: %s | | | |" % (name, change, (r.stderr or r.stdout).strip()[:80]), flush=True)
                 continue
-            print("| %s | %s | %s | %s | %s |" % (name, change, m.group(1), m.group(2), m.group(3)), flush=True)
+            c = re.search(r"coverage (certified|NOT certified): (\d+) facet points", r.stdout)
+            u = re.search(r"passes: (\d+) feasible states", r.stdout)
+            cov = "?" if not c else ("certified, %s points" % c.group(2) if c.group(1) == "certified"
+                                     else "%s uncovered of %s points" % (u.group(1) if u else "?", c.group(2)))
+            print("| %s | %s | %s | %s | %s | %s |" % (name, change, m.group(1), m.group(2), m.group(3), cov),
+                  flush=True)
     return 0
 
 

@@ -16,6 +16,7 @@
 #include <sstream>
 #include <vector>
 
+#include "flatmpc/index/store.hpp"
 #include "test_support.hpp"
 
 namespace flatmpc {
@@ -70,7 +71,7 @@ TEST(Cli, HelpListsEverySubcommandAndTheirOptions) {
   EXPECT_EQ(top.exit_code, 0);
   const std::map<std::string, std::vector<std::string>> commands = {
       {"build", {"--config", "--out", "--threads"}},
-      {"verify", {"--store", "--samples"}},
+      {"verify", {"--store", "--samples", "--coverage", "--json"}},
       {"info", {"--store", "--json"}},
       {"eval", {"--store", "--config", "--x", "--psi", "--mode", "--locator"}},
       {"serve", {"--store", "--http", "--tcp"}},
@@ -368,6 +369,35 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   const CliRun verify = run("verify --store " + store + " --samples 2000");
   EXPECT_EQ(verify.exit_code, 0) << verify.out << verify.err;
   EXPECT_NE(verify.out.find("0 mismatches"), std::string::npos) << verify.out;
+  EXPECT_NE(build.out.find("coverage certified"), std::string::npos) << build.out;
+
+  // The coverage certificate: clean on the built store; on the same store
+  // with a region taken out it fails and prints the holes as eval input,
+  // which the online QP solves.
+  const CliRun cov = run("verify --store " + store + " --coverage --json");
+  ASSERT_EQ(cov.exit_code, 0) << cov.out << cov.err;
+  const auto c = nlohmann::json::parse(cov.out)["coverage"];
+  EXPECT_GT(c["facet_points"].get<long long>(), 100);
+  EXPECT_EQ(c["uncovered"].get<long long>(), 0);
+  auto data = index::read_store(store);
+  ASSERT_TRUE(data.ok());
+  data.value().regions.erase(data.value().regions.begin() + 1);
+  const std::string holed = store + ".holed";
+  ASSERT_TRUE(index::write_store(holed, data.value()).ok());
+  const CliRun hole = run("verify --store " + holed + " --coverage");
+  EXPECT_EQ(hole.exit_code, 1) << hole.out;
+  EXPECT_NE(hole.err.find("holes"), std::string::npos) << hole.err;
+  std::istringstream lines(hole.out);
+  std::string line, first_state;
+  while (std::getline(lines, line) && first_state.empty()) {
+    if (line.rfind("{\"x\":", 0) == 0) first_state = line;
+  }
+  ASSERT_FALSE(first_state.empty()) << hole.out;
+  const CliRun solved = run("eval --config " + config, first_state + "\n");
+  EXPECT_EQ(solved.exit_code, 0) << solved.err;
+  EXPECT_EQ(solved.out.find("error"), std::string::npos) << solved.out;
+  EXPECT_EQ(run("verify --store " + store + " --json").exit_code, 2);
+  std::filesystem::remove(holed);
 
   // eval --store agrees with eval --config (online QP) on the plan.
   const CliRun ex = run("eval --store " + store + " --x 0.3,-0.2,0.1,0.1,0,0");

@@ -22,6 +22,7 @@ struct CertificateStats {
   int rounds = 0;               // certificate passes run
   long long facet_points = 0;   // points checked, over all passes
   long long regions_added = 0;  // regions found from the seeds the certificate gave
+  long long adopted = 0;        // of those, kept by Explorer::adopt_region_at()
   long long uncovered = 0;      // left uncovered by the last pass (0: certified)
   long long lp_failures = 0;    // facets the last pass could not probe
   double seconds = 0.0;         // in the certificate (the walks it seeded excluded)

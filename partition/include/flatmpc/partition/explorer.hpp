@@ -68,6 +68,7 @@ struct ExploreStats {
   long long lps = 0;          // LPs solved
   long long seeds_used = 0;   // random seeds that found a new region
   long long lp_failures = 0;  // candidates dropped because their Chebyshev LP failed (should be 0)
+  long long adopted = 0;      // regions kept by adopt_region_at()
   long long undecided_lps = 0;  // redundancy/box LPs answered conservatively
   double seconds = 0.0;
 };
@@ -90,6 +91,14 @@ class Explorer {
   // Queues the optimal active set of the QP at x, unless it was seen before.
   // False when the QP is infeasible at x or the set is not new.
   bool seed_at(const index::StateVector& x);
+  // For a state the certificate found in no region although the QP is
+  // feasible there, when seed_at() has nothing new to try: the optimal
+  // active set at x was visited, but it lost a lexicographic tie to sets
+  // that were themselves rejected (chains of ties among several constant
+  // rows, seen at Np = 4). Its region is kept if it is full-dimensional and
+  // holds x strictly; no other region can overlap it, since every set that
+  // describes the same region was turned down. False otherwise.
+  bool adopt_region_at(const index::StateVector& x);
   // Explores until no candidate is left.
   index::Status run();
   // run(), then options.random_seeds random states of the domain (fixed
@@ -97,6 +106,7 @@ class Explorer {
   index::Status run_with_random_seeds();
 
   long long regions() const { return static_cast<long long>(result_.regions.size()); }
+  const ExploreStats& stats() const { return result_.stats; }
   ExploreProgress progress() const;
   // The regions so far, sorted by active set (independent of the thread count).
   ExploreResult sorted_result() const;
@@ -115,6 +125,7 @@ class Explorer {
   int threads_ = 1;
   std::chrono::steady_clock::time_point t0_;
   std::unordered_set<std::vector<int>, ActiveSetHash> visited_;
+  std::unordered_set<std::vector<int>, ActiveSetHash> accepted_;  // active sets of result_.regions
   std::vector<std::vector<int>> frontier_;
   ExploreResult result_;
 };
