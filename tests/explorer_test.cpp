@@ -173,9 +173,10 @@ TEST(Explorer, PaperProblemWithNpOneVerifiesAndIsThreadIndependent) {
   auto mpc = index::ExplicitMpc::from_data(a.value().data);
   ASSERT_TRUE(mpc.ok()) << mpc.error().message;
   const partition::InvariantReport inv = partition::check_invariants(mpc.value(), 3000);
-  EXPECT_TRUE(inv.ok()) << inv.first_failure << " (min radius " << inv.min_radius << ", misplaced neighbours "
-                        << inv.misplaced_neighbors << ", overlaps " << inv.overlaps
-                        << ", uncovered " << inv.uncovered << ", law " << inv.law_mismatches << ")";
+  EXPECT_TRUE(inv.ok()) << inv.first_failure << " (min radius " << inv.min_radius
+                        << ", misplaced neighbours " << inv.misplaced_neighbors << ", overlaps "
+                        << inv.overlaps << ", uncovered " << inv.uncovered << ", law "
+                        << inv.law_mismatches << ")";
   partition::VerifyOptions vo;
   vo.samples = 3000;
   const partition::VerifyReport rep = partition::verify_against_qp(mpc.value(), vo);
