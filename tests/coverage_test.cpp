@@ -19,9 +19,18 @@ namespace {
 
 constexpr double kLawTol = 1e-6;  // SPEC section 2
 
+// Under AddressSanitizer building the paper's store and every locator on it
+// takes minutes (321 s for the first case alone): the sanitizer build checks
+// the same code on the Np = 2 store, the Release suite on the paper's.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kHorizon = 2;
+#else
+constexpr int kHorizon = 3;
+#endif
+
 const index::ExplicitMpc& paper_mpc() {
   static const index::ExplicitMpc mpc =
-      index::ExplicitMpc::load(testing::store_with_horizon(3)).value();
+      index::ExplicitMpc::load(testing::store_with_horizon(kHorizon)).value();
   return mpc;
 }
 
@@ -42,6 +51,7 @@ TEST(Coverage, ThePapersStoreIsCertified) {
 }
 
 TEST(Coverage, TheReportedHoleStatesGetTheQpAnswerFromEveryLocator) {
+  if (kHorizon != 3) GTEST_SKIP() << "the paper's store is checked by the Release suite";
   const index::ExplicitMpc& mpc = paper_mpc();
   auto online = index::OnlineMpc::create(mpc.problem());
   ASSERT_TRUE(online.ok());
