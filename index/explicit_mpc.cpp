@@ -2,24 +2,15 @@
 
 #include <algorithm>
 #include <atomic>
-#include <system_error>
-#include <thread>
 #include <unordered_map>
 
 #include "flatmpc/index/distinct_laws.hpp"
+#include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "nearest_point.hpp"
 
 namespace flatmpc::index {
 namespace {
-
-struct ActiveSetHash {
-  size_t operator()(const std::vector<int>& a) const {
-    size_t h = 1469598103934665603ull;
-    for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
-    return h;
-  }
-};
 
 // Unit half-spaces within this of each other (row and right-hand side) are
 // one hyperplane.
@@ -125,19 +116,7 @@ Status ExplicitMpc::rebuild_regions(std::vector<StoredRegion>& stored) {
         errors[k] = rebuild_region(stored[k], candidate_rows, &regions_[k]);
     }
   };
-  const int threads =
-      n < 1024 ? 1
-               : std::max(1, std::min(8, static_cast<int>(std::thread::hardware_concurrency())));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) {
-    try {
-      pool.emplace_back(work);
-    } catch (const std::system_error&) {
-      break;  // fewer threads: the calling one does the rest
-    }
-  }
-  work();
-  for (auto& th : pool) th.join();
+  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) { work(); });
   for (const std::string& e : errors) {
     if (!e.empty()) return make_error(ErrorCode::kCorrupt, e);
   }

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <map>
+#include <set>
 
 #include "flatmpc/index/explicit_mpc.hpp"
-#include "flatmpc/partition/lp.hpp"
 
 namespace flatmpc::partition {
 namespace {
@@ -31,8 +31,8 @@ index::StoreData to_store_data(const index::Problem& problem, const ExploreResul
 // whose facets had uncovered states.
 index::Status certify(const index::Problem& problem, const CertificateOptions& opt, Explorer* ex,
                       CertificateStats* stats) {
-  std::map<std::vector<int>, char> checked;  // active sets whose facets passed or were re-queued
-  std::vector<std::vector<int>> recheck;     // regions to check again (by active set)
+  std::set<std::vector<int>> checked;     // active sets whose facets were checked
+  std::vector<std::vector<int>> recheck;  // regions to check again (by active set)
   const long long before = ex->regions();
   const long long adopted_before = ex->stats().adopted;
   for (int round = 1; round <= opt.max_rounds; ++round) {
@@ -61,7 +61,7 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     stats->uncovered = rep.value().uncovered;
     stats->lp_failures = rep.value().lp_failures;
     stats->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    for (int id : ids) checked.emplace(regions[id].active, 1);
+    for (int id : ids) checked.insert(regions[id].active);
     recheck.clear();
     int seeded = 0;
     for (const UncoveredPoint& u : rep.value().uncovered_points) {
@@ -85,13 +85,7 @@ index::Result<BuildResult> build_partition(const index::Problem& problem,
   if (!maps) return maps.error();
   auto ex = Explorer::create(maps.value(), options);
   if (!ex) return ex.error();
-  // Seeds: the optimal working set at the centre of the domain, then at
-  // random states of the domain (fixed seed) once the walk runs dry.
-  const index::CondensedMpqp& q = maps.value().mpqp();
-  const ChebyshevBall dom =
-      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), 1e3);
-  if (dom.ok) ex.value().seed_at(dom.center);
-  if (auto s = ex.value().run_with_random_seeds(); !s) return s.error();
+  if (auto s = ex.value().run_from_domain(); !s) return s.error();
   BuildResult out;
   if (certificate.max_rounds > 0) {
     CertificateOptions opt = certificate;

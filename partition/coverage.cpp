@@ -6,9 +6,9 @@
 #include <chrono>
 #include <cmath>
 #include <optional>
-#include <thread>
 
 #include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/partition/lp.hpp"
 
@@ -92,89 +92,122 @@ class FacetProber {
     return true;
   }
 
-  // The facet's Chebyshev centre within its hyperplane (an LP), and points
-  // part of the way from it towards the facet's edges.
-  void probe_from_facet_centre(int id, int fi, RegionCoverage* out) {
-    const index::Region& r = mpc_.regions()[id];
+  static constexpr int kW = index::kStateDim - 1;  // dimension of a facet's hyperplane
+
+  // Facet fi of a region in coordinates w of its hyperplane, x = p0 + N w:
+  // the other rows become G w <= e, with |G_j| in g_norm (the radius
+  // coefficient of the facet's Chebyshev LP).
+  struct FacetFrame {
+    Eigen::Matrix<double, index::kStateDim, 1> a;  // the facet's unit normal
+    index::StateVector p0;
+    Eigen::Matrix<double, index::kStateDim, kW> N;
+    Eigen::MatrixXd G;
+    Eigen::VectorXd e, g_norm;
+  };
+
+  // False when an opposite parallel row closes the facet.
+  static bool facet_frame(const index::Region& r, int fi, FacetFrame* f) {
     const int nf = static_cast<int>(r.H.rows());
-    const Eigen::Matrix<double, index::kStateDim, 1> a = r.H.row(fi).transpose();
-    // An orthonormal basis N of the facet's hyperplane, and its point p0.
-    const Eigen::HouseholderQR<Eigen::Matrix<double, index::kStateDim, 1>> qr(a);
+    f->a = r.H.row(fi).transpose();
+    const Eigen::HouseholderQR<Eigen::Matrix<double, index::kStateDim, 1>> qr(f->a);
     const Eigen::Matrix<double, index::kStateDim, index::kStateDim> Q = qr.householderQ();
-    const Eigen::Matrix<double, index::kStateDim, index::kStateDim - 1> N =
-        Q.rightCols<index::kStateDim - 1>();
-    const index::StateVector p0 = r.h(fi) * a;
-    // The other rows on the hyperplane: g_j w <= e_j.
-    constexpr int kW = index::kStateDim - 1;
-    Eigen::MatrixXd lp_rows(nf, kW + 1);
-    Eigen::VectorXd lp_rhs(nf);
+    f->N = Q.rightCols<kW>();
+    f->p0 = r.h(fi) * f->a;
+    f->G.resize(nf, kW);
+    f->e.resize(nf);
+    f->g_norm.resize(nf);
     int k = 0;
     for (int j = 0; j < nf; ++j) {
       if (j == fi) continue;
-      const Eigen::Matrix<double, 1, kW> g = r.H.row(j) * N;
-      const double e = r.h(j) - r.H.row(j).dot(p0);
+      const Eigen::Matrix<double, 1, kW> g = r.H.row(j) * f->N;
+      const double e = r.h(j) - r.H.row(j).dot(f->p0);
       const double gn = g.norm();
       if (gn <= kParallel) {
-        if (e < -index::kBoundaryTolerance) {  // an opposite parallel row closes the facet
-          ++out->thin;
-          return;
-        }
+        if (e < -index::kBoundaryTolerance) return false;
         continue;
       }
-      lp_rows.row(k).head<kW>() = g;
-      lp_rows(k, kW) = gn;
-      lp_rhs(k) = e;
+      f->G.row(k) = g;
+      f->e(k) = e;
+      f->g_norm(k) = gn;
       ++k;
     }
-    lp_rows.row(k).setZero();
-    lp_rows(k, kW) = 1.0;  // radius <= cap
-    lp_rhs(k) = kRadiusCap;
-    ++k;
-    lp_rows.conservativeResize(k, kW + 1);
-    lp_rhs.conservativeResize(k);
-    const Eigen::MatrixXd G = lp_rows.leftCols<kW>().topRows(k - 1);
-    const Eigen::VectorXd e = lp_rhs.head(k - 1);
-    auto radius_at = [&](const Eigen::Matrix<double, kW, 1>& w, Eigen::VectorXd* slack) {
-      *slack = e - G * w;
-      double radius = INFINITY;
-      for (int j = 0; j < k - 1; ++j) radius = std::min(radius, (*slack)(j) / lp_rows(j, kW));
-      return radius;
-    };
-    // A cheap interior point first: the foot of the region's centre on the
-    // hyperplane, when the region's centre sees it (most facets); else the
-    // facet's own Chebyshev centre, by an LP.
+    f->G.conservativeResize(k, kW);
+    f->e.conservativeResize(k);
+    f->g_norm.conservativeResize(k);
+    return true;
+  }
+
+  // The radius of the largest ball about w inside the facet, and the slacks there.
+  static double facet_radius(const FacetFrame& f, const Eigen::Matrix<double, kW, 1>& w,
+                             Eigen::VectorXd* slack) {
+    *slack = f.e - f.G * w;
+    double radius = INFINITY;
+    for (Eigen::Index j = 0; j < slack->size(); ++j)
+      radius = std::min(radius, (*slack)(j) / f.g_norm(j));
+    return radius;
+  }
+
+  // A point well inside the facet: the foot of the region's box centre on
+  // the hyperplane when it is inside (cheap), else the facet's Chebyshev
+  // centre (an LP). False when that LP fails.
+  static bool facet_centre(const index::Region& r, const FacetFrame& f,
+                           Eigen::Matrix<double, kW, 1>* w0, Eigen::VectorXd* slack0,
+                           double* radius, double min_radius) {
     const index::StateVector centre = r.lower + 0.5 * (r.upper - r.lower);
-    Eigen::Matrix<double, kW, 1> w0 = N.transpose() * (centre - p0);
+    *w0 = f.N.transpose() * (centre - f.p0);
+    *radius = facet_radius(f, *w0, slack0);
+    if (*radius >= min_radius) return true;
+    const Eigen::Index k = f.G.rows();
+    Eigen::MatrixXd rows(k + 1, kW + 1);
+    Eigen::VectorXd rhs(k + 1);
+    rows.topLeftCorner(k, kW) = f.G;
+    rows.topRightCorner(k, 1) = f.g_norm;
+    rows.row(k).setZero();
+    rows(k, kW) = 1.0;  // radius <= cap
+    rhs.head(k) = f.e;
+    rhs(k) = kRadiusCap;
+    auto lp = LpSolver::create(rows);
+    Eigen::VectorXd c = Eigen::VectorXd::Zero(kW + 1), y0 = Eigen::VectorXd::Zero(kW + 1);
+    c(kW) = -1.0;
+    y0.head<kW>() = *w0;
+    if (!lp || lp.value().minimize(c, rhs, y0) != LpOutcome::kOptimal) return false;
+    *w0 = lp.value().y().head<kW>();
+    *radius = facet_radius(f, *w0, slack0);
+    return true;
+  }
+
+  // The facet's centre within its hyperplane, and points part of the way
+  // from it towards the facet's edges.
+  void probe_from_facet_centre(int id, int fi, RegionCoverage* out) {
+    const index::Region& r = mpc_.regions()[id];
+    FacetFrame f;
+    if (!facet_frame(r, fi, &f)) {
+      ++out->thin;
+      return;
+    }
+    Eigen::Matrix<double, kW, 1> w0;
     Eigen::VectorXd slack0;
-    double radius = radius_at(w0, &slack0);
-    if (!(radius >= options_.min_facet_radius)) {
-      auto lp = LpSolver::create(lp_rows);
-      Eigen::VectorXd c = Eigen::VectorXd::Zero(kW + 1), y0 = Eigen::VectorXd::Zero(kW + 1);
-      c(kW) = -1.0;
-      y0.head<kW>() = w0;
-      if (!lp || lp.value().minimize(c, lp_rhs, y0) != LpOutcome::kOptimal) {
-        ++out->lp_failures;
-        return;
-      }
-      w0 = lp.value().y().head<kW>();
-      radius = radius_at(w0, &slack0);
+    double radius = 0.0;
+    if (!facet_centre(r, f, &w0, &slack0, &radius, options_.min_facet_radius)) {
+      ++out->lp_failures;
+      return;
     }
     if (!(radius >= options_.min_facet_radius)) {
       ++out->thin;
       return;
     }
-    probe(id, fi, p0 + N * w0, a, out);
+    probe(id, fi, f.p0 + f.N * w0, f.a, out);
     for (int d = 0; d < std::min(options_.directions, kW); ++d) {
       for (const double sign : {1.0, -1.0}) {
-        const Eigen::VectorXd rate = sign * G.col(d);
+        const Eigen::VectorXd rate = sign * f.G.col(d);
         double t = INFINITY;
-        for (int j = 0; j < k - 1; ++j) {
+        for (Eigen::Index j = 0; j < rate.size(); ++j) {
           if (rate(j) > 0) t = std::min(t, slack0(j) / rate(j));
         }
         if (!std::isfinite(t)) continue;
         Eigen::Matrix<double, kW, 1> w = w0;
         w(d) += sign * options_.edge_share * t;
-        probe(id, fi, p0 + N * w, a, out);
+        probe(id, fi, f.p0 + f.N * w, f.a, out);
       }
     }
   }
@@ -288,9 +321,7 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
   if (!qp) return qp.error();
   const auto rtree = index::make_locator("rtree", mpc);
   const int threads = std::max(
-      1, std::min<int>(options.threads > 0 ? options.threads
-                                           : static_cast<int>(std::thread::hardware_concurrency()),
-                       static_cast<int>(ids.size())));
+      1, std::min<int>(index::resolve_threads(options.threads), static_cast<int>(ids.size())));
 
   std::vector<RegionCoverage> per(ids.size());
   std::atomic<size_t> next{0}, done{0};
@@ -307,10 +338,7 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
       }
     }
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, false);
-  work(true);
-  for (auto& th : pool) th.join();
+  index::run_on_threads(threads, work);
 
   CoverageReport rep;
   rep.regions = static_cast<long long>(ids.size());

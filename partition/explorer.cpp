@@ -5,10 +5,10 @@
 #include <chrono>
 #include <cmath>
 #include <random>
-#include <thread>
 #include <unordered_set>
 
 #include "flatmpc/index/control.hpp"
+#include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/partition/lp.hpp"
 
@@ -17,16 +17,6 @@ namespace {
 
 constexpr double kRadiusCap = 1e3;        // bounds the Chebyshev LP; regions are far smaller
 constexpr double kDependencyZero = 1e-9;  // relative size of a zero dependency coefficient
-
-}  // namespace
-
-size_t Explorer::ActiveSetHash::operator()(const std::vector<int>& a) const {
-  size_t h = 1469598103934665603ull;
-  for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
-  return h;
-}
-
-namespace {
 
 std::vector<int> with(const std::vector<int>& a, int add, int drop) {
   std::vector<int> out;
@@ -271,9 +261,7 @@ index::Result<Explorer> Explorer::create(const index::MpqpMaps& maps,
   auto solver = index::DenseQpSolver::create(q.H, q.G);
   if (!solver) return solver.error();
   Explorer ex(maps, options, std::move(solver).value());
-  ex.threads_ = options.threads > 0
-                    ? options.threads
-                    : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  ex.threads_ = index::resolve_threads(options.threads);
   return ex;
 }
 
@@ -284,21 +272,24 @@ Explorer::Explorer(const index::MpqpMaps& maps, const ExplorerOptions& options,
       solver_(std::move(solver)),
       t0_(std::chrono::steady_clock::now()) {}
 
-bool Explorer::seed_at(const index::StateVector& x) {
+std::optional<std::vector<int>> Explorer::optimal_active_set(const index::StateVector& x) {
   const index::CondensedMpqp& q = maps_->mpqp();
   const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
-  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return false;
-  std::vector<int> a = solver_.active_set();
-  if (!visited_.insert(a).second) return false;
-  frontier_.push_back(std::move(a));
+  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return std::nullopt;
+  return solver_.active_set();
+}
+
+bool Explorer::seed_at(const index::StateVector& x) {
+  auto a = optimal_active_set(x);
+  if (!a || !visited_.insert(*a).second) return false;
+  frontier_.push_back(std::move(*a));
   return true;
 }
 
 bool Explorer::adopt_region_at(const index::StateVector& x) {
-  const index::CondensedMpqp& q = maps_->mpqp();
-  const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
-  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return false;
-  const std::vector<int> a = solver_.active_set();
+  const auto found = optimal_active_set(x);
+  if (!found) return false;
+  const std::vector<int>& a = *found;
   if (accepted_.count(a)) return false;  // accepted already: x is a question of tolerance
   if (std::find(frontier_.begin(), frontier_.end(), a) != frontier_.end()) return false;
   Evaluation ev = evaluate(*maps_, a, options_, Ties::kKeep);
@@ -342,11 +333,7 @@ index::Status Explorer::run_round() {
       }
     }
   };
-  const int n_threads = static_cast<int>(std::min<size_t>(threads_, frontier_.size()));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < n_threads; ++t) pool.emplace_back(work, false);
-  work(true);
-  for (auto& th : pool) th.join();
+  index::run_on_threads(static_cast<int>(std::min<size_t>(threads_, frontier_.size())), work);
 
   result_.stats.candidates += static_cast<long long>(frontier_.size());
   std::vector<std::vector<int>> upcoming;
@@ -416,16 +403,18 @@ ExploreResult Explorer::sorted_result() const {
   return out;
 }
 
+index::Status Explorer::run_from_domain() {
+  const index::CondensedMpqp& q = maps_->mpqp();
+  const ChebyshevBall dom =
+      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
+  if (dom.ok) seed_at(dom.center);
+  return run_with_random_seeds();
+}
+
 index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const ExplorerOptions& options) {
   auto ex = Explorer::create(maps, options);
   if (!ex) return ex.error();
-  // Seeds: the optimal working set at the centre of the domain, then at
-  // random states of the domain (fixed seed) once the walk runs dry.
-  const index::CondensedMpqp& q = maps.mpqp();
-  const ChebyshevBall dom =
-      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
-  if (dom.ok) ex.value().seed_at(dom.center);
-  if (auto s = ex.value().run_with_random_seeds(); !s) return s.error();
+  if (auto s = ex.value().run_from_domain(); !s) return s.error();
   return ex.value().sorted_result();
 }
 

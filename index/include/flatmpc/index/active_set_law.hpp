@@ -45,6 +45,16 @@ struct ActiveSetLaw {
   Eigen::MatrixXd w_inv;
 };
 
+// Hash of a sorted active set (FNV-1a over its rows), for hashed sets and
+// maps of active sets.
+struct ActiveSetHash {
+  size_t operator()(const std::vector<int>& a) const {
+    size_t h = 1469598103934665603ull;
+    for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
+    return h;
+  }
+};
+
 class MpqpMaps {
  public:
   static Result<MpqpMaps> create(const CondensedMpqp& mpqp);

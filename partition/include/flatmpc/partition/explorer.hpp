@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 #include <chrono>
 #include <functional>
+#include <optional>
 #include <unordered_set>
 #include <vector>
 
@@ -104,6 +105,9 @@ class Explorer {
   // run(), then options.random_seeds random states of the domain (fixed
   // seed), each seeding run() again whenever the walk ran dry.
   index::Status run_with_random_seeds();
+  // The whole walk: seeded at the domain's Chebyshev centre, then
+  // run_with_random_seeds().
+  index::Status run_from_domain();
 
   long long regions() const { return static_cast<long long>(result_.regions.size()); }
   const ExploreStats& stats() const { return result_.stats; }
@@ -112,25 +116,25 @@ class Explorer {
   ExploreResult sorted_result() const;
 
  private:
-  struct ActiveSetHash {
-    size_t operator()(const std::vector<int>& a) const;
-  };
   Explorer(const index::MpqpMaps& maps, const ExplorerOptions& options,
            index::DenseQpSolver solver);
   index::Status run_round();
+  // The QP's optimal active set at x, or nullopt when the QP is infeasible.
+  std::optional<std::vector<int>> optimal_active_set(const index::StateVector& x);
 
   const index::MpqpMaps* maps_;
   ExplorerOptions options_;
   index::DenseQpSolver solver_;
   int threads_ = 1;
   std::chrono::steady_clock::time_point t0_;
-  std::unordered_set<std::vector<int>, ActiveSetHash> visited_;
-  std::unordered_set<std::vector<int>, ActiveSetHash> accepted_;  // active sets of result_.regions
+  std::unordered_set<std::vector<int>, index::ActiveSetHash> visited_;
+  std::unordered_set<std::vector<int>, index::ActiveSetHash>
+      accepted_;  // active sets of result_.regions
   std::vector<std::vector<int>> frontier_;
   ExploreResult result_;
 };
 
-// Seeds at the domain's centre, runs with random seeds, returns the sorted regions.
+// Explorer::run_from_domain(), then the regions sorted by active set.
 index::Result<ExploreResult> explore(const index::MpqpMaps& maps, const ExplorerOptions& options);
 
 // The region of one active set, or nullopt when it is not full-dimensional
