@@ -17,6 +17,8 @@ namespace {
 
 constexpr double kRadiusCap = 1e3;        // bounds the Chebyshev LP; regions are far smaller
 constexpr double kDependencyZero = 1e-9;  // relative size of a zero dependency coefficient
+// A row moved out by this (unit rows) lies far beyond the parameter box.
+constexpr double kFarOut = 1e3;
 
 std::vector<int> with(const std::vector<int>& a, int add, int drop) {
   std::vector<int> out;
@@ -53,18 +55,61 @@ struct Evaluation {
   long long undecided = 0;  // LPs answered conservatively (row kept, box widened)
 };
 
+// The bounding box of {A_rows x <= b_rows} by 2n LPs from an interior
+// point, widened by each LP's gap bound so that it contains the set; an
+// axis whose LP fails keeps the outer bound given in lo/hi. Returns the
+// number of LPs that failed.
+// The LPs are certified with the outer box as enclosure.
+long long bounding_box(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
+                       const std::vector<int>& rows, const Eigen::VectorXd& interior,
+                       Eigen::VectorXd* lo, Eigen::VectorXd* hi, long long* lps) {
+  const int k = static_cast<int>(rows.size());
+  Eigen::MatrixXd As(k, A.cols());
+  Eigen::VectorXd bs(k);
+  for (int l = 0; l < k; ++l) {
+    As.row(l) = A.row(rows[l]);
+    bs(l) = b(rows[l]);
+  }
+  long long failed = 0;
+  auto lp = LpSolver::create(As);
+  if (lp) lp.value().set_enclosure(*lo, *hi);
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(A.cols());
+  for (Eigen::Index d = 0; d < A.cols(); ++d) {
+    for (const double sign : {1.0, -1.0}) {
+      c.setZero();
+      c(d) = sign;
+      ++*lps;
+      const bool solved = lp && lp.value().minimize(c, bs, interior) == LpOutcome::kOptimal;
+      failed += !solved;
+      if (solved) (sign > 0 ? *lo : *hi)(d) = lp.value().y()(d) - sign * lp.value().gap();
+    }
+  }
+  return failed;
+}
+
 // Clarkson's redundancy removal: marks the rows of {A x <= b} that are
-// facets, given a strictly interior point. Each row is tested by an LP over
-// the facets known so far; when the row moves that LP's optimum outside, a
-// ray from the interior point to the optimum hits a new facet first. The
-// rows listed in bounding (the parameter box) are in every LP, facets or
+// facets, given a strictly interior point, and gives the set's bounding box.
+//  1. Rays from the interior point (along the axes and the diagonals of
+//     pairs of axes) find most facets for the price of a product each: the
+//     row a ray meets first bounds the set.
+//  2. The bounding box of the facets found so far (with the parameter box)
+//     contains the region, so a row that no corner of that box violates is
+//     redundant without an LP: this settles most rows (the parameter box's
+//     own rows only when strictly inside, as they may bound that box).
+//  3. Each row left is tested by an LP over the facets known so far; when
+//     the row moves that LP's optimum outside, a ray from the interior point
+//     to the optimum hits a new facet first.
+// The rows listed in bounding (the parameter box) are in every LP, facets or
 // not: the set they bound contains the region, so the test stays exact, and
 // the LPs stay bounded and small (without them an LP's optimum lay 50 away,
-// where the proximal steps crawl).
+// where the proximal steps crawl). The box of step 2 is the region's box
+// when step 3 finds no new facet; else it is computed again.
 void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
                  const std::vector<int>& bounding, const Eigen::VectorXd& interior, double tol,
-                 std::vector<char>* facet, long long* lps, long long* undecided) {
+                 std::vector<char>* facet, Eigen::VectorXd* lo, Eigen::VectorXd* hi, long long* lps,
+                 long long* undecided) {
   const int r = static_cast<int>(A.rows());
+  const Eigen::Index n = A.cols();
   std::vector<int> known;
   const Eigen::VectorXd slack = b - A * interior;
   auto first_hit = [&](const Eigen::VectorXd& dir) {
@@ -87,30 +132,51 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
       known.push_back(j);
     }
   };
-  // Rays along the axes find most facets for the price of a product each.
-  for (int d = 0; d < A.cols(); ++d) {
-    Eigen::VectorXd dir = Eigen::VectorXd::Zero(A.cols());
-    dir(d) = 1.0;
-    add(first_hit(dir));
-    dir(d) = -1.0;
-    add(first_hit(dir));
+  Eigen::VectorXd dir(n);
+  for (Eigen::Index d = 0; d < n; ++d) {
+    for (const double s : {1.0, -1.0}) {
+      dir.setZero();
+      dir(d) = s;
+      add(first_hit(dir));
+      for (Eigen::Index e = d + 1; e < n; ++e) {
+        for (const double t : {1.0, -1.0}) {
+          dir(e) = t;
+          add(first_hit(dir));
+        }
+        dir(e) = 0.0;
+      }
+    }
   }
+  auto lp_rows = [&](int skip) {
+    std::vector<int> rows = known;
+    for (int j : bounding) {
+      if (!(*facet)[j] && j != skip) rows.push_back(j);
+    }
+    return rows;
+  };
+  const Eigen::VectorXd outer_lo = *lo, outer_hi = *hi;
+  *undecided += bounding_box(A, b, lp_rows(-1), interior, lo, hi, lps);
+  const size_t known_at_box = known.size();
+  const Eigen::VectorXd mid = 0.5 * (*lo + *hi), half = 0.5 * (*hi - *lo);
+  std::vector<char> in_box_lps(r, 0);
+  for (int j : bounding) in_box_lps[j] = 1;
+  auto lp = LpSolver::create(A);
+  // Row i moved out by 1 (a unit row) may widen the set by as much.
+  if (lp) lp.value().set_enclosure(outer_lo.array() - 1.0, outer_hi.array() + 1.0);
   for (int i = 0; i < r; ++i) {
+    if ((*facet)[i]) continue;
+    // The row's largest value over the box. A row the box's LPs held may
+    // bound the box itself, so it is redundant only when strictly below: a
+    // row never tight in a convex set is redundant there.
+    const double top = A.row(i).dot(mid) + A.row(i).cwiseAbs().dot(half);
+    if (in_box_lps[i] ? top < b(i) - tol : top <= b(i) + tol) continue;
     while (!(*facet)[i]) {
-      std::vector<int> rows = known;
-      for (int j : bounding) {
-        if (!(*facet)[j] && j != i) rows.push_back(j);
-      }
-      const int k = static_cast<int>(rows.size());
-      Eigen::MatrixXd As(k + 1, A.cols());
-      Eigen::VectorXd bs(k + 1);
-      for (int l = 0; l < k; ++l) {
-        As.row(l) = A.row(rows[l]);
-        bs(l) = b(rows[l]);
-      }
-      As.row(k) = A.row(i);
-      bs(k) = b(i) + 1.0;
-      auto lp = LpSolver::create(As);
+      // The LP over the known facets, the bounding rows and row i moved out
+      // by 1: one solver over all rows serves every such LP, the rows left
+      // out moved far beyond the parameter box.
+      Eigen::VectorXd bs = b.array() + kFarOut;
+      for (int j : lp_rows(i)) bs(j) = b(j);
+      bs(i) = b(i) + 1.0;
       ++*lps;
       if (!lp || lp.value().minimize(-A.row(i).transpose(), bs, interior) != LpOutcome::kOptimal) {
         // Undecided: keeping the row is safe (the region is the same; only
@@ -129,6 +195,15 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
       }
     }
   }
+  if (known.size() == known_at_box) return;
+  // New facets: the box of all of them (the bounding rows are facets or redundant).
+  *lo = outer_lo;
+  *hi = outer_hi;
+  std::vector<int> facets;
+  for (int i = 0; i < r; ++i) {
+    if ((*facet)[i]) facets.push_back(i);
+  }
+  *undecided += bounding_box(A, b, facets, interior, lo, hi, lps);
 }
 
 // ties: kLexicographic breaks ties of constant rows by the lexicographic
@@ -166,8 +241,12 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
     A.row(i) = law->rows.row(ids[i]);
     b(i) = law->rhs(ids[i]);
   }
+  // The parameter box holds every region: it certifies the LPs (LpSolver)
+  // and is the outer bound of an axis whose LP fails.
+  Eigen::VectorXd lo, hi;
+  maps.mpqp().domain.axis_bounds(&lo, &hi);
   const ChebyshevBall ball =
-      chebyshev_ball(A, b, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
+      chebyshev_ball(A, b, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap, &lo, &hi);
   ++ev.lps;
   if (!ball.ok) {
     ev.lp_failed = true;
@@ -184,37 +263,10 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
   for (int i = 0; i < r; ++i) {
     if (ids[i] >= maps.num_constraints()) box_rows.push_back(i);
   }
-  mark_facets(A, b, box_rows, ball.center, opt.redundancy_tol, &alive, &ev.lps, &ev.undecided);
-  std::vector<int> facet_rows;
-  for (int i = 0; i < r; ++i) {
-    if (alive[i]) facet_rows.push_back(i);
-  }
-  const int nf = static_cast<int>(facet_rows.size());
-  Eigen::MatrixXd Af(nf, index::kStateDim);
-  Eigen::VectorXd bf(nf);
-  for (int i = 0; i < nf; ++i) {
-    Af.row(i) = A.row(facet_rows[i]);
-    bf(i) = b(facet_rows[i]);
-  }
-  auto lp = LpSolver::create(Af);
-  if (!lp) return ev;
-  Eigen::VectorXd opt_lo, opt_hi;
-  maps.mpqp().domain.axis_bounds(&opt_lo, &opt_hi);
-  Eigen::VectorXd c = Eigen::VectorXd::Zero(index::kStateDim);
-  for (int d = 0; d < index::kStateDim; ++d) {
-    for (const double sign : {1.0, -1.0}) {
-      c.setZero();
-      c(d) = sign;
-      ++ev.lps;
-      const bool solved = lp.value().minimize(c, bf, ball.center) == LpOutcome::kOptimal;
-      ev.undecided += !solved;
-      // Without an answer the parameter box's bound is a safe outer bound.
-      // Widened by the LP's gap bound, so that the box always contains the
-      // region.
-      (sign > 0 ? reg.lower : reg.upper)(d) =
-          solved ? lp.value().y()(d) - sign * lp.value().gap() : (sign > 0 ? opt_lo(d) : opt_hi(d));
-    }
-  }
+  mark_facets(A, b, box_rows, ball.center, opt.redundancy_tol, &alive, &lo, &hi, &ev.lps,
+              &ev.undecided);
+  reg.lower = lo;
+  reg.upper = hi;
   const int m = maps.num_constraints();
   for (int i = 0; i < r; ++i) {
     if (!alive[i]) continue;

@@ -120,6 +120,20 @@ LpOutcome LpSolver::minimize_by_simplex(const Eigen::VectorXd& c, const Eigen::V
   return glpk_minimize(c, A_, b, &y_, &value_);
 }
 
+void LpSolver::set_enclosure(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  lo_ = lo;
+  hi_ = hi;
+}
+
+double LpSolver::dual_bound(const Eigen::VectorXd& c, const Eigen::VectorXd& b) const {
+  if (lo_.size() != c.size()) return -INFINITY;
+  const Eigen::VectorXd lambda = qp_.lambda().cwiseMax(0.0);
+  const Eigen::VectorXd r = c + A_.transpose() * lambda;
+  double bound = -lambda.dot(b);
+  for (Eigen::Index i = 0; i < r.size(); ++i) bound += std::min(r(i) * lo_(i), r(i) * hi_(i));
+  return bound;
+}
+
 double LpSolver::ray_to_boundary(const Eigen::VectorXd& b, const Eigen::VectorXd& y,
                                  const Eigen::VectorXd& dir) const {
   const Eigen::VectorXd rate = A_ * dir, slack = b - A_ * y;
@@ -158,14 +172,17 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
     warm_ = std::move(active);
     // The step's optimality condition, c + rho (y+ - y) + A'lambda = 0 with
     // lambda >= 0, makes y+ optimal for a cost rho |y+ - y| away from c, so
-    // its objective is within rho * step * diameter of the LP's optimum; the
-    // diameter is bounded by the feasible set's size, estimated from |y|.
-    // On an unchanged face that bound is the stopping test (round-off keeps
-    // the step at a few 1e-9 on nearly parallel rows, so it never reaches 0).
+    // its objective is within rho * step * diameter of the LP's optimum.
+    // With an enclosure that bound is proven from the multipliers (above);
+    // without one the diameter is estimated from |y|. On an unchanged face
+    // the bound is the stopping test (round-off keeps the step at a few 1e-9
+    // on nearly parallel rows, so it never reaches 0).
     const double diameter =
         2.0 * std::sqrt(static_cast<double>(y_.size())) * std::max(1.0, y_.cwiseAbs().maxCoeff());
-    const double bound = options_.rho * step * diameter;
-    if (same_face && bound <= options_.gap_tol) {
+    const double estimate = options_.rho * step * diameter;
+    const bool proven = lo_.size() == c.size();
+    const double bound = proven ? std::max(0.0, c.dot(y_) - dual_bound(c, b)) : estimate;
+    if ((proven || same_face) && bound <= options_.gap_tol) {
       value_ = c.dot(y_);
       gap_ = bound;
       return LpOutcome::kOptimal;
@@ -176,7 +193,18 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
     // linear, so going on in the step's direction to the first row it meets
     // is as good a step as any, and ends the crawl. A step of round-off size
     // is not followed: its direction is noise.
-    const bool crawling = same_face && bound > 10.0 * options_.gap_tol;
+    const bool crawling = same_face && estimate > 10.0 * options_.gap_tol;
+    if (proven && same_face && !crawling) {
+      // Stalled: the next step would repeat this one. At a degenerate vertex
+      // the QP may hold a point just outside a row it could not add (within
+      // its infeasibility_tol): the proven bound says how far from optimal
+      // that leaves the answer. Good enough, it is answered with that gap;
+      // else it fails now rather than after max_outer identical steps.
+      if (bound > options_.certified_gap_tol) return LpOutcome::kFailed;
+      value_ = c.dot(y_);
+      gap_ = bound;
+      return LpOutcome::kOptimal;
+    }
     settled_bound = same_face && !crawling ? bound : INFINITY;
     if (crawling) y_ += ray_to_boundary(b, y_, dir) * dir;
   }
@@ -195,7 +223,8 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
 }
 
 ChebyshevBall chebyshev_ball(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
-                             const Eigen::VectorXd& hint, double radius_cap) {
+                             const Eigen::VectorXd& hint, double radius_cap,
+                             const Eigen::VectorXd* lo, const Eigen::VectorXd* hi) {
   const Eigen::Index m = A.rows(), n = A.cols();
   Eigen::MatrixXd Ab(m + 1, n + 1);
   Eigen::VectorXd bb(m + 1);
@@ -208,6 +237,15 @@ ChebyshevBall chebyshev_ball(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   ChebyshevBall ball;
   auto lp = LpSolver::create(Ab);
   if (!lp) return ball;
+  if (lo && hi) {
+    // An optimum with radius >= 0 has its centre in the set; one with a
+    // negative radius means the set is empty, which any answer's achieved
+    // radius (below) then says too.
+    Eigen::VectorXd elo(n + 1), ehi(n + 1);
+    elo << *lo, 0.0;
+    ehi << *hi, radius_cap;
+    lp.value().set_enclosure(elo, ehi);
+  }
   Eigen::VectorXd c = Eigen::VectorXd::Zero(n + 1), y0(n + 1);
   c(n) = -1.0;
   y0 << hint, 0.0;

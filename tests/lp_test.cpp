@@ -2,7 +2,8 @@
 // against GLPK's simplex as the oracle: random bounded LPs, an LP whose
 // optimum lies at the end of a long edge the cost is nearly normal to (where
 // the proximal steps used to crawl and run out), a solve that cannot finish
-// in its step budget (it must not be taken as optimal), and the Chebyshev
+// in its step budget (it must not be taken as optimal), a sliver's LP whose
+// certified bound must hold where the estimated one did not, and the Chebyshev
 // ball of a slab thinner than the regions the builder keeps.
 #include "flatmpc/partition/lp.hpp"
 
@@ -57,6 +58,37 @@ TEST(LpSolver, MatchesTheSimplexOnRandomBoundedLps) {
         << oracle.value().value() << ", gap bound " << lp.value().gap();
     EXPECT_GE(lp.value().value(), oracle.value().value() - kValueTol);
   }
+}
+
+// One of the builder's LPs (a box LP of a sliver region, rows 0 and 1 nearly
+// opposite) on which the proximal answer stalled 0.058 from the optimum
+// while its estimated gap was 1e-12: with an enclosure, value - gap is a
+// proven lower bound, whatever the QP's round-off.
+TEST(LpSolver, ACertifiedBoundHoldsOnASliverTheEstimateGotWrong) {
+  Eigen::MatrixXd A(15, 6);
+  A << 8.7647911729421354e-06, -0.99344690110505185, 0.025025150142646953, -0.050111315303130968,
+      -0.099344690110505188, 0.0075156565730225902, 3.5052960756116466e-19, 0.99346865936745887,
+      -0.025025698238154596, 0.049673432968372955, 0.099346865936745909, -0.0075158211793318885, 0,
+      0.99313659911569763, -0.035215451556427461, 0.049656829955784881, 0.099313659911569763,
+      -0.010514925691328525, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0,
+      0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0, 1, 0, -1, 0, 0, 0, 0, 0, 0, -1, 0, 0, 0,
+      0, 0, 0, -1, 0, 0, 0, 0, 0, 0, -1, 0, 0, 0, 0, 0, 0, -1;
+  Eigen::VectorXd b(15), c(6), y0(6);
+  b << 1.4861302515307964, -1.4866120551927278, -1.5014983148164371, 1, 1.5, 1.5, 1.5, 1.5, 1, 1,
+      1.5, 1.5, 1, 1, 1;
+  c << -1, 0, 0, 0, 0, 0;
+  y0 << -1.4999985640445352, -1.4933934796925803, 1.3881112880577671, 0.99999856404599263,
+      -0.14933934797113518, 0.40878889172073801;
+  auto oracle = partition::LpSolver::create(A);
+  auto lp = partition::LpSolver::create(A);
+  ASSERT_TRUE(lp.ok() && oracle.ok());
+  ASSERT_EQ(oracle.value().minimize_by_simplex(c, b), partition::LpOutcome::kOptimal);
+  lp.value().set_enclosure(Eigen::VectorXd::Constant(6, -1.5), Eigen::VectorXd::Constant(6, 1.5));
+  ASSERT_EQ(lp.value().minimize(c, b, y0), partition::LpOutcome::kOptimal);
+  EXPECT_LE(lp.value().value() - lp.value().gap(), oracle.value().value() + 1e-9)
+      << "proximal " << lp.value().value() << " gap " << lp.value().gap() << ", simplex "
+      << oracle.value().value();
+  EXPECT_LE(lp.value().gap(), partition::LpOptions{}.certified_gap_tol);
 }
 
 // min c'y over {0 <= y2 <= 1, |y1| <= 50} with c = (-1e-5, 1): the optimum
