@@ -54,6 +54,7 @@ include(CGAL_Eigen3_support)
 
 add_subdirectory(index)
 add_subdirectory(partition)
+add_subdirectory(codegen)
 add_subdirectory(api)
 add_subdirectory(server)
 add_subdirectory(clients)

@@ -5,6 +5,7 @@ add_library(flatmpc_cli STATIC
   build_command.cpp
   cli_util.cpp
   eval_command.cpp
+  export_command.cpp
   info_command.cpp
   query_command.cpp
   serve_command.cpp
@@ -13,7 +14,7 @@ add_library(flatmpc_cli STATIC
 )
 target_include_directories(flatmpc_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(flatmpc_cli PUBLIC flatmpc::api flatmpc::index flatmpc::partition
-  flatmpc::server flatmpc::client)
+  flatmpc::codegen flatmpc::server flatmpc::client)
 
 add_executable(flatmpc main.cpp)
 target_link_libraries(flatmpc PRIVATE flatmpc_cli CLI11::CLI11)

@@ -30,6 +30,12 @@ struct VerifyArgs {
 };
 int run_verify(const VerifyArgs& args);
 
+struct ExportArgs {
+  std::string store, out;
+  std::string precision = "float";
+};
+int run_export(const ExportArgs& args);
+
 struct EvalArgs {
   std::string store, config, x, mode = "strict", locator;
   double psi = 0.0;

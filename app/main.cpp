@@ -45,6 +45,17 @@ int main(int argc, char** argv) {
   info->add_option("--store", in.store, "Region store")->required();
   info->add_flag("--json", in.json, "Print the GET /v1/store object");
 
+  ExportArgs ex;
+  auto* exp = app.add_subcommand(
+      "export",
+      "Write the explicit law as self-contained C99 for a flight controller:\n"
+      "DIR/flatmpc_controller.h and DIR/flatmpc_controller.c (docs/embedded.md)");
+  exp->add_option("--store", ex.store, "Region store")->required();
+  exp->add_option("--out", ex.out, "Output folder (created if missing)")->required();
+  exp->add_option("--precision", ex.precision, "float (microcontrollers) | double")
+      ->check(CLI::IsMember({"float", "double"}))
+      ->capture_default_str();
+
   EvalArgs ev;
   auto* eval = app.add_subcommand(
       "eval",
@@ -171,6 +182,7 @@ int main(int argc, char** argv) {
   }
 
   if (*eval) return run_eval(ev);
+  if (*exp) return run_export(ex);
   if (*build) return run_build(bu);
   if (*verify) return run_verify(ve);
   if (*info) return run_info(in);

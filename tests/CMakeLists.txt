@@ -62,3 +62,9 @@ set_tests_properties(figures_script PROPERTIES TIMEOUT 300)
 # per binary, shared through store_fixture.hpp).
 flatmpc_test(coverage_test SOURCES coverage_test.cpp
   LIBS flatmpc::index flatmpc::partition)
+
+# The exported C controller, compiled by the host's C compiler.
+find_program(FLATMPC_HOST_CC NAMES cc gcc clang REQUIRED)
+flatmpc_test(c_export_test SOURCES c_export_test.cpp
+  LIBS flatmpc::codegen flatmpc::partition)
+target_compile_definitions(c_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")

@@ -1,0 +1,209 @@
+#include "flatmpc/codegen/c_export.hpp"
+
+#include <Eigen/Cholesky>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "flatmpc/index/atomic_file.hpp"
+#include "flatmpc/index/locator.hpp"
+
+namespace flatmpc::codegen {
+namespace {
+
+#include "c_runtime.inc"
+
+// Tolerances of the generated code, per precision (docs/embedded.md).
+struct Tolerances {
+  const char* pivot;   // dependency test of the Gram matrix (relative)
+  const char* primal;  // violation that makes the QP add a row (scaled)
+  const char* hold;    // a region holds x when no facet is violated by more
+  const char* loose;   // else the least violated region within this answers
+  const char* tight;   // a row this close to its bound at the QP's optimum may be active
+  int refine;          // steps of iterative refinement of each KKT solve
+};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", 1};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", 2};
+
+class Writer {
+ public:
+  explicit Writer(Precision p) : float_(p == Precision::kFloat) {}
+  std::string real(double v) const {
+    char buf[40];
+    if (float_) {
+      std::snprintf(buf, sizeof buf, "%.9gf", v);
+    } else {
+      std::snprintf(buf, sizeof buf, "%.17g", v);
+    }
+    std::string s = buf;
+    // A literal like 1f is not C: give it a decimal point.
+    if (s.find_first_of(".eEn") == std::string::npos)
+      s.insert(float_ ? s.size() - 1 : s.size(), ".0");
+    return s;
+  }
+  template <class Matrix>
+  void reals(std::ostringstream& o, const char* name, const Matrix& m) const {
+    o << "static const fmpc_real " << name << "[" << std::max<Eigen::Index>(1, m.size()) << "] = {";
+    int n = 0;
+    for (Eigen::Index i = 0; i < m.rows(); ++i) {
+      for (Eigen::Index j = 0; j < m.cols(); ++j) {
+        o << (n++ % 6 == 0 ? "\n  " : " ") << real(m(i, j)) << ",";
+      }
+    }
+    if (m.size() == 0) o << "0";
+    o << "\n};\n";
+  }
+
+ private:
+  bool float_;
+};
+
+template <class T>
+void integers(std::ostringstream& o, const char* type, const char* name, const std::vector<T>& v) {
+  o << "static const " << type << " " << name << "[" << std::max<size_t>(1, v.size()) << "] = {";
+  for (size_t i = 0; i < v.size(); ++i) o << (i % 16 == 0 ? "\n  " : " ") << +v[i] << ",";
+  if (v.empty()) o << "0";
+  o << "\n};\n";
+}
+
+}  // namespace
+
+index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
+                                const std::string& store_name) {
+  using index::ErrorCode;
+  const index::CondensedMpqp& q = mpc.mpqp();
+  const int nz = q.num_decisions(), m = q.num_constraints();
+  const int xrows = q.domain.rows();
+  if (m > 255 || nz > 255 || m + xrows > 255)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 255 rows or decisions; the C tables use "
+                             "8-bit row ids");
+  if (mpc.regions().empty())
+    return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
+  // Least-distance form (as index::DenseQpSolver): H = R'R, z = R^-1 u - H^-1 F x,
+  // G z <= w + S x  <=>  M u <= w + D x with M = G R^-1, D = S + G H^-1 F.
+  const Eigen::LLT<Eigen::MatrixXd> llt(q.H);
+  if (llt.info() != Eigen::Success)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store's QP Hessian is not positive definite");
+  const Eigen::MatrixXd R = llt.matrixU();
+  const Eigen::MatrixXd Rinv =
+      R.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(nz, nz));
+  const Eigen::MatrixXd HinvF = llt.solve(q.F);
+  const Eigen::MatrixXd M = q.G * Rinv;
+  const Eigen::MatrixXd D = q.S + q.G * HinvF;
+  Eigen::VectorXd mnorm(m), mnorm2(m);
+  for (int i = 0; i < m; ++i) {
+    mnorm2(i) = M.row(i).squaredNorm();
+    mnorm(i) = mnorm2(i) > 0 ? std::sqrt(mnorm2(i)) : 1.0;
+    if (mnorm2(i) == 0) mnorm2(i) = 1.0;
+  }
+  const Eigen::MatrixXd Zu = Rinv.topRows(3);
+  const Eigen::MatrixXd Zx = -HinvF.topRows(3);
+
+  std::vector<uint8_t> active, facets;
+  std::vector<uint32_t> active_offset{0}, facet_offset{0};
+  for (const index::Region& r : mpc.regions()) {
+    for (int a : r.active) active.push_back(static_cast<uint8_t>(a));
+    for (int f : r.facets) facets.push_back(static_cast<uint8_t>(f));
+    active_offset.push_back(static_cast<uint32_t>(active.size()));
+    facet_offset.push_back(static_cast<uint32_t>(facets.size()));
+  }
+  // The walk without a hint starts at the region holding the centre of X.
+  Eigen::VectorXd lo, hi;
+  q.domain.axis_bounds(&lo, &hi);
+  for (int i = 0; i < xrows; ++i) {
+    int axes = 0;
+    for (int j = 0; j < index::kStateDim; ++j) axes += q.domain.H(i, j) != 0.0;
+    if (axes != 1)
+      return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
+  }
+  const auto linear = index::make_locator("linear", mpc);
+  const int start = std::max(0, linear->locate(index::StateVector(0.5 * (lo + hi))));
+
+  const Writer w(precision);
+  const bool is_float = precision == Precision::kFloat;
+  const Tolerances& tol = is_float ? kFloatTol : kDoubleTol;
+  const index::Model& model = mpc.problem().model;
+  char checksum[32];
+  std::snprintf(checksum, sizeof checksum, "%016llx",
+                static_cast<unsigned long long>(mpc.file_info().checksum));
+
+  std::ostringstream h;
+  h << "/* flatmpc_controller.h: the explicit MPC law of a flatmpc store, as C99.\n"
+    << " * Generated by `flatmpc export`; do not edit.\n"
+    << " *   store: " << store_name << " (checksum " << checksum << ", " << mpc.regions().size()
+    << " regions)\n"
+    << " *   problem: Np = " << mpc.problem().mpc.Np << ", " << nz << " decisions, " << m
+    << " constraint rows, Ts = " << model.Ts << " s, g = " << model.g << ", Tmax = " << model.Tmax
+    << ", eps_max = " << model.eps_max << "\n"
+    << " *   precision: " << (is_float ? "float" : "double") << "\n"
+    << " * Reentrant; no heap, no recursion, no mutable globals; tables are static\n"
+    << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan) and <stdint.h>. */\n"
+    << "#ifndef FLATMPC_CONTROLLER_H\n#define FLATMPC_CONTROLLER_H\n\n"
+    << "#include <stdint.h>\n\n"
+    << "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
+    << "typedef " << (is_float ? "float" : "double") << " fmpc_real;\n"
+    << "typedef struct { int32_t region; fmpc_real v[3]; fmpc_real thrust, roll, pitch; } "
+       "fmpc_output;\n"
+    << "enum { FMPC_OK = 0, FMPC_OUTSIDE = 1, FMPC_INVALID = 2 };\n\n"
+    << "#define FMPC_REGIONS " << mpc.regions().size() << "\n"
+    << "#define FMPC_STORE_CHECKSUM \"" << checksum << "\"\n\n"
+    << "/* x in m, m/s; psi in rad; hint: the previous answer's region or -1.\n"
+    << "   FMPC_OK: out holds the region, the first flat input v = (v1, v2, v3)\n"
+    << "   (m/s^2) and u = phi_psi(v) clamped into U (thrust m/s^2, roll and pitch\n"
+    << "   rad). FMPC_OUTSIDE: no region holds x (out untouched). FMPC_INVALID: a\n"
+    << "   non-finite input (out untouched). */\n"
+    << "int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output *out);\n\n"
+    << "#ifdef __cplusplus\n}\n#endif\n\n#endif /* FLATMPC_CONTROLLER_H */\n";
+
+  std::ostringstream c;
+  c << "/* flatmpc_controller.c: generated by `flatmpc export` from " << store_name << " (checksum "
+    << checksum << "); do not edit. */\n"
+    << "#include \"flatmpc_controller.h\"\n\n#include <math.h>\n#include <stdint.h>\n\n"
+    << "#define FMPC_NZ " << nz << "\n#define FMPC_M " << m << "\n#define FMPC_XROWS " << xrows
+    << "\n#define FMPC_START_REGION " << start << "\n"
+    << "#define FMPC_G " << w.real(model.g) << "\n#define FMPC_TMAX " << w.real(model.Tmax)
+    << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n"
+    << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
+    << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
+    << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
+  c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
+  w.reals(c, "fmpc_Mu", M);
+  w.reals(c, "fmpc_Mnorm", mnorm);
+  w.reals(c, "fmpc_Mnorm2", mnorm2);
+  w.reals(c, "fmpc_w", q.w);
+  w.reals(c, "fmpc_D", D);
+  c << "/* The first move v = Zu u + Zx x. */\n";
+  w.reals(c, "fmpc_Zu", Zu);
+  w.reals(c, "fmpc_Zx", Zx);
+  c << "/* The parameter set X: XH x <= Xh (unit rows). */\n";
+  w.reals(c, "fmpc_XH", q.domain.H);
+  w.reals(c, "fmpc_Xh", q.domain.h);
+  w.reals(c, "fmpc_xlo", lo.transpose());
+  w.reals(c, "fmpc_xhi", hi.transpose());
+  c << "/* Regions, sorted by active set: active rows and facet row ids (ids >= FMPC_M\n"
+       "   are rows of X). */\n";
+  integers(c, "uint32_t", "fmpc_active_offset", active_offset);
+  integers(c, "uint8_t", "fmpc_active", active);
+  integers(c, "uint32_t", "fmpc_facet_offset", facet_offset);
+  integers(c, "uint8_t", "fmpc_facet", facets);
+  c << kCRuntime;
+
+  CExport out;
+  out.header = h.str();
+  out.source = c.str();
+  return out;
+}
+
+index::Status write_c_export(const CExport& code, const std::string& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec)
+    return index::make_error(index::ErrorCode::kIo, "cannot create " + dir + ": " + ec.message());
+  if (auto s = index::write_file_atomically(dir + "/flatmpc_controller.h", code.header); !s)
+    return s;
+  return index::write_file_atomically(dir + "/flatmpc_controller.c", code.source);
+}
+
+}  // namespace flatmpc::codegen

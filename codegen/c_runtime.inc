@@ -1,0 +1,489 @@
+// The fixed part of the exported C controller (after the generated tables),
+// as a raw string: codegen/c_export.cpp writes it into flatmpc_controller.c.
+// C99, no heap, no recursion, no mutable globals; everything lives on the
+// caller's stack (about 2 KiB for Np = 3 in double).
+//
+// Method (docs/embedded.md). A region is stored as its active set A and its
+// facet row ids. At a state x the KKT system of A in least-distance form,
+//   u = -M_A' lam,  (M_A M_A') lam = -d_A(x),  d(x) = w + D x,
+// gives the multipliers and the plan; x is in the region when every facet
+// row holds: lam_j >= 0 for a facet j in A, M_j u <= d_j for the others, and
+// the rows of X. Point location walks from the hint (or a central region)
+// across the most violated facet, the region across named by the move rule
+// (drop j if active, else add it) and found by binary search in the sorted
+// table of active sets. If the walk fails, a dual active-set solve of the QP
+// names the optimal active set, and it and its one-move neighbours are
+// tested. The answer is the region found holding x, else the least violated
+// region tried within FMPC_LOOSE_TOL, else FMPC_OUTSIDE.
+static const char* const kCRuntime = R"C(
+/* ---- fixed code: point location and the law (flatmpc export) ---- */
+
+#define FMPC_MAX_WALK 64
+#define FMPC_MAX_QP_ITER 300
+#define FMPC_MAX_TIGHT 12
+
+typedef struct {
+  int32_t k;                              /* active rows */
+  uint8_t rows[FMPC_NZ];                  /* sorted row ids (< FMPC_M) */
+  fmpc_real chol[FMPC_NZ * FMPC_NZ];      /* Cholesky factor of M_A M_A' */
+  fmpc_real lam[FMPC_NZ];
+  fmpc_real u[FMPC_NZ];
+} fmpc_kkt;
+
+static fmpc_real fmpc_dot(const fmpc_real* a, const fmpc_real* b, int n) {
+  fmpc_real s = 0;
+  int i;
+  for (i = 0; i < n; ++i) s += a[i] * b[i];
+  return s;
+}
+
+/* Factors the Gram matrix of the rows in s->rows; 0 when they are dependent. */
+static int fmpc_factor(fmpc_kkt* s) {
+  int i, j, l;
+  const int k = s->k;
+  for (i = 0; i < k; ++i) {
+    for (j = 0; j <= i; ++j) {
+      fmpc_real v = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], &fmpc_Mu[s->rows[j] * FMPC_NZ], FMPC_NZ);
+      for (l = 0; l < j; ++l) v -= s->chol[i * FMPC_NZ + l] * s->chol[j * FMPC_NZ + l];
+      if (i == j) {
+        if (!(v > FMPC_PIVOT_TOL * fmpc_Mnorm2[s->rows[i]])) return 0;
+        s->chol[i * FMPC_NZ + i] = (fmpc_real)sqrt((double)v);
+      } else {
+        s->chol[i * FMPC_NZ + j] = v / s->chol[j * FMPC_NZ + j];
+      }
+    }
+  }
+  return 1;
+}
+
+/* Solves (L L') y = r in place (length s->k). */
+static void fmpc_chol_solve(const fmpc_kkt* s, fmpc_real* r) {
+  int i, l;
+  const int k = s->k;
+  for (i = 0; i < k; ++i) {
+    for (l = 0; l < i; ++l) r[i] -= s->chol[i * FMPC_NZ + l] * r[l];
+    r[i] /= s->chol[i * FMPC_NZ + i];
+  }
+  for (i = k - 1; i >= 0; --i) {
+    for (l = i + 1; l < k; ++l) r[i] -= s->chol[l * FMPC_NZ + i] * r[l];
+    r[i] /= s->chol[i * FMPC_NZ + i];
+  }
+}
+
+/* u = -M_A' lam. */
+static void fmpc_primal(fmpc_kkt* s) {
+  int i, c;
+  for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+  for (i = 0; i < s->k; ++i) {
+    const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] -= s->lam[i] * row[c];
+  }
+}
+
+/* The KKT point of the active set in s->rows at d; 0 when dependent. The
+   Gram matrix of nearly dependent rows is ill-conditioned, so the solve is
+   refined from the residual of M_A u = d_A (FMPC_REFINE steps). */
+static int fmpc_kkt_solve(fmpc_kkt* s, const fmpc_real* d) {
+  fmpc_real e[FMPC_NZ];
+  int i, step;
+  if (!fmpc_factor(s)) return 0;
+  for (i = 0; i < s->k; ++i) s->lam[i] = -d[s->rows[i]];
+  fmpc_chol_solve(s, s->lam);
+  fmpc_primal(s);
+  for (step = 0; step < FMPC_REFINE; ++step) {
+    for (i = 0; i < s->k; ++i)
+      e[i] = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], s->u, FMPC_NZ) - d[s->rows[i]];
+    fmpc_chol_solve(s, e);
+    for (i = 0; i < s->k; ++i) s->lam[i] += e[i];
+    fmpc_primal(s);
+  }
+  return 1;
+}
+
+/* Lexicographic order of sorted row lists (a shorter prefix first), the
+   order of the store's regions. */
+static int fmpc_compare(const uint8_t* a, int ka, const uint8_t* b, int kb) {
+  int i;
+  for (i = 0; i < ka && i < kb; ++i) {
+    if (a[i] != b[i]) return a[i] < b[i] ? -1 : 1;
+  }
+  return ka == kb ? 0 : (ka < kb ? -1 : 1);
+}
+
+/* The region with this active set, or -1. */
+static int32_t fmpc_find(const uint8_t* rows, int k) {
+  int32_t lo = 0, hi = FMPC_REGIONS - 1;
+  while (lo <= hi) {
+    const int32_t mid = lo + (hi - lo) / 2;
+    const uint32_t off = fmpc_active_offset[mid];
+    const int c = fmpc_compare(&fmpc_active[off], (int)(fmpc_active_offset[mid + 1] - off), rows, k);
+    if (c == 0) return mid;
+    if (c < 0) lo = mid + 1; else hi = mid - 1;
+  }
+  return -1;
+}
+
+/* The largest violation of region r's facets at x (scaled distances) and
+   the facet attaining it; a large value when its active set fails. */
+static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, const fmpc_real* d, fmpc_kkt* s,
+                                int* worst) {
+  const uint32_t a0 = fmpc_active_offset[r], a1 = fmpc_active_offset[r + 1];
+  const uint32_t f0 = fmpc_facet_offset[r], f1 = fmpc_facet_offset[r + 1];
+  fmpc_real top = -1e30f;
+  uint32_t f;
+  int i;
+  s->k = (int32_t)(a1 - a0);
+  for (i = 0; i < s->k; ++i) s->rows[i] = fmpc_active[a0 + i];
+  *worst = -1;
+  if (!fmpc_kkt_solve(s, d)) return 1e30f;
+  for (f = f0; f < f1; ++f) {
+    const int j = fmpc_facet[f];
+    fmpc_real v;
+    if (j >= FMPC_M) {
+      v = fmpc_dot(&fmpc_XH[(j - FMPC_M) * 6], x, 6) - fmpc_Xh[j - FMPC_M];
+    } else {
+      int pos = -1;
+      for (i = 0; i < s->k; ++i) {
+        if (s->rows[i] == j) pos = i;
+      }
+      v = pos >= 0 ? -s->lam[pos] * fmpc_Mnorm[j]
+                   : (fmpc_dot(&fmpc_Mu[j * FMPC_NZ], s->u, FMPC_NZ) - d[j]) / fmpc_Mnorm[j];
+    }
+    if (v > top) {
+      top = v;
+      *worst = j;
+    }
+  }
+  return top;
+}
+
+/* max over region r's facets of its half-space row as the library stores
+   it (unit normal in x): the distance-like violation the loose answer is
+   chosen by. Precondition: s holds r's KKT point (fmpc_violation). */
+static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc_real* d,
+                                       const fmpc_kkt* s) {
+  fmpc_real P[FMPC_NZ * 6], col[FMPC_NZ];
+  const uint32_t f0 = fmpc_facet_offset[r], f1 = fmpc_facet_offset[r + 1];
+  fmpc_real top = -1e30f;
+  uint32_t f;
+  int i, c;
+  /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
+     gradient of -lambda_i. */
+  for (c = 0; c < 6; ++c) {
+    for (i = 0; i < s->k; ++i) col[i] = fmpc_D[s->rows[i] * 6 + c];
+    fmpc_chol_solve(s, col);
+    for (i = 0; i < s->k; ++i) P[i * 6 + c] = col[i];
+  }
+  for (f = f0; f < f1; ++f) {
+    const int j = fmpc_facet[f];
+    fmpc_real v, grad[6], n2 = 0;
+    int pos = -1;
+    if (j >= FMPC_M) {
+      v = fmpc_dot(&fmpc_XH[(j - FMPC_M) * 6], x, 6) - fmpc_Xh[j - FMPC_M];
+      if (v > top) top = v;
+      continue;
+    }
+    for (i = 0; i < s->k; ++i) {
+      if (s->rows[i] == j) pos = i;
+    }
+    if (pos >= 0) {
+      v = -s->lam[pos];
+      for (c = 0; c < 6; ++c) grad[c] = P[pos * 6 + c];
+    } else {
+      /* -slack_j = M_j u - d_j with u = -M_A' lambda: gradient
+         (M_j M_A') P - D_j. */
+      fmpc_real mm[FMPC_NZ];
+      v = fmpc_dot(&fmpc_Mu[j * FMPC_NZ], s->u, FMPC_NZ) - d[j];
+      for (i = 0; i < s->k; ++i)
+        mm[i] = fmpc_dot(&fmpc_Mu[j * FMPC_NZ], &fmpc_Mu[s->rows[i] * FMPC_NZ], FMPC_NZ);
+      for (c = 0; c < 6; ++c) {
+        grad[c] = -fmpc_D[j * 6 + c];
+        for (i = 0; i < s->k; ++i) grad[c] += mm[i] * P[i * 6 + c];
+      }
+    }
+    for (c = 0; c < 6; ++c) n2 += grad[c] * grad[c];
+    if (!(n2 > 0)) continue; /* a row constant in x is no facet */
+    v /= (fmpc_real)sqrt((double)n2);
+    if (v > top) top = v;
+  }
+  return top;
+}
+
+/* The region whose active set is the set in s without row drop (-1: none)
+   and with row add (-1: none), or -1 when no region has that set. */
+static int32_t fmpc_moved(const fmpc_kkt* s, int drop, int add) {
+  uint8_t rows[FMPC_NZ + 1];
+  int i, k = 0;
+  for (i = 0; i < s->k; ++i) {
+    if (s->rows[i] == drop) continue;
+    if (add >= 0 && s->rows[i] > add) {
+      rows[k++] = (uint8_t)add;
+      add = -1;
+    }
+    rows[k++] = s->rows[i];
+  }
+  if (add >= 0) rows[k++] = (uint8_t)add;
+  if (k > FMPC_NZ) return -1;
+  return fmpc_find(rows, k);
+}
+
+/* The region across facet row j of the set in s by the builder's move rule:
+   drop j when active, else add it, else (a dependent row) swap it for an
+   active row. -1 when none is a region. */
+static int32_t fmpc_across(const fmpc_kkt* s, int j) {
+  int i;
+  int32_t r;
+  if (j < 0 || j >= FMPC_M) return -1;
+  for (i = 0; i < s->k; ++i) {
+    if (s->rows[i] == j) return fmpc_moved(s, j, -1);
+  }
+  r = fmpc_moved(s, -1, j);
+  for (i = 0; i < s->k && r < 0; ++i) r = fmpc_moved(s, s->rows[i], j);
+  return r;
+}
+
+/* Dual active-set (Goldfarb-Idnani) solve of min |u|^2/2 s.t. M u <= d, the
+   QP in least-distance form. 1: optimal (working set in s); 0: infeasible;
+   -1: out of iterations. */
+static int fmpc_qp(const fmpc_real* d, fmpc_kkt* s) {
+  fmpc_real r[FMPC_NZ], z[FMPC_NZ], lamj;
+  int it, i, c;
+  s->k = 0;
+  for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+  for (it = 0; it < FMPC_MAX_QP_ITER; ++it) {
+    int j = -1;
+    fmpc_real most = FMPC_PRIMAL_TOL;
+    for (i = 0; i < FMPC_M; ++i) {
+      const fmpc_real v = (fmpc_dot(&fmpc_Mu[i * FMPC_NZ], s->u, FMPC_NZ) - d[i]) / fmpc_Mnorm[i];
+      if (v > most) {
+        most = v;
+        j = i;
+      }
+    }
+    if (j < 0) return 1;
+    lamj = 0;
+    for (; it < FMPC_MAX_QP_ITER; ++it) {
+      /* n = -M_j'; r = (N'N)^{-1} N'n = (M_W M_W')^{-1} M_W M_j'; z = n - N r. */
+      const fmpc_real* mj = &fmpc_Mu[j * FMPC_NZ];
+      fmpc_real zn, t1 = 1e30f, t2 = 1e30f, t;
+      int l = -1;
+      for (i = 0; i < s->k; ++i) r[i] = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], mj, FMPC_NZ);
+      if (s->k > 0) fmpc_chol_solve(s, r);
+      for (c = 0; c < FMPC_NZ; ++c) z[c] = -mj[c];
+      for (i = 0; i < s->k; ++i) {
+        const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
+        for (c = 0; c < FMPC_NZ; ++c) z[c] += r[i] * row[c];
+      }
+      zn = -fmpc_dot(z, mj, FMPC_NZ);
+      for (i = 0; i < s->k; ++i) {
+        if (r[i] > 0 && s->lam[i] / r[i] < t1) {
+          t1 = s->lam[i] / r[i];
+          l = i;
+        }
+      }
+      if (zn > FMPC_PIVOT_TOL * fmpc_Mnorm2[j]) {
+        t2 = (fmpc_dot(mj, s->u, FMPC_NZ) - d[j]) / zn;
+      }
+      if (l < 0 && !(t2 < 1e29f)) return 0; /* a dual ray: infeasible */
+      t = t2 < t1 ? t2 : t1;
+      if (t2 < 1e29f) {
+        for (c = 0; c < FMPC_NZ; ++c) s->u[c] += t * z[c];
+      }
+      for (i = 0; i < s->k; ++i) s->lam[i] -= t * r[i];
+      lamj += t;
+      if (t2 <= t1) {
+        /* Full step: j joins the working set, kept sorted. */
+        int pos = s->k;
+        while (pos > 0 && s->rows[pos - 1] > j) {
+          s->rows[pos] = s->rows[pos - 1];
+          s->lam[pos] = s->lam[pos - 1];
+          --pos;
+        }
+        s->rows[pos] = (uint8_t)j;
+        s->lam[pos] = lamj;
+        ++s->k;
+        if (s->k > FMPC_NZ || !fmpc_factor(s)) return -1;
+        break;
+      }
+      /* Partial step: the blocking row l leaves. */
+      for (i = l; i + 1 < s->k; ++i) {
+        s->rows[i] = s->rows[i + 1];
+        s->lam[i] = s->lam[i + 1];
+      }
+      --s->k;
+      if (s->k > 0 && !fmpc_factor(s)) return -1;
+    }
+  }
+  return -1;
+}
+
+static fmpc_real fmpc_clamp(fmpc_real v, fmpc_real lo, fmpc_real hi) {
+  return v < lo ? lo : (v > hi ? hi : v);
+}
+
+static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const fmpc_kkt* s,
+                        fmpc_output* out) {
+  fmpc_real v[3], w3, thrust, roll = 0, pitch = 0;
+  int i;
+  for (i = 0; i < 3; ++i) v[i] = fmpc_dot(&fmpc_Zu[i * FMPC_NZ], s->u, FMPC_NZ) +
+                                 fmpc_dot(&fmpc_Zx[i * 6], x, 6);
+  w3 = v[2] + FMPC_G;
+  thrust = (fmpc_real)sqrt((double)(v[0] * v[0] + v[1] * v[1] + w3 * w3));
+  if (thrust != 0) {
+    const fmpc_real sn = (fmpc_real)sin((double)psi), cs = (fmpc_real)cos((double)psi);
+    const fmpc_real a = fmpc_clamp((v[0] * sn - v[1] * cs) / thrust, -1, 1);
+    roll = (fmpc_real)asin((double)a);
+    pitch = (fmpc_real)atan((double)((v[0] * cs + v[1] * sn) / w3));
+  }
+  out->region = region;
+  for (i = 0; i < 3; ++i) out->v[i] = v[i];
+  out->thrust = fmpc_clamp(thrust, 0, FMPC_TMAX);
+  out->roll = fmpc_clamp(roll, -FMPC_EPS_MAX, FMPC_EPS_MAX);
+  out->pitch = fmpc_clamp(pitch, -FMPC_EPS_MAX, FMPC_EPS_MAX);
+}
+
+/* The regions tried that came closest to holding x (smallest raw
+   violation), for the loose answer. */
+#define FMPC_NEAREST 4
+typedef struct {
+  int32_t n;
+  int32_t region[FMPC_NEAREST];
+  fmpc_real raw[FMPC_NEAREST];
+} fmpc_nearest;
+
+static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
+  int i, at;
+  for (i = 0; i < near->n; ++i) {
+    if (near->region[i] == r) return;
+  }
+  if (near->n < FMPC_NEAREST) {
+    at = near->n++;
+  } else {
+    at = 0;
+    for (i = 1; i < near->n; ++i) {
+      if (near->raw[i] > near->raw[at]) at = i;
+    }
+    if (!(raw < near->raw[at])) return;
+  }
+  near->region[at] = r;
+  near->raw[at] = raw;
+}
+
+/* The region holding x (exactly, else the least violated within
+   FMPC_LOOSE_TOL), its KKT point in s; -1 when none. d = w + D x. */
+static int32_t fmpc_locate(const fmpc_real* x, const fmpc_real* d, int32_t hint, fmpc_kkt* sp) {
+  fmpc_kkt s;
+  fmpc_nearest near;
+  fmpc_real best = 1e30f;
+  int32_t r, best_r = -1, prev = -1;
+  int i, step, worst, qp;
+  near.n = 0;
+
+  r = hint >= 0 && hint < FMPC_REGIONS ? hint : FMPC_START_REGION;
+  for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
+    const fmpc_real v = fmpc_violation(r, x, d, &s, &worst);
+    int32_t next;
+    if (v <= FMPC_HOLD_TOL) {
+      *sp = s;
+      return r;
+    }
+    fmpc_offer(&near, r, v);
+    next = worst >= FMPC_M ? -1 : fmpc_across(&s, worst);
+    if (next == prev) break; /* back and forth over one facet */
+    prev = r;
+    r = next;
+  }
+  /* The walk failed: the QP names the optimal active set; it or a set one
+     move away is the region. */
+  qp = fmpc_qp(d, &s);
+  if (qp != 1) {
+    /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
+       solve ended on may still be the region that holds x loosely. */
+    const int32_t cand = fmpc_find(s.rows, s.k);
+    if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst));
+  } else {
+    /* At a degenerate optimum (more rows tight than independent ones, as
+       where four facets of S_v meet) several active sets satisfy the KKT
+       conditions, and the builder kept one of them: a subset of the rows
+       tight at the optimum. They are tried in turn (at most
+       2^FMPC_MAX_TIGHT subsets; the QP's own set first). */
+    const fmpc_kkt opt = s;
+    uint8_t tight[FMPC_MAX_TIGHT];
+    int nt = 0;
+    uint32_t mask;
+    for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
+      const fmpc_real slack =
+          (d[i] - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt.u, FMPC_NZ)) / fmpc_Mnorm[i];
+      if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
+    }
+    for (mask = 0; mask < (1u << nt); ++mask) {
+      uint8_t rows[FMPC_MAX_TIGHT];
+      int k = 0;
+      int32_t cand;
+      fmpc_real v;
+      for (i = 0; i < nt; ++i) {
+        int in_opt = 0, l;
+        for (l = 0; l < opt.k; ++l) in_opt |= opt.rows[l] == tight[i];
+        /* mask 0 is the QP's own set; other masks flip rows of it. */
+        if (((mask >> i) & 1u) ? !in_opt : in_opt) rows[k++] = tight[i];
+      }
+      if (k > FMPC_NZ) continue;
+      cand = fmpc_find(rows, k);
+      if (cand < 0) continue;
+      v = fmpc_violation(cand, x, d, &s, &worst);
+      if (v <= FMPC_HOLD_TOL) {
+        *sp = s;
+        return cand;
+      }
+      fmpc_offer(&near, cand, v);
+    }
+  }
+  /* No region holds x exactly: as the library, the least violated region
+     within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
+     answers, of those tried that came nearest. */
+  for (i = 0; i < near.n; ++i) {
+    fmpc_real v;
+    if (fmpc_violation(near.region[i], x, d, &s, &worst) > 1e29f) continue;
+    v = fmpc_scaled_violation(near.region[i], x, d, &s);
+    if (v < best || (v == best && near.region[i] < best_r)) {
+      best = v;
+      best_r = near.region[i];
+    }
+  }
+  if (best_r < 0 || !(best <= FMPC_LOOSE_TOL)) return -1;
+  (void)fmpc_violation(best_r, x, d, sp, &worst);
+  return best_r;
+}
+
+int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {
+  fmpc_real d[FMPC_M], xq[6];
+  fmpc_kkt s;
+  int32_t r;
+  int i, clipped = 0, worst;
+  for (i = 0; i < 6; ++i) {
+    if (!(x[i] - x[i] == 0)) return FMPC_INVALID; /* NaN or infinite */
+  }
+  if (!(psi - psi == 0)) return FMPC_INVALID;
+  /* X is a box. A state beyond it by at most FMPC_LOOSE_TOL is located at
+     its nearest point of X (as the library's least violated region holds
+     that point), and the law is evaluated at the state itself. */
+  for (i = 0; i < 6; ++i) {
+    xq[i] = x[i];
+    if (x[i] < fmpc_xlo[i] - FMPC_LOOSE_TOL || x[i] > fmpc_xhi[i] + FMPC_LOOSE_TOL)
+      return FMPC_OUTSIDE;
+    if (x[i] < fmpc_xlo[i]) xq[i] = fmpc_xlo[i];
+    if (x[i] > fmpc_xhi[i]) xq[i] = fmpc_xhi[i];
+    clipped |= xq[i] != x[i];
+  }
+  for (i = 0; i < FMPC_M; ++i) d[i] = fmpc_w[i] + fmpc_dot(&fmpc_D[i * 6], xq, 6);
+  r = fmpc_locate(xq, d, hint, &s);
+  if (r < 0) return FMPC_OUTSIDE;
+  if (clipped) {
+    for (i = 0; i < FMPC_M; ++i) d[i] = fmpc_w[i] + fmpc_dot(&fmpc_D[i * 6], x, 6);
+    (void)fmpc_violation(r, x, d, &s, &worst);
+    if (!(fmpc_scaled_violation(r, x, d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
+  }
+  fmpc_answer(r, x, psi, &s, out);
+  return FMPC_OK;
+}
+)C";

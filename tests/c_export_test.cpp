@@ -1,0 +1,302 @@
+// The exported C controller against the library (its oracle): both
+// precisions are compiled with the host's C compiler under
+// -std=c99 -pedantic -Wall -Wextra -Werror and run on the locator test set
+// (uniform, near facets, trajectories with hints) plus non-finite inputs.
+//   double: the same status as the sequential search; the same region, or
+//           (on a shared facet) one that holds x with the same law;
+//           v, thrust, roll, pitch within 1e-9.
+//   float:  at most 0.2 % of states change status; v, thrust, roll, pitch
+//           within 1e-3.
+// The paper's store (Np = 3) in Release builds; Np = 2 under the sanitizers,
+// where building the paper's store takes minutes.
+#include "flatmpc/codegen/c_export.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "flatmpc/index/flatness.hpp"
+#include "state_samples.hpp"
+#include "store_fixture.hpp"
+
+namespace flatmpc {
+namespace {
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr int kHorizon = 2;
+#else
+constexpr int kHorizon = 3;
+#endif
+
+constexpr const char* kDriver = R"C(
+#include <stdio.h>
+#include "flatmpc_controller.h"
+/* One query per line: x1..x6 psi hint; one answer per line:
+   status region v1 v2 v3 thrust roll pitch. */
+int main(int argc, char **argv) {
+  FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
+  double q[8];
+  if (argc < 3 || !in || !out) return 2;
+  while (fscanf(in, "%lf %lf %lf %lf %lf %lf %lf %lf", &q[0], &q[1], &q[2], &q[3], &q[4], &q[5],
+                &q[6], &q[7]) == 8) {
+    fmpc_real x[6];
+    fmpc_output o = {-7, {0, 0, 0}, 0, 0, 0};
+    int i, status;
+    for (i = 0; i < 6; ++i) x[i] = (fmpc_real)q[i];
+    status = fmpc_evaluate(x, (fmpc_real)q[6], (int32_t)q[7], &o);
+    fprintf(out, "%d %ld %.17g %.17g %.17g %.17g %.17g %.17g\n", status, (long)o.region,
+            (double)o.v[0], (double)o.v[1], (double)o.v[2], (double)o.thrust, (double)o.roll,
+            (double)o.pitch);
+  }
+  fclose(in);
+  fclose(out);
+  return 0;
+}
+)C";
+
+const Eigen::IOFormat kFull(Eigen::FullPrecision, 0, ",", ",");
+
+struct Query {
+  index::StateVector x;
+  double psi = 0.0;
+  int hint = -1;
+};
+
+struct Answer {
+  int status = -1;
+  long region = -7;
+  double v[3] = {0, 0, 0};
+  double thrust = 0, roll = 0, pitch = 0;
+};
+
+class CExport : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    auto mpc = index::ExplicitMpc::load(testing::store_with_horizon(kHorizon));
+    ASSERT_TRUE(mpc) << mpc.error().message;
+    mpc_ = new index::ExplicitMpc(std::move(mpc).value());
+  }
+  static void TearDownTestSuite() {
+    delete mpc_;
+    mpc_ = nullptr;
+  }
+
+  // Exports, compiles and runs the controller on the queries.
+  static std::vector<Answer> run(codegen::Precision precision, const std::vector<Query>& queries,
+                                 const std::string& tag) {
+    namespace fs = std::filesystem;
+    const std::string dir = testing::temp_path("c_export_" + tag);
+    fs::create_directories(dir);
+    auto code = codegen::export_c(*mpc_, precision, "test store");
+    EXPECT_TRUE(code) << code.error().message;
+    if (!code) return {};
+    EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
+    std::ofstream(dir + "/driver.c") << kDriver;
+    {
+      std::ofstream q(dir + "/queries.txt");
+      q.precision(17);
+      for (const Query& e : queries) {
+        for (int i = 0; i < 6; ++i) q << e.x(i) << ' ';
+        q << e.psi << ' ' << e.hint << '\n';
+      }
+    }
+    const std::string cc = std::string(FLATMPC_C_COMPILER) +
+                           " -std=c99 -pedantic -Wall -Wextra -Werror -O2 -I" + dir + " " + dir +
+                           "/driver.c " + dir + "/flatmpc_controller.c -lm -o " + dir + "/driver";
+    EXPECT_EQ(std::system(cc.c_str()), 0) << cc;
+    const std::string runit = dir + "/driver " + dir + "/queries.txt " + dir + "/answers.txt";
+    EXPECT_EQ(std::system(runit.c_str()), 0) << runit;
+    std::vector<Answer> out;
+    std::ifstream a(dir + "/answers.txt");
+    std::string line;
+    while (std::getline(a, line)) {
+      // Reads back "nan"/"inf" too (for the untouched outputs).
+      std::istringstream ls(line);
+      Answer r;
+      std::string f[8];
+      for (auto& s : f) ls >> s;
+      r.status = std::atoi(f[0].c_str());
+      r.region = std::atol(f[1].c_str());
+      for (int i = 0; i < 3; ++i) r.v[i] = std::strtod(f[2 + i].c_str(), nullptr);
+      r.thrust = std::strtod(f[5].c_str(), nullptr);
+      r.roll = std::strtod(f[6].c_str(), nullptr);
+      r.pitch = std::strtod(f[7].c_str(), nullptr);
+      out.push_back(r);
+    }
+    fs::remove_all(dir);
+    return out;
+  }
+
+  static std::vector<Query> workload() {
+    std::vector<Query> q;
+    std::mt19937_64 rng(17);
+    std::uniform_real_distribution<double> yaw(-3.1, 3.1);
+    for (const testing::Sample& s : testing::samples(*mpc_, 6000, 6000, 60, 50)) {
+      q.push_back({s.x, yaw(rng), s.hint});
+    }
+    return q;
+  }
+
+  static index::ExplicitMpc* mpc_;
+};
+
+index::ExplicitMpc* CExport::mpc_ = nullptr;
+
+// The largest difference in v, thrust, roll and pitch. Near the apex
+// v = (0, 0, -g) the thrust vanishes and the angles of phi_psi swing by
+// tenths of a radian for a change of 1e-6 in v (they do not matter there:
+// the angles tilt a thrust of nothing), so they count only where the thrust
+// exceeds kApexThrust.
+constexpr double kApexThrust = 1e-2;
+double control_error(const index::Control& c, const Answer& a) {
+  double e = std::abs(c.u.thrust - a.thrust);
+  if (c.u.thrust > kApexThrust) {
+    e = std::max(e, std::abs(c.u.roll - a.roll));
+    e = std::max(e, std::abs(c.u.pitch - a.pitch));
+  }
+  for (int i = 0; i < 3; ++i) e = std::max(e, std::abs(c.v(i) - a.v[i]));
+  return e;
+}
+
+// The law of region r at the query, from its KKT system solved in long
+// double (the oracle where the library's affine law loses digits).
+index::Control kkt_control(const index::ExplicitMpc& mpc, int r, const Query& q) {
+  using Mat = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+  using Vec = Eigen::Matrix<long double, Eigen::Dynamic, 1>;
+  const index::CondensedMpqp& p = mpc.mpqp();
+  const std::vector<int>& act = mpc.regions()[r].active;
+  const int nz = p.num_decisions(), k = static_cast<int>(act.size());
+  Mat K = Mat::Zero(nz + k, nz + k);
+  Vec rhs(nz + k);
+  const Vec x = q.x.cast<long double>();
+  K.topLeftCorner(nz, nz) = p.H.cast<long double>();
+  rhs.head(nz) = -(p.F.cast<long double>() * x);
+  for (int i = 0; i < k; ++i) {
+    K.block(nz + i, 0, 1, nz) = p.G.row(act[i]).cast<long double>();
+    K.block(0, nz + i, nz, 1) = p.G.row(act[i]).transpose().cast<long double>();
+    rhs(nz + i) =
+        static_cast<long double>(p.w(act[i])) + p.S.row(act[i]).cast<long double>().dot(x);
+  }
+  const Vec sol = K.fullPivLu().solve(rhs);
+  index::Control c;
+  for (int i = 0; i < 3; ++i) c.v(i) = static_cast<double>(sol(i));
+  c.u = index::applied_input(c.v, q.psi, mpc.problem().model);
+  return c;
+}
+
+// The largest difference between an answer and region's law at the query.
+double control_error(const index::ExplicitMpc& mpc, const Query& q, int region, const Answer& a) {
+  index::Control c;
+  mpc.control_in(region, q.x, q.psi, &c);
+  return control_error(c, a);
+}
+
+// Where the library's affine law is itself off by more than 1e-9 (it is
+// formed once per region, and large multipliers cancel in it), the C answer,
+// solved at the point, must be within 1e-9 of the region's KKT point solved
+// in long double instead.
+TEST_F(CExport, DoubleGivesTheLibrarysAnswers) {
+  const std::vector<Query> q = workload();
+  const std::vector<Answer> a = run(codegen::Precision::kDouble, q, "double");
+  ASSERT_EQ(a.size(), q.size());
+  int inside = 0, other_region = 0, by_kkt = 0;
+  for (size_t i = 0; i < q.size(); ++i) {
+    const int expected = mpc_->locate_first_hit(q[i].x);
+    ASSERT_EQ(a[i].status, expected >= 0 ? 0 : 1)
+        << "query " << i << ": region " << expected << ", x = " << q[i].x.transpose().format(kFull);
+    if (expected < 0) continue;
+    ++inside;
+    if (a[i].region != expected) {
+      // Only on a shared facet: the region named holds x too, with the same law.
+      ++other_region;
+      ASSERT_GE(a[i].region, 0);
+      ASSERT_LT(a[i].region, static_cast<long>(mpc_->regions().size()));
+      ASSERT_LE(mpc_->regions()[a[i].region].violation(q[i].x), index::kBoundaryTolerance)
+          << "query " << i;
+    }
+    if (control_error(*mpc_, q[i], expected, a[i]) <= 1e-9) continue;
+    ++by_kkt;
+    const int r = static_cast<int>(a[i].region);
+    ASSERT_LE(control_error(kkt_control(*mpc_, r, q[i]), a[i]), 1e-9)
+        << "query " << i << ", region " << r << ", x = " << q[i].x.transpose().format(kFull)
+        << ", psi = " << q[i].psi << "; the library's law is off by "
+        << control_error(*mpc_, q[i], r, a[i]);
+  }
+  EXPECT_GT(inside, static_cast<int>(q.size()) / 2);
+  EXPECT_LE(other_region, static_cast<int>(q.size()) / 1000);
+  EXPECT_LE(by_kkt, static_cast<int>(q.size()) / 100);
+}
+
+TEST_F(CExport, FloatStaysWithinItsTolerances) {
+  const std::vector<Query> q = workload();
+  const std::vector<Answer> a = run(codegen::Precision::kFloat, q, "float");
+  ASSERT_EQ(a.size(), q.size());
+  int changed = 0, lost = 0, off = 0;
+  double worst = 0.0;
+  for (size_t i = 0; i < q.size(); ++i) {
+    const int expected = mpc_->locate_first_hit(q[i].x);
+    if (a[i].status != (expected >= 0 ? 0 : 1)) {
+      ++changed;
+      if (expected >= 0) ++lost;
+      continue;
+    }
+    if (expected < 0) continue;
+    const double e = control_error(kkt_control(*mpc_, expected, q[i]), a[i]);
+    worst = std::max(worst, e);
+    if (e > 1e-3) {
+      ++off;
+      ADD_FAILURE() << "query " << i << ": control off by " << e << " (region " << expected
+                    << ", answered " << a[i].region << "), x = " << q[i].x.transpose().format(kFull)
+                    << ", psi = " << q[i].psi;
+    }
+  }
+  EXPECT_LE(changed, static_cast<int>(q.size()) / 500) << changed << " of " << q.size();
+  std::printf(
+      "float: %d of %zu states changed status (%d inside became outside); worst control "
+      "error %.3g\n",
+      changed, q.size(), lost, worst);
+}
+
+TEST_F(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
+  std::vector<Query> q;
+  for (int i = 0; i < 7; ++i) {
+    Query e;
+    e.x = index::StateVector::Zero();
+    if (i < 6) {
+      e.x(i) = i % 2 ? INFINITY : NAN;
+    } else {
+      e.psi = NAN;
+    }
+    q.push_back(e);
+  }
+  for (auto p : {codegen::Precision::kDouble, codegen::Precision::kFloat}) {
+    const std::vector<Answer> a = run(p, q, "invalid");
+    ASSERT_EQ(a.size(), q.size());
+    for (const Answer& r : a) {
+      EXPECT_EQ(r.status, 2);
+      EXPECT_EQ(r.region, -7);  // the driver's sentinel: out untouched
+    }
+  }
+}
+
+TEST_F(CExport, TheHeaderNamesTheStoreAndPrecision) {
+  auto code = codegen::export_c(*mpc_, codegen::Precision::kFloat, "some.fmpc");
+  ASSERT_TRUE(code);
+  char checksum[32];
+  std::snprintf(checksum, sizeof checksum, "%016llx",
+                static_cast<unsigned long long>(mpc_->file_info().checksum));
+  EXPECT_NE(code.value().header.find(checksum), std::string::npos);
+  EXPECT_NE(code.value().header.find("precision: float"), std::string::npos);
+  EXPECT_NE(code.value().header.find("typedef float fmpc_real;"), std::string::npos);
+  EXPECT_EQ(code.value().source.find("malloc"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace flatmpc
