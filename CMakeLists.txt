@@ -59,6 +59,7 @@ add_subdirectory(api)
 add_subdirectory(server)
 add_subdirectory(clients)
 add_subdirectory(app)
+add_subdirectory(embedded)
 
 if(FLATMPC_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)

@@ -66,6 +66,15 @@ void integers(std::ostringstream& o, const char* type, const char* name, const s
   o << "\n};\n";
 }
 
+// Regions per offset in the packed region records (the cost: skipping up to
+// kBlock - 1 records at each lookup).
+constexpr int kBlock = 8;
+
+// Cells per axis of the seed grid: 5^6 = 15,625 cells (31 KiB of flash).
+int options_grid(int /*nz*/) {
+  return 5;
+}
+
 }  // namespace
 
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
@@ -78,6 +87,10 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     return index::make_error(ErrorCode::kInvalidArgument,
                              "the store has more than 255 rows or decisions; the C tables use "
                              "8-bit row ids");
+  if (mpc.regions().size() > 65535)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 65,535 regions; the C seed grid uses "
+                             "16-bit region ids");
   if (mpc.regions().empty())
     return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
   // Least-distance form (as index::DenseQpSolver): H = R'R, z = R^-1 u - H^-1 F x,
@@ -101,13 +114,17 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   const Eigen::MatrixXd Zu = Rinv.topRows(3);
   const Eigen::MatrixXd Zx = -HinvF.topRows(3);
 
-  std::vector<uint8_t> active, facets;
-  std::vector<uint32_t> active_offset{0}, facet_offset{0};
-  for (const index::Region& r : mpc.regions()) {
-    for (int a : r.active) active.push_back(static_cast<uint8_t>(a));
-    for (int f : r.facets) facets.push_back(static_cast<uint8_t>(f));
-    active_offset.push_back(static_cast<uint32_t>(active.size()));
-    facet_offset.push_back(static_cast<uint32_t>(facets.size()));
+  // One packed record a region: k, the active rows, nf, the facet row ids;
+  // an offset for every kBlock-th record.
+  std::vector<uint8_t> records;
+  std::vector<uint32_t> blocks;
+  for (size_t id = 0; id < mpc.regions().size(); ++id) {
+    const index::Region& r = mpc.regions()[id];
+    if (id % kBlock == 0) blocks.push_back(static_cast<uint32_t>(records.size()));
+    records.push_back(static_cast<uint8_t>(r.active.size()));
+    for (int a : r.active) records.push_back(static_cast<uint8_t>(a));
+    records.push_back(static_cast<uint8_t>(r.facets.size()));
+    for (int f : r.facets) records.push_back(static_cast<uint8_t>(f));
   }
   // The walk without a hint starts at the region holding the centre of X.
   Eigen::VectorXd lo, hi;
@@ -118,8 +135,34 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     if (axes != 1)
       return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
   }
-  const auto linear = index::make_locator("linear", mpc);
-  const int start = std::max(0, linear->locate(index::StateVector(0.5 * (lo + hi))));
+  // Unhinted walks start from a seed grid over X: per cell, the region
+  // holding its centre (or the least violated there).
+  const auto grid_locator = index::make_locator("grid", mpc);
+  const int cells = options_grid(nz);
+  std::vector<uint16_t> grid;
+  Eigen::VectorXd scale(index::kStateDim);
+  for (int i = 0; i < index::kStateDim; ++i) scale(i) = cells / (hi(i) - lo(i));
+  {
+    long long total = 1;
+    for (int i = 0; i < index::kStateDim; ++i) total *= cells;
+    grid.resize(static_cast<size_t>(total));
+    for (long long id = 0; id < total; ++id) {
+      long long rest = id;
+      index::StateVector x;
+      for (int i = index::kStateDim - 1; i >= 0; --i) {
+        const int c = static_cast<int>(rest % cells);
+        rest /= cells;
+        x(i) = lo(i) + (c + 0.5) / scale(i);
+      }
+      // A cell centre outside the feasible set takes the region met first
+      // on the way towards the centre of X.
+      const index::StateVector mid = 0.5 * (lo + hi);
+      int r = -1;
+      for (int k = 0; k <= 10 && r < 0; ++k)
+        r = grid_locator->locate(mid + (1.0 - 0.1 * k) * (x - mid));
+      grid[static_cast<size_t>(id)] = static_cast<uint16_t>(std::max(0, r));
+    }
+  }
 
   const Writer w(precision);
   const bool is_float = precision == Precision::kFloat;
@@ -162,9 +205,13 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << checksum << "); do not edit. */\n"
     << "#include \"flatmpc_controller.h\"\n\n#include <math.h>\n#include <stdint.h>\n\n"
     << "#define FMPC_NZ " << nz << "\n#define FMPC_M " << m << "\n#define FMPC_XROWS " << xrows
-    << "\n#define FMPC_START_REGION " << start << "\n"
+    << "\n#define FMPC_GRID " << cells << "\n#define FMPC_BLOCK " << kBlock << "\n"
     << "#define FMPC_G " << w.real(model.g) << "\n#define FMPC_TMAX " << w.real(model.Tmax)
     << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n"
+    << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
+                   "#define FMPC_ASIN asinf\n#define FMPC_ATAN atanf\n"
+                 : "#define FMPC_SQRT sqrt\n#define FMPC_SIN sin\n#define FMPC_COS cos\n"
+                   "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n")
     << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
@@ -182,12 +229,14 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_Xh", q.domain.h);
   w.reals(c, "fmpc_xlo", lo.transpose());
   w.reals(c, "fmpc_xhi", hi.transpose());
-  c << "/* Regions, sorted by active set: active rows and facet row ids (ids >= FMPC_M\n"
-       "   are rows of X). */\n";
-  integers(c, "uint32_t", "fmpc_active_offset", active_offset);
-  integers(c, "uint8_t", "fmpc_active", active);
-  integers(c, "uint32_t", "fmpc_facet_offset", facet_offset);
-  integers(c, "uint8_t", "fmpc_facet", facets);
+  w.reals(c, "fmpc_grid_scale", scale.transpose());
+  c << "/* Seed grid: the region at the centre of each cell of X (" << cells << "^6 cells). */\n";
+  integers(c, "uint16_t", "fmpc_grid", grid);
+  c << "/* Regions, sorted by active set: per region k, its k active rows, nf, its nf\n"
+       "   facet row ids (ids >= FMPC_M are rows of X); the offset of every\n"
+       "   FMPC_BLOCK-th region. */\n";
+  integers(c, "uint32_t", "fmpc_block", blocks);
+  integers(c, "uint8_t", "fmpc_regions", records);
   c << kCRuntime;
 
   CExport out;

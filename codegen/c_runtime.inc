@@ -47,7 +47,7 @@ static int fmpc_factor(fmpc_kkt* s) {
       for (l = 0; l < j; ++l) v -= s->chol[i * FMPC_NZ + l] * s->chol[j * FMPC_NZ + l];
       if (i == j) {
         if (!(v > FMPC_PIVOT_TOL * fmpc_Mnorm2[s->rows[i]])) return 0;
-        s->chol[i * FMPC_NZ + i] = (fmpc_real)sqrt((double)v);
+        s->chol[i * FMPC_NZ + i] = FMPC_SQRT(v);
       } else {
         s->chol[i * FMPC_NZ + j] = v / s->chol[j * FMPC_NZ + j];
       }
@@ -110,13 +110,22 @@ static int fmpc_compare(const uint8_t* a, int ka, const uint8_t* b, int kb) {
   return ka == kb ? 0 : (ka < kb ? -1 : 1);
 }
 
+/* Region r's record: k, its k active rows, nf, its nf facet row ids. The
+   records are packed; an offset is kept for every FMPC_BLOCK-th. */
+static const uint8_t* fmpc_record(int32_t r) {
+  const uint8_t* p = &fmpc_regions[fmpc_block[r / FMPC_BLOCK]];
+  int32_t i;
+  for (i = 0; i < r % FMPC_BLOCK; ++i) p += 2 + p[0] + p[1 + p[0]];
+  return p;
+}
+
 /* The region with this active set, or -1. */
 static int32_t fmpc_find(const uint8_t* rows, int k) {
   int32_t lo = 0, hi = FMPC_REGIONS - 1;
   while (lo <= hi) {
     const int32_t mid = lo + (hi - lo) / 2;
-    const uint32_t off = fmpc_active_offset[mid];
-    const int c = fmpc_compare(&fmpc_active[off], (int)(fmpc_active_offset[mid + 1] - off), rows, k);
+    const uint8_t* rec = fmpc_record(mid);
+    const int c = fmpc_compare(&rec[1], rec[0], rows, k);
     if (c == 0) return mid;
     if (c < 0) lo = mid + 1; else hi = mid - 1;
   }
@@ -127,17 +136,17 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
    the facet attaining it; a large value when its active set fails. */
 static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, const fmpc_real* d, fmpc_kkt* s,
                                 int* worst) {
-  const uint32_t a0 = fmpc_active_offset[r], a1 = fmpc_active_offset[r + 1];
-  const uint32_t f0 = fmpc_facet_offset[r], f1 = fmpc_facet_offset[r + 1];
+  const uint8_t* rec = fmpc_record(r);
+  const uint8_t* facet = rec + 2 + rec[0];
+  const int nf = rec[1 + rec[0]];
   fmpc_real top = -1e30f;
-  uint32_t f;
-  int i;
-  s->k = (int32_t)(a1 - a0);
-  for (i = 0; i < s->k; ++i) s->rows[i] = fmpc_active[a0 + i];
+  int f, i;
+  s->k = rec[0];
+  for (i = 0; i < s->k; ++i) s->rows[i] = rec[1 + i];
   *worst = -1;
   if (!fmpc_kkt_solve(s, d)) return 1e30f;
-  for (f = f0; f < f1; ++f) {
-    const int j = fmpc_facet[f];
+  for (f = 0; f < nf; ++f) {
+    const int j = facet[f];
     fmpc_real v;
     if (j >= FMPC_M) {
       v = fmpc_dot(&fmpc_XH[(j - FMPC_M) * 6], x, 6) - fmpc_Xh[j - FMPC_M];
@@ -163,10 +172,11 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, const fmpc_real* 
 static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc_real* d,
                                        const fmpc_kkt* s) {
   fmpc_real P[FMPC_NZ * 6], col[FMPC_NZ];
-  const uint32_t f0 = fmpc_facet_offset[r], f1 = fmpc_facet_offset[r + 1];
+  const uint8_t* rec = fmpc_record(r);
+  const uint8_t* facet = rec + 2 + rec[0];
+  const int nf = rec[1 + rec[0]];
   fmpc_real top = -1e30f;
-  uint32_t f;
-  int i, c;
+  int f, i, c;
   /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
      gradient of -lambda_i. */
   for (c = 0; c < 6; ++c) {
@@ -174,8 +184,8 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc
     fmpc_chol_solve(s, col);
     for (i = 0; i < s->k; ++i) P[i * 6 + c] = col[i];
   }
-  for (f = f0; f < f1; ++f) {
-    const int j = fmpc_facet[f];
+  for (f = 0; f < nf; ++f) {
+    const int j = facet[f];
     fmpc_real v, grad[6], n2 = 0;
     int pos = -1;
     if (j >= FMPC_M) {
@@ -203,7 +213,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc
     }
     for (c = 0; c < 6; ++c) n2 += grad[c] * grad[c];
     if (!(n2 > 0)) continue; /* a row constant in x is no facet */
-    v /= (fmpc_real)sqrt((double)n2);
+    v /= FMPC_SQRT(n2);
     if (v > top) top = v;
   }
   return top;
@@ -328,12 +338,12 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
   for (i = 0; i < 3; ++i) v[i] = fmpc_dot(&fmpc_Zu[i * FMPC_NZ], s->u, FMPC_NZ) +
                                  fmpc_dot(&fmpc_Zx[i * 6], x, 6);
   w3 = v[2] + FMPC_G;
-  thrust = (fmpc_real)sqrt((double)(v[0] * v[0] + v[1] * v[1] + w3 * w3));
+  thrust = FMPC_SQRT(v[0] * v[0] + v[1] * v[1] + w3 * w3);
   if (thrust != 0) {
-    const fmpc_real sn = (fmpc_real)sin((double)psi), cs = (fmpc_real)cos((double)psi);
+    const fmpc_real sn = FMPC_SIN(psi), cs = FMPC_COS(psi);
     const fmpc_real a = fmpc_clamp((v[0] * sn - v[1] * cs) / thrust, -1, 1);
-    roll = (fmpc_real)asin((double)a);
-    pitch = (fmpc_real)atan((double)((v[0] * cs + v[1] * sn) / w3));
+    roll = FMPC_ASIN(a);
+    pitch = FMPC_ATAN((v[0] * cs + v[1] * sn) / w3);
   }
   out->region = region;
   for (i = 0; i < 3; ++i) out->v[i] = v[i];
@@ -379,7 +389,18 @@ static int32_t fmpc_locate(const fmpc_real* x, const fmpc_real* d, int32_t hint,
   int i, step, worst, qp;
   near.n = 0;
 
-  r = hint >= 0 && hint < FMPC_REGIONS ? hint : FMPC_START_REGION;
+  if (hint >= 0 && hint < FMPC_REGIONS) {
+    r = hint;
+  } else {
+    /* The seed grid: the region at the centre of x's cell of X. */
+    int32_t cell = 0;
+    for (i = 0; i < 6; ++i) {
+      int c = (int)((x[i] - fmpc_xlo[i]) * fmpc_grid_scale[i]);
+      c = c < 0 ? 0 : (c >= FMPC_GRID ? FMPC_GRID - 1 : c);
+      cell = cell * FMPC_GRID + c;
+    }
+    r = fmpc_grid[cell];
+  }
   for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
     const fmpc_real v = fmpc_violation(r, x, d, &s, &worst);
     int32_t next;

@@ -2,7 +2,8 @@
 # Installs every Debian package the build, the tests and the scripts need.
 # Idempotent: packages already present are skipped without touching apt.
 # clang and its runtime (libFuzzer) are for scripts/fuzz.sh; ccache lets the
-# three builds of CI reuse what an earlier run compiled.
+# three builds of CI reuse what an earlier run compiled. The Arm toolchain and
+# QEMU are for scripts/embedded.sh (the C export on the Crazyflie's MCU).
 set -euo pipefail
 
 packages=(
@@ -12,6 +13,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libzstd-dev libglpk-dev
   clang-format curl python3 python3-matplotlib python3-numpy
   clang libclang-rt-14-dev ccache
+  gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
 )
 
 missing=()

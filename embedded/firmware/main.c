@@ -1,0 +1,136 @@
+/* The exported controller on the STM32F405 under QEMU: runs every query of
+   the workload (workload.h, from flatmpc_embedded_workload), times each
+   fmpc_evaluate call with SysTick and prints, through semihosting, one line
+   a query (status, region, SysTick ticks, then the IEEE-754 bits of v1 v2 v3
+   thrust roll pitch in hex), then the calibration and the stack high-water
+   mark. Under qemu -icount shift=0 SysTick advances with executed
+   instructions, so ticks are converted to instructions by the calibration
+   loop of a known instruction count. */
+#include <stdint.h>
+
+#include "flatmpc_controller.h"
+#include "workload.h"
+
+#define SYST_CSR (*(volatile uint32_t*)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t*)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t*)0xE000E018u)
+
+uint32_t stack_high_water(void);
+
+static int semihost(int op, const void* arg) {
+  register int r0 __asm("r0") = op;
+  register const void* r1 __asm("r1") = arg;
+  __asm volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
+  return r0;
+}
+
+void semihost_exit(int code) {
+  /* ADP_Stopped_ApplicationExit, or RunTimeErrorUnknown: QEMU exits 0 or 1. */
+  semihost(0x18, (const void*)(code == 0 ? 0x20026 : 0x20023));
+  for (;;) {
+  }
+}
+
+static char line[160];
+static int pos;
+
+static void put_char(char c) { line[pos++] = c; }
+static void put_uint(uint32_t v) {
+  char buf[12];
+  int n = 0;
+  do {
+    buf[n++] = (char)('0' + v % 10);
+    v /= 10;
+  } while (v);
+  while (n) put_char(buf[--n]);
+}
+static void put_int(int32_t v) {
+  if (v < 0) {
+    put_char('-');
+    put_uint((uint32_t)(-(v + 1)) + 1u);
+  } else {
+    put_uint((uint32_t)v);
+  }
+}
+static void put_hex(uint32_t v) {
+  int i;
+  for (i = 7; i >= 0; --i) put_char("0123456789abcdef"[(v >> (4 * i)) & 0xF]);
+}
+static void put_real(fmpc_real r) {
+  union {
+    float f;
+    uint32_t u;
+  } b;
+  b.f = (float)r;
+  put_hex(b.u);
+}
+static void flush(void) {
+  put_char('\n');
+  put_char('\0');
+  semihost(0x04, line);
+  pos = 0;
+}
+
+static uint32_t ticks_between(uint32_t start, uint32_t end) { return (start - end) & 0xFFFFFFu; }
+
+/* 2 * n + a few instructions. */
+static void __attribute__((noinline)) known_loop(uint32_t n) {
+  __asm volatile(
+      "1: subs %0, %0, #1\n"
+      "   bne 1b\n"
+      : "+r"(n)
+      :
+      : "cc");
+}
+
+int main(void) {
+  uint32_t i, t0, t1;
+  SYST_RVR = 0xFFFFFFu;
+  SYST_CVR = 0;
+  SYST_CSR = 5u; /* processor clock, enabled, no interrupt */
+
+  t0 = SYST_CVR;
+  known_loop(100000u);
+  t1 = SYST_CVR;
+  put_char('C');
+  put_char(' ');
+  put_uint(ticks_between(t0, t1));
+  put_char(' ');
+  put_uint(200000u);
+  flush();
+
+  for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i) {
+    fmpc_real x[6];
+    fmpc_output out = {-7, {0, 0, 0}, 0, 0, 0};
+    int k, status;
+    for (k = 0; k < 6; ++k) x[k] = fmpc_workload[i].x[k];
+    t0 = SYST_CVR;
+    status = fmpc_evaluate(x, fmpc_workload[i].psi, fmpc_workload[i].hint, &out);
+    t1 = SYST_CVR;
+    put_char('Q');
+    put_char(' ');
+    put_int(status);
+    put_char(' ');
+    put_int(out.region);
+    put_char(' ');
+    put_uint(ticks_between(t0, t1));
+    put_char(' ');
+    put_real(out.v[0]);
+    put_char(' ');
+    put_real(out.v[1]);
+    put_char(' ');
+    put_real(out.v[2]);
+    put_char(' ');
+    put_real(out.thrust);
+    put_char(' ');
+    put_real(out.roll);
+    put_char(' ');
+    put_real(out.pitch);
+    flush();
+  }
+  put_char('S');
+  put_char(' ');
+  put_uint(stack_high_water());
+  flush();
+  return 0;
+}

@@ -1,0 +1,67 @@
+#!/usr/bin/env bash
+# The explicit law on the Crazyflie's microcontroller (STM32F405, Cortex-M4F),
+# emulated by QEMU's netduinoplus2: exports the float controller, cross-
+# compiles it with the start-up code and linker script of embedded/firmware,
+# runs the workload (uniform, constrained, near the bounds of X, closed-loop
+# trajectories with hints) under -icount shift=0 so that SysTick counts
+# executed instructions, compares every answer with the library and writes
+# out/embedded.json (flash, RAM, instructions median / p99 / max,
+# mismatches).
+#
+# Usage: scripts/embedded.sh [--build-dir build] [--store data/paper.fmpc]
+#        [--config data/paper.json] [--out out/embedded.json] [--check-targets]
+# The store is built from --config when missing. Exit 1 when the answers
+# disagree (or, with --check-targets, when a target is missed).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+build=build store=data/paper.fmpc config=data/paper.json out=out/embedded.json check=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --build-dir) build=$2; shift 2 ;;
+    --store) store=$2; shift 2 ;;
+    --config) config=$2; shift 2 ;;
+    --out) out=$2; shift 2 ;;
+    --check-targets) check=(--check-targets); shift ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    *) echo "embedded.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+
+if ! command -v arm-none-eabi-gcc >/dev/null || ! command -v qemu-system-arm >/dev/null; then
+  bash scripts/setup.sh
+fi
+for tool in "$build/app/flatmpc" "$build/embedded/flatmpc_embedded_workload"; do
+  [ -x "$tool" ] || { echo "embedded.sh: $tool is missing: build first (see README)" >&2; exit 2; }
+done
+if [ ! -f "$store" ]; then
+  "$build/app/flatmpc" build --config "$config" --out "$store"
+fi
+
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+mkdir -p "$(dirname "$out")"
+"$build/app/flatmpc" export --store "$store" --out "$work" --precision float
+"$build/embedded/flatmpc_embedded_workload" --store "$store" --out "$work"
+
+flags=(-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 -std=c99
+       -ffunction-sections -fdata-sections -Wall -Wextra -Werror)
+fw=embedded/firmware
+arm-none-eabi-gcc "${flags[@]}" -c "$work/flatmpc_controller.c" -o "$work/controller.o"
+arm-none-eabi-gcc "${flags[@]}" -I"$work" -c "$fw/main.c" -o "$work/main.o"
+arm-none-eabi-gcc "${flags[@]}" -c "$fw/startup.c" -o "$work/startup.o"
+arm-none-eabi-gcc "${flags[@]}" -nostartfiles -T "$fw/stm32f405.ld" -Wl,--gc-sections \
+  "$work/main.o" "$work/startup.o" "$work/controller.o" -lm -o "$work/firmware.elf"
+
+# Semihosting output arrives on QEMU's standard error. Bounded in time: the
+# workload takes a few seconds.
+if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial none \
+    -semihosting-config enable=on,target=native -icount shift=0 \
+    -kernel "$work/firmware.elf" >"$work/qemu.stdout" 2>"$work/qemu.out"; then
+  echo "embedded.sh: the firmware did not finish (QEMU failed or a fault); last lines:" >&2
+  tail -3 "$work/qemu.out" >&2
+  exit 1
+fi
+python3 scripts/embedded_report.py --expected "$work/expected.txt" --qemu "$work/qemu.out" \
+  --object "$work/controller.o" --store "$store" --out "$out" "${check[@]}"
+echo "embedded.sh: wrote $out"
