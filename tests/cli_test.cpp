@@ -429,6 +429,26 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_TRUE(bj["speedup"]["cold"].contains("grid_vs_first_hit_mean"));
   EXPECT_TRUE(bj["speedup"]["trajectory"].contains("walk_vs_online_qp"));
 
+  // export writes exactly the two C files; a bad precision is a usage error.
+  const std::string cdir = (dir / "c").string();
+  const CliRun exported = run("export --store " + store + " --out " + cdir);
+  ASSERT_EQ(exported.exit_code, 0) << exported.err;
+  int files = 0;
+  for (const auto& f : std::filesystem::directory_iterator(cdir)) {
+    ++files;
+    EXPECT_TRUE(f.path().filename() == "flatmpc_controller.h" ||
+                f.path().filename() == "flatmpc_controller.c")
+        << f.path();
+  }
+  EXPECT_EQ(files, 2);
+  EXPECT_NE(slurp(cdir + "/flatmpc_controller.h").find("typedef float fmpc_real;"),
+            std::string::npos);
+  const CliRun badprec = run("export --store " + store + " --out " + cdir + " --precision half");
+  EXPECT_EQ(badprec.exit_code, 2);
+  const CliRun nostore = run("export --store " + (dir / "none.fmpc").string() + " --out " + cdir);
+  EXPECT_EQ(nostore.exit_code, 1);
+  EXPECT_EQ(count_lines(nostore.err), 1) << nostore.err;
+
   // A damaged store is refused with one line and exit 1.
   {
     std::fstream f(store, std::ios::in | std::ios::out | std::ios::binary);
