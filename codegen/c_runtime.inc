@@ -302,8 +302,10 @@ static int fmpc_qp(const fmpc_real* d, fmpc_kkt* s) {
       for (i = 0; i < s->k; ++i) s->lam[i] -= t * r[i];
       lamj += t;
       if (t2 <= t1) {
-        /* Full step: j joins the working set, kept sorted. */
+        /* Full step: j joins the working set, kept sorted (a full set
+           cannot take another independent row: round-off, give up). */
         int pos = s->k;
+        if (s->k >= FMPC_NZ) return -1;
         while (pos > 0 && s->rows[pos - 1] > j) {
           s->rows[pos] = s->rows[pos - 1];
           s->lam[pos] = s->lam[pos - 1];
@@ -312,7 +314,7 @@ static int fmpc_qp(const fmpc_real* d, fmpc_kkt* s) {
         s->rows[pos] = (uint8_t)j;
         s->lam[pos] = lamj;
         ++s->k;
-        if (s->k > FMPC_NZ || !fmpc_factor(s)) return -1;
+        if (!fmpc_factor(s)) return -1;
         break;
       }
       /* Partial step: the blocking row l leaves. */
@@ -417,11 +419,16 @@ static int32_t fmpc_locate(const fmpc_real* x, const fmpc_real* d, int32_t hint,
   /* The walk failed: the QP names the optimal active set; it or a set one
      move away is the region. */
   qp = fmpc_qp(d, &s);
-  if (qp != 1) {
+  if (qp != 1 && s.k <= FMPC_NZ) {
     /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
-       solve ended on may still be the region that holds x loosely. */
-    const int32_t cand = fmpc_find(s.rows, s.k);
-    if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst));
+       solve ended on, or that set with one more row, may still be the
+       region that holds x loosely. */
+    const fmpc_kkt last = s;
+    int add;
+    for (add = -1; add < FMPC_M; ++add) {
+      const int32_t cand = fmpc_moved(&last, -1, add);
+      if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst));
+    }
   } else {
     /* At a degenerate optimum (more rows tight than independent ones, as
        where four facets of S_v meet) several active sets satisfy the KKT

@@ -7,8 +7,7 @@
 //           v, thrust, roll, pitch within 1e-9.
 //   float:  at most 0.2 % of states change status; v, thrust, roll, pitch
 //           within 1e-3.
-// The paper's store (Np = 3) in Release builds; Np = 2 under the sanitizers,
-// where building the paper's store takes minutes.
+// Stores: the paper's (Np = 3) and Np = 2.
 #include "flatmpc/codegen/c_export.hpp"
 
 #include <gtest/gtest.h>
@@ -20,6 +19,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <memory>
 #include <sstream>
 
 #include "flatmpc/index/flatness.hpp"
@@ -28,12 +29,6 @@
 
 namespace flatmpc {
 namespace {
-
-#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-constexpr int kHorizon = 2;
-#else
-constexpr int kHorizon = 3;
-#endif
 
 constexpr const char* kDriver = R"C(
 #include <stdio.h>
@@ -76,25 +71,29 @@ struct Answer {
   double thrust = 0, roll = 0, pitch = 0;
 };
 
-class CExport : public ::testing::Test {
+class CExport : public ::testing::TestWithParam<int> {
  protected:
-  static void SetUpTestSuite() {
-    auto mpc = index::ExplicitMpc::load(testing::store_with_horizon(kHorizon));
-    ASSERT_TRUE(mpc) << mpc.error().message;
-    mpc_ = new index::ExplicitMpc(std::move(mpc).value());
+  // The store of the paper's problem with horizon GetParam(), loaded once.
+  static const index::ExplicitMpc& store(int horizon) {
+    static std::map<int, std::unique_ptr<index::ExplicitMpc>> loaded;
+    auto& p = loaded[horizon];
+    if (!p) {
+      auto mpc = index::ExplicitMpc::load(testing::store_with_horizon(horizon));
+      EXPECT_TRUE(mpc) << mpc.error().message;
+      if (mpc) p = std::make_unique<index::ExplicitMpc>(std::move(mpc).value());
+    }
+    return *p;
   }
-  static void TearDownTestSuite() {
-    delete mpc_;
-    mpc_ = nullptr;
-  }
+  const index::ExplicitMpc& mpc() const { return store(GetParam()); }
 
   // Exports, compiles and runs the controller on the queries.
-  static std::vector<Answer> run(codegen::Precision precision, const std::vector<Query>& queries,
-                                 const std::string& tag) {
+  std::vector<Answer> run(codegen::Precision precision, const std::vector<Query>& queries,
+                          const std::string& tag) const {
     namespace fs = std::filesystem;
-    const std::string dir = testing::temp_path("c_export_" + tag);
+    const std::string dir =
+        testing::temp_path("c_export_" + tag + "_np" + std::to_string(GetParam()));
     fs::create_directories(dir);
-    auto code = codegen::export_c(*mpc_, precision, "test store");
+    auto code = codegen::export_c(mpc(), precision, "test store");
     EXPECT_TRUE(code) << code.error().message;
     if (!code) return {};
     EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
@@ -134,20 +133,16 @@ class CExport : public ::testing::Test {
     return out;
   }
 
-  static std::vector<Query> workload() {
+  std::vector<Query> workload() const {
     std::vector<Query> q;
     std::mt19937_64 rng(17);
     std::uniform_real_distribution<double> yaw(-3.1, 3.1);
-    for (const testing::Sample& s : testing::samples(*mpc_, 6000, 6000, 60, 50)) {
+    for (const testing::Sample& s : testing::samples(mpc(), 6000, 6000, 60, 50)) {
       q.push_back({s.x, yaw(rng), s.hint});
     }
     return q;
   }
-
-  static index::ExplicitMpc* mpc_;
 };
-
-index::ExplicitMpc* CExport::mpc_ = nullptr;
 
 // The largest difference in v, thrust, roll and pitch. Near the apex
 // v = (0, 0, -g) the thrust vanishes and the angles of phi_psi swing by
@@ -202,13 +197,13 @@ double control_error(const index::ExplicitMpc& mpc, const Query& q, int region, 
 // formed once per region, and large multipliers cancel in it), the C answer,
 // solved at the point, must be within 1e-9 of the region's KKT point solved
 // in long double instead.
-TEST_F(CExport, DoubleGivesTheLibrarysAnswers) {
+TEST_P(CExport, DoubleGivesTheLibrarysAnswers) {
   const std::vector<Query> q = workload();
   const std::vector<Answer> a = run(codegen::Precision::kDouble, q, "double");
   ASSERT_EQ(a.size(), q.size());
   int inside = 0, other_region = 0, by_kkt = 0;
   for (size_t i = 0; i < q.size(); ++i) {
-    const int expected = mpc_->locate_first_hit(q[i].x);
+    const int expected = mpc().locate_first_hit(q[i].x);
     ASSERT_EQ(a[i].status, expected >= 0 ? 0 : 1)
         << "query " << i << ": region " << expected << ", x = " << q[i].x.transpose().format(kFull);
     if (expected < 0) continue;
@@ -217,38 +212,38 @@ TEST_F(CExport, DoubleGivesTheLibrarysAnswers) {
       // Only on a shared facet: the region named holds x too, with the same law.
       ++other_region;
       ASSERT_GE(a[i].region, 0);
-      ASSERT_LT(a[i].region, static_cast<long>(mpc_->regions().size()));
-      ASSERT_LE(mpc_->regions()[a[i].region].violation(q[i].x), index::kBoundaryTolerance)
+      ASSERT_LT(a[i].region, static_cast<long>(mpc().regions().size()));
+      ASSERT_LE(mpc().regions()[a[i].region].violation(q[i].x), index::kBoundaryTolerance)
           << "query " << i;
     }
-    if (control_error(*mpc_, q[i], expected, a[i]) <= 1e-9) continue;
+    if (control_error(mpc(), q[i], expected, a[i]) <= 1e-9) continue;
     ++by_kkt;
     const int r = static_cast<int>(a[i].region);
-    ASSERT_LE(control_error(kkt_control(*mpc_, r, q[i]), a[i]), 1e-9)
+    ASSERT_LE(control_error(kkt_control(mpc(), r, q[i]), a[i]), 1e-9)
         << "query " << i << ", region " << r << ", x = " << q[i].x.transpose().format(kFull)
         << ", psi = " << q[i].psi << "; the library's law is off by "
-        << control_error(*mpc_, q[i], r, a[i]);
+        << control_error(mpc(), q[i], r, a[i]);
   }
   EXPECT_GT(inside, static_cast<int>(q.size()) / 2);
   EXPECT_LE(other_region, static_cast<int>(q.size()) / 1000);
   EXPECT_LE(by_kkt, static_cast<int>(q.size()) / 100);
 }
 
-TEST_F(CExport, FloatStaysWithinItsTolerances) {
+TEST_P(CExport, FloatStaysWithinItsTolerances) {
   const std::vector<Query> q = workload();
   const std::vector<Answer> a = run(codegen::Precision::kFloat, q, "float");
   ASSERT_EQ(a.size(), q.size());
   int changed = 0, lost = 0, off = 0;
   double worst = 0.0;
   for (size_t i = 0; i < q.size(); ++i) {
-    const int expected = mpc_->locate_first_hit(q[i].x);
+    const int expected = mpc().locate_first_hit(q[i].x);
     if (a[i].status != (expected >= 0 ? 0 : 1)) {
       ++changed;
       if (expected >= 0) ++lost;
       continue;
     }
     if (expected < 0) continue;
-    const double e = control_error(kkt_control(*mpc_, expected, q[i]), a[i]);
+    const double e = control_error(kkt_control(mpc(), expected, q[i]), a[i]);
     worst = std::max(worst, e);
     if (e > 1e-3) {
       ++off;
@@ -264,7 +259,7 @@ TEST_F(CExport, FloatStaysWithinItsTolerances) {
       changed, q.size(), lost, worst);
 }
 
-TEST_F(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
+TEST_P(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
   std::vector<Query> q;
   for (int i = 0; i < 7; ++i) {
     Query e;
@@ -286,17 +281,25 @@ TEST_F(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
   }
 }
 
-TEST_F(CExport, TheHeaderNamesTheStoreAndPrecision) {
-  auto code = codegen::export_c(*mpc_, codegen::Precision::kFloat, "some.fmpc");
+TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
+  auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "some.fmpc");
   ASSERT_TRUE(code);
   char checksum[32];
   std::snprintf(checksum, sizeof checksum, "%016llx",
-                static_cast<unsigned long long>(mpc_->file_info().checksum));
+                static_cast<unsigned long long>(mpc().file_info().checksum));
   EXPECT_NE(code.value().header.find(checksum), std::string::npos);
   EXPECT_NE(code.value().header.find("precision: float"), std::string::npos);
   EXPECT_NE(code.value().header.find("typedef float fmpc_real;"), std::string::npos);
   EXPECT_EQ(code.value().source.find("malloc"), std::string::npos);
 }
+
+// The paper's store (Np = 3) and Np = 2; under the sanitizers, where
+// building the paper's store takes minutes, Np = 2 only.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+INSTANTIATE_TEST_SUITE_P(Stores, CExport, ::testing::Values(2));
+#else
+INSTANTIATE_TEST_SUITE_P(Stores, CExport, ::testing::Values(2, 3));
+#endif
 
 }  // namespace
 }  // namespace flatmpc
