@@ -112,6 +112,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     if (mnorm2(i) == 0) mnorm2(i) = 1.0;
   }
   const Eigen::MatrixXd Zu = Rinv.topRows(3);
+  const Eigen::MatrixXd W = M * M.transpose();
   const Eigen::MatrixXd Zx = -HinvF.topRows(3);
 
   // One packed record a region: k, the active rows, nf, the facet row ids;
@@ -221,6 +222,8 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_Mnorm2", mnorm2);
   w.reals(c, "fmpc_w", q.w);
   w.reals(c, "fmpc_D", D);
+  c << "/* W = M M' (the Gram matrix of every pair of rows). */\n";
+  w.reals(c, "fmpc_W", W);
   c << "/* The first move v = Zu u + Zx x. */\n";
   w.reals(c, "fmpc_Zu", Zu);
   w.reals(c, "fmpc_Zx", Zx);

@@ -37,13 +37,39 @@ static fmpc_real fmpc_dot(const fmpc_real* a, const fmpc_real* b, int n) {
   return s;
 }
 
+static fmpc_real fmpc_dot6(const fmpc_real* a, const fmpc_real* b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
+}
+
+/* The right-hand sides d(x) = w + D x, each computed when first needed (a
+   region needs its active and facet rows: about a third of them). */
+typedef struct {
+  const fmpc_real* x;
+  fmpc_real v[FMPC_M];
+  uint8_t known[FMPC_M];
+} fmpc_rhs;
+
+static void fmpc_rhs_at(fmpc_rhs* d, const fmpc_real* x) {
+  int i;
+  d->x = x;
+  for (i = 0; i < FMPC_M; ++i) d->known[i] = 0;
+}
+
+static fmpc_real fmpc_d(fmpc_rhs* d, int j) {
+  if (!d->known[j]) {
+    d->v[j] = fmpc_w[j] + fmpc_dot6(&fmpc_D[j * 6], d->x);
+    d->known[j] = 1;
+  }
+  return d->v[j];
+}
+
 /* Factors the Gram matrix of the rows in s->rows; 0 when they are dependent. */
 static int fmpc_factor(fmpc_kkt* s) {
   int i, j, l;
   const int k = s->k;
   for (i = 0; i < k; ++i) {
     for (j = 0; j <= i; ++j) {
-      fmpc_real v = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], &fmpc_Mu[s->rows[j] * FMPC_NZ], FMPC_NZ);
+      fmpc_real v = fmpc_W[s->rows[i] * FMPC_M + s->rows[j]];
       for (l = 0; l < j; ++l) v -= s->chol[i * FMPC_NZ + l] * s->chol[j * FMPC_NZ + l];
       if (i == j) {
         if (!(v > FMPC_PIVOT_TOL * fmpc_Mnorm2[s->rows[i]])) return 0;
@@ -70,32 +96,39 @@ static void fmpc_chol_solve(const fmpc_kkt* s, fmpc_real* r) {
   }
 }
 
-/* u = -M_A' lam. */
-static void fmpc_primal(fmpc_kkt* s) {
-  int i, c;
-  for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
-  for (i = 0; i < s->k; ++i) {
-    const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
-    for (c = 0; c < FMPC_NZ; ++c) s->u[c] -= s->lam[i] * row[c];
-  }
+/* (M_A u)_i for u = -M_A' lam, from the Gram table W = M M'. */
+static fmpc_real fmpc_row_times_u(const fmpc_kkt* s, int j) {
+  const fmpc_real* w = &fmpc_W[j * FMPC_M];
+  fmpc_real v = 0;
+  int i;
+  for (i = 0; i < s->k; ++i) v -= s->lam[i] * w[s->rows[i]];
+  return v;
 }
 
-/* The KKT point of the active set in s->rows at d; 0 when dependent. The
-   Gram matrix of nearly dependent rows is ill-conditioned, so the solve is
-   refined from the residual of M_A u = d_A (FMPC_REFINE steps). */
-static int fmpc_kkt_solve(fmpc_kkt* s, const fmpc_real* d) {
+/* The multipliers of the active set in s->rows at d (the plan follows from
+   them: u = -M_A' lam); 0 when dependent. The Gram matrix of nearly
+   dependent rows is ill-conditioned, so the solve is refined from the
+   residual of M_A u = d_A (FMPC_REFINE steps). */
+static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d) {
   fmpc_real e[FMPC_NZ];
   int i, step;
   if (!fmpc_factor(s)) return 0;
-  for (i = 0; i < s->k; ++i) s->lam[i] = -d[s->rows[i]];
+  for (i = 0; i < s->k; ++i) s->lam[i] = -fmpc_d(d, s->rows[i]);
   fmpc_chol_solve(s, s->lam);
-  fmpc_primal(s);
   for (step = 0; step < FMPC_REFINE; ++step) {
+    /* The residual from u itself (rows of M), not from the rounded Gram
+       table: the plan is formed from u, and in float the two differ by
+       more than an ill-conditioned set tolerates. */
+    int c;
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+    for (i = 0; i < s->k; ++i) {
+      const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
+      for (c = 0; c < FMPC_NZ; ++c) s->u[c] -= s->lam[i] * row[c];
+    }
     for (i = 0; i < s->k; ++i)
-      e[i] = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], s->u, FMPC_NZ) - d[s->rows[i]];
+      e[i] = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], s->u, FMPC_NZ) - fmpc_d(d, s->rows[i]);
     fmpc_chol_solve(s, e);
     for (i = 0; i < s->k; ++i) s->lam[i] += e[i];
-    fmpc_primal(s);
   }
   return 1;
 }
@@ -134,7 +167,7 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
 
 /* The largest violation of region r's facets at x (scaled distances) and
    the facet attaining it; a large value when its active set fails. */
-static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, const fmpc_real* d, fmpc_kkt* s,
+static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
                                 int* worst) {
   const uint8_t* rec = fmpc_record(r);
   const uint8_t* facet = rec + 2 + rec[0];
@@ -149,14 +182,14 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, const fmpc_real* 
     const int j = facet[f];
     fmpc_real v;
     if (j >= FMPC_M) {
-      v = fmpc_dot(&fmpc_XH[(j - FMPC_M) * 6], x, 6) - fmpc_Xh[j - FMPC_M];
+      v = fmpc_dot6(&fmpc_XH[(j - FMPC_M) * 6], x) - fmpc_Xh[j - FMPC_M];
     } else {
       int pos = -1;
       for (i = 0; i < s->k; ++i) {
         if (s->rows[i] == j) pos = i;
       }
       v = pos >= 0 ? -s->lam[pos] * fmpc_Mnorm[j]
-                   : (fmpc_dot(&fmpc_Mu[j * FMPC_NZ], s->u, FMPC_NZ) - d[j]) / fmpc_Mnorm[j];
+                   : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
     }
     if (v > top) {
       top = v;
@@ -169,7 +202,7 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, const fmpc_real* 
 /* max over region r's facets of its half-space row as the library stores
    it (unit normal in x): the distance-like violation the loose answer is
    chosen by. Precondition: s holds r's KKT point (fmpc_violation). */
-static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc_real* d,
+static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d,
                                        const fmpc_kkt* s) {
   fmpc_real P[FMPC_NZ * 6], col[FMPC_NZ];
   const uint8_t* rec = fmpc_record(r);
@@ -189,7 +222,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc
     fmpc_real v, grad[6], n2 = 0;
     int pos = -1;
     if (j >= FMPC_M) {
-      v = fmpc_dot(&fmpc_XH[(j - FMPC_M) * 6], x, 6) - fmpc_Xh[j - FMPC_M];
+      v = fmpc_dot6(&fmpc_XH[(j - FMPC_M) * 6], x) - fmpc_Xh[j - FMPC_M];
       if (v > top) top = v;
       continue;
     }
@@ -202,13 +235,11 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, const fmpc
     } else {
       /* -slack_j = M_j u - d_j with u = -M_A' lambda: gradient
          (M_j M_A') P - D_j. */
-      fmpc_real mm[FMPC_NZ];
-      v = fmpc_dot(&fmpc_Mu[j * FMPC_NZ], s->u, FMPC_NZ) - d[j];
-      for (i = 0; i < s->k; ++i)
-        mm[i] = fmpc_dot(&fmpc_Mu[j * FMPC_NZ], &fmpc_Mu[s->rows[i] * FMPC_NZ], FMPC_NZ);
+      const fmpc_real* w = &fmpc_W[j * FMPC_M];
+      v = fmpc_row_times_u(s, j) - fmpc_d(d, j);
       for (c = 0; c < 6; ++c) {
         grad[c] = -fmpc_D[j * 6 + c];
-        for (i = 0; i < s->k; ++i) grad[c] += mm[i] * P[i * 6 + c];
+        for (i = 0; i < s->k; ++i) grad[c] += w[s->rows[i]] * P[i * 6 + c];
       }
     }
     for (c = 0; c < 6; ++c) n2 += grad[c] * grad[c];
@@ -255,7 +286,7 @@ static int32_t fmpc_across(const fmpc_kkt* s, int j) {
 /* Dual active-set (Goldfarb-Idnani) solve of min |u|^2/2 s.t. M u <= d, the
    QP in least-distance form. 1: optimal (working set in s); 0: infeasible;
    -1: out of iterations. */
-static int fmpc_qp(const fmpc_real* d, fmpc_kkt* s) {
+static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s) {
   fmpc_real r[FMPC_NZ], z[FMPC_NZ], lamj;
   int it, i, c;
   s->k = 0;
@@ -264,7 +295,7 @@ static int fmpc_qp(const fmpc_real* d, fmpc_kkt* s) {
     int j = -1;
     fmpc_real most = FMPC_PRIMAL_TOL;
     for (i = 0; i < FMPC_M; ++i) {
-      const fmpc_real v = (fmpc_dot(&fmpc_Mu[i * FMPC_NZ], s->u, FMPC_NZ) - d[i]) / fmpc_Mnorm[i];
+      const fmpc_real v = (fmpc_dot(&fmpc_Mu[i * FMPC_NZ], s->u, FMPC_NZ) - fmpc_d(d, i)) / fmpc_Mnorm[i];
       if (v > most) {
         most = v;
         j = i;
@@ -292,7 +323,7 @@ static int fmpc_qp(const fmpc_real* d, fmpc_kkt* s) {
         }
       }
       if (zn > FMPC_PIVOT_TOL * fmpc_Mnorm2[j]) {
-        t2 = (fmpc_dot(mj, s->u, FMPC_NZ) - d[j]) / zn;
+        t2 = (fmpc_dot(mj, s->u, FMPC_NZ) - fmpc_d(d, j)) / zn;
       }
       if (l < 0 && !(t2 < 1e29f)) return 0; /* a dual ray: infeasible */
       t = t2 < t1 ? t2 : t1;
@@ -337,8 +368,16 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
                         fmpc_output* out) {
   fmpc_real v[3], w3, thrust, roll = 0, pitch = 0;
   int i;
-  for (i = 0; i < 3; ++i) v[i] = fmpc_dot(&fmpc_Zu[i * FMPC_NZ], s->u, FMPC_NZ) +
-                                 fmpc_dot(&fmpc_Zx[i * 6], x, 6);
+  /* v = Zu u + Zx x with u = -M_A' lam. (Forming u first loses fewer
+     digits in float than the product Zu M' applied to large multipliers.) */
+  fmpc_real u[FMPC_NZ];
+  int l, c;
+  for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
+  for (l = 0; l < s->k; ++l) {
+    const fmpc_real* row = &fmpc_Mu[s->rows[l] * FMPC_NZ];
+    for (c = 0; c < FMPC_NZ; ++c) u[c] -= s->lam[l] * row[c];
+  }
+  for (i = 0; i < 3; ++i) v[i] = fmpc_dot(&fmpc_Zu[i * FMPC_NZ], u, FMPC_NZ) + fmpc_dot6(&fmpc_Zx[i * 6], x);
   w3 = v[2] + FMPC_G;
   thrust = FMPC_SQRT(v[0] * v[0] + v[1] * v[1] + w3 * w3);
   if (thrust != 0) {
@@ -383,7 +422,7 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
 
 /* The region holding x (exactly, else the least violated within
    FMPC_LOOSE_TOL), its KKT point in s; -1 when none. d = w + D x. */
-static int32_t fmpc_locate(const fmpc_real* x, const fmpc_real* d, int32_t hint, fmpc_kkt* sp) {
+static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
   fmpc_kkt s;
   fmpc_nearest near;
   fmpc_real best = 1e30f;
@@ -441,7 +480,7 @@ static int32_t fmpc_locate(const fmpc_real* x, const fmpc_real* d, int32_t hint,
     uint32_t mask;
     for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
       const fmpc_real slack =
-          (d[i] - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt.u, FMPC_NZ)) / fmpc_Mnorm[i];
+          (fmpc_d(d, i) - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt.u, FMPC_NZ)) / fmpc_Mnorm[i];
       if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
     }
     for (mask = 0; mask < (1u << nt); ++mask) {
@@ -484,7 +523,8 @@ static int32_t fmpc_locate(const fmpc_real* x, const fmpc_real* d, int32_t hint,
 }
 
 int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {
-  fmpc_real d[FMPC_M], xq[6];
+  fmpc_rhs d;
+  fmpc_real xq[6];
   fmpc_kkt s;
   int32_t r;
   int i, clipped = 0, worst;
@@ -503,13 +543,13 @@ int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output
     if (x[i] > fmpc_xhi[i]) xq[i] = fmpc_xhi[i];
     clipped |= xq[i] != x[i];
   }
-  for (i = 0; i < FMPC_M; ++i) d[i] = fmpc_w[i] + fmpc_dot(&fmpc_D[i * 6], xq, 6);
-  r = fmpc_locate(xq, d, hint, &s);
+  fmpc_rhs_at(&d, xq);
+  r = fmpc_locate(xq, &d, hint, &s);
   if (r < 0) return FMPC_OUTSIDE;
   if (clipped) {
-    for (i = 0; i < FMPC_M; ++i) d[i] = fmpc_w[i] + fmpc_dot(&fmpc_D[i * 6], x, 6);
-    (void)fmpc_violation(r, x, d, &s, &worst);
-    if (!(fmpc_scaled_violation(r, x, d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
+    fmpc_rhs_at(&d, x);
+    (void)fmpc_violation(r, x, &d, &s, &worst);
+    if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
   }
   fmpc_answer(r, x, psi, &s, out);
   return FMPC_OK;
