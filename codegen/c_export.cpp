@@ -7,6 +7,8 @@
 
 #include "flatmpc/index/atomic_file.hpp"
 #include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/partition/lp.hpp"
 
 namespace flatmpc::codegen {
 namespace {
@@ -21,9 +23,13 @@ struct Tolerances {
   const char* loose;   // else the least violated region within this answers
   const char* tight;   // a row this close to its bound at the QP's optimum may be active
   int refine;          // steps of iterative refinement of each KKT solve
+  // Beyond a supporting half-space of the feasible set by more than this,
+  // x is outside without a QP (well above loose: at a sharp corner a region
+  // can hold x loosely although x is beyond such a plane by a little more).
+  const char* outside;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", 1};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", 2};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", 1, "1e-5"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", 2, "1e-5f"};
 
 class Writer {
  public:
@@ -64,6 +70,65 @@ void integers(std::ostringstream& o, const char* type, const char* name, const s
   for (size_t i = 0; i < v.size(); ++i) o << (i % 16 == 0 ? "\n  " : " ") << +v[i] << ",";
   if (v.empty()) o << "0";
   o << "\n};\n";
+}
+
+// Supporting half-spaces of the feasible set K (convex: the projection of
+// {(x, z) : G z <= w + S x}), a x <= b with |a| = 1, taken from the facets
+// of regions that lie on its boundary: no region across by the move rule,
+// and the QP infeasible just beyond a point well inside the facet (where a
+// ray from the region's Chebyshev centre leaves through it, every other row
+// 1e-5 away). A flat piece of K's boundary spans a supporting hyperplane, so
+// each half-space holds K whole; a facet of K that no probe finds only
+// leaves some outside states to the QP. Duplicates (to 1e-9) are merged.
+std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
+    const index::ExplicitMpc& mpc) {
+  const index::CondensedMpqp& q = mpc.mpqp();
+  auto qp = index::DenseQpSolver::create(q.H, q.G);
+  std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> rows;
+  if (!qp) return rows;
+  for (const index::Region& r : mpc.regions()) {
+    const partition::ChebyshevBall ball =
+        partition::chebyshev_ball(r.H, r.h, index::StateVector(0.5 * (r.lower + r.upper)), 1e3);
+    if (!ball.ok || !(ball.radius > 0)) continue;
+    const Eigen::VectorXd slack = r.h - r.H * ball.center;
+    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
+      const Eigen::Index f = static_cast<Eigen::Index>(fi);
+      if (r.facets[fi] >= q.num_constraints() || r.facet_neighbor[fi] >= 0) continue;
+      const Eigen::Matrix<double, 1, index::kStateDim> a = r.H.row(f);
+      bool found = false;
+      index::StateVector foot;
+      for (int t = -1; t < 2 * index::kStateDim && !found; ++t) {
+        index::StateVector dir = a.transpose();
+        if (t >= 0) dir(t / 2) += t % 2 ? -0.5 : 0.5;
+        const Eigen::VectorXd rate = r.H * dir;
+        Eigen::Index best = -1;
+        double best_t = INFINITY;
+        for (Eigen::Index k = 0; k < rate.size(); ++k) {
+          if (rate(k) > 1e-12 && slack(k) / rate(k) < best_t) {
+            best_t = slack(k) / rate(k);
+            best = k;
+          }
+        }
+        if (best != f || !std::isfinite(best_t)) continue;
+        foot = ball.center + best_t * dir;
+        const Eigen::VectorXd room = r.h - r.H * foot;
+        found = true;
+        for (Eigen::Index k = 0; k < room.size(); ++k) {
+          if (k != f && room(k) < 1e-5) found = false;
+        }
+      }
+      if (!found) continue;
+      const index::StateVector beyond = foot + 1e-6 * a.transpose();
+      if (qp.value().solve(q.F * beyond, q.w + q.S * beyond) != index::QpOutcome::kInfeasible)
+        continue;
+      Eigen::Matrix<double, 1, index::kStateDim + 1> row;
+      row << a, r.h(f);
+      bool seen = false;
+      for (const auto& e : rows) seen = seen || (e - row).cwiseAbs().maxCoeff() < 1e-9;
+      if (!seen) rows.push_back(row);
+    }
+  }
+  return rows;
 }
 
 // Regions per offset in the packed region records (the cost: skipping up to
@@ -207,6 +272,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "#include \"flatmpc_controller.h\"\n\n#include <math.h>\n#include <stdint.h>\n\n"
     << "#define FMPC_NZ " << nz << "\n#define FMPC_M " << m << "\n#define FMPC_XROWS " << xrows
     << "\n#define FMPC_GRID " << cells << "\n#define FMPC_BLOCK " << kBlock << "\n"
+    << "#define FMPC_OUTSIDE_MARGIN " << tol.outside << "\n"
     << "#define FMPC_G " << w.real(model.g) << "\n#define FMPC_TMAX " << w.real(model.Tmax)
     << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n"
     << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
@@ -214,6 +280,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
                  : "#define FMPC_SQRT sqrt\n#define FMPC_SIN sin\n#define FMPC_COS cos\n"
                    "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n")
     << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
+
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
@@ -233,6 +300,17 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_xlo", lo.transpose());
   w.reals(c, "fmpc_xhi", hi.transpose());
   w.reals(c, "fmpc_grid_scale", scale.transpose());
+  const auto k_rows = feasible_set_rows(mpc);
+  Eigen::MatrixXd KH(k_rows.size(), index::kStateDim);
+  Eigen::VectorXd Kh(k_rows.size());
+  for (size_t i = 0; i < k_rows.size(); ++i) {
+    KH.row(static_cast<Eigen::Index>(i)) = k_rows[i].head<index::kStateDim>();
+    Kh(static_cast<Eigen::Index>(i)) = k_rows[i](index::kStateDim);
+  }
+  c << "/* Supporting half-spaces of the feasible set: KH x <= Kh (unit rows). */\n"
+    << "#define FMPC_KROWS " << k_rows.size() << "\n";
+  w.reals(c, "fmpc_KH", KH);
+  w.reals(c, "fmpc_Kh", Kh);
   c << "/* Seed grid: the region at the centre of each cell of X (" << cells << "^6 cells). */\n";
   integers(c, "uint16_t", "fmpc_grid", grid);
   c << "/* Regions, sorted by active set: per region k, its k active rows, nf, its nf\n"

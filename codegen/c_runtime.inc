@@ -455,8 +455,13 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     prev = r;
     r = next;
   }
-  /* The walk failed: the QP names the optimal active set; it or a set one
-     move away is the region. */
+  /* The walk failed. Beyond a supporting half-space of the feasible set
+     (by more than the margin), x is outside: no QP needed. */
+  for (i = 0; i < FMPC_KROWS; ++i) {
+    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) return -1;
+  }
+  /* Else the QP names the optimal active set; it or a set one move away is
+     the region. */
   qp = fmpc_qp(d, &s);
   if (qp != 1 && s.k <= FMPC_NZ) {
     /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
