@@ -1,6 +1,9 @@
 // `flatmpc bench` (SPEC section 8). Workloads, the same for every method:
 //  cold:       random states of X that the online QP finds feasible (fixed
 //              seed), no hint;
+//  constrained: cold states whose QP optimum has an active row;
+//  miss:       states of X where the QP is infeasible (strict mode's
+//              outside_feasible_set answer);
 //  trajectory: closed-loop runs of the linear model under the explicit law
 //              from random starts in 0.8 X, each state with the previous
 //              step's region as hint (the walk) or the previous active set
@@ -10,11 +13,14 @@
 // cost. Before its timed pass every method answers a warm-up set (other
 // states of the same kind, untimed, at most kWarmUpSeconds), so that the
 // figures are the steady state of a process that serves queries, not the
-// first touch of memory the previous method evicted. Ratios are taken within
-// this one run.
+// first touch of memory the previous method evicted. With --interleave K the
+// methods instead take turns every K queries over the same states, so that
+// they share the caches as the parts of a busy process do (the honest tail).
+// Ratios are taken within this one run.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <iostream>
 #include <map>
 #include <memory>
@@ -92,47 +98,61 @@ void warm_up(const std::vector<Query>& qs, Answer answer) {
   }
 }
 
-Stats time_locator(const index::ExplicitMpc& mpc, const index::Locator& loc,
-                   const std::vector<Query>& qs, const std::vector<Query>& warm, bool use_hint,
-                   double overhead) {
-  std::vector<double> ns;
-  ns.reserve(qs.size());
-  index::LocateStats st;
-  index::Control c;
-  warm_up(warm, [&](const Query& q) {
-    const int id = loc.locate(q.x, use_hint ? q.hint : -1);
-    if (id >= 0) mpc.control_in(id, q.x, 0.0, &c);
-  });
-  for (const Query& q : qs) {
-    const auto a = Clock::now();
-    const int id = loc.locate(q.x, use_hint ? q.hint : -1, &st);
-    if (id >= 0) mpc.control_in(id, q.x, 0.0, &c);
-    const auto b = Clock::now();
-    ns.push_back(std::chrono::duration<double, std::nano>(b - a).count());
-  }
-  Stats s = summarize(std::move(ns), overhead);
-  s.mean_candidates = static_cast<double>(st.candidates) / qs.size();
-  s.memory_bytes = loc.memory_bytes();
-  return s;
-}
+// One method under test: answers a query (locate + the control, or the
+// online solve); a locator's candidates and memory go into its Stats.
+struct Method {
+  std::string name;
+  std::function<void(const Query&)> answer;
+  const index::Locator* locator = nullptr;
+  index::LocateStats* stats = nullptr;
+};
 
-Stats time_online(index::OnlineMpc& online, const std::vector<Query>& qs,
-                  const std::vector<Query>& warm_qs, bool warm, double overhead) {
-  std::vector<double> ns;
-  ns.reserve(qs.size());
-  index::Control c;
-  warm_up(warm_qs, [&](const Query& q) {
-    online.evaluate(q.x, 0.0, index::LookupMode::kStrict, &c,
-                    warm ? std::span<const int>(q.warm) : std::span<const int>());
-  });
-  for (const Query& q : qs) {
-    const auto a = Clock::now();
-    online.evaluate(q.x, 0.0, index::LookupMode::kStrict, &c,
-                    warm ? std::span<const int>(q.warm) : std::span<const int>());
-    const auto b = Clock::now();
-    ns.push_back(std::chrono::duration<double, std::nano>(b - a).count());
+// Times every method on qs after an untimed warm-up on warm. interleave 0:
+// one whole pass per method in turn; K > 0: the methods take turns every K
+// queries over the same list, so that they share the caches as the parts of
+// a process that does other work between control steps do.
+std::map<std::string, Stats> time_methods(const std::vector<Method>& methods,
+                                          const std::vector<Query>& qs,
+                                          const std::vector<Query>& warm, long long interleave,
+                                          double overhead) {
+  std::vector<std::vector<double>> ns(methods.size());
+  for (auto& v : ns) v.reserve(qs.size());
+  auto timed = [&](std::size_t m, std::size_t from, std::size_t to) {
+    for (std::size_t i = from; i < to; ++i) {
+      const auto a = Clock::now();
+      methods[m].answer(qs[i]);
+      const auto b = Clock::now();
+      ns[m].push_back(std::chrono::duration<double, std::nano>(b - a).count());
+    }
+  };
+  if (interleave <= 0) {
+    for (std::size_t m = 0; m < methods.size(); ++m) {
+      warm_up(warm, methods[m].answer);
+      if (methods[m].stats) *methods[m].stats = {};
+      timed(m, 0, qs.size());
+    }
+  } else {
+    for (const Method& m : methods) warm_up(warm, m.answer);
+    for (const Method& m : methods) {
+      if (m.stats) *m.stats = {};
+    }
+    const auto k = static_cast<std::size_t>(interleave);
+    for (std::size_t from = 0; from < qs.size(); from += k) {
+      for (std::size_t m = 0; m < methods.size(); ++m)
+        timed(m, from, std::min(qs.size(), from + k));
+    }
   }
-  return summarize(std::move(ns), overhead);
+  std::map<std::string, Stats> out;
+  for (std::size_t m = 0; m < methods.size(); ++m) {
+    Stats st = summarize(std::move(ns[m]), overhead);
+    if (methods[m].locator) {
+      st.mean_candidates =
+          methods[m].stats ? static_cast<double>(methods[m].stats->candidates) / qs.size() : 0.0;
+      st.memory_bytes = methods[m].locator->memory_bytes();
+    }
+    out[methods[m].name] = st;
+  }
+  return out;
 }
 
 }  // namespace
@@ -194,30 +214,72 @@ int run_bench(const BenchArgs& a) {
   sample(20261214, a.queries, &warm_cold, &warm_traj);
   if (cold.empty() || traj.empty() || warm_cold.empty() || warm_traj.empty())
     return fail(cmd, "could not sample feasible states from the store's X");
+  // constrained: cold states whose QP optimum has an active row (rejection
+  // sampled); miss: states of X where the QP is infeasible (strict mode's
+  // outside_feasible_set answer).
+  auto sample_kind = [&](std::uint64_t seed, long long n, bool want_miss) {
+    std::mt19937_64 rng(seed);
+    std::vector<Query> out;
+    for (long long tries = 0; static_cast<long long>(out.size()) < n && tries < 1000 * n; ++tries) {
+      index::StateVector x;
+      for (int d = 0; d < index::kStateDim; ++d)
+        x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+      const bool ok =
+          online.evaluate(x, 0.0, index::LookupMode::kStrict, &c) == index::EvalStatus::kOk;
+      if (want_miss ? !ok : ok && !online.solver().active_set().empty()) out.push_back({x, -1, {}});
+    }
+    return out;
+  };
+  const std::vector<Query> constrained = sample_kind(20261215, a.queries, false),
+                           warm_constrained = sample_kind(20261216, a.queries, false),
+                           miss = sample_kind(20261217, std::min(a.queries, 5000LL), true),
+                           warm_miss = sample_kind(20261218, std::min(a.queries, 5000LL), true);
+  if (constrained.empty() || miss.empty())
+    return fail(cmd, "could not sample constrained and infeasible states from the store's X");
 
   const double overhead = clock_cost_ns();
-  ordered_json cold_j, traj_j;
-  std::map<std::string, Stats> cs, ts;
   std::vector<std::unique_ptr<index::Locator>> locators;
   for (const std::string& name : index::locator_names())
     locators.push_back(index::make_locator(name, mpc));
-  // One workload: every locator (the walk only with hints: without one it is
-  // its cold locator), then the online QP (warm-started with hints).
-  auto measure = [&](const char* label, const std::vector<Query>& qs,
-                     const std::vector<Query>& warm, bool hinted,
-                     std::map<std::string, Stats>& stats, ordered_json& out) {
-    for (const auto& loc : locators) {
+  std::vector<index::LocateStats> locate_stats(locators.size());
+  // The methods of one workload: every locator (the walk only with hints:
+  // without one it is its cold locator), then the online QP (warm-started
+  // with hints).
+  auto methods = [&](bool hinted) {
+    std::vector<Method> out;
+    for (std::size_t i = 0; i < locators.size(); ++i) {
+      const index::Locator* loc = locators[i].get();
       if (loc->name() == "walk" && !hinted) continue;
-      progress.show(std::string("bench: ") + label + ", " + loc->name());
-      stats[loc->name()] = time_locator(mpc, *loc, qs, warm, hinted, overhead);
-      out[loc->name()] = to_json(stats[loc->name()]);
+      index::LocateStats* st = &locate_stats[i];
+      out.push_back({loc->name(),
+                     [&mpc, loc, st, hinted](const Query& q) {
+                       index::Control ctl;
+                       const int id = loc->locate(q.x, hinted ? q.hint : -1, st);
+                       if (id >= 0) mpc.control_in(id, q.x, 0.0, &ctl);
+                     },
+                     loc, st});
     }
-    progress.show(std::string("bench: ") + label + ", online_qp");
-    stats["online_qp"] = time_online(online, qs, warm, hinted, overhead);
-    out["online_qp"] = to_json(stats["online_qp"]);
+    out.push_back({"online_qp", [&online, hinted](const Query& q) {
+                     index::Control ctl;
+                     online.evaluate(
+                         q.x, 0.0, index::LookupMode::kStrict, &ctl,
+                         hinted ? std::span<const int>(q.warm) : std::span<const int>());
+                   }});
+    return out;
   };
-  measure("cold", cold, warm_cold, false, cs, cold_j);
-  measure("trajectory", traj, warm_traj, true, ts, traj_j);
+  auto measure = [&](const char* label, const std::vector<Query>& qs,
+                     const std::vector<Query>& warm, bool hinted, ordered_json* out) {
+    progress.show(std::string("bench: ") + label);
+    auto stats = time_methods(methods(hinted), qs, warm, a.interleave, overhead);
+    for (const auto& [name, st] : stats) (*out)[name] = to_json(st);
+    return stats;
+  };
+  ordered_json cold_j, traj_j, constrained_j, miss_j;
+  std::map<std::string, Stats> cs = measure("cold", cold, warm_cold, false, &cold_j);
+  std::map<std::string, Stats> ts = measure("trajectory", traj, warm_traj, true, &traj_j);
+  std::map<std::string, Stats> ks =
+      measure("constrained", constrained, warm_constrained, false, &constrained_j);
+  std::map<std::string, Stats> ms = measure("miss", miss, warm_miss, false, &miss_j);
   progress.done();
 
   // Against linear (the paper's sequential search), first_hit (our early-exit
@@ -241,9 +303,18 @@ int run_bench(const BenchArgs& a) {
                       {"store_bytes", mpc.file_info().bytes},
                       {"queries", cold.size()},
                       {"trajectory_queries", traj.size()},
+                      {"constrained_queries", constrained.size()},
+                      {"miss_queries", miss.size()},
+                      {"interleave", a.interleave},
                       {"cold", cold_j},
                       {"trajectory", traj_j},
-                      {"speedup", {{"cold", ratios(cs)}, {"trajectory", ratios(ts)}}}};
+                      {"constrained", constrained_j},
+                      {"miss", miss_j},
+                      {"speedup",
+                       {{"cold", ratios(cs)},
+                        {"trajectory", ratios(ts)},
+                        {"constrained", ratios(ks)},
+                        {"miss", ratios(ms)}}}};
   if (a.json) {
     std::cout << out.dump() << '\n';
     return kExitOk;
@@ -254,8 +325,13 @@ int run_bench(const BenchArgs& a) {
         st.median < cs[best].median)
       best = name;
   }
-  std::printf("TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold and %zu trajectory queries\n\n",
-              cold.size(), traj.size());
+  std::printf(
+      "TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold, %zu trajectory, %zu constrained and %zu "
+      "infeasible queries (%s)\n\n",
+      cold.size(), traj.size(), constrained.size(), miss.size(),
+      a.interleave > 0
+          ? ("methods interleaved every " + std::to_string(a.interleave) + " queries").c_str()
+          : "one pass per method");
   std::printf("%-34s %14s %14s\n", "", "paper", "flatmpc");
   std::printf("%-34s %14s %14zu\n", "Number of regions (M)", "19612", mpc.regions().size());
   std::printf("%-34s %14s %11.1f us\n", "Average time, sequential search", "34.79 ms",
@@ -275,6 +351,8 @@ int run_bench(const BenchArgs& a) {
   };
   for (const auto& [n, s] : cs) row("cold", n, s);
   for (const auto& [n, s] : ts) row("trajectory", n, s);
+  for (const auto& [n, s] : ks) row("constrained", n, s);
+  for (const auto& [n, s] : ms) row("miss", n, s);
   std::printf(
       "\n%s against linear (the paper's sequential search): %.0fx at the median, %.0fx at p99; "
       "against the online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
@@ -282,6 +360,17 @@ int run_bench(const BenchArgs& a) {
       cs["linear"].p99 / std::max(1.0, cs[best].p99),
       cs["online_qp"].median / std::max(1.0, cs[best].median),
       cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
+  std::string kbest = "rtree";
+  for (const auto& [name, st] : ks) {
+    if (name != "linear" && name != "first_hit" && name != "online_qp" &&
+        st.median < ks[kbest].median)
+      kbest = name;
+  }
+  std::printf(
+      "%s against the online QP where a constraint is active: %.2fx at the median, %.2fx at "
+      "p99.\n",
+      kbest.c_str(), ks["online_qp"].median / std::max(1.0, ks[kbest].median),
+      ks["online_qp"].p99 / std::max(1.0, ks[kbest].p99));
   std::printf("%s against first_hit: %.2fx at the median, %.1fx on average, %.0fx at p99.\n",
               best.c_str(), cs["first_hit"].median / std::max(1.0, cs[best].median),
               cs["first_hit"].mean / std::max(1.0, cs[best].mean),

@@ -45,6 +45,7 @@ int run_eval(const EvalArgs& args);
 struct BenchArgs {
   std::string store;
   long long queries = 20000;
+  long long interleave = 0;  // 0: one pass per method; K: methods take turns every K queries
   bool json = false;
 };
 int run_bench(const BenchArgs& args);

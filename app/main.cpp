@@ -166,6 +166,11 @@ int main(int argc, char** argv) {
   bench->add_option("--store", be.store, "Region store")->required();
   bench->add_option("--queries", be.queries, "Number of queries per workload")
       ->capture_default_str();
+  bench
+      ->add_option("--interleave", be.interleave,
+                   "Methods take turns every K queries over the same states (0: one pass each)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   bench->add_flag("--json", be.json, "Print one JSON object (SPEC section 8)");
 
   try {

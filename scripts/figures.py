@@ -270,6 +270,21 @@ def table(info, bench):
             sp["%s_vs_online_qp" % best], sp["%s_vs_online_qp_p99" % best])),
         ("Size of exported data", "45 MB", "%.3f MB" % (info["store_bytes"] / 1e6)),
     ]
+    # States whose optimum has an active constraint (where explicit MPC earns
+    # its keep), and infeasible states (strict mode's miss path), when the
+    # bench measured them; "interleaved" when the methods took turns.
+    mode = ("interleaved every %d queries" % bench["interleave"]) if bench.get("interleave") \
+        else "one pass per method"
+    for kind, label in (("constrained", "constrained states"), ("miss", "infeasible states")):
+        if kind not in bench:
+            continue
+        w = bench[kind]
+        kbest = min((m for m in w if m not in ("linear", "first_hit", "online_qp")),
+                    key=lambda m: w[m]["median_ns"])
+        rows.append(("Median / p99, %s on %s (%s)" % (kbest, label, mode), "-", "%s / %s" % (
+            us(w[kbest]["median_ns"]), us(w[kbest]["p99_ns"]))))
+        rows.append(("Median / p99, online QP on %s" % label, "-", "%s / %s" % (
+            us(w["online_qp"]["median_ns"]), us(w["online_qp"]["p99_ns"]))))
     return rows
 
 

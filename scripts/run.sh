@@ -42,7 +42,7 @@ echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (default locator)"
 "$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0
 echo
 echo "== Benchmark: every locator and the online QP on the same 20,000 states (TAB. 1 below)"
-"$flatmpc" bench --store data/paper.fmpc --queries 20000 --json >"$out/bench.json"
+"$flatmpc" bench --store data/paper.fmpc --queries 20000 --interleave 100 --json >"$out/bench.json"
 echo "wrote $out/bench.json"
 echo
 echo "== Dense QP solver on the paper's QP, cold, 20,000 random feasible states"
