@@ -1,6 +1,7 @@
 #include "flatmpc/api/json_codec.hpp"
 
 #include <cmath>
+#include <limits>
 
 namespace flatmpc::api {
 namespace {
@@ -88,7 +89,26 @@ nlohmann::ordered_json control_to_json(const index::Control& c) {
           {"fallback", c.fallback}};
 }
 
+namespace {
+
+index::Result<index::Control> control_from_json_checked(const nlohmann::json& b);
+
+}  // namespace
+
+// A lying or broken server must not crash the vehicle: every field is
+// type-checked, and anything nlohmann would still throw on is an error.
 index::Result<index::Control> control_from_json(const nlohmann::json& b) {
+  try {
+    return control_from_json_checked(b);
+  } catch (const nlohmann::json::exception& e) {
+    return index::make_error(index::ErrorCode::kCorrupt,
+                             std::string("malformed control answer: ") + e.what());
+  }
+}
+
+namespace {
+
+index::Result<index::Control> control_from_json_checked(const nlohmann::json& b) {
   auto number = [](const nlohmann::json& j) { return j.is_number(); };
   auto triple = [&](const nlohmann::json& j) {
     return j.is_array() && j.size() == 3 && number(j[0]) && number(j[1]) && number(j[2]);
@@ -101,14 +121,23 @@ index::Result<index::Control> control_from_json(const nlohmann::json& b) {
     return index::make_error(index::ErrorCode::kCorrupt,
                              "not a control answer (region, v, u, cost expected)");
   }
+  const auto& region = b["region"];
+  if (region.get<long long>() < -1 || region.get<long long>() > std::numeric_limits<int>::max())
+    return index::make_error(index::ErrorCode::kCorrupt, "region id out of range");
   index::Control c;
-  c.region = b["region"].get<int>();
+  c.region = region.get<int>();
   for (int i = 0; i < index::kInputDim; ++i) c.v(i) = b["v"][i].get<double>();
   c.u.thrust = b["u"]["thrust"].get<double>();
   c.u.roll = b["u"]["roll"].get<double>();
   c.u.pitch = b["u"]["pitch"].get<double>();
   c.cost = b["cost"].get<double>();
-  c.fallback = b.value("fallback", false);
+  if (!c.v.allFinite() || !std::isfinite(c.u.thrust) || !std::isfinite(c.u.roll) ||
+      !std::isfinite(c.u.pitch) || !std::isfinite(c.cost))
+    return index::make_error(index::ErrorCode::kCorrupt,
+                             "a control answer with a non-finite number");
+  if (b.contains("fallback") && !b["fallback"].is_boolean())
+    return index::make_error(index::ErrorCode::kCorrupt, "\"fallback\" is not a boolean");
+  c.fallback = b.contains("fallback") && b["fallback"].get<bool>();
   if (b.contains("sequence") && b["sequence"].is_array()) {
     const auto& seq = b["sequence"];
     c.sequence.resize(static_cast<Eigen::Index>(seq.size() * index::kInputDim));
@@ -120,6 +149,8 @@ index::Result<index::Control> control_from_json(const nlohmann::json& b) {
   }
   return c;
 }
+
+}  // namespace
 
 nlohmann::ordered_json query_to_json(const ControlQuery& q) {
   nlohmann::ordered_json j = {

@@ -41,6 +41,11 @@ int run_build(const BuildArgs& a) {
                             " passes: " + std::to_string(cert.uncovered) +
                             " feasible states beyond facets are in no region, " +
                             std::to_string(cert.lp_failures) + " facets could not be probed";
+  if (built.value().data.regions.empty()) {
+    return fail(cmd,
+                "the problem has no critical region (is its feasible set empty?); nothing "
+                "written");
+  }
   if (!cert.certified() && !a.allow_holes) {
     return fail(cmd, holes + "; nothing written (--allow-holes writes it anyway)");
   }

@@ -44,8 +44,9 @@ class HttpClient final : public ControlClient {
     }
     if (r->status != 200) {
       std::string message = "HTTP " + std::to_string(r->status);
-      if (!j.is_discarded() && j.contains("error") && j["error"].is_object())
-        message += ": " + j["error"].value("message", std::string());
+      if (!j.is_discarded() && j.is_object() && j.contains("error") && j["error"].is_object() &&
+          j["error"].contains("message") && j["error"]["message"].is_string())
+        message += ": " + j["error"]["message"].get<std::string>();
       const auto code = r->status >= 400 && r->status < 500 ? index::ErrorCode::kInvalidArgument
                                                             : index::ErrorCode::kIo;
       return index::make_error(code, url_.text() + ": " + message);

@@ -1,15 +1,17 @@
 # Fuzz targets (issue #7): the store loader, the TCP frame decoders, the HTTP
-# body parsers and the configuration parser. Each *_fuzz.cpp defines
+# body parsers, the client's decoder of HTTP answers and the configuration
+# parser. Each *_fuzz.cpp defines
 # LLVMFuzzerTestOneInput and is built twice:
 #  - always, with corpus_main.cpp, as a ctest named fuzz_<target>_corpus that
 #    replays the checked-in seed corpus and the regression inputs (so CI and
 #    the sanitizer build exercise every target);
 #  - with -DFLATMPC_FUZZ=ON (clang), as a libFuzzer binary fuzz_<target>;
 #    scripts/fuzz.sh builds and runs them.
-set(FLATMPC_FUZZ_TARGETS store_loader tcp_frame http_body config)
+set(FLATMPC_FUZZ_TARGETS store_loader tcp_frame http_body http_answer config)
 set(fuzz_libs_store_loader flatmpc::index)
 set(fuzz_libs_tcp_frame flatmpc::api)
 set(fuzz_libs_http_body flatmpc::api)
+set(fuzz_libs_http_answer flatmpc::api)
 set(fuzz_libs_config flatmpc::partition)
 
 foreach(target IN LISTS FLATMPC_FUZZ_TARGETS)

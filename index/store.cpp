@@ -243,6 +243,7 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
   const auto checksum = hd.fixed<std::uint64_t>();
   const auto region_count = hd.fixed<std::uint64_t>();
   if (endian != kEndianMarker) return corrupt("store written with another byte order");
+  if (region_count == 0) return corrupt("the store has no regions");
   if (version != kStoreFormatVersion) {
     return corrupt("store format version " + std::to_string(version) + ", this flatmpc reads " +
                    std::to_string(kStoreFormatVersion) + " (rebuild it with flatmpc build)");
@@ -324,11 +325,29 @@ Result<StoreFileInfo> write_store(const std::string& path, const StoreData& data
 }
 
 Result<StoreData> read_store(const std::string& path, StoreFileInfo* info) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return make_error(ErrorCode::kIo, path + ": cannot open");
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
-                                  std::istreambuf_iterator<char>());
-  if (in.bad()) return make_error(ErrorCode::kIo, path + ": read failed");
+  // Only a regular file of bounded size: a directory made the stream throw,
+  // a FIFO blocked and /dev/zero read for ever.
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st))
+    return make_error(ErrorCode::kIo, path + ": cannot open (no such file)");
+  if (!std::filesystem::is_regular_file(st))
+    return make_error(ErrorCode::kIo, path + ": not a regular file");
+  const auto size = std::filesystem::file_size(path, ec);
+  if (ec) return make_error(ErrorCode::kIo, path + ": cannot read its size");
+  if (size > kMaxStoreBytes)
+    return make_error(ErrorCode::kCorrupt, path + ": " + std::to_string(size) +
+                                               " bytes, more than a store may have (" +
+                                               std::to_string(kMaxStoreBytes) + ")");
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  {
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) return make_error(ErrorCode::kIo, path + ": cannot open");
+    const std::size_t got = bytes.empty() ? 0 : std::fread(bytes.data(), 1, bytes.size(), f);
+    const bool failed = std::ferror(f) != 0;
+    std::fclose(f);
+    if (failed || got != bytes.size()) return make_error(ErrorCode::kIo, path + ": read failed");
+  }
   auto r = decode_store(bytes, info);
   if (!r) return make_error(r.error().code, path + ": " + r.error().message);
   return r;

@@ -173,6 +173,10 @@ index::Result<index::Problem> parse_config(const std::string& text) {
   if (!(g.value() > 0)) return bad("model.g", "must be positive");
   if (!(Tmax.value() > g.value()))
     return bad("model.Tmax", "must exceed model.g (the drone must be able to hover)");
+  // Beyond this the input set's hull loses all precision (1e300 crashed the
+  // CGAL hull with SIGFPE); 100 g is far beyond any quadcopter.
+  if (!(g.value() <= 1e3 && Tmax.value() <= 100.0 * g.value()))
+    return bad("model.Tmax", "must be at most 100 model.g (and model.g at most 1e3)");
   if (!(eps.value() > 0 && eps.value() < std::numbers::pi / 2))
     return bad("model.eps_max", "must be in (0, pi/2)");
   p.model = {Ts.value(), g.value(), Tmax.value(), eps.value()};

@@ -4,13 +4,13 @@
 # corpus (fuzz/corpus/<target>, copied: new inputs stay in build-fuzz/).
 # A crash is written to build-fuzz/artifacts/<target>/; copy it into
 # fuzz/regressions/<target>/ once fixed, so ctest replays it for ever.
-#   scripts/fuzz.sh [SECONDS] [TARGET...]     (targets: store_loader tcp_frame http_body config)
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     (targets: store_loader tcp_frame http_body http_answer config)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${1:-600}
 shift || true
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(store_loader tcp_frame http_body config)
+[ ${#targets[@]} -gt 0 ] || targets=(store_loader tcp_frame http_body http_answer config)
 
 bash scripts/setup.sh
 cmake -S . -B build-fuzz -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++ \

@@ -1,5 +1,7 @@
 #include "http_service.hpp"
 
+#include <algorithm>
+
 #include <httplib.h>
 
 #include <arpa/inet.h>
@@ -97,6 +99,44 @@ class HttpService::Impl {
                                                 snap->checksum, snap->bytes),
                         "text/plain; version=0.0.4");
       });
+    });
+    // Refused before any body is read (docs/hardening.md): framings whose
+    // size httplib's body limit does not bound (chunked, compressed, no
+    // length) and a declared length above the limit.
+    svr_.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      auto refuse = [&](int status, const char* code, const std::string& message) {
+        send_error(res, status, code, message);
+        res.set_header("Connection", "close");
+        state_.metrics().count_http("other", status, 0.0);
+        log_event(LogLevel::kWarn, "http_refused",
+                  {{"status", status}, {"method", req.method}, {"path", req.path}});
+        return httplib::Server::HandlerResponse::Handled;
+      };
+      // A Range header is ignored (allowed by RFC 9110): httplib parsed it
+      // into req.ranges and would cut any answer into multipart byte ranges
+      // (4,000 ranges made /metrics 44 MB). The request object is httplib's
+      // own, non-const one, passed here as const.
+      const_cast<httplib::Request&>(req).ranges.clear();
+      if (req.has_header("Transfer-Encoding"))
+        return refuse(411, api::kBadRequest,
+                      "Transfer-Encoding is not accepted: send the body with a Content-Length");
+      if (req.has_header("Content-Encoding") &&
+          req.get_header_value("Content-Encoding") != "identity")
+        return refuse(415, api::kBadRequest, "Content-Encoding is not accepted: send plain JSON");
+      if (req.method == "POST") {
+        if (!req.has_header("Content-Length"))
+          return refuse(411, api::kBadRequest, "a POST needs a Content-Length");
+        const std::string n = req.get_header_value("Content-Length");
+        const bool digits =
+            !n.empty() && n.size() <= 19 &&
+            std::all_of(n.begin(), n.end(), [](char c) { return c >= '0' && c <= '9'; });
+        if (!digits) return refuse(400, api::kBadRequest, "malformed Content-Length");
+        if (std::stoull(n) > state_.options().max_body_bytes)
+          return refuse(
+              413, api::kPayloadTooLarge,
+              "body larger than " + std::to_string(state_.options().max_body_bytes) + " bytes");
+      }
+      return httplib::Server::HandlerResponse::Unhandled;
     });
     // Answers httplib makes itself (unknown path or method, oversized or
     // malformed request) get the JSON error body too.

@@ -199,5 +199,38 @@ TEST(Client, SilentAndGarbageServersAreErrorsWithinTheTimeout) {
   }
 }
 
+// A lying server: well-formed JSON with a field of the wrong type, a
+// non-finite number, an out-of-range region, or an error body whose message
+// is not a string. Each is an error (the vehicle falls back on it); none may
+// throw out of the client (a type_error once aborted `sim --fallback`).
+TEST(Client, LyingServersAreErrorsNotCrashes) {
+  client::ClientOptions o;
+  o.timeout_s = 1.0;
+  const std::string good_u = R"("u":{"thrust":9.8,"roll":0.0,"pitch":0.0},"cost":1.0)";
+  const std::vector<std::pair<int, std::string>> lies = {
+      {200, R"({"region":1,"v":[0,0,0],)" + good_u + R"(,"fallback":"no"})"},
+      {200, R"({"region":1,"v":[0,0,1e999],)" + good_u + "}"},
+      {200, R"({"region":99999999999,"v":[0,0,0],)" + good_u + "}"},
+      {200, R"({"region":1,"v":[0,0,0],)" + good_u + R"(,"sequence":[[0,0,0],"x"]})"},
+      {400, R"({"error":{"code":"bad_request","message":7}})"},
+      {500, R"({"error":"oops"})"},
+  };
+  for (const auto& [status, body] : lies) {
+    FakeServer liar([status = status, body = body](int fd) {
+      char b[4096];
+      ::recv(fd, b, sizeof b, 0);
+      const std::string answer =
+          "HTTP/1.1 " + std::to_string(status) +
+          " X\r\nContent-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) +
+          "\r\nConnection: close\r\n\r\n" + body;
+      ::send(fd, answer.data(), answer.size(), MSG_NOSIGNAL);
+    });
+    auto c = client::make_client(url(ServerUrl::Scheme::kHttp, liar.port()), o);
+    index::Result<client::Reply> r = index::make_error(index::ErrorCode::kIo, "not asked");
+    EXPECT_NO_THROW(r = c->control(api::ControlQuery{})) << body;
+    EXPECT_FALSE(r) << body;
+  }
+}
+
 }  // namespace
 }  // namespace flatmpc

@@ -75,6 +75,7 @@ const BadCase kBadCases[] = {
     {"Ts_negative", [](json& j) { j["model"]["Ts"] = -0.1; }, "model.Ts"},
     {"Tmax_below_g", [](json& j) { j["model"]["Tmax"] = 9.0; }, "model.Tmax"},
     {"Tmax_equal_g", [](json& j) { j["model"]["Tmax"] = 9.81; }, "model.Tmax"},
+    {"Tmax_absurd", [](json& j) { j["model"]["Tmax"] = 1e300; }, "model.Tmax"},
     {"eps_zero", [](json& j) { j["model"]["eps_max"] = 0.0; }, "model.eps_max"},
     {"eps_half_pi", [](json& j) { j["model"]["eps_max"] = 1.5707963267948966; }, "model.eps_max"},
     {"eps_null", [](json& j) { j["model"]["eps_max"] = nullptr; }, "model.eps_max"},

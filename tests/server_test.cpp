@@ -278,6 +278,51 @@ TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
   EXPECT_EQ(r->status, 200);
 }
 
+// Bodies whose size the body limit does not bound are refused before a byte
+// of them is read: chunked (411), compressed (415), no length (411), and a
+// declared length above the limit (413, at once, not after reading it). A
+// Range header is ignored: it used to cut any answer into byte ranges.
+TEST(Server, RefusesUnboundedBodiesAndIgnoresRanges) {
+  server::ServerOptions o;
+  o.max_body_bytes = 64 * 1024;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  // The status line of the answer to one raw request.
+  auto raw = [&](const std::string& request) {
+    TcpConn conn(s->http_port());
+    EXPECT_TRUE(conn.ok());
+    EXPECT_TRUE(conn.send_bytes(request.data(), request.size()));
+    std::uint8_t status[12];
+    if (!conn.recv_bytes(status, sizeof status)) return std::string("(closed)");
+    return std::string(reinterpret_cast<char*>(status), sizeof status);
+  };
+  const std::string body = R"({"x":[0,0,0,0,0,0]})";
+  const std::string chunked =
+      raw("POST /v1/control HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n" +
+          std::string("14\r\n") + body + "\r\n0\r\n\r\n");
+  EXPECT_EQ(chunked, "HTTP/1.1 411");
+  const std::string gzip =
+      raw("POST /v1/control HTTP/1.1\r\nHost: x\r\nContent-Encoding: gzip\r\nContent-Length: "
+          "4\r\n\r\nabcd");
+  EXPECT_EQ(gzip, "HTTP/1.1 415");
+  const std::string lengthless = raw("POST /v1/control HTTP/1.1\r\nHost: x\r\n\r\n" + body);
+  EXPECT_EQ(lengthless, "HTTP/1.1 411");
+  // 1 GB announced, 20 bytes sent: refused without waiting for the rest.
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string huge =
+      raw("POST /v1/control HTTP/1.1\r\nHost: x\r\nContent-Length: 1000000000\r\n\r\n" + body);
+  EXPECT_EQ(huge, "HTTP/1.1 413");
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(3));
+  auto c = client(*s);
+  auto r = c.Get("/healthz", {{"Range", "bytes=0-3,5-6"}});
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(json::parse(r->body)["status"], "ok");
+  r = c.Post("/v1/control", body, "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
 TEST(Server, TcpAnswersPipelinedFramesInOrderAsTheFacadeDoes) {
   auto s = start_server();
   ASSERT_TRUE(s);

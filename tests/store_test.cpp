@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -94,6 +95,27 @@ TEST(Store, RefusesDamagedFiles) {
   magic[0] = 'X';
   expect_refused(magic, "foreign file");
   expect_refused({}, "empty");
+  index::StoreData none = small_build().data;
+  none.regions.clear();
+  expect_refused(index::encode_store(none), "no regions");
+}
+
+// Only a regular file is read: a directory made the stream throw (and a
+// SIGHUP reload abort the server), a FIFO blocked, /dev/zero read for ever.
+TEST(Store, ReadsOnlyRegularFiles) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("flatmpc_store_kinds_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir / "a_directory");
+  const std::string fifo = (dir / "a_fifo").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& path :
+       {(dir / "a_directory").string(), fifo, std::string("/dev/zero"), (dir / "none").string()}) {
+    auto r = index::read_store(path);
+    ASSERT_FALSE(r.ok()) << path;
+    EXPECT_EQ(r.error().code, index::ErrorCode::kIo) << path;
+    EXPECT_NE(r.error().message.find(path), std::string::npos) << r.error().message;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Store, WritesAtomicallyAndReadsBack) {

@@ -53,6 +53,10 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
 
 // Atomic write (temporary file in the same folder, flushed, then renamed).
 Result<StoreFileInfo> write_store(const std::string& path, const StoreData& data);
+// The largest store file read_store() accepts (the paper's Np = 5 store is
+// 20 MB).
+inline constexpr std::uint64_t kMaxStoreBytes = 1ull << 30;
+
 Result<StoreData> read_store(const std::string& path, StoreFileInfo* info = nullptr);
 
 std::uint64_t fnv1a64(std::span<const std::uint8_t> bytes);
