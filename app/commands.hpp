@@ -57,6 +57,7 @@ struct ServeArgs {
   int max_connections = 256;
   std::size_t max_body_bytes = 4u << 20;
   int read_timeout_s = 5, idle_timeout_s = 30;
+  double batch_deadline_s = 2.0;
   std::string locator;
   bool log_requests = false;
 };

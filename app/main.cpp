@@ -102,6 +102,11 @@ int main(int argc, char** argv) {
       ->add_option("--idle-timeout", se.idle_timeout_s,
                    "Seconds before a silent connection is closed")
       ->capture_default_str();
+  serve
+      ->add_option("--batch-deadline", se.batch_deadline_s,
+                   "Seconds a /v1/control/batch may compute before it is answered 503")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   serve->add_option("--locator", se.locator, "Cold locator (default: grid)");
   serve->add_flag("--log-requests", se.log_requests, "Log every request (default: errors only)");
 

@@ -27,6 +27,7 @@ int run_serve(const ServeArgs& a) {
   o.max_body_bytes = a.max_body_bytes;
   o.read_timeout_s = a.read_timeout_s;
   o.idle_timeout_s = a.idle_timeout_s;
+  o.batch_deadline_s = a.batch_deadline_s;
   o.locator = a.locator;
   o.log_requests = a.log_requests;
 

@@ -241,7 +241,21 @@ class HttpService::Impl {
     }
     const auto snap = state_.current();
     ordered_json results = ordered_json::array();
+    // Bounded work per request: 10,000 nearest-mode queries far outside X
+    // once took 43 s (and slowed every TCP vehicle meanwhile). A batch that
+    // runs past the deadline is answered 503, its results dropped.
+    const auto deadline =
+        Clock::now() + std::chrono::duration<double>(state_.options().batch_deadline_s);
+    std::size_t done = 0;
     for (const auto& q : queries.value()) {
+      if (++done % 16 == 0 && Clock::now() > deadline) {
+        log_event(LogLevel::kWarn, "http_batch_deadline",
+                  {{"queries", queries.value().size()}, {"answered", done - 1}});
+        return send_error(res, 503, api::kBusy,
+                          "the batch took longer than " +
+                              std::to_string(state_.options().batch_deadline_s) +
+                              " s; send fewer queries");
+      }
       if (!q) {
         results.push_back(api::error_to_json(api::kBadRequest, q.error().message));
         continue;

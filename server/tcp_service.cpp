@@ -8,6 +8,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
@@ -140,13 +141,46 @@ void TcpService::serve_connection(int fd) {
   std::uint8_t chunk[64 * 1024];
   int hint = -1;                      // the previous answer's region: the walk's start
   unsigned long long hinted_for = 0;  // the snapshot generation the hint belongs to
+  // A frame begun must be whole within read_timeout_s of its first byte: a
+  // peer dribbling a byte every 20 s once kept its slot for ever (the idle
+  // timer restarted on any byte). Between frames the idle timeout applies.
+  bool frame_timer = false;
+  Clock::time_point frame_started{};
+  auto set_timeout = [fd](double seconds) {
+    const auto us = static_cast<long long>(std::max(seconds, 1e-3) * 1e6);
+    timeval tv{static_cast<time_t>(us / 1000000), static_cast<suseconds_t>(us % 1000000)};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  };
   for (;;) {
+    if (!in.empty()) {
+      if (!frame_timer) {
+        frame_timer = true;
+        frame_started = Clock::now();
+      }
+      const double left = state_.options().read_timeout_s -
+                          std::chrono::duration<double>(Clock::now() - frame_started).count();
+      if (left <= 0) {
+        log_event(LogLevel::kWarn, "tcp_frame_deadline",
+                  {{"bytes", in.size()}, {"read_timeout_s", state_.options().read_timeout_s}});
+        return;
+      }
+      set_timeout(left);
+    } else if (frame_timer) {
+      frame_timer = false;
+      set_timeout(state_.options().idle_timeout_s);
+    }
     // Blocking receive (no poll: one system call less a frame); the idle
     // timeout is SO_RCVTIMEO, and stop() wakes it with shutdown().
     const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
     if (n < 0 && errno == EINTR) continue;
     if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
-      log_event(LogLevel::kInfo, "tcp_idle_closed", {{"idle_s", state_.options().idle_timeout_s}});
+      if (frame_timer) {
+        log_event(LogLevel::kWarn, "tcp_frame_deadline",
+                  {{"bytes", in.size()}, {"read_timeout_s", state_.options().read_timeout_s}});
+      } else {
+        log_event(LogLevel::kInfo, "tcp_idle_closed",
+                  {{"idle_s", state_.options().idle_timeout_s}});
+      }
       return;
     }
     if (n <= 0) {

@@ -323,6 +323,53 @@ TEST(Server, RefusesUnboundedBodiesAndIgnoresRanges) {
   EXPECT_EQ(r->status, 200);
 }
 
+// A TCP peer dribbling a byte at a time must finish its frame within the
+// read timeout of the frame's first byte (the idle timer used to restart on
+// any byte, so 256 such peers locked every vehicle out); whole frames at any
+// pace are served.
+TEST(Server, ADribblingTcpPeerIsDroppedAtItsFrameDeadline) {
+  server::ServerOptions o;
+  o.read_timeout_s = 1;
+  o.idle_timeout_s = 30;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  TcpConn slow(s->tcp_port());
+  ASSERT_TRUE(slow.ok());
+  const auto bytes = api::encode(frame(7, StateVector::Zero()));
+  // Eleven bytes, one every 0.2 s (a send may fail once the server closed).
+  for (std::size_t i = 0; i < 11; ++i) {
+    slow.send_bytes(&bytes[i], 1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  // 2.2 s after its first byte the frame is past its 1 s deadline.
+  EXPECT_TRUE(slow.closed_by_peer()) << "the dribbling peer kept its connection";
+  TcpConn fast(s->tcp_port());
+  ASSERT_TRUE(fast.ok());
+  ASSERT_TRUE(fast.send_bytes(bytes.data(), bytes.size()));
+  const auto answer = fast.recv_frame();
+  ASSERT_TRUE(answer);
+  EXPECT_EQ(answer->id, 7u);
+}
+
+// Work per request is bounded: a batch past its deadline is answered 503.
+TEST(Server, ABatchPastItsDeadlineIs503) {
+  server::ServerOptions o;
+  o.batch_deadline_s = 1e-6;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  std::string many = R"({"queries":[)";
+  for (int i = 0; i < 100; ++i) many += std::string(i ? "," : "") + R"({"x":[0,0,0,0,0,0]})";
+  many += "]}";
+  auto c = client(*s);
+  auto r = c.Post("/v1/control/batch", many, "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 503);
+  EXPECT_EQ(json::parse(r->body)["error"]["code"], "busy");
+  r = c.Post("/v1/control", R"({"x":[0,0,0,0,0,0]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
 TEST(Server, TcpAnswersPipelinedFramesInOrderAsTheFacadeDoes) {
   auto s = start_server();
   ASSERT_TRUE(s);

@@ -19,6 +19,7 @@ inline constexpr const char* kOutsideFeasibleSet = "outside_feasible_set";
 inline constexpr const char* kSolverFailure = "solver_failure";
 inline constexpr const char* kPayloadTooLarge = "payload_too_large";
 inline constexpr const char* kNotFound = "not_found";
+inline constexpr const char* kBusy = "busy";  // 503: the request's work exceeded its bound
 
 struct ControlQuery {
   index::StateVector x = index::StateVector::Zero();

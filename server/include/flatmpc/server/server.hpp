@@ -33,6 +33,7 @@ struct ServerOptions {
   std::size_t max_body_bytes = 4u << 20;  // larger bodies: 413
   int read_timeout_s = 5;                 // a half-sent request is dropped after this
   int idle_timeout_s = 30;                // a silent connection is closed after this
+  double batch_deadline_s = 2.0;          // a /v1/control/batch running longer gets 503
   std::string locator;                    // cold locator; empty: the default
   bool log_requests = false;              // one log line per request (else errors only)
 };
