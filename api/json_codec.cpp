@@ -52,6 +52,8 @@ index::Result<ControlQuery> parse_control_query(const nlohmann::json& body) {
 }
 
 index::Result<ControlQuery> parse_control_query(const std::string& text) {
+  // nlohmann stops at a NUL and ignores what follows: such a body is refused.
+  if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
   nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (body.is_discarded()) return bad("malformed JSON");
   return parse_control_query(body);
@@ -59,6 +61,7 @@ index::Result<ControlQuery> parse_control_query(const std::string& text) {
 
 index::Result<std::vector<index::Result<ControlQuery>>> parse_batch_queries(
     const std::string& text, std::size_t max_queries) {
+  if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
   const nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (body.is_discarded()) return bad("body is not JSON");
   if (!body.is_object() || !body.contains("queries") || !body["queries"].is_array()) {

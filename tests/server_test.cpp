@@ -222,6 +222,7 @@ TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
       R"({"x":[0,0,0,0,0,0],"mode":"loose"})",
       R"({"x":[0,0,0,0,0,0],"hint":1.5})",
       std::string("\xff\xfe{\"x\":[0,0,0,0,0,0]}"),
+      std::string("{\"x\":[0,0,0,0,0,0]}\0junk", 24),  // nlohmann stopped at the NUL
   };
   for (const std::string& b : bodies) {
     auto r = c.Post("/v1/control", b, "application/json");
