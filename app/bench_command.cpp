@@ -319,12 +319,17 @@ int run_bench(const BenchArgs& a) {
     std::cout << out.dump() << '\n';
     return kExitOk;
   }
-  std::string best = "rtree";
-  for (const auto& [name, st] : cs) {
-    if (name != "linear" && name != "first_hit" && name != "online_qp" &&
-        st.median < cs[best].median)
-      best = name;
-  }
+  // The fastest point location at the median (not the scans, not the QP).
+  auto best_locator = [](std::map<std::string, Stats>& stats) {
+    std::string best = "rtree";
+    for (const auto& [name, st] : stats) {
+      if (name != "linear" && name != "first_hit" && name != "online_qp" &&
+          st.median < stats[best].median)
+        best = name;
+    }
+    return best;
+  };
+  const std::string best = best_locator(cs);
   std::printf(
       "TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold, %zu trajectory, %zu constrained and %zu "
       "infeasible queries (%s)\n\n",
@@ -360,12 +365,7 @@ int run_bench(const BenchArgs& a) {
       cs["linear"].p99 / std::max(1.0, cs[best].p99),
       cs["online_qp"].median / std::max(1.0, cs[best].median),
       cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
-  std::string kbest = "rtree";
-  for (const auto& [name, st] : ks) {
-    if (name != "linear" && name != "first_hit" && name != "online_qp" &&
-        st.median < ks[kbest].median)
-      kbest = name;
-  }
+  const std::string kbest = best_locator(ks);
   std::printf(
       "%s against the online QP where a constraint is active: %.2fx at the median, %.2fx at "
       "p99.\n",
