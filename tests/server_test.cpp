@@ -629,7 +629,9 @@ TEST(Server, RefusesBadOptionsAndBusyPorts) {
 }
 
 TEST(Server, StopLetsInFlightRequestsFinish) {
-  auto s = start_server();
+  server::ServerOptions o;
+  o.batch_deadline_s = 120;  // about the stop, not the deadline (slow under the sanitizers)
+  auto s = start_server(o);
   ASSERT_TRUE(s);
   std::string many = R"({"queries":[)";
   for (int i = 0; i < 5000; ++i) many += std::string(i ? "," : "") + R"({"x":[0.1,0,0,0,0,0]})";
