@@ -256,7 +256,7 @@ def table(info, bench):
          "%.2f ms" % PAPER["mean_ms"], us(cold["linear"]["mean_ns"])),
         ("Average computation time, first_hit (stops at the first region holding x)", "-",
          us(cold["first_hit"]["mean_ns"])),
-        ("Average computation time, %s (default)" % best, "-", us(cold[best]["mean_ns"])),
+        ("Average computation time, %s (the fastest locator here)" % best, "-", us(cold[best]["mean_ns"])),
         ("Median / p99 / max, %s" % best, "-", "%s / %s / %s" % (
             us(cold[best]["median_ns"]), us(cold[best]["p99_ns"]), us(cold[best]["max_ns"]))),
         ("Median / p99, online QP (own solver)", "-", "%s / %s" % (
