@@ -169,6 +169,13 @@ InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long sample
   rep.regions = static_cast<long long>(regions.size());
   rep.min_radius = INFINITY;
   auto online = index::OnlineMpc::create(mpc.problem());
+  if (!online) {
+    // Without the QP the law and coverage checks cannot run: that is a
+    // failure to report, not checks to skip in silence.
+    rep.first_failure = "the online QP cannot be set up: " + online.error().message;
+    rep.setup_failed = true;
+    return rep;
+  }
   index::Control qp, ex;
   for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
     const index::Region& r = regions[id];

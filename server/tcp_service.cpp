@@ -126,6 +126,16 @@ void TcpService::accept_loop() {
     state_.metrics().tcp_connection_opened();
     std::thread([this, fd] {
       serve_connection(fd);
+      // A graceful close: closing with unread input makes the kernel send a
+      // reset, which can destroy the last answer in flight to the client
+      // (the status-2 reply to a bad frame was lost so under load). Send a
+      // FIN, then read what the peer still sends for at most 200 ms.
+      ::shutdown(fd, SHUT_WR);
+      timeval tv{0, 200000};
+      ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+      std::uint8_t sink[4096];
+      for (int i = 0; i < 16 && ::recv(fd, sink, sizeof sink, 0) > 0; ++i) {
+      }
       state_.metrics().tcp_connection_closed();
       std::lock_guard lock(mutex_);
       open_.erase(fd);

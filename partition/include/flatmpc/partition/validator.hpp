@@ -41,10 +41,11 @@ struct InvariantReport {
   long long overlaps = 0;             // sampled states strictly inside two regions
   long long uncovered = 0;            // sampled feasible states in no region
   long long law_mismatches = 0;       // region centres where the law differs from the QP
+  bool setup_failed = false;          // the online QP could not be made: nothing was checked
   std::string first_failure;
   bool ok() const {
-    return min_radius > 0 && misplaced_neighbors == 0 && overlaps == 0 && uncovered == 0 &&
-           law_mismatches == 0;
+    return !setup_failed && min_radius > 0 && misplaced_neighbors == 0 && overlaps == 0 &&
+           uncovered == 0 && law_mismatches == 0;
   }
 };
 
