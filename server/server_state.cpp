@@ -1,5 +1,7 @@
 #include "server_state.hpp"
 
+#include <malloc.h>
+
 #include <cstdio>
 
 namespace flatmpc::server {
@@ -35,7 +37,12 @@ index::Status ServerState::load(const std::string& path) {
     std::lock_guard lock(mutex_);
     std::swap(snapshot_, fresh);
   }
-  return index::Ok{};  // the old store is freed here, outside the lock, once unused
+  fresh.reset();  // the old store, once unused (outside the lock)
+  // Loading frees far more than it keeps (the decoded file, the laws'
+  // factorisations, the locators' build state); glibc keeps those pages
+  // until asked to give them back.
+  malloc_trim(0);
+  return index::Ok{};
 }
 
 }  // namespace flatmpc::server
