@@ -131,10 +131,6 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
   return rows;
 }
 
-// Regions per offset in the packed region records (the cost: skipping up to
-// kBlock - 1 records at each lookup).
-constexpr int kBlock = 8;
-
 // Cells per axis of the seed grid: 5^6 = 15,625 cells (31 KiB of flash).
 int options_grid(int /*nz*/) {
   return 5;
@@ -180,17 +176,19 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   const Eigen::MatrixXd W = M * M.transpose();
   const Eigen::MatrixXd Zx = -HinvF.topRows(3);
 
-  // One packed record a region: k, the active rows, nf, the facet row ids;
-  // an offset for every kBlock-th record.
-  std::vector<uint8_t> records;
-  std::vector<uint32_t> blocks;
+  // One fixed-size record a region: the mask of its active rows, then the
+  // mask of its facet rows.
+  const int abytes = (m + 7) / 8, fbytes = (m + xrows + 7) / 8;
+  std::vector<uint8_t> records(mpc.regions().size() * static_cast<size_t>(abytes + fbytes), 0);
   for (size_t id = 0; id < mpc.regions().size(); ++id) {
     const index::Region& r = mpc.regions()[id];
-    if (id % kBlock == 0) blocks.push_back(static_cast<uint32_t>(records.size()));
-    records.push_back(static_cast<uint8_t>(r.active.size()));
-    for (int a : r.active) records.push_back(static_cast<uint8_t>(a));
-    records.push_back(static_cast<uint8_t>(r.facets.size()));
-    for (int f : r.facets) records.push_back(static_cast<uint8_t>(f));
+    uint8_t* rec = &records[id * static_cast<size_t>(abytes + fbytes)];
+    for (int a : r.active) rec[a / 8] |= static_cast<uint8_t>(1u << (a % 8));
+    for (int f : r.facets) rec[abytes + f / 8] |= static_cast<uint8_t>(1u << (f % 8));
+    // The C finds regions by binary search in this order (fmpc_compare).
+    if (id > 0 && !(mpc.regions()[id - 1].active < r.active))
+      return index::make_error(ErrorCode::kCorrupt,
+                               "the store's regions are not sorted by active set");
   }
   // The walk without a hint starts at the region holding the centre of X.
   Eigen::VectorXd lo, hi;
@@ -271,7 +269,8 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << checksum << "); do not edit. */\n"
     << "#include \"flatmpc_controller.h\"\n\n#include <math.h>\n#include <stdint.h>\n\n"
     << "#define FMPC_NZ " << nz << "\n#define FMPC_M " << m << "\n#define FMPC_XROWS " << xrows
-    << "\n#define FMPC_GRID " << cells << "\n#define FMPC_BLOCK " << kBlock << "\n"
+    << "\n#define FMPC_GRID " << cells << "\n#define FMPC_ABYTES " << abytes
+    << "\n#define FMPC_FBYTES " << fbytes << "\n#define FMPC_REC (FMPC_ABYTES + FMPC_FBYTES)\n"
     << "#define FMPC_OUTSIDE_MARGIN " << tol.outside << "\n"
     << "#define FMPC_G " << w.real(model.g) << "\n#define FMPC_TMAX " << w.real(model.Tmax)
     << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n"
@@ -313,10 +312,8 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_Kh", Kh);
   c << "/* Seed grid: the region at the centre of each cell of X (" << cells << "^6 cells). */\n";
   integers(c, "uint16_t", "fmpc_grid", grid);
-  c << "/* Regions, sorted by active set: per region k, its k active rows, nf, its nf\n"
-       "   facet row ids (ids >= FMPC_M are rows of X); the offset of every\n"
-       "   FMPC_BLOCK-th region. */\n";
-  integers(c, "uint32_t", "fmpc_block", blocks);
+  c << "/* Regions, sorted by active set: per region the mask of its active rows,\n"
+       "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
   integers(c, "uint8_t", "fmpc_regions", records);
   c << kCRuntime;
 

@@ -133,32 +133,58 @@ static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d) {
   return 1;
 }
 
-/* Lexicographic order of sorted row lists (a shorter prefix first), the
-   order of the store's regions. */
-static int fmpc_compare(const uint8_t* a, int ka, const uint8_t* b, int kb) {
-  int i;
-  for (i = 0; i < ka && i < kb; ++i) {
-    if (a[i] != b[i]) return a[i] < b[i] ? -1 : 1;
+/* Region r's record: a mask of its active rows (FMPC_ABYTES bytes; row j
+   is bit j % 8 of byte j / 8), then a mask of its facet rows (FMPC_FBYTES
+   bytes; ids >= FMPC_M are rows of X). Fixed size: found by an index. */
+static const uint8_t* fmpc_record(int32_t r) { return &fmpc_regions[r * FMPC_REC]; }
+
+/* The rows set in a mask of n bytes, ascending; their number. */
+static int fmpc_rows_of(const uint8_t* mask, int n, uint8_t* out) {
+  int i, b, k = 0;
+  for (i = 0; i < n; ++i) {
+    unsigned v = mask[i];
+    for (b = 8 * i; v; ++b, v >>= 1) {
+      if (v & 1u) out[k++] = (uint8_t)b;
+    }
   }
-  return ka == kb ? 0 : (ka < kb ? -1 : 1);
+  return k;
 }
 
-/* Region r's record: k, its k active rows, nf, its nf facet row ids. The
-   records are packed; an offset is kept for every FMPC_BLOCK-th. */
-static const uint8_t* fmpc_record(int32_t r) {
-  const uint8_t* p = &fmpc_regions[fmpc_block[r / FMPC_BLOCK]];
-  int32_t i;
-  for (i = 0; i < r % FMPC_BLOCK; ++i) p += 2 + p[0] + p[1 + p[0]];
-  return p;
+/* The order of the store's regions, lexicographic on the sorted row lists
+   (a shorter prefix first), computed on masks: the lowest row d in one set
+   and not the other decides; the set holding d is first unless the other
+   has no row above d (then the other is a prefix of it). */
+static int fmpc_compare(const uint8_t* a, const uint8_t* b) {
+  int i, p, j;
+  for (i = 0; i < FMPC_ABYTES && a[i] == b[i]; ++i) {
+  }
+  if (i == FMPC_ABYTES) return 0;
+  {
+    const unsigned x = (unsigned)(a[i] ^ b[i]);
+    const uint8_t* in = 0;    /* the set holding d */
+    const uint8_t* other = 0; /* the set without d */
+    int above = 0;
+    for (p = 0; !(x & (1u << p)); ++p) {
+    }
+    in = (a[i] & (1u << p)) ? a : b;
+    other = in == a ? b : a;
+    above = (other[i] >> p) != 0;
+    for (j = i + 1; j < FMPC_ABYTES && !above; ++j) above = other[j] != 0;
+    /* in < other when the other has a row above d; else other < in. */
+    return (in == a) == (above != 0) ? -1 : 1;
+  }
 }
 
-/* The region with this active set, or -1. */
+/* The region with this active set (sorted rows), or -1. */
 static int32_t fmpc_find(const uint8_t* rows, int k) {
+  uint8_t q[FMPC_ABYTES];
   int32_t lo = 0, hi = FMPC_REGIONS - 1;
+  int i;
+  for (i = 0; i < FMPC_ABYTES; ++i) q[i] = 0;
+  for (i = 0; i < k; ++i) q[rows[i] / 8] |= (uint8_t)(1u << (rows[i] % 8));
   while (lo <= hi) {
     const int32_t mid = lo + (hi - lo) / 2;
-    const uint8_t* rec = fmpc_record(mid);
-    const int c = fmpc_compare(&rec[1], rec[0], rows, k);
+    const int c = fmpc_compare(fmpc_record(mid), q);
     if (c == 0) return mid;
     if (c < 0) lo = mid + 1; else hi = mid - 1;
   }
@@ -170,12 +196,11 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
 static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
                                 int* worst) {
   const uint8_t* rec = fmpc_record(r);
-  const uint8_t* facet = rec + 2 + rec[0];
-  const int nf = rec[1 + rec[0]];
+  uint8_t facet[8 * FMPC_FBYTES];
+  const int nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   fmpc_real top = -1e30f;
   int f, i;
-  s->k = rec[0];
-  for (i = 0; i < s->k; ++i) s->rows[i] = rec[1 + i];
+  s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
   *worst = -1;
   if (!fmpc_kkt_solve(s, d)) return 1e30f;
   for (f = 0; f < nf; ++f) {
@@ -205,9 +230,8 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
 static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d,
                                        const fmpc_kkt* s) {
   fmpc_real P[FMPC_NZ * 6], col[FMPC_NZ];
-  const uint8_t* rec = fmpc_record(r);
-  const uint8_t* facet = rec + 2 + rec[0];
-  const int nf = rec[1 + rec[0]];
+  uint8_t facet[8 * FMPC_FBYTES];
+  const int nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   fmpc_real top = -1e30f;
   int f, i, c;
   /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
