@@ -505,14 +505,22 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
        2^FMPC_MAX_TIGHT subsets; the QP's own set first). */
     const fmpc_kkt opt = s;
     uint8_t tight[FMPC_MAX_TIGHT];
-    int nt = 0;
+    int nt = 0, flips;
     uint32_t mask;
     for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
       const fmpc_real slack =
           (fmpc_d(d, i) - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt.u, FMPC_NZ)) / fmpc_Mnorm[i];
       if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
     }
-    for (mask = 0; mask < (1u << nt); ++mask) {
+    /* Fewest flips first: the kept set is most often the QP's own or one
+       or two rows away from it, and each set found costs a KKT solve. */
+    /* (Each count of flips visits its masks in increasing order by
+       Gosper's rule: the next larger number with as many bits set.) */
+    for (flips = 0; flips <= nt; ++flips)
+    for (mask = (1u << flips) - 1u; mask < (1u << nt);
+         mask = mask ? ((((mask + (mask & (0u - mask))) ^ mask) >> 2) / (mask & (0u - mask))) |
+                           (mask + (mask & (0u - mask)))
+                     : (1u << nt)) {
       uint8_t rows[FMPC_MAX_TIGHT];
       int k = 0;
       int32_t cand;
