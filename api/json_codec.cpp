@@ -10,6 +10,15 @@ index::Error bad(const std::string& message) {
   return index::make_error(index::ErrorCode::kInvalidArgument, message);
 }
 
+// A request body as JSON. nlohmann stops at a NUL and ignores what follows,
+// so such a body is refused.
+index::Result<nlohmann::json> parse_body(const std::string& text, const char* malformed) {
+  if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
+  nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (body.is_discarded()) return bad(malformed);
+  return body;
+}
+
 }  // namespace
 
 index::Result<ControlQuery> parse_control_query(const nlohmann::json& body) {
@@ -52,18 +61,16 @@ index::Result<ControlQuery> parse_control_query(const nlohmann::json& body) {
 }
 
 index::Result<ControlQuery> parse_control_query(const std::string& text) {
-  // nlohmann stops at a NUL and ignores what follows: such a body is refused.
-  if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
-  nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (body.is_discarded()) return bad("malformed JSON");
-  return parse_control_query(body);
+  auto body = parse_body(text, "malformed JSON");
+  if (!body) return body.error();
+  return parse_control_query(body.value());
 }
 
 index::Result<std::vector<index::Result<ControlQuery>>> parse_batch_queries(
     const std::string& text, std::size_t max_queries) {
-  if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
-  const nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (body.is_discarded()) return bad("body is not JSON");
+  auto parsed = parse_body(text, "body is not JSON");
+  if (!parsed) return parsed.error();
+  const nlohmann::json& body = parsed.value();
   if (!body.is_object() || !body.contains("queries") || !body["queries"].is_array()) {
     return bad("queries: must be an array of queries");
   }

@@ -100,15 +100,8 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
       for (int t = -1; t < 2 * index::kStateDim && !found; ++t) {
         index::StateVector dir = a.transpose();
         if (t >= 0) dir(t / 2) += t % 2 ? -0.5 : 0.5;
-        const Eigen::VectorXd rate = r.H * dir;
-        Eigen::Index best = -1;
         double best_t = INFINITY;
-        for (Eigen::Index k = 0; k < rate.size(); ++k) {
-          if (rate(k) > 1e-12 && slack(k) / rate(k) < best_t) {
-            best_t = slack(k) / rate(k);
-            best = k;
-          }
-        }
+        const int best = partition::first_row_hit(r.H * dir, slack, &best_t);
         if (best != f || !std::isfinite(best_t)) continue;
         foot = ball.center + best_t * dir;
         const Eigen::VectorXd room = r.h - r.H * foot;
@@ -132,110 +125,93 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
 }
 
 // Cells per axis of the seed grid: 5^6 = 15,625 cells (31 KiB of flash).
-int options_grid(int /*nz*/) {
-  return 5;
-}
+constexpr int kGridCells = 5;
 
-}  // namespace
+// The QP in least-distance form (as index::DenseQpSolver): H = R'R,
+// z = R^-1 u - H^-1 F x, and G z <= w + S x  <=>  M u <= w + D x with
+// M = G R^-1, D = S + G H^-1 F; W = M M'; the first move v = Zu u + Zx x.
+struct LeastDistance {
+  Eigen::MatrixXd M, D, W, Zu, Zx;
+  Eigen::VectorXd mnorm, mnorm2;  // |M_i| and |M_i|^2 (1 for a zero row)
+};
 
-index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
-                                const std::string& store_name) {
-  using index::ErrorCode;
-  const index::CondensedMpqp& q = mpc.mpqp();
+index::Result<LeastDistance> least_distance(const index::CondensedMpqp& q) {
   const int nz = q.num_decisions(), m = q.num_constraints();
-  const int xrows = q.domain.rows();
-  if (m > 255 || nz > 255 || m + xrows > 255)
-    return index::make_error(ErrorCode::kInvalidArgument,
-                             "the store has more than 255 rows or decisions; the C tables use "
-                             "8-bit row ids");
-  if (mpc.regions().size() > 65535)
-    return index::make_error(ErrorCode::kInvalidArgument,
-                             "the store has more than 65,535 regions; the C seed grid uses "
-                             "16-bit region ids");
-  if (mpc.regions().empty())
-    return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
-  // Least-distance form (as index::DenseQpSolver): H = R'R, z = R^-1 u - H^-1 F x,
-  // G z <= w + S x  <=>  M u <= w + D x with M = G R^-1, D = S + G H^-1 F.
   const Eigen::LLT<Eigen::MatrixXd> llt(q.H);
   if (llt.info() != Eigen::Success)
-    return index::make_error(ErrorCode::kInvalidArgument,
+    return index::make_error(index::ErrorCode::kInvalidArgument,
                              "the store's QP Hessian is not positive definite");
   const Eigen::MatrixXd R = llt.matrixU();
   const Eigen::MatrixXd Rinv =
       R.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(nz, nz));
   const Eigen::MatrixXd HinvF = llt.solve(q.F);
-  const Eigen::MatrixXd M = q.G * Rinv;
-  const Eigen::MatrixXd D = q.S + q.G * HinvF;
-  Eigen::VectorXd mnorm(m), mnorm2(m);
+  LeastDistance t;
+  t.M = q.G * Rinv;
+  t.D = q.S + q.G * HinvF;
+  t.mnorm.resize(m);
+  t.mnorm2.resize(m);
   for (int i = 0; i < m; ++i) {
-    mnorm2(i) = M.row(i).squaredNorm();
-    mnorm(i) = mnorm2(i) > 0 ? std::sqrt(mnorm2(i)) : 1.0;
-    if (mnorm2(i) == 0) mnorm2(i) = 1.0;
+    t.mnorm2(i) = t.M.row(i).squaredNorm();
+    t.mnorm(i) = t.mnorm2(i) > 0 ? std::sqrt(t.mnorm2(i)) : 1.0;
+    if (t.mnorm2(i) == 0) t.mnorm2(i) = 1.0;
   }
-  const Eigen::MatrixXd Zu = Rinv.topRows(3);
-  const Eigen::MatrixXd W = M * M.transpose();
-  const Eigen::MatrixXd Zx = -HinvF.topRows(3);
+  t.Zu = Rinv.topRows(3);
+  t.W = t.M * t.M.transpose();
+  t.Zx = -HinvF.topRows(3);
+  return t;
+}
 
-  // One fixed-size record a region: the mask of its active rows, then the
-  // mask of its facet rows.
-  const int abytes = (m + 7) / 8, fbytes = (m + xrows + 7) / 8;
-  std::vector<uint8_t> records(mpc.regions().size() * static_cast<size_t>(abytes + fbytes), 0);
-  for (size_t id = 0; id < mpc.regions().size(); ++id) {
-    const index::Region& r = mpc.regions()[id];
+// One fixed-size record a region: the mask of its active rows (abytes),
+// then the mask of its facet rows. Fails unless the regions are sorted by
+// active set (the C finds them by binary search in that order).
+index::Result<std::vector<uint8_t>> region_records(const index::ExplicitMpc& mpc, int abytes,
+                                                   int fbytes) {
+  const auto& regions = mpc.regions();
+  std::vector<uint8_t> records(regions.size() * static_cast<size_t>(abytes + fbytes), 0);
+  for (size_t id = 0; id < regions.size(); ++id) {
+    const index::Region& r = regions[id];
     uint8_t* rec = &records[id * static_cast<size_t>(abytes + fbytes)];
     for (int a : r.active) rec[a / 8] |= static_cast<uint8_t>(1u << (a % 8));
     for (int f : r.facets) rec[abytes + f / 8] |= static_cast<uint8_t>(1u << (f % 8));
-    // The C finds regions by binary search in this order (fmpc_compare).
-    if (id > 0 && !(mpc.regions()[id - 1].active < r.active))
-      return index::make_error(ErrorCode::kCorrupt,
+    if (id > 0 && !(regions[id - 1].active < r.active))
+      return index::make_error(index::ErrorCode::kCorrupt,
                                "the store's regions are not sorted by active set");
   }
-  // The walk without a hint starts at the region holding the centre of X.
-  Eigen::VectorXd lo, hi;
-  q.domain.axis_bounds(&lo, &hi);
-  for (int i = 0; i < xrows; ++i) {
-    int axes = 0;
-    for (int j = 0; j < index::kStateDim; ++j) axes += q.domain.H(i, j) != 0.0;
-    if (axes != 1)
-      return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
-  }
-  // Unhinted walks start from a seed grid over X: per cell, the region
-  // holding its centre (or the least violated there).
-  const auto grid_locator = index::make_locator("grid", mpc);
-  const int cells = options_grid(nz);
-  std::vector<uint16_t> grid;
-  Eigen::VectorXd scale(index::kStateDim);
-  for (int i = 0; i < index::kStateDim; ++i) scale(i) = cells / (hi(i) - lo(i));
-  {
-    long long total = 1;
-    for (int i = 0; i < index::kStateDim; ++i) total *= cells;
-    grid.resize(static_cast<size_t>(total));
-    for (long long id = 0; id < total; ++id) {
-      long long rest = id;
-      index::StateVector x;
-      for (int i = index::kStateDim - 1; i >= 0; --i) {
-        const int c = static_cast<int>(rest % cells);
-        rest /= cells;
-        x(i) = lo(i) + (c + 0.5) / scale(i);
-      }
-      // A cell centre outside the feasible set takes the region met first
-      // on the way towards the centre of X.
-      const index::StateVector mid = 0.5 * (lo + hi);
-      int r = -1;
-      for (int k = 0; k <= 10 && r < 0; ++k)
-        r = grid_locator->locate(mid + (1.0 - 0.1 * k) * (x - mid));
-      grid[static_cast<size_t>(id)] = static_cast<uint16_t>(std::max(0, r));
+  return records;
+}
+
+// The seed grid of unhinted walks: per cell of the box [lo, hi] (cells per
+// axis, scale = cells / (hi - lo)), the region holding its centre; a centre
+// outside the feasible set takes the region met first on the way towards
+// the centre of X.
+std::vector<uint16_t> seed_grid(const index::ExplicitMpc& mpc, const Eigen::VectorXd& lo,
+                                const Eigen::VectorXd& hi, const Eigen::VectorXd& scale,
+                                int cells) {
+  const auto locator = index::make_locator("grid", mpc);
+  long long total = 1;
+  for (int i = 0; i < index::kStateDim; ++i) total *= cells;
+  std::vector<uint16_t> grid(static_cast<size_t>(total));
+  for (long long id = 0; id < total; ++id) {
+    long long rest = id;
+    index::StateVector x;
+    for (int i = index::kStateDim - 1; i >= 0; --i) {
+      const int c = static_cast<int>(rest % cells);
+      rest /= cells;
+      x(i) = lo(i) + (c + 0.5) / scale(i);
     }
+    const index::StateVector mid = 0.5 * (lo + hi);
+    int r = -1;
+    for (int k = 0; k <= 10 && r < 0; ++k) r = locator->locate(mid + (1.0 - 0.1 * k) * (x - mid));
+    grid[static_cast<size_t>(id)] = static_cast<uint16_t>(std::max(0, r));
   }
+  return grid;
+}
 
-  const Writer w(precision);
-  const bool is_float = precision == Precision::kFloat;
-  const Tolerances& tol = is_float ? kFloatTol : kDoubleTol;
+// The header: the interface, and which store, problem and precision.
+std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_name,
+                        const char* checksum, bool is_float) {
   const index::Model& model = mpc.problem().model;
-  char checksum[32];
-  std::snprintf(checksum, sizeof checksum, "%016llx",
-                static_cast<unsigned long long>(mpc.file_info().checksum));
-
+  const int nz = mpc.mpqp().num_decisions(), m = mpc.mpqp().num_constraints();
   std::ostringstream h;
   h << "/* flatmpc_controller.h: the explicit MPC law of a flatmpc store, as C99.\n"
     << " * Generated by `flatmpc export`; do not edit.\n"
@@ -263,14 +239,61 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "   non-finite input (out untouched). */\n"
     << "int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output *out);\n\n"
     << "#ifdef __cplusplus\n}\n#endif\n\n#endif /* FLATMPC_CONTROLLER_H */\n";
+  return h.str();
+}
+
+}  // namespace
+
+index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
+                                const std::string& store_name) {
+  using index::ErrorCode;
+  const index::CondensedMpqp& q = mpc.mpqp();
+  const int nz = q.num_decisions(), m = q.num_constraints();
+  const int xrows = q.domain.rows();
+  if (m > 255 || nz > 255 || m + xrows > 255)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 255 rows or decisions; the C tables use "
+                             "8-bit row ids");
+  if (mpc.regions().size() > 65535)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 65,535 regions; the C seed grid uses "
+                             "16-bit region ids");
+  if (mpc.regions().empty())
+    return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
+  for (int i = 0; i < xrows; ++i) {
+    int axes = 0;
+    for (int j = 0; j < index::kStateDim; ++j) axes += q.domain.H(i, j) != 0.0;
+    if (axes != 1)
+      return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
+  }
+  auto ld = least_distance(q);
+  if (!ld) return ld.error();
+  const LeastDistance& t = ld.value();
+  const int abytes = (m + 7) / 8, fbytes = (m + xrows + 7) / 8;
+  auto records = region_records(mpc, abytes, fbytes);
+  if (!records) return records.error();
+  Eigen::VectorXd lo, hi;
+  q.domain.axis_bounds(&lo, &hi);
+  const int cells = kGridCells;
+  Eigen::VectorXd scale(index::kStateDim);
+  for (int i = 0; i < index::kStateDim; ++i) scale(i) = cells / (hi(i) - lo(i));
+  const std::vector<uint16_t> grid = seed_grid(mpc, lo, hi, scale, cells);
+
+  const Writer w(precision);
+  const bool is_float = precision == Precision::kFloat;
+  const Tolerances& tol = is_float ? kFloatTol : kDoubleTol;
+  const index::Model& model = mpc.problem().model;
+  char checksum[32];
+  std::snprintf(checksum, sizeof checksum, "%016llx",
+                static_cast<unsigned long long>(mpc.file_info().checksum));
 
   std::ostringstream c;
   c << "/* flatmpc_controller.c: generated by `flatmpc export` from " << store_name << " (checksum "
     << checksum << "); do not edit. */\n"
     << "#include \"flatmpc_controller.h\"\n\n#include <math.h>\n#include <stdint.h>\n\n"
-    << "#define FMPC_NZ " << nz << "\n#define FMPC_M " << m << "\n#define FMPC_XROWS " << xrows
-    << "\n#define FMPC_GRID " << cells << "\n#define FMPC_ABYTES " << abytes
-    << "\n#define FMPC_FBYTES " << fbytes << "\n#define FMPC_REC (FMPC_ABYTES + FMPC_FBYTES)\n"
+    << "#define FMPC_NZ " << nz << "\n#define FMPC_M " << m << "\n#define FMPC_GRID " << cells
+    << "\n#define FMPC_ABYTES " << abytes << "\n#define FMPC_FBYTES " << fbytes
+    << "\n#define FMPC_REC (FMPC_ABYTES + FMPC_FBYTES)\n"
     << "#define FMPC_OUTSIDE_MARGIN " << tol.outside << "\n"
     << "#define FMPC_G " << w.real(model.g) << "\n#define FMPC_TMAX " << w.real(model.Tmax)
     << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n"
@@ -283,16 +306,16 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
-  w.reals(c, "fmpc_Mu", M);
-  w.reals(c, "fmpc_Mnorm", mnorm);
-  w.reals(c, "fmpc_Mnorm2", mnorm2);
+  w.reals(c, "fmpc_Mu", t.M);
+  w.reals(c, "fmpc_Mnorm", t.mnorm);
+  w.reals(c, "fmpc_Mnorm2", t.mnorm2);
   w.reals(c, "fmpc_w", q.w);
-  w.reals(c, "fmpc_D", D);
+  w.reals(c, "fmpc_D", t.D);
   c << "/* W = M M' (the Gram matrix of every pair of rows). */\n";
-  w.reals(c, "fmpc_W", W);
+  w.reals(c, "fmpc_W", t.W);
   c << "/* The first move v = Zu u + Zx x. */\n";
-  w.reals(c, "fmpc_Zu", Zu);
-  w.reals(c, "fmpc_Zx", Zx);
+  w.reals(c, "fmpc_Zu", t.Zu);
+  w.reals(c, "fmpc_Zx", t.Zx);
   c << "/* The parameter set X: XH x <= Xh (unit rows). */\n";
   w.reals(c, "fmpc_XH", q.domain.H);
   w.reals(c, "fmpc_Xh", q.domain.h);
@@ -314,11 +337,11 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   integers(c, "uint16_t", "fmpc_grid", grid);
   c << "/* Regions, sorted by active set: per region the mask of its active rows,\n"
        "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
-  integers(c, "uint8_t", "fmpc_regions", records);
+  integers(c, "uint8_t", "fmpc_regions", records.value());
   c << kCRuntime;
 
   CExport out;
-  out.header = h.str();
+  out.header = header_text(mpc, store_name, checksum, is_float);
   out.source = c.str();
   return out;
 }

@@ -66,16 +66,9 @@ class FacetProber {
     const Eigen::Matrix<double, index::kStateDim, 1> a = r.H.row(fi).transpose();
     const Eigen::VectorXd slack = r.h - r.H * c;
     auto exit_through = [&](const index::StateVector& dir, index::StateVector* hit) {
-      const Eigen::VectorXd rate = r.H * dir;
-      int best = -1;
-      double best_t = INFINITY;
-      for (Eigen::Index j = 0; j < rate.size(); ++j) {
-        if (rate(j) > 0 && slack(j) / rate(j) < best_t) {
-          best_t = slack(j) / rate(j);
-          best = static_cast<int>(j);
-        }
-      }
-      *hit = c + best_t * dir;
+      double t = INFINITY;
+      const int best = first_row_hit(r.H * dir, slack, &t);
+      *hit = c + t * dir;
       return best == fi;
     };
     index::StateVector hit;

@@ -112,19 +112,10 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   const Eigen::Index n = A.cols();
   std::vector<int> known;
   const Eigen::VectorXd slack = b - A * interior;
+  Eigen::VectorXd rate(r);
   auto first_hit = [&](const Eigen::VectorXd& dir) {
-    int best = -1;
-    double best_t = INFINITY;
-    for (int j = 0; j < r; ++j) {
-      const double rate = A.row(j).dot(dir);
-      if (rate <= 0) continue;
-      const double t = slack(j) / rate;
-      if (t < best_t) {
-        best_t = t;
-        best = j;
-      }
-    }
-    return best;
+    for (int j = 0; j < r; ++j) rate(j) = A.row(j).dot(dir);
+    return first_row_hit(rate, slack);
   };
   auto add = [&](int j) {
     if (j >= 0 && !(*facet)[j]) {

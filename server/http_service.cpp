@@ -104,39 +104,8 @@ class HttpService::Impl {
     // size httplib's body limit does not bound (chunked, compressed, no
     // length) and a declared length above the limit.
     svr_.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-      auto refuse = [&](int status, const char* code, const std::string& message) {
-        send_error(res, status, code, message);
-        res.set_header("Connection", "close");
-        state_.metrics().count_http("other", status, 0.0);
-        log_event(LogLevel::kWarn, "http_refused",
-                  {{"status", status}, {"method", req.method}, {"path", req.path}});
-        return httplib::Server::HandlerResponse::Handled;
-      };
-      // A Range header is ignored (allowed by RFC 9110): httplib parsed it
-      // into req.ranges and would cut any answer into multipart byte ranges
-      // (4,000 ranges made /metrics 44 MB). The request object is httplib's
-      // own, non-const one, passed here as const.
-      const_cast<httplib::Request&>(req).ranges.clear();
-      if (req.has_header("Transfer-Encoding"))
-        return refuse(411, api::kBadRequest,
-                      "Transfer-Encoding is not accepted: send the body with a Content-Length");
-      if (req.has_header("Content-Encoding") &&
-          req.get_header_value("Content-Encoding") != "identity")
-        return refuse(415, api::kBadRequest, "Content-Encoding is not accepted: send plain JSON");
-      if (req.method == "POST") {
-        if (!req.has_header("Content-Length"))
-          return refuse(411, api::kBadRequest, "a POST needs a Content-Length");
-        const std::string n = req.get_header_value("Content-Length");
-        const bool digits =
-            !n.empty() && n.size() <= 19 &&
-            std::all_of(n.begin(), n.end(), [](char c) { return c >= '0' && c <= '9'; });
-        if (!digits) return refuse(400, api::kBadRequest, "malformed Content-Length");
-        if (std::stoull(n) > state_.options().max_body_bytes)
-          return refuse(
-              413, api::kPayloadTooLarge,
-              "body larger than " + std::to_string(state_.options().max_body_bytes) + " bytes");
-      }
-      return httplib::Server::HandlerResponse::Unhandled;
+      return refuse_unbounded_body(req, res) ? httplib::Server::HandlerResponse::Handled
+                                             : httplib::Server::HandlerResponse::Unhandled;
     });
     // Answers httplib makes itself (unknown path or method, oversized or
     // malformed request) get the JSON error body too.
@@ -145,15 +114,10 @@ class HttpService::Impl {
       const char* code = res.status == 404   ? api::kNotFound
                          : res.status == 413 ? api::kPayloadTooLarge
                                              : api::kBadRequest;
-      std::string message =
-          res.status == 404 ? "no such endpoint: " + req.method + " " + req.path
-          : res.status == 413
-              ? "body larger than " + std::to_string(state_.options().max_body_bytes) + " bytes"
-              : "malformed request";
-      send_error(res, res.status, code, message);
-      state_.metrics().count_http("other", res.status, 0.0);
-      log_event(LogLevel::kWarn, "http_refused",
-                {{"status", res.status}, {"method", req.method}, {"path", req.path}});
+      refuse(req, res, res.status, code,
+             res.status == 404   ? "no such endpoint: " + req.method + " " + req.path
+             : res.status == 413 ? too_large()
+                                 : "malformed request");
     });
     svr_.set_exception_handler(
         [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
@@ -167,6 +131,52 @@ class HttpService::Impl {
           log_event(LogLevel::kError, "http_exception", {{"path", req.path}, {"what", what}});
           send_error(res, 500, "internal_error", "internal error");
         });
+  }
+
+  std::string too_large() const {
+    return "body larger than " + std::to_string(state_.options().max_body_bytes) + " bytes";
+  }
+
+  // A refused request: its JSON error, counted and logged once.
+  void refuse(const httplib::Request& req, httplib::Response& res, int status, const char* code,
+              const std::string& message) {
+    send_error(res, status, code, message);
+    state_.metrics().count_http("other", status, 0.0);
+    log_event(LogLevel::kWarn, "http_refused",
+              {{"status", status}, {"method", req.method}, {"path", req.path}});
+  }
+
+  // Before any body is read (docs/hardening.md): refuses framings whose
+  // size httplib's body limit does not bound (chunked, compressed, no
+  // length) and a declared length above the limit; true when refused.
+  bool refuse_unbounded_body(const httplib::Request& req, httplib::Response& res) {
+    // A Range header is ignored (allowed by RFC 9110): httplib parsed it
+    // into req.ranges and would cut any answer into multipart byte ranges
+    // (4,000 ranges made /metrics 44 MB). The request object is httplib's
+    // own, non-const one, passed here as const.
+    const_cast<httplib::Request&>(req).ranges.clear();
+    auto closing = [&](int status, const char* code, const std::string& message) {
+      refuse(req, res, status, code, message);
+      res.set_header("Connection", "close");
+      return true;
+    };
+    if (req.has_header("Transfer-Encoding"))
+      return closing(411, api::kBadRequest,
+                     "Transfer-Encoding is not accepted: send the body with a Content-Length");
+    if (req.has_header("Content-Encoding") &&
+        req.get_header_value("Content-Encoding") != "identity")
+      return closing(415, api::kBadRequest, "Content-Encoding is not accepted: send plain JSON");
+    if (req.method != "POST") return false;
+    if (!req.has_header("Content-Length"))
+      return closing(411, api::kBadRequest, "a POST needs a Content-Length");
+    const std::string n = req.get_header_value("Content-Length");
+    const bool digits = !n.empty() && n.size() <= 19 && std::all_of(n.begin(), n.end(), [](char c) {
+      return c >= '0' && c <= '9';
+    });
+    if (!digits) return closing(400, api::kBadRequest, "malformed Content-Length");
+    if (std::stoull(n) > state_.options().max_body_bytes)
+      return closing(413, api::kPayloadTooLarge, too_large());
+    return false;
   }
 
   index::Result<int> bind(const Endpoint& e) {
