@@ -155,20 +155,15 @@ std::map<std::string, Stats> time_methods(const std::vector<Method>& methods,
   return out;
 }
 
-}  // namespace
+// The states of every workload, and of its warm-up set (other states of the
+// same kind, another seed).
+struct Workloads {
+  std::vector<Query> cold, traj, warm_cold, warm_traj, constrained, warm_constrained, miss,
+      warm_miss;
+};
 
-int run_bench(const BenchArgs& a) {
-  const std::string cmd = "bench";
-  if (a.queries < 100) return fail(cmd, "--queries must be >= 100", kExitUsage);
-  auto loaded = index::ExplicitMpc::load(a.store);
-  if (!loaded) return fail(cmd, loaded.error().message);
-  const index::ExplicitMpc& mpc = loaded.value();
-  auto created = index::OnlineMpc::create(mpc.problem());
-  if (!created) return fail(cmd, created.error().message);
-  index::OnlineMpc& online = created.value();
-  Progress progress;
-
-  // Workloads.
+index::Result<Workloads> sample_workloads(const index::ExplicitMpc& mpc, index::OnlineMpc& online,
+                                          long long queries) {
   Eigen::VectorXd lo, hi;
   mpc.problem().mpc.X.axis_bounds(&lo, &hi);
   auto rtree = index::make_locator("rtree", mpc);
@@ -209,11 +204,12 @@ int run_bench(const BenchArgs& a) {
       }
     }
   };
-  std::vector<Query> cold, traj, warm_cold, warm_traj;
-  sample(20261213, a.queries, &cold, &traj);
-  sample(20261214, a.queries, &warm_cold, &warm_traj);
-  if (cold.empty() || traj.empty() || warm_cold.empty() || warm_traj.empty())
-    return fail(cmd, "could not sample feasible states from the store's X");
+  Workloads w;
+  sample(20261213, queries, &w.cold, &w.traj);
+  sample(20261214, queries, &w.warm_cold, &w.warm_traj);
+  if (w.cold.empty() || w.traj.empty() || w.warm_cold.empty() || w.warm_traj.empty())
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             "could not sample feasible states from the store's X");
   // constrained: cold states whose QP optimum has an active row (rejection
   // sampled); miss: states of X where the QP is infeasible (strict mode's
   // outside_feasible_set answer).
@@ -230,95 +226,42 @@ int run_bench(const BenchArgs& a) {
     }
     return out;
   };
-  const std::vector<Query> constrained = sample_kind(20261215, a.queries, false),
-                           warm_constrained = sample_kind(20261216, a.queries, false),
-                           miss = sample_kind(20261217, std::min(a.queries, 5000LL), true),
-                           warm_miss = sample_kind(20261218, std::min(a.queries, 5000LL), true);
-  if (constrained.empty() || miss.empty())
-    return fail(cmd, "could not sample constrained and infeasible states from the store's X");
+  w.constrained = sample_kind(20261215, queries, false);
+  w.warm_constrained = sample_kind(20261216, queries, false);
+  w.miss = sample_kind(20261217, std::min(queries, 5000LL), true);
+  w.warm_miss = sample_kind(20261218, std::min(queries, 5000LL), true);
+  if (w.constrained.empty() || w.miss.empty())
+    return index::make_error(
+        index::ErrorCode::kInvalidArgument,
+        "could not sample constrained and infeasible states from the store's X");
+  return w;
+}
 
-  const double overhead = clock_cost_ns();
-  std::vector<std::unique_ptr<index::Locator>> locators;
-  for (const std::string& name : index::locator_names())
-    locators.push_back(index::make_locator(name, mpc));
-  std::vector<index::LocateStats> locate_stats(locators.size());
-  // The methods of one workload: every locator (the walk only with hints:
-  // without one it is its cold locator), then the online QP (warm-started
-  // with hints).
-  auto methods = [&](bool hinted) {
-    std::vector<Method> out;
-    for (std::size_t i = 0; i < locators.size(); ++i) {
-      const index::Locator* loc = locators[i].get();
-      if (loc->name() == "walk" && !hinted) continue;
-      index::LocateStats* st = &locate_stats[i];
-      out.push_back({loc->name(),
-                     [&mpc, loc, st, hinted](const Query& q) {
-                       index::Control ctl;
-                       const int id = loc->locate(q.x, hinted ? q.hint : -1, st);
-                       if (id >= 0) mpc.control_in(id, q.x, 0.0, &ctl);
-                     },
-                     loc, st});
-    }
-    out.push_back({"online_qp", [&online, hinted](const Query& q) {
-                     index::Control ctl;
-                     online.evaluate(
-                         q.x, 0.0, index::LookupMode::kStrict, &ctl,
-                         hinted ? std::span<const int>(q.warm) : std::span<const int>());
-                   }});
-    return out;
-  };
-  auto measure = [&](const char* label, const std::vector<Query>& qs,
-                     const std::vector<Query>& warm, bool hinted, ordered_json* out) {
-    progress.show(std::string("bench: ") + label);
-    auto stats = time_methods(methods(hinted), qs, warm, a.interleave, overhead);
-    for (const auto& [name, st] : stats) (*out)[name] = to_json(st);
-    return stats;
-  };
-  ordered_json cold_j, traj_j, constrained_j, miss_j;
-  std::map<std::string, Stats> cs = measure("cold", cold, warm_cold, false, &cold_j);
-  std::map<std::string, Stats> ts = measure("trajectory", traj, warm_traj, true, &traj_j);
-  std::map<std::string, Stats> ks =
-      measure("constrained", constrained, warm_constrained, false, &constrained_j);
-  std::map<std::string, Stats> ms = measure("miss", miss, warm_miss, false, &miss_j);
-  progress.done();
-
-  // Against linear (the paper's sequential search), first_hit (our early-exit
-  // scan; its median is the cost of region 0, tested first) and the QP.
-  auto ratios = [](const std::map<std::string, Stats>& s) {
-    ordered_json r;
-    auto ratio = [](double base, double value) { return base / std::max(1.0, value); };
-    for (const auto& [name, st] : s) {
-      if (name == "linear" || name == "first_hit" || name == "online_qp") continue;
-      r[name + "_vs_linear"] = ratio(s.at("linear").median, st.median);
-      r[name + "_vs_linear_p99"] = ratio(s.at("linear").p99, st.p99);
-      r[name + "_vs_first_hit"] = ratio(s.at("first_hit").median, st.median);
-      r[name + "_vs_first_hit_mean"] = ratio(s.at("first_hit").mean, st.mean);
-      r[name + "_vs_first_hit_p99"] = ratio(s.at("first_hit").p99, st.p99);
-      r[name + "_vs_online_qp"] = ratio(s.at("online_qp").median, st.median);
-      r[name + "_vs_online_qp_p99"] = ratio(s.at("online_qp").p99, st.p99);
-    }
-    return r;
-  };
-  ordered_json out = {{"regions", mpc.regions().size()},
-                      {"store_bytes", mpc.file_info().bytes},
-                      {"queries", cold.size()},
-                      {"trajectory_queries", traj.size()},
-                      {"constrained_queries", constrained.size()},
-                      {"miss_queries", miss.size()},
-                      {"interleave", a.interleave},
-                      {"cold", cold_j},
-                      {"trajectory", traj_j},
-                      {"constrained", constrained_j},
-                      {"miss", miss_j},
-                      {"speedup",
-                       {{"cold", ratios(cs)},
-                        {"trajectory", ratios(ts)},
-                        {"constrained", ratios(ks)},
-                        {"miss", ratios(ms)}}}};
-  if (a.json) {
-    std::cout << out.dump() << '\n';
-    return kExitOk;
+// Every locator's ratios against linear (the paper's sequential search),
+// first_hit (our early-exit scan; its median is the cost of region 0, tested
+// first) and the online QP.
+ordered_json ratios(const std::map<std::string, Stats>& s) {
+  ordered_json r;
+  auto ratio = [](double base, double value) { return base / std::max(1.0, value); };
+  for (const auto& [name, st] : s) {
+    if (name == "linear" || name == "first_hit" || name == "online_qp") continue;
+    r[name + "_vs_linear"] = ratio(s.at("linear").median, st.median);
+    r[name + "_vs_linear_p99"] = ratio(s.at("linear").p99, st.p99);
+    r[name + "_vs_first_hit"] = ratio(s.at("first_hit").median, st.median);
+    r[name + "_vs_first_hit_mean"] = ratio(s.at("first_hit").mean, st.mean);
+    r[name + "_vs_first_hit_p99"] = ratio(s.at("first_hit").p99, st.p99);
+    r[name + "_vs_online_qp"] = ratio(s.at("online_qp").median, st.median);
+    r[name + "_vs_online_qp_p99"] = ratio(s.at("online_qp").p99, st.p99);
   }
+  return r;
+}
+
+// The human-readable form: the paper's TAB. 1 beside ours, every method's
+// figures, and the ratios.
+void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long interleave,
+                std::map<std::string, Stats>& cs, std::map<std::string, Stats>& ts,
+                std::map<std::string, Stats>& ks, std::map<std::string, Stats>& ms,
+                const std::vector<std::unique_ptr<index::Locator>>& locators) {
   // The fastest point location at the median (not the scans, not the QP).
   auto best_locator = [](std::map<std::string, Stats>& stats) {
     std::string best = "rtree";
@@ -333,9 +276,9 @@ int run_bench(const BenchArgs& a) {
   std::printf(
       "TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold, %zu trajectory, %zu constrained and %zu "
       "infeasible queries (%s)\n\n",
-      cold.size(), traj.size(), constrained.size(), miss.size(),
-      a.interleave > 0
-          ? ("methods interleaved every " + std::to_string(a.interleave) + " queries").c_str()
+      w.cold.size(), w.traj.size(), w.constrained.size(), w.miss.size(),
+      interleave > 0
+          ? ("methods interleaved every " + std::to_string(interleave) + " queries").c_str()
           : "one pass per method");
   std::printf("%-34s %14s %14s\n", "", "paper", "flatmpc");
   std::printf("%-34s %14s %14zu\n", "Number of regions (M)", "19612", mpc.regions().size());
@@ -384,6 +327,91 @@ int run_bench(const BenchArgs& a) {
           t.depth, t.leaves, t.max_leaf, t.max_leaf_rows, t.build_seconds);
     }
   }
+}
+
+}  // namespace
+
+int run_bench(const BenchArgs& a) {
+  const std::string cmd = "bench";
+  if (a.queries < 100) return fail(cmd, "--queries must be >= 100", kExitUsage);
+  auto loaded = index::ExplicitMpc::load(a.store);
+  if (!loaded) return fail(cmd, loaded.error().message);
+  const index::ExplicitMpc& mpc = loaded.value();
+  auto created = index::OnlineMpc::create(mpc.problem());
+  if (!created) return fail(cmd, created.error().message);
+  index::OnlineMpc& online = created.value();
+  Progress progress;
+
+  auto sampled = sample_workloads(mpc, online, a.queries);
+  if (!sampled) return fail(cmd, sampled.error().message);
+  const Workloads& w = sampled.value();
+
+  const double overhead = clock_cost_ns();
+  std::vector<std::unique_ptr<index::Locator>> locators;
+  for (const std::string& name : index::locator_names())
+    locators.push_back(index::make_locator(name, mpc));
+  std::vector<index::LocateStats> locate_stats(locators.size());
+  // The methods of one workload: every locator (the walk only with hints:
+  // without one it is its cold locator), then the online QP (warm-started
+  // with hints).
+  auto methods = [&](bool hinted) {
+    std::vector<Method> out;
+    for (std::size_t i = 0; i < locators.size(); ++i) {
+      const index::Locator* loc = locators[i].get();
+      if (loc->name() == "walk" && !hinted) continue;
+      index::LocateStats* st = &locate_stats[i];
+      out.push_back({loc->name(),
+                     [&mpc, loc, st, hinted](const Query& q) {
+                       index::Control ctl;
+                       const int id = loc->locate(q.x, hinted ? q.hint : -1, st);
+                       if (id >= 0) mpc.control_in(id, q.x, 0.0, &ctl);
+                     },
+                     loc, st});
+    }
+    out.push_back({"online_qp", [&online, hinted](const Query& q) {
+                     index::Control ctl;
+                     online.evaluate(
+                         q.x, 0.0, index::LookupMode::kStrict, &ctl,
+                         hinted ? std::span<const int>(q.warm) : std::span<const int>());
+                   }});
+    return out;
+  };
+  auto measure = [&](const char* label, const std::vector<Query>& qs,
+                     const std::vector<Query>& warm, bool hinted, ordered_json* out) {
+    progress.show(std::string("bench: ") + label);
+    auto stats = time_methods(methods(hinted), qs, warm, a.interleave, overhead);
+    for (const auto& [name, st] : stats) (*out)[name] = to_json(st);
+    return stats;
+  };
+  ordered_json cold_j, traj_j, constrained_j, miss_j;
+  std::map<std::string, Stats> cs = measure("cold", w.cold, w.warm_cold, false, &cold_j);
+  std::map<std::string, Stats> ts = measure("trajectory", w.traj, w.warm_traj, true, &traj_j);
+  std::map<std::string, Stats> ks =
+      measure("constrained", w.constrained, w.warm_constrained, false, &constrained_j);
+  std::map<std::string, Stats> ms = measure("miss", w.miss, w.warm_miss, false, &miss_j);
+  progress.done();
+
+  ordered_json out = {{"regions", mpc.regions().size()},
+                      {"store_bytes", mpc.file_info().bytes},
+                      {"queries", w.cold.size()},
+                      {"trajectory_queries", w.traj.size()},
+                      {"constrained_queries", w.constrained.size()},
+                      {"miss_queries", w.miss.size()},
+                      {"interleave", a.interleave},
+                      {"cold", cold_j},
+                      {"trajectory", traj_j},
+                      {"constrained", constrained_j},
+                      {"miss", miss_j},
+                      {"speedup",
+                       {{"cold", ratios(cs)},
+                        {"trajectory", ratios(ts)},
+                        {"constrained", ratios(ks)},
+                        {"miss", ratios(ms)}}}};
+  if (a.json) {
+    std::cout << out.dump() << '\n';
+    return kExitOk;
+  }
+  print_tab1(mpc, w, a.interleave, cs, ts, ks, ms, locators);
   return kExitOk;
 }
 

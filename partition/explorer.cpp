@@ -87,6 +87,37 @@ long long bounding_box(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   return failed;
 }
 
+// Step 1 of mark_facets: the rows met first by rays from the interior point
+// along the axes and the diagonals of pairs of axes (first_hit(dir) gives
+// the row, or -1), marked in facet and listed in the order found.
+template <typename FirstHit>
+std::vector<int> facets_met_by_rays(Eigen::Index n, const FirstHit& first_hit,
+                                    std::vector<char>* facet) {
+  std::vector<int> known;
+  auto add = [&](int j) {
+    if (j >= 0 && !(*facet)[j]) {
+      (*facet)[j] = 1;
+      known.push_back(j);
+    }
+  };
+  Eigen::VectorXd dir(n);
+  for (Eigen::Index d = 0; d < n; ++d) {
+    for (const double s : {1.0, -1.0}) {
+      dir.setZero();
+      dir(d) = s;
+      add(first_hit(dir));
+      for (Eigen::Index e = d + 1; e < n; ++e) {
+        for (const double t : {1.0, -1.0}) {
+          dir(e) = t;
+          add(first_hit(dir));
+        }
+        dir(e) = 0.0;
+      }
+    }
+  }
+  return known;
+}
+
 // Clarkson's redundancy removal: marks the rows of {A x <= b} that are
 // facets, given a strictly interior point, and gives the set's bounding box.
 //  1. Rays from the interior point (along the axes and the diagonals of
@@ -110,34 +141,19 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
                  long long* undecided) {
   const int r = static_cast<int>(A.rows());
   const Eigen::Index n = A.cols();
-  std::vector<int> known;
   const Eigen::VectorXd slack = b - A * interior;
   Eigen::VectorXd rate(r);
   auto first_hit = [&](const Eigen::VectorXd& dir) {
     for (int j = 0; j < r; ++j) rate(j) = A.row(j).dot(dir);
     return first_row_hit(rate, slack);
   };
+  std::vector<int> known = facets_met_by_rays(n, first_hit, facet);
   auto add = [&](int j) {
     if (j >= 0 && !(*facet)[j]) {
       (*facet)[j] = 1;
       known.push_back(j);
     }
   };
-  Eigen::VectorXd dir(n);
-  for (Eigen::Index d = 0; d < n; ++d) {
-    for (const double s : {1.0, -1.0}) {
-      dir.setZero();
-      dir(d) = s;
-      add(first_hit(dir));
-      for (Eigen::Index e = d + 1; e < n; ++e) {
-        for (const double t : {1.0, -1.0}) {
-          dir(e) = t;
-          add(first_hit(dir));
-        }
-        dir(e) = 0.0;
-      }
-    }
-  }
   auto lp_rows = [&](int skip) {
     std::vector<int> rows = known;
     for (int j : bounding) {

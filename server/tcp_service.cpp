@@ -34,6 +34,46 @@ bool send_all(int fd, const std::uint8_t* buf, std::size_t n) {
   return true;
 }
 
+// The receive timeout of one connection (SO_RCVTIMEO). A frame begun must
+// be whole within frame_s of its first byte: a peer dribbling a byte every
+// 20 s once kept its slot for ever, as the idle timer restarted on any
+// byte. Between frames the idle timeout applies.
+class ReceiveTimer {
+ public:
+  ReceiveTimer(int fd, double idle_s, double frame_s)
+      : fd_(fd), idle_s_(idle_s), frame_s_(frame_s) {}
+
+  // Before a receive, with part of a frame held or not; false when that
+  // frame is past its deadline.
+  bool arm(bool partial) {
+    if (partial) {
+      if (!in_frame_) {
+        in_frame_ = true;
+        started_ = Clock::now();
+      }
+      const double left = frame_s_ - std::chrono::duration<double>(Clock::now() - started_).count();
+      if (left <= 0) return false;
+      set(left);
+    } else if (in_frame_) {
+      in_frame_ = false;
+      set(idle_s_);
+    }
+    return true;
+  }
+  bool in_frame() const { return in_frame_; }
+
+ private:
+  void set(double seconds) const {
+    const auto us = static_cast<long long>(std::max(seconds, 1e-3) * 1e6);
+    timeval tv{static_cast<time_t>(us / 1000000), static_cast<suseconds_t>(us % 1000000)};
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  }
+  int fd_;
+  double idle_s_, frame_s_;
+  bool in_frame_ = false;
+  Clock::time_point started_{};
+};
+
 }  // namespace
 
 index::Result<std::unique_ptr<TcpService>> TcpService::start(ServerState& state) {
@@ -151,40 +191,19 @@ void TcpService::serve_connection(int fd) {
   std::uint8_t chunk[64 * 1024];
   int hint = -1;                      // the previous answer's region: the walk's start
   unsigned long long hinted_for = 0;  // the snapshot generation the hint belongs to
-  // A frame begun must be whole within read_timeout_s of its first byte: a
-  // peer dribbling a byte every 20 s once kept its slot for ever (the idle
-  // timer restarted on any byte). Between frames the idle timeout applies.
-  bool frame_timer = false;
-  Clock::time_point frame_started{};
-  auto set_timeout = [fd](double seconds) {
-    const auto us = static_cast<long long>(std::max(seconds, 1e-3) * 1e6);
-    timeval tv{static_cast<time_t>(us / 1000000), static_cast<suseconds_t>(us % 1000000)};
-    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  };
+  ReceiveTimer timer(fd, state_.options().idle_timeout_s, state_.options().read_timeout_s);
   for (;;) {
-    if (!in.empty()) {
-      if (!frame_timer) {
-        frame_timer = true;
-        frame_started = Clock::now();
-      }
-      const double left = state_.options().read_timeout_s -
-                          std::chrono::duration<double>(Clock::now() - frame_started).count();
-      if (left <= 0) {
-        log_event(LogLevel::kWarn, "tcp_frame_deadline",
-                  {{"bytes", in.size()}, {"read_timeout_s", state_.options().read_timeout_s}});
-        return;
-      }
-      set_timeout(left);
-    } else if (frame_timer) {
-      frame_timer = false;
-      set_timeout(state_.options().idle_timeout_s);
+    if (!timer.arm(!in.empty())) {
+      log_event(LogLevel::kWarn, "tcp_frame_deadline",
+                {{"bytes", in.size()}, {"read_timeout_s", state_.options().read_timeout_s}});
+      return;
     }
     // Blocking receive (no poll: one system call less a frame); the idle
     // timeout is SO_RCVTIMEO, and stop() wakes it with shutdown().
     const ssize_t n = ::recv(fd, chunk, sizeof chunk, 0);
     if (n < 0 && errno == EINTR) continue;
     if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
-      if (frame_timer) {
+      if (timer.in_frame()) {
         log_event(LogLevel::kWarn, "tcp_frame_deadline",
                   {{"bytes", in.size()}, {"read_timeout_s", state_.options().read_timeout_s}});
       } else {
