@@ -446,6 +446,56 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
 
 /* The region holding x (exactly, else the least violated within
    FMPC_LOOSE_TOL), its KKT point in s; -1 when none. d = w + D x. */
+/* At a degenerate optimum (more rows tight than independent ones, as
+   where four facets of S_v meet) several active sets satisfy the KKT
+   conditions, and the builder kept one of them: a subset of the rows tight
+   at the QP's optimum *opt. They are tried in turn (at most
+   2^FMPC_MAX_TIGHT subsets; the QP's own set first). The region that holds
+   x exactly, its KKT point in *sp; else -1, the others offered to near. */
+static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmpc_rhs* d,
+                                    fmpc_nearest* near, fmpc_kkt* sp) {
+  fmpc_kkt s;
+  int i, worst;
+  uint8_t tight[FMPC_MAX_TIGHT];
+  int nt = 0, flips;
+  uint32_t mask;
+  for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
+    const fmpc_real slack =
+        (fmpc_d(d, i) - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt->u, FMPC_NZ)) / fmpc_Mnorm[i];
+    if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
+  }
+  /* Fewest flips first: the kept set is most often the QP's own or one or
+     two rows away from it, and each set found costs a KKT solve. Each
+     count of flips visits its masks in increasing order by Gosper's rule
+     (the next larger number with as many bits set). */
+  for (flips = 0; flips <= nt; ++flips)
+  for (mask = (1u << flips) - 1u; mask < (1u << nt);
+       mask = mask ? ((((mask + (mask & (0u - mask))) ^ mask) >> 2) / (mask & (0u - mask))) |
+                         (mask + (mask & (0u - mask)))
+                   : (1u << nt)) {
+    uint8_t rows[FMPC_MAX_TIGHT];
+    int k = 0;
+    int32_t cand;
+    fmpc_real v;
+    for (i = 0; i < nt; ++i) {
+      int in_opt = 0, l;
+      for (l = 0; l < opt->k; ++l) in_opt |= opt->rows[l] == tight[i];
+      /* mask 0 is the QP's own set; other masks flip rows of it. */
+      if (((mask >> i) & 1u) ? !in_opt : in_opt) rows[k++] = tight[i];
+    }
+    if (k > FMPC_NZ) continue;
+    cand = fmpc_find(rows, k);
+    if (cand < 0) continue;
+    v = fmpc_violation(cand, x, d, &s, &worst);
+    if (v <= FMPC_HOLD_TOL) {
+      *sp = s;
+      return cand;
+    }
+    fmpc_offer(near, cand, v);
+  }
+  return -1;
+}
+
 static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
   fmpc_kkt s;
   fmpc_nearest near;
@@ -498,49 +548,8 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
       if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst));
     }
   } else {
-    /* At a degenerate optimum (more rows tight than independent ones, as
-       where four facets of S_v meet) several active sets satisfy the KKT
-       conditions, and the builder kept one of them: a subset of the rows
-       tight at the optimum. They are tried in turn (at most
-       2^FMPC_MAX_TIGHT subsets; the QP's own set first). */
-    const fmpc_kkt opt = s;
-    uint8_t tight[FMPC_MAX_TIGHT];
-    int nt = 0, flips;
-    uint32_t mask;
-    for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
-      const fmpc_real slack =
-          (fmpc_d(d, i) - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt.u, FMPC_NZ)) / fmpc_Mnorm[i];
-      if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
-    }
-    /* Fewest flips first: the kept set is most often the QP's own or one
-       or two rows away from it, and each set found costs a KKT solve. */
-    /* (Each count of flips visits its masks in increasing order by
-       Gosper's rule: the next larger number with as many bits set.) */
-    for (flips = 0; flips <= nt; ++flips)
-    for (mask = (1u << flips) - 1u; mask < (1u << nt);
-         mask = mask ? ((((mask + (mask & (0u - mask))) ^ mask) >> 2) / (mask & (0u - mask))) |
-                           (mask + (mask & (0u - mask)))
-                     : (1u << nt)) {
-      uint8_t rows[FMPC_MAX_TIGHT];
-      int k = 0;
-      int32_t cand;
-      fmpc_real v;
-      for (i = 0; i < nt; ++i) {
-        int in_opt = 0, l;
-        for (l = 0; l < opt.k; ++l) in_opt |= opt.rows[l] == tight[i];
-        /* mask 0 is the QP's own set; other masks flip rows of it. */
-        if (((mask >> i) & 1u) ? !in_opt : in_opt) rows[k++] = tight[i];
-      }
-      if (k > FMPC_NZ) continue;
-      cand = fmpc_find(rows, k);
-      if (cand < 0) continue;
-      v = fmpc_violation(cand, x, d, &s, &worst);
-      if (v <= FMPC_HOLD_TOL) {
-        *sp = s;
-        return cand;
-      }
-      fmpc_offer(&near, cand, v);
-    }
+    const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp);
+    if (found >= 0) return found;
   }
   /* No region holds x exactly: as the library, the least violated region
      within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
