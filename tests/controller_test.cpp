@@ -116,6 +116,7 @@ TEST(Controller, RefusesMissingCorruptAndUnknown) {
   const std::string bad = testing::temp_path("bad") + ".fmpc";
   std::ofstream(bad) << "not a store";
   EXPECT_FALSE(Controller::open(bad));
+  std::filesystem::remove(bad);
 
   auto unknown = Controller::open(np2_store(), "kdtree9");
   ASSERT_FALSE(unknown);

@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -598,6 +599,7 @@ TEST(Server, ConcurrentClientsAndReloadUnderLoad) {
   }
   for (auto& th : clients) th.join();
   done = true;
+  std::filesystem::remove(corrupt);
   EXPECT_EQ(wrong, 0);
   EXPECT_EQ(answered, 8 * 400);
   EXPECT_EQ(s->stats().reloads, 3);
