@@ -33,6 +33,7 @@ int run_verify(const VerifyArgs& args);
 struct ExportArgs {
   std::string store, out;
   std::string precision = "float";
+  int flash_budget_kib = 768;
 };
 int run_export(const ExportArgs& args);
 

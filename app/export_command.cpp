@@ -12,15 +12,24 @@ int run_export(const ExportArgs& a) {
   if (!mpc) return fail("export", mpc.error().message);
   const codegen::Precision precision =
       a.precision == "double" ? codegen::Precision::kDouble : codegen::Precision::kFloat;
-  auto code = codegen::export_c(mpc.value(), precision, a.store);
+  codegen::ExportOptions options;
+  options.flash_budget = static_cast<std::size_t>(a.flash_budget_kib) * 1024;
+  auto code = codegen::export_c(mpc.value(), precision, a.store, options);
   if (!code) return fail("export", code.error().message);
+  const codegen::CExport& c = code.value();
+  if (c.flash_estimate > options.flash_budget)
+    std::fprintf(stderr,
+                 "export: warning: the tables need about %zu KiB of flash, over the budget of "
+                 "%d KiB, even without the walk's exceptions\n",
+                 c.flash_estimate / 1024, a.flash_budget_kib);
   if (auto s = codegen::write_c_export(code.value(), a.out); !s)
     return fail("export", s.error().message);
   std::printf(
       "wrote %s/flatmpc_controller.h and %s/flatmpc_controller.c (%s, %zu regions, %zu + %zu bytes "
-      "of C)\n",
+      "of C; about %zu KiB of flash; %d walk exceptions, %d left out for the budget)\n",
       a.out.c_str(), a.out.c_str(), a.precision.c_str(), mpc.value().regions().size(),
-      code.value().header.size(), code.value().source.size());
+      c.header.size(), c.source.size(), c.flash_estimate / 1024, c.exceptions,
+      c.exceptions_left_out);
   return kExitOk;
 }
 

@@ -55,6 +55,11 @@ int main(int argc, char** argv) {
   exp->add_option("--precision", ex.precision, "float (microcontrollers) | double")
       ->check(CLI::IsMember({"float", "double"}))
       ->capture_default_str();
+  exp->add_option("--flash-budget", ex.flash_budget_kib,
+                  "KiB of flash for the controller: the walk's exception table (faster worst "
+                  "case) is included as far as it fits")
+      ->check(CLI::Range(16, 1 << 20))
+      ->capture_default_str();
 
   EvalArgs ev;
   auto* eval = app.add_subcommand(

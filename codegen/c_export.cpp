@@ -1,8 +1,10 @@
 #include "flatmpc/codegen/c_export.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "flatmpc/index/atomic_file.hpp"
@@ -22,14 +24,15 @@ struct Tolerances {
   const char* hold;    // a region holds x when no facet is violated by more
   const char* loose;   // else the least violated region within this answers
   const char* tight;   // a row this close to its bound at the QP's optimum may be active
+  const char* steer;   // a walk step violated by more than this skips refinement
   int refine;          // steps of iterative refinement of each KKT solve
   // Beyond a supporting half-space of the feasible set by more than this,
   // x is outside without a QP (well above loose: at a sharp corner a region
   // can hold x loosely although x is beyond such a plane by a little more).
   const char* outside;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", 1, "1e-5"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", 2, "1e-5f"};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", "1e-2", 1, "1e-5"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", "1e-2f", 2, "1e-5f"};
 
 class Writer {
  public:
@@ -48,7 +51,8 @@ class Writer {
     return s;
   }
   template <class Matrix>
-  void reals(std::ostringstream& o, const char* name, const Matrix& m) const {
+  void reals(std::ostringstream& o, const char* name, const Matrix& m) {
+    bytes_ += static_cast<std::size_t>(std::max<Eigen::Index>(1, m.size())) * (float_ ? 4 : 8);
     o << "static const fmpc_real " << name << "[" << std::max<Eigen::Index>(1, m.size()) << "] = {";
     int n = 0;
     for (Eigen::Index i = 0; i < m.rows(); ++i) {
@@ -59,18 +63,22 @@ class Writer {
     if (m.size() == 0) o << "0";
     o << "\n};\n";
   }
+  template <class T>
+  void integers(std::ostringstream& o, const char* type, const char* name,
+                const std::vector<T>& v) {
+    bytes_ += std::max<size_t>(1, v.size()) * sizeof(T);
+    o << "static const " << type << " " << name << "[" << std::max<size_t>(1, v.size()) << "] = {";
+    for (size_t i = 0; i < v.size(); ++i) o << (i % 16 == 0 ? "\n  " : " ") << +v[i] << ",";
+    if (v.empty()) o << "0";
+    o << "\n};\n";
+  }
+  // Bytes of the tables written so far.
+  std::size_t table_bytes() const { return bytes_; }
 
  private:
   bool float_;
+  std::size_t bytes_ = 0;
 };
-
-template <class T>
-void integers(std::ostringstream& o, const char* type, const char* name, const std::vector<T>& v) {
-  o << "static const " << type << " " << name << "[" << std::max<size_t>(1, v.size()) << "] = {";
-  for (size_t i = 0; i < v.size(); ++i) o << (i % 16 == 0 ? "\n  " : " ") << +v[i] << ",";
-  if (v.empty()) o << "0";
-  o << "\n};\n";
-}
 
 // Supporting half-spaces of the feasible set K (convex: the projection of
 // {(x, z) : G z <= w + S x}), a x <= b with |a| = 1, taken from the facets
@@ -124,6 +132,105 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
   return rows;
 }
 
+// The regions the C walk's move rule (fmpc_across) names across facet row j
+// of a region with these active rows: *first by dropping j when active, else
+// adding it; *swapped by that, else swapping j for each active row in
+// ascending order (the C's swap search). -1 when none is a region.
+void c_move_rule(const std::map<std::vector<int>, int>& by_active, const std::vector<int>& active,
+                 int j, int nz, int* first, int* swapped) {
+  auto find = [&](std::vector<int> rows) {
+    std::sort(rows.begin(), rows.end());
+    if (static_cast<int>(rows.size()) > nz) return -1;
+    const auto f = by_active.find(rows);
+    return f == by_active.end() ? -1 : f->second;
+  };
+  std::vector<int> rows = active;
+  const auto it = std::find(rows.begin(), rows.end(), j);
+  if (it != rows.end()) {
+    rows.erase(it);
+    *first = *swapped = find(rows);
+    return;
+  }
+  rows.push_back(j);
+  *first = *swapped = find(rows);
+  for (size_t i = 0; i < active.size() && *swapped < 0; ++i) {
+    std::vector<int> other;
+    for (int v : rows) {
+      if (v != active[i]) other.push_back(v);
+    }
+    *swapped = find(other);
+  }
+}
+
+// Where the move rule names no region across facet i of r, the facet is
+// shared with several regions (or bounds the feasible set): the region just
+// beyond it at most of 13 points of the facet (nearest to r's box centre and
+// to that centre moved by half the box along each axis, both ways), the
+// lowest id on ties; -1 when none.
+int region_across_most(const index::Region& r, int i, const index::Locator& point_query) {
+  const index::StateVector mid = 0.5 * (r.lower + r.upper), half = 0.5 * (r.upper - r.lower);
+  std::map<int, int> hits;
+  for (int t = -1; t < 2 * index::kStateDim; ++t) {
+    index::StateVector toward = mid;
+    if (t >= 0) toward(t / 2) += (t % 2 ? -0.5 : 0.5) * half(t / 2);
+    const int beyond = index::region_beyond_facet(r, i, point_query, toward);
+    if (beyond >= 0) ++hits[beyond];
+  }
+  int best = -1, most = 0;
+  for (const auto& [id, n] : hits) {
+    if (n > most) {
+      best = id;
+      most = n;
+    }
+  }
+  return best;
+}
+
+// The walk's exceptions: the facets (region, row) where the move rule names
+// no region, or one that is not across, while a region lies just beyond the
+// facet. At a degenerate facet the region across differs by more than one
+// row, and without the exception the walk stops there and the QP must
+// answer. Sorted keys region * 256 + row, with the region across. Two sets:
+// against the move rule with the swap search (essential), and against the
+// rule without it (all: the C then needs no swap search, which costs a
+// binary search per active row on every add that fails).
+struct WalkExceptions {
+  std::vector<uint32_t> keys;
+  std::vector<uint16_t> across;
+  void add(size_t region, int row, int to) {
+    keys.push_back(static_cast<uint32_t>(region) * 256u + static_cast<uint32_t>(row));
+    across.push_back(static_cast<uint16_t>(to));
+  }
+};
+
+void walk_exceptions(const index::ExplicitMpc& mpc, const index::Locator& point_query,
+                     WalkExceptions* essential, WalkExceptions* all) {
+  const int m = mpc.mpqp().num_constraints(), nz = mpc.mpqp().num_decisions();
+  std::map<std::vector<int>, int> by_active;
+  const auto& regions = mpc.regions();
+  for (size_t id = 0; id < regions.size(); ++id)
+    by_active.emplace(regions[id].active, static_cast<int>(id));
+  for (size_t id = 0; id < regions.size(); ++id) {
+    const index::Region& r = regions[id];
+    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
+      const int j = r.facets[fi];
+      if (j >= m) continue;
+      int across = r.facet_neighbor[fi];
+      if (across < 0) across = region_across_most(r, static_cast<int>(fi), point_query);
+      if (across < 0) continue;
+      int first = -1, swapped = -1;
+      c_move_rule(by_active, r.active, j, nz, &first, &swapped);
+      if (across != first) all->add(id, j, across);
+      if (across != swapped) essential->add(id, j, across);
+    }
+  }
+}  // both sorted: regions, then rows, ascending
+
+// Flash of the C runtime's code on a Cortex-M4 (Thumb-2, -O2), beside its
+// tables: about 9 KiB measured with arm-none-eabi-gcc 12.2; the budget
+// counts 16 KiB.
+constexpr std::size_t kCodeBytes = 16 * 1024;
+
 // Cells per axis of the seed grid: 5^6 = 15,625 cells (31 KiB of flash).
 constexpr int kGridCells = 5;
 
@@ -162,8 +269,7 @@ index::Result<LeastDistance> least_distance(const index::CondensedMpqp& q) {
 }
 
 // One fixed-size record a region: the mask of its active rows (abytes),
-// then the mask of its facet rows. Fails unless the regions are sorted by
-// active set (the C finds them by binary search in that order).
+// then the mask of its facet rows.
 index::Result<std::vector<uint8_t>> region_records(const index::ExplicitMpc& mpc, int abytes,
                                                    int fbytes) {
   const auto& regions = mpc.regions();
@@ -173,21 +279,32 @@ index::Result<std::vector<uint8_t>> region_records(const index::ExplicitMpc& mpc
     uint8_t* rec = &records[id * static_cast<size_t>(abytes + fbytes)];
     for (int a : r.active) rec[a / 8] |= static_cast<uint8_t>(1u << (a % 8));
     for (int f : r.facets) rec[abytes + f / 8] |= static_cast<uint8_t>(1u << (f % 8));
-    if (id > 0 && !(regions[id - 1].active < r.active))
-      return index::make_error(index::ErrorCode::kCorrupt,
-                               "the store's regions are not sorted by active set");
   }
   return records;
+}
+
+// The region ids ordered by their active masks read as numbers, the highest
+// byte first (the order fmpc_find searches in).
+std::vector<uint16_t> mask_order(const std::vector<uint8_t>& records, int abytes, int rec) {
+  std::vector<uint16_t> order(records.size() / static_cast<size_t>(rec));
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint16_t>(i);
+  auto key = [&](uint16_t id, int byte) { return records[id * static_cast<size_t>(rec) + byte]; };
+  std::sort(order.begin(), order.end(), [&](uint16_t a, uint16_t b) {
+    for (int i = abytes - 1; i >= 0; --i) {
+      if (key(a, i) != key(b, i)) return key(a, i) < key(b, i);
+    }
+    return false;
+  });
+  return order;
 }
 
 // The seed grid of unhinted walks: per cell of the box [lo, hi] (cells per
 // axis, scale = cells / (hi - lo)), the region holding its centre; a centre
 // outside the feasible set takes the region met first on the way towards
 // the centre of X.
-std::vector<uint16_t> seed_grid(const index::ExplicitMpc& mpc, const Eigen::VectorXd& lo,
+std::vector<uint16_t> seed_grid(const index::Locator& locator, const Eigen::VectorXd& lo,
                                 const Eigen::VectorXd& hi, const Eigen::VectorXd& scale,
                                 int cells) {
-  const auto locator = index::make_locator("grid", mpc);
   long long total = 1;
   for (int i = 0; i < index::kStateDim; ++i) total *= cells;
   std::vector<uint16_t> grid(static_cast<size_t>(total));
@@ -201,7 +318,7 @@ std::vector<uint16_t> seed_grid(const index::ExplicitMpc& mpc, const Eigen::Vect
     }
     const index::StateVector mid = 0.5 * (lo + hi);
     int r = -1;
-    for (int k = 0; k <= 10 && r < 0; ++k) r = locator->locate(mid + (1.0 - 0.1 * k) * (x - mid));
+    for (int k = 0; k <= 10 && r < 0; ++k) r = locator.locate(mid + (1.0 - 0.1 * k) * (x - mid));
     grid[static_cast<size_t>(id)] = static_cast<uint16_t>(std::max(0, r));
   }
   return grid;
@@ -245,7 +362,7 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
 }  // namespace
 
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
-                                const std::string& store_name) {
+                                const std::string& store_name, const ExportOptions& options) {
   using index::ErrorCode;
   const index::CondensedMpqp& q = mpc.mpqp();
   const int nz = q.num_decisions(), m = q.num_constraints();
@@ -277,9 +394,12 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   const int cells = kGridCells;
   Eigen::VectorXd scale(index::kStateDim);
   for (int i = 0; i < index::kStateDim; ++i) scale(i) = cells / (hi(i) - lo(i));
-  const std::vector<uint16_t> grid = seed_grid(mpc, lo, hi, scale, cells);
+  const auto point_query = index::make_locator(index::kDefaultLocator, mpc);
+  const std::vector<uint16_t> grid = seed_grid(*point_query, lo, hi, scale, cells);
+  WalkExceptions essential, all;
+  walk_exceptions(mpc, *point_query, &essential, &all);
 
-  const Writer w(precision);
+  Writer w(precision);
   const bool is_float = precision == Precision::kFloat;
   const Tolerances& tol = is_float ? kFloatTol : kDoubleTol;
   const index::Model& model = mpc.problem().model;
@@ -304,7 +424,8 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
 
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
-    << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
+    << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
+    << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
   w.reals(c, "fmpc_Mu", t.M);
   w.reals(c, "fmpc_Mnorm", t.mnorm);
@@ -316,8 +437,21 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   c << "/* The first move v = Zu u + Zx x. */\n";
   w.reals(c, "fmpc_Zu", t.Zu);
   w.reals(c, "fmpc_Zx", t.Zx);
-  c << "/* The parameter set X: XH x <= Xh (unit rows). */\n";
-  w.reals(c, "fmpc_XH", q.domain.H);
+  {
+    std::vector<uint8_t> axis(xrows);
+    Eigen::VectorXd sign(xrows);
+    for (int i = 0; i < xrows; ++i) {
+      for (int j = 0; j < index::kStateDim; ++j) {
+        if (q.domain.H(i, j) != 0.0) {
+          axis[i] = static_cast<uint8_t>(j);
+          sign(i) = q.domain.H(i, j);
+        }
+      }
+    }
+    c << "/* The parameter set X, a box: row i is Xsign[i] * x[Xaxis[i]] <= Xh[i]. */\n";
+    w.integers(c, "uint8_t", "fmpc_Xaxis", axis);
+    w.reals(c, "fmpc_Xsign", sign);
+  }
   w.reals(c, "fmpc_Xh", q.domain.h);
   w.reals(c, "fmpc_xlo", lo.transpose());
   w.reals(c, "fmpc_xhi", hi.transpose());
@@ -334,15 +468,47 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_KH", KH);
   w.reals(c, "fmpc_Kh", Kh);
   c << "/* Seed grid: the region at the centre of each cell of X (" << cells << "^6 cells). */\n";
-  integers(c, "uint16_t", "fmpc_grid", grid);
-  c << "/* Regions, sorted by active set: per region the mask of its active rows,\n"
+  w.integers(c, "uint16_t", "fmpc_grid", grid);
+  c << "/* Regions, by store id: per region the mask of its active rows,\n"
        "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
-  integers(c, "uint8_t", "fmpc_regions", records.value());
+  w.integers(c, "uint8_t", "fmpc_regions", records.value());
+  c << "/* The regions in the order of their active masks read as numbers. */\n";
+  w.integers(c, "uint16_t", "fmpc_by_mask", mask_order(records.value(), abytes, abytes + fbytes));
+  {
+    std::vector<uint8_t> ctz(256, 0);
+    for (int v = 1; v < 256; ++v) {
+      while (!((v >> ctz[v]) & 1)) ++ctz[v];
+    }
+    c << "/* The lowest set bit of each byte. */\n";
+    w.integers(c, "uint8_t", "fmpc_ctz8", ctz);
+  }
+  // The walk's exceptions, as many as the flash budget takes: all of them
+  // (no swap search), else the essential ones, or as many of them as fit
+  // (those of the lowest region ids: a subset still sorted), with the swap
+  // search (docs/embedded.md).
+  const std::size_t entry = sizeof(uint32_t) + sizeof(uint16_t);
+  const std::size_t base = w.table_bytes() + kCodeBytes;
+  const std::size_t room = options.flash_budget > base ? (options.flash_budget - base) / entry : 0;
+  const bool swap_search = all.keys.size() > room;
+  const WalkExceptions* chosen = swap_search ? &essential : &all;
+  const std::size_t kept = std::min(room, chosen->keys.size());
+  const std::vector<uint32_t> keys(chosen->keys.begin(), chosen->keys.begin() + kept);
+  const std::vector<uint16_t> across(chosen->across.begin(), chosen->across.begin() + kept);
+  c << "/* The walk's exceptions: facets (key region * 256 + row) where the move\n"
+       "   rule names no region across, or the wrong one; the region across. */\n"
+    << "#define FMPC_EXCEPTIONS " << keys.size() << "\n"
+    << "#define FMPC_SWAP_SEARCH " << (swap_search ? 1 : 0) << "\n";
+  w.integers(c, "uint32_t", "fmpc_exc_key", keys);
+  w.integers(c, "uint16_t", "fmpc_exc_across", across);
   c << kCRuntime;
 
   CExport out;
   out.header = header_text(mpc, store_name, checksum, is_float);
   out.source = c.str();
+  out.flash_estimate = w.table_bytes() + kCodeBytes;
+  out.exceptions = static_cast<int>(keys.size());
+  out.exceptions_left_out = static_cast<int>(chosen->keys.size() - keys.size());
+  out.swap_search = swap_search;
   return out;
 }
 

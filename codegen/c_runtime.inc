@@ -8,12 +8,13 @@
 //   u = -M_A' lam,  (M_A M_A') lam = -d_A(x),  d(x) = w + D x,
 // gives the multipliers and the plan; x is in the region when every facet
 // row holds: lam_j >= 0 for a facet j in A, M_j u <= d_j for the others, and
-// the rows of X. Point location walks from the hint (or a central region)
-// across the most violated facet, the region across named by the move rule
-// (drop j if active, else add it) and found by binary search in the sorted
-// table of active sets. If the walk fails, a dual active-set solve of the QP
-// names the optimal active set, and it and its one-move neighbours are
-// tested. The answer is the region found holding x, else the least violated
+// the rows of X. Point location walks from the hint (or the seed grid's
+// region) across the most violated facet: the region across is the walk's
+// exception for that facet, else the one the move rule names (drop j if
+// active, else add it), found by binary search in the table of active masks;
+// where the walk would go back, the regions two rows away are tried. If the
+// walk fails, a dual active-set solve of the QP names the optimal active
+// set, and it and the sets near it are tested. The answer is the region found holding x, else the least violated
 // region tried within FMPC_LOOSE_TOL, else FMPC_OUTSIDE.
 static const char* const kCRuntime = R"C(
 /* ---- fixed code: point location and the law (flatmpc export) ---- */
@@ -21,6 +22,7 @@ static const char* const kCRuntime = R"C(
 #define FMPC_MAX_WALK 64
 #define FMPC_MAX_QP_ITER 300
 #define FMPC_MAX_TIGHT 12
+#define FMPC_MAX_DETOURS 2
 
 typedef struct {
   int32_t k;                              /* active rows */
@@ -105,21 +107,14 @@ static fmpc_real fmpc_row_times_u(const fmpc_kkt* s, int j) {
   return v;
 }
 
-/* The multipliers of the active set in s->rows at d (the plan follows from
-   them: u = -M_A' lam); 0 when dependent. The Gram matrix of nearly
-   dependent rows is ill-conditioned, so the solve is refined from the
-   residual of M_A u = d_A (FMPC_REFINE steps). */
-static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d) {
+/* Refines the multipliers of s from the residual of M_A u = d_A (steps
+   times). The residual comes from u itself (rows of M), not from the rounded
+   Gram table: the plan is formed from u, and in float the two differ by more
+   than an ill-conditioned set tolerates. */
+static void fmpc_kkt_refine(fmpc_kkt* s, fmpc_rhs* d, int steps) {
   fmpc_real e[FMPC_NZ];
-  int i, step;
-  if (!fmpc_factor(s)) return 0;
-  for (i = 0; i < s->k; ++i) s->lam[i] = -fmpc_d(d, s->rows[i]);
-  fmpc_chol_solve(s, s->lam);
-  for (step = 0; step < FMPC_REFINE; ++step) {
-    /* The residual from u itself (rows of M), not from the rounded Gram
-       table: the plan is formed from u, and in float the two differ by
-       more than an ill-conditioned set tolerates. */
-    int c;
+  int i, c, step;
+  for (step = 0; step < steps; ++step) {
     for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
     for (i = 0; i < s->k; ++i) {
       const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
@@ -130,6 +125,16 @@ static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d) {
     fmpc_chol_solve(s, e);
     for (i = 0; i < s->k; ++i) s->lam[i] += e[i];
   }
+}
+
+/* The multipliers of the active set in s->rows at d (the plan follows from
+   them: u = -M_A' lam), refined refine times; 0 when dependent. */
+static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d, int refine) {
+  int i;
+  if (!fmpc_factor(s)) return 0;
+  for (i = 0; i < s->k; ++i) s->lam[i] = -fmpc_d(d, s->rows[i]);
+  fmpc_chol_solve(s, s->lam);
+  fmpc_kkt_refine(s, d, refine);
   return 1;
 }
 
@@ -138,83 +143,65 @@ static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d) {
    bytes; ids >= FMPC_M are rows of X). Fixed size: found by an index. */
 static const uint8_t* fmpc_record(int32_t r) { return &fmpc_regions[r * FMPC_REC]; }
 
-/* The rows set in a mask of n bytes, ascending; their number. */
+/* The rows set in a mask of n bytes, ascending; their number. Each set bit
+   costs one step: the lowest is found by table (fmpc_ctz8) and cleared. */
 static int fmpc_rows_of(const uint8_t* mask, int n, uint8_t* out) {
-  int i, b, k = 0;
+  int i, k = 0;
   for (i = 0; i < n; ++i) {
     unsigned v = mask[i];
-    for (b = 8 * i; v; ++b, v >>= 1) {
-      if (v & 1u) out[k++] = (uint8_t)b;
+    while (v) {
+      out[k++] = (uint8_t)(8 * i + fmpc_ctz8[v]);
+      v &= v - 1u;
     }
   }
   return k;
 }
 
-/* The order of the store's regions, lexicographic on the sorted row lists
-   (a shorter prefix first), computed on masks: the lowest row d in one set
-   and not the other decides; the set holding d is first unless the other
-   has no row above d (then the other is a prefix of it). */
-static int fmpc_compare(const uint8_t* a, const uint8_t* b) {
-  int i, p, j;
-  for (i = 0; i < FMPC_ABYTES && a[i] == b[i]; ++i) {
-  }
-  if (i == FMPC_ABYTES) return 0;
-  {
-    const unsigned x = (unsigned)(a[i] ^ b[i]);
-    const uint8_t* in = 0;    /* the set holding d */
-    const uint8_t* other = 0; /* the set without d */
-    int above = 0;
-    for (p = 0; !(x & (1u << p)); ++p) {
+/* The region with this mask of active rows, or -1: binary search in
+   fmpc_by_mask, the regions ordered by their active masks read as numbers
+   (the highest byte first). */
+static int32_t fmpc_find_mask(const uint8_t* q) {
+  int32_t lo = 0, hi = FMPC_REGIONS - 1;
+  int i;
+  while (lo <= hi) {
+    const int32_t mid = lo + (hi - lo) / 2;
+    const uint8_t* a = fmpc_record(fmpc_by_mask[mid]);
+    for (i = FMPC_ABYTES - 1; i > 0 && a[i] == q[i]; --i) {
     }
-    in = (a[i] & (1u << p)) ? a : b;
-    other = in == a ? b : a;
-    above = (other[i] >> p) != 0;
-    for (j = i + 1; j < FMPC_ABYTES && !above; ++j) above = other[j] != 0;
-    /* in < other when the other has a row above d; else other < in. */
-    return (in == a) == (above != 0) ? -1 : 1;
+    if (a[i] == q[i]) return fmpc_by_mask[mid];
+    if (a[i] < q[i]) lo = mid + 1; else hi = mid - 1;
   }
+  return -1;
 }
 
 /* The region with this active set (sorted rows), or -1. */
 static int32_t fmpc_find(const uint8_t* rows, int k) {
   uint8_t q[FMPC_ABYTES];
-  int32_t lo = 0, hi = FMPC_REGIONS - 1;
   int i;
   for (i = 0; i < FMPC_ABYTES; ++i) q[i] = 0;
   for (i = 0; i < k; ++i) q[rows[i] / 8] |= (uint8_t)(1u << (rows[i] % 8));
-  while (lo <= hi) {
-    const int32_t mid = lo + (hi - lo) / 2;
-    const int c = fmpc_compare(fmpc_record(mid), q);
-    if (c == 0) return mid;
-    if (c < 0) lo = mid + 1; else hi = mid - 1;
-  }
-  return -1;
+  return fmpc_find_mask(q);
 }
 
-/* The largest violation of region r's facets at x (scaled distances) and
-   the facet attaining it; a large value when its active set fails. */
-static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
-                                int* worst) {
-  const uint8_t* rec = fmpc_record(r);
-  uint8_t facet[8 * FMPC_FBYTES];
-  const int nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
+/* The largest violation of the facets (nf rows) at the KKT point in s
+   (scaled distances), and the facet attaining it. */
+static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
+                                const fmpc_real* x, fmpc_rhs* d, int* worst) {
   fmpc_real top = -1e30f;
-  int f, i;
-  s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
+  int f, pos = 0;
   *worst = -1;
-  if (!fmpc_kkt_solve(s, d)) return 1e30f;
   for (f = 0; f < nf; ++f) {
     const int j = facet[f];
     fmpc_real v;
     if (j >= FMPC_M) {
-      v = fmpc_dot6(&fmpc_XH[(j - FMPC_M) * 6], x) - fmpc_Xh[j - FMPC_M];
+      /* X is a box: row j - FMPC_M is sign * x[axis] <= Xh. */
+      v = fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
     } else {
-      int pos = -1;
-      for (i = 0; i < s->k; ++i) {
-        if (s->rows[i] == j) pos = i;
-      }
-      v = pos >= 0 ? -s->lam[pos] * fmpc_Mnorm[j]
-                   : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
+      /* Facets and active rows are both ascending: merge. */
+      while (pos < s->k && s->rows[pos] < j) ++pos;
+      v = pos < s->k && s->rows[pos] == j
+              ? -s->lam[pos] * fmpc_Mnorm[j]
+              : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
     }
     if (v > top) {
       top = v;
@@ -222,6 +209,29 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
     }
   }
   return top;
+}
+
+/* The largest violation of region r's facets at x (scaled distances) and
+   the facet attaining it; a large value when its active set fails. With
+   steer, a region violated by more than FMPC_STEER_TOL before refinement is
+   left at that (a walk step only needs the facet to cross: refinement
+   moves a violation by far less), and the KKT point in s is unrefined; one
+   inside by more than that is refined without testing its facets again. */
+static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
+                                int* worst, int steer) {
+  const uint8_t* rec = fmpc_record(r);
+  uint8_t facet[8 * FMPC_FBYTES];
+  const int nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
+  fmpc_real top;
+  s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
+  *worst = -1;
+  if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
+  top = fmpc_facet_top(s, facet, nf, x, d, worst);
+  if (!steer || top > FMPC_STEER_TOL) return top;
+  fmpc_kkt_refine(s, d, FMPC_REFINE);
+  /* Inside by more than refinement can move: refined only for the answer. */
+  if (top < -FMPC_STEER_TOL) return top;
+  return fmpc_facet_top(s, facet, nf, x, d, worst);
 }
 
 /* max over region r's facets of its half-space row as the library stores
@@ -246,7 +256,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
     fmpc_real v, grad[6], n2 = 0;
     int pos = -1;
     if (j >= FMPC_M) {
-      v = fmpc_dot6(&fmpc_XH[(j - FMPC_M) * 6], x) - fmpc_Xh[j - FMPC_M];
+      v = fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
       if (v > top) top = v;
       continue;
     }
@@ -292,19 +302,33 @@ static int32_t fmpc_moved(const fmpc_kkt* s, int drop, int add) {
   return fmpc_find(rows, k);
 }
 
-/* The region across facet row j of the set in s by the builder's move rule:
-   drop j when active, else add it, else (a dependent row) swap it for an
+/* The region across facet row j of region r (its active set in s): the
+   walk's exception for (r, j) when there is one (binary search), else the
+   builder's move rule: drop j when active, else add it, else (with the swap
+   search, when the budget left out part of the exceptions) swap it for an
    active row. -1 when none is a region. */
-static int32_t fmpc_across(const fmpc_kkt* s, int j) {
+static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
+  const uint32_t key = (uint32_t)region * 256u + (uint32_t)j;
+  int32_t lo = 0, hi = FMPC_EXCEPTIONS - 1;
   int i;
-  int32_t r;
   if (j < 0 || j >= FMPC_M) return -1;
+  while (lo <= hi) {
+    const int32_t mid = lo + (hi - lo) / 2;
+    if (fmpc_exc_key[mid] == key) return fmpc_exc_across[mid];
+    if (fmpc_exc_key[mid] < key) lo = mid + 1; else hi = mid - 1;
+  }
   for (i = 0; i < s->k; ++i) {
     if (s->rows[i] == j) return fmpc_moved(s, j, -1);
   }
-  r = fmpc_moved(s, -1, j);
-  for (i = 0; i < s->k && r < 0; ++i) r = fmpc_moved(s, s->rows[i], j);
-  return r;
+#if FMPC_SWAP_SEARCH
+  {
+    int32_t r = fmpc_moved(s, -1, j);
+    for (i = 0; i < s->k && r < 0; ++i) r = fmpc_moved(s, s->rows[i], j);
+    return r;
+  }
+#else
+  return fmpc_moved(s, -1, j);
+#endif
 }
 
 /* Dual active-set (Goldfarb-Idnani) solve of min |u|^2/2 s.t. M u <= d, the
@@ -444,6 +468,54 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
   near->raw[at] = raw;
 }
 
+/* The walk went back and forth over facet row j of region r (active set
+   in s): the facet is shared with several regions, and the one named across
+   is not on x's side. The regions two rows away across it (r's set with j
+   and one more of its active or facet rows toggled, at most FMPC_NZ active)
+   are tried: the one holding x (its KKT point in *sp, *holds set), else the
+   least violated one to walk on from (not r or avoid), else -1. */
+static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc_real* x,
+                                 fmpc_rhs* d, int32_t avoid, fmpc_nearest* near, fmpc_kkt* sp,
+                                 int* holds) {
+  const uint8_t* rec = fmpc_record(r);
+  uint8_t other[8 * FMPC_FBYTES + FMPC_NZ], q[FMPC_ABYTES];
+  fmpc_kkt t;
+  fmpc_real best = 1e30f;
+  int32_t best_r = -1;
+  int n = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, other), i, l, worst;
+  for (i = 0; i < s->k; ++i) other[n++] = s->rows[i];
+  *holds = 0;
+  for (i = 0; i < n; ++i) {
+    const int o = other[i];
+    int32_t cand;
+    int k = 0;
+    fmpc_real v;
+    if (o == j || o >= FMPC_M) continue;
+    for (l = 0; l < FMPC_ABYTES; ++l) q[l] = rec[l];
+    q[j / 8] ^= (uint8_t)(1u << (j % 8));
+    q[o / 8] ^= (uint8_t)(1u << (o % 8));
+    for (l = 0; l < FMPC_ABYTES; ++l) {
+      unsigned b = q[l];
+      for (; b; b &= b - 1u) ++k;
+    }
+    if (k > FMPC_NZ) continue;
+    cand = fmpc_find_mask(q);
+    if (cand < 0 || cand == avoid) continue;
+    v = fmpc_violation(cand, x, d, &t, &worst, 1);
+    if (v <= FMPC_HOLD_TOL) {
+      *sp = t;
+      *holds = 1;
+      return cand;
+    }
+    fmpc_offer(near, cand, v);
+    if (v < best) {
+      best = v;
+      best_r = cand;
+    }
+  }
+  return best_r;
+}
+
 /* The region holding x (exactly, else the least violated within
    FMPC_LOOSE_TOL), its KKT point in s; -1 when none. d = w + D x. */
 /* At a degenerate optimum (more rows tight than independent ones, as
@@ -486,7 +558,7 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
     if (k > FMPC_NZ) continue;
     cand = fmpc_find(rows, k);
     if (cand < 0) continue;
-    v = fmpc_violation(cand, x, d, &s, &worst);
+    v = fmpc_violation(cand, x, d, &s, &worst, 0);
     if (v <= FMPC_HOLD_TOL) {
       *sp = s;
       return cand;
@@ -501,7 +573,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   fmpc_nearest near;
   fmpc_real best = 1e30f;
   int32_t r, best_r = -1, prev = -1;
-  int i, step, worst, qp;
+  int i, step, worst, qp, detours = 0;
   near.n = 0;
 
   if (hint >= 0 && hint < FMPC_REGIONS) {
@@ -517,14 +589,20 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     r = fmpc_grid[cell];
   }
   for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
-    const fmpc_real v = fmpc_violation(r, x, d, &s, &worst);
+    const fmpc_real v = fmpc_violation(r, x, d, &s, &worst, 1);
     int32_t next;
     if (v <= FMPC_HOLD_TOL) {
       *sp = s;
       return r;
     }
     fmpc_offer(&near, r, v);
-    next = worst >= FMPC_M ? -1 : fmpc_across(&s, worst);
+    next = worst >= FMPC_M ? -1 : fmpc_across(r, &s, worst);
+    if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
+      int holds;
+      ++detours;
+      next = fmpc_two_row_move(r, &s, worst, x, d, prev, &near, sp, &holds);
+      if (holds) return next;
+    }
     if (next == prev) break; /* back and forth over one facet */
     prev = r;
     r = next;
@@ -545,7 +623,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     int add;
     for (add = -1; add < FMPC_M; ++add) {
       const int32_t cand = fmpc_moved(&last, -1, add);
-      if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst));
+      if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst, 0));
     }
   } else {
     const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp);
@@ -556,7 +634,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      answers, of those tried that came nearest. */
   for (i = 0; i < near.n; ++i) {
     fmpc_real v;
-    if (fmpc_violation(near.region[i], x, d, &s, &worst) > 1e29f) continue;
+    if (fmpc_violation(near.region[i], x, d, &s, &worst, 0) > 1e29f) continue;
     v = fmpc_scaled_violation(near.region[i], x, d, &s);
     if (v < best || (v == best && near.region[i] < best_r)) {
       best = v;
@@ -564,7 +642,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     }
   }
   if (best_r < 0 || !(best <= FMPC_LOOSE_TOL)) return -1;
-  (void)fmpc_violation(best_r, x, d, sp, &worst);
+  (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
   return best_r;
 }
 
@@ -594,7 +672,7 @@ int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output
   if (r < 0) return FMPC_OUTSIDE;
   if (clipped) {
     fmpc_rhs_at(&d, x);
-    (void)fmpc_violation(r, x, &d, &s, &worst);
+    (void)fmpc_violation(r, x, &d, &s, &worst, 0);
     if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
   }
   fmpc_answer(r, x, psi, &s, out);

@@ -5,18 +5,14 @@
 
 #include "nearest_point.hpp"
 
-namespace flatmpc::index::internal {
-namespace {
+namespace flatmpc::index {
 
-// A bound on |fl(H_i x - h_i) - (H_i x - h_i)| in single precision, relative
-// to 1 + |x|_1 + max|h|: rows are unit vectors, so the seven products and
-// sums and the rounding of H, h and x to float each add at most 2^-24 of
-// that scale; 1e-5 leaves a margin of more than ten.
-constexpr double kFloatSlack = 1e-5;
+int region_beyond_facet(const Region& r, int i, const Locator& point_query) {
+  return region_beyond_facet(r, i, point_query, 0.5 * (r.lower + r.upper));
+}
 
-// The region holding a point just outside facet i of r (a point of the facet
-// nearest to r's box centre, moved 1e-6 out), or -1.
-int region_beyond(const Region& r, Eigen::Index i, const Locator& point_query) {
+int region_beyond_facet(const Region& r, int i, const Locator& point_query,
+                        const StateVector& toward) {
   const Eigen::Index rows = r.H.rows();
   Eigen::MatrixXd G(rows + 1, kStateDim);
   Eigen::VectorXd b(rows + 1);
@@ -24,11 +20,20 @@ int region_beyond(const Region& r, Eigen::Index i, const Locator& point_query) {
   b.head(rows) = r.h;
   G.row(rows) = -r.H.row(i);
   b(rows) = -r.h(i) + 1e-9;
-  const NearestPoint on_facet = nearest_point(G, b, 0.5 * (r.lower + r.upper));
+  const NearestPoint on_facet = nearest_point(G, b, toward);
   if (on_facet.outcome != QpOutcome::kOptimal) return -1;
   const StateVector beyond = on_facet.point + 1e-6 * r.H.row(i).transpose();
   return point_query.locate(beyond, -1, nullptr);
 }
+
+namespace internal {
+namespace {
+
+// A bound on |fl(H_i x - h_i) - (H_i x - h_i)| in single precision, relative
+// to 1 + |x|_1 + max|h|: rows are unit vectors, so the seven products and
+// sums and the rounding of H, h and x to float each add at most 2^-24 of
+// that scale; 1e-5 leaves a margin of more than ten.
+constexpr double kFloatSlack = 1e-5;
 
 }  // namespace
 
@@ -53,7 +58,8 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
         block.b[lane] = static_cast<float>(r.h(i));
         h_bound_ = std::max(h_bound_, std::abs(block.b[lane]));
         int next = r.facet_neighbor[i];
-        if (next < 0 && r.facets[i] < m) next = region_beyond(r, i, point_query);
+        if (next < 0 && r.facets[i] < m)
+          next = region_beyond_facet(r, static_cast<int>(i), point_query);
         block.next[lane] = next;
       }
       blocks_.push_back(block);
@@ -121,4 +127,5 @@ std::size_t FacetWalk::memory_bytes() const {
   return blocks_.size() * sizeof(Block) + first_.size() * sizeof(std::int32_t);
 }
 
-}  // namespace flatmpc::index::internal
+}  // namespace internal
+}  // namespace flatmpc::index

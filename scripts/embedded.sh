@@ -10,12 +10,13 @@
 #
 # Usage: scripts/embedded.sh [--build-dir build] [--store data/paper.fmpc]
 #        [--config data/paper.json] [--out out/embedded.json] [--check-targets]
+#        [--flash-budget KIB]   (flatmpc export's, default 768)
 # The store is built from --config when missing. Exit 1 when the answers
 # disagree (or, with --check-targets, when a target is missed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-build=build store=data/paper.fmpc config=data/paper.json out=out/embedded.json check=()
+build=build store=data/paper.fmpc config=data/paper.json out=out/embedded.json check=() budget=768
 while [ $# -gt 0 ]; do
   case "$1" in
     --build-dir) build=$2; shift 2 ;;
@@ -23,7 +24,8 @@ while [ $# -gt 0 ]; do
     --config) config=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
     --check-targets) check=(--check-targets); shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    --flash-budget) budget=$2; shift 2 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "embedded.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -41,7 +43,8 @@ fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p "$(dirname "$out")"
-"$build/app/flatmpc" export --store "$store" --out "$work" --precision float
+"$build/app/flatmpc" export --store "$store" --out "$work" --precision float \
+  --flash-budget "$budget"
 "$build/embedded/flatmpc_embedded_workload" --store "$store" --out "$work"
 
 flags=(-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 -std=c99

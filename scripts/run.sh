@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The main job on a fresh Debian 12 machine: set up, build, build the paper's
 # store (reused while data/paper.json and the binary are older), check it against the online
-# QP and certify its coverage (either failing stops the job), serve it, fly the vehicle client over TCP, ask the ground-station client
+# QP and certify its coverage (either failing stops the job), run its C export on the
+# STM32F405 under QEMU (out/embedded.json; a missed target stops the job), serve it, fly the
+# vehicle client over TCP, ask the ground-station client
 # over HTTP, stop the server, and write FIG. 1, FIG. 2 and TAB. 1 (with our
 # figures beside the paper's) into out/ (or $FLATMPC_OUT).
 set -euo pipefail
@@ -37,6 +39,10 @@ echo "== The store against the online QP (random and near-boundary states)"
 echo
 echo "== Coverage certificate: beyond every facet of every region lies a region or the end of the feasible set"
 "$flatmpc" verify --store data/paper.fmpc --coverage
+echo
+echo "== The law on the vehicle's microcontroller: the float C export on the STM32F405 (QEMU),"
+echo "   answers compared with the library's, footprint and instruction targets checked"
+scripts/embedded.sh --store data/paper.fmpc --out "$out/embedded.json" --check-targets
 echo
 echo "== The explicit law at x0 = (1.2, -1.0, 0.8, 0, 0, 0) (default locator)"
 "$flatmpc" eval --store data/paper.fmpc --x 1.2,-1.0,0.8,0,0,0

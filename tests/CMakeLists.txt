@@ -70,7 +70,8 @@ flatmpc_test(c_export_test SOURCES c_export_test.cpp
 target_compile_definitions(c_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")
 
 # The float export on the STM32F405 under QEMU (scripts/embedded.sh): the
-# firmware's answers against the library's. Needs the Arm toolchain and QEMU
+# firmware's answers against the library's, and the footprint and
+# instruction targets (counts, not time: -icount makes them deterministic). Needs the Arm toolchain and QEMU
 # (scripts/setup.sh installs them); not under the sanitizers, which do not
 # reach the generated C and make building the paper's store take minutes.
 find_program(FLATMPC_ARM_GCC arm-none-eabi-gcc)
@@ -78,6 +79,7 @@ find_program(FLATMPC_QEMU_ARM qemu-system-arm)
 if(FLATMPC_ARM_GCC AND FLATMPC_QEMU_ARM AND NOT FLATMPC_SANITIZE AND NOT FLATMPC_TSAN)
   add_test(NAME embedded.paper_on_stm32f405
     COMMAND ${PROJECT_SOURCE_DIR}/scripts/embedded.sh --build-dir ${CMAKE_BINARY_DIR}
-      --store ${CMAKE_BINARY_DIR}/embedded_paper.fmpc --out ${CMAKE_BINARY_DIR}/out/embedded.json)
+      --store ${CMAKE_BINARY_DIR}/embedded_paper.fmpc --out ${CMAKE_BINARY_DIR}/out/embedded.json
+      --check-targets)
   set_tests_properties(embedded.paper_on_stm32f405 PROPERTIES TIMEOUT 900)
 endif()

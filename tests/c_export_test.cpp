@@ -88,12 +88,13 @@ class CExport : public ::testing::TestWithParam<int> {
 
   // Exports, compiles and runs the controller on the queries.
   std::vector<Answer> run(codegen::Precision precision, const std::vector<Query>& queries,
-                          const std::string& tag) const {
+                          const std::string& tag,
+                          const codegen::ExportOptions& options = {}) const {
     namespace fs = std::filesystem;
     const std::string dir =
         testing::temp_path("c_export_" + tag + "_np" + std::to_string(GetParam()));
     fs::create_directories(dir);
-    auto code = codegen::export_c(mpc(), precision, "test store");
+    auto code = codegen::export_c(mpc(), precision, "test store", options);
     EXPECT_TRUE(code) << code.error().message;
     if (!code) return {};
     EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
@@ -197,13 +198,12 @@ double control_error(const index::ExplicitMpc& mpc, const Query& q, int region, 
 // formed once per region, and large multipliers cancel in it), the C answer,
 // solved at the point, must be within 1e-9 of the region's KKT point solved
 // in long double instead.
-TEST_P(CExport, DoubleGivesTheLibrarysAnswers) {
-  const std::vector<Query> q = workload();
-  const std::vector<Answer> a = run(codegen::Precision::kDouble, q, "double");
+void expect_library_answers(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
+                            const std::vector<Answer>& a) {
   ASSERT_EQ(a.size(), q.size());
   int inside = 0, other_region = 0, by_kkt = 0;
   for (size_t i = 0; i < q.size(); ++i) {
-    const int expected = mpc().locate_first_hit(q[i].x);
+    const int expected = mpc.locate_first_hit(q[i].x);
     ASSERT_EQ(a[i].status, expected >= 0 ? 0 : 1)
         << "query " << i << ": region " << expected << ", x = " << q[i].x.transpose().format(kFull);
     if (expected < 0) continue;
@@ -212,21 +212,46 @@ TEST_P(CExport, DoubleGivesTheLibrarysAnswers) {
       // Only on a shared facet: the region named holds x too, with the same law.
       ++other_region;
       ASSERT_GE(a[i].region, 0);
-      ASSERT_LT(a[i].region, static_cast<long>(mpc().regions().size()));
-      ASSERT_LE(mpc().regions()[a[i].region].violation(q[i].x), index::kBoundaryTolerance)
+      ASSERT_LT(a[i].region, static_cast<long>(mpc.regions().size()));
+      ASSERT_LE(mpc.regions()[a[i].region].violation(q[i].x), index::kBoundaryTolerance)
           << "query " << i;
     }
-    if (control_error(mpc(), q[i], expected, a[i]) <= 1e-9) continue;
+    if (control_error(mpc, q[i], expected, a[i]) <= 1e-9) continue;
     ++by_kkt;
     const int r = static_cast<int>(a[i].region);
-    ASSERT_LE(control_error(kkt_control(mpc(), r, q[i]), a[i]), 1e-9)
+    ASSERT_LE(control_error(kkt_control(mpc, r, q[i]), a[i]), 1e-9)
         << "query " << i << ", region " << r << ", x = " << q[i].x.transpose().format(kFull)
         << ", psi = " << q[i].psi << "; the library's law is off by "
-        << control_error(mpc(), q[i], r, a[i]);
+        << control_error(mpc, q[i], r, a[i]);
   }
   EXPECT_GT(inside, static_cast<int>(q.size()) / 2);
   EXPECT_LE(other_region, static_cast<int>(q.size()) / 1000);
   EXPECT_LE(by_kkt, static_cast<int>(q.size()) / 100);
+}
+
+TEST_P(CExport, DoubleGivesTheLibrarysAnswers) {
+  const std::vector<Query> q = workload();
+  expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "double"));
+}
+
+// The walk's exception table only shortens walks: with a flash budget too
+// small for it (the swap search on, every failed walk left to the QP), the
+// answers are the same.
+TEST_P(CExport, WithoutTheWalksExceptionsTheAnswersAreTheSame) {
+  codegen::ExportOptions tight;
+  tight.flash_budget = 16 * 1024;
+  auto code = codegen::export_c(mpc(), codegen::Precision::kDouble, "s", tight);
+  ASSERT_TRUE(code);
+  EXPECT_EQ(code.value().exceptions, 0);
+  EXPECT_GT(code.value().exceptions_left_out, 0);
+  EXPECT_TRUE(code.value().swap_search);
+  EXPECT_NE(code.value().source.find("#define FMPC_SWAP_SEARCH 1"), std::string::npos);
+  auto roomy = codegen::export_c(mpc(), codegen::Precision::kDouble, "s");
+  ASSERT_TRUE(roomy);
+  EXPECT_GT(roomy.value().exceptions, 0);
+  EXPECT_LE(roomy.value().flash_estimate, codegen::ExportOptions{}.flash_budget);
+  const std::vector<Query> q = workload();
+  expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "tight", tight));
 }
 
 TEST_P(CExport, FloatStaysWithinItsTolerances) {

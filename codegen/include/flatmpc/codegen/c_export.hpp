@@ -4,6 +4,7 @@
 // recursion, reentrant. The method and its footprint: docs/embedded.md.
 #pragma once
 
+#include <cstddef>
 #include <string>
 
 #include "flatmpc/index/explicit_mpc.hpp"
@@ -13,15 +14,26 @@ namespace flatmpc::codegen {
 
 enum class Precision { kFloat, kDouble };
 
+struct ExportOptions {
+  // Flash for the controller (tables and code). The walk's exception table
+  // is included, whole or its essential part, only as far as it fits; the
+  // tables without it are written whatever their size (flash_estimate says).
+  std::size_t flash_budget = 768 * 1024;
+};
+
 struct CExport {
-  std::string header;  // flatmpc_controller.h
-  std::string source;  // flatmpc_controller.c
+  std::string header;              // flatmpc_controller.h
+  std::string source;              // flatmpc_controller.c
+  std::size_t flash_estimate = 0;  // tables + 16 KiB of code
+  int exceptions = 0;              // walk exceptions included
+  int exceptions_left_out = 0;     // ... and left out for the budget
+  bool swap_search = false;        // the C searches swaps where no exception says
 };
 
 // Fails when the store does not fit the tables' types (more than 255
-// constraint rows or decisions).
+// constraint rows or decisions, more than 65,535 regions).
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
-                                const std::string& store_name);
+                                const std::string& store_name, const ExportOptions& options = {});
 
 // Writes DIR/flatmpc_controller.{h,c} (each atomically); creates DIR.
 index::Status write_c_export(const CExport& code, const std::string& dir);

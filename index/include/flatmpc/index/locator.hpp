@@ -40,6 +40,15 @@ class Locator {
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
                     double psi, LookupMode mode, Control* out, int hint = -1);
 
+// The region holding a point just beyond facet i of r (the facet's point
+// nearest to toward, by default r's box centre, moved 1e-6 out along its
+// normal), found by point_query; -1 when none (the facet bounds the feasible
+// set or X). Walks use it where the builder's move rule names no region
+// across.
+int region_beyond_facet(const Region& r, int i, const Locator& point_query);
+int region_beyond_facet(const Region& r, int i, const Locator& point_query,
+                        const StateVector& toward);
+
 // The default cold locator: the fastest one that is correct.
 inline constexpr const char* kDefaultLocator = "grid";
 
