@@ -83,6 +83,8 @@ struct SimArgs {
   unsigned long long seed = 1;
   double timeout_s = 0.5, settle = 0.05;
   bool json = false;
+  std::string waypoints;  // mission file
+  double reach = 0.05;
 };
 int run_sim(const SimArgs& args);
 

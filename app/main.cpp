@@ -169,6 +169,11 @@ int main(int argc, char** argv) {
   sim->add_option("--settle", si.settle, "Distance to hover (max |x_i|) counted as settled")
       ->capture_default_str();
   sim->add_flag("--json", si.json, "Print the summary as one JSON object");
+  sim->add_option("--waypoints", si.waypoints,
+                  "Mission file {\"waypoints\": [{\"p\": [x, y, z], \"hold_s\": s}, ...]}: fly "
+                  "to each in turn (the law at the error state; X bounds the error)");
+  sim->add_option("--reach", si.reach, "Distance to a waypoint (m) that counts as there")
+      ->capture_default_str();
 
   auto* bench = app.add_subcommand(
       "bench", "Benchmark point location against linear search and the online QP");

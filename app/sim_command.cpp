@@ -2,8 +2,9 @@
 // (1) with the control from an embedded store (--store; walk locator with
 // the last region as hint, or any locator, or online_qp), from a server
 // (--server tcp://|http://), or from a server backed by the store
-// (--fallback embedded). Writes SPEC's CSV (--out) and a summary for people
-// or, with --json, one JSON object.
+// (--fallback embedded), hovering at the origin or flying a mission
+// (--waypoints). Writes SPEC's CSV (--out) and a summary for people or, with
+// --json, one JSON object.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -51,12 +52,14 @@ void print_summary(const SimArgs& a, const index::Model& m, const std::string& s
     std::printf("fallback      the server failed at step %d; the embedded store flew on\n",
                 fallback_step);
   if (s.steps == 0) return;
-  std::printf("final state   %s, max |x_i| = %.4g: ", vec(s.final_x).c_str(), s.final_error);
+  const char* target = a.waypoints.empty() ? "hover" : "hover at the last waypoint";
+  std::printf("final state   %s, max |x_i - ref_i| = %.4g: ", vec(s.final_x).c_str(),
+              s.final_error);
   if (s.settled_step >= 0) {
-    std::printf("within %g of hover from step %d (t = %.1f s)\n", a.settle, s.settled_step,
+    std::printf("within %g of %s from step %d (t = %.1f s)\n", a.settle, target, s.settled_step,
                 s.settled_step * m.Ts);
   } else {
-    std::printf("not within %g of hover at the end\n", a.settle);
+    std::printf("not within %g of %s at the end\n", a.settle, target);
   }
   std::printf(
       "inputs        %s: thrust %.3f..%.3f m/s^2 (Tmax %.3f), |roll| <= %.2f deg, "
@@ -69,6 +72,14 @@ void print_summary(const SimArgs& a, const index::Model& m, const std::string& s
   std::printf("lookup        median %s, p99 %s, max %s (the source's time per step)\n",
               duration_ns(s.lookup_p50_ns).c_str(), duration_ns(s.lookup_p99_ns).c_str(),
               duration_ns(s.lookup_max_ns).c_str());
+  for (std::size_t i = 0; i < s.reached_step.size(); ++i) {
+    if (s.reached_step[i] >= 0) {
+      std::printf("waypoint %-4zu reached at step %d (t = %.1f s)\n", i, s.reached_step[i],
+                  s.reached_step[i] * m.Ts);
+    } else {
+      std::printf("waypoint %-4zu NOT reached\n", i);
+    }
+  }
   if (!a.out.empty()) std::printf("csv           %s (%d rows)\n", a.out.c_str(), s.steps);
   if (!complete) std::printf("stopped early: the control source failed\n");
 }
@@ -95,6 +106,11 @@ void print_json(const SimArgs& a, const index::Model& m, const std::string& sour
   j["unanswered"] = s.unanswered;
   j["lookup_ns"] = {
       {"median", s.lookup_p50_ns}, {"p99", s.lookup_p99_ns}, {"max", s.lookup_max_ns}};
+  if (!a.waypoints.empty()) {
+    nlohmann::json reached = nlohmann::json::array();
+    for (int r : s.reached_step) reached.push_back(r >= 0 ? nlohmann::json(r) : nlohmann::json());
+    j["waypoints_reached_step"] = reached;
+  }
   j["csv"] = a.out.empty() ? nlohmann::json() : nlohmann::json(a.out);
   std::cout << j.dump() << '\n';
 }
@@ -123,6 +139,14 @@ int run_sim(const SimArgs& a) {
        {std::pair{"--disturbance", a.disturbance}, {"--noise", a.noise}, {"--settle", a.settle}})
     if (!std::isfinite(v) || v < 0)
       return fail(cmd, std::string(name) + " must be a finite number >= 0", kExitUsage);
+  if (!std::isfinite(a.reach) || !(a.reach > 0))
+    return fail(cmd, "--reach must be a positive distance (m)", kExitUsage);
+  std::vector<client::Waypoint> waypoints;
+  if (!a.waypoints.empty()) {
+    auto w = client::load_waypoints(a.waypoints);
+    if (!w) return fail(cmd, "--waypoints: " + w.error().message, kExitUsage);
+    waypoints = std::move(w).value();
+  }
   if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
     return fail(cmd, "--timeout must be a positive number of seconds", kExitUsage);
   if (a.mode != "strict" && a.mode != "nearest")
@@ -226,17 +250,21 @@ int run_sim(const SimArgs& a) {
   o.disturbance_std = a.disturbance;
   o.noise_std = a.noise;
   o.seed = a.seed;
+  o.waypoints = waypoints;
+  o.reach = a.reach;
   std::vector<client::SimStep> steps;
-  const index::Status flown = client::simulate(model, o, counted, &steps);
+  std::vector<int> reached;
+  const index::Status flown = client::simulate(model, o, counted, &steps, &reached);
 
   // The steps flown are written even when the source failed part-way.
   if (!a.out.empty()) {
     std::ostringstream csv;
-    client::write_csv(csv, steps);
+    client::write_csv(csv, steps, !waypoints.empty());
     const index::Status written = index::write_file_atomically(a.out, csv.str());
     if (!written) return fail(cmd, written.error().message);
   }
-  const client::SimSummary summary = client::summarize(model, steps, a.settle);
+  const client::SimSummary summary =
+      client::summarize(model, steps, a.settle, waypoints.empty() ? std::vector<int>{} : reached);
   if (a.json) {
     print_json(a, model, description, summary, fallback_step, static_cast<bool>(flown));
   } else {
@@ -247,6 +275,11 @@ int run_sim(const SimArgs& a) {
     return fail(cmd, "step " + std::to_string(steps.size()) + ": " + flown.error().message);
   if (summary.outside_u > 0)
     return fail(cmd, std::to_string(summary.outside_u) + " applied inputs outside U");
+  for (std::size_t i = 0; i < summary.reached_step.size(); ++i) {
+    if (summary.reached_step[i] < 0)
+      return fail(cmd, "waypoint " + std::to_string(i) + " was not reached in " +
+                           std::to_string(summary.steps) + " steps (give more --steps?)");
+  }
   return kExitOk;
 }
 

@@ -30,7 +30,15 @@ index::StateVector step_model(const index::Model& model, const index::StateVecto
 }
 
 index::Status simulate(const index::Model& model, const SimOptions& o, const ControlSource& source,
-                       std::vector<SimStep>* out) {
+                       std::vector<SimStep>* out, std::vector<int>* reached) {
+  MissionTracker mission(o.waypoints, o.reach, model.Ts);
+  struct Report {  // the reach steps, also when the loop stops early
+    const MissionTracker& m;
+    std::vector<int>* out;
+    ~Report() {
+      if (out) *out = m.reached_step();
+    }
+  } report{mission, reached};
   out->clear();
   out->reserve(static_cast<std::size_t>(std::max(o.steps, 0)));
   std::mt19937_64 rng(o.seed);
@@ -46,6 +54,9 @@ index::Status simulate(const index::Model& model, const SimOptions& o, const Con
     index::StateVector measured = x;
     if (o.noise_std > 0)
       for (int i = 0; i < index::kStateDim; ++i) measured(i) += o.noise_std * normal(rng);
+    // A mission flies to its reference: the law at the error state.
+    s.ref = mission.update(k, measured.head<3>());
+    measured.head<3>() -= s.ref;
     SourceAnswer answer = source(measured, s.psi, hint, &s.lookup_ns);
     if (!answer) return answer.error();
     if (answer.value()) {
@@ -66,8 +77,15 @@ index::Status simulate(const index::Model& model, const SimOptions& o, const Con
 }
 
 SimSummary summarize(const index::Model& model, const std::vector<SimStep>& steps,
-                     double settle_tolerance) {
+                     double settle_tolerance, std::vector<int> reached_step) {
   SimSummary s;
+  s.reached_step = std::move(reached_step);
+  // The error to each step's reference (the origin without a mission).
+  const auto error = [](const SimStep& st) {
+    index::StateVector e = st.x;
+    e.head<3>() -= st.ref;
+    return e.cwiseAbs().maxCoeff();
+  };
   s.steps = static_cast<int>(steps.size());
   if (steps.empty()) return s;
   std::set<int> regions;
@@ -88,17 +106,17 @@ SimSummary summarize(const index::Model& model, const std::vector<SimStep>& step
   }
   s.regions_visited = static_cast<int>(regions.size());
   s.final_x = steps.back().x;
-  s.final_error = s.final_x.cwiseAbs().maxCoeff();
-  for (int k = s.steps - 1; k >= 0 && steps[k].x.cwiseAbs().maxCoeff() <= settle_tolerance; --k)
-    s.settled_step = k;
+  s.final_error = error(steps.back());
+  for (int k = s.steps - 1; k >= 0 && error(steps[k]) <= settle_tolerance; --k) s.settled_step = k;
   s.lookup_p50_ns = percentile(lookups, 0.50);
   s.lookup_p99_ns = percentile(lookups, 0.99);
   s.lookup_max_ns = *std::max_element(lookups.begin(), lookups.end());
   return s;
 }
 
-void write_csv(std::ostream& out, const std::vector<SimStep>& steps) {
-  out << "step,t,x,y,z,vx,vy,vz,psi,region,v1,v2,v3,thrust,roll,pitch,lookup_ns\n";
+void write_csv(std::ostream& out, const std::vector<SimStep>& steps, bool with_ref) {
+  out << "step,t,x,y,z,vx,vy,vz,psi,region,v1,v2,v3,thrust,roll,pitch,lookup_ns"
+      << (with_ref ? ",ref_x,ref_y,ref_z\n" : "\n");
   char buf[64];
   const auto num = [&](double d) {
     std::snprintf(buf, sizeof buf, "%.17g", d);
@@ -115,7 +133,10 @@ void write_csv(std::ostream& out, const std::vector<SimStep>& steps) {
     num(s.control.u.roll);
     num(s.control.u.pitch);
     std::snprintf(buf, sizeof buf, "%.0f", s.lookup_ns);
-    out << ',' << buf << '\n';
+    out << ',' << buf;
+    if (with_ref)
+      for (int i = 0; i < 3; ++i) num(s.ref(i));
+    out << '\n';
   }
 }
 

@@ -11,6 +11,9 @@ reads a `flatmpc bench --json` result (or runs one), and writes into --out:
     fig2_time_and_regions.png   time per step for each method; the states
                                 coloured by critical region
     tab1.md, tab1.png           TAB. 1 with our columns beside the paper's
+    mission.png, mission.csv    a waypoint mission (--mission, default the
+                                1 m square of data/square_mission.json) in
+                                3-D, the path coloured by critical region
     sim_<method>.csv            the flights the figures are drawn from
 
 Needs python3-matplotlib and python3-numpy (Debian packages; setup.sh
@@ -245,6 +248,47 @@ def fig2(runs, hard, path):
 
 
 # ---------------------------------------------------------------- TAB. 1
+def mission_figure(flight, waypoints, summary, path):
+    """The mission's path in 3-D, coloured by critical region, the waypoints
+    marked and numbered in the order flown."""
+    fig = plt.figure(figsize=(9, 7.5))
+    ax = fig.add_subplot(111, projection="3d")
+    regions = flight["region"].astype(int)
+    ids = list(dict.fromkeys(regions))
+    cmap = plt.get_cmap("tab10")
+    index = {r: i for i, r in enumerate(ids)}
+    ax.plot(flight["x"], flight["y"], flight["z"], color="0.75", linewidth=0.8)
+    ax.scatter(flight["x"], flight["y"], flight["z"], s=6, linewidths=0,
+               c=[cmap(index[r] % 10) for r in regions])
+    for i, (w, step) in enumerate(zip(waypoints, summary["waypoints_reached_step"])):
+        ax.scatter([w["p"][0]], [w["p"][1]], [w["p"][2]], marker="*", s=220, color="k",
+                   zorder=5)
+        label = "%d: step %s" % (i, step if step is not None else "never")
+        ax.text(w["p"][0], w["p"][1], w["p"][2] + 0.06, label, fontsize=9)
+    handles = [plt.Line2D([], [], color=cmap(index[r] % 10), marker="o", linestyle="",
+                          label="region %d: %d steps" % (r, int(np.sum(regions == r))))
+               for r in ids[:9]]
+    handles.append(plt.Line2D([], [], color="k", marker="*", linestyle="", markersize=12,
+                              label="waypoint (number: reached at step)"))
+    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    # Equal spans on the three axes (a flat mission stays flat on screen).
+    pts = np.array([flight["x"], flight["y"], flight["z"]])
+    centre = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+    half = max(0.5, 0.5 * float(np.max(pts.max(axis=1) - pts.min(axis=1))))
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title("Waypoint mission: %d waypoints, all reached: %s; inputs in U: %s"
+                 % (len(waypoints), all(s is not None for s in summary["waypoints_reached_step"]),
+                    summary["inputs_in_U"]))
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def table(info, bench):
     cold, traj, sp = bench["cold"], bench["trajectory"], bench["speedup"]["cold"]
     best = min((m for m in cold if m not in ("linear", "first_hit", "online_qp")),
@@ -318,6 +362,9 @@ def main():
     ap.add_argument("--bench", help="a `flatmpc bench --json` result (default: run one)")
     ap.add_argument("--queries", type=int, default=20000, help="queries when running bench")
     ap.add_argument("--steps", type=int, default=400)
+    ap.add_argument("--mission", default="data/square_mission.json",
+                    help="waypoint file flown for mission.png")
+    ap.add_argument("--mission-steps", type=int, default=1000)
     a = ap.parse_args()
     if not os.path.exists(a.flatmpc):
         sys.exit("figures.py: %s not found (build first, or give --flatmpc)" % a.flatmpc)
@@ -342,10 +389,21 @@ def main():
         bench = json.loads(run([a.flatmpc, "bench", "--store", a.store, "--queries",
                                 str(a.queries), "--json"]))
 
+    mission_csv = os.path.join(a.out, "mission.csv")
+    mission = json.loads(run([a.flatmpc, "sim", "--store", a.store, "--x0", "0,0,0,0,0,0",
+                              "--waypoints", a.mission, "--steps", str(a.mission_steps),
+                              "--out", mission_csv, "--json"]))
+    with open(a.mission) as f:
+        waypoints = json.load(f)["waypoints"]
+
     outputs = [os.path.join(a.out, n) for n in
-               ("fig1_sets.png", "fig2_time_and_regions.png", "tab1.md", "tab1.png")]
+               ("fig1_sets.png", "fig2_time_and_regions.png", "tab1.md", "tab1.png",
+                "mission.png")]
     fig1(info, outputs[0])
     fig2(runs, hard, outputs[1])
+    mission_figure(read_csv(mission_csv), waypoints, mission, outputs[4])
+    print("mission: waypoints reached at steps %s, inputs in U: %s"
+          % (mission["waypoints_reached_step"], mission["inputs_in_U"]))
     rows = tab1(info, bench, outputs[2], outputs[3])
     width = max(len(r[0]) for r in rows)
     print("TAB. 1 (paper | flatmpc)")

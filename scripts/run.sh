@@ -5,7 +5,8 @@
 # STM32F405 under QEMU (out/embedded.json; a missed target stops the job), serve it, fly the
 # vehicle client over TCP, ask the ground-station client
 # over HTTP, stop the server, and write FIG. 1, FIG. 2 and TAB. 1 (with our
-# figures beside the paper's) into out/ (or $FLATMPC_OUT).
+# figures beside the paper's) and a waypoint mission (out/mission.png; a
+# waypoint not reached stops the job) into out/ (or $FLATMPC_OUT).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -89,4 +90,6 @@ echo "== FIG. 1, FIG. 2 and TAB. 1 from our own runs"
   --bench "$out/bench.json"
 echo
 echo "Outputs in $out/: fig1_sets.png, fig2_time_and_regions.png, tab1.md, tab1.png,"
-echo "bench.json, flight_tcp.csv (the vehicle over TCP) and sim_*.csv (the flights of FIG. 2)."
+echo "mission.png and mission.csv (a 1 m square of waypoints), embedded.json (the C export on"
+echo "the STM32F405), bench.json, flight_tcp.csv (the vehicle over TCP) and sim_*.csv (the"
+echo "flights of FIG. 2)."

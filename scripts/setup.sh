@@ -3,7 +3,8 @@
 # Idempotent: packages already present are skipped without touching apt.
 # clang and its runtime (libFuzzer) are for scripts/fuzz.sh; ccache lets the
 # three builds of CI reuse what an earlier run compiled. The Arm toolchain and
-# QEMU are for scripts/embedded.sh (the C export on the Crazyflie's MCU).
+# QEMU are for scripts/embedded.sh (the C export on the Crazyflie's MCU);
+# pybind11, the Python headers and pytest for the Python package (python/).
 set -euo pipefail
 
 packages=(
@@ -14,6 +15,7 @@ packages=(
   clang-format curl python3 python3-matplotlib python3-numpy
   clang libclang-rt-14-dev ccache
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+  pybind11-dev python3-dev python3-pytest
 )
 
 missing=()

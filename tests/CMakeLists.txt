@@ -50,7 +50,7 @@ flatmpc_test(server_test SOURCES server_test.cpp
 target_include_directories(server_test PRIVATE ${PROJECT_SOURCE_DIR}/server)
 flatmpc_test(client_test SOURCES client_test.cpp
   LIBS flatmpc::client flatmpc::server flatmpc::partition)
-flatmpc_test(simulator_test SOURCES simulator_test.cpp
+flatmpc_test(simulator_test SOURCES simulator_test.cpp mission_test.cpp
   LIBS flatmpc::client flatmpc::server flatmpc::partition)
 
 add_test(NAME figures_script

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "flatmpc/index/store.hpp"
+#include "store_fixture.hpp"
 #include "test_support.hpp"
 
 namespace flatmpc {
@@ -231,6 +232,50 @@ std::string flight_of(const std::string& csv) {
   std::stringstream in(csv), out;
   for (std::string line; std::getline(in, line);) out << line.substr(0, line.rfind(',')) << '\n';
   return out.str();
+}
+
+// A mission: bad files are refused with one line and exit 2 before anything
+// flies; a good one is flown to every waypoint, listed in the summary, with
+// the reference in the CSV; a mission too short to finish exits 1.
+TEST(Cli, SimFliesAWaypointMission) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("flatmpc_cli_mission_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string store = testing::store_with_horizon(2);
+  const std::string bad = (dir / "bad.json").string(), good = (dir / "square.json").string();
+  for (const char* text : {"{\"waypoints\": []}", "{\"waypoints\": [{\"p\": [1, 0]}]}", "[1"}) {
+    std::ofstream(bad) << text;
+    const CliRun r = run("sim --store " + store + " --waypoints " + bad);
+    EXPECT_EQ(r.exit_code, 2) << text;
+    EXPECT_EQ(count_lines(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(bad), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(run("sim --store " + store + " --waypoints " + good).exit_code, 2);  // missing
+  EXPECT_EQ(run("sim --store " + store + " --reach 0").exit_code, 2);
+  std::ofstream(good) << R"({"waypoints": [{"p": [0.5, 0, 0], "hold_s": 0.5},
+                                           {"p": [0.5, 0.5, 0], "hold_s": 0.5}]})";
+  const std::string csv_path = (dir / "mission.csv").string();
+  const CliRun flown = run("sim --store " + store + " --x0 0,0,0,0,0,0 --steps 900 --waypoints " +
+                           good + " --out " + csv_path + " --json");
+  ASSERT_EQ(flown.exit_code, 0) << flown.err;
+  const auto summary = nlohmann::json::parse(flown.out);
+  ASSERT_EQ(summary["waypoints_reached_step"].size(), 2u);
+  EXPECT_LT(summary["waypoints_reached_step"][0].get<int>(),
+            summary["waypoints_reached_step"][1].get<int>());
+  EXPECT_TRUE(summary["inputs_in_U"].get<bool>());
+  const std::string csv = slurp(csv_path);
+  EXPECT_EQ(csv.substr(0, csv.find('\n')),
+            "step,t,x,y,z,vx,vy,vz,psi,region,v1,v2,v3,thrust,roll,pitch,lookup_ns,ref_x,ref_y,"
+            "ref_z");
+  const CliRun human =
+      run("sim --store " + store + " --x0 0,0,0,0,0,0 --steps 900 --waypoints " + good);
+  EXPECT_NE(human.out.find("waypoint 1    reached at step"), std::string::npos) << human.out;
+  const CliRun short_run =
+      run("sim --store " + store + " --x0 0,0,0,0,0,0 --steps 20 --waypoints " + good);
+  EXPECT_EQ(short_run.exit_code, 1);
+  EXPECT_NE(short_run.out.find("NOT reached"), std::string::npos) << short_run.out;
+  EXPECT_NE(short_run.err.find("waypoint 0 was not reached"), std::string::npos) << short_run.err;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(Cli, SimFliesEmbeddedAndThroughTheServerAndFallsBack) {

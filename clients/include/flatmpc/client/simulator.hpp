@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "flatmpc/client/mission.hpp"
 #include "flatmpc/index/control.hpp"
 #include "flatmpc/index/problem.hpp"
 #include "flatmpc/index/status.hpp"
@@ -26,6 +27,10 @@ struct SimOptions {
   double disturbance_std = 0.0;  // m/s^2, added to the acceleration each step
   double noise_std = 0.0;        // m and m/s, added to the measured state
   unsigned long long seed = 1;
+  // A mission (mission.hpp): the law is evaluated at the error state to the
+  // current waypoint; none: hover at the origin.
+  std::vector<Waypoint> waypoints;
+  double reach = 0.05;  // m
 };
 
 struct SimStep {
@@ -36,6 +41,7 @@ struct SimStep {
   index::Control control;  // the applied control (hover when !answered)
   bool answered = true;    // false: the source had no control here; hover applied
   double lookup_ns = 0.0;  // the source's time for this step
+  Eigen::Vector3d ref = Eigen::Vector3d::Zero();  // the hover position flown to, m
 };
 
 // The control at a measured state; hint is the previous answer's region (-1
@@ -47,9 +53,11 @@ using ControlSource = std::function<SourceAnswer(const index::StateVector& x, do
                                                  double* lookup_ns)>;
 
 // Runs the closed loop. On a source error it stops, leaves the steps flown so
-// far in *out and returns the error.
+// far in *out and returns the error. reached (optional) receives the
+// mission's reach steps (SimSummary::reached_step).
 index::Status simulate(const index::Model& model, const SimOptions& options,
-                       const ControlSource& source, std::vector<SimStep>* out);
+                       const ControlSource& source, std::vector<SimStep>* out,
+                       std::vector<int>* reached = nullptr);
 
 // x+ = A x + B (h_psi(u) + w): one step of model (1); w is an acceleration.
 index::StateVector step_model(const index::Model& model, const index::StateVector& x,
@@ -67,13 +75,18 @@ struct SimSummary {
   int regions_visited = 0;   // distinct region ids (online QP: 0)
   double thrust_min = 0.0, thrust_max = 0.0, max_abs_roll = 0.0, max_abs_pitch = 0.0;
   double lookup_p50_ns = 0.0, lookup_p99_ns = 0.0, lookup_max_ns = 0.0;
+  // With waypoints: per waypoint, the step its completed stay within reach
+  // began (-1: not reached). final_error and settled_step are then taken to
+  // each step's reference.
+  std::vector<int> reached_step;
 };
 SimSummary summarize(const index::Model& model, const std::vector<SimStep>& steps,
-                     double settle_tolerance = 0.05);
+                     double settle_tolerance = 0.05, std::vector<int> reached_step = {});
 
 // The CSV of SPEC section 3: a header line, then one line per step with
 // step,t,x,y,z,vx,vy,vz,psi,region,v1,v2,v3,thrust,roll,pitch,lookup_ns (SI
-// units, angles in radians, 17 significant digits).
-void write_csv(std::ostream& out, const std::vector<SimStep>& steps);
+// units, angles in radians, 17 significant digits); with_ref appends
+// ref_x,ref_y,ref_z (a mission's reference).
+void write_csv(std::ostream& out, const std::vector<SimStep>& steps, bool with_ref = false);
 
 }  // namespace flatmpc::client
