@@ -9,6 +9,11 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# The Python module (python/, not in the sanitizer builds) links the static
+# libraries into a shared object.
+if(NOT (FLATMPC_SANITIZE OR FLATMPC_TSAN OR FLATMPC_FUZZ))
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
 
 option(FLATMPC_BUILD_TESTS "Build the test suite" ON)
 option(FLATMPC_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
@@ -61,6 +66,7 @@ add_subdirectory(clients)
 add_subdirectory(app)
 add_subdirectory(embedded)
 
+
 if(FLATMPC_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
   enable_testing()
@@ -75,4 +81,20 @@ endif()
 if(FLATMPC_BUILD_BENCHMARKS)
   find_package(benchmark CONFIG REQUIRED)
   add_subdirectory(bench)
+endif()
+
+# The Python package (python/): pybind11 from Debian's pybind11-dev. Its
+# module links the static libraries, so they are position-independent.
+if(NOT (FLATMPC_SANITIZE OR FLATMPC_TSAN OR FLATMPC_FUZZ))
+  # Debian's interpreter (with python3-numpy and python3-pytest), not one a
+  # version manager put first on PATH; -DPYTHON_EXECUTABLE=... chooses another.
+  if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python for the flatmpc module")
+  endif()
+  find_package(pybind11 CONFIG)
+  if(pybind11_FOUND)
+    add_subdirectory(python)
+  else()
+    message(STATUS "pybind11 not found: no Python package (scripts/setup.sh installs pybind11-dev)")
+  endif()
 endif()

@@ -104,7 +104,9 @@ TEST(Mission, FliesEveryWaypointInOrderAtTheErrorState) {
   ASSERT_EQ(reached.size(), 4u);
   for (std::size_t i = 0; i < reached.size(); ++i) {
     ASSERT_GE(reached[i], 0) << "waypoint " << i;
-    if (i > 0) EXPECT_GT(reached[i], reached[i - 1]);
+    if (i > 0) {
+      EXPECT_GT(reached[i], reached[i - 1]);
+    }
     // Reached: within reach of its position at that step.
     EXPECT_LE((steps[reached[i]].x.head<3>() - o.waypoints[i].p).norm(), o.reach + 1e-12);
   }
