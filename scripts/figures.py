@@ -362,7 +362,8 @@ def main():
     ap.add_argument("--bench", help="a `flatmpc bench --json` result (default: run one)")
     ap.add_argument("--queries", type=int, default=20000, help="queries when running bench")
     ap.add_argument("--steps", type=int, default=400)
-    ap.add_argument("--mission", default="data/square_mission.json",
+    ap.add_argument("--mission", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                                                      "..", "data", "square_mission.json"),
                     help="waypoint file flown for mission.png")
     ap.add_argument("--mission-steps", type=int, default=1000)
     a = ap.parse_args()
