@@ -54,7 +54,7 @@ int run_bench(const BenchArgs& args);
 struct ServeArgs {
   std::string store;
   std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
-  int threads = 32;
+  int threads = 0;
   int max_connections = 256;
   std::size_t max_body_bytes = 4u << 20;
   int read_timeout_s = 5, idle_timeout_s = 30;

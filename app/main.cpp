@@ -93,7 +93,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   serve
       ->add_option("--threads", se.threads,
-                   "HTTP worker threads (each serves one keep-alive connection at a time)")
+                   "HTTP threads, 0: one per core (asynchronous: idle and slow connections "
+                   "hold none)")
       ->capture_default_str();
   serve
       ->add_option("--max-connections", se.max_connections,

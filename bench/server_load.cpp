@@ -253,7 +253,7 @@ int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states
 int main(int argc, char** argv) {
   std::string store = FLATMPC_DATA_DIR "/paper.fmpc";
   long requests = 20000;
-  int connections = 4;
+  int connections = 4, http_threads = 0;
   double seconds = 3.0, soak_seconds = 0.0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
@@ -267,6 +267,8 @@ int main(int argc, char** argv) {
       seconds = std::stod(argv[i + 1]);
     else if (k == "--soak")
       soak_seconds = std::stod(argv[i + 1]);
+    else if (k == "--http-threads")
+      http_threads = std::stoi(argv[i + 1]);
     else {
       std::fprintf(stderr, "server_load: unknown option %s\n", k.c_str());
       return 2;
@@ -276,7 +278,7 @@ int main(int argc, char** argv) {
   o.store_path = store;
   o.http.port = 0;
   o.tcp.port = 0;
-  o.http_threads = std::max(8, connections + 2);
+  if (http_threads > 0) o.http_threads = http_threads;
   auto started = flatmpc::server::Server::start(o);
   if (!started) {
     std::fprintf(stderr, "server_load: %s\n", started.error().message.c_str());

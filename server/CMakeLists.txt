@@ -1,6 +1,7 @@
-# flatmpc::server — HTTP (cpp-httplib) and binary TCP over one loaded store.
+# flatmpc::server — HTTP (Boost.Beast) and binary TCP over one loaded store.
 add_library(flatmpc_server
   http_service.cpp
+  http_transport.cpp
   log.cpp
   metrics.cpp
   server.cpp
@@ -13,4 +14,4 @@ target_include_directories(flatmpc_server PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(flatmpc_server
   PUBLIC flatmpc::index
-  PRIVATE flatmpc::api PkgConfig::HTTPLIB Threads::Threads)
+  PRIVATE flatmpc::api Boost::headers Threads::Threads)

@@ -1,4 +1,5 @@
-// Internal to the server: the HTTP API (SPEC section 4) on cpp-httplib.
+// Internal to the server: the HTTP API (SPEC section 4): its routes, on the
+// Boost.Beast transport of http_transport.hpp.
 #pragma once
 
 #include <memory>

@@ -325,6 +325,110 @@ TEST(Server, RefusesUnboundedBodiesAndIgnoresRanges) {
   EXPECT_EQ(r->status, 200);
 }
 
+// Hostile HTTP peers (issue 17; docs/hardening.md). Idle keep-alive
+// connections hold no thread: 300 of them (and slowloris peers) leave a
+// fresh client served. The answer below must come long before the idle
+// timeout (30 s) that used to free a worker; the client's own timeout is 5 s.
+TEST(Server, IdleAndSlowlorisConnectionsDoNotStarveNewClients) {
+  server::ServerOptions o;
+  o.read_timeout_s = 1;  // a request must be whole 1 s after its first byte
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  std::vector<std::unique_ptr<TcpConn>> idle;
+  for (int i = 0; i < 300; ++i) {
+    idle.push_back(std::make_unique<TcpConn>(s->http_port()));
+    ASSERT_TRUE(idle.back()->ok()) << i;
+  }
+  std::vector<std::unique_ptr<TcpConn>> slow;
+  const std::string start = "POST /v1/control HTTP/1.1\r\nHost: x\r\nContent-Le";
+  for (int i = 0; i < 40; ++i) {
+    slow.push_back(std::make_unique<TcpConn>(s->http_port()));
+    ASSERT_TRUE(slow.back()->send_bytes(start.data(), start.size()));
+  }
+  httplib::Client c("127.0.0.1", s->http_port());
+  c.set_tcp_nodelay(true);
+  c.set_connection_timeout(5, 0);
+  c.set_read_timeout(5, 0);
+  auto r = c.Post("/v1/control", R"({"x":[0,0,0,0,0,0]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  // The slowloris peers keep dribbling; each is cut off at its deadline
+  // whatever its pace (a byte every 300 ms would have lasted for ever).
+  for (int k = 0; k < 3; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    for (auto& conn : slow) conn->send_bytes("n", 1);
+  }
+  int closed = 0;
+  for (auto& conn : slow) closed += conn->closed_by_peer(true);
+  EXPECT_EQ(closed, 40);
+  r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
+// At the connection cap the longest idle connection makes room for a new
+// client; pipelined requests are all answered, in order; a header section
+// over the limit gets 431 and the connection closed.
+TEST(Server, ConnectionCapPipeliningAndHeaderFlood) {
+  server::ServerOptions o;
+  o.max_http_connections = 16;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  std::vector<std::unique_ptr<TcpConn>> idle;
+  for (int i = 0; i < 16; ++i) idle.push_back(std::make_unique<TcpConn>(s->http_port()));
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  auto c = client(*s);
+  auto r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_TRUE(idle.front()->closed_by_peer());  // the oldest made room
+  idle.clear();
+
+  TcpConn pipe(s->http_port());
+  std::string ten;
+  for (int i = 0; i < 10; ++i) {
+    const std::string body = "{\"x\":[0,0,0,0,0," + std::to_string(i * 0.01) + "]}";
+    ten +=
+        "POST /v1/control HTTP/1.1\r\nHost: x\r\nContent-Length: " + std::to_string(body.size()) +
+        "\r\n\r\n" + body;
+  }
+  ten += "GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n";
+  ASSERT_TRUE(pipe.send_bytes(ten.data(), ten.size()));
+  std::string answers;
+  EXPECT_TRUE(pipe.closed_by_peer(true, &answers));
+  int oks = 0;
+  for (std::size_t at = 0; (at = answers.find("HTTP/1.1 200", at)) != std::string::npos; ++at)
+    ++oks;
+  EXPECT_EQ(oks, 11) << answers.substr(0, 400);
+  EXPECT_NE(answers.rfind(R"({"status":"ok"})"), std::string::npos);
+  // In order: the answers' vz inputs follow the queries' vz.
+  double last = -1;
+  for (int i = 0; i < 10; ++i) {
+    Control want;
+    StateVector x;
+    x << 0, 0, 0, 0, 0, i * 0.01;
+    ASSERT_EQ(embedded().evaluate(x, 0.0, &want), EvalStatus::kOk);
+    char v3[64];
+    std::snprintf(v3, sizeof v3, "%.17g", want.v(2));
+    const auto at = answers.find(json(want.v(2)).dump());
+    ASSERT_NE(at, std::string::npos) << i << " " << v3;
+    EXPECT_GT(static_cast<double>(at), last);
+    last = static_cast<double>(at);
+  }
+
+  TcpConn flood(s->http_port());
+  std::string head = "GET /healthz HTTP/1.1\r\nHost: x\r\n";
+  for (int i = 0; i < 2000; ++i) head += "X-Flood-" + std::to_string(i) + ": y\r\n";
+  head += "\r\n";
+  flood.send_bytes(head.data(), head.size());
+  std::string answer;
+  EXPECT_TRUE(flood.closed_by_peer(true, &answer));
+  EXPECT_EQ(answer.substr(0, 12), "HTTP/1.1 431") << answer.substr(0, 200);
+  r = c.Get("/healthz");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+}
+
 // A TCP peer dribbling a byte at a time must finish its frame within the
 // read timeout of the frame's first byte (the idle timer used to restart on
 // any byte, so 256 such peers locked every vehicle out); whole frames at any

@@ -25,17 +25,22 @@ struct ServerOptions {
   std::string store_path;
   Endpoint http{"127.0.0.1", 8080, true};
   Endpoint tcp{"127.0.0.1", 9090, true};
-  // HTTP worker threads; each serves one keep-alive connection at a time,
-  // further connections wait for a free worker.
-  int http_threads = 32;
+  // Threads serving HTTP connections, each with its own share of them
+  // (asynchronous: an idle or slow connection holds no thread); as many
+  // again answer batches. 0: one per core.
+  int http_threads = 0;
+  // HTTP connections open at once (also kept under the descriptor limit
+  // less the TCP connections); at the cap the longest idle one is closed
+  // for a new client.
+  int max_http_connections = 512;
   // Open TCP connections served at once; more are accepted and closed.
   int max_tcp_connections = 256;
   std::size_t max_body_bytes = 4u << 20;  // larger bodies: 413
-  int read_timeout_s = 5;                 // a half-sent request is dropped after this
-  int idle_timeout_s = 30;                // a silent connection is closed after this
-  double batch_deadline_s = 2.0;          // a /v1/control/batch running longer gets 503
-  std::string locator;                    // cold locator; empty: the default
-  bool log_requests = false;              // one log line per request (else errors only)
+  int read_timeout_s = 5;         // a request not whole this long after its first byte is dropped
+  int idle_timeout_s = 30;        // a silent connection is closed after this
+  double batch_deadline_s = 2.0;  // a /v1/control/batch running longer gets 503
+  std::string locator;            // cold locator; empty: the default
+  bool log_requests = false;      // one log line per request (else errors only)
 };
 
 struct ServerStats {

@@ -1,0 +1,404 @@
+#include "http_transport.hpp"
+
+#include <strings.h>
+#include <algorithm>
+#include <atomic>
+#include <boost/asio.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <chrono>
+#include <mutex>
+#include <optional>
+#include <thread>
+
+namespace flatmpc::server {
+
+namespace net = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+using tcp = net::ip::tcp;
+using Clock = std::chrono::steady_clock;
+
+const std::string* HttpRequest::header(std::string_view name) const {
+  for (const auto& [k, v] : headers) {
+    if (k.size() == name.size() && ::strncasecmp(k.data(), name.data(), k.size()) == 0) return &v;
+  }
+  return nullptr;
+}
+
+namespace {
+
+std::chrono::steady_clock::duration seconds(double s) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
+}  // namespace
+
+class Session;
+
+class HttpTransport::Impl {
+ public:
+  Impl(const HttpLimits& limits, HttpHandlers handlers)
+      : limits_(limits), handlers_(std::move(handlers)), slow_(std::max(1, limits.slow_threads)) {
+    // One io_context a thread, each connection on one of them: its
+    // completions never hop threads (on 2 cores, 8 threads sharing one
+    // context took the median from 80 to 167 us).
+    for (int i = 0; i < std::max(1, limits.threads); ++i)
+      contexts_.push_back(std::make_unique<net::io_context>(1));
+  }
+
+  index::Result<int> listen(const Endpoint& e) {
+    beast::error_code ec;
+    const auto address = net::ip::make_address(e.host, ec);
+    if (ec) return index::make_error(index::ErrorCode::kInvalidArgument, "bad http host " + e.host);
+    const tcp::endpoint at(address, static_cast<unsigned short>(e.port));
+    acceptor_ = std::make_unique<tcp::acceptor>(*contexts_[0]);
+    retry_ = std::make_unique<net::steady_timer>(*contexts_[0]);
+    acceptor_->open(at.protocol(), ec);
+    // SO_REUSEADDR only: a second server on a busy port must fail to bind.
+    if (!ec) acceptor_->set_option(net::socket_base::reuse_address(true), ec);
+    if (!ec) acceptor_->bind(at, ec);
+    if (!ec) acceptor_->listen(net::socket_base::max_listen_connections, ec);
+    if (ec) {
+      return index::make_error(
+          index::ErrorCode::kIo,
+          "cannot bind http " + e.host + ":" + std::to_string(e.port) + " (" + ec.message() + ")");
+    }
+    return static_cast<int>(acceptor_->local_endpoint().port());
+  }
+
+  void run() {
+    accept();
+    for (auto& c : contexts_) {
+      guards_.emplace_back(net::make_work_guard(*c));
+      threads_.emplace_back([ctx = c.get()] { ctx->run(); });
+    }
+  }
+
+  // Slow requests (a batch) run here, off the connection's thread.
+  net::thread_pool& slow_pool() { return slow_; }
+
+  void stop();
+
+  const HttpLimits& limits() const { return limits_; }
+  const HttpHandlers& handlers() const { return handlers_; }
+  bool stopping() const { return stopping_; }
+  void opened() { ++open_; }
+  void closed() { --open_; }
+  int open() const { return open_; }
+  HttpTransportStats stats() const {
+    HttpTransportStats s;
+    s.accepted = accepted_;
+    s.evicted_idle = evicted_;
+    s.shed = shed_;
+    s.timed_out = timed_out_;
+    return s;
+  }
+  void count_timeout() { ++timed_out_; }
+
+ private:
+  void accept();
+  // At the cap: ask the longest-idle connection to close; false when every
+  // connection is busy.
+  bool evict_idle();
+
+  HttpLimits limits_;
+  HttpHandlers handlers_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<int> open_{0};
+  std::atomic<long long> accepted_{0}, evicted_{0}, shed_{0}, timed_out_{0};
+  std::mutex sessions_mutex_;
+  std::vector<std::weak_ptr<Session>> sessions_;
+  std::vector<std::thread> threads_;
+  net::thread_pool slow_;
+  // Declared last: destroyed first, with the handlers still queued in them
+  // (whose sessions count themselves out above).
+  std::vector<std::unique_ptr<net::io_context>> contexts_;
+  std::vector<net::executor_work_guard<net::io_context::executor_type>> guards_;
+  std::size_t next_context_ = 0;
+  std::unique_ptr<tcp::acceptor> acceptor_;
+  std::unique_ptr<net::steady_timer> retry_;
+
+  friend class Session;
+};
+
+// One connection: wait for a request (idle), read it within the request
+// deadline, answer it, and go on while the peer keeps the connection alive.
+class Session : public std::enable_shared_from_this<Session> {
+ public:
+  Session(tcp::socket socket, HttpTransport::Impl& owner)
+      : owner_(owner), stream_(std::move(socket)) {
+    owner_.opened();
+    beast::error_code ec;
+    stream_.socket().set_option(tcp::no_delay(true), ec);  // DEPENDENCIES.md: 88 ms stalls
+    const auto peer = stream_.socket().remote_endpoint(ec);
+    remote_ = ec ? std::string() : peer.address().to_string();
+  }
+  ~Session() { owner_.closed(); }
+
+  void start() {
+    net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->wait_request(); });
+  }
+
+  bool idle() const { return idle_; }
+  Clock::time_point idle_since() const { return Clock::time_point(Clock::duration(idle_since_)); }
+  // From another thread: end the wait of an idle connection (evicted, or
+  // the server stopping); a request being served is left to finish.
+  void end_if_idle() {
+    net::post(stream_.get_executor(), [self = shared_from_this()] {
+      if (self->idle_) self->stream_.cancel();
+    });
+  }
+
+ private:
+  void wait_request() {
+    if (owner_.stopping()) return close();
+    if (buffer_.size() > 0) return read_header();  // pipelined: already here
+    idle_since_ = Clock::now().time_since_epoch().count();
+    idle_ = true;
+    stream_.expires_after(seconds(owner_.limits().idle_timeout_s));
+    stream_.async_read_some(buffer_.prepare(4096),
+                            [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+                              self->idle_ = false;
+                              if (ec) return self->close();  // silent, gone, or evicted
+                              self->buffer_.commit(n);
+                              self->read_header();
+                            });
+  }
+
+  void read_header() {
+    // One deadline for the whole request, from its first byte.
+    stream_.expires_after(seconds(owner_.limits().request_timeout_s));
+    parser_.emplace();
+    parser_->header_limit(static_cast<std::uint32_t>(owner_.limits().max_header_bytes));
+    parser_->body_limit(owner_.limits().max_body_bytes);
+    http::async_read_header(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, std::size_t) { self->on_header(ec); });
+  }
+
+  void on_header(beast::error_code ec) {
+    if (ec) return failed(ec);
+    const auto& h = parser_->get();
+    request_ = HttpRequest{};
+    request_.method = std::string(h.method_string());
+    request_.target = std::string(h.target());
+    request_.path = request_.target.substr(0, request_.target.find('?'));
+    for (const auto& f : h) request_.headers.emplace_back(f.name_string(), f.value());
+    request_.remote = remote_;
+    version_ = h.version();
+    keep_alive_ = h.keep_alive();
+    HttpResponse refusal;
+    if (owner_.handlers().check_head && owner_.handlers().check_head(request_, &refusal)) {
+      refusal.close = true;
+      return respond(refusal);
+    }
+    if (parser_->is_done()) return on_body({});
+    http::async_read(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code e, std::size_t) { self->on_body(e); });
+  }
+
+  void on_body(beast::error_code ec) {
+    if (ec) return failed(ec);
+    request_.body = std::move(parser_->get().body());
+    parser_.reset();
+    if (owner_.handlers().slow && owner_.handlers().slow(request_)) {
+      // Off this connection's thread, so that the others on it go on; the
+      // answer comes back to it. Nothing else touches the session meanwhile
+      // (it is neither idle nor reading).
+      net::post(owner_.slow_pool(), [self = shared_from_this()] {
+        auto response = std::make_shared<HttpResponse>();
+        self->owner_.handlers().handle(self->request_, response.get());
+        net::post(self->stream_.get_executor(), [self, response] { self->respond(*response); });
+      });
+      return;
+    }
+    HttpResponse response;
+    owner_.handlers().handle(request_, &response);
+    respond(response);
+  }
+
+  void failed(beast::error_code ec) {
+    if (ec == beast::error::timeout) {
+      owner_.count_timeout();  // the stream is closed already: nothing can be answered
+      return close();
+    }
+    if (ec == http::error::end_of_stream || ec == net::error::eof ||
+        ec == net::error::operation_aborted || ec == net::error::connection_reset)
+      return close();
+    HttpResponse r;
+    const bool headers = ec == http::error::header_limit;
+    const bool body = ec == http::error::body_limit;
+    owner_.handlers().protocol_error(
+        headers ? 431 : (body ? 413 : 400),
+        headers ? "header section larger than " + std::to_string(owner_.limits().max_header_bytes) +
+                      " bytes"
+                : (body ? "body larger than " + std::to_string(owner_.limits().max_body_bytes) +
+                              " bytes"
+                        : "malformed request"),
+        &r);
+    r.close = true;
+    respond(r);
+  }
+
+  void respond(const HttpResponse& r) {
+    const bool keep = keep_alive_ && !r.close && !owner_.stopping();
+    response_ = {};
+    response_.version(version_);
+    response_.result(static_cast<unsigned>(r.status));
+    response_.set(http::field::content_type, r.content_type);
+    response_.body() = r.body;
+    response_.keep_alive(keep);
+    response_.prepare_payload();
+    stream_.expires_after(seconds(owner_.limits().write_timeout_s));
+    http::async_write(stream_, response_,
+                      [self = shared_from_this(), keep](beast::error_code ec, std::size_t) {
+                        if (ec) return self->close();
+                        if (!keep) return self->linger_close();
+                        self->wait_request();
+                      });
+  }
+
+  // After a last answer: send FIN, then read and drop what the peer still
+  // sends (an unread body) for a moment, so that the kernel does not answer
+  // unread input with RST, which can destroy the answer in flight.
+  void linger_close() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
+    if (ec) return close();
+    drain_deadline_ = Clock::now() + std::chrono::milliseconds(200);
+    drain();
+  }
+  void drain() {
+    if (Clock::now() >= drain_deadline_ || drained_ > (1u << 20)) return close();
+    stream_.expires_at(drain_deadline_);
+    stream_.async_read_some(net::buffer(scratch_),
+                            [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+                              if (ec) return self->close();
+                              self->drained_ += n;
+                              self->drain();
+                            });
+  }
+
+  void close() {
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.close();
+  }
+
+  HttpTransport::Impl& owner_;
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  http::response<http::string_body> response_;
+  HttpRequest request_;
+  std::string remote_;
+  unsigned version_ = 11;
+  bool keep_alive_ = true;
+  std::atomic<bool> idle_{false};
+  std::atomic<Clock::rep> idle_since_{0};
+  Clock::time_point drain_deadline_;
+  std::size_t drained_ = 0;
+  char scratch_[4096];
+};
+
+void HttpTransport::Impl::accept() {
+  net::io_context& home = *contexts_[next_context_++ % contexts_.size()];
+  acceptor_->async_accept(home, [this](beast::error_code ec, tcp::socket socket) {
+    if (stopping_ || !acceptor_->is_open()) return;
+    if (ec) {
+      // Out of descriptors (EMFILE) or the like: try again shortly rather
+      // than spin; the connections that hold them time out meanwhile.
+      retry_->expires_after(std::chrono::milliseconds(50));
+      retry_->async_wait([this](beast::error_code) {
+        if (!stopping_) accept();
+      });
+      return;
+    }
+    ++accepted_;
+    if (open_ >= limits_.max_connections && !evict_idle()) {
+      ++shed_;
+      beast::error_code ignored;
+      socket.close(ignored);
+    } else {
+      auto s = std::make_shared<Session>(std::move(socket), *this);
+      {
+        std::lock_guard<std::mutex> lock(sessions_mutex_);
+        std::erase_if(sessions_, [](const std::weak_ptr<Session>& w) { return w.expired(); });
+        sessions_.push_back(s);
+      }
+      s->start();
+    }
+    accept();
+  });
+}
+
+bool HttpTransport::Impl::evict_idle() {
+  std::shared_ptr<Session> oldest;
+  {
+    std::lock_guard<std::mutex> lock(sessions_mutex_);
+    for (const auto& w : sessions_) {
+      auto s = w.lock();
+      if (s && s->idle() && (!oldest || s->idle_since() < oldest->idle_since())) oldest = s;
+    }
+  }
+  if (!oldest) return false;
+  ++evicted_;
+  oldest->end_if_idle();
+  return true;
+}
+
+void HttpTransport::Impl::stop() {
+  if (stopping_.exchange(true)) return;
+  net::post(acceptor_->get_executor(), [this] {
+    beast::error_code ec;
+    acceptor_->close(ec);
+    retry_->cancel();
+  });
+  {
+    std::lock_guard<std::mutex> lock(sessions_mutex_);
+    for (const auto& w : sessions_) {
+      if (auto s = w.lock()) s->end_if_idle();
+    }
+  }
+  // Requests being served finish (their answers close the connection).
+  for (int i = 0; i < 600 && open_ > 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  slow_.stop();
+  slow_.join();
+  for (auto& c : contexts_) c->stop();
+  for (auto& t : threads_) {
+    if (t.joinable()) t.join();
+  }
+}
+
+index::Result<std::unique_ptr<HttpTransport>> HttpTransport::start(const Endpoint& endpoint,
+                                                                   const HttpLimits& limits,
+                                                                   HttpHandlers handlers) {
+  std::unique_ptr<HttpTransport> t(new HttpTransport);
+  t->impl_ = std::make_shared<Impl>(limits, std::move(handlers));
+  auto port = t->impl_->listen(endpoint);
+  if (!port) return port.error();
+  t->port_ = port.value();
+  t->impl_->run();
+  return t;
+}
+
+HttpTransport::~HttpTransport() {
+  stop();
+}
+
+void HttpTransport::stop() {
+  if (impl_) impl_->stop();
+}
+
+HttpTransportStats HttpTransport::stats() const {
+  return impl_ ? impl_->stats() : HttpTransportStats{};
+}
+
+int HttpTransport::open_connections() const {
+  return impl_ ? impl_->open() : 0;
+}
+
+}  // namespace flatmpc::server
