@@ -56,6 +56,7 @@ struct ServeArgs {
   std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
   int threads = 0;
   int max_connections = 256;
+  int max_http_connections = 512;
   std::size_t max_body_bytes = 4u << 20;
   int read_timeout_s = 5, idle_timeout_s = 30;
   double batch_deadline_s = 2.0;

@@ -100,9 +100,18 @@ int main(int argc, char** argv) {
       ->add_option("--max-connections", se.max_connections,
                    "TCP connections served at once; more are closed at once")
       ->capture_default_str();
+  serve
+      ->add_option("--max-http-connections", se.max_http_connections,
+                   "HTTP connections open at once (kept under the descriptor limit); at the "
+                   "cap the longest idle one is closed for a new client")
+      ->check(CLI::Range(1, 1 << 20))
+      ->capture_default_str();
   serve->add_option("--max-body", se.max_body_bytes, "Largest HTTP body in bytes (else 413)")
       ->capture_default_str();
-  serve->add_option("--read-timeout", se.read_timeout_s, "Seconds to wait for a whole HTTP request")
+  serve
+      ->add_option("--read-timeout", se.read_timeout_s,
+                   "Seconds a request (HTTP) or frame (TCP) may take from its first byte, and "
+                   "an answer to be taken")
       ->capture_default_str();
   serve
       ->add_option("--idle-timeout", se.idle_timeout_s,

@@ -23,6 +23,7 @@ int run_serve(const ServeArgs& a) {
   o.http = http.value();
   o.tcp = tcp.value();
   o.http_threads = a.threads;
+  o.max_http_connections = a.max_http_connections;
   o.max_tcp_connections = a.max_connections;
   o.max_body_bytes = a.max_body_bytes;
   o.read_timeout_s = a.read_timeout_s;

@@ -44,6 +44,9 @@ index::Result<std::unique_ptr<Server>> Server::start(const ServerOptions& o) {
   if (o.http_threads < 0 || o.http_threads > 1024)
     return index::make_error(index::ErrorCode::kInvalidArgument,
                              "threads: must be 0 (one per core) .. 1024");
+  if (o.max_http_connections < 1)
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             "max HTTP connections: must be >= 1");
   if (o.max_tcp_connections < 1)
     return index::make_error(index::ErrorCode::kInvalidArgument, "max connections: must be >= 1");
   if (o.read_timeout_s < 1 || o.idle_timeout_s < 1)

@@ -160,8 +160,12 @@ void TcpService::accept_loop() {
     }
     const int one = 1;
     ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    // An answer the peer does not take within the read timeout ends the
+    // connection (the idle timeout, 30 s, had let a peer that stopped
+    // reading hold its slot for 63 s once the socket buffers were full).
+    timeval send_tv{state_.options().read_timeout_s, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &send_tv, sizeof send_tv);
     timeval tv{state_.options().idle_timeout_s, 0};
-    ::setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &tv, sizeof tv);
     ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     state_.metrics().tcp_connection_opened();
     std::thread([this, fd] {

@@ -59,6 +59,7 @@ class TcpConn {
   }
   ~TcpConn() { ::close(fd_); }
   bool ok() const { return ok_; }
+  int fd() const { return fd_; }
   bool send_bytes(const void* p, std::size_t n) {
     return ::send(fd_, p, n, MSG_NOSIGNAL) == static_cast<ssize_t>(n);
   }
@@ -427,6 +428,40 @@ TEST(Server, ConnectionCapPipeliningAndHeaderFlood) {
   r = c.Get("/healthz");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
+}
+
+// A TCP peer that sends frames but never reads its answers is closed once
+// an answer has waited the read timeout (1 s here) for room in its socket.
+TEST(Server, ATcpPeerThatStopsReadingIsClosedAtTheWriteTimeout) {
+  server::ServerOptions o;
+  o.read_timeout_s = 1;
+  o.idle_timeout_s = 30;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  TcpConn greedy(s->tcp_port());
+  ASSERT_TRUE(greedy.ok());
+  const auto bytes = api::encode(frame(1, StateVector::Zero()));
+  std::string burst;
+  for (int i = 0; i < 1024; ++i)
+    burst.append(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  // Sends until the connection breaks (the server closed it), never reading:
+  // bounded by 60 s (the idle timeout is 30 s: closing sooner is the write
+  // timeout at work).
+  const auto t0 = std::chrono::steady_clock::now();
+  bool broken = false;
+  while (!broken && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(60)) {
+    const ssize_t n = ::send(greedy.fd(), burst.data(), burst.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) broken = true;
+    if (n < 0) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(broken);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(25));
+  // Others are served.
+  TcpConn other(s->tcp_port());
+  ASSERT_TRUE(other.send_frame(frame(7, StateVector::Zero())));
+  const auto reply = other.recv_frame();
+  ASSERT_TRUE(reply);
+  EXPECT_EQ(reply->id, 7u);
 }
 
 // A TCP peer dribbling a byte at a time must finish its frame within the
