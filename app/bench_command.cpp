@@ -23,6 +23,7 @@
 #include <functional>
 #include <iostream>
 #include <map>
+#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -240,6 +241,27 @@ index::Result<Workloads> sample_workloads(const index::ExplicitMpc& mpc, index::
 // Every locator's ratios against linear (the paper's sequential search),
 // first_hit (our early-exit scan; its median is the cost of region 0, tested
 // first) and the online QP.
+// What the loaded store holds, per part (issue 15): the regions (their
+// half-spaces, plans, ids) and each locator's own tables, in bytes of the
+// containers (allocator overhead not counted), and the process's resident
+// set now (everything: the binary, the regions, every locator built).
+ordered_json memory_json(const index::ExplicitMpc& mpc, const std::map<std::string, Stats>& cold) {
+  ordered_json locators;
+  for (const auto& [name, st] : cold) {
+    if (st.memory_bytes > 0) locators[name] = st.memory_bytes;
+  }
+  long rss_kb = -1;
+  std::ifstream status("/proc/self/status");
+  for (std::string line; std::getline(status, line);) {
+    if (line.rfind("VmRSS:", 0) == 0) rss_kb = std::stol(line.substr(6));
+  }
+  return {{"regions_bytes", mpc.memory_bytes()},
+          {"regions_bytes_per_region",
+           mpc.regions().empty() ? 0.0 : double(mpc.memory_bytes()) / mpc.regions().size()},
+          {"locator_bytes", locators},
+          {"process_rss_kb", rss_kb}};
+}
+
 ordered_json ratios(const std::map<std::string, Stats>& s) {
   ordered_json r;
   auto ratio = [](double base, double value) { return base / std::max(1.0, value); };
@@ -289,6 +311,8 @@ void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long int
               cs[best].mean / 1e3);
   std::printf("%-34s %14s %11.1f KB\n", "Size of exported data", "45 MB",
               mpc.file_info().bytes / 1e3);
+  std::printf("%-34s %14s %11.1f MB\n", "Regions in memory (loaded)", "-",
+              mpc.memory_bytes() / 1e6);
   std::printf("\n%-12s %-10s %10s %10s %10s %12s\n", "workload", "method", "median us", "p99 us",
               "max us", "candidates");
   auto row = [](const char* w, const std::string& n, const Stats& s) {
@@ -402,6 +426,7 @@ int run_bench(const BenchArgs& a) {
                       {"trajectory", traj_j},
                       {"constrained", constrained_j},
                       {"miss", miss_j},
+                      {"memory", memory_json(mpc, cs)},
                       {"speedup",
                        {{"cold", ratios(cs)},
                         {"trajectory", ratios(ts)},

@@ -59,8 +59,9 @@ DistinctLaws distinct_laws(const std::vector<Region>& regions, double tol) {
     std::vector<double> p(r.Fz.data(), r.Fz.data() + r.Fz.size());
     p.insert(p.end(), r.fz.data(), r.fz.data() + r.fz.size());
     plans.push_back(std::move(p));
-    std::vector<double> m(r.F.data(), r.F.data() + r.F.size());
-    m.insert(m.end(), r.mu.data(), r.mu.data() + r.mu.size());
+    const Eigen::Matrix<double, kInputDim, kStateDim> F = r.Fz.topRows<kInputDim>();
+    std::vector<double> m(F.data(), F.data() + F.size());
+    m.insert(m.end(), r.fz.data(), r.fz.data() + kInputDim);
     moves.push_back(std::move(m));
   }
   DistinctLaws out;

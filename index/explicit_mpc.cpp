@@ -138,11 +138,6 @@ std::string ExplicitMpc::rebuild_region(StoredRegion& s, int candidate_rows, Reg
   }
   r.Fz = law->Fz;
   r.fz = law->fz;
-  r.F = law->Fz.topRows<kInputDim>();
-  r.mu = law->fz.head<kInputDim>();
-  r.gamma = law->gamma;
-  r.alpha = law->alpha;
-  r.beta = law->beta;
   r.lower = s.lower;
   r.upper = s.upper;
   r.active = std::move(s.active);
@@ -183,8 +178,26 @@ void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* 
   out->sequence = r.Fz * x + r.fz;
   out->v = out->sequence.head<kInputDim>();
   out->u = applied_input(out->v, psi, problem_.model);
-  out->cost = r.cost(x);
+  out->cost = maps_.mpqp().cost(x, out->sequence);
   out->fallback = false;
+}
+
+double ExplicitMpc::cost_in(int id, const StateVector& x) const {
+  const Region& r = regions_[id];
+  return maps_.mpqp().cost(x, r.Fz * x + r.fz);
+}
+
+std::size_t Region::memory_bytes() const {
+  return sizeof(Region) +
+         sizeof(double) * static_cast<std::size_t>(H.size() + h.size() + Fz.size() + fz.size()) +
+         sizeof(int) * (active.capacity() + facets.capacity() + neighbors.capacity() +
+                        facet_neighbor.capacity());
+}
+
+std::size_t ExplicitMpc::memory_bytes() const {
+  std::size_t n = regions_.capacity() * sizeof(Region);
+  for (const Region& r : regions_) n += r.memory_bytes() - sizeof(Region);
+  return n;
 }
 
 int ExplicitMpc::least_violated(const StateVector& x) const {

@@ -118,7 +118,8 @@ TEST(DistinctLaws, MatchAPairwiseComparison) {
   const auto& regions = mpc.regions();
   constexpr double kTol = 1e-9;
   auto same_move = [&](const index::Region& a, const index::Region& b) {
-    return (a.F - b.F).cwiseAbs().maxCoeff() <= kTol && (a.mu - b.mu).cwiseAbs().maxCoeff() <= kTol;
+    return (a.Fz.topRows<3>() - b.Fz.topRows<3>()).cwiseAbs().maxCoeff() <= kTol &&
+           (a.fz.head<3>() - b.fz.head<3>()).cwiseAbs().maxCoeff() <= kTol;
   };
   auto same_plan = [&](const index::Region& a, const index::Region& b) {
     return (a.Fz - b.Fz).cwiseAbs().maxCoeff() <= kTol &&
