@@ -1,5 +1,6 @@
 #include "flatmpc/api/json_codec.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -56,6 +57,16 @@ index::Result<ControlQuery> parse_control_query(const nlohmann::json& body) {
     const auto h = hint.get<long long>();
     if (h < -1 || h > 1'000'000'000) return bad("\"hint\" is out of range");
     q.hint = static_cast<int>(h);
+  }
+  if (body.contains("vehicle") && !body.at("vehicle").is_null()) {
+    const nlohmann::json& v = body.at("vehicle");
+    if (!v.is_string()) return bad("\"vehicle\" must be a name (a string)");
+    const std::string& name = v.get_ref<const std::string&>();
+    const bool printable =
+        std::all_of(name.begin(), name.end(), [](char ch) { return ch >= 0x20 && ch < 0x7f; });
+    if (name.empty() || name.size() > 64 || !printable)
+      return bad("\"vehicle\" must be 1 to 64 printable ASCII characters");
+    q.vehicle = name;
   }
   return q;
 }
@@ -168,6 +179,7 @@ nlohmann::ordered_json query_to_json(const ControlQuery& q) {
       {"psi", q.psi},
       {"mode", q.mode == index::LookupMode::kNearest ? "nearest" : "strict"}};
   if (q.hint) j["hint"] = *q.hint;
+  if (q.vehicle) j["vehicle"] = *q.vehicle;
   return j;
 }
 

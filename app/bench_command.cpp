@@ -20,10 +20,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <fstream>
 #include <functional>
 #include <iostream>
 #include <map>
-#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <random>

@@ -62,6 +62,7 @@ struct ServeArgs {
   double batch_deadline_s = 2.0;
   std::string locator;
   bool log_requests = false;
+  bool no_ui = false;
 };
 int run_serve(const ServeArgs& args);
 
@@ -86,6 +87,7 @@ struct SimArgs {
   bool json = false;
   std::string waypoints;  // mission file
   double reach = 0.05;
+  double rate_hz = 0.0;  // 0: as fast as the source answers
 };
 int run_sim(const SimArgs& args);
 

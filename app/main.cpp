@@ -124,6 +124,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   serve->add_option("--locator", se.locator, "Cold locator (default: grid)");
   serve->add_flag("--log-requests", se.log_requests, "Log every request (default: errors only)");
+  serve->add_flag("--no-ui", se.no_ui,
+                  "Do not serve the ground-station page at GET / (the API is unchanged)");
 
   QueryArgs qu;
   auto* query = app.add_subcommand(
@@ -183,6 +185,10 @@ int main(int argc, char** argv) {
                   "Mission file {\"waypoints\": [{\"p\": [x, y, z], \"hold_s\": s}, ...]}: fly "
                   "to each in turn (the law at the error state; X bounds the error)");
   sim->add_option("--reach", si.reach, "Distance to a waypoint (m) that counts as there")
+      ->capture_default_str();
+  sim->add_option("--rate", si.rate_hz,
+                  "Steps a second of wall-clock time, as a vehicle flies (0: as fast as "
+                  "possible)")
       ->capture_default_str();
 
   auto* bench = app.add_subcommand(

@@ -31,6 +31,7 @@ int run_serve(const ServeArgs& a) {
   o.batch_deadline_s = a.batch_deadline_s;
   o.locator = a.locator;
   o.log_requests = a.log_requests;
+  o.ui = !a.no_ui;
 
   // Signals are taken by sigwait() below, so every thread blocks them (the
   // mask is inherited by the server's threads). SIGPIPE is ignored: a

@@ -5,12 +5,14 @@
 // (--fallback embedded), hovering at the origin or flying a mission
 // (--waypoints). Writes SPEC's CSV (--out) and a summary for people or, with
 // --json, one JSON object.
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <optional>
 #include <sstream>
+#include <thread>
 
 #include "cli_util.hpp"
 #include "commands.hpp"
@@ -139,6 +141,8 @@ int run_sim(const SimArgs& a) {
        {std::pair{"--disturbance", a.disturbance}, {"--noise", a.noise}, {"--settle", a.settle}})
     if (!std::isfinite(v) || v < 0)
       return fail(cmd, std::string(name) + " must be a finite number >= 0", kExitUsage);
+  if (!std::isfinite(a.rate_hz) || a.rate_hz < 0 || a.rate_hz > 1e6)
+    return fail(cmd, "--rate must be between 0 (unpaced) and 1000000 steps a second", kExitUsage);
   if (!std::isfinite(a.reach) || !(a.reach > 0))
     return fail(cmd, "--reach must be a positive distance (m)", kExitUsage);
   std::vector<client::Waypoint> waypoints;
@@ -236,8 +240,14 @@ int run_sim(const SimArgs& a) {
       description = server_text;
     }
   }
+  // With --rate, each step waits for its tick of wall-clock time.
+  const auto start = std::chrono::steady_clock::now();
   client::ControlSource counted = [&](const index::StateVector& x, double psi, int hint,
                                       double* ns) {
+    if (a.rate_hz > 0)
+      std::this_thread::sleep_until(start +
+                                    std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                        std::chrono::duration<double>(steps_asked / a.rate_hz)));
     ++steps_asked;
     return source(x, psi, hint, ns);
   };

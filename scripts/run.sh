@@ -89,10 +89,14 @@ echo "== FIG. 1, FIG. 2 and TAB. 1 from our own runs"
 /usr/bin/python3 scripts/figures.py --flatmpc "$flatmpc" --store data/paper.fmpc --out "$out" \
   --bench "$out/bench.json"
 echo
+echo "== The ground-station page (GET /) in headless Chromium while the vehicle flies over TCP"
+bash tests/ground_station_test.sh "$flatmpc" data/paper.fmpc data/paper.json "$out/ground_station.png"
+echo
 echo "== Python: import flatmpc (build/python), 200,000 states through evaluate_batch"
 PYTHONPATH=build/python /usr/bin/python3 bench/python_batch.py --store data/paper.fmpc --repeats 3
 echo
 echo "Outputs in $out/: fig1_sets.png, fig2_time_and_regions.png, tab1.md, tab1.png,"
-echo "mission.png and mission.csv (a 1 m square of waypoints), embedded.json (the C export on"
+echo "ground_station.png (the page at GET /), mission.png and mission.csv (a 1 m square of"
+echo "waypoints), embedded.json (the C export on"
 echo "the STM32F405), bench.json, flight_tcp.csv (the vehicle over TCP) and sim_*.csv (the"
 echo "flights of FIG. 2)."

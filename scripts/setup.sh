@@ -4,7 +4,8 @@
 # clang and its runtime (libFuzzer) are for scripts/fuzz.sh; ccache lets the
 # three builds of CI reuse what an earlier run compiled. The Arm toolchain and
 # QEMU are for scripts/embedded.sh (the C export on the Crazyflie's MCU);
-# pybind11, the Python headers and pytest for the Python package (python/).
+# pybind11, the Python headers and pytest for the Python package (python/);
+# Chromium for the ground-station page's browser test.
 set -euo pipefail
 
 packages=(
@@ -15,7 +16,7 @@ packages=(
   clang-format curl python3 python3-matplotlib python3-numpy
   clang libclang-rt-14-dev ccache
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
-  pybind11-dev python3-dev python3-pytest
+  pybind11-dev python3-dev python3-pytest chromium
 )
 
 missing=()

@@ -6,7 +6,10 @@ add_library(flatmpc_server
   metrics.cpp
   server.cpp
   server_state.cpp
+  slice.cpp
   tcp_service.cpp
+  ui_page.cpp
+  vehicles.cpp
 )
 add_library(flatmpc::server ALIAS flatmpc_server)
 target_compile_features(flatmpc_server PUBLIC cxx_std_20)

@@ -9,6 +9,8 @@
 #include "flatmpc/api/store_json.hpp"
 #include "http_transport.hpp"
 #include "log.hpp"
+#include "slice.hpp"
+#include "ui_page.hpp"
 
 namespace flatmpc::server {
 namespace {
@@ -79,7 +81,9 @@ class HttpService::Impl {
     };
     h.handle = [this](const HttpRequest& req, HttpResponse* res) { route(req, *res); };
     // A batch may run up to its deadline (seconds): not on a connection's thread.
-    h.slow = [](const HttpRequest& req) { return req.path == "/v1/control/batch"; };
+    h.slow = [](const HttpRequest& req) {
+      return req.path == "/v1/control/batch" || req.path == "/v1/slice";
+    };
     h.protocol_error = [this](int status, const std::string& why, HttpResponse* res) {
       const char* code = status == 413 ? api::kPayloadTooLarge : api::kBadRequest;
       send_error(*res, status, code, why);
@@ -169,14 +173,26 @@ class HttpService::Impl {
       if (get && p.rfind("/v1/regions/", 0) == 0 && p.size() > 12 &&
           p.find('/', 12) == std::string::npos)
         return timed("/v1/regions/{id}", req, res, [&] { region(p.substr(12), res); });
+      if (get && p == "/v1/vehicles")
+        return timed("/v1/vehicles", req, res,
+                     [&] { send_json(res, 200, state_.vehicles().to_json()); });
+      if (get && p == "/v1/slice") return timed("/v1/slice", req, res, [&] { slice(req, res); });
+      if (get && p == "/" && state_.options().ui) {
+        return timed("/", req, res, [&] {
+          res.status = 200;
+          res.content_type = "text/html; charset=utf-8";
+          res.body = ground_station_page();
+        });
+      }
       if (get && p == "/healthz")
         return timed("/healthz", req, res, [&] { send_json(res, 200, {{"status", "ok"}}); });
       if (get && p == "/metrics") {
         return timed("/metrics", req, res, [&] {
           const auto snap = state_.current();
           res.status = 200;
-          res.body = state_.metrics().render(static_cast<long long>(snap->cold.regions()),
-                                             snap->checksum, snap->bytes);
+          res.body =
+              state_.metrics().render(static_cast<long long>(snap->cold.regions()), snap->checksum,
+                                      snap->bytes, snap->cold.locator().name());
           res.content_type = "text/plain; version=0.0.4";
         });
       }
@@ -215,7 +231,32 @@ class HttpService::Impl {
     const auto start = Clock::now();
     const EvalStatus s = snap->evaluate(q.value(), &c);
     state_.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
+    if (q.value().vehicle && s == EvalStatus::kOk)
+      state_.vehicles().seen(*q.value().vehicle, q.value().x, c);
     send_json(res, status_for(s), api::answer_to_json(s, c));
+  }
+
+  // GET /v1/slice (docs/http.md): the regions on a grid of res x res states,
+  // axes I and J swept over [lo, hi], the others at `at`; strict mode.
+  void slice(const HttpRequest& req, HttpResponse& res) {
+    const auto snap = state_.current();
+    auto p = parse_slice(req.target, snap->cold.mpc());
+    if (!p) return send_error(res, 400, api::kBadRequest, p.error().message);
+    const SliceQuery& s = p.value();
+    std::vector<int> ids(static_cast<std::size_t>(s.res) * s.res, -1);
+    const index::Locator& walk = snap->walk.locator();
+    int hint = -1;
+    for (int r = 0; r < s.res; ++r) {
+      for (int c = 0; c < s.res; ++c) {
+        StateVector x = s.at;
+        x(s.axes[0]) = s.lo[0] + (c + 0.5) * (s.hi[0] - s.lo[0]) / s.res;
+        x(s.axes[1]) = s.lo[1] + (r + 0.5) * (s.hi[1] - s.lo[1]) / s.res;
+        const int id = walk.locate(x, hint);
+        ids[static_cast<std::size_t>(r) * s.res + c] = id;
+        if (id >= 0) hint = id;
+      }
+    }
+    send_json(res, 200, {{"res", s.res}, {"regions", std::move(ids)}});
   }
 
   void batch(const HttpRequest& req, HttpResponse& res) {

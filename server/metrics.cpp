@@ -58,7 +58,7 @@ long long Metrics::tcp_frames_total() const {
 }
 
 std::string Metrics::render(long long store_regions, const std::string& store_checksum,
-                            long long store_bytes) const {
+                            long long store_bytes, const std::string& locator) const {
   std::string out;
   char line[1024];
   std::lock_guard lock(mutex_);
@@ -96,13 +96,15 @@ std::string Metrics::render(long long store_regions, const std::string& store_ch
                 "flatmpc_reloads_total{result=\"refused\"} %lld\n",
                 tcp_open_.load(), tcp_refused_.load(), reloads_ok_.load(), reloads_failed_.load());
   out += line;
-  std::snprintf(line, sizeof line,
-                "# HELP flatmpc_store_regions Critical regions in the store being served.\n"
-                "# TYPE flatmpc_store_regions gauge\nflatmpc_store_regions %lld\n"
-                "# TYPE flatmpc_store_bytes gauge\nflatmpc_store_bytes %lld\n"
-                "# HELP flatmpc_store_info The store being served (checksum of its payload).\n"
-                "# TYPE flatmpc_store_info gauge\nflatmpc_store_info{checksum=\"%s\"} 1\n",
-                store_regions, store_bytes, store_checksum.c_str());
+  std::snprintf(
+      line, sizeof line,
+      "# HELP flatmpc_store_regions Critical regions in the store being served.\n"
+      "# TYPE flatmpc_store_regions gauge\nflatmpc_store_regions %lld\n"
+      "# TYPE flatmpc_store_bytes gauge\nflatmpc_store_bytes %lld\n"
+      "# HELP flatmpc_store_info The store being served (checksum of its payload).\n"
+      "# TYPE flatmpc_store_info gauge\nflatmpc_store_info{checksum=\"%s\",locator=\"%s\"} "
+      "1\n",
+      store_regions, store_bytes, store_checksum.c_str(), locator.c_str());
   out += line;
   return out;
 }

@@ -42,7 +42,7 @@ class Metrics {
 
   // The whole exposition; store_* describe the store being served.
   std::string render(long long store_regions, const std::string& store_checksum,
-                     long long store_bytes) const;
+                     long long store_bytes, const std::string& locator) const;
 
  private:
   mutable std::mutex mutex_;  // guards the maps' shapes (entries are atomic)

@@ -12,6 +12,7 @@
 #include "flatmpc/flatmpc.hpp"
 #include "flatmpc/server/server.hpp"
 #include "metrics.hpp"
+#include "vehicles.hpp"
 
 namespace flatmpc::server {
 
@@ -38,6 +39,7 @@ class ServerState {
   explicit ServerState(ServerOptions options) : options_(std::move(options)) {}
   const ServerOptions& options() const { return options_; }
   Metrics& metrics() { return metrics_; }
+  VehicleTable& vehicles() { return vehicles_; }
 
   std::shared_ptr<const Snapshot> current() const {
     std::lock_guard lock(mutex_);
@@ -49,6 +51,7 @@ class ServerState {
  private:
   ServerOptions options_;
   Metrics metrics_;
+  VehicleTable vehicles_;
   mutable std::mutex mutex_;
   std::shared_ptr<const Snapshot> snapshot_;
   std::atomic<unsigned long long> loads_{0};  // numbers the snapshots

@@ -189,6 +189,27 @@ void TcpService::accept_loop() {
   }
 }
 
+namespace {
+// "address:port" of the connection's peer ("?" when unknown).
+std::string peer_name(int fd) {
+  sockaddr_storage a{};
+  socklen_t len = sizeof a;
+  if (::getpeername(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0) return "?";
+  char host[INET6_ADDRSTRLEN] = "?";
+  int port = 0;
+  if (a.ss_family == AF_INET) {
+    const auto* v4 = reinterpret_cast<const sockaddr_in*>(&a);
+    ::inet_ntop(AF_INET, &v4->sin_addr, host, sizeof host);
+    port = ntohs(v4->sin_port);
+  } else if (a.ss_family == AF_INET6) {
+    const auto* v6 = reinterpret_cast<const sockaddr_in6*>(&a);
+    ::inet_ntop(AF_INET6, &v6->sin6_addr, host, sizeof host);
+    port = ntohs(v6->sin6_port);
+  }
+  return std::string(host) + ":" + std::to_string(port);
+}
+}  // namespace
+
 void TcpService::serve_connection(int fd) {
   std::vector<std::uint8_t> in;
   std::vector<std::uint8_t> out;
@@ -196,6 +217,14 @@ void TcpService::serve_connection(int fd) {
   int hint = -1;                      // the previous answer's region: the walk's start
   unsigned long long hinted_for = 0;  // the snapshot generation the hint belongs to
   ReceiveTimer timer(fd, state_.options().idle_timeout_s, state_.options().read_timeout_s);
+  // The vehicle on this connection, for the ground-station page: its last
+  // answered state, published at most 20 times a second (the table takes a
+  // lock; a frame takes a microsecond).
+  const std::string vehicle = "tcp " + peer_name(fd);
+  StateVector last_x = StateVector::Zero();
+  Control last_control;
+  int unpublished = 0;
+  auto published = Clock::now() - std::chrono::seconds(1);
   for (;;) {
     if (!timer.arm(!in.empty())) {
       log_event(LogLevel::kWarn, "tcp_frame_deadline",
@@ -255,6 +284,11 @@ void TcpService::serve_connection(int fd) {
             std::chrono::duration<double>(Clock::now() - start).count());
         resp = api::response_for(req, s, c);
         hint = s == EvalStatus::kOk ? c.region : -1;
+        if (s == EvalStatus::kOk) {
+          last_x = req.x;
+          last_control = c;
+          ++unpublished;
+        }
       }
       state_.metrics().count_tcp_frame(static_cast<int>(resp.status));
       const auto bytes = api::encode(resp);
@@ -265,6 +299,11 @@ void TcpService::serve_connection(int fd) {
       }
     }
     in.erase(in.begin(), in.begin() + static_cast<std::ptrdiff_t>(used));
+    if (unpublished > 0 && Clock::now() - published >= std::chrono::milliseconds(50)) {
+      published = Clock::now();
+      state_.vehicles().seen(vehicle, last_x, last_control, unpublished, published);
+      unpublished = 0;
+    }
     if (!send_all(fd, out.data(), out.size())) {
       log_event(LogLevel::kWarn, "tcp_send_failed", {{"reason", "peer gone or send timeout"}});
       return;

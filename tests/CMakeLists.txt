@@ -58,6 +58,13 @@ add_test(NAME figures_script
     ${PROJECT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/figures)
 set_tests_properties(figures_script PROPERTIES TIMEOUT 300)
 
+# The ground-station page in headless Chromium while the vehicle client
+# flies over TCP (issue 19); skipped (77) when Chromium is missing.
+add_test(NAME ground_station_in_chromium
+  COMMAND bash -c "sed 's/\"Np\": 3/\"Np\": 2/' ${PROJECT_SOURCE_DIR}/data/paper.json > gs_np2.json && $<TARGET_FILE:flatmpc> build --config gs_np2.json --out gs_np2.fmpc --threads 1 > /dev/null && ${CMAKE_CURRENT_SOURCE_DIR}/ground_station_test.sh $<TARGET_FILE:flatmpc> gs_np2.fmpc gs_np2.json"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+set_tests_properties(ground_station_in_chromium PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+
 # The coverage certificate and the invariants on the paper's store (built once
 # per binary, shared through store_fixture.hpp).
 flatmpc_test(coverage_test SOURCES coverage_test.cpp

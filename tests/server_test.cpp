@@ -430,6 +430,122 @@ TEST(Server, ConnectionCapPipeliningAndHeaderFlood) {
   EXPECT_EQ(r->status, 200);
 }
 
+// The ground-station endpoints (issue 19): the vehicle table from TCP
+// connections and named HTTP queries, bounded against a flood of names;
+// /v1/slice against eval at sampled pixels, its refusals naming the field;
+// the page at GET /, and none with ui off.
+TEST(Server, VehiclesSliceAndThePage) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  StateVector x;
+  x << 0.4, -0.2, 0.1, 0.05, 0, 0;
+  TcpConn vehicle(s->tcp_port());
+  ASSERT_TRUE(vehicle.send_frame(frame(1, x)));
+  ASSERT_TRUE(vehicle.recv_frame());
+  auto r =
+      c.Post("/v1/control", R"({"x":[0.1,0,0,0,0,0],"vehicle":"ground-1"})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  for (const char* bad :
+       {R"({"x":[0,0,0,0,0,0],"vehicle":3})", R"({"x":[0,0,0,0,0,0],"vehicle":""})",
+        R"({"x":[0,0,0,0,0,0],"vehicle":"a\nb"})"}) {
+    r = c.Post("/v1/control", bad, "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 400) << bad;
+  }
+  r = c.Get("/v1/vehicles");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200);
+  json v = json::parse(r->body)["vehicles"];
+  ASSERT_EQ(v.size(), 2u) << r->body;
+  Control want;
+  ASSERT_EQ(embedded().evaluate(x, 0.0, &want), EvalStatus::kOk);
+  bool tcp_seen = false, http_seen = false;
+  for (const json& e : v) {
+    if (e["id"].get<std::string>().rfind("tcp 127.0.0.1:", 0) == 0) {
+      tcp_seen = true;
+      EXPECT_EQ(e["region"], want.region);
+      EXPECT_NEAR(e["x"][0].get<double>(), 0.4, 1e-12);
+      EXPECT_NEAR(e["u"]["thrust"].get<double>(), want.u.thrust, 1e-12);
+      EXPECT_GE(e["age_s"].get<double>(), 0.0);
+    }
+    http_seen |= e["id"] == "ground-1";
+  }
+  EXPECT_TRUE(tcp_seen && http_seen) << r->body;
+  // A flood of names: the table stays bounded.
+  for (int i = 0; i < 600; ++i) {
+    c.Post("/v1/control",
+           json({{"x", {0, 0, 0, 0, 0, 0}}, {"vehicle", "v" + std::to_string(i)}}).dump(),
+           "application/json");
+  }
+  r = c.Get("/v1/vehicles");
+  ASSERT_TRUE(r);
+  EXPECT_LE(json::parse(r->body)["vehicles"].size(), 256u);
+
+  // The slice: entry r*N + c is the state with axis I at lo + (c + 0.5) step.
+  r = c.Get("/v1/slice?axes=0,3&at=0,0.1,0,0,0.2,0&lo=-1.5,-1&hi=1.5,1&res=40");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const json sl = json::parse(r->body);
+  ASSERT_EQ(sl["res"], 40);
+  ASSERT_EQ(sl["regions"].size(), 1600u);
+  std::mt19937_64 rng(4);
+  int inside = 0, outside = 0;
+  for (int k = 0; k < 200; ++k) {
+    const int row = static_cast<int>(rng() % 40), col = static_cast<int>(rng() % 40);
+    StateVector p;
+    p << -1.5 + (col + 0.5) * 3.0 / 40, 0.1, 0, -1 + (row + 0.5) * 2.0 / 40, 0.2, 0;
+    Control e;
+    const bool ok = embedded().evaluate(p, 0.0, &e) == EvalStatus::kOk;
+    const int got = sl["regions"][row * 40 + col];
+    if (!ok) {
+      EXPECT_EQ(got, -1) << row << "," << col;
+      ++outside;
+      continue;
+    }
+    ++inside;
+    // The same region, or on a shared facet another one holding the state.
+    if (got != e.region) {
+      ASSERT_GE(got, 0);
+      EXPECT_LE(embedded().mpc().regions()[got].violation(p), index::kBoundaryTolerance);
+    }
+  }
+  EXPECT_GT(inside, 50);
+  EXPECT_GT(outside, 0);
+  for (const auto& [query, field] :
+       std::vector<std::pair<std::string, std::string>>{{"", "axes"},
+                                                        {"?axes=0,0", "axes"},
+                                                        {"?axes=0,9", "axes"},
+                                                        {"?axes=0,1&at=1,2", "at"},
+                                                        {"?axes=0,1&lo=1,1&hi=0,0", "lo"},
+                                                        {"?axes=0,1&res=401", "res"},
+                                                        {"?axes=0,1&res=2.5", "res"},
+                                                        {"?axes=0,1&bogus=1", "bogus"}}) {
+    r = c.Get("/v1/slice" + query);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 400) << query;
+    EXPECT_NE(json::parse(r->body)["error"]["message"].get<std::string>().find(field),
+              std::string::npos)
+        << query << ": " << r->body;
+  }
+  r = c.Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "text/html; charset=utf-8");
+  EXPECT_NE(r->body.find("/v1/vehicles"), std::string::npos);
+  EXPECT_EQ(r->body.find("http://"), std::string::npos);  // nothing fetched from elsewhere
+  EXPECT_EQ(r->body.find("https://"), std::string::npos);
+
+  server::ServerOptions no_ui;
+  no_ui.ui = false;
+  auto quiet = start_server(no_ui);
+  ASSERT_TRUE(quiet);
+  r = client(*quiet).Get("/");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 404);
+}
+
 // A TCP peer that sends frames but never reads its answers is closed once
 // an answer has waited the read timeout (1 s here) for room in its socket.
 TEST(Server, ATcpPeerThatStopsReadingIsClosedAtTheWriteTimeout) {

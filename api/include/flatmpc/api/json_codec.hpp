@@ -26,9 +26,13 @@ struct ControlQuery {
   double psi = 0.0;
   index::LookupMode mode = index::LookupMode::kStrict;
   std::optional<int> hint;  // region id to start a walk from
+  // Who asks (the ground-station page lists vehicles by it): 1 to 64
+  // printable ASCII characters.
+  std::optional<std::string> vehicle;
 };
 
-// {"x": [6 numbers], "psi": number, "mode": "strict"|"nearest", "hint": int};
+// {"x": [6 numbers], "psi": number, "mode": "strict"|"nearest", "hint": int,
+//  "vehicle": "name"};
 // only "x" is required. Fails with a message naming the field.
 index::Result<ControlQuery> parse_control_query(const nlohmann::json& body);
 index::Result<ControlQuery> parse_control_query(const std::string& text);

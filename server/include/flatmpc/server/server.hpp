@@ -41,6 +41,7 @@ struct ServerOptions {
   double batch_deadline_s = 2.0;  // a /v1/control/batch running longer gets 503
   std::string locator;            // cold locator; empty: the default
   bool log_requests = false;      // one log line per request (else errors only)
+  bool ui = true;                 // GET / serves the ground-station page
 };
 
 struct ServerStats {
