@@ -138,6 +138,9 @@ std::string ExplicitMpc::rebuild_region(StoredRegion& s, int candidate_rows, Reg
   }
   r.Fz = law->Fz;
   r.fz = law->fz;
+  r.gamma = law->gamma;
+  r.alpha = law->alpha;
+  r.beta = law->beta;
   r.lower = s.lower;
   r.upper = s.upper;
   r.active = std::move(s.active);
@@ -178,13 +181,8 @@ void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* 
   out->sequence = r.Fz * x + r.fz;
   out->v = out->sequence.head<kInputDim>();
   out->u = applied_input(out->v, psi, problem_.model);
-  out->cost = maps_.mpqp().cost(x, out->sequence);
+  out->cost = r.cost(x);
   out->fallback = false;
-}
-
-double ExplicitMpc::cost_in(int id, const StateVector& x) const {
-  const Region& r = regions_[id];
-  return maps_.mpqp().cost(x, r.Fz * x + r.fz);
 }
 
 std::size_t Region::memory_bytes() const {

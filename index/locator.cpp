@@ -71,7 +71,7 @@ class LinearLocator final : public Locator {
         }
         continue;
       }
-      const double cost = mpc_.cost_in(id, x);
+      const double cost = regions[id].cost(x);
       if (cost < best_cost) {
         best_cost = cost;
         best = id;

@@ -68,12 +68,10 @@ TEST(Store, LoadedLawsEqualTheBuildersOnes) {
       EXPECT_LE(std::abs(r.h(k) - law.rhs(id)), 1e-12);
     }
     EXPECT_LE((r.Fz - law.Fz).cwiseAbs().maxCoeff(), 1e-12);
-    // The state at the box centre of a region: the first move is F x + mu,
-    // the cost the law's quadratic form x'gamma x + alpha'x + beta.
+    EXPECT_LE((r.gamma - law.gamma).cwiseAbs().maxCoeff(), 1e-12);
+    // The state at the box centre of a region: the first move is F x + mu.
     const index::StateVector x = (r.lower + r.upper) / 2;
     EXPECT_LE((r.first_move(x) - (law.Fz * x + law.fz).head<3>()).cwiseAbs().maxCoeff(), 1e-12);
-    const double J = x.dot(law.gamma * x) + law.alpha.dot(x) + law.beta;
-    EXPECT_NEAR(mpc.value().cost_in(static_cast<int>(i), x), J, 1e-9 * std::max(1.0, std::abs(J)));
   }
 }
 

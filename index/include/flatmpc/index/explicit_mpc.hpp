@@ -21,11 +21,16 @@ struct Region {
   RowMatrix6 H;             // unit rows: the region is {x : H x <= h}
   Eigen::VectorXd h;
   // The whole plan z* = Fz x + fz; its first kInputDim rows are the first
-  // move. (The cost is the QP's objective at the plan: ExplicitMpc::cost_in.
-  // Storing its quadratic form and the first move apart took 512 bytes a
-  // region, 10 MB for the paper's store.)
+  // move (a copy of them took 168 bytes a region, 3.4 MB for the paper's
+  // store).
   Eigen::MatrixXd Fz;
   Eigen::VectorXd fz;
+  // J* = x'gamma x + alpha'x + beta. Stored although the QP's objective at
+  // the plan gives it: that costs 45 ns more on every answer (the facade's
+  // hinted walk went from 88 to 132 ns).
+  Eigen::Matrix<double, kStateDim, kStateDim> gamma;
+  Eigen::Matrix<double, kStateDim, 1> alpha;
+  double beta = 0.0;
   StateVector lower, upper;    // bounding box
   std::vector<int> neighbors;  // regions across a facet (sorted, symmetric)
   // Per row of H: the region across that facet by the builder's move rule,
@@ -36,6 +41,7 @@ struct Region {
   double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
   // violation(x), or any value above tol as soon as one row exceeds it.
   double violation_upto(const StateVector& x, double tol) const;
+  double cost(const StateVector& x) const { return x.dot(gamma * x) + alpha.dot(x) + beta; }
   // The first move v*_0 = F x + mu (F, mu: the first rows of Fz, fz).
   InputVector first_move(const StateVector& x) const {
     return Fz.topRows<kInputDim>() * x + fz.head<kInputDim>();
@@ -67,8 +73,6 @@ class ExplicitMpc {
 
   // The control of region id at x. Precondition: 0 <= id < regions().size().
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
-  // J*(x) on region id: the QP's objective at the region's plan.
-  double cost_in(int id, const StateVector& x) const;
   // Bytes the regions hold (Region::memory_bytes summed; allocator overhead
   // not counted).
   std::size_t memory_bytes() const;
