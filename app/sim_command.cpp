@@ -117,11 +117,10 @@ void print_json(const SimArgs& a, const index::Model& m, const std::string& sour
   std::cout << j.dump() << '\n';
 }
 
-}  // namespace
-
-int run_sim(const SimArgs& a) {
+// The flags that need nothing loaded: kExitOk, or the failure's exit code
+// (its line printed).
+int check_flags(const SimArgs& a) {
   const std::string cmd = "sim";
-  // Arguments first: nothing is loaded or asked before they are all good.
   if (a.store.empty() && a.server.empty())
     return fail(cmd, "give --store (embedded), --server (remote), or both", kExitUsage);
   if (!a.fallback.empty() && a.fallback != "embedded")
@@ -145,16 +144,25 @@ int run_sim(const SimArgs& a) {
     return fail(cmd, "--rate must be between 0 (unpaced) and 1000000 steps a second", kExitUsage);
   if (!std::isfinite(a.reach) || !(a.reach > 0))
     return fail(cmd, "--reach must be a positive distance (m)", kExitUsage);
+  if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
+    return fail(cmd, "--timeout must be a positive number of seconds", kExitUsage);
+  if (a.mode != "strict" && a.mode != "nearest")
+    return fail(cmd, "--mode must be strict or nearest", kExitUsage);
+  return kExitOk;
+}
+
+}  // namespace
+
+int run_sim(const SimArgs& a) {
+  const std::string cmd = "sim";
+  // Arguments first: nothing is loaded or asked before they are all good.
+  if (const int bad = check_flags(a); bad != kExitOk) return bad;
   std::vector<client::Waypoint> waypoints;
   if (!a.waypoints.empty()) {
     auto w = client::load_waypoints(a.waypoints);
     if (!w) return fail(cmd, "--waypoints: " + w.error().message, kExitUsage);
     waypoints = std::move(w).value();
   }
-  if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
-    return fail(cmd, "--timeout must be a positive number of seconds", kExitUsage);
-  if (a.mode != "strict" && a.mode != "nearest")
-    return fail(cmd, "--mode must be strict or nearest", kExitUsage);
   std::string error;
   const auto x0 = parse_state(a.x0, &error);
   if (!x0) return fail(cmd, "--x0: " + error, kExitUsage);
@@ -273,8 +281,8 @@ int run_sim(const SimArgs& a) {
     const index::Status written = index::write_file_atomically(a.out, csv.str());
     if (!written) return fail(cmd, written.error().message);
   }
-  const client::SimSummary summary =
-      client::summarize(model, steps, a.settle, waypoints.empty() ? std::vector<int>{} : reached);
+  // Without waypoints reached is empty.
+  const client::SimSummary summary = client::summarize(model, steps, a.settle, reached);
   if (a.json) {
     print_json(a, model, description, summary, fallback_step, static_cast<bool>(flown));
   } else {

@@ -32,13 +32,6 @@ index::StateVector step_model(const index::Model& model, const index::StateVecto
 index::Status simulate(const index::Model& model, const SimOptions& o, const ControlSource& source,
                        std::vector<SimStep>* out, std::vector<int>* reached) {
   MissionTracker mission(o.waypoints, o.reach, model.Ts);
-  struct Report {  // the reach steps, also when the loop stops early
-    const MissionTracker& m;
-    std::vector<int>* out;
-    ~Report() {
-      if (out) *out = m.reached_step();
-    }
-  } report{mission, reached};
   out->clear();
   out->reserve(static_cast<std::size_t>(std::max(o.steps, 0)));
   std::mt19937_64 rng(o.seed);
@@ -58,7 +51,10 @@ index::Status simulate(const index::Model& model, const SimOptions& o, const Con
     s.ref = mission.update(k, measured.head<3>());
     measured.head<3>() -= s.ref;
     SourceAnswer answer = source(measured, s.psi, hint, &s.lookup_ns);
-    if (!answer) return answer.error();
+    if (!answer) {
+      if (reached) *reached = mission.reached_step();
+      return answer.error();
+    }
     if (answer.value()) {
       s.control = std::move(*answer.value());
       hint = s.control.region;
@@ -73,6 +69,7 @@ index::Status simulate(const index::Model& model, const SimOptions& o, const Con
     out->push_back(s);
     x = step_model(model, x, s.control.u, s.psi, w);
   }
+  if (reached) *reached = mission.reached_step();
   return index::Ok{};
 }
 

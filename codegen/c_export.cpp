@@ -324,6 +324,89 @@ std::vector<uint16_t> seed_grid(const index::Locator& locator, const Eigen::Vect
   return grid;
 }
 
+// Fails unless the store fits the C tables' types and X is a box.
+index::Status exportable(const index::ExplicitMpc& mpc) {
+  using index::ErrorCode;
+  const index::CondensedMpqp& q = mpc.mpqp();
+  const int nz = q.num_decisions(), m = q.num_constraints(), xrows = q.domain.rows();
+  if (m > 255 || nz > 255 || m + xrows > 255)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 255 rows or decisions; the C tables use "
+                             "8-bit row ids");
+  if (mpc.regions().size() > 65535)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 65,535 regions; the C seed grid uses "
+                             "16-bit region ids");
+  if (mpc.regions().empty())
+    return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
+  for (int i = 0; i < xrows; ++i) {
+    int axes = 0;
+    for (int j = 0; j < index::kStateDim; ++j) axes += q.domain.H(i, j) != 0.0;
+    if (axes != 1)
+      return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
+  }
+  return index::Ok{};
+}
+
+// X as box rows: row i is Xsign[i] * x[Xaxis[i]] <= Xh[i].
+void write_box(const index::Polytope& X, Writer& w, std::ostringstream& c) {
+  const int rows = X.rows();
+  std::vector<uint8_t> axis(rows);
+  Eigen::VectorXd sign(rows);
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < index::kStateDim; ++j) {
+      if (X.H(i, j) != 0.0) {
+        axis[i] = static_cast<uint8_t>(j);
+        sign(i) = X.H(i, j);
+      }
+    }
+  }
+  c << "/* The parameter set X, a box: row i is Xsign[i] * x[Xaxis[i]] <= Xh[i]. */\n";
+  w.integers(c, "uint8_t", "fmpc_Xaxis", axis);
+  w.reals(c, "fmpc_Xsign", sign);
+  w.reals(c, "fmpc_Xh", X.h);
+}
+
+// The supporting half-spaces of the feasible set (feasible_set_rows).
+void write_feasible_set(const index::ExplicitMpc& mpc, Writer& w, std::ostringstream& c) {
+  const auto k_rows = feasible_set_rows(mpc);
+  Eigen::MatrixXd KH(k_rows.size(), index::kStateDim);
+  Eigen::VectorXd Kh(k_rows.size());
+  for (size_t i = 0; i < k_rows.size(); ++i) {
+    KH.row(static_cast<Eigen::Index>(i)) = k_rows[i].head<index::kStateDim>();
+    Kh(static_cast<Eigen::Index>(i)) = k_rows[i](index::kStateDim);
+  }
+  c << "/* Supporting half-spaces of the feasible set: KH x <= Kh (unit rows). */\n"
+    << "#define FMPC_KROWS " << k_rows.size() << "\n";
+  w.reals(c, "fmpc_KH", KH);
+  w.reals(c, "fmpc_Kh", Kh);
+}
+
+// The walk's exceptions, as many as the flash budget takes after the tables
+// written so far: all of them (no swap search), else the essential ones, or
+// as many of them as fit (those of the lowest region ids: a subset still
+// sorted), with the swap search (docs/embedded.md). Fills out's counts.
+void write_walk_exceptions(const WalkExceptions& essential, const WalkExceptions& all,
+                           std::size_t budget, Writer& w, std::ostringstream& c, CExport* out) {
+  const std::size_t entry = sizeof(uint32_t) + sizeof(uint16_t);
+  const std::size_t base = w.table_bytes() + kCodeBytes;
+  const std::size_t room = budget > base ? (budget - base) / entry : 0;
+  const bool swap_search = all.keys.size() > room;
+  const WalkExceptions& chosen = swap_search ? essential : all;
+  const std::size_t kept = std::min(room, chosen.keys.size());
+  const std::vector<uint32_t> keys(chosen.keys.begin(), chosen.keys.begin() + kept);
+  const std::vector<uint16_t> across(chosen.across.begin(), chosen.across.begin() + kept);
+  c << "/* The walk's exceptions: facets (key region * 256 + row) where the move\n"
+       "   rule names no region across, or the wrong one; the region across. */\n"
+    << "#define FMPC_EXCEPTIONS " << keys.size() << "\n"
+    << "#define FMPC_SWAP_SEARCH " << (swap_search ? 1 : 0) << "\n";
+  w.integers(c, "uint32_t", "fmpc_exc_key", keys);
+  w.integers(c, "uint16_t", "fmpc_exc_across", across);
+  out->exceptions = static_cast<int>(keys.size());
+  out->exceptions_left_out = static_cast<int>(chosen.keys.size() - keys.size());
+  out->swap_search = swap_search;
+}
+
 // The header: the interface, and which store, problem and precision.
 std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_name,
                         const char* checksum, bool is_float) {
@@ -363,26 +446,10 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
 
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
                                 const std::string& store_name, const ExportOptions& options) {
-  using index::ErrorCode;
+  if (auto ok = exportable(mpc); !ok) return ok.error();
   const index::CondensedMpqp& q = mpc.mpqp();
   const int nz = q.num_decisions(), m = q.num_constraints();
   const int xrows = q.domain.rows();
-  if (m > 255 || nz > 255 || m + xrows > 255)
-    return index::make_error(ErrorCode::kInvalidArgument,
-                             "the store has more than 255 rows or decisions; the C tables use "
-                             "8-bit row ids");
-  if (mpc.regions().size() > 65535)
-    return index::make_error(ErrorCode::kInvalidArgument,
-                             "the store has more than 65,535 regions; the C seed grid uses "
-                             "16-bit region ids");
-  if (mpc.regions().empty())
-    return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
-  for (int i = 0; i < xrows; ++i) {
-    int axes = 0;
-    for (int j = 0; j < index::kStateDim; ++j) axes += q.domain.H(i, j) != 0.0;
-    if (axes != 1)
-      return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
-  }
   auto ld = least_distance(q);
   if (!ld) return ld.error();
   const LeastDistance& t = ld.value();
@@ -437,36 +504,11 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   c << "/* The first move v = Zu u + Zx x. */\n";
   w.reals(c, "fmpc_Zu", t.Zu);
   w.reals(c, "fmpc_Zx", t.Zx);
-  {
-    std::vector<uint8_t> axis(xrows);
-    Eigen::VectorXd sign(xrows);
-    for (int i = 0; i < xrows; ++i) {
-      for (int j = 0; j < index::kStateDim; ++j) {
-        if (q.domain.H(i, j) != 0.0) {
-          axis[i] = static_cast<uint8_t>(j);
-          sign(i) = q.domain.H(i, j);
-        }
-      }
-    }
-    c << "/* The parameter set X, a box: row i is Xsign[i] * x[Xaxis[i]] <= Xh[i]. */\n";
-    w.integers(c, "uint8_t", "fmpc_Xaxis", axis);
-    w.reals(c, "fmpc_Xsign", sign);
-  }
-  w.reals(c, "fmpc_Xh", q.domain.h);
+  write_box(q.domain, w, c);
   w.reals(c, "fmpc_xlo", lo.transpose());
   w.reals(c, "fmpc_xhi", hi.transpose());
   w.reals(c, "fmpc_grid_scale", scale.transpose());
-  const auto k_rows = feasible_set_rows(mpc);
-  Eigen::MatrixXd KH(k_rows.size(), index::kStateDim);
-  Eigen::VectorXd Kh(k_rows.size());
-  for (size_t i = 0; i < k_rows.size(); ++i) {
-    KH.row(static_cast<Eigen::Index>(i)) = k_rows[i].head<index::kStateDim>();
-    Kh(static_cast<Eigen::Index>(i)) = k_rows[i](index::kStateDim);
-  }
-  c << "/* Supporting half-spaces of the feasible set: KH x <= Kh (unit rows). */\n"
-    << "#define FMPC_KROWS " << k_rows.size() << "\n";
-  w.reals(c, "fmpc_KH", KH);
-  w.reals(c, "fmpc_Kh", Kh);
+  write_feasible_set(mpc, w, c);
   c << "/* Seed grid: the region at the centre of each cell of X (" << cells << "^6 cells). */\n";
   w.integers(c, "uint16_t", "fmpc_grid", grid);
   c << "/* Regions, by store id: per region the mask of its active rows,\n"
@@ -482,33 +524,12 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     c << "/* The lowest set bit of each byte. */\n";
     w.integers(c, "uint8_t", "fmpc_ctz8", ctz);
   }
-  // The walk's exceptions, as many as the flash budget takes: all of them
-  // (no swap search), else the essential ones, or as many of them as fit
-  // (those of the lowest region ids: a subset still sorted), with the swap
-  // search (docs/embedded.md).
-  const std::size_t entry = sizeof(uint32_t) + sizeof(uint16_t);
-  const std::size_t base = w.table_bytes() + kCodeBytes;
-  const std::size_t room = options.flash_budget > base ? (options.flash_budget - base) / entry : 0;
-  const bool swap_search = all.keys.size() > room;
-  const WalkExceptions* chosen = swap_search ? &essential : &all;
-  const std::size_t kept = std::min(room, chosen->keys.size());
-  const std::vector<uint32_t> keys(chosen->keys.begin(), chosen->keys.begin() + kept);
-  const std::vector<uint16_t> across(chosen->across.begin(), chosen->across.begin() + kept);
-  c << "/* The walk's exceptions: facets (key region * 256 + row) where the move\n"
-       "   rule names no region across, or the wrong one; the region across. */\n"
-    << "#define FMPC_EXCEPTIONS " << keys.size() << "\n"
-    << "#define FMPC_SWAP_SEARCH " << (swap_search ? 1 : 0) << "\n";
-  w.integers(c, "uint32_t", "fmpc_exc_key", keys);
-  w.integers(c, "uint16_t", "fmpc_exc_across", across);
-  c << kCRuntime;
-
   CExport out;
+  write_walk_exceptions(essential, all, options.flash_budget, w, c, &out);
+  c << kCRuntime;
   out.header = header_text(mpc, store_name, checksum, is_float);
   out.source = c.str();
   out.flash_estimate = w.table_bytes() + kCodeBytes;
-  out.exceptions = static_cast<int>(keys.size());
-  out.exceptions_left_out = static_cast<int>(chosen->keys.size() - keys.size());
-  out.swap_search = swap_search;
   return out;
 }
 

@@ -298,58 +298,10 @@ std::vector<flatmpc::client::Waypoint> waypoints_from(const py::handle& w) {
   return parsed.value();
 }
 
-py::dict simulate(py::object source, const py::handle& x0, int steps, const py::handle& waypoints,
-                  double psi0, double yaw_rate, double disturbance, double noise,
-                  unsigned long long seed, const std::string& mode_name, double reach,
-                  const std::string& config) {
-  if (steps < 1) throw py::value_error("steps must be >= 1");
-  if (!(reach > 0)) throw py::value_error("reach must be a positive distance (m)");
-  for (double v : {psi0, yaw_rate, disturbance, noise})
-    if (!std::isfinite(v)) throw py::value_error("psi0, yaw_rate, disturbance, noise: not finite");
-  if (disturbance < 0 || noise < 0) throw py::value_error("disturbance and noise must be >= 0");
-  const flatmpc::LookupMode mode = parse_mode(mode_name);
-  flatmpc::client::SimOptions o;
-  o.x0 = state_from(x0, "x0");
-  o.steps = steps;
-  o.psi0 = psi0;
-  o.yaw_rate = yaw_rate;
-  o.disturbance_std = disturbance;
-  o.noise_std = noise;
-  o.seed = seed;
-  o.waypoints = waypoints_from(waypoints);
-  o.reach = reach;
-
-  flatmpc::index::Model model;
-  flatmpc::client::ControlSource src;
-  if (py::isinstance<PyController>(source)) {
-    const PyController& c = source.cast<const PyController&>();
-    model = c.controller().mpc().problem().model;
-    src = flatmpc::client::embedded_source(c.controller(), mode);
-  } else if (py::isinstance<PyClient>(source)) {
-    if (config.empty())
-      throw py::value_error("simulate with a Client needs config= (the vehicle's model)");
-    auto p = flatmpc::partition::load_config(config);
-    if (!p) throw py::value_error(p.error().message);
-    model = p.value().model;
-    src = flatmpc::client::remote_source(source.cast<PyClient&>().client(), mode);
-  } else {
-    throw py::type_error("source must be a flatmpc.Controller or a flatmpc.Client");
-  }
-  if (!config.empty() && py::isinstance<PyController>(source)) {
-    auto p = flatmpc::partition::load_config(config);
-    if (!p) throw py::value_error(p.error().message);
-    model = p.value().model;
-  }
-  std::vector<flatmpc::client::SimStep> run;
-  std::vector<int> reached;
-  flatmpc::index::Status flown = flatmpc::index::Ok{};
-  {
-    py::gil_scoped_release free;
-    flown = flatmpc::client::simulate(model, o, src, &run, &reached);
-  }
-  if (!flown)
-    throw ServerError("step " + std::to_string(run.size()) + ": " + flown.error().message);
-
+// A flight as the CSV's columns of numpy arrays (flatmpc sim's), plus the
+// reference and the reach steps of a mission.
+py::dict columns(const std::vector<flatmpc::client::SimStep>& run, const std::vector<int>& reached,
+                 bool mission) {
   const auto n = static_cast<py::ssize_t>(run.size());
   auto column = [&](auto get) {
     py::array_t<double> a(n);
@@ -377,13 +329,66 @@ py::dict simulate(py::object source, const py::handle& x0, int steps, const py::
   d["roll"] = column([](const auto& s) { return s.control.u.roll; });
   d["pitch"] = column([](const auto& s) { return s.control.u.pitch; });
   d["lookup_ns"] = column([](const auto& s) { return s.lookup_ns; });
-  if (!o.waypoints.empty()) {
+  if (mission) {
     const char* refs[] = {"ref_x", "ref_y", "ref_z"};
     for (int i = 0; i < 3; ++i) d[refs[i]] = column([i](const auto& s) { return s.ref(i); });
     d["reached_step"] =
         py::array_t<int32_t>(static_cast<py::ssize_t>(reached.size()), reached.data());
   }
   return d;
+}
+
+py::dict simulate(py::object source, const py::handle& x0, int steps, const py::handle& waypoints,
+                  double psi0, double yaw_rate, double disturbance, double noise,
+                  unsigned long long seed, const std::string& mode_name, double reach,
+                  const std::string& config) {
+  if (steps < 1) throw py::value_error("steps must be >= 1");
+  if (!(reach > 0)) throw py::value_error("reach must be a positive distance (m)");
+  for (double v : {psi0, yaw_rate, disturbance, noise})
+    if (!std::isfinite(v)) throw py::value_error("psi0, yaw_rate, disturbance, noise: not finite");
+  if (disturbance < 0 || noise < 0) throw py::value_error("disturbance and noise must be >= 0");
+  const flatmpc::LookupMode mode = parse_mode(mode_name);
+  flatmpc::client::SimOptions o;
+  o.x0 = state_from(x0, "x0");
+  o.steps = steps;
+  o.psi0 = psi0;
+  o.yaw_rate = yaw_rate;
+  o.disturbance_std = disturbance;
+  o.noise_std = noise;
+  o.seed = seed;
+  o.waypoints = waypoints_from(waypoints);
+  o.reach = reach;
+
+  // The vehicle's model: config= if given, else the Controller's store.
+  flatmpc::index::Model model;
+  flatmpc::client::ControlSource src;
+  if (py::isinstance<PyController>(source)) {
+    const PyController& c = source.cast<const PyController&>();
+    model = c.controller().mpc().problem().model;
+    src = flatmpc::client::embedded_source(c.controller(), mode);
+  } else if (py::isinstance<PyClient>(source)) {
+    if (config.empty())
+      throw py::value_error("simulate with a Client needs config= (the vehicle's model)");
+    src = flatmpc::client::remote_source(source.cast<PyClient&>().client(), mode);
+  } else {
+    throw py::type_error("source must be a flatmpc.Controller or a flatmpc.Client");
+  }
+  if (!config.empty()) {
+    auto p = flatmpc::partition::load_config(config);
+    if (!p) throw py::value_error(p.error().message);
+    model = p.value().model;
+  }
+  std::vector<flatmpc::client::SimStep> run;
+  std::vector<int> reached;
+  flatmpc::index::Status flown = flatmpc::index::Ok{};
+  {
+    py::gil_scoped_release free;
+    flown = flatmpc::client::simulate(model, o, src, &run, &reached);
+  }
+  if (!flown)
+    throw ServerError("step " + std::to_string(run.size()) + ": " + flown.error().message);
+
+  return columns(run, reached, !o.waypoints.empty());
 }
 
 }  // namespace

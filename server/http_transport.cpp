@@ -64,7 +64,9 @@ class HttpTransport::Impl {
           index::ErrorCode::kIo,
           "cannot bind http " + e.host + ":" + std::to_string(e.port) + " (" + ec.message() + ")");
     }
-    return static_cast<int>(acceptor_->local_endpoint().port());
+    const auto bound = acceptor_->local_endpoint(ec);
+    if (ec) return index::make_error(index::ErrorCode::kIo, "http listener: " + ec.message());
+    return static_cast<int>(bound.port());
   }
 
   void run() {
@@ -85,16 +87,6 @@ class HttpTransport::Impl {
   bool stopping() const { return stopping_; }
   void opened() { ++open_; }
   void closed() { --open_; }
-  int open() const { return open_; }
-  HttpTransportStats stats() const {
-    HttpTransportStats s;
-    s.accepted = accepted_;
-    s.evicted_idle = evicted_;
-    s.shed = shed_;
-    s.timed_out = timed_out_;
-    return s;
-  }
-  void count_timeout() { ++timed_out_; }
 
  private:
   void accept();
@@ -106,7 +98,6 @@ class HttpTransport::Impl {
   HttpHandlers handlers_;
   std::atomic<bool> stopping_{false};
   std::atomic<int> open_{0};
-  std::atomic<long long> accepted_{0}, evicted_{0}, shed_{0}, timed_out_{0};
   std::mutex sessions_mutex_;
   std::vector<std::weak_ptr<Session>> sessions_;
   std::vector<std::thread> threads_;
@@ -221,8 +212,7 @@ class Session : public std::enable_shared_from_this<Session> {
 
   void failed(beast::error_code ec) {
     if (ec == beast::error::timeout) {
-      owner_.count_timeout();  // the stream is closed already: nothing can be answered
-      return close();
+      return close();  // the stream is closed already: nothing can be answered
     }
     if (ec == http::error::end_of_stream || ec == net::error::eof ||
         ec == net::error::operation_aborted || ec == net::error::connection_reset)
@@ -316,9 +306,7 @@ void HttpTransport::Impl::accept() {
       });
       return;
     }
-    ++accepted_;
     if (open_ >= limits_.max_connections && !evict_idle()) {
-      ++shed_;
       beast::error_code ignored;
       socket.close(ignored);
     } else {
@@ -344,7 +332,6 @@ bool HttpTransport::Impl::evict_idle() {
     }
   }
   if (!oldest) return false;
-  ++evicted_;
   oldest->end_if_idle();
   return true;
 }
@@ -391,14 +378,6 @@ HttpTransport::~HttpTransport() {
 
 void HttpTransport::stop() {
   if (impl_) impl_->stop();
-}
-
-HttpTransportStats HttpTransport::stats() const {
-  return impl_ ? impl_->stats() : HttpTransportStats{};
-}
-
-int HttpTransport::open_connections() const {
-  return impl_ ? impl_->open() : 0;
 }
 
 }  // namespace flatmpc::server

@@ -64,13 +64,6 @@ struct HttpHandlers {
   std::function<void(int status, const std::string& why, HttpResponse* response)> protocol_error;
 };
 
-struct HttpTransportStats {
-  long long accepted = 0;
-  long long evicted_idle = 0;  // idle connections closed to admit a new one
-  long long shed = 0;          // new connections closed: the cap was full of busy ones
-  long long timed_out = 0;     // requests not finished within the request timeout
-};
-
 class HttpTransport {
  public:
   static index::Result<std::unique_ptr<HttpTransport>> start(const Endpoint& endpoint,
@@ -81,8 +74,6 @@ class HttpTransport {
   // Stops accepting, closes idle connections, lets requests being served
   // finish (at most a few seconds), then stops the threads.
   void stop();
-  HttpTransportStats stats() const;
-  int open_connections() const;
 
   class Impl;
 

@@ -208,6 +208,34 @@ std::string peer_name(int fd) {
   }
   return std::string(host) + ":" + std::to_string(port);
 }
+// The vehicle on one connection, for the ground-station page: its last
+// answered state, published at most 20 times a second (the table takes a
+// lock; a frame takes a microsecond).
+class VehiclePublisher {
+ public:
+  VehiclePublisher(VehicleTable& table, std::string id) : table_(table), id_(std::move(id)) {}
+  void answered(const StateVector& x, const Control& c) {
+    x_ = x;
+    control_ = c;
+    ++unpublished_;
+  }
+  void publish() {
+    const auto now = Clock::now();
+    if (unpublished_ == 0 || now - published_ < std::chrono::milliseconds(50)) return;
+    table_.seen(id_, x_, control_, unpublished_, now);
+    published_ = now;
+    unpublished_ = 0;
+  }
+
+ private:
+  VehicleTable& table_;
+  std::string id_;
+  StateVector x_ = StateVector::Zero();
+  Control control_;
+  int unpublished_ = 0;
+  Clock::time_point published_ = Clock::now() - std::chrono::seconds(1);
+};
+
 }  // namespace
 
 void TcpService::serve_connection(int fd) {
@@ -217,14 +245,7 @@ void TcpService::serve_connection(int fd) {
   int hint = -1;                      // the previous answer's region: the walk's start
   unsigned long long hinted_for = 0;  // the snapshot generation the hint belongs to
   ReceiveTimer timer(fd, state_.options().idle_timeout_s, state_.options().read_timeout_s);
-  // The vehicle on this connection, for the ground-station page: its last
-  // answered state, published at most 20 times a second (the table takes a
-  // lock; a frame takes a microsecond).
-  const std::string vehicle = "tcp " + peer_name(fd);
-  StateVector last_x = StateVector::Zero();
-  Control last_control;
-  int unpublished = 0;
-  auto published = Clock::now() - std::chrono::seconds(1);
+  VehiclePublisher vehicle(state_.vehicles(), "tcp " + peer_name(fd));
   for (;;) {
     if (!timer.arm(!in.empty())) {
       log_event(LogLevel::kWarn, "tcp_frame_deadline",
@@ -284,11 +305,7 @@ void TcpService::serve_connection(int fd) {
             std::chrono::duration<double>(Clock::now() - start).count());
         resp = api::response_for(req, s, c);
         hint = s == EvalStatus::kOk ? c.region : -1;
-        if (s == EvalStatus::kOk) {
-          last_x = req.x;
-          last_control = c;
-          ++unpublished;
-        }
+        if (s == EvalStatus::kOk) vehicle.answered(req.x, c);
       }
       state_.metrics().count_tcp_frame(static_cast<int>(resp.status));
       const auto bytes = api::encode(resp);
@@ -299,11 +316,7 @@ void TcpService::serve_connection(int fd) {
       }
     }
     in.erase(in.begin(), in.begin() + static_cast<std::ptrdiff_t>(used));
-    if (unpublished > 0 && Clock::now() - published >= std::chrono::milliseconds(50)) {
-      published = Clock::now();
-      state_.vehicles().seen(vehicle, last_x, last_control, unpublished, published);
-      unpublished = 0;
-    }
+    vehicle.publish();
     if (!send_all(fd, out.data(), out.size())) {
       log_event(LogLevel::kWarn, "tcp_send_failed", {{"reason", "peer gone or send timeout"}});
       return;

@@ -32,16 +32,6 @@ void VehicleTable::seen(const std::string& id, const index::StateVector& x, cons
   }
 }
 
-void VehicleTable::forget(const std::string& id) {
-  std::lock_guard lock(mutex_);
-  entries_.erase(id);
-}
-
-std::size_t VehicleTable::size() const {
-  std::lock_guard lock(mutex_);
-  return entries_.size();
-}
-
 nlohmann::ordered_json VehicleTable::to_json(double window_s, Clock::time_point now) const {
   struct Row {
     std::string id;

@@ -26,12 +26,10 @@ class VehicleTable {
   // report, for senders that report in batches).
   void seen(const std::string& id, const index::StateVector& x, const index::Control& c,
             int queries = 1, Clock::time_point now = Clock::now());
-  void forget(const std::string& id);
   // {"vehicles": [{"id", "x", "region", "v", "u", "rate_hz", "age_s"}, ...]}
   // of those seen within window_s, the most recently seen first.
   nlohmann::ordered_json to_json(double window_s = 10.0,
                                  Clock::time_point now = Clock::now()) const;
-  std::size_t size() const;
 
  private:
   struct Entry {
