@@ -7,6 +7,9 @@
 // and the server's resident memory before and after. Every loop is bounded
 // by a count and a time. Usage:
 //   server_load [--store data/paper.fmpc] [--requests 20000] [--connections 4] [--seconds 3]
+// With --target-http HOST:PORT --target-tcp HOST:PORT it loads a server that is
+// already running (e.g. nginx in front of replicas, docs/scaling.md) instead,
+// with the states of --store, and reports no memory.
 // With --soak SECONDS it runs the soak instead (issue #7, not in CI): for
 // SECONDS, C HTTP clients (controls, batches of 100, bad bodies, unknown
 // regions, health), C TCP clients (pipelined windows with a bad frame in
@@ -88,12 +91,12 @@ std::string body(const StateVector& x) {
   return buf;
 }
 
-int tcp_connect(int port) {
+int tcp_connect(int port, const char* host = "127.0.0.1") {
   const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
   sockaddr_in a{};
   a.sin_family = AF_INET;
   a.sin_port = htons(static_cast<std::uint16_t>(port));
-  inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+  inet_pton(AF_INET, host, &a.sin_addr);
   if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
     ::close(fd);
     return -1;
@@ -255,6 +258,7 @@ int main(int argc, char** argv) {
   long requests = 20000;
   int connections = 4, http_threads = 0;
   double seconds = 3.0, soak_seconds = 0.0;
+  std::string target_http, target_tcp;  // HOST:PORT of a server already running (e.g. nginx)
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
     if (k == "--store")
@@ -269,25 +273,56 @@ int main(int argc, char** argv) {
       soak_seconds = std::stod(argv[i + 1]);
     else if (k == "--http-threads")
       http_threads = std::stoi(argv[i + 1]);
+    else if (k == "--target-http")
+      target_http = argv[i + 1];
+    else if (k == "--target-tcp")
+      target_tcp = argv[i + 1];
     else {
       std::fprintf(stderr, "server_load: unknown option %s\n", k.c_str());
       return 2;
     }
   }
-  flatmpc::server::ServerOptions o;
-  o.store_path = store;
-  o.http.port = 0;
-  o.tcp.port = 0;
-  if (http_threads > 0) o.http_threads = http_threads;
-  auto started = flatmpc::server::Server::start(o);
-  if (!started) {
-    std::fprintf(stderr, "server_load: %s\n", started.error().message.c_str());
+  if (target_http.empty() != target_tcp.empty() || (!target_http.empty() && soak_seconds > 0)) {
+    std::fprintf(stderr,
+                 "server_load: --target-http and --target-tcp go together, without --soak\n");
+    return 2;
+  }
+  // The server under load: started here, or one already running (--target-*).
+  std::unique_ptr<flatmpc::server::Server> in_process;
+  std::string host = "127.0.0.1";
+  int http_port = -1, tcp_port = -1;
+  if (target_http.empty()) {
+    flatmpc::server::ServerOptions o;
+    o.store_path = store;
+    o.http.port = 0;
+    o.tcp.port = 0;
+    if (http_threads > 0) o.http_threads = http_threads;
+    auto started = flatmpc::server::Server::start(o);
+    if (!started) {
+      std::fprintf(stderr, "server_load: %s\n", started.error().message.c_str());
+      return 1;
+    }
+    in_process = std::move(started.value());
+    http_port = in_process->http_port();
+    tcp_port = in_process->tcp_port();
+  } else {
+    auto h = flatmpc::server::parse_endpoint(target_http);
+    auto t = flatmpc::server::parse_endpoint(target_tcp);
+    if (!h || !t || h.value().port <= 0 || t.value().port <= 0) {
+      std::fprintf(stderr, "server_load: --target-http/--target-tcp: HOST:PORT with a port\n");
+      return 2;
+    }
+    host = h.value().host;
+    http_port = h.value().port;
+    tcp_port = t.value().port;
+  }
+  auto ctl = flatmpc::Controller::open(store, "rtree");
+  if (!ctl) {
+    std::fprintf(stderr, "server_load: %s\n", ctl.error().message.c_str());
     return 1;
   }
-  auto& server = *started.value();
-  auto ctl = flatmpc::Controller::open(store, "rtree");
   const std::vector<StateVector> states = feasible_states(ctl.value(), 2000);
-  if (soak_seconds > 0) return soak(server, states, connections, soak_seconds, store);
+  if (soak_seconds > 0) return soak(*in_process, states, connections, soak_seconds, store);
   // The latency records are allocated and touched before the first memory
   // sample, so that the samples show the server's memory, not the client's.
   std::vector<double> http_us(static_cast<std::size_t>(requests), 0.0);
@@ -298,7 +333,7 @@ int main(int argc, char** argv) {
 
   // HTTP latency, one keep-alive connection.
   {
-    httplib::Client c("127.0.0.1", server.http_port());
+    httplib::Client c(host, http_port);
     c.set_tcp_nodelay(true);
     c.set_keep_alive(true);
     const auto deadline = Clock::now() + std::chrono::duration<double>(4 * seconds);
@@ -319,7 +354,7 @@ int main(int argc, char** argv) {
     const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
     for (int k = 0; k < connections; ++k) {
       th.emplace_back([&, k] {
-        httplib::Client c("127.0.0.1", server.http_port());
+        httplib::Client c(host, http_port);
         c.set_tcp_nodelay(true);
         c.set_keep_alive(true);
         for (long i = k; Clock::now() < deadline && i < 100 * requests; i += connections) {
@@ -337,7 +372,7 @@ int main(int argc, char** argv) {
   const long rss_http_throughput = rss_kb();
   // TCP round trip, one frame in flight.
   {
-    const int fd = tcp_connect(server.tcp_port());
+    const int fd = tcp_connect(tcp_port, host.c_str());
     const auto deadline = Clock::now() + std::chrono::duration<double>(4 * seconds);
     for (long i = 0; fd >= 0 && i < requests && Clock::now() < deadline; ++i) {
       flatmpc::api::RequestFrame f;
@@ -363,7 +398,7 @@ int main(int argc, char** argv) {
     const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
     for (int k = 0; k < connections; ++k) {
       th.emplace_back([&, k] {
-        const int fd = tcp_connect(server.tcp_port());
+        const int fd = tcp_connect(tcp_port, host.c_str());
         if (fd < 0) {
           ++errors;
           return;
@@ -388,20 +423,27 @@ int main(int argc, char** argv) {
     for (auto& t : th) t.join();
   }
   const long rss_end = rss_kb();
-  server.stop();
+  if (in_process) in_process->stop();
   http_us.resize(http_n);
   tcp_us.resize(tcp_n);
   const Percentiles h = percentiles(http_us), t = percentiles(tcp_us);
+  // The server's memory is this process's only when the server runs in it.
+  char rss[256] = "null";
+  if (in_process)
+    std::snprintf(rss, sizeof rss,
+                  "{\"start\":%ld,\"after_http_latency\":%ld,\"after_http_throughput\":%ld,"
+                  "\"after_tcp_latency\":%ld,\"end\":%ld}",
+                  rss_start, rss_http_latency, rss_http_throughput, rss_tcp_latency, rss_end);
+  const std::string target =
+      in_process ? "in-process" : "http://" + target_http + " tcp://" + target_tcp;
   std::printf(
-      "{\"store\":\"%s\",\"http\":{\"requests\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%."
-      "1f,"
-      "\"throughput_rps\":%.0f,\"connections\":%d},"
+      "{\"store\":\"%s\",\"target\":\"%s\",\"http\":{\"requests\":%zu,\"p50_us\":%.1f,"
+      "\"p99_us\":%.1f,\"max_us\":%.1f,\"throughput_rps\":%.0f,\"connections\":%d},"
       "\"tcp\":{\"frames\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
       "\"throughput_fps\":%.0f,\"connections\":%d,\"in_flight\":32},"
-      "\"errors\":%ld,\"rss_kb\":{\"start\":%ld,\"after_http_latency\":%ld,"
-      "\"after_http_throughput\":%ld,\"after_tcp_latency\":%ld,\"end\":%ld}}\n",
-      store.c_str(), http_us.size(), h.p50, h.p99, h.max, http_done / seconds, connections,
-      tcp_us.size(), t.p50, t.p99, t.max, tcp_done / seconds, connections, errors, rss_start,
-      rss_http_latency, rss_http_throughput, rss_tcp_latency, rss_end);
+      "\"errors\":%ld,\"rss_kb\":%s}\n",
+      store.c_str(), target.c_str(), http_us.size(), h.p50, h.p99, h.max, http_done / seconds,
+      connections, tcp_us.size(), t.p50, t.p99, t.max, tcp_done / seconds, connections, errors,
+      rss);
   return errors == 0 ? 0 : 1;
 }

@@ -5,7 +5,8 @@
 # three builds of CI reuse what an earlier run compiled. The Arm toolchain and
 # QEMU are for scripts/embedded.sh (the C export on the Crazyflie's MCU);
 # pybind11, the Python headers and pytest for the Python package (python/);
-# Chromium for the ground-station page's browser test.
+# Chromium for the ground-station page's browser test; nginx and its stream
+# module for scripts/cluster.sh (replicas behind nginx).
 set -euo pipefail
 
 packages=(
@@ -17,6 +18,7 @@ packages=(
   clang libclang-rt-14-dev ccache
   gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
   pybind11-dev python3-dev python3-pytest chromium
+  nginx libnginx-mod-stream
 )
 
 missing=()

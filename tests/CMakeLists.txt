@@ -65,6 +65,14 @@ add_test(NAME ground_station_in_chromium
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 set_tests_properties(ground_station_in_chromium PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 
+# scripts/cluster.sh: 3 replicas behind nginx, one SIGKILLed under HTTP load and
+# under a flying vehicle, and a rolling reload under batch load (issue 18);
+# skipped (77) when nginx or its stream module is missing.
+add_test(NAME cluster_behind_nginx
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/cluster_test.py $<TARGET_FILE:flatmpc>
+    ${PROJECT_SOURCE_DIR}/data/paper.json)
+set_tests_properties(cluster_behind_nginx PROPERTIES TIMEOUT 600 SKIP_RETURN_CODE 77)
+
 # The coverage certificate and the invariants on the paper's store (built once
 # per binary, shared through store_fixture.hpp).
 flatmpc_test(coverage_test SOURCES coverage_test.cpp
