@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <span>
 #include <sstream>
 
 #include "flatmpc/index/atomic_file.hpp"
@@ -136,7 +137,7 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
 // of a region with these active rows: *first by dropping j when active, else
 // adding it; *swapped by that, else swapping j for each active row in
 // ascending order (the C's swap search). -1 when none is a region.
-void c_move_rule(const std::map<std::vector<int>, int>& by_active, const std::vector<int>& active,
+void c_move_rule(const std::map<std::vector<int>, int>& by_active, std::span<const int> active,
                  int j, int nz, int* first, int* swapped) {
   auto find = [&](std::vector<int> rows) {
     std::sort(rows.begin(), rows.end());
@@ -144,7 +145,7 @@ void c_move_rule(const std::map<std::vector<int>, int>& by_active, const std::ve
     const auto f = by_active.find(rows);
     return f == by_active.end() ? -1 : f->second;
   };
-  std::vector<int> rows = active;
+  std::vector<int> rows(active.begin(), active.end());
   const auto it = std::find(rows.begin(), rows.end(), j);
   if (it != rows.end()) {
     rows.erase(it);
@@ -209,7 +210,8 @@ void walk_exceptions(const index::ExplicitMpc& mpc, const index::Locator& point_
   std::map<std::vector<int>, int> by_active;
   const auto& regions = mpc.regions();
   for (size_t id = 0; id < regions.size(); ++id)
-    by_active.emplace(regions[id].active, static_cast<int>(id));
+    by_active.emplace(std::vector<int>(regions[id].active.begin(), regions[id].active.end()),
+                      static_cast<int>(id));
   for (size_t id = 0; id < regions.size(); ++id) {
     const index::Region& r = regions[id];
     for (size_t fi = 0; fi < r.facets.size(); ++fi) {

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdint>
+#include <cstring>
+#include <new>
 #include <unordered_map>
 
 #include "flatmpc/index/distinct_laws.hpp"
@@ -10,13 +13,32 @@
 #include "nearest_point.hpp"
 
 namespace flatmpc::index {
+namespace internal {
+
+// A region while the store loads: owning, filled in parallel, then packed
+// into the ExplicitMpc's arrays.
+struct RegionData {
+  std::vector<int> active, facets, neighbors, facet_neighbor;
+  RowMatrix6 H;
+  Eigen::VectorXd h;
+  Eigen::MatrixXd Fz;
+  Eigen::VectorXd fz;
+  Eigen::Matrix<double, kStateDim, kStateDim> gamma;
+  Eigen::Matrix<double, kStateDim, 1> alpha;
+  double beta = 0.0;
+  StateVector lower, upper;
+};
+
+}  // namespace internal
 namespace {
+
+using internal::RegionData;
 
 // Unit half-spaces within this of each other (row and right-hand side) are
 // one hyperplane.
 constexpr double kSameHyperplane = 1e-7;
 
-bool has_reversed_row(const Region& o, const Eigen::Matrix<double, 1, kStateDim>& a, double b) {
+bool has_reversed_row(const RegionData& o, const Eigen::Matrix<double, 1, kStateDim>& a, double b) {
   for (Eigen::Index k = 0; k < o.H.rows(); ++k) {
     if ((o.H.row(k) + a).cwiseAbs().maxCoeff() <= kSameHyperplane &&
         std::abs(o.h(k) + b) <= kSameHyperplane)
@@ -25,108 +47,13 @@ bool has_reversed_row(const Region& o, const Eigen::Matrix<double, 1, kStateDim>
   return false;
 }
 
-}  // namespace
-
-Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
-  StoreFileInfo info;
-  auto data = read_store(path, &info);
-  if (!data) return data.error();
-  auto out = from_data(std::move(data).value(), info);
-  if (!out) return make_error(out.error().code, path + ": " + out.error().message);
-  return out;
-}
-
-Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& info) {
-  auto maps = MpqpMaps::create(condense(data.problem));
-  if (!maps) return make_error(ErrorCode::kCorrupt, "store problem: " + maps.error().message);
-  ExplicitMpc mpc(std::move(data.problem), std::move(maps).value());
-  mpc.info_ = info;
-  if (auto s = mpc.rebuild_regions(data.regions); !s) return s.error();
-  std::unordered_map<std::vector<int>, int, ActiveSetHash> by_active;
-  by_active.reserve(mpc.regions_.size());
-  for (int id = 0; id < static_cast<int>(mpc.regions_.size()); ++id) {
-    if (!by_active.emplace(mpc.regions_[id].active, id).second) {
-      return make_error(ErrorCode::kCorrupt, "two regions share an active set");
-    }
-  }
-  // Neighbours by the builder's rule: across a facet of row j lies the region
-  // whose active set differs by j (or by j swapped for a dependent row).
-  const int m = mpc.maps_.num_constraints();
-  std::vector<int> swapped;
-  for (int id = 0; id < static_cast<int>(mpc.regions_.size()); ++id) {
-    const Region& r = mpc.regions_[id];
-    mpc.regions_[id].facet_neighbor.assign(r.facets.size(), -1);
-    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
-      const int j = r.facets[fi];
-      if (j >= m) continue;
-      std::vector<int> other = r.active;
-      const auto it = std::lower_bound(other.begin(), other.end(), j);
-      if (it != other.end() && *it == j) {
-        other.erase(it);
-      } else {
-        other.insert(it, j);
-      }
-      auto add = [&](const std::vector<int>& key) {
-        const auto f = by_active.find(key);
-        if (f == by_active.end()) return;
-        mpc.regions_[id].neighbors.push_back(f->second);
-        mpc.regions_[f->second].neighbors.push_back(id);
-        // Of the sets the rule names (a full-rank set swaps the added row
-        // for each active one in turn), the region across is the one with
-        // this facet's hyperplane reversed among its own.
-        if (mpc.regions_[id].facet_neighbor[fi] < 0 &&
-            has_reversed_row(mpc.regions_[f->second], r.H.row(static_cast<Eigen::Index>(fi)),
-                             r.h(static_cast<Eigen::Index>(fi))))
-          mpc.regions_[id].facet_neighbor[fi] = f->second;
-      };
-      add(other);
-      if (other.size() > r.active.size()) {  // swaps, for dependent rows
-        for (int drop : r.active) {
-          swapped.clear();
-          for (int v : other) {
-            if (v != drop) swapped.push_back(v);
-          }
-          add(swapped);
-        }
-      }
-    }
-  }
-  for (Region& r : mpc.regions_) {
-    std::sort(r.neighbors.begin(), r.neighbors.end());
-    r.neighbors.erase(std::unique(r.neighbors.begin(), r.neighbors.end()), r.neighbors.end());
-  }
-  const DistinctLaws laws = distinct_laws(mpc.regions_);
-  mpc.distinct_plans_ = laws.plans;
-  mpc.distinct_first_moves_ = laws.first_moves;
-  return mpc;
-}
-
-Status ExplicitMpc::rebuild_regions(std::vector<StoredRegion>& stored) {
-  const int candidate_rows = maps_.num_candidate_rows();
-  const int n = static_cast<int>(stored.size());
-  regions_.assign(n, Region{});
-  // Each region's law is rebuilt independently (about 30 us each): split
-  // over the cores, each worker writing its own slots, the first error in
-  // region order reported.
-  std::vector<std::string> errors(n);
-  std::atomic<int> next{0};
-  auto work = [&] {
-    for (int id; (id = next.fetch_add(64)) < n;) {
-      for (int k = id; k < std::min(n, id + 64); ++k)
-        errors[k] = rebuild_region(stored[k], candidate_rows, &regions_[k]);
-    }
-  };
-  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) { work(); });
-  for (const std::string& e : errors) {
-    if (!e.empty()) return make_error(ErrorCode::kCorrupt, e);
-  }
-  return Ok{};
-}
-
-std::string ExplicitMpc::rebuild_region(StoredRegion& s, int candidate_rows, Region* out) const {
-  const auto law = maps_.law(s.active);
+// One region's half-spaces, law and cost from its active set; an error
+// message, or empty. Consumes s's active set and facet ids.
+std::string rebuild_region(const MpqpMaps& maps, StoredRegion& s, RegionData* out) {
+  const int candidate_rows = maps.num_candidate_rows();
+  const auto law = maps.law(s.active);
   if (!law) return "a region's active set is linearly dependent";
-  Region& r = *out;
+  RegionData& r = *out;
   r.H.resize(static_cast<Eigen::Index>(s.facets.size()), kStateDim);
   r.h.resize(static_cast<Eigen::Index>(s.facets.size()));
   for (size_t i = 0; i < s.facets.size(); ++i) {
@@ -146,6 +73,192 @@ std::string ExplicitMpc::rebuild_region(StoredRegion& s, int candidate_rows, Reg
   r.active = std::move(s.active);
   r.facets = std::move(s.facets);
   return {};
+}
+
+// Every region rebuilt from its active set (about 30 us each): split over
+// the cores, each worker writing its own slots, the first error in region
+// order reported.
+Result<std::vector<RegionData>> rebuild_regions(const MpqpMaps& maps,
+                                                std::vector<StoredRegion>& stored) {
+  const int n = static_cast<int>(stored.size());
+  std::vector<RegionData> regions(n);
+  std::vector<std::string> errors(n);
+  std::atomic<int> next{0};
+  auto work = [&] {
+    for (int id; (id = next.fetch_add(64)) < n;) {
+      for (int k = id; k < std::min(n, id + 64); ++k)
+        errors[k] = rebuild_region(maps, stored[k], &regions[k]);
+    }
+  };
+  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) { work(); });
+  for (const std::string& e : errors) {
+    if (!e.empty()) return make_error(ErrorCode::kCorrupt, e);
+  }
+  return regions;
+}
+
+// Neighbours by the builder's rule: across a facet of row j lies the region
+// whose active set differs by j (or by j swapped for a dependent row).
+Status find_neighbors(std::vector<RegionData>& regions, int m) {
+  std::unordered_map<std::vector<int>, int, ActiveSetHash> by_active;
+  by_active.reserve(regions.size());
+  for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
+    if (!by_active.emplace(regions[id].active, id).second) {
+      return make_error(ErrorCode::kCorrupt, "two regions share an active set");
+    }
+  }
+  std::vector<int> swapped;
+  for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
+    RegionData& r = regions[id];
+    r.facet_neighbor.assign(r.facets.size(), -1);
+    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
+      const int j = r.facets[fi];
+      if (j >= m) continue;
+      std::vector<int> other = r.active;
+      const auto it = std::lower_bound(other.begin(), other.end(), j);
+      if (it != other.end() && *it == j) {
+        other.erase(it);
+      } else {
+        other.insert(it, j);
+      }
+      auto add = [&](const std::vector<int>& key) {
+        const auto f = by_active.find(key);
+        if (f == by_active.end()) return;
+        r.neighbors.push_back(f->second);
+        regions[f->second].neighbors.push_back(id);
+        // Of the sets the rule names (a full-rank set swaps the added row
+        // for each active one in turn), the region across is the one with
+        // this facet's hyperplane reversed among its own.
+        if (r.facet_neighbor[fi] < 0 &&
+            has_reversed_row(regions[f->second], r.H.row(static_cast<Eigen::Index>(fi)),
+                             r.h(static_cast<Eigen::Index>(fi))))
+          r.facet_neighbor[fi] = f->second;
+      };
+      add(other);
+      if (other.size() > r.active.size()) {  // swaps, for dependent rows
+        for (int drop : r.active) {
+          swapped.clear();
+          for (int v : other) {
+            if (v != drop) swapped.push_back(v);
+          }
+          add(swapped);
+        }
+      }
+    }
+  }
+  for (RegionData& r : regions) {
+    std::sort(r.neighbors.begin(), r.neighbors.end());
+    r.neighbors.erase(std::unique(r.neighbors.begin(), r.neighbors.end()), r.neighbors.end());
+  }
+  return Ok{};
+}
+
+// FNV-1a over a law record's bytes: laws bit for bit equal share a record.
+struct LawKey {
+  const double* data;
+  std::size_t size;
+  bool operator==(const LawKey& o) const {
+    return size == o.size && std::memcmp(data, o.data, size * sizeof(double)) == 0;
+  }
+};
+struct LawKeyHash {
+  std::size_t operator()(const LawKey& k) const {
+    std::uint64_t h = 1469598103934665603ull;
+    const auto* p = reinterpret_cast<const unsigned char*>(k.data);
+    for (std::size_t i = 0; i < k.size * sizeof(double); ++i) h = (h ^ p[i]) * 1099511628211ull;
+    return static_cast<std::size_t>(h);
+  }
+};
+
+}  // namespace
+
+Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
+  StoreFileInfo info;
+  auto data = read_store(path, &info);
+  if (!data) return data.error();
+  auto out = from_data(std::move(data).value(), info);
+  if (!out) return make_error(out.error().code, path + ": " + out.error().message);
+  return out;
+}
+
+Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& info) {
+  auto maps = MpqpMaps::create(condense(data.problem));
+  if (!maps) return make_error(ErrorCode::kCorrupt, "store problem: " + maps.error().message);
+  ExplicitMpc mpc(std::move(data.problem), std::move(maps).value());
+  mpc.info_ = info;
+  auto built = rebuild_regions(mpc.maps_, data.regions);
+  if (!built) return built.error();
+  std::vector<RegionData>& regions = built.value();
+  if (auto s = find_neighbors(regions, mpc.maps_.num_constraints()); !s) return s.error();
+  mpc.pack(regions);
+  const DistinctLaws laws = distinct_laws(mpc.regions_);
+  mpc.distinct_plans_ = laws.plans;
+  mpc.distinct_first_moves_ = laws.first_moves;
+  return mpc;
+}
+
+void ExplicitMpc::pack(std::vector<RegionData>& regions) {
+  // Sizes first: the arrays never grow once views point into them.
+  const Eigen::Index nz = regions.empty() ? 0 : regions.front().Fz.rows();
+  const std::size_t law_size =
+      static_cast<std::size_t>(nz * (kStateDim + 1)) + kStateDim * kStateDim + kStateDim + 1;
+  std::size_t n_rows = 0, n_ints = 0;
+  for (const RegionData& r : regions) {
+    n_rows += static_cast<std::size_t>(r.H.rows());
+    n_ints += r.active.size() + r.facets.size() + r.facet_neighbor.size() + r.neighbors.size();
+  }
+  rows_.reserve(n_rows * (kStateDim + 1));
+  ints_.reserve(n_ints);
+  laws_.reserve(regions.size() * law_size);
+  regions_.reserve(regions.size());
+  std::unordered_map<LawKey, std::size_t, LawKeyHash> law_at;
+  std::vector<double> record(law_size);
+  auto ints = [&](const std::vector<int>& v) {
+    const std::size_t at = ints_.size();
+    ints_.insert(ints_.end(), v.begin(), v.end());
+    return std::span<const int>(ints_.data() + at, v.size());
+  };
+  for (RegionData& d : regions) {
+    const Eigen::Index m = d.H.rows();
+    const std::size_t at = rows_.size();
+    rows_.insert(rows_.end(), d.H.data(), d.H.data() + d.H.size());
+    rows_.insert(rows_.end(), d.h.data(), d.h.data() + m);
+    double* rec = record.data();
+    std::copy(d.fz.data(), d.fz.data() + nz, rec);
+    std::copy(d.Fz.data(), d.Fz.data() + d.Fz.size(), rec + nz);
+    std::copy(d.gamma.data(), d.gamma.data() + d.gamma.size(), rec + nz * (kStateDim + 1));
+    std::copy(d.alpha.data(), d.alpha.data() + kStateDim,
+              rec + nz * (kStateDim + 1) + kStateDim * kStateDim);
+    record.back() = d.beta;
+    auto [it, fresh] = law_at.emplace(LawKey{record.data(), law_size}, laws_.size());
+    if (fresh) {
+      laws_.insert(laws_.end(), record.begin(), record.end());
+      // The key must point at the kept copy, not at the scratch record.
+      auto node = law_at.extract(it);
+      node.key().data = laws_.data() + node.mapped();
+      law_at.insert(std::move(node));
+    }
+    const double* law = laws_.data() + (fresh ? laws_.size() - law_size : it->second);
+    Region r;
+    r.active = ints(d.active);
+    r.facets = ints(d.facets);
+    new (&r.H) Eigen::Map<const RowMatrix6>(rows_.data() + at, m, kStateDim);
+    new (&r.h) Eigen::Map<const Eigen::VectorXd>(rows_.data() + at + m * kStateDim, m);
+    new (&r.fz) Eigen::Map<const Eigen::VectorXd>(law, nz);
+    new (&r.Fz) Eigen::Map<const Eigen::MatrixXd>(law + nz, nz, kStateDim);
+    const double* cost = law + nz * (kStateDim + 1);
+    new (&r.gamma) Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>>(cost);
+    new (&r.alpha)
+        Eigen::Map<const Eigen::Matrix<double, kStateDim, 1>>(cost + kStateDim * kStateDim);
+    r.beta = d.beta;
+    r.lower = d.lower;
+    r.upper = d.upper;
+    r.facet_neighbor = ints(d.facet_neighbor);
+    r.neighbors = ints(d.neighbors);
+    regions_.push_back(r);
+    d = RegionData{};  // the loading copy goes as the packed one grows
+  }
+  stored_laws_ = static_cast<int>(laws_.size() / std::max<std::size_t>(1, law_size));
 }
 
 double Region::violation_upto(const StateVector& x, double tol) const {
@@ -185,17 +298,9 @@ void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* 
   out->fallback = false;
 }
 
-std::size_t Region::memory_bytes() const {
-  return sizeof(Region) +
-         sizeof(double) * static_cast<std::size_t>(H.size() + h.size() + Fz.size() + fz.size()) +
-         sizeof(int) * (active.capacity() + facets.capacity() + neighbors.capacity() +
-                        facet_neighbor.capacity());
-}
-
 std::size_t ExplicitMpc::memory_bytes() const {
-  std::size_t n = regions_.capacity() * sizeof(Region);
-  for (const Region& r : regions_) n += r.memory_bytes() - sizeof(Region);
-  return n;
+  return regions_.size() * sizeof(Region) + sizeof(double) * (rows_.size() + laws_.size()) +
+         sizeof(int) * ints_.size();
 }
 
 int ExplicitMpc::least_violated(const StateVector& x) const {

@@ -44,8 +44,9 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     std::vector<int> ids;
     std::map<std::vector<int>, int> id_of;
     for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
-      id_of.emplace(regions[id].active, id);
-      if (!checked.count(regions[id].active)) ids.push_back(id);
+      std::vector<int> active(regions[id].active.begin(), regions[id].active.end());
+      if (!checked.count(active)) ids.push_back(id);
+      id_of.emplace(std::move(active), id);
     }
     for (const auto& a : recheck) {
       const auto it = id_of.find(a);
@@ -61,11 +62,11 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     stats->uncovered = rep.value().uncovered;
     stats->lp_failures = rep.value().lp_failures;
     stats->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    for (int id : ids) checked.insert(regions[id].active);
+    for (int id : ids) checked.emplace(regions[id].active.begin(), regions[id].active.end());
     recheck.clear();
     int seeded = 0;
     for (const UncoveredPoint& u : rep.value().uncovered_points) {
-      recheck.push_back(regions[u.region].active);
+      recheck.emplace_back(regions[u.region].active.begin(), regions[u.region].active.end());
       seeded += ex->seed_at(u.x) || ex->adopt_region_at(u.x);
     }
     if (rep.value().uncovered == 0 || seeded == 0) break;

@@ -167,7 +167,7 @@ index::Control kkt_control(const index::ExplicitMpc& mpc, int r, const Query& q)
   using Mat = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
   using Vec = Eigen::Matrix<long double, Eigen::Dynamic, 1>;
   const index::CondensedMpqp& p = mpc.mpqp();
-  const std::vector<int>& act = mpc.regions()[r].active;
+  const std::span<const int> act = mpc.regions()[r].active;
   const int nz = p.num_decisions(), k = static_cast<int>(act.size());
   Mat K = Mat::Zero(nz + k, nz + k);
   Vec rhs(nz + k);

@@ -6,6 +6,7 @@
 // functions are safe for concurrent readers.
 #pragma once
 
+#include <span>
 #include <string>
 #include <vector>
 
@@ -14,28 +15,36 @@
 #include "flatmpc/index/store.hpp"
 
 namespace flatmpc::index {
+namespace internal {
+struct RegionData;  // a region while the store loads (explicit_mpc.cpp)
+}
 
+// A critical region. Its rows, laws and neighbour lists are views into its
+// ExplicitMpc's contiguous arrays (no heap block of its own: a lookup that
+// leaves region 0 waits on fewer cache misses, and a region costs a third
+// of the memory it took as an object of vectors and matrices); a Region is
+// valid as long as its ExplicitMpc.
 struct Region {
-  std::vector<int> active;  // sorted rows of G
-  std::vector<int> facets;  // candidate row ids of the half-spaces below
-  RowMatrix6 H;             // unit rows: the region is {x : H x <= h}
-  Eigen::VectorXd h;
+  std::span<const int> active;  // sorted rows of G
+  std::span<const int> facets;  // candidate row ids of the half-spaces below
+  // Unit rows: the region is {x : H x <= h}.
+  Eigen::Map<const RowMatrix6> H{nullptr, 0, kStateDim};
+  Eigen::Map<const Eigen::VectorXd> h{nullptr, 0};
   // The whole plan z* = Fz x + fz; its first kInputDim rows are the first
-  // move (a copy of them took 168 bytes a region, 3.4 MB for the paper's
-  // store).
-  Eigen::MatrixXd Fz;
-  Eigen::VectorXd fz;
+  // move. Regions with the same plan and cost share one copy.
+  Eigen::Map<const Eigen::MatrixXd> Fz{nullptr, 0, kStateDim};
+  Eigen::Map<const Eigen::VectorXd> fz{nullptr, 0};
   // J* = x'gamma x + alpha'x + beta. Stored although the QP's objective at
   // the plan gives it: that costs 45 ns more on every answer (the facade's
   // hinted walk went from 88 to 132 ns).
-  Eigen::Matrix<double, kStateDim, kStateDim> gamma;
-  Eigen::Matrix<double, kStateDim, 1> alpha;
+  Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>> gamma{nullptr};
+  Eigen::Map<const Eigen::Matrix<double, kStateDim, 1>> alpha{nullptr};
   double beta = 0.0;
-  StateVector lower, upper;    // bounding box
-  std::vector<int> neighbors;  // regions across a facet (sorted, symmetric)
+  StateVector lower, upper;        // bounding box
+  std::span<const int> neighbors;  // regions across a facet (sorted, symmetric)
   // Per row of H: the region across that facet by the builder's move rule,
   // or -1 (the boundary of the feasible set or of X, or not found).
-  std::vector<int> facet_neighbor;
+  std::span<const int> facet_neighbor;
 
   // max_i (H_i x - h_i): <= kBoundaryTolerance means inside (SPEC section 2).
   double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
@@ -46,14 +55,17 @@ struct Region {
   InputVector first_move(const StateVector& x) const {
     return Fz.topRows<kInputDim>() * x + fz.head<kInputDim>();
   }
-  // Bytes this region holds, inline and on the heap (vectors' capacity).
-  std::size_t memory_bytes() const;
 };
 
 class ExplicitMpc {
  public:
   static Result<ExplicitMpc> load(const std::string& path);
   static Result<ExplicitMpc> from_data(StoreData data, const StoreFileInfo& info = {});
+  // Move-only: the regions are views into this object's arrays.
+  ExplicitMpc(ExplicitMpc&&) = default;
+  ExplicitMpc& operator=(ExplicitMpc&&) = default;
+  ExplicitMpc(const ExplicitMpc&) = delete;
+  ExplicitMpc& operator=(const ExplicitMpc&) = delete;
 
   const Problem& problem() const { return problem_; }
   const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
@@ -63,6 +75,9 @@ class ExplicitMpc {
   // (distinct_laws.hpp), counted at load.
   int distinct_plans() const { return distinct_plans_; }
   int distinct_first_moves() const { return distinct_first_moves_; }
+  // Law records kept (a plan with its cost; regions whose law is bit for
+  // bit the same share one).
+  int stored_laws() const { return stored_laws_; }
 
   // The sequential search stopping at the first region containing x, testing
   // rows in order and leaving a region at its first row violated by more than
@@ -73,8 +88,7 @@ class ExplicitMpc {
 
   // The control of region id at x. Precondition: 0 <= id < regions().size().
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
-  // Bytes the regions hold (Region::memory_bytes summed; allocator overhead
-  // not counted).
+  // Bytes the regions hold: the Region views and the arrays behind them.
   std::size_t memory_bytes() const;
 
   // x clipped into the parameter box X (X is a box, see partition/config).
@@ -99,16 +113,20 @@ class ExplicitMpc {
 
  private:
   ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
-  // Rebuilds every region's half-spaces, laws and cost from its active set
-  // (in parallel); consumes the stored active sets and facet ids.
-  Status rebuild_regions(std::vector<StoredRegion>& stored);
-  // One region; an error message, or empty.
-  std::string rebuild_region(StoredRegion& s, int candidate_rows, Region* out) const;
+  // Copies the loaded regions into the arrays below and makes the views;
+  // empties regions as it goes.
+  void pack(std::vector<internal::RegionData>& regions);
   Problem problem_;
   MpqpMaps maps_;
+  // The arrays behind the regions: per region its H rows (row-major) then
+  // h; its active set, facets, facet neighbours and neighbours; and the law
+  // records (fz, Fz column-major, gamma, alpha, beta).
+  std::vector<double> rows_;
+  std::vector<int> ints_;
+  std::vector<double> laws_;
   std::vector<Region> regions_;
   StoreFileInfo info_;
-  int distinct_plans_ = 0, distinct_first_moves_ = 0;
+  int distinct_plans_ = 0, distinct_first_moves_ = 0, stored_laws_ = 0;
 };
 
 }  // namespace flatmpc::index
