@@ -211,6 +211,9 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
   ints_.reserve(n_ints);
   laws_.reserve(regions.size() * law_size);
   regions_.reserve(regions.size());
+  law_of_.reserve(regions.size());
+  law_bytes_ = law_size * sizeof(double);
+  nz_ = static_cast<int>(nz);
   std::unordered_map<LawKey, std::size_t, LawKeyHash> law_at;
   std::vector<double> record(law_size);
   auto ints = [&](const std::vector<int>& v) {
@@ -238,7 +241,9 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
       node.key().data = laws_.data() + node.mapped();
       law_at.insert(std::move(node));
     }
-    const double* law = laws_.data() + (fresh ? laws_.size() - law_size : it->second);
+    const std::size_t law_at_offset = fresh ? laws_.size() - law_size : it->second;
+    const double* law = laws_.data() + law_at_offset;
+    law_of_.push_back(static_cast<std::uint32_t>(law_at_offset));
     Region r;
     r.active = ints(d.active);
     r.facets = ints(d.facets);
@@ -289,12 +294,18 @@ int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) c
 }
 
 void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {
-  const Region& r = regions_[id];
+  // The record as pack() lays it out: fz, Fz (column-major), gamma, alpha, beta.
+  const double* law = laws_.data() + law_of_[id];
+  const Eigen::Map<const Eigen::VectorXd> fz(law, nz_);
+  const Eigen::Map<const Eigen::MatrixXd> Fz(law + nz_, nz_, kStateDim);
+  const double* c = law + nz_ * (kStateDim + 1);
+  const Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>> gamma(c);
+  const Eigen::Map<const StateVector> alpha(c + kStateDim * kStateDim);
   out->region = id;
-  out->sequence = r.Fz * x + r.fz;
+  out->sequence = Fz * x + fz;
   out->v = out->sequence.head<kInputDim>();
   out->u = applied_input(out->v, psi, problem_.model);
-  out->cost = r.cost(x);
+  out->cost = x.dot(gamma * x) + alpha.dot(x) + c[kStateDim * kStateDim + kStateDim];
   out->fallback = false;
 }
 

@@ -1,8 +1,10 @@
 #include "facet_walk.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 
+#include "flatmpc/index/parallel.hpp"
 #include "nearest_point.hpp"
 
 namespace flatmpc::index {
@@ -44,8 +46,30 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
   // facet, found by a point query.
   const auto& regions = mpc.regions();
   const int m = static_cast<int>(mpc.mpqp().G.rows());
+  const int n = static_cast<int>(regions.size());
+  // The point queries (a QP and an R-tree lookup each) are most of a load:
+  // once per row, split over the cores.
+  std::vector<std::int32_t> row_first(n + 1, 0);
+  for (int id = 0; id < n; ++id)
+    row_first[id + 1] = row_first[id] + static_cast<std::int32_t>(regions[id].H.rows());
+  std::vector<int> next(static_cast<std::size_t>(row_first[n]), -1);
+  std::atomic<int> counter{0};
+  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) {
+    for (int id; (id = counter.fetch_add(64)) < n;) {
+      for (int k = id; k < std::min(n, id + 64); ++k) {
+        const Region& r = regions[k];
+        for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
+          int across = r.facet_neighbor[i];
+          if (across < 0 && r.facets[i] < m)
+            across = region_beyond_facet(r, static_cast<int>(i), point_query);
+          next[row_first[k] + i] = across;
+        }
+      }
+    }
+  });
   first_.reserve(regions.size() + 1);
-  for (const Region& r : regions) {
+  for (int id = 0; id < n; ++id) {
+    const Region& r = regions[id];
     first_.push_back(static_cast<std::int32_t>(blocks_.size()));
     const Eigen::Index rows = r.H.rows();
     for (Eigen::Index start = 0; start < rows; start += 4) {
@@ -57,10 +81,7 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
         for (int d = 0; d < kStateDim; ++d) block.a[d][lane] = static_cast<float>(r.H(i, d));
         block.b[lane] = static_cast<float>(r.h(i));
         h_bound_ = std::max(h_bound_, std::abs(block.b[lane]));
-        int next = r.facet_neighbor[i];
-        if (next < 0 && r.facets[i] < m)
-          next = region_beyond_facet(r, static_cast<int>(i), point_query);
-        block.next[lane] = next;
+        block.next[lane] = next[row_first[id] + i];
       }
       blocks_.push_back(block);
     }
@@ -84,6 +105,7 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
   Probe p;
   float worst = -INFINITY;
   const Lanes* xs = q.lanes;
+  mpc_.prefetch_law(at);  // the answer's law, if this is the region
   for (int k = first_[at]; k < first_[at + 1]; ++k) {
     const Block& blk = blocks_[k];
     const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +

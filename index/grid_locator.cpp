@@ -1,6 +1,7 @@
 #include "grid_locator.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "facet_walk.hpp"
+#include "flatmpc/index/parallel.hpp"
 
 namespace flatmpc::index::internal {
 namespace {
@@ -108,23 +110,36 @@ int GridWalkLocator::cell_of(const StateVector& x) const {
 void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
   // votes[seed][(row, depth)][region]: sampled states that leave the seed
   // there, pooled over the cells the seed serves.
+  // The samples are located in parallel (a walk each, the R-tree when it
+  // fails), each cell's outcomes in its own slot, then tallied in cell order
+  // (the table does not depend on the threads).
+  struct Vote {
+    int row, depth, region;
+  };
+  std::vector<std::vector<Vote>> cell_votes(kCells);
+  std::atomic<int> counter{0};
+  run_on_threads(std::min(8, resolve_threads(0)), [&](bool) {
+    for (int c; (c = counter.fetch_add(1)) < kCells;) {
+      const int seed = seeds_[c];
+      if (seed < 0) continue;
+      const StateVector corner = corner_of(c);
+      std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<std::uint64_t>(c));
+      std::uniform_real_distribution<double> unit(0.0, 1.0);
+      for (int s = 0; s < kExitSamples; ++s) {
+        StateVector x;
+        for (int d = 0; d < kStateDim; ++d) x(d) = corner(d) + unit(rng) * width_(d);
+        const FacetWalk::Query q = walk_.query(x);
+        const FacetWalk::Probe p = walk_.probe(q, seed);
+        if (p.inside || p.next < 0) continue;
+        int region = walk_.walk(q, p.next);
+        if (region < 0) region = cold_->locate(x, -1, nullptr);
+        if (region >= 0) cell_votes[c].push_back({p.row, depth_of(p.violation), region});
+      }
+    }
+  });
   std::map<int, std::map<std::pair<int, int>, std::map<int, int>>> votes;
   for (int c = 0; c < kCells; ++c) {
-    const int seed = seeds_[c];
-    if (seed < 0) continue;
-    const StateVector corner = corner_of(c);
-    std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<std::uint64_t>(c));
-    std::uniform_real_distribution<double> unit(0.0, 1.0);
-    for (int s = 0; s < kExitSamples; ++s) {
-      StateVector x;
-      for (int d = 0; d < kStateDim; ++d) x(d) = corner(d) + unit(rng) * width_(d);
-      const FacetWalk::Query q = walk_.query(x);
-      const FacetWalk::Probe p = walk_.probe(q, seed);
-      if (p.inside || p.next < 0) continue;
-      int region = walk_.walk(q, p.next);
-      if (region < 0) region = cold_->locate(x, -1, nullptr);
-      if (region >= 0) ++votes[seed][{p.row, depth_of(p.violation)}][region];
-    }
+    for (const Vote& v : cell_votes[c]) ++votes[seeds_[c]][{v.row, v.depth}][v.region];
   }
   std::map<int, std::int32_t> first_of_seed;
   for (const auto& [seed, tallies] : votes) {

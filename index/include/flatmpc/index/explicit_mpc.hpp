@@ -6,6 +6,7 @@
 // functions are safe for concurrent readers.
 #pragma once
 
+#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
@@ -87,7 +88,16 @@ class ExplicitMpc {
   int locate_first_hit(const StateVector& x, long long* candidates = nullptr) const;
 
   // The control of region id at x. Precondition: 0 <= id < regions().size().
+  // Reads only the region's law record (not its Region view): a cold answer
+  // waits on one run of cache lines.
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
+  // Asks the memory system for region id's law record ahead of
+  // control_in(id) (a walk calls it for each region it tests, so the record
+  // of the one that holds x arrives while the test runs).
+  void prefetch_law(int id) const {
+    const char* p = reinterpret_cast<const char*>(laws_.data() + law_of_[id]);
+    for (std::size_t b = 0; b < law_bytes_; b += 64) __builtin_prefetch(p + b);
+  }
   // Bytes the regions hold: the Region views and the arrays behind them.
   std::size_t memory_bytes() const;
 
@@ -124,6 +134,9 @@ class ExplicitMpc {
   std::vector<double> rows_;
   std::vector<int> ints_;
   std::vector<double> laws_;
+  std::vector<std::uint32_t> law_of_;  // region -> its record's offset in laws_
+  std::size_t law_bytes_ = 0;          // bytes of one law record
+  int nz_ = 0;                         // decisions: rows of Fz
   std::vector<Region> regions_;
   StoreFileInfo info_;
   int distinct_plans_ = 0, distinct_first_moves_ = 0, stored_laws_ = 0;
