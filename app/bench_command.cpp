@@ -255,11 +255,15 @@ ordered_json memory_json(const index::ExplicitMpc& mpc, const std::map<std::stri
   for (std::string line; std::getline(status, line);) {
     if (line.rfind("VmRSS:", 0) == 0) rss_kb = std::stol(line.substr(6));
   }
-  return {{"regions_bytes", mpc.memory_bytes()},
-          {"regions_bytes_per_region",
-           mpc.regions().empty() ? 0.0 : double(mpc.memory_bytes()) / mpc.regions().size()},
-          {"locator_bytes", locators},
-          {"process_rss_kb", rss_kb}};
+  const index::ExplicitMpc::MemoryParts parts = mpc.memory_parts();
+  return {
+      {"regions_bytes", mpc.memory_bytes()},
+      {"regions_bytes_per_region",
+       mpc.regions().empty() ? 0.0 : double(mpc.memory_bytes()) / mpc.regions().size()},
+      {"regions_parts",
+       {{"views", parts.views}, {"rows", parts.rows}, {"ids", parts.ids}, {"laws", parts.laws}}},
+      {"locator_bytes", locators},
+      {"process_rss_kb", rss_kb}};
 }
 
 ordered_json ratios(const std::map<std::string, Stats>& s) {

@@ -153,23 +153,6 @@ Status find_neighbors(std::vector<RegionData>& regions, int m) {
   return Ok{};
 }
 
-// FNV-1a over a law record's bytes: laws bit for bit equal share a record.
-struct LawKey {
-  const double* data;
-  std::size_t size;
-  bool operator==(const LawKey& o) const {
-    return size == o.size && std::memcmp(data, o.data, size * sizeof(double)) == 0;
-  }
-};
-struct LawKeyHash {
-  std::size_t operator()(const LawKey& k) const {
-    std::uint64_t h = 1469598103934665603ull;
-    const auto* p = reinterpret_cast<const unsigned char*>(k.data);
-    for (std::size_t i = 0; i < k.size * sizeof(double); ++i) h = (h ^ p[i]) * 1099511628211ull;
-    return static_cast<std::size_t>(h);
-  }
-};
-
 }  // namespace
 
 Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
@@ -211,11 +194,8 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
   ints_.reserve(n_ints);
   laws_.reserve(regions.size() * law_size);
   regions_.reserve(regions.size());
-  law_of_.reserve(regions.size());
-  law_bytes_ = law_size * sizeof(double);
+  law_size_ = law_size;
   nz_ = static_cast<int>(nz);
-  std::unordered_map<LawKey, std::size_t, LawKeyHash> law_at;
-  std::vector<double> record(law_size);
   auto ints = [&](const std::vector<int>& v) {
     const std::size_t at = ints_.size();
     ints_.insert(ints_.end(), v.begin(), v.end());
@@ -226,24 +206,17 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
     const std::size_t at = rows_.size();
     rows_.insert(rows_.end(), d.H.data(), d.H.data() + d.H.size());
     rows_.insert(rows_.end(), d.h.data(), d.h.data() + m);
-    double* rec = record.data();
-    std::copy(d.fz.data(), d.fz.data() + nz, rec);
-    std::copy(d.Fz.data(), d.Fz.data() + d.Fz.size(), rec + nz);
-    std::copy(d.gamma.data(), d.gamma.data() + d.gamma.size(), rec + nz * (kStateDim + 1));
-    std::copy(d.alpha.data(), d.alpha.data() + kStateDim,
-              rec + nz * (kStateDim + 1) + kStateDim * kStateDim);
-    record.back() = d.beta;
-    auto [it, fresh] = law_at.emplace(LawKey{record.data(), law_size}, laws_.size());
-    if (fresh) {
-      laws_.insert(laws_.end(), record.begin(), record.end());
-      // The key must point at the kept copy, not at the scratch record.
-      auto node = law_at.extract(it);
-      node.key().data = laws_.data() + node.mapped();
-      law_at.insert(std::move(node));
-    }
-    const std::size_t law_at_offset = fresh ? laws_.size() - law_size : it->second;
-    const double* law = laws_.data() + law_at_offset;
-    law_of_.push_back(static_cast<std::uint32_t>(law_at_offset));
+    // The law record: fz, Fz (column-major), gamma, alpha, beta. Every
+    // region keeps its own (record id = region id, no lookup table): plans
+    // bit for bit equal were looked for and not found (of the paper's
+    // 20,125, 19,364 differ by more than 1e-9, and none of the rest is equal).
+    const std::size_t law_offset = laws_.size();
+    laws_.insert(laws_.end(), d.fz.data(), d.fz.data() + nz);
+    laws_.insert(laws_.end(), d.Fz.data(), d.Fz.data() + d.Fz.size());
+    laws_.insert(laws_.end(), d.gamma.data(), d.gamma.data() + d.gamma.size());
+    laws_.insert(laws_.end(), d.alpha.data(), d.alpha.data() + kStateDim);
+    laws_.push_back(d.beta);
+    const double* law = laws_.data() + law_offset;
     Region r;
     r.active = ints(d.active);
     r.facets = ints(d.facets);
@@ -263,7 +236,6 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
     regions_.push_back(r);
     d = RegionData{};  // the loading copy goes as the packed one grows
   }
-  stored_laws_ = static_cast<int>(laws_.size() / std::max<std::size_t>(1, law_size));
 }
 
 double Region::violation_upto(const StateVector& x, double tol) const {
@@ -295,7 +267,7 @@ int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) c
 
 void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {
   // The record as pack() lays it out: fz, Fz (column-major), gamma, alpha, beta.
-  const double* law = laws_.data() + law_of_[id];
+  const double* law = laws_.data() + static_cast<std::size_t>(id) * law_size_;
   const Eigen::Map<const Eigen::VectorXd> fz(law, nz_);
   const Eigen::Map<const Eigen::MatrixXd> Fz(law + nz_, nz_, kStateDim);
   const double* c = law + nz_ * (kStateDim + 1);
@@ -309,9 +281,14 @@ void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* 
   out->fallback = false;
 }
 
+ExplicitMpc::MemoryParts ExplicitMpc::memory_parts() const {
+  return {regions_.size() * sizeof(Region), rows_.size() * sizeof(double),
+          ints_.size() * sizeof(int), laws_.size() * sizeof(double)};
+}
+
 std::size_t ExplicitMpc::memory_bytes() const {
-  return regions_.size() * sizeof(Region) + sizeof(double) * (rows_.size() + laws_.size()) +
-         sizeof(int) * ints_.size();
+  const MemoryParts p = memory_parts();
+  return p.views + p.rows + p.ids + p.laws;
 }
 
 int ExplicitMpc::least_violated(const StateVector& x) const {

@@ -54,17 +54,32 @@ class GridWalkLocator final : public Locator {
     const float t = violation * depth_per_unit_;
     return t < kExitDepths ? static_cast<int>(t) : kExitDepths - 1;
   }
-  int exit_region(int cell, const FacetWalk::Probe& p) const;
+  struct SeedEntry;
+  int exit_region(const SeedEntry& e, const FacetWalk::Probe& p) const;
   void build_exit_table(const ExplicitMpc& mpc);
 
   std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
   FacetWalk walk_;
   StateVector lo_, width_, per_unit_;  // X's corner, cell sides, cells per unit
+  // Per cell, while the table is built: its seed, and its first slot in
+  // facet_first_ (one per row of its seed, shared by the cells of one seed),
+  // or -1; slot -> first of kExitDepths regions in exit_, or -1.
   std::vector<int> seeds_;
-  // cell -> first slot in facet_first_ (one per row of its seed, shared by
-  // the cells of one seed), or -1; slot -> first of kExitDepths regions in
-  // exit_, or -1.
   std::vector<std::int32_t> cell_first_, facet_first_, exit_;
+  // What a query reads: per cell the index of its (seed, first slot) pair
+  // among the distinct ones. A cold query reads one random cell, so the
+  // per-cell table is what must stay in cache: 2 bytes a cell (8 KB) instead
+  // of the 8 of the two tables above (32 KB), which queries arriving among
+  // other work missed on for most of a hundred queries.
+  struct SeedEntry {
+    std::int32_t seed, first;
+  };
+  std::vector<std::uint16_t> cell_entry_;
+  std::vector<SeedEntry> entries_;
+  // The seed of the most cells (region 0, the unconstrained law, on the
+  // paper's store): tested first, before the cell is looked up, so a state
+  // it holds (most states) touches no per-cell table at all.
+  SeedEntry hub_{-1, -1};
   float depth_per_unit_ = 0.0f;
 };
 
@@ -172,10 +187,27 @@ void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
     const auto it = first_of_seed.find(seeds_[c]);
     if (it != first_of_seed.end()) cell_first_[c] = it->second;
   }
+  std::map<std::pair<std::int32_t, std::int32_t>, std::uint16_t> entry_of;
+  cell_entry_.resize(kCells);
+  for (int c = 0; c < kCells; ++c) {
+    const auto key = std::make_pair(static_cast<std::int32_t>(seeds_[c]), cell_first_[c]);
+    auto [it, fresh] = entry_of.emplace(key, static_cast<std::uint16_t>(entries_.size()));
+    if (fresh) entries_.push_back({key.first, key.second});
+    cell_entry_[c] = it->second;
+  }
+  // At most one entry a cell: kCells fits 16 bits.
+  static_assert(kCells <= 65536);
+  std::vector<int> cells_of_entry(entries_.size(), 0);
+  for (int c = 0; c < kCells; ++c) ++cells_of_entry[cell_entry_[c]];
+  if (!entries_.empty())
+    hub_ = entries_[std::max_element(cells_of_entry.begin(), cells_of_entry.end()) -
+                    cells_of_entry.begin()];
+  seeds_ = {};
+  cell_first_ = {};
 }
 
-int GridWalkLocator::exit_region(int cell, const FacetWalk::Probe& p) const {
-  const std::int32_t first = cell_first_[cell];
+int GridWalkLocator::exit_region(const SeedEntry& e, const FacetWalk::Probe& p) const {
+  const std::int32_t first = e.first;
   if (first < 0 || p.row < 0) return -1;
   const std::int32_t slot = facet_first_[first + p.row];
   if (slot < 0) return -1;
@@ -190,12 +222,16 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
     const int id = walk_.walk(q, hint, stats);
     if (id >= 0) return id;
   }
-  const int cell = cell_of(x);
-  const int seed = seeds_[cell];
   if (stats) ++stats->candidates;
-  const FacetWalk::Probe p = walk_.probe(q, seed);
-  if (p.inside) return seed;
-  const int exit = exit_region(cell, p);
+  FacetWalk::Probe p = walk_.probe(q, hub_.seed);
+  if (p.inside) return hub_.seed;
+  const SeedEntry& e = entries_[cell_entry_[cell_of(x)]];
+  if (e.seed != hub_.seed) {
+    if (stats) ++stats->candidates;
+    p = walk_.probe(q, e.seed);
+    if (p.inside) return e.seed;
+  }
+  const int exit = exit_region(e, p);
   const int start = exit >= 0 ? exit : p.next;
   if (start >= 0) {
     if (stats) ++stats->walk_steps;
@@ -208,8 +244,8 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
 
 std::size_t GridWalkLocator::memory_bytes() const {
   return cold_->memory_bytes() + walk_.memory_bytes() +
-         (seeds_.size() + cell_first_.size() + facet_first_.size() + exit_.size()) *
-             sizeof(std::int32_t);
+         (facet_first_.size() + exit_.size()) * sizeof(std::int32_t) +
+         cell_entry_.size() * sizeof(std::uint16_t) + entries_.size() * sizeof(SeedEntry);
 }
 
 }  // namespace

@@ -32,7 +32,7 @@ struct Region {
   Eigen::Map<const RowMatrix6> H{nullptr, 0, kStateDim};
   Eigen::Map<const Eigen::VectorXd> h{nullptr, 0};
   // The whole plan z* = Fz x + fz; its first kInputDim rows are the first
-  // move. Regions with the same plan and cost share one copy.
+  // move.
   Eigen::Map<const Eigen::MatrixXd> Fz{nullptr, 0, kStateDim};
   Eigen::Map<const Eigen::VectorXd> fz{nullptr, 0};
   // J* = x'gamma x + alpha'x + beta. Stored although the QP's objective at
@@ -76,9 +76,6 @@ class ExplicitMpc {
   // (distinct_laws.hpp), counted at load.
   int distinct_plans() const { return distinct_plans_; }
   int distinct_first_moves() const { return distinct_first_moves_; }
-  // Law records kept (a plan with its cost; regions whose law is bit for
-  // bit the same share one).
-  int stored_laws() const { return stored_laws_; }
 
   // The sequential search stopping at the first region containing x, testing
   // rows in order and leaving a region at its first row violated by more than
@@ -95,11 +92,19 @@ class ExplicitMpc {
   // control_in(id) (a walk calls it for each region it tests, so the record
   // of the one that holds x arrives while the test runs).
   void prefetch_law(int id) const {
-    const char* p = reinterpret_cast<const char*>(laws_.data() + law_of_[id]);
-    for (std::size_t b = 0; b < law_bytes_; b += 64) __builtin_prefetch(p + b);
+    const char* p =
+        reinterpret_cast<const char*>(laws_.data() + static_cast<std::size_t>(id) * law_size_);
+    for (std::size_t b = 0; b < law_size_ * sizeof(double); b += 64) __builtin_prefetch(p + b);
   }
   // Bytes the regions hold: the Region views and the arrays behind them.
   std::size_t memory_bytes() const;
+  struct MemoryParts {
+    std::size_t views = 0;  // the Region objects (spans, maps, boxes)
+    std::size_t rows = 0;   // H and h
+    std::size_t ids = 0;    // active sets, facets, facet neighbours, neighbours
+    std::size_t laws = 0;   // law records
+  };
+  MemoryParts memory_parts() const;
 
   // x clipped into the parameter box X (X is a box, see partition/config).
   StateVector clip_into_domain(const StateVector& x) const;
@@ -134,12 +139,11 @@ class ExplicitMpc {
   std::vector<double> rows_;
   std::vector<int> ints_;
   std::vector<double> laws_;
-  std::vector<std::uint32_t> law_of_;  // region -> its record's offset in laws_
-  std::size_t law_bytes_ = 0;          // bytes of one law record
-  int nz_ = 0;                         // decisions: rows of Fz
+  std::size_t law_size_ = 0;  // doubles of one law record: region id's is at id * law_size_
+  int nz_ = 0;                // decisions: rows of Fz
   std::vector<Region> regions_;
   StoreFileInfo info_;
-  int distinct_plans_ = 0, distinct_first_moves_ = 0, stored_laws_ = 0;
+  int distinct_plans_ = 0, distinct_first_moves_ = 0;
 };
 
 }  // namespace flatmpc::index
