@@ -17,8 +17,9 @@ namespace flatmpc::index::internal {
 namespace {
 
 // A coarse grid over X, each cell seeded with the region holding its centre
-// (region 0, the unconstrained law, for most cells); a query tests its
-// cell's seed and, when the seed does not hold it, walks on. With a hint
+// (region 0, the unconstrained law, for most cells); a query tests the
+// most common seed (the hub), then, when that does not hold it, its own
+// cell's seed, and walks on from there. With a hint
 // the walk starts there instead, as the walk locator's does, so one grid
 // serves both kinds of query (the server keeps one table, not two).
 //
