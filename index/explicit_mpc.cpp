@@ -183,8 +183,8 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
 void ExplicitMpc::pack(std::vector<RegionData>& regions) {
   // Sizes first: the arrays never grow once views point into them.
   const Eigen::Index nz = regions.empty() ? 0 : regions.front().Fz.rows();
-  const std::size_t law_size =
-      static_cast<std::size_t>(nz * (kStateDim + 1)) + kStateDim * kStateDim + kStateDim + 1;
+  const LawLayout law(static_cast<int>(nz));
+  const std::size_t law_size = law.size;
   std::size_t n_rows = 0, n_ints = 0;
   for (const RegionData& r : regions) {
     n_rows += static_cast<std::size_t>(r.H.rows());
@@ -206,28 +206,27 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
     const std::size_t at = rows_.size();
     rows_.insert(rows_.end(), d.H.data(), d.H.data() + d.H.size());
     rows_.insert(rows_.end(), d.h.data(), d.h.data() + m);
-    // The law record: fz, Fz (column-major), gamma, alpha, beta. Every
-    // region keeps its own (record id = region id, no lookup table): plans
-    // bit for bit equal were looked for and not found (of the paper's
-    // 20,125, 19,364 differ by more than 1e-9, and none of the rest is equal).
+    // The law record (LawLayout). Every region keeps its own (record id =
+    // region id, no lookup table): plans bit for bit equal were looked for
+    // and not found (of the paper's 20,125, 19,364 differ by more than
+    // 1e-9, and none of the rest is equal).
     const std::size_t law_offset = laws_.size();
-    laws_.insert(laws_.end(), d.fz.data(), d.fz.data() + nz);
-    laws_.insert(laws_.end(), d.Fz.data(), d.Fz.data() + d.Fz.size());
-    laws_.insert(laws_.end(), d.gamma.data(), d.gamma.data() + d.gamma.size());
-    laws_.insert(laws_.end(), d.alpha.data(), d.alpha.data() + kStateDim);
-    laws_.push_back(d.beta);
-    const double* law = laws_.data() + law_offset;
+    laws_.resize(law_offset + law_size, 0.0);
+    double* rec = laws_.data() + law_offset;
+    std::copy(d.Fz.data(), d.Fz.data() + d.Fz.size(), rec + law.Fz);
+    std::copy(d.gamma.data(), d.gamma.data() + d.gamma.size(), rec + law.gamma);
+    std::copy(d.alpha.data(), d.alpha.data() + kStateDim, rec + law.alpha);
+    std::copy(d.fz.data(), d.fz.data() + nz, rec + law.fz);
+    rec[law.beta] = d.beta;
     Region r;
     r.active = ints(d.active);
     r.facets = ints(d.facets);
     new (&r.H) Eigen::Map<const RowMatrix6>(rows_.data() + at, m, kStateDim);
     new (&r.h) Eigen::Map<const Eigen::VectorXd>(rows_.data() + at + m * kStateDim, m);
-    new (&r.fz) Eigen::Map<const Eigen::VectorXd>(law, nz);
-    new (&r.Fz) Eigen::Map<const Eigen::MatrixXd>(law + nz, nz, kStateDim);
-    const double* cost = law + nz * (kStateDim + 1);
-    new (&r.gamma) Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>>(cost);
-    new (&r.alpha)
-        Eigen::Map<const Eigen::Matrix<double, kStateDim, 1>>(cost + kStateDim * kStateDim);
+    new (&r.fz) Eigen::Map<const Eigen::VectorXd>(rec + law.fz, nz);
+    new (&r.Fz) Eigen::Map<const Eigen::MatrixXd>(rec + law.Fz, nz, kStateDim);
+    new (&r.gamma) Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>>(rec + law.gamma);
+    new (&r.alpha) Eigen::Map<const Eigen::Matrix<double, kStateDim, 1>>(rec + law.alpha);
     r.beta = d.beta;
     r.lower = d.lower;
     r.upper = d.upper;
@@ -266,18 +265,22 @@ int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) c
 }
 
 void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {
-  // The record as pack() lays it out: fz, Fz (column-major), gamma, alpha, beta.
-  const double* law = laws_.data() + static_cast<std::size_t>(id) * law_size_;
-  const Eigen::Map<const Eigen::VectorXd> fz(law, nz_);
-  const Eigen::Map<const Eigen::MatrixXd> Fz(law + nz_, nz_, kStateDim);
-  const double* c = law + nz_ * (kStateDim + 1);
-  const Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>> gamma(c);
-  const Eigen::Map<const StateVector> alpha(c + kStateDim * kStateDim);
+  // Aligned maps with the plan's six columns fixed: the products load
+  // aligned pairs and unroll over the state (a dynamic unaligned plan cost
+  // the hinted lookup 16 ns).
+  const LawLayout law(nz_);
+  const double* rec = laws_.data() + static_cast<std::size_t>(id) * law_size_;
+  const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, kStateDim>, Eigen::Aligned16> Fz(
+      rec + law.Fz, nz_, kStateDim);
+  const Eigen::Map<const Eigen::VectorXd, Eigen::Aligned16> fz(rec + law.fz, nz_);
+  const Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>, Eigen::Aligned16> gamma(
+      rec + law.gamma);
+  const Eigen::Map<const StateVector, Eigen::Aligned16> alpha(rec + law.alpha);
   out->region = id;
   out->sequence = Fz * x + fz;
   out->v = out->sequence.head<kInputDim>();
   out->u = applied_input(out->v, psi, problem_.model);
-  out->cost = x.dot(gamma * x) + alpha.dot(x) + c[kStateDim * kStateDim + kStateDim];
+  out->cost = x.dot(gamma * x) + alpha.dot(x) + rec[law.beta];
   out->fallback = false;
 }
 

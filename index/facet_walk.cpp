@@ -105,7 +105,6 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
   Probe p;
   float worst = -INFINITY;
   const Lanes* xs = q.lanes;
-  mpc_.prefetch_law(at);  // the answer's law, if this is the region
   for (int k = first_[at]; k < first_[at + 1]; ++k) {
     const Block& blk = blocks_[k];
     const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +

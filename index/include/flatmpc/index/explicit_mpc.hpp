@@ -128,6 +128,20 @@ class ExplicitMpc {
 
  private:
   ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
+  // Where the parts of a law record lie (in doubles, nz decisions): Fz
+  // column-major, gamma, alpha, fz, beta, padded to an even size, so that
+  // with laws_ 16-byte aligned every record and its matrices are too.
+  struct LawLayout {
+    explicit LawLayout(int nz)
+        : gamma(kStateDim * nz),
+          alpha(gamma + kStateDim * kStateDim),
+          fz(alpha + kStateDim),
+          beta(fz + nz),
+          size(static_cast<std::size_t>((beta + 2) & ~1)) {}
+    static constexpr int Fz = 0;
+    int gamma, alpha, fz, beta;
+    std::size_t size;
+  };
   // Copies the loaded regions into the arrays below and makes the views;
   // empties regions as it goes.
   void pack(std::vector<internal::RegionData>& regions);
@@ -139,7 +153,7 @@ class ExplicitMpc {
   std::vector<double> rows_;
   std::vector<int> ints_;
   std::vector<double> laws_;
-  std::size_t law_size_ = 0;  // doubles of one law record: region id's is at id * law_size_
+  std::size_t law_size_ = 0;  // LawLayout::size: region id's record is at id * law_size_
   int nz_ = 0;                // decisions: rows of Fz
   std::vector<Region> regions_;
   StoreFileInfo info_;
