@@ -180,6 +180,10 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
   return mpc;
 }
 
+// control_in's aligned maps rely on laws_ starting 16-byte aligned, as
+// operator new gives on this ABI.
+static_assert(__STDCPP_DEFAULT_NEW_ALIGNMENT__ >= 16);
+
 void ExplicitMpc::pack(std::vector<RegionData>& regions) {
   // Sizes first: the arrays never grow once views point into them.
   const Eigen::Index nz = regions.empty() ? 0 : regions.front().Fz.rows();
