@@ -88,14 +88,6 @@ class ExplicitMpc {
   // Reads only the region's law record (not its Region view): a cold answer
   // waits on one run of cache lines.
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
-  // Asks the memory system for region id's law record ahead of
-  // control_in(id) (a walk calls it for each region it tests, so the record
-  // of the one that holds x arrives while the test runs).
-  void prefetch_law(int id) const {
-    const char* p =
-        reinterpret_cast<const char*>(laws_.data() + static_cast<std::size_t>(id) * law_size_);
-    for (std::size_t b = 0; b < law_size_ * sizeof(double); b += 64) __builtin_prefetch(p + b);
-  }
   // Bytes the regions hold: the Region views and the arrays behind them.
   std::size_t memory_bytes() const;
   struct MemoryParts {
