@@ -20,8 +20,10 @@ send a request again to another replica when one dies (see the config).
 """
 import argparse
 import ctypes
+import grp
 import json
 import os
+import pwd
 import shutil
 import signal
 import socket
@@ -191,7 +193,7 @@ def load_cluster(rundir):
 NGINX_CONF = """\
 # Written by scripts/cluster.sh start for {rundir}; rewritten at every start.
 load_module {module};
-daemon off;                      # the cluster's supervisor is its parent
+{user}daemon off;                      # the cluster's supervisor is its parent
 worker_processes {workers};
 pid {rundir}/nginx/nginx.pid;
 error_log {rundir}/nginx/error.log warn;
@@ -267,7 +269,14 @@ stream {{
 def nginx_conf(rundir, http_listen, tcp_listen, replicas, workers):
     servers = lambda key: "\n".join(
         f"    server {r[key]} max_fails=1 fail_timeout=2s;" for r in replicas)
-    return NGINX_CONF.format(rundir=rundir, module=STREAM_MODULE, workers=workers,
+    # Started by root, nginx runs its workers as nobody, who cannot write the
+    # temporary files (large batch bodies and answers) under a RUNDIR only
+    # root may enter: the workers run as the current user instead.
+    user = ""
+    if os.geteuid() == 0:
+        user = (f"user {pwd.getpwuid(os.geteuid()).pw_name} "
+                f"{grp.getgrgid(os.getegid()).gr_name};\n")
+    return NGINX_CONF.format(rundir=rundir, module=STREAM_MODULE, workers=workers, user=user,
                              http_listen=http_listen, tcp_listen=tcp_listen,
                              http_servers=servers("http"), tcp_servers=servers("tcp"),
                              tries=len(replicas))

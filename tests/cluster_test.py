@@ -280,6 +280,22 @@ class ClusterTest(unittest.TestCase):
                                           capture_output=True, text=True, check=True).stdout)
         self.assertEqual(served, {built["checksum"]})
 
+    def test_a_full_batch_passes_the_front(self):
+        # 10,000 queries (the API's most): a 1.5 MB body and a 3.7 MB answer,
+        # both past nginx's memory buffers, so through its temporary files.
+        queries = [{"x": x, "mode": "nearest"} for x in states(10000, seed=7)]
+        host, port = self.cluster["http"].rsplit(":", 1)
+        conn = http.client.HTTPConnection(host, int(port), timeout=60)
+        conn.request("POST", "/v1/control/batch", json.dumps({"queries": queries}),
+                     {"Content-Type": "application/json"})
+        r = conn.getresponse()
+        body = r.read()
+        conn.close()
+        self.assertEqual(r.status, 200, body[:300])
+        results = json.loads(body)["results"]
+        self.assertEqual(len(results), len(queries))
+        self.assertEqual(results[:50], eval_answers(STORE, queries[:50]))
+
     def test_reload_refuses_a_bad_store_and_touches_no_replica(self):
         bad = os.path.join(self.dir, "bad.fmpc")
         with open(bad, "wb") as f:
