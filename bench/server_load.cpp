@@ -29,6 +29,7 @@
 #include <cstring>
 #include <fstream>
 #include <functional>
+#include <memory>
 #include <random>
 #include <string>
 #include <thread>
@@ -251,199 +252,236 @@ int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states
   return errors == 0 ? 0 : 1;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+struct Options {
   std::string store = FLATMPC_DATA_DIR "/paper.fmpc";
   long requests = 20000;
   int connections = 4, http_threads = 0;
   double seconds = 3.0, soak_seconds = 0.0;
   std::string target_http, target_tcp;  // HOST:PORT of a server already running (e.g. nginx)
+};
+
+// 0, or the exit status of a bad command line (after saying why).
+int parse_options(int argc, char** argv, Options* o) {
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
     if (k == "--store")
-      store = argv[i + 1];
+      o->store = argv[i + 1];
     else if (k == "--requests")
-      requests = std::stol(argv[i + 1]);
+      o->requests = std::stol(argv[i + 1]);
     else if (k == "--connections")
-      connections = std::stoi(argv[i + 1]);
+      o->connections = std::stoi(argv[i + 1]);
     else if (k == "--seconds")
-      seconds = std::stod(argv[i + 1]);
+      o->seconds = std::stod(argv[i + 1]);
     else if (k == "--soak")
-      soak_seconds = std::stod(argv[i + 1]);
+      o->soak_seconds = std::stod(argv[i + 1]);
     else if (k == "--http-threads")
-      http_threads = std::stoi(argv[i + 1]);
+      o->http_threads = std::stoi(argv[i + 1]);
     else if (k == "--target-http")
-      target_http = argv[i + 1];
+      o->target_http = argv[i + 1];
     else if (k == "--target-tcp")
-      target_tcp = argv[i + 1];
+      o->target_tcp = argv[i + 1];
     else {
       std::fprintf(stderr, "server_load: unknown option %s\n", k.c_str());
       return 2;
     }
   }
-  if (target_http.empty() != target_tcp.empty() || (!target_http.empty() && soak_seconds > 0)) {
+  if (o->target_http.empty() != o->target_tcp.empty() ||
+      (!o->target_http.empty() && o->soak_seconds > 0)) {
     std::fprintf(stderr,
                  "server_load: --target-http and --target-tcp go together, without --soak\n");
     return 2;
   }
-  // The server under load: started here, or one already running (--target-*).
+  return 0;
+}
+
+// The server under load: started here, or one already running (--target-*).
+struct Target {
   std::unique_ptr<flatmpc::server::Server> in_process;
   std::string host = "127.0.0.1";
   int http_port = -1, tcp_port = -1;
-  if (target_http.empty()) {
-    flatmpc::server::ServerOptions o;
-    o.store_path = store;
-    o.http.port = 0;
-    o.tcp.port = 0;
-    if (http_threads > 0) o.http_threads = http_threads;
-    auto started = flatmpc::server::Server::start(o);
+};
+
+// 0, or the exit status after saying what failed.
+int open_target(const Options& o, Target* t) {
+  if (o.target_http.empty()) {
+    flatmpc::server::ServerOptions so;
+    so.store_path = o.store;
+    so.http.port = 0;
+    so.tcp.port = 0;
+    if (o.http_threads > 0) so.http_threads = o.http_threads;
+    auto started = flatmpc::server::Server::start(so);
     if (!started) {
       std::fprintf(stderr, "server_load: %s\n", started.error().message.c_str());
       return 1;
     }
-    in_process = std::move(started.value());
-    http_port = in_process->http_port();
-    tcp_port = in_process->tcp_port();
-  } else {
-    auto h = flatmpc::server::parse_endpoint(target_http);
-    auto t = flatmpc::server::parse_endpoint(target_tcp);
-    if (!h || !t || h.value().port <= 0 || t.value().port <= 0) {
-      std::fprintf(stderr, "server_load: --target-http/--target-tcp: HOST:PORT with a port\n");
-      return 2;
-    }
-    host = h.value().host;
-    http_port = h.value().port;
-    tcp_port = t.value().port;
+    t->in_process = std::move(started.value());
+    t->http_port = t->in_process->http_port();
+    t->tcp_port = t->in_process->tcp_port();
+    return 0;
   }
-  auto ctl = flatmpc::Controller::open(store, "rtree");
+  auto h = flatmpc::server::parse_endpoint(o.target_http);
+  auto p = flatmpc::server::parse_endpoint(o.target_tcp);
+  if (!h || !p || h.value().port <= 0 || p.value().port <= 0) {
+    std::fprintf(stderr, "server_load: --target-http/--target-tcp: HOST:PORT with a port\n");
+    return 2;
+  }
+  t->host = h.value().host;
+  t->http_port = h.value().port;
+  t->tcp_port = p.value().port;
+  return 0;
+}
+
+// HTTP latency, one keep-alive connection: into *us (allocated by the caller).
+void http_latency(const Target& t, const std::vector<StateVector>& states, const Options& o,
+                  std::vector<double>* us, std::atomic<long>* errors) {
+  httplib::Client c(t.host, t.http_port);
+  c.set_tcp_nodelay(true);
+  c.set_keep_alive(true);
+  std::size_t n = 0;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(4 * o.seconds);
+  for (long i = 0; i < o.requests && Clock::now() < deadline; ++i) {
+    const std::string b = body(states[i % states.size()]);
+    const auto t0 = Clock::now();
+    auto r = c.Post("/v1/control", b, "application/json");
+    const auto t1 = Clock::now();
+    if (!r || r->status != 200) ++*errors;
+    (*us)[n++] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+  }
+  us->resize(n);
+}
+
+// HTTP throughput, C connections: requests answered in o.seconds.
+long http_throughput(const Target& t, const std::vector<StateVector>& states, const Options& o,
+                     std::atomic<long>* errors) {
+  std::atomic<long> done{0};
+  std::vector<std::thread> th;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(o.seconds);
+  for (int k = 0; k < o.connections; ++k) {
+    th.emplace_back([&, k] {
+      httplib::Client c(t.host, t.http_port);
+      c.set_tcp_nodelay(true);
+      c.set_keep_alive(true);
+      for (long i = k; Clock::now() < deadline && i < 100 * o.requests; i += o.connections) {
+        auto r = c.Post("/v1/control", body(states[i % states.size()]), "application/json");
+        if (!r || r->status != 200) {
+          ++*errors;
+        } else {
+          ++done;
+        }
+      }
+    });
+  }
+  for (auto& x : th) x.join();
+  return done;
+}
+
+// TCP round trip, one frame in flight: into *us (allocated by the caller).
+void tcp_latency(const Target& t, const std::vector<StateVector>& states, const Options& o,
+                 std::vector<double>* us, std::atomic<long>* errors) {
+  const int fd = tcp_connect(t.tcp_port, t.host.c_str());
+  std::size_t n = 0;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(4 * o.seconds);
+  for (long i = 0; fd >= 0 && i < o.requests && Clock::now() < deadline; ++i) {
+    flatmpc::api::RequestFrame f;
+    f.id = static_cast<std::uint32_t>(i);
+    f.x = states[i % states.size()];
+    const auto req = flatmpc::api::encode(f);
+    std::uint8_t resp[flatmpc::api::kResponseBytes];
+    const auto t0 = Clock::now();
+    const bool ok =
+        ::send(fd, req.data(), req.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(req.size()) &&
+        read_all(fd, resp, sizeof resp);
+    const auto t1 = Clock::now();
+    if (!ok || flatmpc::api::decode_response(resp).id != f.id) ++*errors;
+    (*us)[n++] = std::chrono::duration<double, std::micro>(t1 - t0).count();
+  }
+  if (fd >= 0) ::close(fd);
+  us->resize(n);
+}
+
+// TCP throughput, C connections, kWindow frames in flight each: frames
+// answered in o.seconds.
+long tcp_throughput(const Target& t, const std::vector<StateVector>& states, const Options& o,
+                    std::atomic<long>* errors) {
+  std::atomic<long> done{0};
+  std::vector<std::thread> th;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(o.seconds);
+  for (int k = 0; k < o.connections; ++k) {
+    th.emplace_back([&, k] {
+      const int fd = tcp_connect(t.tcp_port, t.host.c_str());
+      if (fd < 0) {
+        ++*errors;
+        return;
+      }
+      std::vector<flatmpc::api::ResponseFrame> answers;
+      for (long round = 0; Clock::now() < deadline && round < o.requests; ++round) {
+        const auto frame = [&](int j) {
+          flatmpc::api::RequestFrame f;
+          f.id = static_cast<std::uint32_t>(j);
+          f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
+          return f;
+        };
+        if (!exchange_window(fd, frame, &answers)) {
+          ++*errors;
+          break;
+        }
+        done += kWindow;
+      }
+      ::close(fd);
+    });
+  }
+  for (auto& x : th) x.join();
+  return done;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  if (const int bad = parse_options(argc, argv, &o); bad != 0) return bad;
+  Target target;
+  if (const int failed = open_target(o, &target); failed != 0) return failed;
+  auto ctl = flatmpc::Controller::open(o.store, "rtree");
   if (!ctl) {
     std::fprintf(stderr, "server_load: %s\n", ctl.error().message.c_str());
     return 1;
   }
   const std::vector<StateVector> states = feasible_states(ctl.value(), 2000);
-  if (soak_seconds > 0) return soak(*in_process, states, connections, soak_seconds, store);
+  if (o.soak_seconds > 0)
+    return soak(*target.in_process, states, o.connections, o.soak_seconds, o.store);
   // The latency records are allocated and touched before the first memory
   // sample, so that the samples show the server's memory, not the client's.
-  std::vector<double> http_us(static_cast<std::size_t>(requests), 0.0);
-  std::vector<double> tcp_us(static_cast<std::size_t>(requests), 0.0);
-  std::size_t http_n = 0, tcp_n = 0;
+  std::vector<double> http_us(static_cast<std::size_t>(o.requests), 0.0);
+  std::vector<double> tcp_us(static_cast<std::size_t>(o.requests), 0.0);
+  std::atomic<long> errors{0};
   const long rss_start = rss_kb();
-  long errors = 0;
-
-  // HTTP latency, one keep-alive connection.
-  {
-    httplib::Client c(host, http_port);
-    c.set_tcp_nodelay(true);
-    c.set_keep_alive(true);
-    const auto deadline = Clock::now() + std::chrono::duration<double>(4 * seconds);
-    for (long i = 0; i < requests && Clock::now() < deadline; ++i) {
-      const std::string b = body(states[i % states.size()]);
-      const auto t0 = Clock::now();
-      auto r = c.Post("/v1/control", b, "application/json");
-      const auto t1 = Clock::now();
-      if (!r || r->status != 200) ++errors;
-      http_us[http_n++] = std::chrono::duration<double, std::micro>(t1 - t0).count();
-    }
-  }
+  http_latency(target, states, o, &http_us, &errors);
   const long rss_http_latency = rss_kb();
-  // HTTP throughput, C connections.
-  std::atomic<long> http_done{0};
-  {
-    std::vector<std::thread> th;
-    const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
-    for (int k = 0; k < connections; ++k) {
-      th.emplace_back([&, k] {
-        httplib::Client c(host, http_port);
-        c.set_tcp_nodelay(true);
-        c.set_keep_alive(true);
-        for (long i = k; Clock::now() < deadline && i < 100 * requests; i += connections) {
-          auto r = c.Post("/v1/control", body(states[i % states.size()]), "application/json");
-          if (!r || r->status != 200) {
-            ++errors;
-          } else {
-            ++http_done;
-          }
-        }
-      });
-    }
-    for (auto& t : th) t.join();
-  }
+  const long http_done = http_throughput(target, states, o, &errors);
   const long rss_http_throughput = rss_kb();
-  // TCP round trip, one frame in flight.
-  {
-    const int fd = tcp_connect(tcp_port, host.c_str());
-    const auto deadline = Clock::now() + std::chrono::duration<double>(4 * seconds);
-    for (long i = 0; fd >= 0 && i < requests && Clock::now() < deadline; ++i) {
-      flatmpc::api::RequestFrame f;
-      f.id = static_cast<std::uint32_t>(i);
-      f.x = states[i % states.size()];
-      const auto req = flatmpc::api::encode(f);
-      std::uint8_t resp[flatmpc::api::kResponseBytes];
-      const auto t0 = Clock::now();
-      const bool ok =
-          ::send(fd, req.data(), req.size(), MSG_NOSIGNAL) == static_cast<ssize_t>(req.size()) &&
-          read_all(fd, resp, sizeof resp);
-      const auto t1 = Clock::now();
-      if (!ok || flatmpc::api::decode_response(resp).id != f.id) ++errors;
-      tcp_us[tcp_n++] = std::chrono::duration<double, std::micro>(t1 - t0).count();
-    }
-    if (fd >= 0) ::close(fd);
-  }
+  tcp_latency(target, states, o, &tcp_us, &errors);
   const long rss_tcp_latency = rss_kb();
-  // TCP throughput, C connections, 32 frames in flight each.
-  std::atomic<long> tcp_done{0};
-  {
-    std::vector<std::thread> th;
-    const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
-    for (int k = 0; k < connections; ++k) {
-      th.emplace_back([&, k] {
-        const int fd = tcp_connect(tcp_port, host.c_str());
-        if (fd < 0) {
-          ++errors;
-          return;
-        }
-        std::vector<flatmpc::api::ResponseFrame> answers;
-        for (long round = 0; Clock::now() < deadline && round < requests; ++round) {
-          const auto frame = [&](int j) {
-            flatmpc::api::RequestFrame f;
-            f.id = static_cast<std::uint32_t>(j);
-            f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
-            return f;
-          };
-          if (!exchange_window(fd, frame, &answers)) {
-            ++errors;
-            break;
-          }
-          tcp_done += kWindow;
-        }
-        ::close(fd);
-      });
-    }
-    for (auto& t : th) t.join();
-  }
+  const long tcp_done = tcp_throughput(target, states, o, &errors);
   const long rss_end = rss_kb();
-  if (in_process) in_process->stop();
-  http_us.resize(http_n);
-  tcp_us.resize(tcp_n);
+  if (target.in_process) target.in_process->stop();
   const Percentiles h = percentiles(http_us), t = percentiles(tcp_us);
   // The server's memory is this process's only when the server runs in it.
   char rss[256] = "null";
-  if (in_process)
+  if (target.in_process)
     std::snprintf(rss, sizeof rss,
                   "{\"start\":%ld,\"after_http_latency\":%ld,\"after_http_throughput\":%ld,"
                   "\"after_tcp_latency\":%ld,\"end\":%ld}",
                   rss_start, rss_http_latency, rss_http_throughput, rss_tcp_latency, rss_end);
-  const std::string target =
-      in_process ? "in-process" : "http://" + target_http + " tcp://" + target_tcp;
+  const std::string where =
+      target.in_process ? "in-process" : "http://" + o.target_http + " tcp://" + o.target_tcp;
   std::printf(
       "{\"store\":\"%s\",\"target\":\"%s\",\"http\":{\"requests\":%zu,\"p50_us\":%.1f,"
       "\"p99_us\":%.1f,\"max_us\":%.1f,\"throughput_rps\":%.0f,\"connections\":%d},"
       "\"tcp\":{\"frames\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
       "\"throughput_fps\":%.0f,\"connections\":%d,\"in_flight\":32},"
       "\"errors\":%ld,\"rss_kb\":%s}\n",
-      store.c_str(), target.c_str(), http_us.size(), h.p50, h.p99, h.max, http_done / seconds,
-      connections, tcp_us.size(), t.p50, t.p99, t.max, tcp_done / seconds, connections, errors,
-      rss);
+      o.store.c_str(), where.c_str(), http_us.size(), h.p50, h.p99, h.max, http_done / o.seconds,
+      o.connections, tcp_us.size(), t.p50, t.p99, t.max, tcp_done / o.seconds, o.connections,
+      errors.load(), rss);
   return errors == 0 ? 0 : 1;
 }
