@@ -2,9 +2,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cstdint>
-#include <cstring>
-#include <new>
 #include <unordered_map>
 
 #include "flatmpc/index/distinct_laws.hpp"
@@ -222,20 +219,24 @@ void ExplicitMpc::pack(std::vector<RegionData>& regions) {
     std::copy(d.alpha.data(), d.alpha.data() + kStateDim, rec + law.alpha);
     std::copy(d.fz.data(), d.fz.data() + nz, rec + law.fz);
     rec[law.beta] = d.beta;
-    Region r;
-    r.active = ints(d.active);
-    r.facets = ints(d.facets);
-    new (&r.H) Eigen::Map<const RowMatrix6>(rows_.data() + at, m, kStateDim);
-    new (&r.h) Eigen::Map<const Eigen::VectorXd>(rows_.data() + at + m * kStateDim, m);
-    new (&r.fz) Eigen::Map<const Eigen::VectorXd>(rec + law.fz, nz);
-    new (&r.Fz) Eigen::Map<const Eigen::MatrixXd>(rec + law.Fz, nz, kStateDim);
-    new (&r.gamma) Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>>(rec + law.gamma);
-    new (&r.alpha) Eigen::Map<const Eigen::Matrix<double, kStateDim, 1>>(rec + law.alpha);
-    r.beta = d.beta;
-    r.lower = d.lower;
-    r.upper = d.upper;
-    r.facet_neighbor = ints(d.facet_neighbor);
-    r.neighbors = ints(d.neighbors);
+    // In the order of Region's members; the spans are taken in that order
+    // too, so a region's ids lie together.
+    const std::span<const int> active = ints(d.active), facets = ints(d.facets);
+    const std::span<const int> neighbors = ints(d.neighbors);
+    const std::span<const int> facet_neighbor = ints(d.facet_neighbor);
+    const Region r{active,
+                   facets,
+                   Eigen::Map<const RowMatrix6>(rows_.data() + at, m, kStateDim),
+                   Eigen::Map<const Eigen::VectorXd>(rows_.data() + at + m * kStateDim, m),
+                   Eigen::Map<const Eigen::MatrixXd>(rec + law.Fz, nz, kStateDim),
+                   Eigen::Map<const Eigen::VectorXd>(rec + law.fz, nz),
+                   Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>>(rec + law.gamma),
+                   Eigen::Map<const StateVector>(rec + law.alpha),
+                   d.beta,
+                   d.lower,
+                   d.upper,
+                   neighbors,
+                   facet_neighbor};
     regions_.push_back(r);
     d = RegionData{};  // the loading copy goes as the packed one grows
   }

@@ -57,21 +57,31 @@ class GridWalkLocator final : public Locator {
   }
   struct SeedEntry;
   int exit_region(const SeedEntry& e, const FacetWalk::Probe& p) const;
-  void build_exit_table(const ExplicitMpc& mpc);
+  // A sampled state of a cell: the seed's row it leaves by, how deep
+  // beyond that row it lies, and the region that holds it.
+  struct Vote {
+    int row, depth, region;
+  };
+  // Per cell, its samples' votes, located in parallel (a walk each, the
+  // R-tree when it fails).
+  std::vector<std::vector<Vote>> sample_exits(const std::vector<int>& seeds) const;
+  // Fills facet_first_ and exit_ from the votes; each seed's first slot.
+  std::map<int, std::int32_t> build_exit_table(const ExplicitMpc& mpc,
+                                               const std::vector<int>& seeds);
+  // Fills cell_entry_, entries_ and hub_.
+  void index_cells(const std::vector<int>& seeds, const std::map<int, std::int32_t>& first_of_seed);
 
   std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
   FacetWalk walk_;
   StateVector lo_, width_, per_unit_;  // X's corner, cell sides, cells per unit
-  // Per cell, while the table is built: its seed, and its first slot in
-  // facet_first_ (one per row of its seed, shared by the cells of one seed),
-  // or -1; slot -> first of kExitDepths regions in exit_, or -1.
-  std::vector<int> seeds_;
-  std::vector<std::int32_t> cell_first_, facet_first_, exit_;
-  // What a query reads: per cell the index of its (seed, first slot) pair
-  // among the distinct ones. A cold query reads one random cell, so the
-  // per-cell table is what must stay in cache: 2 bytes a cell (8 KB) instead
-  // of the 8 of the two tables above (32 KB), which queries arriving among
-  // other work missed on for most of a hundred queries.
+  // Per seed its first slot in facet_first_ (one per row of the seed), or
+  // -1; slot -> first of kExitDepths regions in exit_, or -1.
+  std::vector<std::int32_t> facet_first_, exit_;
+  // What a query reads: per cell the index of its seed's (seed, first
+  // slot) entry. A cold query reads one random cell, so the per-cell table
+  // is what must stay in cache: 2 bytes a cell (8 KB) instead of a seed
+  // and a slot of 4 bytes each (32 KB), which queries arriving among other
+  // work missed on for most of a hundred queries.
   struct SeedEntry {
     std::int32_t seed, first;
   };
@@ -94,13 +104,13 @@ GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
   width_ = (hi - lo) / kCellsPerAxis;
   per_unit_ = width_.cwiseInverse();
   depth_per_unit_ = static_cast<float>(32.0 / width_.minCoeff());
-  seeds_.assign(kCells, -1);
+  std::vector<int> seeds(kCells, -1);
   for (int c = 0; c < kCells; ++c) {
     const StateVector centre = corner_of(c) + 0.5 * width_;
     const int id = cold_->locate(centre, -1, nullptr);
-    seeds_[c] = id >= 0 ? id : mpc.least_violated(centre);
+    seeds[c] = id >= 0 ? id : mpc.least_violated(centre);
   }
-  build_exit_table(mpc);
+  index_cells(seeds, build_exit_table(mpc, seeds));
 }
 
 StateVector GridWalkLocator::corner_of(int cell) const {
@@ -123,20 +133,15 @@ int GridWalkLocator::cell_of(const StateVector& x) const {
   return cell;
 }
 
-void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
-  // votes[seed][(row, depth)][region]: sampled states that leave the seed
-  // there, pooled over the cells the seed serves.
-  // The samples are located in parallel (a walk each, the R-tree when it
-  // fails), each cell's outcomes in its own slot, then tallied in cell order
-  // (the table does not depend on the threads).
-  struct Vote {
-    int row, depth, region;
-  };
+std::vector<std::vector<GridWalkLocator::Vote>> GridWalkLocator::sample_exits(
+    const std::vector<int>& seeds) const {
+  // Each cell's outcomes in its own slot, so the table does not depend on
+  // the threads.
   std::vector<std::vector<Vote>> cell_votes(kCells);
   std::atomic<int> counter{0};
   run_on_threads(std::min(8, resolve_threads(0)), [&](bool) {
     for (int c; (c = counter.fetch_add(1)) < kCells;) {
-      const int seed = seeds_[c];
+      const int seed = seeds[c];
       if (seed < 0) continue;
       const StateVector corner = corner_of(c);
       std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<std::uint64_t>(c));
@@ -153,9 +158,17 @@ void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
       }
     }
   });
+  return cell_votes;
+}
+
+std::map<int, std::int32_t> GridWalkLocator::build_exit_table(const ExplicitMpc& mpc,
+                                                              const std::vector<int>& seeds) {
+  // votes[seed][(row, depth)][region]: sampled states that leave the seed
+  // there, pooled over the cells the seed serves, tallied in cell order.
+  const std::vector<std::vector<Vote>> cell_votes = sample_exits(seeds);
   std::map<int, std::map<std::pair<int, int>, std::map<int, int>>> votes;
   for (int c = 0; c < kCells; ++c) {
-    for (const Vote& v : cell_votes[c]) ++votes[seeds_[c]][{v.row, v.depth}][v.region];
+    for (const Vote& v : cell_votes[c]) ++votes[seeds[c]][{v.row, v.depth}][v.region];
   }
   std::map<int, std::int32_t> first_of_seed;
   for (const auto& [seed, tallies] : votes) {
@@ -183,28 +196,30 @@ void GridWalkLocator::build_exit_table(const ExplicitMpc& mpc) {
       exit_.insert(exit_.end(), best.begin(), best.end());
     }
   }
-  cell_first_.assign(kCells, -1);
-  for (int c = 0; c < kCells; ++c) {
-    const auto it = first_of_seed.find(seeds_[c]);
-    if (it != first_of_seed.end()) cell_first_[c] = it->second;
-  }
-  std::map<std::pair<std::int32_t, std::int32_t>, std::uint16_t> entry_of;
+  return first_of_seed;
+}
+
+void GridWalkLocator::index_cells(const std::vector<int>& seeds,
+                                  const std::map<int, std::int32_t>& first_of_seed) {
+  // One entry per distinct seed (its first slot follows from it), so at
+  // most one a cell: kCells fits 16 bits.
+  static_assert(kCells <= 65536);
+  std::map<int, std::uint16_t> entry_of;
+  std::vector<int> cells_of_entry;
   cell_entry_.resize(kCells);
   for (int c = 0; c < kCells; ++c) {
-    const auto key = std::make_pair(static_cast<std::int32_t>(seeds_[c]), cell_first_[c]);
-    auto [it, fresh] = entry_of.emplace(key, static_cast<std::uint16_t>(entries_.size()));
-    if (fresh) entries_.push_back({key.first, key.second});
+    auto [it, fresh] = entry_of.emplace(seeds[c], static_cast<std::uint16_t>(entries_.size()));
+    if (fresh) {
+      const auto f = first_of_seed.find(seeds[c]);
+      entries_.push_back({seeds[c], f != first_of_seed.end() ? f->second : -1});
+      cells_of_entry.push_back(0);
+    }
     cell_entry_[c] = it->second;
+    ++cells_of_entry[it->second];
   }
-  // At most one entry a cell: kCells fits 16 bits.
-  static_assert(kCells <= 65536);
-  std::vector<int> cells_of_entry(entries_.size(), 0);
-  for (int c = 0; c < kCells; ++c) ++cells_of_entry[cell_entry_[c]];
   if (!entries_.empty())
     hub_ = entries_[std::max_element(cells_of_entry.begin(), cells_of_entry.end()) -
                     cells_of_entry.begin()];
-  seeds_ = {};
-  cell_first_ = {};
 }
 
 int GridWalkLocator::exit_region(const SeedEntry& e, const FacetWalk::Probe& p) const {

@@ -6,7 +6,6 @@
 // functions are safe for concurrent readers.
 #pragma once
 
-#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
