@@ -92,6 +92,15 @@ def alive(pid):
         return False
 
 
+def send(pid, sig):
+    """Signals pid; False when it has exited meanwhile (never an exception)."""
+    try:
+        os.kill(pid, sig)
+        return True
+    except ProcessLookupError:
+        return False
+
+
 def ours(pid, rundir):
     """True when pid is alive and its command line names rundir: a pid file
     never makes this script signal a process it did not start."""
@@ -590,7 +599,9 @@ def cmd_reload(a):
         if not ours(pid, rundir):
             raise ClusterError(f"replica {k} is not running (the supervisor restarts it with "
                                "the new store)")
-        os.kill(pid, signal.SIGHUP)
+        if not send(pid, signal.SIGHUP):
+            raise ClusterError(f"replica {k} exited during the reload (the supervisor restarts "
+                               "it with the new store)")
         deadline = time.monotonic() + a.wait
         while serving_checksum(endpoint) != checksum:
             if time.monotonic() > deadline:
@@ -622,12 +633,12 @@ def cmd_stop(a):
     rundir = os.path.abspath(a.dir)
     sup = read_pid(os.path.join(rundir, "supervisor.pid"))
     if ours(sup, rundir):
-        os.kill(sup, signal.SIGTERM)
+        send(sup, signal.SIGTERM)
         deadline = time.monotonic() + a.wait
         while alive(sup) and time.monotonic() < deadline:
             time.sleep(0.05)
         if alive(sup):
-            os.kill(sup, signal.SIGKILL)
+            send(sup, signal.SIGKILL)
     # Whatever a dead supervisor left behind: by pid file, then by binary and
     # command line (an nginx killed before it wrote its pid file).
     left = []
@@ -651,13 +662,13 @@ def cmd_stop(a):
     binaries = {os.path.realpath(b) for b in (spec.get("flatmpc"), spec.get("nginx")) if b}
     left += [pid for pid in processes_naming(rundir, binaries) if pid not in left]
     for pid in left:  # SIGTERM first: nginx's master takes its workers with it
-        os.kill(pid, signal.SIGTERM)
+        send(pid, signal.SIGTERM)
     deadline = time.monotonic() + 5.0
     while any(alive(p) for p in left) and time.monotonic() < deadline:
         time.sleep(0.05)
     for pid in left:
         if alive(pid):
-            os.kill(pid, signal.SIGKILL)
+            send(pid, signal.SIGKILL)
     for name in ("cluster.json", "supervisor.pid"):
         path = os.path.join(rundir, name)
         if os.path.exists(path):
