@@ -350,29 +350,36 @@ void http_latency(const Target& t, const std::vector<StateVector>& states, const
   us->resize(n);
 }
 
+// Runs one(k, deadline) on o.connections threads for o.seconds; the sum of
+// what they answered.
+long on_connections(const Options& o, const std::function<long(int, Clock::time_point)>& one) {
+  std::atomic<long> done{0};
+  std::vector<std::thread> th;
+  const Clock::time_point deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                                        std::chrono::duration<double>(o.seconds));
+  for (int k = 0; k < o.connections; ++k) th.emplace_back([&, k] { done += one(k, deadline); });
+  for (auto& x : th) x.join();
+  return done;
+}
+
 // HTTP throughput, C connections: requests answered in o.seconds.
 long http_throughput(const Target& t, const std::vector<StateVector>& states, const Options& o,
                      std::atomic<long>* errors) {
-  std::atomic<long> done{0};
-  std::vector<std::thread> th;
-  const auto deadline = Clock::now() + std::chrono::duration<double>(o.seconds);
-  for (int k = 0; k < o.connections; ++k) {
-    th.emplace_back([&, k] {
-      httplib::Client c(t.host, t.http_port);
-      c.set_tcp_nodelay(true);
-      c.set_keep_alive(true);
-      for (long i = k; Clock::now() < deadline && i < 100 * o.requests; i += o.connections) {
-        auto r = c.Post("/v1/control", body(states[i % states.size()]), "application/json");
-        if (!r || r->status != 200) {
-          ++*errors;
-        } else {
-          ++done;
-        }
+  return on_connections(o, [&](int k, Clock::time_point deadline) {
+    httplib::Client c(t.host, t.http_port);
+    c.set_tcp_nodelay(true);
+    c.set_keep_alive(true);
+    long done = 0;
+    for (long i = k; Clock::now() < deadline && i < 100 * o.requests; i += o.connections) {
+      auto r = c.Post("/v1/control", body(states[i % states.size()]), "application/json");
+      if (!r || r->status != 200) {
+        ++*errors;
+      } else {
+        ++done;
       }
-    });
-  }
-  for (auto& x : th) x.join();
-  return done;
+    }
+    return done;
+  });
 }
 
 // TCP round trip, one frame in flight: into *us (allocated by the caller).
@@ -403,35 +410,30 @@ void tcp_latency(const Target& t, const std::vector<StateVector>& states, const 
 // answered in o.seconds.
 long tcp_throughput(const Target& t, const std::vector<StateVector>& states, const Options& o,
                     std::atomic<long>* errors) {
-  std::atomic<long> done{0};
-  std::vector<std::thread> th;
-  const auto deadline = Clock::now() + std::chrono::duration<double>(o.seconds);
-  for (int k = 0; k < o.connections; ++k) {
-    th.emplace_back([&, k] {
-      const int fd = tcp_connect(t.tcp_port, t.host.c_str());
-      if (fd < 0) {
+  return on_connections(o, [&](int k, Clock::time_point deadline) {
+    const int fd = tcp_connect(t.tcp_port, t.host.c_str());
+    if (fd < 0) {
+      ++*errors;
+      return 0L;
+    }
+    long done = 0;
+    std::vector<flatmpc::api::ResponseFrame> answers;
+    for (long round = 0; Clock::now() < deadline && round < o.requests; ++round) {
+      const auto frame = [&](int j) {
+        flatmpc::api::RequestFrame f;
+        f.id = static_cast<std::uint32_t>(j);
+        f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
+        return f;
+      };
+      if (!exchange_window(fd, frame, &answers)) {
         ++*errors;
-        return;
+        break;
       }
-      std::vector<flatmpc::api::ResponseFrame> answers;
-      for (long round = 0; Clock::now() < deadline && round < o.requests; ++round) {
-        const auto frame = [&](int j) {
-          flatmpc::api::RequestFrame f;
-          f.id = static_cast<std::uint32_t>(j);
-          f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
-          return f;
-        };
-        if (!exchange_window(fd, frame, &answers)) {
-          ++*errors;
-          break;
-        }
-        done += kWindow;
-      }
-      ::close(fd);
-    });
-  }
-  for (auto& x : th) x.join();
-  return done;
+      done += kWindow;
+    }
+    ::close(fd);
+    return done;
+  });
 }
 
 }  // namespace
