@@ -212,8 +212,12 @@ class ClusterTest(unittest.TestCase):
                 sim.kill()
                 self.fail(f"no replica answered the vehicle's frames: {sim.communicate()[1]}")
             victim = self.cluster["replicas"][carrier]
+            read_at = time.monotonic()
             frames_before = tcp_frames(victim["http"])
             os.kill(victim["pid"], signal.SIGKILL)
+            # The vehicle may fly a step or more on the victim between the read and the kill
+            # (one every 50 ms at 20 Hz; a loaded CI machine can delay the kill).
+            slipped = int((time.monotonic() - read_at) / 0.05) + 1
             out, err = sim.communicate(timeout=60)
         finally:
             if sim.poll() is None:
@@ -227,7 +231,8 @@ class ClusterTest(unittest.TestCase):
         self.assertEqual(summary["unanswered"], 0, err)
         others = sum(tcp_frames(r["http"]) for k, r in enumerate(self.cluster["replicas"])
                      if k != carrier)
-        self.assertGreaterEqual(others, steps - frames_before, "the rest flew on another replica")
+        self.assertGreaterEqual(others, steps - frames_before - slipped,
+                                "the rest flew on another replica")
         self.wait_restarted(carrier, victim["pid"])
 
     def test_rolling_reload_under_load_answers_every_batch_from_one_store(self):
