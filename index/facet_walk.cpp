@@ -3,7 +3,10 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <optional>
+#include <unordered_map>
 
+#include "flatmpc/index/online_mpc.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "nearest_point.hpp"
 
@@ -15,6 +18,13 @@ int region_beyond_facet(const Region& r, int i, const Locator& point_query) {
 
 int region_beyond_facet(const Region& r, int i, const Locator& point_query,
                         const StateVector& toward) {
+  const std::optional<StateVector> beyond = internal::point_beyond_facet(r, i, toward);
+  return beyond ? point_query.locate(*beyond, -1, nullptr) : -1;
+}
+
+namespace internal {
+
+std::optional<StateVector> point_beyond_facet(const Region& r, int i, const StateVector& toward) {
   const Eigen::Index rows = r.H.rows();
   Eigen::MatrixXd G(rows + 1, kStateDim);
   Eigen::VectorXd b(rows + 1);
@@ -23,13 +33,44 @@ int region_beyond_facet(const Region& r, int i, const Locator& point_query,
   G.row(rows) = -r.H.row(i);
   b(rows) = -r.h(i) + 1e-9;
   const NearestPoint on_facet = nearest_point(G, b, toward);
-  if (on_facet.outcome != QpOutcome::kOptimal) return -1;
-  const StateVector beyond = on_facet.point + 1e-6 * r.H.row(i).transpose();
-  return point_query.locate(beyond, -1, nullptr);
+  if (on_facet.outcome != QpOutcome::kOptimal) return std::nullopt;
+  return StateVector(on_facet.point + 1e-6 * r.H.row(i).transpose());
 }
 
-namespace internal {
 namespace {
+
+// The region holding x for the walk's table, found faster than by an R-tree
+// query (whose candidates near the feasible set's boundary made it 13 us, a
+// third of a load): the online QP at x names the optimal active set, and
+// the region with that active set holds x. A QP infeasible at x means no
+// region beyond (the facet bounds the feasible set; the R-tree, by its
+// tolerance, sometimes named a region whose facet x is just outside, which
+// a walk cannot use either: it only stops where x lies strictly inside).
+// Where the active set names no region or the region does not hold x
+// strictly (degenerate points), point_query decides. One per thread: the
+// solver has a workspace.
+class RegionAt {
+ public:
+  RegionAt(const ExplicitMpc& mpc, const ActiveSetIds& by_active, const Locator& point_query)
+      : mpc_(mpc), by_active_(by_active), point_query_(point_query) {
+    auto online = OnlineMpc::create(mpc.problem());
+    if (online) online_.emplace(std::move(online).value());
+  }
+  int locate(const StateVector& x) {
+    if (!online_) return point_query_.locate(x, -1, nullptr);
+    if (online_->evaluate(x, 0.0, LookupMode::kStrict, &answer_) != EvalStatus::kOk) return -1;
+    const auto it = by_active_.find(online_->solver().active_set());
+    if (it != by_active_.end() && mpc_.regions()[it->second].violation(x) < 0.0) return it->second;
+    return point_query_.locate(x, -1, nullptr);
+  }
+
+ private:
+  const ExplicitMpc& mpc_;
+  const ActiveSetIds& by_active_;
+  const Locator& point_query_;
+  std::optional<OnlineMpc> online_;
+  Control answer_;
+};
 
 // A bound on |fl(H_i x - h_i) - (H_i x - h_i)| in single precision, relative
 // to 1 + |x|_1 + max|h|: rows are unit vectors, so the seven products and
@@ -53,15 +94,23 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
   for (int id = 0; id < n; ++id)
     row_first[id + 1] = row_first[id] + static_cast<std::int32_t>(regions[id].H.rows());
   std::vector<int> next(static_cast<std::size_t>(row_first[n]), -1);
+  ActiveSetIds by_active;
+  by_active.reserve(regions.size());
+  for (int id = 0; id < n; ++id)
+    by_active.emplace(std::vector<int>(regions[id].active.begin(), regions[id].active.end()), id);
   std::atomic<int> counter{0};
   run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) {
+    RegionAt region_at(mpc, by_active, point_query);
     for (int id; (id = counter.fetch_add(64)) < n;) {
       for (int k = id; k < std::min(n, id + 64); ++k) {
         const Region& r = regions[k];
+        const StateVector centre = 0.5 * (r.lower + r.upper);
         for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
           int across = r.facet_neighbor[i];
-          if (across < 0 && r.facets[i] < m)
-            across = region_beyond_facet(r, static_cast<int>(i), point_query);
+          if (across < 0 && r.facets[i] < m) {
+            const auto beyond = point_beyond_facet(r, static_cast<int>(i), centre);
+            across = beyond ? region_at.locate(*beyond) : -1;
+          }
           next[row_first[k] + i] = across;
         }
       }

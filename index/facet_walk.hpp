@@ -17,16 +17,28 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
+#include <unordered_map>
 #include <vector>
 
 #include "flatmpc/index/locator.hpp"
 
 namespace flatmpc::index::internal {
 
+// Region ids by active set (sorted rows of G).
+using ActiveSetIds = std::unordered_map<std::vector<int>, int, ActiveSetHash>;
+
+// The point just beyond facet i of r: the facet's point nearest to toward,
+// moved 1e-6 out along its normal (region_beyond_facet's point); none when
+// the facet is empty.
+std::optional<StateVector> point_beyond_facet(const Region& r, int i, const StateVector& toward);
+
 class FacetWalk {
  public:
-  // point_query locates the region beyond a facet where the builder's move
-  // rule named none; it is used during construction only.
+  // Where the builder's move rule named no region across a facet, the
+  // region beyond it is found by the online QP's active set there, and by
+  // point_query where that is degenerate; point_query is used during
+  // construction only.
   FacetWalk(const ExplicitMpc& mpc, const Locator& point_query);
 
   // A state prepared for tests: x, its rounding bound, and x in float lanes.
