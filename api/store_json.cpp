@@ -84,8 +84,8 @@ ordered_json region_to_json(const index::ExplicitMpc& mpc, int id) {
           {"active_set", std::move(active)},
           {"H", rows(r.H)},
           {"h", vec(r.h)},
-          {"F", rows(r.Fz.topRows<index::kInputDim>())},
-          {"mu", vec(r.fz.head<index::kInputDim>())},
+          {"F", rows(r.F)},
+          {"mu", vec(r.mu)},
           {"lower", vec(r.lower)},
           {"upper", vec(r.upper)},
           {"neighbors", std::move(neighbors)}};

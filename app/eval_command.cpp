@@ -102,7 +102,8 @@ int run_eval(const EvalArgs& a) {
       return fail(cmd, "unknown locator \"" + name + "\" (available: " + names + ")", kExitUsage);
     }
     evaluate = [&](const api::ControlQuery& q, index::Control* c) {
-      return index::evaluate(*explicit_mpc, *locator, q.x, q.psi, q.mode, c, q.hint.value_or(-1));
+      return index::evaluate(*explicit_mpc, *locator, q.x, q.psi, q.mode, c, q.hint.value_or(-1),
+                             index::Detail::kPlan);
     };
   }
   if (a.x.empty()) {

@@ -47,7 +47,14 @@ Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
   return maps;
 }
 
-std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
+std::optional<ActiveSetLaw> MpqpMaps::plan_law(std::span<const int> active) const {
+  Eigen::MatrixXd Lam;
+  Eigen::VectorXd lam0, wA;
+  return solve_plan(active, &Lam, &lam0, &wA);
+}
+
+std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Eigen::MatrixXd* Lam,
+                                                 Eigen::VectorXd* lam0, Eigen::VectorXd* wA) const {
   const int k = static_cast<int>(active.size());
   if (k > n_) return std::nullopt;
   for (int i = 0; i < k; ++i) {
@@ -58,12 +65,12 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
   ActiveSetLaw out;
   out.active.assign(active.begin(), active.end());
   Eigen::MatrixXd WAA(k, k), DA(k, kStateDim), MA(k, n_);
-  Eigen::VectorXd wA(k);
+  wA->resize(k);
   for (int i = 0; i < k; ++i) {
     for (int l = 0; l < k; ++l) WAA(i, l) = W_(active[i], active[l]);
     DA.row(i) = D_.row(active[i]);
     MA.row(i) = M_.row(active[i]);
-    wA(i) = mpqp_.w(active[i]);
+    (*wA)(i) = mpqp_.w(active[i]);
   }
   Eigen::LLT<Eigen::MatrixXd> llt(WAA);
   if (k > 0) {
@@ -77,11 +84,20 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
     out.w_inv.resize(0, 0);
   }
   // lambda_A(x) = Lam x + lam0;  u(x) = -M_A' lambda_A(x);  z = R^{-1} u - K x.
-  const Eigen::MatrixXd Lam =
-      k > 0 ? Eigen::MatrixXd(-out.w_inv * DA) : Eigen::MatrixXd(0, kStateDim);
-  const Eigen::VectorXd lam0 = k > 0 ? Eigen::VectorXd(-out.w_inv * wA) : Eigen::VectorXd(0);
-  out.Fz = -r_inv_ * MA.transpose() * Lam - K_;
-  out.fz = -r_inv_ * MA.transpose() * lam0;
+  *Lam = k > 0 ? Eigen::MatrixXd(-out.w_inv * DA) : Eigen::MatrixXd(0, kStateDim);
+  *lam0 = k > 0 ? Eigen::VectorXd(-out.w_inv * *wA) : Eigen::VectorXd(0);
+  out.Fz = -r_inv_ * MA.transpose() * *Lam - K_;
+  out.fz = -r_inv_ * MA.transpose() * *lam0;
+  return out;
+}
+
+std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
+  Eigen::MatrixXd Lam;
+  Eigen::VectorXd lam0, wA;
+  std::optional<ActiveSetLaw> plan = solve_plan(active, &Lam, &lam0, &wA);
+  if (!plan) return std::nullopt;
+  ActiveSetLaw& out = *plan;
+  const int k = static_cast<int>(active.size());
 
   // Cost J = 1/2 z'Hz + x'F'z + x'Yx with z = Fz x + fz.
   const Eigen::MatrixXd& H = mpqp_.H;

@@ -51,17 +51,22 @@ std::vector<int> group(const std::vector<std::vector<double>>& items, double tol
 
 }  // namespace
 
-DistinctLaws distinct_laws(const std::vector<Region>& regions, double tol) {
+DistinctLaws distinct_laws(const ExplicitMpc& mpc, double tol) {
+  const std::vector<Region>& regions = mpc.regions();
   std::vector<std::vector<double>> plans, moves;
   plans.reserve(regions.size());
   moves.reserve(regions.size());
   for (const Region& r : regions) {
-    std::vector<double> p(r.Fz.data(), r.Fz.data() + r.Fz.size());
-    p.insert(p.end(), r.fz.data(), r.fz.data() + r.fz.size());
+    const std::optional<ActiveSetLaw> law = mpc.maps().plan_law(r.active);
+    std::vector<double> p;
+    if (law) {
+      p.assign(law->Fz.data(), law->Fz.data() + law->Fz.size());
+      p.insert(p.end(), law->fz.data(), law->fz.data() + law->fz.size());
+    }
     plans.push_back(std::move(p));
-    const Eigen::Matrix<double, kInputDim, kStateDim> F = r.Fz.topRows<kInputDim>();
+    const Eigen::Matrix<double, kInputDim, kStateDim> F = r.F;
     std::vector<double> m(F.data(), F.data() + F.size());
-    m.insert(m.end(), r.fz.data(), r.fz.data() + kInputDim);
+    m.insert(m.end(), r.mu.data(), r.mu.data() + kInputDim);
     moves.push_back(std::move(m));
   }
   DistinctLaws out;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bitset>
 #include <unordered_map>
 
 #include "flatmpc/index/distinct_laws.hpp"
@@ -10,144 +11,177 @@
 #include "nearest_point.hpp"
 
 namespace flatmpc::index {
-namespace internal {
-
-// A region while the store loads: owning, filled in parallel, then packed
-// into the ExplicitMpc's arrays.
-struct RegionData {
-  std::vector<int> active, facets, neighbors, facet_neighbor;
-  RowMatrix6 H;
-  Eigen::VectorXd h;
-  Eigen::MatrixXd Fz;
-  Eigen::VectorXd fz;
-  Eigen::Matrix<double, kStateDim, kStateDim> gamma;
-  Eigen::Matrix<double, kStateDim, 1> alpha;
-  double beta = 0.0;
-  StateVector lower, upper;
-};
-
-}  // namespace internal
 namespace {
-
-using internal::RegionData;
 
 // Unit half-spaces within this of each other (row and right-hand side) are
 // one hyperplane.
 constexpr double kSameHyperplane = 1e-7;
 
-bool has_reversed_row(const RegionData& o, const Eigen::Matrix<double, 1, kStateDim>& a, double b) {
-  for (Eigen::Index k = 0; k < o.H.rows(); ++k) {
-    if ((o.H.row(k) + a).cwiseAbs().maxCoeff() <= kSameHyperplane &&
-        std::abs(o.h(k) + b) <= kSameHyperplane)
+// Where the loaded regions' rows lie in rows_: region k's H (row-major) and
+// then h start at double (kStateDim + 1) * first[k].
+struct RowLayout {
+  std::vector<std::size_t> first;  // size regions + 1
+  Eigen::Map<const RowMatrix6> H(const double* rows, int k) const {
+    return {rows + (kStateDim + 1) * first[k], count(k), kStateDim};
+  }
+  Eigen::Map<const Eigen::VectorXd> h(const double* rows, int k) const {
+    return {rows + (kStateDim + 1) * first[k] + kStateDim * count(k), count(k)};
+  }
+  Eigen::Index count(int k) const { return static_cast<Eigen::Index>(first[k + 1] - first[k]); }
+};
+
+bool has_reversed_row(const Eigen::Map<const RowMatrix6>& H,
+                      const Eigen::Map<const Eigen::VectorXd>& h,
+                      const Eigen::Matrix<double, 1, kStateDim>& a, double b) {
+  for (Eigen::Index k = 0; k < H.rows(); ++k) {
+    if ((H.row(k) + a).cwiseAbs().maxCoeff() <= kSameHyperplane &&
+        std::abs(h(k) + b) <= kSameHyperplane)
       return true;
   }
   return false;
 }
 
-// One region's half-spaces, law and cost from its active set; an error
-// message, or empty. Consumes s's active set and facet ids.
-std::string rebuild_region(const MpqpMaps& maps, StoredRegion& s, RegionData* out) {
+// One region's half-spaces and law record from its active set, written in
+// place (rows: its H then h; record: LawRecord); an error message, or empty.
+std::string rebuild_region(const MpqpMaps& maps, const StoredRegion& s, double* rows,
+                           double* record) {
   const int candidate_rows = maps.num_candidate_rows();
   const auto law = maps.law(s.active);
   if (!law) return "a region's active set is linearly dependent";
-  RegionData& r = *out;
-  r.H.resize(static_cast<Eigen::Index>(s.facets.size()), kStateDim);
-  r.h.resize(static_cast<Eigen::Index>(s.facets.size()));
-  for (size_t i = 0; i < s.facets.size(); ++i) {
-    if (s.facets[i] >= candidate_rows || law->constant[s.facets[i]]) {
+  const auto m = static_cast<Eigen::Index>(s.facets.size());
+  Eigen::Map<RowMatrix6> H(rows, m, kStateDim);
+  Eigen::Map<Eigen::VectorXd> h(rows + kStateDim * m, m);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const int id = s.facets[static_cast<std::size_t>(i)];
+    if (id >= candidate_rows || law->constant[id]) {
       return "a region refers to a half-space it does not have";
     }
-    r.H.row(static_cast<Eigen::Index>(i)) = law->rows.row(s.facets[i]);
-    r.h(static_cast<Eigen::Index>(i)) = law->rhs(s.facets[i]);
+    H.row(i) = law->rows.row(id);
+    h(i) = law->rhs(id);
   }
-  r.Fz = law->Fz;
-  r.fz = law->fz;
-  r.gamma = law->gamma;
-  r.alpha = law->alpha;
-  r.beta = law->beta;
-  r.lower = s.lower;
-  r.upper = s.upper;
-  r.active = std::move(s.active);
-  r.facets = std::move(s.facets);
+  Eigen::Map<Eigen::Matrix<double, kInputDim, kStateDim>>(record + LawRecord::kF) =
+      law->Fz.topRows<kInputDim>();
+  Eigen::Map<InputVector>(record + LawRecord::kMu) = law->fz.head<kInputDim>();
+  Eigen::Map<StateVector>(record + LawRecord::kAlpha) = law->alpha;
+  double* g = record + LawRecord::kGamma;
+  for (int i = 0; i < kStateDim; ++i) {
+    for (int j = i; j < kStateDim; ++j) *g++ = (i == j ? 1.0 : 2.0) * law->gamma(i, j);
+  }
+  record[LawRecord::kBeta] = law->beta;
   return {};
 }
 
-// Every region rebuilt from its active set (about 30 us each): split over
-// the cores, each worker writing its own slots, the first error in region
-// order reported.
-Result<std::vector<RegionData>> rebuild_regions(const MpqpMaps& maps,
-                                                std::vector<StoredRegion>& stored) {
+// Every region rebuilt from its active set (about 15 us each) straight into
+// the arrays: split over the cores, each worker writing its own slots, the
+// first error in region order reported.
+Status rebuild_regions(const MpqpMaps& maps, const std::vector<StoredRegion>& stored,
+                       const RowLayout& layout, double* rows, double* laws) {
   const int n = static_cast<int>(stored.size());
-  std::vector<RegionData> regions(n);
   std::vector<std::string> errors(n);
   std::atomic<int> next{0};
   auto work = [&] {
     for (int id; (id = next.fetch_add(64)) < n;) {
-      for (int k = id; k < std::min(n, id + 64); ++k)
-        errors[k] = rebuild_region(maps, stored[k], &regions[k]);
+      for (int k = id; k < std::min(n, id + 64); ++k) {
+        errors[k] = rebuild_region(maps, stored[k], rows + (kStateDim + 1) * layout.first[k],
+                                   laws + static_cast<std::size_t>(k) * LawRecord::kSize);
+      }
     }
   };
   run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) { work(); });
   for (const std::string& e : errors) {
     if (!e.empty()) return make_error(ErrorCode::kCorrupt, e);
   }
-  return regions;
+  return Ok{};
 }
 
+// An active set as a key: bit j set when row j of G is active. Rows of G
+// number 20 a step of the horizon (config: Np <= 20), so 512 bits hold
+// every store the builder writes. As bits, the sets the move rule names are
+// one flip away and need no allocation (as sorted vectors they made the
+// neighbour search 150 ms of the paper store's load).
+constexpr int kMaxKeyRows = 512;
+using ActiveKey = std::bitset<kMaxKeyRows>;
+
+ActiveKey key_of(const std::vector<int>& active) {
+  ActiveKey k;
+  for (int j : active) k.set(static_cast<std::size_t>(j));
+  return k;
+}
+
+using internal::LoadedNeighbors;
+
 // Neighbours by the builder's rule: across a facet of row j lies the region
-// whose active set differs by j (or by j swapped for a dependent row).
-Status find_neighbors(std::vector<RegionData>& regions, int m) {
-  std::unordered_map<std::vector<int>, int, ActiveSetHash> by_active;
-  by_active.reserve(regions.size());
-  for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
-    if (!by_active.emplace(regions[id].active, id).second) {
+// whose active set differs by j (or by j swapped for a dependent row). Each
+// region's search only reads (split over the cores); the lists are then
+// made symmetric.
+Result<LoadedNeighbors> find_neighbors(const std::vector<StoredRegion>& stored,
+                                       const RowLayout& layout, const double* rows, int m) {
+  if (m > kMaxKeyRows) {
+    return make_error(ErrorCode::kUnsupported,
+                      "a store with more than " + std::to_string(kMaxKeyRows) + " constraint rows");
+  }
+  const int n = static_cast<int>(stored.size());
+  std::unordered_map<ActiveKey, int> by_active;
+  by_active.reserve(stored.size());
+  for (int id = 0; id < n; ++id) {
+    if (!by_active.emplace(key_of(stored[id].active), id).second) {
       return make_error(ErrorCode::kCorrupt, "two regions share an active set");
     }
   }
-  std::vector<int> swapped;
-  for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
-    RegionData& r = regions[id];
-    r.facet_neighbor.assign(r.facets.size(), -1);
+  LoadedNeighbors out;
+  out.facet_neighbor.assign(layout.first[n], -1);
+  out.of_region.resize(n);
+  std::vector<std::vector<int>> found(n);  // per region: the regions its rule names
+  auto search = [&](int id) {
+    const StoredRegion& r = stored[id];
+    const auto H = layout.H(rows, id);
+    const auto h = layout.h(rows, id);
+    int* across = out.facet_neighbor.data() + layout.first[id];
+    const ActiveKey key = key_of(r.active);
     for (size_t fi = 0; fi < r.facets.size(); ++fi) {
       const int j = r.facets[fi];
       if (j >= m) continue;
-      std::vector<int> other = r.active;
-      const auto it = std::lower_bound(other.begin(), other.end(), j);
-      if (it != other.end() && *it == j) {
-        other.erase(it);
-      } else {
-        other.insert(it, j);
-      }
-      auto add = [&](const std::vector<int>& key) {
-        const auto f = by_active.find(key);
+      const auto i = static_cast<Eigen::Index>(fi);
+      auto add = [&](const ActiveKey& other) {
+        const auto f = by_active.find(other);
         if (f == by_active.end()) return;
-        r.neighbors.push_back(f->second);
-        regions[f->second].neighbors.push_back(id);
+        found[id].push_back(f->second);
         // Of the sets the rule names (a full-rank set swaps the added row
         // for each active one in turn), the region across is the one with
         // this facet's hyperplane reversed among its own.
-        if (r.facet_neighbor[fi] < 0 &&
-            has_reversed_row(regions[f->second], r.H.row(static_cast<Eigen::Index>(fi)),
-                             r.h(static_cast<Eigen::Index>(fi))))
-          r.facet_neighbor[fi] = f->second;
+        if (across[fi] < 0 &&
+            has_reversed_row(layout.H(rows, f->second), layout.h(rows, f->second), H.row(i), h(i)))
+          across[fi] = f->second;
       };
+      ActiveKey other = key;
+      other.flip(static_cast<std::size_t>(j));
       add(other);
-      if (other.size() > r.active.size()) {  // swaps, for dependent rows
+      if (!key.test(static_cast<std::size_t>(j))) {  // j added: swaps, for dependent rows
         for (int drop : r.active) {
-          swapped.clear();
-          for (int v : other) {
-            if (v != drop) swapped.push_back(v);
-          }
+          ActiveKey swapped = other;
+          swapped.reset(static_cast<std::size_t>(drop));
           add(swapped);
         }
       }
     }
+  };
+  std::atomic<int> next{0};
+  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) {
+    for (int id; (id = next.fetch_add(64)) < n;) {
+      for (int k = id; k < std::min(n, id + 64); ++k) search(k);
+    }
+  });
+  for (int id = 0; id < n; ++id) {
+    for (int other : found[id]) {
+      out.of_region[id].push_back(other);
+      out.of_region[other].push_back(id);
+    }
   }
-  for (RegionData& r : regions) {
-    std::sort(r.neighbors.begin(), r.neighbors.end());
-    r.neighbors.erase(std::unique(r.neighbors.begin(), r.neighbors.end()), r.neighbors.end());
+  for (std::vector<int>& v : out.of_region) {
+    std::sort(v.begin(), v.end());
+    v.erase(std::unique(v.begin(), v.end()), v.end());
   }
-  return Ok{};
+  return out;
 }
 
 }  // namespace
@@ -166,79 +200,77 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
   if (!maps) return make_error(ErrorCode::kCorrupt, "store problem: " + maps.error().message);
   ExplicitMpc mpc(std::move(data.problem), std::move(maps).value());
   mpc.info_ = info;
-  auto built = rebuild_regions(mpc.maps_, data.regions);
-  if (!built) return built.error();
-  std::vector<RegionData>& regions = built.value();
-  if (auto s = find_neighbors(regions, mpc.maps_.num_constraints()); !s) return s.error();
-  mpc.pack(regions);
-  const DistinctLaws laws = distinct_laws(mpc.regions_);
-  mpc.distinct_plans_ = laws.plans;
-  mpc.distinct_first_moves_ = laws.first_moves;
+  // The rows and law records are written in place: the arrays never grow
+  // once views point into them, and no loading copy doubles the peak.
+  const std::vector<StoredRegion>& stored = data.regions;
+  RowLayout layout;
+  layout.first.assign(stored.size() + 1, 0);
+  for (std::size_t k = 0; k < stored.size(); ++k)
+    layout.first[k + 1] = layout.first[k] + stored[k].facets.size();
+  mpc.rows_.resize((kStateDim + 1) * layout.first.back());
+  mpc.laws_.assign(stored.size() * LawRecord::kSize, 0.0);
+  if (auto s = rebuild_regions(mpc.maps_, stored, layout, mpc.rows_.data(), mpc.laws_.data()); !s)
+    return s.error();
+  auto neighbors = find_neighbors(stored, layout, mpc.rows_.data(), mpc.maps_.num_constraints());
+  if (!neighbors) return neighbors.error();
+  mpc.make_views(data.regions, layout.first, neighbors.value());
   return mpc;
 }
 
-// control_in's aligned maps rely on laws_ starting 16-byte aligned, as
-// operator new gives on this ABI.
-static_assert(__STDCPP_DEFAULT_NEW_ALIGNMENT__ >= 16);
+const ExplicitMpc::DistinctCounts& ExplicitMpc::distinct_counts() const {
+  std::call_once(distinct_->once, [&] {
+    const DistinctLaws laws = distinct_laws(*this);
+    distinct_->plans = laws.plans;
+    distinct_->first_moves = laws.first_moves;
+  });
+  return *distinct_;
+}
 
-void ExplicitMpc::pack(std::vector<RegionData>& regions) {
-  // Sizes first: the arrays never grow once views point into them.
-  const Eigen::Index nz = regions.empty() ? 0 : regions.front().Fz.rows();
-  const LawLayout law(static_cast<int>(nz));
-  const std::size_t law_size = law.size;
-  std::size_t n_rows = 0, n_ints = 0;
-  for (const RegionData& r : regions) {
-    n_rows += static_cast<std::size_t>(r.H.rows());
-    n_ints += r.active.size() + r.facets.size() + r.facet_neighbor.size() + r.neighbors.size();
+// control_in's aligned map relies on laws_ starting 16-byte aligned, as
+// operator new gives on this ABI, and on records of an even size.
+static_assert(__STDCPP_DEFAULT_NEW_ALIGNMENT__ >= 16 && LawRecord::kSize % 2 == 0 &&
+              LawRecord::kF % 2 == 0);
+
+void ExplicitMpc::make_views(std::vector<StoredRegion>& stored,
+                             const std::vector<std::size_t>& row_first,
+                             const internal::LoadedNeighbors& neighbors) {
+  std::size_t n_ints = 0;
+  for (std::size_t k = 0; k < stored.size(); ++k) {
+    n_ints += stored[k].active.size() + 2 * stored[k].facets.size() + neighbors.of_region[k].size();
   }
-  rows_.reserve(n_rows * (kStateDim + 1));
-  ints_.reserve(n_ints);
-  laws_.reserve(regions.size() * law_size);
-  regions_.reserve(regions.size());
-  law_size_ = law_size;
-  nz_ = static_cast<int>(nz);
-  auto ints = [&](const std::vector<int>& v) {
+  ints_.reserve(n_ints);  // never grows once spans point into it
+  regions_.reserve(stored.size());
+  auto ints = [&](const int* v, std::size_t count) {
     const std::size_t at = ints_.size();
-    ints_.insert(ints_.end(), v.begin(), v.end());
-    return std::span<const int>(ints_.data() + at, v.size());
+    ints_.insert(ints_.end(), v, v + count);
+    return std::span<const int>(ints_.data() + at, count);
   };
-  for (RegionData& d : regions) {
-    const Eigen::Index m = d.H.rows();
-    const std::size_t at = rows_.size();
-    rows_.insert(rows_.end(), d.H.data(), d.H.data() + d.H.size());
-    rows_.insert(rows_.end(), d.h.data(), d.h.data() + m);
-    // The law record (LawLayout). Every region keeps its own (record id =
-    // region id, no lookup table): plans bit for bit equal were looked for
-    // and not found (of the paper's 20,125, 19,364 differ by more than
-    // 1e-9, and none of the rest is equal).
-    const std::size_t law_offset = laws_.size();
-    laws_.resize(law_offset + law_size, 0.0);
-    double* rec = laws_.data() + law_offset;
-    std::copy(d.Fz.data(), d.Fz.data() + d.Fz.size(), rec + law.Fz);
-    std::copy(d.gamma.data(), d.gamma.data() + d.gamma.size(), rec + law.gamma);
-    std::copy(d.alpha.data(), d.alpha.data() + kStateDim, rec + law.alpha);
-    std::copy(d.fz.data(), d.fz.data() + nz, rec + law.fz);
-    rec[law.beta] = d.beta;
-    // In the order of Region's members; the spans are taken in that order
-    // too, so a region's ids lie together.
-    const std::span<const int> active = ints(d.active), facets = ints(d.facets);
-    const std::span<const int> neighbors = ints(d.neighbors);
-    const std::span<const int> facet_neighbor = ints(d.facet_neighbor);
-    const Region r{active,
-                   facets,
-                   Eigen::Map<const RowMatrix6>(rows_.data() + at, m, kStateDim),
-                   Eigen::Map<const Eigen::VectorXd>(rows_.data() + at + m * kStateDim, m),
-                   Eigen::Map<const Eigen::MatrixXd>(rec + law.Fz, nz, kStateDim),
-                   Eigen::Map<const Eigen::VectorXd>(rec + law.fz, nz),
-                   Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>>(rec + law.gamma),
-                   Eigen::Map<const StateVector>(rec + law.alpha),
-                   d.beta,
-                   d.lower,
-                   d.upper,
-                   neighbors,
-                   facet_neighbor};
+  for (std::size_t k = 0; k < stored.size(); ++k) {
+    StoredRegion& d = stored[k];
+    const auto m = static_cast<Eigen::Index>(d.facets.size());
+    const double* rows = rows_.data() + (kStateDim + 1) * row_first[k];
+    const double* rec = laws_.data() + k * LawRecord::kSize;
+    // In the order of Region's members, so a region's ids lie together.
+    const std::span<const int> active = ints(d.active.data(), d.active.size());
+    const std::span<const int> facets = ints(d.facets.data(), d.facets.size());
+    const std::vector<int>& around = neighbors.of_region[k];
+    const std::span<const int> near = ints(around.data(), around.size());
+    const std::span<const int> across =
+        ints(neighbors.facet_neighbor.data() + row_first[k], d.facets.size());
+    const Region r{
+        active,
+        facets,
+        Eigen::Map<const RowMatrix6>(rows, m, kStateDim),
+        Eigen::Map<const Eigen::VectorXd>(rows + m * kStateDim, m),
+        Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>>(rec + LawRecord::kF),
+        Eigen::Map<const InputVector>(rec + LawRecord::kMu),
+        rec,
+        d.lower,
+        d.upper,
+        near,
+        across};
     regions_.push_back(r);
-    d = RegionData{};  // the loading copy goes as the packed one grows
+    d = StoredRegion{};  // the loaded copy goes as the views are made
   }
 }
 
@@ -270,23 +302,25 @@ int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) c
 }
 
 void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {
-  // Aligned maps with the plan's six columns fixed: the products load
-  // aligned pairs and unroll over the state (a dynamic unaligned plan cost
-  // the hinted lookup 16 ns).
-  const LawLayout law(nz_);
-  const double* rec = laws_.data() + static_cast<std::size_t>(id) * law_size_;
-  const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, kStateDim>, Eigen::Aligned16> Fz(
-      rec + law.Fz, nz_, kStateDim);
-  const Eigen::Map<const Eigen::VectorXd, Eigen::Aligned16> fz(rec + law.fz, nz_);
-  const Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>, Eigen::Aligned16> gamma(
-      rec + law.gamma);
-  const Eigen::Map<const StateVector, Eigen::Aligned16> alpha(rec + law.alpha);
+  // An aligned fixed-size map: the product loads aligned pairs and unrolls
+  // (a dynamic unaligned plan cost the hinted lookup 16 ns).
+  const double* rec = laws_.data() + static_cast<std::size_t>(id) * LawRecord::kSize;
+  const Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>, Eigen::Aligned16> F(
+      rec + LawRecord::kF);
   out->region = id;
-  out->sequence = Fz * x + fz;
-  out->v = out->sequence.head<kInputDim>();
+  out->v = F * x + Eigen::Map<const InputVector>(rec + LawRecord::kMu);
   out->u = applied_input(out->v, psi, problem_.model);
-  out->cost = x.dot(gamma * x) + alpha.dot(x) + rec[law.beta];
+  out->cost = LawRecord::cost(rec, x);
+  out->sequence.resize(0);
   out->fallback = false;
+}
+
+void ExplicitMpc::plan_in(int id, const StateVector& x, Eigen::VectorXd* plan) const {
+  const Region& r = regions_[id];
+  // The active set was solved at load, so its plan law exists.
+  const std::optional<ActiveSetLaw> law = maps_.plan_law(r.active);
+  *plan = law->Fz * x + law->fz;
+  plan->head<kInputDim>() = r.first_move(x);
 }
 
 ExplicitMpc::MemoryParts ExplicitMpc::memory_parts() const {
@@ -332,19 +366,26 @@ StateVector ExplicitMpc::clip_into_domain(const StateVector& x) const {
 }
 
 EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, LookupMode mode,
-                                         Control* out, int clipped_region) const {
+                                         Control* out, int clipped_region, Detail detail) const {
   if (mode == LookupMode::kStrict || regions_.empty()) return EvalStatus::kOutsideFeasibleSet;
   const StateVector xc = clip_into_domain(x);
-  if (clipped_region >= 0 && clipped_region < static_cast<int>(regions_.size())) {
-    control_in(clipped_region, xc, psi, out);
-  } else {
-    const int near = least_violated(xc);
-    const Region& r = regions_[near];
+  int id = clipped_region;
+  StateVector at = xc;
+  if (id < 0 || id >= static_cast<int>(regions_.size())) {
+    id = least_violated(xc);
+    const Region& r = regions_[id];
     const NearestPoint p = nearest_point(r.H, r.h, xc);
-    control_in(near, p.outcome == QpOutcome::kOptimal ? p.point : xc, psi, out);
+    if (p.outcome == QpOutcome::kOptimal) at = p.point;
+  }
+  control_in(id, at, psi, out);
+  if (detail == Detail::kPlan) {
+    plan_in(id, at, &out->sequence);
+  } else {
+    out->sequence = out->v;
   }
   clip_plan_into_sv(&out->sequence);
   out->v = out->sequence.head<kInputDim>();
+  if (detail == Detail::kFirstMove) out->sequence.resize(0);
   out->u = applied_input(out->v, psi, problem_.model);
   out->fallback = true;
   return EvalStatus::kOk;

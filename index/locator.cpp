@@ -158,17 +158,18 @@ class WalkLocator final : public Locator {
 }  // namespace
 
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
-                    double psi, LookupMode mode, Control* out, int hint) {
+                    double psi, LookupMode mode, Control* out, int hint, Detail detail) {
   if (!x.allFinite() || !std::isfinite(psi)) return EvalStatus::kInvalidInput;
   const int id = locator.locate(x, hint);
   if (id >= 0) {
     mpc.control_in(id, x, psi, out);
+    if (detail == Detail::kPlan) mpc.plan_in(id, x, &out->sequence);
     return EvalStatus::kOk;
   }
   if (mode == LookupMode::kStrict) return EvalStatus::kOutsideFeasibleSet;
   const StateVector xc = mpc.clip_into_domain(x);
   const int clipped_region = xc != x ? locator.locate(xc, hint) : -1;
-  return mpc.evaluate_outside(x, psi, mode, out, clipped_region);
+  return mpc.evaluate_outside(x, psi, mode, out, clipped_region, detail);
 }
 
 std::vector<std::string> locator_names() {

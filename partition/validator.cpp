@@ -136,6 +136,7 @@ VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOption
         continue;
       }
       mpc.control_in(id, x, 0.0, &ex);
+      mpc.plan_in(id, x, &ex.sequence);
       const double err = (ex.sequence - qp.sequence).cwiseAbs().maxCoeff();
       rep.worst_law_error = std::max(rep.worst_law_error, err);
       if (err > options.law_tol) {
@@ -216,6 +217,7 @@ InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long sample
         ++rep.law_mismatches;
       } else {
         mpc.control_in(id, c, 0.0, &ex);
+        mpc.plan_in(id, c, &ex.sequence);
         if ((ex.sequence - qp.sequence).cwiseAbs().maxCoeff() > 1e-6) ++rep.law_mismatches;
       }
       if (rep.law_mismatches == 1 && rep.first_failure.empty()) {

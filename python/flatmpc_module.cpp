@@ -104,7 +104,7 @@ class PyController {
     flatmpc::EvalStatus st;
     {
       py::gil_scoped_release free;
-      st = ctl_->evaluate(s, psi, &out, parse_mode(mode), hint);
+      st = ctl_->evaluate(s, psi, &out, parse_mode(mode), hint, flatmpc::Detail::kPlan);
     }
     switch (st) {
       case flatmpc::EvalStatus::kOk:

@@ -7,8 +7,9 @@
 namespace flatmpc::server {
 
 EvalStatus Snapshot::evaluate(const api::ControlQuery& q, Control* out) const {
-  if (q.hint) return walk.evaluate(q.x, q.psi, out, q.mode, *q.hint);
-  return cold.evaluate(q.x, q.psi, out, q.mode);
+  // HTTP answers carry the whole plan.
+  if (q.hint) return walk.evaluate(q.x, q.psi, out, q.mode, *q.hint, index::Detail::kPlan);
+  return cold.evaluate(q.x, q.psi, out, q.mode, -1, index::Detail::kPlan);
 }
 
 index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,

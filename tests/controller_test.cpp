@@ -35,9 +35,10 @@ TEST(Controller, OpensAStoreAndAnswersLikeTheIndexLayer) {
     for (int i = 0; i < 2000; ++i) {
       const StateVector x = testing::random_state_in_box(rng);
       Control a, b;
-      const EvalStatus sa = other.value().evaluate(x, 0.3, &a, LookupMode::kNearest);
-      const EvalStatus sb =
-          index::evaluate(ctl.value().mpc(), *linear, x, 0.3, LookupMode::kNearest, &b);
+      const EvalStatus sa =
+          other.value().evaluate(x, 0.3, &a, LookupMode::kNearest, -1, index::Detail::kPlan);
+      const EvalStatus sb = index::evaluate(ctl.value().mpc(), *linear, x, 0.3,
+                                            LookupMode::kNearest, &b, -1, index::Detail::kPlan);
       ASSERT_EQ(sa, sb) << name;
       ASSERT_LE((a.sequence - b.sequence).cwiseAbs().maxCoeff(), 1e-8) << name;
       ASSERT_NEAR(a.u.thrust, b.u.thrust, 1e-8) << name;
@@ -87,14 +88,17 @@ TEST(Controller, NearestModeUsesLawsWhereTheyHold) {
     StateVector x;
     for (int k = 0; k < 6; ++k) x(k) = far(rng);
     Control c;
-    ASSERT_EQ(ctl.value().evaluate(x, 0.2, &c, LookupMode::kNearest), EvalStatus::kOk);
+    ASSERT_EQ(ctl.value().evaluate(x, 0.2, &c, LookupMode::kNearest, -1, index::Detail::kPlan),
+              EvalStatus::kOk);
+    ASSERT_EQ(c.sequence.size(), 3 * mpc.problem().mpc.Np);
     ASSERT_TRUE(c.fallback);
     for (int k = 0; k < c.sequence.size(); k += 3)
       ASSERT_LE(sv.max_violation(c.sequence.segment(k, 3)), 1e-9) << x.transpose();
     ASSERT_TRUE(index::in_input_set(c.u, mpc.problem().model));
     const StateVector xc = mpc.clip_into_domain(x);
     Control strict;
-    if (ctl.value().evaluate(xc, 0.2, &strict) == EvalStatus::kOk) {
+    if (ctl.value().evaluate(xc, 0.2, &strict, LookupMode::kStrict, -1, index::Detail::kPlan) ==
+        EvalStatus::kOk) {
       ++clipped_inside;
       ASSERT_LE((strict.sequence - c.sequence).cwiseAbs().maxCoeff(), 1e-9);
     }

@@ -66,7 +66,8 @@ TEST(Coverage, TheReportedHoleStatesGetTheQpAnswerFromEveryLocator) {
       ASSERT_EQ(online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp),
                 index::EvalStatus::kOk);
       index::Control ex;
-      ASSERT_EQ(index::evaluate(mpc, *loc, x, 0.0, index::LookupMode::kStrict, &ex),
+      ASSERT_EQ(index::evaluate(mpc, *loc, x, 0.0, index::LookupMode::kStrict, &ex, -1,
+                                index::Detail::kPlan),
                 index::EvalStatus::kOk)
           << name << " finds no region at " << x.transpose();
       EXPECT_LE((ex.sequence - qp.sequence).cwiseAbs().maxCoeff(), kLawTol) << name;
@@ -117,25 +118,28 @@ TEST(DistinctLaws, MatchAPairwiseComparison) {
   const auto mpc = index::ExplicitMpc::load(testing::store_with_horizon(2)).value();
   const auto& regions = mpc.regions();
   constexpr double kTol = 1e-9;
-  auto same_move = [&](const index::Region& a, const index::Region& b) {
-    return (a.Fz.topRows<3>() - b.Fz.topRows<3>()).cwiseAbs().maxCoeff() <= kTol &&
-           (a.fz.head<3>() - b.fz.head<3>()).cwiseAbs().maxCoeff() <= kTol;
+  // The oracle's laws: each region's full law solved again from its active set.
+  std::vector<index::ActiveSetLaw> laws;
+  for (const index::Region& r : regions) laws.push_back(mpc.maps().law(r.active).value());
+  auto same_move = [&](size_t a, size_t b) {
+    return (laws[a].Fz.topRows<3>() - laws[b].Fz.topRows<3>()).cwiseAbs().maxCoeff() <= kTol &&
+           (laws[a].fz.head<3>() - laws[b].fz.head<3>()).cwiseAbs().maxCoeff() <= kTol;
   };
-  auto same_plan = [&](const index::Region& a, const index::Region& b) {
-    return (a.Fz - b.Fz).cwiseAbs().maxCoeff() <= kTol &&
-           (a.fz - b.fz).cwiseAbs().maxCoeff() <= kTol;
+  auto same_plan = [&](size_t a, size_t b) {
+    return (laws[a].Fz - laws[b].Fz).cwiseAbs().maxCoeff() <= kTol &&
+           (laws[a].fz - laws[b].fz).cwiseAbs().maxCoeff() <= kTol;
   };
   int plans = 0, moves = 0;
   for (size_t i = 0; i < regions.size(); ++i) {
     bool seen_plan = false, seen_move = false;
     for (size_t j = 0; j < i && !(seen_plan && seen_move); ++j) {
-      seen_plan = seen_plan || same_plan(regions[i], regions[j]);
-      seen_move = seen_move || same_move(regions[i], regions[j]);
+      seen_plan = seen_plan || same_plan(i, j);
+      seen_move = seen_move || same_move(i, j);
     }
     plans += !seen_plan;
     moves += !seen_move;
   }
-  const index::DistinctLaws d = index::distinct_laws(regions, kTol);
+  const index::DistinctLaws d = index::distinct_laws(mpc, kTol);
   EXPECT_EQ(d.plans, plans);
   EXPECT_EQ(d.first_moves, moves);
   EXPECT_EQ(mpc.distinct_plans(), plans);
@@ -143,8 +147,7 @@ TEST(DistinctLaws, MatchAPairwiseComparison) {
   ASSERT_EQ(d.first_move_of_region.size(), regions.size());
   for (size_t i = 0; i < regions.size(); ++i) {
     for (size_t j = i + 1; j < regions.size(); j += 97) {
-      EXPECT_EQ(d.first_move_of_region[i] == d.first_move_of_region[j],
-                same_move(regions[i], regions[j]))
+      EXPECT_EQ(d.first_move_of_region[i] == d.first_move_of_region[j], same_move(i, j))
           << "regions " << i << " and " << j;
     }
   }

@@ -42,6 +42,8 @@ void expect_same_answer(const index::ExplicitMpc& mpc, const index::StateVector&
   index::Control a, b;
   mpc.control_in(expected, x, 0.0, &a);
   mpc.control_in(got, x, 0.0, &b);
+  mpc.plan_in(expected, x, &a.sequence);
+  mpc.plan_in(got, x, &b.sequence);
   ASSERT_LE((a.sequence - b.sequence).cwiseAbs().maxCoeff(), 1e-8)
       << who << " at x = " << x.transpose();
   ASSERT_LE(mpc.regions()[got].violation(x), index::kBoundaryTolerance);

@@ -67,11 +67,25 @@ TEST(Store, LoadedLawsEqualTheBuildersOnes) {
       EXPECT_LE((r.H.row(k) - law.rows.row(id)).cwiseAbs().maxCoeff(), 1e-12);
       EXPECT_LE(std::abs(r.h(k) - law.rhs(id)), 1e-12);
     }
-    EXPECT_LE((r.Fz - law.Fz).cwiseAbs().maxCoeff(), 1e-12);
-    EXPECT_LE((r.gamma - law.gamma).cwiseAbs().maxCoeff(), 1e-12);
-    // The state at the box centre of a region: the first move is F x + mu.
-    const index::StateVector x = (r.lower + r.upper) / 2;
-    EXPECT_LE((r.first_move(x) - (law.Fz * x + law.fz).head<3>()).cwiseAbs().maxCoeff(), 1e-12);
+    // The record keeps the first move as built, bit for bit.
+    EXPECT_EQ(Eigen::MatrixXd(r.F), Eigen::MatrixXd(law.Fz.topRows<3>()));
+    EXPECT_EQ(Eigen::VectorXd(r.mu), Eigen::VectorXd(law.fz.head<3>()));
+    // At the box centre and a corner: the first move is F x + mu, the cost
+    // the law's quadratic, and the plan solved on demand the law's plan.
+    for (const index::StateVector& x : {index::StateVector((r.lower + r.upper) / 2), r.lower}) {
+      const Eigen::VectorXd plan = law.Fz * x + law.fz;
+      EXPECT_LE((r.first_move(x) - plan.head<3>()).cwiseAbs().maxCoeff(), 1e-12);
+      // Rounding is relative to the terms summed, which cancel to J*.
+      const double cost = x.dot(law.gamma * x) + law.alpha.dot(x) + law.beta;
+      const double terms = x.cwiseAbs().dot(law.gamma.cwiseAbs() * x.cwiseAbs()) +
+                           law.alpha.cwiseAbs().dot(x.cwiseAbs()) + std::abs(law.beta);
+      EXPECT_NEAR(r.cost(x), cost, 1e-14 * terms);
+      Eigen::VectorXd solved;
+      mpc.value().plan_in(static_cast<int>(i), x, &solved);
+      ASSERT_EQ(solved.size(), plan.size());
+      EXPECT_LE((solved - plan).cwiseAbs().maxCoeff(), 1e-12);
+      EXPECT_EQ(solved.head<3>(), r.first_move(x));
+    }
   }
 }
 

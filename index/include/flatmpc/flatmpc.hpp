@@ -29,6 +29,7 @@
 namespace flatmpc {
 
 using index::Control;
+using index::Detail;
 using index::ErrorCode;
 using index::EvalStatus;
 using index::LookupMode;
@@ -47,9 +48,12 @@ class Controller {
   // kOk fills out; kOutsideFeasibleSet in strict mode leaves it untouched;
   // nearest mode always answers (fallback = true outside); kInvalidInput
   // (out untouched) when x or psi is not finite.
+  // detail: Detail::kPlan also fills out->sequence with the whole plan
+  // (about 3 us more).
   EvalStatus evaluate(const StateVector& x, double psi, Control* out,
-                      LookupMode mode = LookupMode::kStrict, int hint = -1) const {
-    return index::evaluate(*mpc_, *locator_, x, psi, mode, out, hint);
+                      LookupMode mode = LookupMode::kStrict, int hint = -1,
+                      Detail detail = Detail::kFirstMove) const {
+    return index::evaluate(*mpc_, *locator_, x, psi, mode, out, hint, detail);
   }
 
   // The same store with another locator (the store is shared, not reloaded).

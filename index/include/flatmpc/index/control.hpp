@@ -25,13 +25,21 @@ enum class EvalStatus {
   kInvalidInput,        // x or psi is not finite: nothing was evaluated
 };
 
+// What an answer holds besides region, v, u and cost.
+enum class Detail {
+  kFirstMove,  // Control::sequence left empty (what a vehicle applies: TCP, sim)
+  kPlan,       // also the whole plan z* in Control::sequence (HTTP, eval)
+};
+
 struct Control {
   int region = -1;                      // critical region id; -1 when solved online
   InputVector v = InputVector::Zero();  // first flat input v*_0, m/s^2
   Attitude u;                           // phi_psi(v*_0, psi)
   double cost = 0.0;                    // J*(x), the MPC objective
-  Eigen::VectorXd sequence;             // z* = [v_0; ...; v_{Np-1}], m/s^2
-  bool fallback = false;                // true when nearest mode answered outside the set
+  // z* = [v_0; ...; v_{Np-1}], m/s^2: with Detail::kPlan (the online
+  // solver always fills it), else empty.
+  Eigen::VectorXd sequence;
+  bool fallback = false;  // true when nearest mode answered outside the set
 };
 
 }  // namespace flatmpc::index

@@ -21,6 +21,8 @@ struct DistinctLaws {
 
 // Laws are equal when every coefficient agrees to within tol (absolute, on
 // the SI-unit coefficients). Deterministic; O(regions log regions).
-DistinctLaws distinct_laws(const std::vector<Region>& regions, double tol = 1e-9);
+// Whole plans are solved from the active sets (ExplicitMpc keeps only first
+// moves).
+DistinctLaws distinct_laws(const ExplicitMpc& mpc, double tol = 1e-9);
 
 }  // namespace flatmpc::index

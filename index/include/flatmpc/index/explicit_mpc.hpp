@@ -6,6 +6,8 @@
 // functions are safe for concurrent readers.
 #pragma once
 
+#include <memory>
+#include <mutex>
 #include <span>
 #include <string>
 #include <vector>
@@ -16,30 +18,52 @@
 
 namespace flatmpc::index {
 namespace internal {
-struct RegionData;  // a region while the store loads (explicit_mpc.cpp)
-}
+// The neighbours found while a store loads.
+struct LoadedNeighbors {
+  std::vector<int> facet_neighbor;          // per row, in the order of the regions' rows
+  std::vector<std::vector<int>> of_region;  // sorted, symmetric
+};
+}  // namespace internal
 
-// A critical region. Its rows, laws and neighbour lists are views into its
-// ExplicitMpc's contiguous arrays (no heap block of its own: a lookup that
-// leaves region 0 waits on fewer cache misses, and a region costs a third
-// of the memory it took as an object of vectors and matrices); a Region is
-// valid as long as its ExplicitMpc.
+// A region's law record: what an answer reads, in 50 doubles (400 bytes,
+// 16-byte aligned). The rest of the plan is not kept (ExplicitMpc::plan_in
+// solves it from the active set when asked): a vehicle applies only the
+// first move, and the whole plan and a full gamma made the record 848 bytes
+// of the paper store's 17 MB of laws.
+struct LawRecord {
+  static constexpr int kF = 0;       // F, 3 x 6 column-major: v*_0 = F x + mu
+  static constexpr int kAlpha = 18;  // alpha
+  static constexpr int kGamma = 24;  // gamma's upper triangle row by row, off-diagonal doubled
+  static constexpr int kMu = 45;
+  static constexpr int kBeta = 48;
+  static constexpr int kSize = 50;
+  // J*(x) = x'gamma x + alpha'x + beta from a record.
+  static double cost(const double* record, const StateVector& x) {
+    const double* g = record + kGamma;
+    double quadratic = 0.0;
+    for (int i = 0; i < kStateDim; ++i) {
+      double row = 0.0;
+      for (int j = i; j < kStateDim; ++j) row += *g++ * x(j);
+      quadratic += x(i) * row;
+    }
+    return quadratic + Eigen::Map<const StateVector>(record + kAlpha).dot(x) + record[kBeta];
+  }
+};
+
+// A critical region. Its rows, law record and neighbour lists are views into
+// its ExplicitMpc's contiguous arrays (no heap block of its own: a lookup
+// that leaves region 0 waits on fewer cache misses); a Region is valid as
+// long as its ExplicitMpc.
 struct Region {
   std::span<const int> active;  // sorted rows of G
   std::span<const int> facets;  // candidate row ids of the half-spaces below
   // Unit rows: the region is {x : H x <= h}.
   Eigen::Map<const RowMatrix6> H{nullptr, 0, kStateDim};
   Eigen::Map<const Eigen::VectorXd> h{nullptr, 0};
-  // The whole plan z* = Fz x + fz; its first kInputDim rows are the first
-  // move.
-  Eigen::Map<const Eigen::MatrixXd> Fz{nullptr, 0, kStateDim};
-  Eigen::Map<const Eigen::VectorXd> fz{nullptr, 0};
-  // J* = x'gamma x + alpha'x + beta. Stored although the QP's objective at
-  // the plan gives it: that costs 45 ns more on every answer (the facade's
-  // hinted walk went from 88 to 132 ns).
-  Eigen::Map<const Eigen::Matrix<double, kStateDim, kStateDim>> gamma{nullptr};
-  Eigen::Map<const Eigen::Matrix<double, kStateDim, 1>> alpha{nullptr};
-  double beta = 0.0;
+  // The first move v*_0 = F x + mu (the whole plan: ExplicitMpc::plan_in).
+  Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>> F{nullptr};
+  Eigen::Map<const InputVector> mu{nullptr};
+  const double* law = nullptr;     // the law record (LawRecord)
   StateVector lower, upper;        // bounding box
   std::span<const int> neighbors;  // regions across a facet (sorted, symmetric)
   // Per row of H: the region across that facet by the builder's move rule,
@@ -50,11 +74,10 @@ struct Region {
   double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
   // violation(x), or any value above tol as soon as one row exceeds it.
   double violation_upto(const StateVector& x, double tol) const;
-  double cost(const StateVector& x) const { return x.dot(gamma * x) + alpha.dot(x) + beta; }
-  // The first move v*_0 = F x + mu (F, mu: the first rows of Fz, fz).
-  InputVector first_move(const StateVector& x) const {
-    return Fz.topRows<kInputDim>() * x + fz.head<kInputDim>();
-  }
+  // J*(x) = x'gamma x + alpha'x + beta. Kept although the QP's objective at
+  // the plan gives it: that costs 45 ns more on every answer.
+  double cost(const StateVector& x) const { return LawRecord::cost(law, x); }
+  InputVector first_move(const StateVector& x) const { return F * x + mu; }
 };
 
 class ExplicitMpc {
@@ -69,12 +92,14 @@ class ExplicitMpc {
 
   const Problem& problem() const { return problem_; }
   const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
+  const MpqpMaps& maps() const { return maps_; }
   const std::vector<Region>& regions() const { return regions_; }
   const StoreFileInfo& file_info() const { return info_; }
   // Distinct whole-plan laws and distinct first-move laws among the regions
-  // (distinct_laws.hpp), counted at load.
-  int distinct_plans() const { return distinct_plans_; }
-  int distinct_first_moves() const { return distinct_first_moves_; }
+  // (distinct_laws.hpp), counted on the first call (75 ms for the paper's
+  // store, a sixth of a load, and only `info` and /v1/store ask).
+  int distinct_plans() const { return distinct_counts().plans; }
+  int distinct_first_moves() const { return distinct_counts().first_moves; }
 
   // The sequential search stopping at the first region containing x, testing
   // rows in order and leaving a region at its first row violated by more than
@@ -83,10 +108,13 @@ class ExplicitMpc {
   // -1 when none. candidates (optional) counts regions tested.
   int locate_first_hit(const StateVector& x, long long* candidates = nullptr) const;
 
-  // The control of region id at x. Precondition: 0 <= id < regions().size().
-  // Reads only the region's law record (not its Region view): a cold answer
-  // waits on one run of cache lines.
+  // The control of region id at x, out->sequence left empty. Precondition:
+  // 0 <= id < regions().size(). Reads only the region's law record (not its
+  // Region view): a cold answer waits on one run of cache lines.
   void control_in(int id, const StateVector& x, double psi, Control* out) const;
+  // The whole plan z* of region id at x, from its active set (about 3 us);
+  // its first move is the record's, bit for bit. Precondition as control_in.
+  void plan_in(int id, const StateVector& x, Eigen::VectorXd* plan) const;
   // Bytes the regions hold: the Region views and the arrays behind them.
   std::size_t memory_bytes() const;
   struct MemoryParts {
@@ -110,7 +138,7 @@ class ExplicitMpc {
   // vehicle falling at 60 m/s got zero thrust), so it is never evaluated
   // there. (index::evaluate() in locator.hpp locates and answers in one call.)
   EvalStatus evaluate_outside(const StateVector& x, double psi, LookupMode mode, Control* out,
-                              int clipped_region = -1) const;
+                              int clipped_region = -1, Detail detail = Detail::kFirstMove) const;
 
   // The region whose half-spaces x violates least (the nearest in that sense).
   int least_violated(const StateVector& x) const;
@@ -119,36 +147,27 @@ class ExplicitMpc {
 
  private:
   ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
-  // Where the parts of a law record lie (in doubles, nz decisions): Fz
-  // column-major, gamma, alpha, fz, beta, padded to an even size, so that
-  // with laws_ 16-byte aligned every record and its matrices are too.
-  struct LawLayout {
-    explicit LawLayout(int nz)
-        : gamma(kStateDim * nz),
-          alpha(gamma + kStateDim * kStateDim),
-          fz(alpha + kStateDim),
-          beta(fz + nz),
-          size(static_cast<std::size_t>((beta + 2) & ~1)) {}
-    static constexpr int Fz = 0;
-    int gamma, alpha, fz, beta;
-    std::size_t size;
-  };
-  // Copies the loaded regions into the arrays below and makes the views;
-  // empties regions as it goes.
-  void pack(std::vector<internal::RegionData>& regions);
+  // Copies the loaded regions' ids into ints_ and makes the views over the
+  // arrays (rows_ and laws_ are filled by then; region k's rows start at row
+  // row_first[k]); empties stored as it goes.
+  void make_views(std::vector<StoredRegion>& stored, const std::vector<std::size_t>& row_first,
+                  const internal::LoadedNeighbors& neighbors);
   Problem problem_;
   MpqpMaps maps_;
   // The arrays behind the regions: per region its H rows (row-major) then
   // h; its active set, facets, facet neighbours and neighbours; and the law
-  // records (fz, Fz column-major, gamma, alpha, beta).
+  // records (LawRecord; region id's at id * LawRecord::kSize).
   std::vector<double> rows_;
   std::vector<int> ints_;
   std::vector<double> laws_;
-  std::size_t law_size_ = 0;  // LawLayout::size: region id's record is at id * law_size_
-  int nz_ = 0;                // decisions: rows of Fz
   std::vector<Region> regions_;
   StoreFileInfo info_;
-  int distinct_plans_ = 0, distinct_first_moves_ = 0;
+  struct DistinctCounts {
+    std::once_flag once;
+    int plans = 0, first_moves = 0;
+  };
+  const DistinctCounts& distinct_counts() const;
+  std::unique_ptr<DistinctCounts> distinct_ = std::make_unique<DistinctCounts>();
 };
 
 }  // namespace flatmpc::index

@@ -38,7 +38,8 @@ class Locator {
 // (nearest mode: the least-violated region's law, clipped into S_v);
 // kInvalidInput when x or psi is not finite.
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
-                    double psi, LookupMode mode, Control* out, int hint = -1);
+                    double psi, LookupMode mode, Control* out, int hint = -1,
+                    Detail detail = Detail::kFirstMove);
 
 // The region holding a point just beyond facet i of r (the facet's point
 // nearest to toward, by default r's box centre, moved 1e-6 out along its
