@@ -52,7 +52,7 @@ std::vector<int> group(const std::vector<std::vector<double>>& items, double tol
 }  // namespace
 
 DistinctLaws distinct_laws(const ExplicitMpc& mpc, double tol) {
-  const std::vector<Region>& regions = mpc.regions();
+  const RegionList regions = mpc.regions();
   std::vector<std::vector<double>> plans, moves;
   plans.reserve(regions.size());
   moves.reserve(regions.size());

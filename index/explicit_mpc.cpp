@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <atomic>
 #include <bitset>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 #include <unordered_map>
 
 #include "flatmpc/index/distinct_laws.hpp"
@@ -94,6 +97,12 @@ Status rebuild_regions(const MpqpMaps& maps, const std::vector<StoredRegion>& st
   return Ok{};
 }
 
+void release_free_heap() {
+#ifdef __GLIBC__
+  malloc_trim(0);
+#endif
+}
+
 // An active set as a key: bit j set when row j of G is active. Rows of G
 // number 20 a step of the horizon (config: Np <= 20), so 512 bits hold
 // every store the builder writes. As bits, the sets the move rule names are
@@ -130,8 +139,10 @@ Result<LoadedNeighbors> find_neighbors(const std::vector<StoredRegion>& stored,
   }
   LoadedNeighbors out;
   out.facet_neighbor.assign(layout.first[n], -1);
-  out.of_region.resize(n);
-  std::vector<std::vector<int>> found(n);  // per region: the regions its rule names
+  // Per region first the regions its own rule names, then (below) those
+  // whose rule names it.
+  std::vector<std::vector<int>>& found = out.of_region;
+  found.resize(n);
   auto search = [&](int id) {
     const StoredRegion& r = stored[id];
     const auto H = layout.H(rows, id);
@@ -171,11 +182,10 @@ Result<LoadedNeighbors> find_neighbors(const std::vector<StoredRegion>& stored,
       for (int k = id; k < std::min(n, id + 64); ++k) search(k);
     }
   });
+  std::vector<std::size_t> own(n);
+  for (int id = 0; id < n; ++id) own[id] = found[id].size();
   for (int id = 0; id < n; ++id) {
-    for (int other : found[id]) {
-      out.of_region[id].push_back(other);
-      out.of_region[other].push_back(id);
-    }
+    for (std::size_t k = 0; k < own[id]; ++k) found[found[id][k]].push_back(id);
   }
   for (std::vector<int>& v : out.of_region) {
     std::sort(v.begin(), v.end());
@@ -205,14 +215,20 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
   const std::vector<StoredRegion>& stored = data.regions;
   RowLayout layout;
   layout.first.assign(stored.size() + 1, 0);
-  for (std::size_t k = 0; k < stored.size(); ++k)
+  for (std::size_t k = 0; k < stored.size(); ++k) {
+    // A view's slot counts rows in 16 bits (a region has at most one row a
+    // candidate half-space: 20 Np + 12).
+    if (stored[k].facets.size() > 0xffff || stored[k].active.size() > 0xffff)
+      return make_error(ErrorCode::kCorrupt, "a region with more rows than a store can have");
     layout.first[k + 1] = layout.first[k] + stored[k].facets.size();
+  }
   mpc.rows_.resize((kStateDim + 1) * layout.first.back());
   mpc.laws_.assign(stored.size() * LawRecord::kSize, 0.0);
   if (auto s = rebuild_regions(mpc.maps_, stored, layout, mpc.rows_.data(), mpc.laws_.data()); !s)
     return s.error();
   auto neighbors = find_neighbors(stored, layout, mpc.rows_.data(), mpc.maps_.num_constraints());
   if (!neighbors) return neighbors.error();
+  release_free_heap();  // the search's tables and the rebuild's workspaces
   mpc.make_views(data.regions, layout.first, neighbors.value());
   return mpc;
 }
@@ -233,45 +249,36 @@ static_assert(__STDCPP_DEFAULT_NEW_ALIGNMENT__ >= 16 && LawRecord::kSize % 2 == 
 
 void ExplicitMpc::make_views(std::vector<StoredRegion>& stored,
                              const std::vector<std::size_t>& row_first,
-                             const internal::LoadedNeighbors& neighbors) {
+                             internal::LoadedNeighbors& neighbors) {
   std::size_t n_ints = 0;
   for (std::size_t k = 0; k < stored.size(); ++k) {
     n_ints += stored[k].active.size() + 2 * stored[k].facets.size() + neighbors.of_region[k].size();
   }
-  ints_.reserve(n_ints);  // never grows once spans point into it
-  regions_.reserve(stored.size());
-  auto ints = [&](const int* v, std::size_t count) {
-    const std::size_t at = ints_.size();
-    ints_.insert(ints_.end(), v, v + count);
-    return std::span<const int>(ints_.data() + at, count);
-  };
+  ints_.reserve(n_ints);
+  slots_.reserve(stored.size());
+  boxes_.reserve(2 * kStateDim * stored.size());
   for (std::size_t k = 0; k < stored.size(); ++k) {
     StoredRegion& d = stored[k];
-    const auto m = static_cast<Eigen::Index>(d.facets.size());
-    const double* rows = rows_.data() + (kStateDim + 1) * row_first[k];
-    const double* rec = laws_.data() + k * LawRecord::kSize;
-    // In the order of Region's members, so a region's ids lie together.
-    const std::span<const int> active = ints(d.active.data(), d.active.size());
-    const std::span<const int> facets = ints(d.facets.data(), d.facets.size());
-    const std::vector<int>& around = neighbors.of_region[k];
-    const std::span<const int> near = ints(around.data(), around.size());
-    const std::span<const int> across =
-        ints(neighbors.facet_neighbor.data() + row_first[k], d.facets.size());
-    const Region r{
-        active,
-        facets,
-        Eigen::Map<const RowMatrix6>(rows, m, kStateDim),
-        Eigen::Map<const Eigen::VectorXd>(rows + m * kStateDim, m),
-        Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>>(rec + LawRecord::kF),
-        Eigen::Map<const InputVector>(rec + LawRecord::kMu),
-        rec,
-        d.lower,
-        d.upper,
-        near,
-        across};
-    regions_.push_back(r);
-    d = StoredRegion{};  // the loaded copy goes as the views are made
+    std::vector<int>& around = neighbors.of_region[k];
+    // In the order region() reads them, so a region's ids lie together.
+    slots_.push_back(
+        {static_cast<std::uint32_t>(row_first[k]), static_cast<std::uint32_t>(ints_.size()),
+         static_cast<std::uint16_t>(d.facets.size()), static_cast<std::uint16_t>(d.active.size()),
+         static_cast<std::uint32_t>(around.size())});
+    ints_.insert(ints_.end(), d.active.begin(), d.active.end());
+    ints_.insert(ints_.end(), d.facets.begin(), d.facets.end());
+    ints_.insert(ints_.end(), around.begin(), around.end());
+    const int* across = neighbors.facet_neighbor.data() + row_first[k];
+    ints_.insert(ints_.end(), across, across + d.facets.size());
+    boxes_.insert(boxes_.end(), d.lower.data(), d.lower.data() + kStateDim);
+    boxes_.insert(boxes_.end(), d.upper.data(), d.upper.data() + kStateDim);
+    d = StoredRegion{};  // the loaded copies go as the arrays fill
+    around = std::vector<int>{};
+    // They were small blocks, freed in the middle of the heap: glibc keeps
+    // their pages until asked (at Np = 5 that had been 140 MB of the peak).
+    if ((k + 1) % 65536 == 0) release_free_heap();
   }
+  release_free_heap();
 }
 
 double Region::violation_upto(const StateVector& x, double tol) const {
@@ -289,9 +296,9 @@ int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) c
   // can be steep across a facet, so the exact one is the better answer).
   int best = -1;
   double best_violation = INFINITY;
-  for (int id = 0; id < static_cast<int>(regions_.size()); ++id) {
+  for (int id = 0; id < num_regions(); ++id) {
     if (candidates) ++*candidates;
-    const double v = regions_[id].violation_upto(x, kBoundaryTolerance);
+    const double v = region(id).violation_upto(x, kBoundaryTolerance);
     if (v <= 0.0) return id;
     if (v <= kBoundaryTolerance && v < best_violation) {
       best_violation = v;
@@ -316,7 +323,7 @@ void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* 
 }
 
 void ExplicitMpc::plan_in(int id, const StateVector& x, Eigen::VectorXd* plan) const {
-  const Region& r = regions_[id];
+  const Region r = region(id);
   // The active set was solved at load, so its plan law exists.
   const std::optional<ActiveSetLaw> law = maps_.plan_law(r.active);
   *plan = law->Fz * x + law->fz;
@@ -324,8 +331,8 @@ void ExplicitMpc::plan_in(int id, const StateVector& x, Eigen::VectorXd* plan) c
 }
 
 ExplicitMpc::MemoryParts ExplicitMpc::memory_parts() const {
-  return {regions_.size() * sizeof(Region), rows_.size() * sizeof(double),
-          ints_.size() * sizeof(int), laws_.size() * sizeof(double)};
+  return {slots_.size() * sizeof(Slot) + boxes_.size() * sizeof(double),
+          rows_.size() * sizeof(double), ints_.size() * sizeof(int), laws_.size() * sizeof(double)};
 }
 
 std::size_t ExplicitMpc::memory_bytes() const {
@@ -336,8 +343,8 @@ std::size_t ExplicitMpc::memory_bytes() const {
 int ExplicitMpc::least_violated(const StateVector& x) const {
   int best = -1;
   double best_v = INFINITY;
-  for (int id = 0; id < static_cast<int>(regions_.size()); ++id) {
-    const double v = regions_[id].violation(x);
+  for (int id = 0; id < num_regions(); ++id) {
+    const double v = region(id).violation(x);
     if (v < best_v) {
       best_v = v;
       best = id;
@@ -367,13 +374,13 @@ StateVector ExplicitMpc::clip_into_domain(const StateVector& x) const {
 
 EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, LookupMode mode,
                                          Control* out, int clipped_region, Detail detail) const {
-  if (mode == LookupMode::kStrict || regions_.empty()) return EvalStatus::kOutsideFeasibleSet;
+  if (mode == LookupMode::kStrict || slots_.empty()) return EvalStatus::kOutsideFeasibleSet;
   const StateVector xc = clip_into_domain(x);
   int id = clipped_region;
   StateVector at = xc;
-  if (id < 0 || id >= static_cast<int>(regions_.size())) {
+  if (id < 0 || id >= num_regions()) {
     id = least_violated(xc);
-    const Region& r = regions_[id];
+    const Region r = region(id);
     const NearestPoint p = nearest_point(r.H, r.h, xc);
     if (p.outcome == QpOutcome::kOptimal) at = p.point;
   }

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <mutex>
 #include <optional>
-#include <unordered_map>
 
 #include "flatmpc/index/online_mpc.hpp"
 #include "flatmpc/index/parallel.hpp"
@@ -39,6 +39,38 @@ std::optional<StateVector> point_beyond_facet(const Region& r, int i, const Stat
 
 namespace {
 
+std::size_t hash_of(std::span<const int> active) {
+  std::size_t h = 1469598103934665603ull;  // FNV-1a, as ActiveSetHash
+  for (int v : active) h = (h ^ static_cast<std::size_t>(v)) * 1099511628211ull;
+  return h;
+}
+
+// Region ids by active set, sorted by its hash: a lookup is a binary search
+// and a comparison (an unordered_map of vectors took about 90 bytes a
+// region, 40 MB at Np = 5, for a table used only while the walk is built).
+class ActiveSetIndex {
+ public:
+  explicit ActiveSetIndex(const ExplicitMpc& mpc) : mpc_(mpc) {
+    by_hash_.reserve(static_cast<std::size_t>(mpc.num_regions()));
+    for (int id = 0; id < mpc.num_regions(); ++id)
+      by_hash_.emplace_back(hash_of(mpc.region(id).active), id);
+    std::sort(by_hash_.begin(), by_hash_.end());
+  }
+  int find(const std::vector<int>& active) const {
+    const std::size_t h = hash_of(active);
+    auto it = std::lower_bound(by_hash_.begin(), by_hash_.end(), std::make_pair(h, -1));
+    for (; it != by_hash_.end() && it->first == h; ++it) {
+      const std::span<const int> a = mpc_.region(it->second).active;
+      if (std::equal(a.begin(), a.end(), active.begin(), active.end())) return it->second;
+    }
+    return -1;
+  }
+
+ private:
+  const ExplicitMpc& mpc_;
+  std::vector<std::pair<std::size_t, int>> by_hash_;
+};
+
 // The region holding x for the walk's table, found faster than by an R-tree
 // query (whose candidates near the feasible set's boundary made it 13 us, a
 // third of a load): the online QP at x names the optimal active set, and
@@ -51,7 +83,7 @@ namespace {
 // solver has a workspace.
 class RegionAt {
  public:
-  RegionAt(const ExplicitMpc& mpc, const ActiveSetIds& by_active, const Locator& point_query)
+  RegionAt(const ExplicitMpc& mpc, const ActiveSetIndex& by_active, const Locator& point_query)
       : mpc_(mpc), by_active_(by_active), point_query_(point_query) {
     auto online = OnlineMpc::create(mpc.problem());
     if (online) online_.emplace(std::move(online).value());
@@ -59,14 +91,14 @@ class RegionAt {
   int locate(const StateVector& x) {
     if (!online_) return point_query_.locate(x, -1, nullptr);
     if (online_->evaluate(x, 0.0, LookupMode::kStrict, &answer_) != EvalStatus::kOk) return -1;
-    const auto it = by_active_.find(online_->solver().active_set());
-    if (it != by_active_.end() && mpc_.regions()[it->second].violation(x) < 0.0) return it->second;
+    const int id = by_active_.find(online_->solver().active_set());
+    if (id >= 0 && mpc_.region(id).violation(x) < 0.0) return id;
     return point_query_.locate(x, -1, nullptr);
   }
 
  private:
   const ExplicitMpc& mpc_;
-  const ActiveSetIds& by_active_;
+  const ActiveSetIndex& by_active_;
   const Locator& point_query_;
   std::optional<OnlineMpc> online_;
   Control answer_;
@@ -85,57 +117,47 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
   // found none (the neighbour's active set differs by more than one row, or
   // the facet bounds the feasible set or X), the region just beyond the
   // facet, found by a point query.
-  const auto& regions = mpc.regions();
   const int m = static_cast<int>(mpc.mpqp().G.rows());
-  const int n = static_cast<int>(regions.size());
-  // The point queries (a QP and an R-tree lookup each) are most of a load:
-  // once per row, split over the cores.
-  std::vector<std::int32_t> row_first(n + 1, 0);
+  const int n = mpc.num_regions();
+  // The table is sized first and each region's blocks written in place (a
+  // growing table had copied itself: 190 MB at Np = 5, twice over).
+  first_.assign(static_cast<std::size_t>(n) + 1, 0);
   for (int id = 0; id < n; ++id)
-    row_first[id + 1] = row_first[id] + static_cast<std::int32_t>(regions[id].H.rows());
-  std::vector<int> next(static_cast<std::size_t>(row_first[n]), -1);
-  ActiveSetIds by_active;
-  by_active.reserve(regions.size());
-  for (int id = 0; id < n; ++id)
-    by_active.emplace(std::vector<int>(regions[id].active.begin(), regions[id].active.end()), id);
+    first_[id + 1] = first_[id] + (static_cast<std::int32_t>(mpc.region(id).H.rows()) + 3) / 4;
+  blocks_.resize(static_cast<std::size_t>(first_[n]));
+  const ActiveSetIndex by_active(mpc);
+  // The point queries are most of the build: split over the cores.
   std::atomic<int> counter{0};
+  std::mutex bound_lock;
   run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) {
     RegionAt region_at(mpc, by_active, point_query);
+    float h_bound = 0.0f;
     for (int id; (id = counter.fetch_add(64)) < n;) {
       for (int k = id; k < std::min(n, id + 64); ++k) {
-        const Region& r = regions[k];
+        const Region r = mpc.region(k);
         const StateVector centre = 0.5 * (r.lower + r.upper);
-        for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
+        const Eigen::Index rows = r.H.rows();
+        for (Eigen::Index i = 0; i < rows; ++i) {
           int across = r.facet_neighbor[i];
           if (across < 0 && r.facets[i] < m) {
             const auto beyond = point_beyond_facet(r, static_cast<int>(i), centre);
             across = beyond ? region_at.locate(*beyond) : -1;
           }
-          next[row_first[k] + i] = across;
+          // A region's last block is padded with copies of its last row,
+          // which change neither the most violated row nor the one crossed.
+          Block& block = blocks_[static_cast<std::size_t>(first_[k] + i / 4)];
+          for (int lane = static_cast<int>(i % 4); lane < (i + 1 == rows ? 4 : i % 4 + 1); ++lane) {
+            for (int d = 0; d < kStateDim; ++d) block.a[d][lane] = static_cast<float>(r.H(i, d));
+            block.b[lane] = static_cast<float>(r.h(i));
+            block.next[lane] = across;
+          }
+          h_bound = std::max(h_bound, std::abs(static_cast<float>(r.h(i))));
         }
       }
     }
+    const std::lock_guard<std::mutex> hold(bound_lock);
+    h_bound_ = std::max(h_bound_, h_bound);
   });
-  first_.reserve(regions.size() + 1);
-  for (int id = 0; id < n; ++id) {
-    const Region& r = regions[id];
-    first_.push_back(static_cast<std::int32_t>(blocks_.size()));
-    const Eigen::Index rows = r.H.rows();
-    for (Eigen::Index start = 0; start < rows; start += 4) {
-      Block block{};
-      for (int lane = 0; lane < 4; ++lane) {
-        // A region's last block is padded with copies of its last row,
-        // which change neither the most violated row nor the one crossed.
-        const Eigen::Index i = std::min<Eigen::Index>(start + lane, rows - 1);
-        for (int d = 0; d < kStateDim; ++d) block.a[d][lane] = static_cast<float>(r.H(i, d));
-        block.b[lane] = static_cast<float>(r.h(i));
-        h_bound_ = std::max(h_bound_, std::abs(block.b[lane]));
-        block.next[lane] = next[row_first[id] + i];
-      }
-      blocks_.push_back(block);
-    }
-  }
-  first_.push_back(static_cast<std::int32_t>(blocks_.size()));
 }
 
 FacetWalk::Query FacetWalk::query(const StateVector& x) const {
@@ -170,7 +192,7 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
   }
   // Inside exactly: the answer, unless a lower-id region holds x too (x on a
   // shared facet), which the caller's cold locator settles.
-  p.inside = worst < -q.slack || (worst <= q.slack && mpc_.regions()[at].violation(q.x) < 0.0);
+  p.inside = worst < -q.slack || (worst <= q.slack && mpc_.region(at).violation(q.x) < 0.0);
   return p;
 }
 

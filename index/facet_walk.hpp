@@ -18,15 +18,11 @@
 
 #include <cstdint>
 #include <optional>
-#include <unordered_map>
 #include <vector>
 
 #include "flatmpc/index/locator.hpp"
 
 namespace flatmpc::index::internal {
-
-// Region ids by active set (sorted rows of G).
-using ActiveSetIds = std::unordered_map<std::vector<int>, int, ActiveSetHash>;
 
 // The point just beyond facet i of r: the facet's point nearest to toward,
 // moved 1e-6 out along its normal (region_beyond_facet's point); none when

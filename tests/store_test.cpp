@@ -72,7 +72,8 @@ TEST(Store, LoadedLawsEqualTheBuildersOnes) {
     EXPECT_EQ(Eigen::VectorXd(r.mu), Eigen::VectorXd(law.fz.head<3>()));
     // At the box centre and a corner: the first move is F x + mu, the cost
     // the law's quadratic, and the plan solved on demand the law's plan.
-    for (const index::StateVector& x : {index::StateVector((r.lower + r.upper) / 2), r.lower}) {
+    for (const index::StateVector& x :
+         {index::StateVector((r.lower + r.upper) / 2), index::StateVector(r.lower)}) {
       const Eigen::VectorXd plan = law.Fz * x + law.fz;
       EXPECT_LE((r.first_move(x) - plan.head<3>()).cwiseAbs().maxCoeff(), 1e-12);
       // Rounding is relative to the terms summed, which cancel to J*.

@@ -6,6 +6,8 @@
 // functions are safe for concurrent readers.
 #pragma once
 
+#include <cstdint>
+#include <iterator>
 #include <memory>
 #include <mutex>
 #include <span>
@@ -50,10 +52,10 @@ struct LawRecord {
   }
 };
 
-// A critical region. Its rows, law record and neighbour lists are views into
-// its ExplicitMpc's contiguous arrays (no heap block of its own: a lookup
-// that leaves region 0 waits on fewer cache misses); a Region is valid as
-// long as its ExplicitMpc.
+// A critical region: a view, made on demand (ExplicitMpc::region), of its
+// rows, law record, box and id lists in its ExplicitMpc's contiguous arrays
+// (no heap block of its own: a lookup that leaves region 0 waits on fewer
+// cache misses). Valid as long as its ExplicitMpc.
 struct Region {
   std::span<const int> active;  // sorted rows of G
   std::span<const int> facets;  // candidate row ids of the half-spaces below
@@ -63,8 +65,9 @@ struct Region {
   // The first move v*_0 = F x + mu (the whole plan: ExplicitMpc::plan_in).
   Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>> F{nullptr};
   Eigen::Map<const InputVector> mu{nullptr};
-  const double* law = nullptr;     // the law record (LawRecord)
-  StateVector lower, upper;        // bounding box
+  const double* law = nullptr;  // the law record (LawRecord)
+  // Bounding box (contains the region).
+  Eigen::Map<const StateVector> lower{nullptr}, upper{nullptr};
   std::span<const int> neighbors;  // regions across a facet (sorted, symmetric)
   // Per row of H: the region across that facet by the builder's move rule,
   // or -1 (the boundary of the feasible set or of X, or not found).
@@ -80,6 +83,48 @@ struct Region {
   InputVector first_move(const StateVector& x) const { return F * x + mu; }
 };
 
+class ExplicitMpc;
+
+// The regions of an ExplicitMpc as a random-access range of views made on
+// demand: a view is a few pointers, computed from a 16-byte slot (kept for
+// every region they were 256 bytes a region: 5 MB of the paper store, 110 MB
+// at Np = 5). Elements are Region values; `const Region& r = list[i]` keeps
+// the view alive for r's scope.
+class RegionList {
+ public:
+  class iterator {
+   public:
+    using iterator_category = std::input_iterator_tag;
+    using value_type = Region;
+    using difference_type = std::ptrdiff_t;
+    using pointer = void;
+    using reference = Region;
+    iterator(const ExplicitMpc* mpc, std::size_t id) : mpc_(mpc), id_(id) {}
+    Region operator*() const;
+    iterator& operator++() {
+      ++id_;
+      return *this;
+    }
+    bool operator==(const iterator& o) const { return id_ == o.id_; }
+    bool operator!=(const iterator& o) const { return id_ != o.id_; }
+
+   private:
+    const ExplicitMpc* mpc_;
+    std::size_t id_;
+  };
+  std::size_t size() const;
+  bool empty() const { return size() == 0; }
+  Region operator[](std::size_t id) const;  // id < size()
+  Region front() const { return (*this)[0]; }
+  iterator begin() const { return {mpc_, 0}; }
+  iterator end() const { return {mpc_, size()}; }
+
+ private:
+  friend class ExplicitMpc;
+  explicit RegionList(const ExplicitMpc* mpc) : mpc_(mpc) {}
+  const ExplicitMpc* mpc_;
+};
+
 class ExplicitMpc {
  public:
   static Result<ExplicitMpc> load(const std::string& path);
@@ -93,7 +138,10 @@ class ExplicitMpc {
   const Problem& problem() const { return problem_; }
   const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
   const MpqpMaps& maps() const { return maps_; }
-  const std::vector<Region>& regions() const { return regions_; }
+  RegionList regions() const { return RegionList(this); }
+  int num_regions() const { return static_cast<int>(slots_.size()); }
+  // Region id's view. Precondition: 0 <= id < num_regions().
+  Region region(int id) const;
   const StoreFileInfo& file_info() const { return info_; }
   // Distinct whole-plan laws and distinct first-move laws among the regions
   // (distinct_laws.hpp), counted on the first call (75 ms for the paper's
@@ -118,7 +166,7 @@ class ExplicitMpc {
   // Bytes the regions hold: the Region views and the arrays behind them.
   std::size_t memory_bytes() const;
   struct MemoryParts {
-    std::size_t views = 0;  // the Region objects (spans, maps, boxes)
+    std::size_t views = 0;  // what views are made from: slots and boxes
     std::size_t rows = 0;   // H and h
     std::size_t ids = 0;    // active sets, facets, facet neighbours, neighbours
     std::size_t laws = 0;   // law records
@@ -149,9 +197,9 @@ class ExplicitMpc {
   ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
   // Copies the loaded regions' ids into ints_ and makes the views over the
   // arrays (rows_ and laws_ are filled by then; region k's rows start at row
-  // row_first[k]); empties stored as it goes.
+  // row_first[k]); empties stored and the neighbour lists as it goes.
   void make_views(std::vector<StoredRegion>& stored, const std::vector<std::size_t>& row_first,
-                  const internal::LoadedNeighbors& neighbors);
+                  internal::LoadedNeighbors& neighbors);
   Problem problem_;
   MpqpMaps maps_;
   // The arrays behind the regions: per region its H rows (row-major) then
@@ -160,7 +208,17 @@ class ExplicitMpc {
   std::vector<double> rows_;
   std::vector<int> ints_;
   std::vector<double> laws_;
-  std::vector<Region> regions_;
+  std::vector<double> boxes_;  // per region lower then upper
+  // Per region: where its rows and ids start, and how many there are.
+  struct Slot {
+    std::uint32_t row;        // first row: rows_ from (kStateDim + 1) * row
+    std::uint32_t ints;       // first id in ints_: active, facets, neighbours, facet neighbours
+    std::uint16_t rows;       // rows = facets = facet neighbours
+    std::uint16_t active;     // rows of G active
+    std::uint32_t neighbors;  // neighbours
+  };
+  static_assert(sizeof(Slot) == 16);
+  std::vector<Slot> slots_;
   StoreFileInfo info_;
   struct DistinctCounts {
     std::once_flag once;
@@ -169,5 +227,35 @@ class ExplicitMpc {
   const DistinctCounts& distinct_counts() const;
   std::unique_ptr<DistinctCounts> distinct_ = std::make_unique<DistinctCounts>();
 };
+
+inline Region ExplicitMpc::region(int id) const {
+  const Slot& s = slots_[static_cast<std::size_t>(id)];
+  const double* rows = rows_.data() + (kStateDim + 1) * static_cast<std::size_t>(s.row);
+  const int* ids = ints_.data() + s.ints;
+  const double* rec = laws_.data() + static_cast<std::size_t>(id) * LawRecord::kSize;
+  const double* box = boxes_.data() + 2 * kStateDim * static_cast<std::size_t>(id);
+  const std::size_t m = s.rows;
+  return {std::span<const int>(ids, s.active),
+          std::span<const int>(ids + s.active, m),
+          Eigen::Map<const RowMatrix6>(rows, s.rows, kStateDim),
+          Eigen::Map<const Eigen::VectorXd>(rows + kStateDim * m, s.rows),
+          Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>>(rec + LawRecord::kF),
+          Eigen::Map<const InputVector>(rec + LawRecord::kMu),
+          rec,
+          Eigen::Map<const StateVector>(box),
+          Eigen::Map<const StateVector>(box + kStateDim),
+          std::span<const int>(ids + s.active + m, s.neighbors),
+          std::span<const int>(ids + s.active + m + s.neighbors, m)};
+}
+
+inline std::size_t RegionList::size() const {
+  return static_cast<std::size_t>(mpc_->num_regions());
+}
+inline Region RegionList::operator[](std::size_t id) const {
+  return mpc_->region(static_cast<int>(id));
+}
+inline Region RegionList::iterator::operator*() const {
+  return mpc_->region(static_cast<int>(id_));
+}
 
 }  // namespace flatmpc::index
