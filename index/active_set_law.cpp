@@ -92,6 +92,11 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
 }
 
 std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
+  return law(active, std::nullopt);
+}
+
+std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
+                                          std::optional<std::span<const int>> rows_wanted) const {
   Eigen::MatrixXd Lam;
   Eigen::VectorXd lam0, wA;
   std::optional<ActiveSetLaw> plan = solve_plan(active, &Lam, &lam0, &wA);
@@ -136,7 +141,19 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active) const {
   Eigen::VectorXd wa_abs = wA.cwiseAbs();
   const Eigen::VectorXd lam0_scale =
       k > 0 ? Eigen::VectorXd(out.w_inv.cwiseAbs() * wa_abs) : Eigen::VectorXd(0);
+  std::vector<char> wanted(m_, rows_wanted ? 0 : 1);
+  if (rows_wanted) {
+    for (int id : *rows_wanted) {
+      if (id >= 0 && id < m_) wanted[id] = 1;
+    }
+  }
   for (int j = 0; j < m_; ++j) {
+    if (!wanted[j]) {
+      out.rows.row(j).setZero();
+      out.rhs(j) = 0.0;
+      out.rhs_scale(j) = 0.0;
+      continue;
+    }
     double b, scale;
     if (pos[j] < 0 && k > 0 && residual.col(j).norm() <= kStructuralTol * ext_norm_(j)) {
       const Eigen::VectorXd coef = qr.solve(Eigen::VectorXd(ext_all_.col(j)));

@@ -49,7 +49,7 @@ bool has_reversed_row(const Eigen::Map<const RowMatrix6>& H,
 std::string rebuild_region(const MpqpMaps& maps, const StoredRegion& s, double* rows,
                            double* record) {
   const int candidate_rows = maps.num_candidate_rows();
-  const auto law = maps.law(s.active);
+  const auto law = maps.law(s.active, std::span<const int>(s.facets));
   if (!law) return "a region's active set is linearly dependent";
   const auto m = static_cast<Eigen::Index>(s.facets.size());
   Eigen::Map<RowMatrix6> H(rows, m, kStateDim);

@@ -62,8 +62,7 @@ class GridWalkLocator final : public Locator {
   struct Vote {
     int row, depth, region;
   };
-  // Per cell, its samples' votes, located in parallel (a walk each, the
-  // R-tree when it fails).
+  // Per cell, its samples' votes, located in parallel (a walk each).
   std::vector<std::vector<Vote>> sample_exits(const std::vector<int>& seeds) const;
   // Fills facet_first_ and exit_ from the votes; each seed's first slot.
   std::map<int, std::int32_t> build_exit_table(const ExplicitMpc& mpc,
@@ -152,8 +151,11 @@ std::vector<std::vector<GridWalkLocator::Vote>> GridWalkLocator::sample_exits(
         const FacetWalk::Query q = walk_.query(x);
         const FacetWalk::Probe p = walk_.probe(q, seed);
         if (p.inside || p.next < 0) continue;
-        int region = walk_.walk(q, p.next);
-        if (region < 0) region = cold_->locate(x, -1, nullptr);
+        // A sample the walk cannot place casts no vote: of the paper
+        // store's million, 57,304 fail, all but 94 outside the feasible set
+        // (an R-tree query each, 6 us near its boundary, had been half of
+        // the grid's build).
+        const int region = walk_.walk(q, p.next);
         if (region >= 0) cell_votes[c].push_back({p.row, depth_of(p.violation), region});
       }
     }

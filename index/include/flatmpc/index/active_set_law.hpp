@@ -66,6 +66,12 @@ class MpqpMaps {
   // The law of A (sorted, no duplicates). nullopt when A's rows are linearly
   // dependent or an id is out of range.
   std::optional<ActiveSetLaw> law(std::span<const int> active) const;
+  // law() with only the candidate rows in rows_wanted (all when nullopt)
+  // computed, bit for bit as law() gives them; the others are left zero
+  // and not constant. A store's load wants a region's facets only (12 of
+  // the paper's 72 candidate rows).
+  std::optional<ActiveSetLaw> law(std::span<const int> active,
+                                  std::optional<std::span<const int>> rows_wanted) const;
   // law() up to the plan: active, w_inv, Fz and fz equal law()'s bit for
   // bit; the cost and candidate rows are left empty (a whole plan on
   // demand: 3 us, a sixth of law()).
