@@ -85,11 +85,12 @@ struct Region {
 
 class ExplicitMpc;
 
-// The regions of an ExplicitMpc as a random-access range of views made on
+// The regions of an ExplicitMpc as an indexed range of views made on
 // demand: a view is a few pointers, computed from a 16-byte slot (kept for
 // every region they were 256 bytes a region: 5 MB of the paper store, 110 MB
 // at Np = 5). Elements are Region values; `const Region& r = list[i]` keeps
-// the view alive for r's scope.
+// the view alive for r's scope. A list is valid while its ExplicitMpc is
+// neither moved nor destroyed (the views it made stay valid across a move).
 class RegionList {
  public:
   class iterator {
