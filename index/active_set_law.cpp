@@ -104,14 +104,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
   ActiveSetLaw& out = *plan;
   const int k = static_cast<int>(active.size());
 
-  // Cost J = 1/2 z'Hz + x'F'z + x'Yx with z = Fz x + fz.
-  const Eigen::MatrixXd& H = mpqp_.H;
-  const Eigen::MatrixXd& F = mpqp_.F;
-  Eigen::MatrixXd gamma = 0.5 * out.Fz.transpose() * H * out.Fz +
-                          0.5 * (F.transpose() * out.Fz + out.Fz.transpose() * F) + mpqp_.Y;
-  out.gamma = 0.5 * (gamma + gamma.transpose());
-  out.alpha = out.Fz.transpose() * H * out.fz + F.transpose() * out.fz;
-  out.beta = 0.5 * out.fz.dot(H * out.fz);
+  add_cost(&out);
 
   // Candidate rows. Slack of row j: mu_j(x) = D_j x + w_j + W_jA lambda_A(x).
   const int rows = num_candidate_rows();
@@ -141,12 +134,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
   Eigen::VectorXd wa_abs = wA.cwiseAbs();
   const Eigen::VectorXd lam0_scale =
       k > 0 ? Eigen::VectorXd(out.w_inv.cwiseAbs() * wa_abs) : Eigen::VectorXd(0);
-  std::vector<char> wanted(m_, rows_wanted ? 0 : 1);
-  if (rows_wanted) {
-    for (int id : *rows_wanted) {
-      if (id >= 0 && id < m_) wanted[id] = 1;
-    }
-  }
+  const std::vector<char> wanted = wanted_rows(rows_wanted);
   for (int j = 0; j < m_; ++j) {
     if (!wanted[j]) {
       out.rows.row(j).setZero();
@@ -187,12 +175,36 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       out.rhs_scale(j) = scale / norm;
     }
   }
-  for (int r = 0; r < static_cast<int>(domain_h_.size()); ++r) {
-    out.rows.row(m_ + r) = domain_H_.row(r);
-    out.rhs(m_ + r) = domain_h_(r);
-    out.rhs_scale(m_ + r) = std::abs(domain_h_(r));
-  }
+  add_domain_rows(&out);
   return out;
+}
+
+std::vector<char> MpqpMaps::wanted_rows(std::optional<std::span<const int>> rows) const {
+  std::vector<char> wanted(m_, rows ? 0 : 1);
+  for (int id : rows.value_or(std::span<const int>{})) {
+    if (id >= 0 && id < m_) wanted[id] = 1;
+  }
+  return wanted;
+}
+
+void MpqpMaps::add_cost(ActiveSetLaw* law) const {
+  // Cost J = 1/2 z'Hz + x'F'z + x'Yx with z = Fz x + fz.
+  ActiveSetLaw& out = *law;
+  const Eigen::MatrixXd& H = mpqp_.H;
+  const Eigen::MatrixXd& F = mpqp_.F;
+  Eigen::MatrixXd gamma = 0.5 * out.Fz.transpose() * H * out.Fz +
+                          0.5 * (F.transpose() * out.Fz + out.Fz.transpose() * F) + mpqp_.Y;
+  out.gamma = 0.5 * (gamma + gamma.transpose());
+  out.alpha = out.Fz.transpose() * H * out.fz + F.transpose() * out.fz;
+  out.beta = 0.5 * out.fz.dot(H * out.fz);
+}
+
+void MpqpMaps::add_domain_rows(ActiveSetLaw* law) const {
+  for (int r = 0; r < static_cast<int>(domain_h_.size()); ++r) {
+    law->rows.row(m_ + r) = domain_H_.row(r);
+    law->rhs(m_ + r) = domain_h_(r);
+    law->rhs_scale(m_ + r) = std::abs(domain_h_(r));
+  }
 }
 
 Eigen::VectorXd MpqpMaps::dependency(const ActiveSetLaw& law, int j) const {

@@ -62,15 +62,7 @@ std::string rebuild_region(const MpqpMaps& maps, const StoredRegion& s, double* 
     H.row(i) = law->rows.row(id);
     h(i) = law->rhs(id);
   }
-  Eigen::Map<Eigen::Matrix<double, kInputDim, kStateDim>>(record + LawRecord::kF) =
-      law->Fz.topRows<kInputDim>();
-  Eigen::Map<InputVector>(record + LawRecord::kMu) = law->fz.head<kInputDim>();
-  Eigen::Map<StateVector>(record + LawRecord::kAlpha) = law->alpha;
-  double* g = record + LawRecord::kGamma;
-  for (int i = 0; i < kStateDim; ++i) {
-    for (int j = i; j < kStateDim; ++j) *g++ = (i == j ? 1.0 : 2.0) * law->gamma(i, j);
-  }
-  record[LawRecord::kBeta] = law->beta;
+  LawRecord::write(*law, record);
   return {};
 }
 

@@ -39,12 +39,6 @@ std::optional<StateVector> point_beyond_facet(const Region& r, int i, const Stat
 
 namespace {
 
-std::size_t hash_of(std::span<const int> active) {
-  std::size_t h = 1469598103934665603ull;  // FNV-1a, as ActiveSetHash
-  for (int v : active) h = (h ^ static_cast<std::size_t>(v)) * 1099511628211ull;
-  return h;
-}
-
 // Region ids by active set, sorted by its hash: a lookup is a binary search
 // and a comparison (an unordered_map of vectors took about 90 bytes a
 // region, 40 MB at Np = 5, for a table used only while the walk is built).
@@ -53,11 +47,11 @@ class ActiveSetIndex {
   explicit ActiveSetIndex(const ExplicitMpc& mpc) : mpc_(mpc) {
     by_hash_.reserve(static_cast<std::size_t>(mpc.num_regions()));
     for (int id = 0; id < mpc.num_regions(); ++id)
-      by_hash_.emplace_back(hash_of(mpc.region(id).active), id);
+      by_hash_.emplace_back(ActiveSetHash{}(mpc.region(id).active), id);
     std::sort(by_hash_.begin(), by_hash_.end());
   }
   int find(const std::vector<int>& active) const {
-    const std::size_t h = hash_of(active);
+    const std::size_t h = ActiveSetHash{}(active);
     auto it = std::lower_bound(by_hash_.begin(), by_hash_.end(), std::make_pair(h, -1));
     for (; it != by_hash_.end() && it->first == h; ++it) {
       const std::span<const int> a = mpc_.region(it->second).active;

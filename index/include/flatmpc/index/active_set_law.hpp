@@ -48,7 +48,7 @@ struct ActiveSetLaw {
 // Hash of a sorted active set (FNV-1a over its rows), for hashed sets and
 // maps of active sets.
 struct ActiveSetHash {
-  size_t operator()(const std::vector<int>& a) const {
+  size_t operator()(std::span<const int> a) const {
     size_t h = 1469598103934665603ull;
     for (int v : a) h = (h ^ static_cast<size_t>(v)) * 1099511628211ull;
     return h;
@@ -97,6 +97,10 @@ class MpqpMaps {
   // and w_A, which law() goes on with.
   std::optional<ActiveSetLaw> solve_plan(std::span<const int> active, Eigen::MatrixXd* Lam,
                                          Eigen::VectorXd* lam0, Eigen::VectorXd* wA) const;
+  // Per constraint row: whether it is among rows (all when nullopt).
+  std::vector<char> wanted_rows(std::optional<std::span<const int>> rows) const;
+  void add_cost(ActiveSetLaw* law) const;         // gamma, alpha, beta from the plan
+  void add_domain_rows(ActiveSetLaw* law) const;  // the candidate rows of X (ids >= m)
   CondensedMpqp mpqp_;
   int m_ = 0, n_ = 0;
   Eigen::MatrixXd M_, W_, D_, K_, r_inv_;

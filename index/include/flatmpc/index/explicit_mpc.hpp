@@ -39,6 +39,19 @@ struct LawRecord {
   static constexpr int kMu = 45;
   static constexpr int kBeta = 48;
   static constexpr int kSize = 50;
+  // Fills a record from a region's law (the first kInputDim rows of its plan
+  // and its cost).
+  static void write(const ActiveSetLaw& law, double* record) {
+    Eigen::Map<Eigen::Matrix<double, kInputDim, kStateDim>>(record + kF) =
+        law.Fz.topRows<kInputDim>();
+    Eigen::Map<InputVector>(record + kMu) = law.fz.head<kInputDim>();
+    Eigen::Map<StateVector>(record + kAlpha) = law.alpha;
+    double* g = record + kGamma;
+    for (int i = 0; i < kStateDim; ++i) {
+      for (int j = i; j < kStateDim; ++j) *g++ = (i == j ? 1.0 : 2.0) * law.gamma(i, j);
+    }
+    record[kBeta] = law.beta;
+  }
   // J*(x) = x'gamma x + alpha'x + beta from a record.
   static double cost(const double* record, const StateVector& x) {
     const double* g = record + kGamma;
