@@ -126,15 +126,26 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
     ext.col(i) << mpqp_.G.row(active[i]).transpose(), mpqp_.S.row(active[i]).transpose();
   }
   const Eigen::HouseholderQR<Eigen::MatrixXd> qr(ext);
-  Eigen::MatrixXd residual;  // (I - QQ') [G S]', one column per row
+  const std::vector<char> wanted = wanted_rows(rows_wanted);
+  // (I - QQ') [G_j S_j]' for the wanted inactive rows j (column at_col[j]):
+  // only those, since a load wants 12 rows of 72.
+  std::vector<int> at_col(m_, -1);
+  Eigen::MatrixXd residual;
   if (k > 0) {
+    int cols = 0;
+    for (int j = 0; j < m_; ++j) {
+      if (wanted[j] && pos[j] < 0) at_col[j] = cols++;
+    }
+    residual.resize(n_ + kStateDim, cols);
+    for (int j = 0; j < m_; ++j) {
+      if (at_col[j] >= 0) residual.col(at_col[j]) = ext_all_.col(j);
+    }
     const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(n_ + kStateDim, k);
-    residual = ext_all_ - Q * (Q.transpose() * ext_all_);
+    residual -= Q * (Q.transpose() * residual);
   }
   Eigen::VectorXd wa_abs = wA.cwiseAbs();
   const Eigen::VectorXd lam0_scale =
       k > 0 ? Eigen::VectorXd(out.w_inv.cwiseAbs() * wa_abs) : Eigen::VectorXd(0);
-  const std::vector<char> wanted = wanted_rows(rows_wanted);
   for (int j = 0; j < m_; ++j) {
     if (!wanted[j]) {
       out.rows.row(j).setZero();
@@ -143,7 +154,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       continue;
     }
     double b, scale;
-    if (pos[j] < 0 && k > 0 && residual.col(j).norm() <= kStructuralTol * ext_norm_(j)) {
+    if (at_col[j] >= 0 && residual.col(at_col[j]).norm() <= kStructuralTol * ext_norm_(j)) {
       const Eigen::VectorXd coef = qr.solve(Eigen::VectorXd(ext_all_.col(j)));
       out.rows.row(j).setZero();
       out.rhs(j) = mpqp_.w(j) - coef.dot(wA);

@@ -2,12 +2,11 @@
 
 #include <algorithm>
 #include <atomic>
-#include <bitset>
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
-#include <unordered_map>
 
+#include "active_set_table.hpp"
 #include "flatmpc/index/distinct_laws.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
@@ -66,23 +65,16 @@ std::string rebuild_region(const MpqpMaps& maps, const StoredRegion& s, double* 
   return {};
 }
 
-// Every region rebuilt from its active set (about 15 us each) straight into
+// Every region rebuilt from its active set (about 8 us each) straight into
 // the arrays: split over the cores, each worker writing its own slots, the
 // first error in region order reported.
 Status rebuild_regions(const MpqpMaps& maps, const std::vector<StoredRegion>& stored,
                        const RowLayout& layout, double* rows, double* laws) {
-  const int n = static_cast<int>(stored.size());
-  std::vector<std::string> errors(n);
-  std::atomic<int> next{0};
-  auto work = [&] {
-    for (int id; (id = next.fetch_add(64)) < n;) {
-      for (int k = id; k < std::min(n, id + 64); ++k) {
-        errors[k] = rebuild_region(maps, stored[k], rows + (kStateDim + 1) * layout.first[k],
-                                   laws + static_cast<std::size_t>(k) * LawRecord::kSize);
-      }
-    }
-  };
-  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) { work(); });
+  std::vector<std::string> errors(stored.size());
+  parallel_for(0, stored.size(), 64, [&](std::size_t k) {
+    errors[k] = rebuild_region(maps, stored[k], rows + (kStateDim + 1) * layout.first[k],
+                               laws + k * LawRecord::kSize);
+  });
   for (const std::string& e : errors) {
     if (!e.empty()) return make_error(ErrorCode::kCorrupt, e);
   }
@@ -95,20 +87,7 @@ void release_free_heap() {
 #endif
 }
 
-// An active set as a key: bit j set when row j of G is active. Rows of G
-// number 20 a step of the horizon (config: Np <= 20), so 512 bits hold
-// every store the builder writes. As bits, the sets the move rule names are
-// one flip away and need no allocation (as sorted vectors they made the
-// neighbour search 150 ms of the paper store's load).
-constexpr int kMaxKeyRows = 512;
-using ActiveKey = std::bitset<kMaxKeyRows>;
-
-ActiveKey key_of(const std::vector<int>& active) {
-  ActiveKey k;
-  for (int j : active) k.set(static_cast<std::size_t>(j));
-  return k;
-}
-
+using internal::ActiveSetTable;
 using internal::LoadedNeighbors;
 
 // Neighbours by the builder's rule: across a facet of row j lies the region
@@ -117,17 +96,14 @@ using internal::LoadedNeighbors;
 // made symmetric.
 Result<LoadedNeighbors> find_neighbors(const std::vector<StoredRegion>& stored,
                                        const RowLayout& layout, const double* rows, int m) {
-  if (m > kMaxKeyRows) {
-    return make_error(ErrorCode::kUnsupported,
-                      "a store with more than " + std::to_string(kMaxKeyRows) + " constraint rows");
-  }
   const int n = static_cast<int>(stored.size());
-  std::unordered_map<ActiveKey, int> by_active;
-  by_active.reserve(stored.size());
+  ActiveSetTable by_active(m, stored.size());
+  std::vector<std::uint64_t> keys(stored.size());
   for (int id = 0; id < n; ++id) {
-    if (!by_active.emplace(key_of(stored[id].active), id).second) {
+    const std::vector<int>& a = stored[id].active;
+    keys[id] = by_active.key(a);
+    if (by_active.insert(keys[id], id, [&](int other) { return stored[other].active == a; }) >= 0)
       return make_error(ErrorCode::kCorrupt, "two regions share an active set");
-    }
   }
   LoadedNeighbors out;
   out.facet_neighbor.assign(layout.first[n], -1);
@@ -140,49 +116,50 @@ Result<LoadedNeighbors> find_neighbors(const std::vector<StoredRegion>& stored,
     const auto H = layout.H(rows, id);
     const auto h = layout.h(rows, id);
     int* across = out.facet_neighbor.data() + layout.first[id];
-    const ActiveKey key = key_of(r.active);
     for (size_t fi = 0; fi < r.facets.size(); ++fi) {
       const int j = r.facets[fi];
       if (j >= m) continue;
       const auto i = static_cast<Eigen::Index>(fi);
-      auto add = [&](const ActiveKey& other) {
-        const auto f = by_active.find(other);
-        if (f == by_active.end()) return;
-        found[id].push_back(f->second);
+      // The region whose active set is r's with j toggled and drop dropped.
+      auto add = [&](std::uint64_t key, int drop) {
+        const int f = by_active.find(key, [&](int other) {
+          return internal::is_moved_set(stored[other].active, r.active, j, drop);
+        });
+        if (f < 0) return;
+        found[id].push_back(f);
         // Of the sets the rule names (a full-rank set swaps the added row
         // for each active one in turn), the region across is the one with
         // this facet's hyperplane reversed among its own.
         if (across[fi] < 0 &&
-            has_reversed_row(layout.H(rows, f->second), layout.h(rows, f->second), H.row(i), h(i)))
-          across[fi] = f->second;
+            has_reversed_row(layout.H(rows, f), layout.h(rows, f), H.row(i), h(i)))
+          across[fi] = f;
       };
-      ActiveKey other = key;
-      other.flip(static_cast<std::size_t>(j));
-      add(other);
-      if (!key.test(static_cast<std::size_t>(j))) {  // j added: swaps, for dependent rows
-        for (int drop : r.active) {
-          ActiveKey swapped = other;
-          swapped.reset(static_cast<std::size_t>(drop));
-          add(swapped);
-        }
+      const std::uint64_t other = by_active.flip(keys[id], j);
+      add(other, -1);
+      if (!std::binary_search(r.active.begin(), r.active.end(), j)) {
+        for (int drop : r.active)
+          add(by_active.flip(other, drop), drop);  // swaps, for dependent rows
       }
     }
   };
-  std::atomic<int> next{0};
-  run_on_threads(n < 1024 ? 1 : std::min(8, resolve_threads(0)), [&](bool) {
-    for (int id; (id = next.fetch_add(64)) < n;) {
-      for (int k = id; k < std::min(n, id + 64); ++k) search(k);
-    }
-  });
-  std::vector<std::size_t> own(n);
-  for (int id = 0; id < n; ++id) own[id] = found[id].size();
+  parallel_for(0, stored.size(), 64, [&](std::size_t k) { search(static_cast<int>(k)); });
+  // Made symmetric: each list sized first (its own finds and the finds
+  // naming it), then sorted and deduplicated over the cores.
+  std::vector<std::uint32_t> own(n), total(n);
   for (int id = 0; id < n; ++id) {
-    for (std::size_t k = 0; k < own[id]; ++k) found[found[id][k]].push_back(id);
+    own[id] = static_cast<std::uint32_t>(found[id].size());
+    total[id] += own[id];
+    for (int f : found[id]) ++total[f];
   }
-  for (std::vector<int>& v : out.of_region) {
+  for (int id = 0; id < n; ++id) found[id].reserve(total[id]);
+  for (int id = 0; id < n; ++id) {
+    for (std::uint32_t k = 0; k < own[id]; ++k) found[found[id][k]].push_back(id);
+  }
+  parallel_for(0, stored.size(), 256, [&](std::size_t k) {
+    std::vector<int>& v = found[k];
     std::sort(v.begin(), v.end());
     v.erase(std::unique(v.begin(), v.end()), v.end());
-  }
+  });
   return out;
 }
 
@@ -215,7 +192,7 @@ Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& 
     layout.first[k + 1] = layout.first[k] + stored[k].facets.size();
   }
   mpc.rows_.resize((kStateDim + 1) * layout.first.back());
-  mpc.laws_.assign(stored.size() * LawRecord::kSize, 0.0);
+  mpc.laws_.resize(stored.size() * LawRecord::kSize);
   if (auto s = rebuild_regions(mpc.maps_, stored, layout, mpc.rows_.data(), mpc.laws_.data()); !s)
     return s.error();
   auto neighbors = find_neighbors(stored, layout, mpc.rows_.data(), mpc.maps_.num_constraints());
@@ -242,35 +219,44 @@ static_assert(__STDCPP_DEFAULT_NEW_ALIGNMENT__ >= 16 && LawRecord::kSize % 2 == 
 void ExplicitMpc::make_views(std::vector<StoredRegion>& stored,
                              const std::vector<std::size_t>& row_first,
                              internal::LoadedNeighbors& neighbors) {
+  const std::size_t n = stored.size();
+  slots_.resize(n);
   std::size_t n_ints = 0;
-  for (std::size_t k = 0; k < stored.size(); ++k) {
-    n_ints += stored[k].active.size() + 2 * stored[k].facets.size() + neighbors.of_region[k].size();
+  for (std::size_t k = 0; k < n; ++k) {
+    const StoredRegion& d = stored[k];
+    const std::size_t around = neighbors.of_region[k].size();
+    slots_[k] = {static_cast<std::uint32_t>(row_first[k]), static_cast<std::uint32_t>(n_ints),
+                 static_cast<std::uint16_t>(d.facets.size()),
+                 static_cast<std::uint16_t>(d.active.size()), static_cast<std::uint32_t>(around)};
+    n_ints += d.active.size() + 2 * d.facets.size() + around;
   }
-  ints_.reserve(n_ints);
-  slots_.reserve(stored.size());
-  boxes_.reserve(2 * kStateDim * stored.size());
-  for (std::size_t k = 0; k < stored.size(); ++k) {
+  ints_.resize(n_ints);
+  boxes_.resize(2 * kStateDim * n);
+  // Each region's ids in the order region() reads them, so they lie
+  // together; the loaded copies go as the arrays fill, in batches after
+  // which the heap is trimmed (small blocks freed in the middle of the heap
+  // stay resident until glibc is asked: at Np = 5 that had been 140 MB of the
+  // peak).
+  auto fill = [&](std::size_t k) {
     StoredRegion& d = stored[k];
     std::vector<int>& around = neighbors.of_region[k];
-    // In the order region() reads them, so a region's ids lie together.
-    slots_.push_back(
-        {static_cast<std::uint32_t>(row_first[k]), static_cast<std::uint32_t>(ints_.size()),
-         static_cast<std::uint16_t>(d.facets.size()), static_cast<std::uint16_t>(d.active.size()),
-         static_cast<std::uint32_t>(around.size())});
-    ints_.insert(ints_.end(), d.active.begin(), d.active.end());
-    ints_.insert(ints_.end(), d.facets.begin(), d.facets.end());
-    ints_.insert(ints_.end(), around.begin(), around.end());
+    int* out = ints_.data() + slots_[k].ints;
+    out = std::copy(d.active.begin(), d.active.end(), out);
+    out = std::copy(d.facets.begin(), d.facets.end(), out);
+    out = std::copy(around.begin(), around.end(), out);
     const int* across = neighbors.facet_neighbor.data() + row_first[k];
-    ints_.insert(ints_.end(), across, across + d.facets.size());
-    boxes_.insert(boxes_.end(), d.lower.data(), d.lower.data() + kStateDim);
-    boxes_.insert(boxes_.end(), d.upper.data(), d.upper.data() + kStateDim);
-    d = StoredRegion{};  // the loaded copies go as the arrays fill
+    std::copy(across, across + d.facets.size(), out);
+    double* box = boxes_.data() + 2 * kStateDim * k;
+    std::copy(d.lower.data(), d.lower.data() + kStateDim, box);
+    std::copy(d.upper.data(), d.upper.data() + kStateDim, box + kStateDim);
+    d = StoredRegion{};
     around = std::vector<int>{};
-    // They were small blocks, freed in the middle of the heap: glibc keeps
-    // their pages until asked (at Np = 5 that had been 140 MB of the peak).
-    if ((k + 1) % 65536 == 0) release_free_heap();
+  };
+  constexpr std::size_t kBatch = 65536;
+  for (std::size_t first = 0; first < n; first += kBatch) {
+    parallel_for(first, std::min(n, first + kBatch), 64, fill);
+    release_free_heap();
   }
-  release_free_heap();
 }
 
 double Region::violation_upto(const StateVector& x, double tol) const {

@@ -5,7 +5,9 @@
 #include <cmath>
 #include <mutex>
 #include <optional>
+#include <span>
 
+#include "active_set_table.hpp"
 #include "flatmpc/index/online_mpc.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "nearest_point.hpp"
@@ -39,30 +41,29 @@ std::optional<StateVector> point_beyond_facet(const Region& r, int i, const Stat
 
 namespace {
 
-// Region ids by active set, sorted by its hash: a lookup is a binary search
-// and a comparison (an unordered_map of vectors took about 90 bytes a
-// region, 40 MB at Np = 5, for a table used only while the walk is built).
+// Region ids by active set (the QP's answers are looked up in it).
 class ActiveSetIndex {
  public:
-  explicit ActiveSetIndex(const ExplicitMpc& mpc) : mpc_(mpc) {
-    by_hash_.reserve(static_cast<std::size_t>(mpc.num_regions()));
+  explicit ActiveSetIndex(const ExplicitMpc& mpc)
+      : mpc_(mpc),
+        rows_(static_cast<int>(mpc.mpqp().G.rows())),
+        table_(rows_, static_cast<std::size_t>(mpc.num_regions())) {
     for (int id = 0; id < mpc.num_regions(); ++id)
-      by_hash_.emplace_back(ActiveSetHash{}(mpc.region(id).active), id);
-    std::sort(by_hash_.begin(), by_hash_.end());
+      table_.insert(table_.key(mpc.region(id).active), id, [](int) { return false; });
   }
   int find(const std::vector<int>& active) const {
-    const std::size_t h = ActiveSetHash{}(active);
-    auto it = std::lower_bound(by_hash_.begin(), by_hash_.end(), std::make_pair(h, -1));
-    for (; it != by_hash_.end() && it->first == h; ++it) {
-      const std::span<const int> a = mpc_.region(it->second).active;
-      if (std::equal(a.begin(), a.end(), active.begin(), active.end())) return it->second;
-    }
-    return -1;
+    if (!std::all_of(active.begin(), active.end(), [&](int j) { return j >= 0 && j < rows_; }))
+      return -1;
+    return table_.find(table_.key(active), [&](int id) {
+      const std::span<const int> a = mpc_.region(id).active;
+      return std::equal(a.begin(), a.end(), active.begin(), active.end());
+    });
   }
 
  private:
   const ExplicitMpc& mpc_;
-  std::vector<std::pair<std::size_t, int>> by_hash_;
+  int rows_;
+  ActiveSetTable table_;
 };
 
 // The region holding x for the walk's table, found faster than by an R-tree
@@ -73,7 +74,10 @@ class ActiveSetIndex {
 // tolerance, sometimes named a region whose facet x is just outside, which
 // a walk cannot use either: it only stops where x lies strictly inside).
 // Where the active set names no region or the region does not hold x
-// strictly (degenerate points), point_query decides. One per thread: the
+// strictly (degenerate points), point_query decides. The QP starts from the
+// active set of the region x lies just beyond, one row away from the answer
+// at most facets: 3.6 iterations instead of 10.4 (1.7 us instead of 3.7 us
+// on the paper's store, infeasible points included). One per thread: the
 // solver has a workspace.
 class RegionAt {
  public:
@@ -82,9 +86,10 @@ class RegionAt {
     auto online = OnlineMpc::create(mpc.problem());
     if (online) online_.emplace(std::move(online).value());
   }
-  int locate(const StateVector& x) {
+  int locate(const StateVector& x, std::span<const int> warm_start) {
     if (!online_) return point_query_.locate(x, -1, nullptr);
-    if (online_->evaluate(x, 0.0, LookupMode::kStrict, &answer_) != EvalStatus::kOk) return -1;
+    if (online_->evaluate(x, 0.0, LookupMode::kStrict, &answer_, warm_start) != EvalStatus::kOk)
+      return -1;
     const int id = by_active_.find(online_->solver().active_set());
     if (id >= 0 && mpc_.region(id).violation(x) < 0.0) return id;
     return point_query_.locate(x, -1, nullptr);
@@ -135,7 +140,7 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
           int across = r.facet_neighbor[i];
           if (across < 0 && r.facets[i] < m) {
             const auto beyond = point_beyond_facet(r, static_cast<int>(i), centre);
-            across = beyond ? region_at.locate(*beyond) : -1;
+            across = beyond ? region_at.locate(*beyond, r.active) : -1;
           }
           // A region's last block is padded with copies of its last row,
           // which change neither the most violated row nor the one crossed.

@@ -83,7 +83,7 @@ class FacetWalk {
   Probe test(const Query& q, int region) const;  // region in range
 
   const ExplicitMpc& mpc_;
-  std::vector<Block> blocks_;
+  LoadArray<Block> blocks_;          // written in place once sized
   std::vector<std::int32_t> first_;  // region -> its first block; size regions + 1
   float h_bound_ = 0.0f;             // max |h_i| over all rows
 };

@@ -6,12 +6,12 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
-#include <random>
 #include <utility>
 #include <vector>
 
 #include "facet_walk.hpp"
 #include "flatmpc/index/parallel.hpp"
+#include "splitmix64.hpp"
 
 namespace flatmpc::index::internal {
 namespace {
@@ -143,11 +143,10 @@ std::vector<std::vector<GridWalkLocator::Vote>> GridWalkLocator::sample_exits(
       const int seed = seeds[c];
       if (seed < 0) continue;
       const StateVector corner = corner_of(c);
-      std::mt19937_64 rng(0x9e3779b97f4a7c15ULL ^ static_cast<std::uint64_t>(c));
-      std::uniform_real_distribution<double> unit(0.0, 1.0);
+      SplitMix64 random(0x9e3779b97f4a7c15ULL ^ (static_cast<std::uint64_t>(c) << 32));
       for (int s = 0; s < kExitSamples; ++s) {
         StateVector x;
-        for (int d = 0; d < kStateDim; ++d) x(d) = corner(d) + unit(rng) * width_(d);
+        for (int d = 0; d < kStateDim; ++d) x(d) = corner(d) + random.unit() * width_(d);
         const FacetWalk::Query q = walk_.query(x);
         const FacetWalk::Probe p = walk_.probe(q, seed);
         if (p.inside || p.next < 0) continue;

@@ -12,9 +12,11 @@ function(flatmpc_test name)
 endfunction()
 
 flatmpc_test(index_test
-  SOURCES atomic_file_test.cpp flatness_test.cpp mpqp_test.cpp qp_solver_test.cpp
-    online_mpc_test.cpp
+  SOURCES active_set_table_test.cpp atomic_file_test.cpp flatness_test.cpp mpqp_test.cpp
+    qp_solver_test.cpp online_mpc_test.cpp
   LIBS flatmpc::index flatmpc::partition)
+# The index library's internal headers (the load's tables), tested directly.
+target_include_directories(index_test PRIVATE ${PROJECT_SOURCE_DIR}/index)
 flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "flatmpc/index/active_set_law.hpp"
@@ -25,6 +26,31 @@ struct LoadedNeighbors {
   std::vector<int> facet_neighbor;          // per row, in the order of the regions' rows
   std::vector<std::vector<int>> of_region;  // sorted, symmetric
 };
+
+// An allocator whose resize() leaves the elements default-initialised
+// (uninitialised, for numbers): a load sizes its arrays first and then
+// writes every element over the cores, and a serial zero-fill before it,
+// with the first touch of every page, was a sixth of a load's time.
+template <class T>
+struct UninitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = UninitAllocator<U>;
+  };
+  UninitAllocator() noexcept = default;
+  template <class U>
+  UninitAllocator(const UninitAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+template <class T>
+using LoadArray = std::vector<T, UninitAllocator<T>>;
 }  // namespace internal
 
 // A region's law record: what an answer reads, in 50 doubles (400 bytes,
@@ -51,6 +77,7 @@ struct LawRecord {
       for (int j = i; j < kStateDim; ++j) *g++ = (i == j ? 1.0 : 2.0) * law.gamma(i, j);
     }
     record[kBeta] = law.beta;
+    record[kSize - 1] = 0.0;  // padding, to keep records 16-byte aligned
   }
   // J*(x) = x'gamma x + alpha'x + beta from a record.
   static double cost(const double* record, const StateVector& x) {
@@ -219,10 +246,10 @@ class ExplicitMpc {
   // The arrays behind the regions: per region its H rows (row-major) then
   // h; its active set, facets, facet neighbours and neighbours; and the law
   // records (LawRecord; region id's at id * LawRecord::kSize).
-  std::vector<double> rows_;
-  std::vector<int> ints_;
-  std::vector<double> laws_;
-  std::vector<double> boxes_;  // per region lower then upper
+  internal::LoadArray<double> rows_;
+  internal::LoadArray<int> ints_;
+  internal::LoadArray<double> laws_;
+  internal::LoadArray<double> boxes_;  // per region lower then upper
   // Per region: where its rows and ids start, and how many there are.
   struct Slot {
     std::uint32_t row;        // first row: rows_ from (kStateDim + 1) * row

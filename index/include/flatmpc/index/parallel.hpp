@@ -10,6 +10,9 @@
 // starting them. Exceptions thrown by work itself are the caller's.
 #pragma once
 
+#include <algorithm>
+#include <atomic>
+#include <cstddef>
 #include <functional>
 #include <system_error>
 #include <thread>
@@ -33,6 +36,19 @@ inline void run_on_threads(int threads, const std::function<void(bool calling_th
   }
   work(true);
   for (auto& th : pool) th.join();
+}
+
+// fn(k) for every k in [first, last), split over the cores (at most 8; one
+// thread for fewer than 1024 items) in chunks taken from a shared counter.
+template <class Fn>
+void parallel_for(std::size_t first, std::size_t last, std::size_t chunk, Fn&& fn) {
+  std::atomic<std::size_t> next{first};
+  const int threads = last - first < 1024 ? 1 : std::min(8, resolve_threads(0));
+  run_on_threads(threads, [&](bool) {
+    for (std::size_t k; (k = next.fetch_add(chunk)) < last;) {
+      for (std::size_t i = k; i < std::min(last, k + chunk); ++i) fn(i);
+    }
+  });
 }
 
 }  // namespace flatmpc::index
