@@ -151,26 +151,31 @@ int check_flags(const SimArgs& a) {
   return kExitOk;
 }
 
-}  // namespace
-
-int run_sim(const SimArgs& a) {
-  const std::string cmd = "sim";
-  // Arguments first: nothing is loaded or asked before they are all good.
-  if (const int bad = check_flags(a); bad != kExitOk) return bad;
+// What the flags say, parsed: nothing loaded or asked yet.
+struct SimInputs {
   std::vector<client::Waypoint> waypoints;
+  index::StateVector x0;
+  std::optional<client::ServerUrl> url;
+  index::LookupMode mode = index::LookupMode::kStrict;
+};
+
+// kExitOk with *in filled, or the failure's exit code (its line printed).
+int parse_inputs(const SimArgs& a, SimInputs* in) {
+  const std::string cmd = "sim";
+  if (const int bad = check_flags(a); bad != kExitOk) return bad;
   if (!a.waypoints.empty()) {
     auto w = client::load_waypoints(a.waypoints);
     if (!w) return fail(cmd, "--waypoints: " + w.error().message, kExitUsage);
-    waypoints = std::move(w).value();
+    in->waypoints = std::move(w).value();
   }
   std::string error;
   const auto x0 = parse_state(a.x0, &error);
   if (!x0) return fail(cmd, "--x0: " + error, kExitUsage);
-  std::optional<client::ServerUrl> url;
+  in->x0 = *x0;
   if (!a.server.empty()) {
     auto u = client::parse_server_url(a.server);
     if (!u) return fail(cmd, "--server: " + u.error().message, kExitUsage);
-    url = u.value();
+    in->url = u.value();
   }
   if (!a.out.empty()) {
     const auto folder = std::filesystem::path(a.out).parent_path();
@@ -183,110 +188,95 @@ int run_sim(const SimArgs& a) {
     return fail(cmd, "unknown locator '" + a.locator + "' (available: " + list + "online_qp)",
                 kExitUsage);
   }
-  const index::LookupMode mode =
-      a.mode == "nearest" ? index::LookupMode::kNearest : index::LookupMode::kStrict;
-
-  // The embedded controller, when there is a store.
-  std::optional<Controller> controller;
-  if (!a.store.empty()) {
-    const std::string locator = a.locator == "online_qp" ? "first_hit" : a.locator;
-    auto c = Controller::open(a.store, locator);
-    if (!c) return fail(cmd, c.error().message);
-    controller.emplace(std::move(c).value());
-  } else if (a.locator != "walk") {
+  if (a.store.empty() && a.locator != "walk")
     return fail(cmd, "--locator chooses the embedded controller: it needs --store", kExitUsage);
-  }
+  in->mode = a.mode == "nearest" ? index::LookupMode::kNearest : index::LookupMode::kStrict;
+  return kExitOk;
+}
 
-  // The vehicle's model: the configuration if given, else the store's
-  // problem, else the paper's configuration file.
-  index::Model model;
-  if (!a.config.empty() || !controller) {
-    const std::string path = a.config.empty() ? kDefaultVehicleConfig : a.config;
-    auto p = partition::load_config(path);
-    if (!p)
-      return fail(cmd, "the vehicle's model: " + p.error().message +
+// The vehicle's model: the configuration if given, else the store's
+// problem, else the paper's configuration file.
+int vehicle_model(const SimArgs& a, const std::optional<Controller>& controller,
+                  index::Model* model) {
+  if (a.config.empty() && controller) {
+    *model = controller->mpc().problem().model;
+    return kExitOk;
+  }
+  const std::string path = a.config.empty() ? kDefaultVehicleConfig : a.config;
+  auto p = partition::load_config(path);
+  if (!p)
+    return fail("sim", "the vehicle's model: " + p.error().message +
                            (a.config.empty() ? " (give --config or --store)" : ""));
-    model = p.value().model;
-  } else {
-    model = controller->mpc().problem().model;
-  }
+  *model = p.value().model;
+  return kExitOk;
+}
 
+// Where the controls come from: the embedded store, the server, or the
+// server falling back to the store; and how the summary names it.
+struct Flight {
+  client::ControlSource source;
   std::string description;
+  std::unique_ptr<client::ControlClient> remote_client;
+  int steps_asked = 0;
+  int fallback_step = -1;  // the step the server failed at, if it did
+};
+
+int make_sources(const SimArgs& a, const SimInputs& in, const std::optional<Controller>& controller,
+                 Flight* f) {
   client::ControlSource embedded;
   if (controller) {
     if (a.locator == "online_qp") {
       auto qp = index::OnlineMpc::create(controller->mpc().problem());
-      if (!qp) return fail(cmd, qp.error().message);
-      embedded = client::online_source(std::move(qp).value(), mode);
+      if (!qp) return fail("sim", qp.error().message);
+      embedded = client::online_source(std::move(qp).value(), in.mode);
     } else {
-      embedded = client::embedded_source(*controller, mode);
+      embedded = client::embedded_source(*controller, in.mode);
     }
-    description = "embedded store " + a.store + " (" + std::to_string(controller->regions()) +
-                  " regions, " + a.locator + ", " + a.mode + ")";
+    f->description = "embedded store " + a.store + " (" + std::to_string(controller->regions()) +
+                     " regions, " + a.locator + ", " + a.mode + ")";
   }
-  std::unique_ptr<client::ControlClient> remote_client;
-  client::ControlSource source = embedded;
-  int steps_asked = 0, fallback_step = -1;
-  if (url) {
-    client::ClientOptions options;
-    options.timeout_s = a.timeout_s;
-    options.connect_timeout_s = a.timeout_s;
-    remote_client = client::make_client(*url, options);
-    const bool tcp = url->scheme == client::ServerUrl::Scheme::kTcp;
-    client::ControlSource remote = client::remote_source(*remote_client, mode);
-    const std::string server_text =
-        "server " + url->text() + (tcp ? " (binary protocol, strict)" : " (" + a.mode + ")");
-    if (controller) {
-      source = client::with_fallback(remote, embedded, [&](const index::Error& e) {
-        fallback_step = steps_asked - 1;
-        std::cerr << "flatmpc sim: step " << fallback_step << ": " << e.message
-                  << "; flying on with the embedded store " << a.store << '\n';
-      });
-      description = server_text + ", falling back to the " + description;
-    } else {
-      source = remote;
-      description = server_text;
-    }
+  f->source = embedded;
+  if (!in.url) return kExitOk;
+  client::ClientOptions options;
+  options.timeout_s = a.timeout_s;
+  options.connect_timeout_s = a.timeout_s;
+  f->remote_client = client::make_client(*in.url, options);
+  const bool tcp = in.url->scheme == client::ServerUrl::Scheme::kTcp;
+  client::ControlSource remote = client::remote_source(*f->remote_client, in.mode);
+  const std::string server_text =
+      "server " + in.url->text() + (tcp ? " (binary protocol, strict)" : " (" + a.mode + ")");
+  if (!controller) {
+    f->source = remote;
+    f->description = server_text;
+    return kExitOk;
   }
-  // With --rate, each step waits for its tick of wall-clock time.
-  const auto start = std::chrono::steady_clock::now();
-  client::ControlSource counted = [&](const index::StateVector& x, double psi, int hint,
-                                      double* ns) {
-    if (a.rate_hz > 0)
-      std::this_thread::sleep_until(start +
-                                    std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                        std::chrono::duration<double>(steps_asked / a.rate_hz)));
-    ++steps_asked;
-    return source(x, psi, hint, ns);
-  };
+  f->source = client::with_fallback(remote, embedded, [f, store = a.store](const index::Error& e) {
+    f->fallback_step = f->steps_asked - 1;
+    std::cerr << "flatmpc sim: step " << f->fallback_step << ": " << e.message
+              << "; flying on with the embedded store " << store << '\n';
+  });
+  f->description = server_text + ", falling back to the " + f->description;
+  return kExitOk;
+}
 
-  client::SimOptions o;
-  o.x0 = *x0;
-  o.steps = a.steps;
-  o.psi0 = a.psi0;
-  o.yaw_rate = a.yaw_rate;
-  o.disturbance_std = a.disturbance;
-  o.noise_std = a.noise;
-  o.seed = a.seed;
-  o.waypoints = waypoints;
-  o.reach = a.reach;
-  std::vector<client::SimStep> steps;
-  std::vector<int> reached;
-  const index::Status flown = client::simulate(model, o, counted, &steps, &reached);
-
-  // The steps flown are written even when the source failed part-way.
+// Writes the CSV (the steps flown, even when the source failed part-way)
+// and the summary; the exit code says whether the flight did what it must.
+int report(const SimArgs& a, const index::Model& model, const Flight& f,
+           const std::vector<client::SimStep>& steps, const std::vector<int>& reached,
+           const index::Status& flown, bool with_waypoints) {
+  const std::string cmd = "sim";
   if (!a.out.empty()) {
     std::ostringstream csv;
-    client::write_csv(csv, steps, !waypoints.empty());
+    client::write_csv(csv, steps, with_waypoints);
     const index::Status written = index::write_file_atomically(a.out, csv.str());
     if (!written) return fail(cmd, written.error().message);
   }
   // Without waypoints reached is empty.
   const client::SimSummary summary = client::summarize(model, steps, a.settle, reached);
   if (a.json) {
-    print_json(a, model, description, summary, fallback_step, static_cast<bool>(flown));
+    print_json(a, model, f.description, summary, f.fallback_step, static_cast<bool>(flown));
   } else {
-    print_summary(a, model, description, summary, fallback_step, static_cast<bool>(flown));
+    print_summary(a, model, f.description, summary, f.fallback_step, static_cast<bool>(flown));
   }
   std::cout.flush();
   if (!flown)
@@ -299,6 +289,50 @@ int run_sim(const SimArgs& a) {
                            std::to_string(summary.steps) + " steps (give more --steps?)");
   }
   return kExitOk;
+}
+
+}  // namespace
+
+int run_sim(const SimArgs& a) {
+  // Arguments first: nothing is loaded or asked before they are all good.
+  SimInputs in;
+  if (const int bad = parse_inputs(a, &in); bad != kExitOk) return bad;
+  std::optional<Controller> controller;  // the embedded one, when there is a store
+  if (!a.store.empty()) {
+    auto c = Controller::open(a.store, a.locator == "online_qp" ? "first_hit" : a.locator);
+    if (!c) return fail("sim", c.error().message);
+    controller.emplace(std::move(c).value());
+  }
+  index::Model model;
+  if (const int bad = vehicle_model(a, controller, &model); bad != kExitOk) return bad;
+  Flight flight;
+  if (const int bad = make_sources(a, in, controller, &flight); bad != kExitOk) return bad;
+
+  // With --rate, each step waits for its tick of wall-clock time.
+  const auto start = std::chrono::steady_clock::now();
+  client::ControlSource counted = [&](const index::StateVector& x, double psi, int hint,
+                                      double* ns) {
+    if (a.rate_hz > 0)
+      std::this_thread::sleep_until(
+          start + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                      std::chrono::duration<double>(flight.steps_asked / a.rate_hz)));
+    ++flight.steps_asked;
+    return flight.source(x, psi, hint, ns);
+  };
+  client::SimOptions o;
+  o.x0 = in.x0;
+  o.steps = a.steps;
+  o.psi0 = a.psi0;
+  o.yaw_rate = a.yaw_rate;
+  o.disturbance_std = a.disturbance;
+  o.noise_std = a.noise;
+  o.seed = a.seed;
+  o.waypoints = in.waypoints;
+  o.reach = a.reach;
+  std::vector<client::SimStep> steps;
+  std::vector<int> reached;
+  const index::Status flown = client::simulate(model, o, counted, &steps, &reached);
+  return report(a, model, flight, steps, reached, flown, !in.waypoints.empty());
 }
 
 }  // namespace flatmpc::app
