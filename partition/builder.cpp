@@ -108,4 +108,32 @@ index::Result<BuildResult> build_partition(const index::Problem& problem,
   return out;
 }
 
+std::string describe_holes(const CertificateStats& c) {
+  return "the coverage certificate failed after " + std::to_string(c.rounds) +
+         " passes: " + std::to_string(c.uncovered) +
+         " feasible states beyond facets are in no region, " + std::to_string(c.lp_failures) +
+         " facets could not be probed";
+}
+
+index::Result<WrittenStore> build_store(const index::Problem& problem, const std::string& out,
+                                        const ExplorerOptions& options,
+                                        const CertificateOptions& certificate, bool allow_holes,
+                                        const std::string& allow_holes_hint) {
+  auto built = build_partition(problem, options, certificate);
+  if (!built) return built.error();
+  if (built.value().data.regions.empty()) {
+    return index::make_error(
+        index::ErrorCode::kUnsupported,
+        "the problem has no critical region (is its feasible set empty?); nothing written");
+  }
+  if (!built.value().certificate.certified() && !allow_holes) {
+    return index::make_error(index::ErrorCode::kUnsupported,
+                             describe_holes(built.value().certificate) + "; nothing written (" +
+                                 allow_holes_hint + " writes it anyway)");
+  }
+  auto written = index::write_store(out, built.value().data);
+  if (!written) return written.error();
+  return WrittenStore{std::move(built).value(), written.value()};
+}
+
 }  // namespace flatmpc::partition

@@ -250,29 +250,22 @@ py::dict build(const std::string& config, const std::string& out, int threads, b
   if (!problem) throw py::value_error(problem.error().message);
   flatmpc::partition::ExplorerOptions options;
   options.threads = threads;
-  std::optional<flatmpc::index::Result<flatmpc::partition::BuildResult>> built;
+  std::optional<flatmpc::index::Result<flatmpc::partition::WrittenStore>> stored;
   {
     py::gil_scoped_release free;
-    built.emplace(flatmpc::partition::build_partition(problem.value(), options, {}));
+    stored.emplace(flatmpc::partition::build_store(problem.value(), out, options, {}, allow_holes,
+                                                   "allow_holes=True"));
   }
-  if (!*built) throw std::runtime_error(built->error().message);
-  const auto& b = built->value();
-  if (b.data.regions.empty())
-    throw std::runtime_error("the problem has no critical region; nothing written");
-  if (!b.certificate.certified() && !allow_holes)
-    throw std::runtime_error("the coverage certificate failed (" +
-                             std::to_string(b.certificate.uncovered) +
-                             " uncovered facet points); nothing written (allow_holes=True "
-                             "writes it anyway)");
-  auto written = flatmpc::index::write_store(out, b.data);
-  if (!written) throw std::runtime_error(written.error().message);
+  if (!*stored) throw std::runtime_error(stored->error().message);
+  const auto& b = stored->value().built;
+  const auto& file = stored->value().file;
   py::dict d;
   d["regions"] = b.data.regions.size();
   d["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  d["bytes"] = written.value().bytes;
+  d["bytes"] = file.bytes;
   char checksum[32];
   std::snprintf(checksum, sizeof checksum, "%016llx",
-                static_cast<unsigned long long>(written.value().checksum));
+                static_cast<unsigned long long>(file.checksum));
   d["checksum"] = std::string(checksum);
   d["certified"] = b.certificate.certified();
   d["facet_points"] = b.certificate.facet_points;

@@ -156,5 +156,42 @@ TEST(Store, WritesAtomicallyAndReadsBack) {
   std::filesystem::remove_all(dir);
 }
 
+// build_store (`flatmpc build`, Python's build()): a partition its
+// certificate does not vouch for (here: no certificate run) is not written
+// unless holes are allowed, and an old file stays as it was.
+TEST(Store, BuildStoreWritesOnlyWhatTheCertificateVouchesFor) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("flatmpc_build_store_test_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "s.fmpc").string();
+  index::Problem p = testing::paper_problem();
+  p.mpc.Np = 1;
+  partition::CertificateOptions none;
+  none.max_rounds = 0;
+  { std::ofstream(path) << "old"; }
+  auto refused = partition::build_store(p, path, {}, none, false, "--allow-holes");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().message.find("nothing written (--allow-holes writes it anyway)"),
+            std::string::npos)
+      << refused.error().message;
+  std::ifstream old(path);
+  std::string text;
+  old >> text;
+  EXPECT_EQ(text, "old");
+
+  auto allowed = partition::build_store(p, path, {}, none, true, "--allow-holes");
+  ASSERT_TRUE(allowed.ok()) << allowed.error().message;
+  EXPECT_FALSE(allowed.value().built.certificate.certified());
+  EXPECT_GT(allowed.value().built.data.regions.size(), 0u);
+  index::StoreFileInfo info;
+  ASSERT_TRUE(index::read_store(path, &info).ok());
+  EXPECT_EQ(info.checksum, allowed.value().file.checksum);
+
+  auto certified = partition::build_store(p, path, {}, {}, false, "--allow-holes");
+  ASSERT_TRUE(certified.ok()) << certified.error().message;
+  EXPECT_TRUE(certified.value().built.certificate.certified());
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace flatmpc

@@ -3,6 +3,8 @@
 // store data (regions sorted by active set: deterministic).
 #pragma once
 
+#include <string>
+
 #include "flatmpc/index/store.hpp"
 #include "flatmpc/partition/coverage.hpp"
 #include "flatmpc/partition/explorer.hpp"
@@ -42,5 +44,22 @@ struct BuildResult {
 index::Result<BuildResult> build_partition(const index::Problem& problem,
                                            const ExplorerOptions& options,
                                            const CertificateOptions& certificate = {});
+
+// What a failed certificate left: passes, uncovered states, unprobed facets.
+std::string describe_holes(const CertificateStats& certificate);
+
+// build_partition() written to a store at out, as `flatmpc build` and
+// Python's build() do it. Nothing is written (an old file stays) when the
+// problem has no critical region, or when the certificate found holes and
+// allow_holes is false; the error then says so and ends with
+// allow_holes_hint, how this caller's user allows them.
+struct WrittenStore {
+  BuildResult built;
+  index::StoreFileInfo file;
+};
+index::Result<WrittenStore> build_store(const index::Problem& problem, const std::string& out,
+                                        const ExplorerOptions& options,
+                                        const CertificateOptions& certificate, bool allow_holes,
+                                        const std::string& allow_holes_hint);
 
 }  // namespace flatmpc::partition
