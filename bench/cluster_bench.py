@@ -18,6 +18,8 @@ import tempfile
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+from cluster import parse_listen_line  # noqa: E402  (serve's banner, parsed in one place)
 
 
 def load(build, store, http, tcp, a):
@@ -37,12 +39,11 @@ def direct(build, store, a):
                              "--http", "127.0.0.1:0", "--tcp", "127.0.0.1:0"],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     try:
-        line = proc.stdout.readline()  # "flatmpc serve: S on http://H:P, tcp://H:Q (...)"
-        if "http://" not in line:
+        line = proc.stdout.readline()
+        endpoints = parse_listen_line(line)
+        if not endpoints:
             sys.exit(f"cluster_bench: flatmpc serve did not start: {line}")
-        http = line.split("http://")[1].split(",")[0].strip()
-        tcp = line.split("tcp://")[1].split()[0].strip()
-        return load(build, store, http, tcp, a)
+        return load(build, store, *endpoints, a)
     finally:
         proc.terminate()
         proc.wait(30)

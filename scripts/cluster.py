@@ -49,6 +49,16 @@ def log(msg):
     print(f"cluster: {msg}", flush=True)
 
 
+def parse_listen_line(line):
+    """(http, tcp) HOST:PORT pair from serve's banner line
+    ("flatmpc serve: S on http://H:P, tcp://H:Q (...)"), or None for any other line."""
+    if not line.startswith(LISTEN_LINE) or "http://" not in line or "tcp://" not in line:
+        return None
+    http = line.split("http://")[1].split(",")[0].strip()
+    tcp = line.split("tcp://")[1].split()[0].strip()
+    return http, tcp
+
+
 def parse_endpoint(text, what):
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or int(port) > 65535:
@@ -339,9 +349,9 @@ class Supervisor:
                 with open(logpath) as f:
                     f.seek(r["log_from"])
                     for line in f:
-                        if line.startswith(LISTEN_LINE) and "http://" in line:
-                            r["http"] = line.split("http://")[1].split(",")[0].strip()
-                            r["tcp"] = line.split("tcp://")[1].split()[0].strip()
+                        endpoints = parse_listen_line(line)
+                        if endpoints:
+                            r["http"], r["tcp"] = endpoints
             if r.get("http") and http_get(r["http"], "/healthz", 0.5) is not None:
                 return
             time.sleep(0.02)
