@@ -21,6 +21,39 @@ constexpr double kStructuralTol = 1e-12;
 // Perturbation coefficients below this are zero in the lexicographic test.
 constexpr double kLexZeroTol = 1e-9;
 
+// The active rows' [G_A S_A]' factored, and (I - QQ') [G_j S_j]' for the
+// rows j marked in take (column at_col[j], -1 for the others; none when no
+// row is active): a row whose residual vanishes lies in the span of the
+// active rows. Only the marked rows, since a load wants 12 rows of 72.
+struct ActiveSpan {
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr;
+  Eigen::MatrixXd residual;
+  std::vector<int> at_col;
+};
+
+ActiveSpan active_span(const CondensedMpqp& q, const Eigen::MatrixXd& ext_all,
+                       std::span<const int> active, const std::vector<char>& take) {
+  const auto k = static_cast<Eigen::Index>(active.size());
+  const Eigen::Index n = ext_all.rows();
+  Eigen::MatrixXd ext(n, k);
+  for (Eigen::Index i = 0; i < k; ++i) {
+    ext.col(i) << q.G.row(active[i]).transpose(), q.S.row(active[i]).transpose();
+  }
+  ActiveSpan out{Eigen::HouseholderQR<Eigen::MatrixXd>(ext), {}, std::vector<int>(take.size(), -1)};
+  if (k == 0) return out;
+  int cols = 0;
+  for (std::size_t j = 0; j < take.size(); ++j) {
+    if (take[j]) out.at_col[j] = cols++;
+  }
+  out.residual.resize(n, cols);
+  for (std::size_t j = 0; j < take.size(); ++j) {
+    if (out.at_col[j] >= 0) out.residual.col(out.at_col[j]) = ext_all.col(j);
+  }
+  const Eigen::MatrixXd Q = out.qr.householderQ() * Eigen::MatrixXd::Identity(n, k);
+  out.residual -= Q * (Q.transpose() * out.residual);
+  return out;
+}
+
 }  // namespace
 
 Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
@@ -121,28 +154,10 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
   // x-coefficients below, avoids the round-off that (M_A M_A')^{-1} adds
   // when the active rows are nearly dependent (e.g. four facets of S_v
   // meeting at a vertex).
-  Eigen::MatrixXd ext(n_ + kStateDim, k);
-  for (int i = 0; i < k; ++i) {
-    ext.col(i) << mpqp_.G.row(active[i]).transpose(), mpqp_.S.row(active[i]).transpose();
-  }
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(ext);
   const std::vector<char> wanted = wanted_rows(rows_wanted);
-  // (I - QQ') [G_j S_j]' for the wanted inactive rows j (column at_col[j]):
-  // only those, since a load wants 12 rows of 72.
-  std::vector<int> at_col(m_, -1);
-  Eigen::MatrixXd residual;
-  if (k > 0) {
-    int cols = 0;
-    for (int j = 0; j < m_; ++j) {
-      if (wanted[j] && pos[j] < 0) at_col[j] = cols++;
-    }
-    residual.resize(n_ + kStateDim, cols);
-    for (int j = 0; j < m_; ++j) {
-      if (at_col[j] >= 0) residual.col(at_col[j]) = ext_all_.col(j);
-    }
-    const Eigen::MatrixXd Q = qr.householderQ() * Eigen::MatrixXd::Identity(n_ + kStateDim, k);
-    residual -= Q * (Q.transpose() * residual);
-  }
+  std::vector<char> inactive_wanted(m_);
+  for (int j = 0; j < m_; ++j) inactive_wanted[j] = wanted[j] && pos[j] < 0;
+  const ActiveSpan span = active_span(mpqp_, ext_all_, active, inactive_wanted);
   Eigen::VectorXd wa_abs = wA.cwiseAbs();
   const Eigen::VectorXd lam0_scale =
       k > 0 ? Eigen::VectorXd(out.w_inv.cwiseAbs() * wa_abs) : Eigen::VectorXd(0);
@@ -154,8 +169,9 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       continue;
     }
     double b, scale;
-    if (at_col[j] >= 0 && residual.col(at_col[j]).norm() <= kStructuralTol * ext_norm_(j)) {
-      const Eigen::VectorXd coef = qr.solve(Eigen::VectorXd(ext_all_.col(j)));
+    if (span.at_col[j] >= 0 &&
+        span.residual.col(span.at_col[j]).norm() <= kStructuralTol * ext_norm_(j)) {
+      const Eigen::VectorXd coef = span.qr.solve(Eigen::VectorXd(ext_all_.col(j)));
       out.rows.row(j).setZero();
       out.rhs(j) = mpqp_.w(j) - coef.dot(wA);
       out.rhs_scale(j) = std::abs(mpqp_.w(j)) + coef.cwiseAbs().dot(wa_abs);
