@@ -11,8 +11,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 bash scripts/setup.sh
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build --parallel "$(nproc)"
+bash scripts/build.sh >/dev/null  # the test suite's build too (scripts/test.sh)
 
 flatmpc=build/app/flatmpc
 out=${FLATMPC_OUT:-out}

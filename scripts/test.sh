@@ -7,33 +7,25 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-build_dir=build
-cmake_args=(-DCMAKE_BUILD_TYPE=Release)
-# Sanitizer builds: optimised, with line tables only (-g1: stack traces keep
-# file and line, the build takes far less time than with -g).
-sanitized=(-DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS=-g1 -DFLATMPC_BUILD_BENCHMARKS=OFF)
-if [ "${1:-}" = "--sanitize" ]; then
-  build_dir=build-asan
-  cmake_args=("${sanitized[@]}" -DFLATMPC_SANITIZE=ON)
-fi
-
+mode=()
 targets=()
 tests=()
-if [ "${1:-}" = "--tsan" ]; then
-  build_dir=build-tsan
-  cmake_args=("${sanitized[@]}" -DFLATMPC_TSAN=ON)
-  targets=(--target server_test client_test locator_test)
-  tests=(-R "^(Server\.|Client|Controller\.Concurrent)")
-  export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}
-fi
+case "${1:-}" in
+  --sanitize) mode=(--sanitize) ;;
+  --tsan)
+    mode=(--tsan)
+    targets=(server_test client_test locator_test)
+    tests=(-R "^(Server\.|Client|Controller\.Concurrent)")
+    export TSAN_OPTIONS=${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1}
+    ;;
+  "") ;;
+  *) echo "test.sh: unknown argument $1 (use --sanitize or --tsan)" >&2; exit 2 ;;
+esac
 
 bash scripts/setup.sh
-if command -v ccache >/dev/null; then  # paths relative to the checkout: hits across clones
-  export CCACHE_BASEDIR="$PWD" CCACHE_NOHASHDIR=1
-  cmake_args+=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
-fi
-cmake -S . -B "$build_dir" -G Ninja "${cmake_args[@]}"
-cmake --build "$build_dir" --parallel "$(nproc)" "${targets[@]}"
+# The same configuration as the main job's (scripts/build.sh): after
+# scripts/run.sh this compiles nothing.
+build_dir=$(bash scripts/build.sh "${mode[@]}" "${targets[@]}" | tail -n 1)
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
 ctest --test-dir "$build_dir" --output-on-failure --parallel "$(nproc)" --timeout 600 "${tests[@]}"
