@@ -97,6 +97,23 @@ void DenseQpSolver::solve_working(Eigen::Ref<Eigen::VectorXd> x) const {
   }
 }
 
+bool DenseQpSolver::add_row_forced(int j, double residual2) {
+  const int k = k_;
+  if (k == n_ || !(residual2 > 0.0)) return false;
+  for (int i = 0; i < k; ++i) {
+    double s = w_entry(ws_[i], j);
+    for (int l = 0; l < i; ++l) s -= L_(i, l) * tmp_(l);
+    tmp_(i) = s / L_(i, i);
+  }
+  for (int l = 0; l < k; ++l) L_(k, l) = tmp_(l);
+  L_(k, k) = std::sqrt(residual2);
+  ws_[k] = j;
+  in_ws_[j] = 1;
+  lam_(k) = 0.0;
+  ++k_;
+  return true;
+}
+
 bool DenseQpSolver::add_row(int j) {
   const int k = k_;
   // l = L^{-1} W(A, j)
@@ -213,7 +230,13 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
           u_.setZero();
           return QpOutcome::kInfeasible;
         }
-        // Not a certificate: leave the row out and go on from this point.
+        // Not a certificate: the row is independent of the working set, only
+        // nearly dependent (a pivot under singular_tol). It enters with that
+        // small pivot, the exact residual's, as leaving it out would find it
+        // again at once and loop to the iteration limit. With no room for it
+        // the outcome is unknown now, not after max_iterations.
+        if (!add_row_forced(pending, rhs_.squaredNorm())) return QpOutcome::kIterationLimit;
+        lam_(k_ - 1) = pending_lambda;
         singular = false;
         continue;
       }

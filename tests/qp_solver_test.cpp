@@ -169,6 +169,40 @@ TEST(DenseQpSolver, DetectsInfeasibility) {
             index::QpOutcome::kOptimal);
 }
 
+TEST(DenseQpSolver, NearlyParallelInfeasibleRowsEndQuickly) {
+  // {a x <= c} and {(a + eps r) x >= c + gap} within a box: empty, since
+  // eps |r|_1 |x|_inf < gap. The second row is nearly dependent on the first
+  // (a pivot under singular_tol); the solver once left it out, found it
+  // again at once and looped to max_iterations (kIterationLimit on a
+  // problem with a proof of emptiness at hand).
+  std::mt19937_64 rng(31);
+  constexpr int kN = 6;
+  int infeasible = 0;
+  for (int t = 0; t < 200; ++t) {
+    const Eigen::VectorXd a = random_matrix(rng, kN, 1).normalized();
+    const Eigen::VectorXd r = random_matrix(rng, kN, 1).normalized();
+    Eigen::MatrixXd G(2 * kN + 2, kN);
+    Eigen::VectorXd b(2 * kN + 2);
+    G.topRows(kN).setIdentity();
+    G.middleRows(kN, kN) = -Eigen::MatrixXd::Identity(kN, kN);
+    b.head(2 * kN).setConstant(1.5);
+    G.row(2 * kN) = a.transpose();
+    b(2 * kN) = 0.1 * (t % 5);
+    G.row(2 * kN + 1) = -(a + 1e-6 * r).transpose();
+    b(2 * kN + 1) = -(b(2 * kN) + 1e-3);
+    index::QpOptions options;
+    options.precompute_gram = false;
+    auto s = index::DenseQpSolver::create(Eigen::MatrixXd::Identity(kN, kN), G, options);
+    const Eigen::VectorXd to = 2 * random_matrix(rng, kN, 1);
+    const index::QpOutcome outcome = s.value().solve(-to, b);
+    EXPECT_NE(outcome, index::QpOutcome::kOptimal) << "trial " << t << ": the set is empty";
+    EXPECT_LT(s.value().iterations(), 60)
+        << "trial " << t << " ended " << index::to_string(outcome);
+    infeasible += outcome == index::QpOutcome::kInfeasible ? 1 : 0;
+  }
+  RecordProperty("infeasible_proofs", infeasible);
+}
+
 TEST(DenseQpSolver, WarmStartFromTheOptimalSetConvergesAtOnce) {
   std::mt19937_64 rng(14);
   for (int t = 0; t < 200; ++t) {

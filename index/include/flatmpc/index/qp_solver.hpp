@@ -92,7 +92,10 @@ class DenseQpSolver {
 
  private:
   DenseQpSolver() = default;
-  bool add_row(int j);          // false when j is dependent; fills dep_ then
+  bool add_row(int j);  // false when j is dependent; fills dep_ then
+  // Adds j whatever its pivot, with residual2 (|M_j - its projection on the
+  // working rows|^2) as the pivot's square; false when there is no room.
+  bool add_row_forced(int j, double residual2);
   void remove_at(int pos);      // drops working-set entry pos, refactors
   void refactor_from(int pos);  // recomputes Cholesky rows pos..k-1
   double w_entry(int i, int j) const { return gram_ ? W_(i, j) : Mr_.row(i).dot(Mr_.row(j)); }
