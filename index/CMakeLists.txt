@@ -14,7 +14,9 @@ add_library(flatmpc_index
   online_mpc.cpp
   problem.cpp
   qp_solver.cpp
+  region_points.cpp
   store.cpp
+  box_feasibility.cpp
   tree_locator.cpp
 )
 add_library(flatmpc::index ALIAS flatmpc_index)
