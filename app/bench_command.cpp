@@ -4,6 +4,9 @@
 //  constrained: cold states whose QP optimum has an active row;
 //  miss:       states of X where the QP is infeasible (strict mode's
 //              outside_feasible_set answer);
+//  per_region: one interior point of every region (its Chebyshev centre),
+//              no hint: the states where constraints are active and
+//              uniform sampling hardly looks, so the worst case (issue 26);
 //  trajectory: closed-loop runs of the linear model under the explicit law
 //              from random starts in 0.8 X, each state with the previous
 //              step's region as hint (the walk) or the previous active set
@@ -32,6 +35,7 @@
 #include "commands.hpp"
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/index/region_points.hpp"
 #include "flatmpc/index/tree_locator.hpp"
 #include "progress.hpp"
 
@@ -52,6 +56,10 @@ struct Query {
 struct Stats {
   double median = 0, p99 = 0, max = 0, mean = 0;
   double mean_candidates = -1;  // < 0: not a locator
+  // The most regions one query tested and facets one walk crossed: a
+  // locator's worst case in its own steps, beside its time.
+  long long max_candidates = 0;
+  long long max_walk_steps = 0;
   std::size_t memory_bytes = 0;
 };
 
@@ -84,6 +92,8 @@ ordered_json to_json(const Stats& s) {
       {"median_ns", s.median}, {"p99_ns", s.p99}, {"max_ns", s.max}, {"mean_ns", s.mean}};
   if (s.mean_candidates >= 0) {
     j["mean_candidates"] = s.mean_candidates;
+    j["max_candidates"] = s.max_candidates;
+    j["max_walk_steps"] = s.max_walk_steps;
     j["memory_bytes"] = s.memory_bytes;
   }
   return j;
@@ -118,12 +128,20 @@ std::map<std::string, Stats> time_methods(const std::vector<Method>& methods,
                                           double overhead) {
   std::vector<std::vector<double>> ns(methods.size());
   for (auto& v : ns) v.reserve(qs.size());
+  std::vector<long long> max_candidates(methods.size(), 0), max_steps(methods.size(), 0);
   auto timed = [&](std::size_t m, std::size_t from, std::size_t to) {
+    index::LocateStats* st = methods[m].stats;
     for (std::size_t i = from; i < to; ++i) {
+      const long long candidates = st ? st->candidates : 0;
+      const long long steps = st ? st->walk_steps : 0;
       const auto a = Clock::now();
       methods[m].answer(qs[i]);
       const auto b = Clock::now();
       ns[m].push_back(std::chrono::duration<double, std::nano>(b - a).count());
+      if (st) {
+        max_candidates[m] = std::max(max_candidates[m], st->candidates - candidates);
+        max_steps[m] = std::max(max_steps[m], static_cast<long long>(st->walk_steps) - steps);
+      }
     }
   };
   if (interleave <= 0) {
@@ -150,6 +168,8 @@ std::map<std::string, Stats> time_methods(const std::vector<Method>& methods,
       st.mean_candidates =
           methods[m].stats ? static_cast<double>(methods[m].stats->candidates) / qs.size() : 0.0;
       st.memory_bytes = methods[m].locator->memory_bytes();
+      st.max_candidates = max_candidates[m];
+      st.max_walk_steps = max_steps[m];
     }
     out[methods[m].name] = st;
   }
@@ -160,8 +180,24 @@ std::map<std::string, Stats> time_methods(const std::vector<Method>& methods,
 // same kind, another seed).
 struct Workloads {
   std::vector<Query> cold, traj, warm_cold, warm_traj, constrained, warm_constrained, miss,
-      warm_miss;
+      warm_miss, per_region, warm_per_region;
 };
+
+// One interior point of every region (at most max_regions of them, evenly
+// spread over the ids), in a fixed shuffled order; the warm-up set is the
+// same kind of state in another order.
+void sample_per_region(const index::ExplicitMpc& mpc, long long max_regions, Workloads* w) {
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  const auto n = static_cast<long long>(centres.size());
+  const long long take = std::min(n, max_regions);
+  for (long long k = 0; k < take; ++k) {
+    w->per_region.push_back({centres[static_cast<std::size_t>(k * n / take)].x, -1, {}});
+  }
+  w->warm_per_region = w->per_region;
+  std::mt19937_64 rng(20261219);
+  std::shuffle(w->per_region.begin(), w->per_region.end(), rng);
+  std::shuffle(w->warm_per_region.begin(), w->warm_per_region.end(), rng);
+}
 
 index::Result<Workloads> sample_workloads(const index::ExplicitMpc& mpc, index::OnlineMpc& online,
                                           long long queries) {
@@ -235,6 +271,9 @@ index::Result<Workloads> sample_workloads(const index::ExplicitMpc& mpc, index::
     return index::make_error(
         index::ErrorCode::kInvalidArgument,
         "could not sample constrained and infeasible states from the store's X");
+  // Every region of the paper's store (20,125) with the main job's 20,000
+  // queries; a larger store is sampled.
+  sample_per_region(mpc, std::max(queries, 25000LL), &w);
   return w;
 }
 
@@ -287,6 +326,7 @@ ordered_json ratios(const std::map<std::string, Stats>& s) {
 void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long interleave,
                 std::map<std::string, Stats>& cs, std::map<std::string, Stats>& ts,
                 std::map<std::string, Stats>& ks, std::map<std::string, Stats>& ms,
+                std::map<std::string, Stats>& ps,
                 const std::vector<std::unique_ptr<index::Locator>>& locators) {
   // The fastest point location at the median (not the scans, not the QP).
   auto best_locator = [](std::map<std::string, Stats>& stats) {
@@ -300,9 +340,9 @@ void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long int
   };
   const std::string best = best_locator(cs);
   std::printf(
-      "TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold, %zu trajectory, %zu constrained and %zu "
-      "infeasible queries (%s)\n\n",
-      w.cold.size(), w.traj.size(), w.constrained.size(), w.miss.size(),
+      "TAB. 1 (the paper, MPT3)  vs  flatmpc, %zu cold, %zu trajectory, %zu constrained, %zu "
+      "infeasible and %zu per-region queries (%s)\n\n",
+      w.cold.size(), w.traj.size(), w.constrained.size(), w.miss.size(), w.per_region.size(),
       interleave > 0
           ? ("methods interleaved every " + std::to_string(interleave) + " queries").c_str()
           : "one pass per method");
@@ -317,18 +357,21 @@ void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long int
               mpc.file_info().bytes / 1e3);
   std::printf("%-34s %14s %11.1f MB\n", "Regions in memory (loaded)", "-",
               mpc.memory_bytes() / 1e6);
-  std::printf("\n%-12s %-10s %10s %10s %10s %12s\n", "workload", "method", "median us", "p99 us",
-              "max us", "candidates");
+  std::printf("\n%-12s %-10s %10s %10s %10s %12s %9s %9s\n", "workload", "method", "median us",
+              "p99 us", "max us", "candidates", "most", "steps");
   auto row = [](const char* w, const std::string& n, const Stats& s) {
-    std::printf(
-        "%-12s %-10s %10.3f %10.3f %10.1f %12s\n", w, n.c_str(), s.median / 1e3, s.p99 / 1e3,
-        s.max / 1e3,
-        s.mean_candidates >= 0 ? std::to_string(s.mean_candidates).substr(0, 8).c_str() : "-");
+    const bool loc = s.mean_candidates >= 0;
+    std::printf("%-12s %-10s %10.3f %10.3f %10.1f %12s %9s %9s\n", w, n.c_str(), s.median / 1e3,
+                s.p99 / 1e3, s.max / 1e3,
+                loc ? std::to_string(s.mean_candidates).substr(0, 8).c_str() : "-",
+                loc ? std::to_string(s.max_candidates).c_str() : "-",
+                loc ? std::to_string(s.max_walk_steps).c_str() : "-");
   };
   for (const auto& [n, s] : cs) row("cold", n, s);
   for (const auto& [n, s] : ts) row("trajectory", n, s);
   for (const auto& [n, s] : ks) row("constrained", n, s);
   for (const auto& [n, s] : ms) row("miss", n, s);
+  for (const auto& [n, s] : ps) row("per_region", n, s);
   std::printf(
       "\n%s against linear (the paper's sequential search): %.0fx at the median, %.0fx at p99; "
       "against the online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
@@ -342,6 +385,13 @@ void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long int
       "p99.\n",
       kbest.c_str(), ks["online_qp"].median / std::max(1.0, ks[kbest].median),
       ks["online_qp"].p99 / std::max(1.0, ks[kbest].p99));
+  const std::string pbest = best_locator(ps);
+  std::printf(
+      "%s against the online QP at one interior point of every region: %.2fx at the median, "
+      "%.2fx at p99 (max %.1f us against %.1f us).\n",
+      pbest.c_str(), ps["online_qp"].median / std::max(1.0, ps[pbest].median),
+      ps["online_qp"].p99 / std::max(1.0, ps[pbest].p99), ps[pbest].max / 1e3,
+      ps["online_qp"].max / 1e3);
   std::printf("%s against first_hit: %.2fx at the median, %.1fx on average, %.0fx at p99.\n",
               best.c_str(), cs["first_hit"].median / std::max(1.0, cs[best].median),
               cs["first_hit"].mean / std::max(1.0, cs[best].mean),
@@ -411,12 +461,14 @@ int run_bench(const BenchArgs& a) {
     for (const auto& [name, st] : stats) (*out)[name] = to_json(st);
     return stats;
   };
-  ordered_json cold_j, traj_j, constrained_j, miss_j;
+  ordered_json cold_j, traj_j, constrained_j, miss_j, per_region_j;
   std::map<std::string, Stats> cs = measure("cold", w.cold, w.warm_cold, false, &cold_j);
   std::map<std::string, Stats> ts = measure("trajectory", w.traj, w.warm_traj, true, &traj_j);
   std::map<std::string, Stats> ks =
       measure("constrained", w.constrained, w.warm_constrained, false, &constrained_j);
   std::map<std::string, Stats> ms = measure("miss", w.miss, w.warm_miss, false, &miss_j);
+  std::map<std::string, Stats> ps =
+      measure("per_region", w.per_region, w.warm_per_region, false, &per_region_j);
   progress.done();
 
   ordered_json out = {{"regions", mpc.regions().size()},
@@ -425,22 +477,25 @@ int run_bench(const BenchArgs& a) {
                       {"trajectory_queries", w.traj.size()},
                       {"constrained_queries", w.constrained.size()},
                       {"miss_queries", w.miss.size()},
+                      {"per_region_queries", w.per_region.size()},
                       {"interleave", a.interleave},
                       {"cold", cold_j},
                       {"trajectory", traj_j},
                       {"constrained", constrained_j},
                       {"miss", miss_j},
+                      {"per_region", per_region_j},
                       {"memory", memory_json(mpc, cs)},
                       {"speedup",
                        {{"cold", ratios(cs)},
                         {"trajectory", ratios(ts)},
                         {"constrained", ratios(ks)},
-                        {"miss", ratios(ms)}}}};
+                        {"miss", ratios(ms)},
+                        {"per_region", ratios(ps)}}}};
   if (a.json) {
     std::cout << out.dump() << '\n';
     return kExitOk;
   }
-  print_tab1(mpc, w, a.interleave, cs, ts, ks, ms, locators);
+  print_tab1(mpc, w, a.interleave, cs, ts, ks, ms, ps, locators);
   return kExitOk;
 }
 
