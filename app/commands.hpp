@@ -34,6 +34,7 @@ struct ExportArgs {
   std::string store, out;
   std::string precision = "float";
   int flash_budget_kib = 768;
+  bool json = false;  // the summary as one JSON object (SPEC section 9)
 };
 int run_export(const ExportArgs& args);
 

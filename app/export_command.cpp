@@ -1,4 +1,5 @@
 #include <cstdio>
+#include <nlohmann/json.hpp>
 
 #include "cli_util.hpp"
 #include "commands.hpp"
@@ -24,12 +25,30 @@ int run_export(const ExportArgs& a) {
                  c.flash_estimate / 1024, a.flash_budget_kib);
   if (auto s = codegen::write_c_export(code.value(), a.out); !s)
     return fail("export", s.error().message);
+  if (a.json) {
+    const nlohmann::ordered_json j = {{"flash_bytes", c.flash_estimate},
+                                      {"ram_bytes", c.ram_estimate},
+                                      {"worst_case",
+                                       {{"instructions", c.worst_case.instructions},
+                                        {"depth", c.worst_case.depth},
+                                        {"kkt_solves", c.worst_case.kkt_solves}}},
+                                      {"regions", mpc.value().num_regions()},
+                                      {"precision", a.precision},
+                                      {"walk_exceptions", c.exceptions},
+                                      {"walk_exceptions_left_out", c.exceptions_left_out}};
+    std::printf("%s\n", j.dump().c_str());
+    return kExitOk;
+  }
   std::printf(
       "wrote %s/flatmpc_controller.h and %s/flatmpc_controller.c (%s, %zu regions, %zu + %zu bytes "
       "of C; about %zu KiB of flash; %d walk exceptions, %d left out for the budget)\n",
       a.out.c_str(), a.out.c_str(), a.precision.c_str(), mpc.value().regions().size(),
       c.header.size(), c.source.size(), c.flash_estimate / 1024, c.exceptions,
       c.exceptions_left_out);
+  std::printf(
+      "worst case over every state (STM32F405, float build): at most %lld instructions, %d walk "
+      "steps, %lld KKT solves\n",
+      c.worst_case.instructions, c.worst_case.depth, c.worst_case.kkt_solves);
   return kExitOk;
 }
 

@@ -60,6 +60,9 @@ int main(int argc, char** argv) {
                   "case) is included as far as it fits")
       ->check(CLI::Range(16, 1 << 20))
       ->capture_default_str();
+  exp->add_flag("--json", ex.json,
+                "Print {\"flash_bytes\", \"ram_bytes\", \"worst_case\": {\"instructions\", "
+                "\"depth\", \"kkt_solves\"}} (the bound over every state; docs/embedded.md)");
 
   EvalArgs ev;
   auto* eval = app.add_subcommand(

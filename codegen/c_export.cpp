@@ -1,5 +1,7 @@
 #include "flatmpc/codegen/c_export.hpp"
 
+#include "flatmpc/codegen/worst_case.hpp"
+
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cstdio>
@@ -370,7 +372,8 @@ void write_box(const index::Polytope& X, Writer& w, std::ostringstream& c) {
 }
 
 // The supporting half-spaces of the feasible set (feasible_set_rows).
-void write_feasible_set(const index::ExplicitMpc& mpc, Writer& w, std::ostringstream& c) {
+// Returns their number.
+int write_feasible_set(const index::ExplicitMpc& mpc, Writer& w, std::ostringstream& c) {
   const auto k_rows = feasible_set_rows(mpc);
   Eigen::MatrixXd KH(k_rows.size(), index::kStateDim);
   Eigen::VectorXd Kh(k_rows.size());
@@ -382,6 +385,7 @@ void write_feasible_set(const index::ExplicitMpc& mpc, Writer& w, std::ostringst
     << "#define FMPC_KROWS " << k_rows.size() << "\n";
   w.reals(c, "fmpc_KH", KH);
   w.reals(c, "fmpc_Kh", Kh);
+  return static_cast<int>(k_rows.size());
 }
 
 // The walk's exceptions, as many as the flash budget takes after the tables
@@ -411,7 +415,7 @@ void write_walk_exceptions(const WalkExceptions& essential, const WalkExceptions
 
 // The header: the interface, and which store, problem and precision.
 std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_name,
-                        const char* checksum, bool is_float) {
+                        const char* checksum, bool is_float, const WorstCase& worst) {
   const index::Model& model = mpc.problem().model;
   const int nz = mpc.mpqp().num_decisions(), m = mpc.mpqp().num_constraints();
   std::ostringstream h;
@@ -424,7 +428,11 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << ", eps_max = " << model.eps_max << "\n"
     << " *   precision: " << (is_float ? "float" : "double") << "\n"
     << " * Reentrant; no heap, no recursion, no mutable globals; tables are static\n"
-    << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan) and <stdint.h>. */\n"
+    << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan) and <stdint.h>.\n"
+    << " * Worst case over every state, by construction (loop limits times\n"
+    << " * per-step costs, STM32F405 -O2 float; docs/embedded.md): at most " << worst.instructions
+    << "\n * instructions, " << worst.depth << " walk steps, " << worst.kkt_solves
+    << " KKT solves. */\n"
     << "#ifndef FLATMPC_CONTROLLER_H\n#define FLATMPC_CONTROLLER_H\n\n"
     << "#include <stdint.h>\n\n"
     << "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
@@ -494,7 +502,10 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
 
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
-    << "\n#define FMPC_REFINE " << tol.refine << "\n\n";
+    << "\n#define FMPC_REFINE " << tol.refine << "\n"
+    << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
+    << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_DETOURS " << kMaxDetours
+    << "\n#define FMPC_NEAREST " << kNearest << "\n\n";
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
   w.reals(c, "fmpc_Mu", t.M);
   w.reals(c, "fmpc_Mnorm", t.mnorm);
@@ -510,7 +521,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_xlo", lo.transpose());
   w.reals(c, "fmpc_xhi", hi.transpose());
   w.reals(c, "fmpc_grid_scale", scale.transpose());
-  write_feasible_set(mpc, w, c);
+  const int krows = write_feasible_set(mpc, w, c);
   c << "/* Seed grid: the region at the centre of each cell of X (" << cells << "^6 cells). */\n";
   w.integers(c, "uint16_t", "fmpc_grid", grid);
   c << "/* Regions, by store id: per region the mask of its active rows,\n"
@@ -529,7 +540,20 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   CExport out;
   write_walk_exceptions(essential, all, options.flash_budget, w, c, &out);
   c << kCRuntime;
-  out.header = header_text(mpc, store_name, checksum, is_float);
+  int facet_rows = 0;
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    facet_rows = std::max(facet_rows, static_cast<int>(mpc.region(id).facets.size()));
+  }
+  out.worst_case = worst_case(m, nz, facet_rows, krows, out.swap_search);
+  {
+    // fmpc_kkt and fmpc_rhs of the runtime; four KKT states are live at
+    // once on the deepest chain (evaluate, locate, the subset search, a test).
+    const std::size_t real = is_float ? sizeof(float) : sizeof(double);
+    const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
+    const std::size_t rhs = sizeof(void*) + m * (real + 1);
+    out.ram_estimate = 4 * kkt + rhs + 1024;
+  }
+  out.header = header_text(mpc, store_name, checksum, is_float, out.worst_case);
   out.source = c.str();
   out.flash_estimate = w.table_bytes() + kCodeBytes;
   return out;

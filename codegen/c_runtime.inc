@@ -18,11 +18,9 @@
 // region tried within FMPC_LOOSE_TOL, else FMPC_OUTSIDE.
 static const char* const kCRuntime = R"C(
 /* ---- fixed code: point location and the law (flatmpc export) ---- */
+/* The loop limits FMPC_MAX_* and FMPC_NEAREST are written above from
+   codegen/worst_case.hpp, which states the bound they give. */
 
-#define FMPC_MAX_WALK 64
-#define FMPC_MAX_QP_ITER 300
-#define FMPC_MAX_TIGHT 12
-#define FMPC_MAX_DETOURS 2
 
 typedef struct {
   int32_t k;                              /* active rows */
@@ -443,7 +441,6 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
 
 /* The regions tried that came closest to holding x (smallest raw
    violation), for the loose answer. */
-#define FMPC_NEAREST 4
 typedef struct {
   int32_t n;
   int32_t region[FMPC_NEAREST];

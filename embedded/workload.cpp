@@ -1,19 +1,32 @@
 // flatmpc_embedded_workload: the queries the firmware runs and the library's
 // answers to them (scripts/embedded.sh).
 //   --store S --out DIR [--seed N]
-// writes DIR/workload.h (a C table the firmware compiles in) and
-// DIR/expected.txt (one line a query: class status region v1 v2 v3 thrust
-// roll pitch). Classes: uniform in X; constrained (states whose region has
-// at least three active constraint rows); near the bounds of X (one
-// coordinate within 1e-3 of its bound); closed-loop trajectories, each
-// query hinted with the previous step's region.
+// writes DIR/workload.bin (the queries, 32 bytes each: float x[6], float
+// psi, int32 hint, little-endian; the firmware reads it through
+// semihosting, so its size is not bound by the board's flash),
+// DIR/workload.h (its path and size) and DIR/expected.txt (one line a
+// query: class status region v1 v2 v3 thrust roll pitch exempt, exempt 1
+// when the state lies within the float export's resolution of a boundary,
+// where SPEC section 2's tolerance lets the status go either way: a step of
+// kBoundaryStep along an axis changes its status, or its region is thinner
+// than kFloatResolution). Classes: uniform
+// in X; constrained (states whose region has at least three active
+// constraint rows); near the bounds of X (one coordinate within 1e-3 of its
+// bound); closed-loop trajectories, each query hinted with the previous
+// step's region; and the adversarial classes of issue 26, no hint:
+// per_region (the Chebyshev centre of every region) and facet (per region
+// one point just inside a facet, the facets taken in turn).
 #include <CLI/CLI.hpp>
+#include <bit>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <random>
 
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/problem.hpp"
+#include "flatmpc/index/region_points.hpp"
 
 namespace {
 
@@ -26,6 +39,7 @@ struct Query {
   StateVector x;
   double psi;
   int hint;
+  bool thin = false;  // in a region thinner than float resolves (Chebyshev radius < 1e-6)
 };
 
 // The queries of the four classes, from one seed.
@@ -75,6 +89,43 @@ std::vector<Query> sample_queries(const ExplicitMpc& mpc, unsigned seed, int uni
   return q;
 }
 
+constexpr double kBoundaryStep = 1e-6;
+constexpr double kFloatResolution = 1e-6;
+
+// Whether a step of kBoundaryStep along some axis changes x's status.
+bool near_feasible_boundary(const flatmpc::index::Locator& loc, const StateVector& x, bool inside) {
+  for (int i = 0; i < 6; ++i) {
+    for (double sign : {-1.0, 1.0}) {
+      StateVector y = x;
+      y(i) += sign * kBoundaryStep;
+      if ((loc.locate(y) >= 0) != inside) return true;
+    }
+  }
+  return false;
+}
+
+static_assert(std::endian::native == std::endian::little,
+              "workload.bin is read as little-endian by the Cortex-M4");
+
+// One interior point of every region and one point just inside one of its
+// facets (at most max_regions regions, evenly spread over the ids).
+void adversarial_queries(const ExplicitMpc& mpc, int max_regions, std::vector<Query>* q) {
+  const std::vector<flatmpc::index::InteriorPoint> centres = flatmpc::index::region_centres(mpc);
+  const long long n = static_cast<long long>(centres.size());
+  const long long take = std::min<long long>(n, max_regions);
+  std::vector<Query> facets;
+  for (long long k = 0; k < take; ++k) {
+    const int id = static_cast<int>(k * n / take);
+    const StateVector& c = centres[static_cast<std::size_t>(id)].x;
+    const bool thin = centres[static_cast<std::size_t>(id)].radius < kFloatResolution;
+    q->push_back({"per_region", c, 0.1 * (id % 61) - 3.0, -1, thin});
+    const std::vector<StateVector> f = flatmpc::index::facet_points(mpc, id, c);
+    if (!f.empty())
+      facets.push_back({"facet", f[static_cast<std::size_t>(id) % f.size()], 0.0, -1, thin});
+  }
+  q->insert(q->end(), facets.begin(), facets.end());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -82,6 +133,7 @@ int main(int argc, char** argv) {
   std::string store, out;
   unsigned seed = 7;
   int uniform = 600, constrained = 500, near_bounds = 400, trajectories = 20, steps = 40;
+  int per_region = 1 << 30;
   app.add_option("--store", store, "Region store")->required();
   app.add_option("--out", out, "Output folder (must exist)")->required();
   app.add_option("--seed", seed, "Random seed")->capture_default_str();
@@ -89,6 +141,8 @@ int main(int argc, char** argv) {
   app.add_option("--constrained", constrained)->capture_default_str();
   app.add_option("--near-bounds", near_bounds)->capture_default_str();
   app.add_option("--trajectories", trajectories)->capture_default_str();
+  app.add_option("--per-region", per_region,
+                 "Regions whose centre and one facet point are queried (default: all)");
   CLI11_PARSE(app, argc, argv);
 
   auto loaded = ExplicitMpc::load(store);
@@ -97,25 +151,24 @@ int main(int argc, char** argv) {
     return 1;
   }
   const ExplicitMpc& mpc = loaded.value();
-  const std::vector<Query> q =
+  std::vector<Query> q =
       sample_queries(mpc, seed, uniform, constrained, near_bounds, trajectories, steps);
-  std::ofstream h(out + "/workload.h"), e(out + "/expected.txt");
+  if (per_region > 0) adversarial_queries(mpc, per_region, &q);
+  const std::string bin = out + "/workload.bin";
+  std::ofstream h(out + "/workload.h"), e(out + "/expected.txt"), b(bin, std::ios::binary);
   h << "/* Generated by flatmpc_embedded_workload from " << store << "; do not edit. */\n"
     << "#include <stdint.h>\n#define FMPC_WORKLOAD_SIZE " << q.size() << "u\n"
-    << "typedef struct { float x[6]; float psi; int32_t hint; } fmpc_query;\n"
-    << "static const fmpc_query fmpc_workload[" << q.size() << "] = {\n";
-  char buf[64];
+    << "#define FMPC_WORKLOAD_FILE \"" << bin << "\"\n"
+    << "typedef struct { float x[6]; float psi; int32_t hint; } fmpc_query;\n";
   e.precision(17);
+  const auto grid = flatmpc::index::make_locator("grid", mpc);
   for (const Query& s : q) {
-    h << "  {{";
-    for (int i = 0; i < 6; ++i) {
-      std::snprintf(buf, sizeof buf, "%.9gf%s", static_cast<double>(static_cast<float>(s.x(i))),
-                    i < 5 ? ", " : "");
-      h << buf;
-    }
-    std::snprintf(buf, sizeof buf, "}, %.9gf, %d},\n",
-                  static_cast<double>(static_cast<float>(s.psi)), s.hint);
-    h << buf;
+    float rec[7];
+    for (int i = 0; i < 6; ++i) rec[i] = static_cast<float>(s.x(i));
+    rec[6] = static_cast<float>(s.psi);
+    const std::int32_t hint = s.hint;
+    b.write(reinterpret_cast<const char*>(rec), sizeof rec);
+    b.write(reinterpret_cast<const char*>(&hint), sizeof hint);
     // The library answers the state the firmware sees (rounded to float).
     const StateVector xf = s.x.cast<float>().cast<double>();
     const double psif = static_cast<double>(static_cast<float>(s.psi));
@@ -124,10 +177,12 @@ int main(int argc, char** argv) {
     Control c;
     if (r >= 0) mpc.control_in(r, xf, psif, &c);
     e << ' ' << c.v(0) << ' ' << c.v(1) << ' ' << c.v(2) << ' ' << c.u.thrust << ' ' << c.u.roll
-      << ' ' << c.u.pitch << '\n';
+      << ' ' << c.u.pitch << ' ' << (s.thin || near_feasible_boundary(*grid, xf, r >= 0) ? 1 : 0)
+      << '\n';
   }
-  h << "};\n";
-  std::printf("%zu queries (%d uniform, %d constrained, %d near the bounds, trajectories)\n",
-              q.size(), uniform, constrained, near_bounds);
-  return h && e ? 0 : 1;
+  std::printf(
+      "%zu queries (%d uniform, %d constrained, %d near the bounds, trajectories, and per region "
+      "its centre and a facet point)\n",
+      q.size(), uniform, constrained, near_bounds);
+  return h && e && b ? 0 : 1;
 }

@@ -3,10 +3,12 @@
 # emulated by QEMU's netduinoplus2: exports the float controller, cross-
 # compiles it with the start-up code and linker script of embedded/firmware,
 # runs the workload (uniform, constrained, near the bounds of X, closed-loop
-# trajectories with hints) under -icount shift=0 so that SysTick counts
-# executed instructions, compares every answer with the library and writes
-# out/embedded.json (flash, RAM, instructions median / p99 / max,
-# mismatches).
+# trajectories with hints, and the adversarial classes: the Chebyshev centre
+# of every region and a point just inside a facet of each) under -icount
+# shift=0 so that SysTick counts executed instructions, compares every answer
+# with the library, checks every count against the worst case the exporter
+# states (flatmpc export --json) and writes out/embedded.json (flash, RAM,
+# instructions median / p99 / max per class, the bound, mismatches).
 #
 # Usage: scripts/embedded.sh [--build-dir build] [--store data/paper.fmpc]
 #        [--config data/paper.json] [--out out/embedded.json] [--check-targets]
@@ -44,7 +46,8 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p "$(dirname "$out")"
 "$build/app/flatmpc" export --store "$store" --out "$work" --precision float \
-  --flash-budget "$budget"
+  --flash-budget "$budget" --json >"$work/export.json"
+echo "embedded.sh: exported $(cat "$work/export.json")"
 "$build/embedded/flatmpc_embedded_workload" --store "$store" --out "$work"
 
 flags=(-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 -std=c99
@@ -56,8 +59,9 @@ arm-none-eabi-gcc "${flags[@]}" -c "$fw/startup.c" -o "$work/startup.o"
 arm-none-eabi-gcc "${flags[@]}" -nostartfiles -T "$fw/stm32f405.ld" -Wl,--gc-sections \
   "$work/main.o" "$work/startup.o" "$work/controller.o" -lm -o "$work/firmware.elf"
 
-# Semihosting output arrives on QEMU's standard error. Bounded in time: the
-# workload takes a few seconds.
+# Semihosting output arrives on QEMU's standard error; the firmware reads the
+# workload (workload.bin) through semihosting too. Bounded in time: the
+# workload takes well under a minute.
 if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial none \
     -semihosting-config enable=on,target=native -icount shift=0 \
     -kernel "$work/firmware.elf" >"$work/qemu.stdout" 2>"$work/qemu.out"; then
@@ -66,5 +70,6 @@ if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -seri
   exit 1
 fi
 python3 scripts/embedded_report.py --expected "$work/expected.txt" --qemu "$work/qemu.out" \
-  --object "$work/controller.o" --store "$store" --out "$out" "${check[@]}"
+  --object "$work/controller.o" --store "$store" --export-json "$work/export.json" \
+  --out "$out" "${check[@]}"
 echo "embedded.sh: wrote $out"

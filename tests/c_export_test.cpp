@@ -24,6 +24,7 @@
 #include <sstream>
 
 #include "flatmpc/index/flatness.hpp"
+#include "flatmpc/index/region_points.hpp"
 #include "state_samples.hpp"
 #include "store_fixture.hpp"
 
@@ -143,6 +144,14 @@ class CExport : public ::testing::TestWithParam<int> {
     }
     return q;
   }
+
+  // One interior point of every region (its Chebyshev centre), no hint:
+  // the states near the corners of X that uniform samples hardly visit.
+  std::vector<Query> every_region() const {
+    std::vector<Query> q;
+    for (const index::InteriorPoint& c : index::region_centres(mpc())) q.push_back({c.x, 0.3, -1});
+    return q;
+  }
 };
 
 // The largest difference in v, thrust, roll and pitch. Near the apex
@@ -151,9 +160,12 @@ class CExport : public ::testing::TestWithParam<int> {
 // the angles tilt a thrust of nothing), so they count only where the thrust
 // exceeds kApexThrust.
 constexpr double kApexThrust = 1e-2;
-double control_error(const index::Control& c, const Answer& a) {
+// In float the attitude counts where the thrust exceeds 0.5 m/s^2 (SPEC
+// section 9).
+constexpr double kFloatApexThrust = 0.5;
+double control_error(const index::Control& c, const Answer& a, double apex = kApexThrust) {
   double e = std::abs(c.u.thrust - a.thrust);
-  if (c.u.thrust > kApexThrust) {
+  if (c.u.thrust > apex) {
     e = std::max(e, std::abs(c.u.roll - a.roll));
     e = std::max(e, std::abs(c.u.pitch - a.pitch));
   }
@@ -198,8 +210,10 @@ double control_error(const index::ExplicitMpc& mpc, const Query& q, int region, 
 // formed once per region, and large multipliers cancel in it), the C answer,
 // solved at the point, must be within 1e-9 of the region's KKT point solved
 // in long double instead.
+// max_relaxed: the most answers (a fraction) that may match the long-double
+// KKT point rather than the library's law.
 void expect_library_answers(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
-                            const std::vector<Answer>& a) {
+                            const std::vector<Answer>& a, double max_relaxed = 0.01) {
   ASSERT_EQ(a.size(), q.size());
   int inside = 0, other_region = 0, by_kkt = 0;
   for (size_t i = 0; i < q.size(); ++i) {
@@ -226,7 +240,9 @@ void expect_library_answers(const index::ExplicitMpc& mpc, const std::vector<Que
   }
   EXPECT_GT(inside, static_cast<int>(q.size()) / 2);
   EXPECT_LE(other_region, static_cast<int>(q.size()) / 1000);
-  EXPECT_LE(by_kkt, static_cast<int>(q.size()) / 100);
+  EXPECT_LE(by_kkt, max_relaxed * static_cast<double>(q.size()));
+  std::printf("double: %d of %zu answers match the long-double KKT point, not the library's law\n",
+              by_kkt, q.size());
 }
 
 TEST_P(CExport, DoubleGivesTheLibrarysAnswers) {
@@ -254,21 +270,57 @@ TEST_P(CExport, WithoutTheWalksExceptionsTheAnswersAreTheSame) {
   expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "tight", tight));
 }
 
+// Double at one interior point of every region, not a sample (issue 26).
+// There the library's own affine law, formed once per region, is off by
+// more than 1e-9 in 2.7 % of the paper store's regions (small ones with
+// large multipliers; issue 28 asks for the refinement the C has): each
+// such answer is held to the long-double KKT point instead.
+TEST_P(CExport, DoubleGivesTheLibrarysAnswersAtEveryRegion) {
+  const std::vector<Query> q = every_region();
+  expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "double_every"), 0.05);
+}
+
+// Float within its tolerances on the states of q (SPEC section 9: at most
+// 0.2 % change status; v and thrust within 1e-3, roll and pitch where the
+// thrust exceeds 0.5 m/s^2).
+// thin (optional, per query): the query's region is thinner than float
+// resolves (its Chebyshev radius is under kFloatResolution), so a status
+// change there is within the precision's tolerance and is counted apart.
+constexpr double kFloatResolution = 1e-6;
+void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
+                             const std::vector<Answer>& a, const std::vector<bool>& thin = {});
+
 TEST_P(CExport, FloatStaysWithinItsTolerances) {
   const std::vector<Query> q = workload();
-  const std::vector<Answer> a = run(codegen::Precision::kFloat, q, "float");
+  expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float"));
+}
+
+TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
+  const std::vector<Query> q = every_region();
+  std::vector<bool> thin;
+  for (const index::InteriorPoint& c : index::region_centres(mpc()))
+    thin.push_back(c.radius < kFloatResolution);
+  expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_every"), thin);
+}
+
+void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
+                             const std::vector<Answer>& a, const std::vector<bool>& thin) {
   ASSERT_EQ(a.size(), q.size());
-  int changed = 0, lost = 0, off = 0;
+  int changed = 0, lost = 0, off = 0, thin_changed = 0;
   double worst = 0.0;
   for (size_t i = 0; i < q.size(); ++i) {
-    const int expected = mpc().locate_first_hit(q[i].x);
+    const int expected = mpc.locate_first_hit(q[i].x);
     if (a[i].status != (expected >= 0 ? 0 : 1)) {
+      if (i < thin.size() && thin[i]) {
+        ++thin_changed;
+        continue;
+      }
       ++changed;
       if (expected >= 0) ++lost;
       continue;
     }
     if (expected < 0) continue;
-    const double e = control_error(kkt_control(mpc(), expected, q[i]), a[i]);
+    const double e = control_error(kkt_control(mpc, expected, q[i]), a[i], kFloatApexThrust);
     worst = std::max(worst, e);
     if (e > 1e-3) {
       ++off;
@@ -279,9 +331,9 @@ TEST_P(CExport, FloatStaysWithinItsTolerances) {
   }
   EXPECT_LE(changed, static_cast<int>(q.size()) / 500) << changed << " of " << q.size();
   std::printf(
-      "float: %d of %zu states changed status (%d inside became outside); worst control "
-      "error %.3g\n",
-      changed, q.size(), lost, worst);
+      "float: %d of %zu states changed status (%d inside became outside; %d more in regions "
+      "thinner than %g); worst control error %.3g\n",
+      changed, q.size(), lost, thin_changed, kFloatResolution, worst);
 }
 
 TEST_P(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {

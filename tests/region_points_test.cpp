@@ -93,7 +93,9 @@ TEST(RegionPoints, EveryCentreAndFacetPointLiesInItsRegion) {
     EXPECT_LE(mpc.region(found).violation(c.x), index::kBoundaryTolerance) << "region " << id;
     for (const index::StateVector& x : index::facet_points(mpc, id, c.x)) {
       EXPECT_LE(r.violation(x), 0.0) << "region " << id << ": a facet point outside";
-      EXPECT_GT(r.violation(x), -1e-5) << "region " << id << ": a facet point far inside";
+      // inset (1e-3) of the way from the centre is left to the facet.
+      const double way = (x - c.x).norm() / (1 - 1e-3);
+      EXPECT_GE(r.violation(x), -1e-3 * way - 1e-12) << "region " << id << ": far inside";
     }
   }
 }

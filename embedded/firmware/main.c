@@ -1,5 +1,7 @@
 /* The exported controller on the STM32F405 under QEMU: runs every query of
-   the workload (workload.h, from flatmpc_embedded_workload), times each
+   the workload (workload.bin, from flatmpc_embedded_workload, read from the
+   host through semihosting a block at a time, so that its size is not
+   bound by the board's flash; workload.h names it), times each
    fmpc_evaluate call with SysTick and prints, through semihosting, one line
    a query (status, region, SysTick ticks, then the IEEE-754 bits of v1 v2 v3
    thrust roll pitch in hex), then the calibration and the stack high-water
@@ -30,6 +32,17 @@ void semihost_exit(int code) {
   for (;;) {
   }
 }
+
+/* SYS_OPEN, SYS_READ, SYS_CLOSE. */
+static int host_open(const char* name, int len) {
+  const int args[3] = {(int)name, 1 /* "rb" */, len};
+  return semihost(0x01, args);
+}
+static int host_read(int handle, void* buf, int len) {
+  const int args[3] = {handle, (int)buf, len};
+  return len - semihost(0x06, args); /* SYS_READ returns the bytes not read */
+}
+static void host_close(int handle) { (void)semihost(0x02, &handle); }
 
 static char line[160];
 static int pos;
@@ -99,34 +112,47 @@ int main(void) {
   put_uint(200000u);
   flush();
 
-  for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i) {
-    fmpc_real x[6];
-    fmpc_output out = {-7, {0, 0, 0}, 0, 0, 0};
-    int k, status;
-    for (k = 0; k < 6; ++k) x[k] = fmpc_workload[i].x[k];
-    t0 = SYST_CVR;
-    status = fmpc_evaluate(x, fmpc_workload[i].psi, fmpc_workload[i].hint, &out);
-    t1 = SYST_CVR;
-    put_char('Q');
-    put_char(' ');
-    put_int(status);
-    put_char(' ');
-    put_int(out.region);
-    put_char(' ');
-    put_uint(ticks_between(t0, t1));
-    put_char(' ');
-    put_real(out.v[0]);
-    put_char(' ');
-    put_real(out.v[1]);
-    put_char(' ');
-    put_real(out.v[2]);
-    put_char(' ');
-    put_real(out.thrust);
-    put_char(' ');
-    put_real(out.roll);
-    put_char(' ');
-    put_real(out.pitch);
-    flush();
+  {
+    static fmpc_query block[64];
+    const int file = host_open(FMPC_WORKLOAD_FILE, (int)sizeof FMPC_WORKLOAD_FILE - 1);
+    uint32_t have = 0, at = 0;
+    if (file < 0) semihost_exit(1);
+    for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i, ++at) {
+      fmpc_real x[6];
+      fmpc_output out = {-7, {0, 0, 0}, 0, 0, 0};
+      int k, status;
+      if (at == have) {
+        const int got = host_read(file, block, (int)sizeof block);
+        if (got <= 0 || got % (int)sizeof block[0] != 0) semihost_exit(1);
+        have = (uint32_t)got / (uint32_t)sizeof block[0];
+        at = 0;
+      }
+      for (k = 0; k < 6; ++k) x[k] = block[at].x[k];
+      t0 = SYST_CVR;
+      status = fmpc_evaluate(x, block[at].psi, block[at].hint, &out);
+      t1 = SYST_CVR;
+      put_char('Q');
+      put_char(' ');
+      put_int(status);
+      put_char(' ');
+      put_int(out.region);
+      put_char(' ');
+      put_uint(ticks_between(t0, t1));
+      put_char(' ');
+      put_real(out.v[0]);
+      put_char(' ');
+      put_real(out.v[1]);
+      put_char(' ');
+      put_real(out.v[2]);
+      put_char(' ');
+      put_real(out.thrust);
+      put_char(' ');
+      put_real(out.roll);
+      put_char(' ');
+      put_real(out.pitch);
+      flush();
+    }
+    host_close(file);
   }
   put_char('S');
   put_char(' ');

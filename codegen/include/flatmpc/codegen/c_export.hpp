@@ -7,6 +7,7 @@
 #include <cstddef>
 #include <string>
 
+#include "flatmpc/codegen/worst_case.hpp"
 #include "flatmpc/index/explicit_mpc.hpp"
 #include "flatmpc/index/status.hpp"
 
@@ -25,9 +26,13 @@ struct CExport {
   std::string header;              // flatmpc_controller.h
   std::string source;              // flatmpc_controller.c
   std::size_t flash_estimate = 0;  // tables + 16 KiB of code
-  int exceptions = 0;              // walk exceptions included
-  int exceptions_left_out = 0;     // ... and left out for the budget
-  bool swap_search = false;        // the C searches swaps where no exception says
+  // Stack of the deepest call chain (the frames' KKT states and right-hand
+  // sides, plus 1 KiB of frames and spills); the controller has no data.
+  std::size_t ram_estimate = 0;
+  int exceptions = 0;           // walk exceptions included
+  int exceptions_left_out = 0;  // ... and left out for the budget
+  bool swap_search = false;     // the C searches swaps where no exception says
+  WorstCase worst_case;         // over every state (worst_case.hpp), in the header too
 };
 
 // Fails when the store does not fit the tables' types (more than 255

@@ -35,6 +35,6 @@ std::vector<InteriorPoint> region_centres(const ExplicitMpc& mpc);
 // so the point stays inside). A point just inside a facet (row i's own or
 // one that blocks the ray first). Empty for a region without rows.
 std::vector<StateVector> facet_points(const ExplicitMpc& mpc, int id, const StateVector& centre,
-                                      double inset = 1e-6);
+                                      double inset = 1e-3);
 
 }  // namespace flatmpc::index

@@ -1,0 +1,28 @@
+#include "flatmpc/codegen/worst_case.hpp"
+
+#include <algorithm>
+
+namespace flatmpc::codegen {
+
+WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
+                     const StepCosts& costs) {
+  const long long step = costs.region_test + costs.find * (swap_search ? nz + 1 : 1);
+  // A detour tries the sets two rows away across a facet: one per other
+  // facet or active row.
+  const long long detour_tests = static_cast<long long>(facet_rows) + nz;
+  // After the QP: every subset of the tight rows (optimal), or the set it
+  // ended on with each row added (infeasible), whichever is longer.
+  const long long after_qp = std::max(1LL << std::min(kMaxTight, m), m + 1LL);
+  WorstCase w;
+  w.depth = kMaxWalk + kMaxDetours;
+  w.kkt_solves =
+      kMaxWalk + kMaxDetours * detour_tests + kMaxQpIterations + after_qp + 2 * kNearest + 2;
+  w.instructions = kMaxWalk * step + kMaxDetours * detour_tests * (costs.region_test + costs.find) +
+                   krows * costs.half_space + kMaxQpIterations * costs.qp_iteration +
+                   after_qp * (costs.region_test + costs.find) +
+                   kNearest * (costs.region_test + costs.scaled_test) + costs.region_test +
+                   costs.region_test + costs.scaled_test + costs.answer;
+  return w;
+}
+
+}  // namespace flatmpc::codegen
