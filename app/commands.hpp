@@ -81,6 +81,7 @@ struct SimArgs {
   std::string x0 = "1.2,-1.0,0.8,0,0,0";
   std::string out;  // CSV
   std::string locator = "walk", mode = "nearest";
+  bool mode_given = false;  // --mode on the command line (not the default)
   int steps = 400;
   double psi0 = 0.0, yaw_rate = 0.0, disturbance = 0.0, noise = 0.0;
   unsigned long long seed = 1;

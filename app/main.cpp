@@ -174,8 +174,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   sim->add_option("--mode", si.mode,
                   "strict (outside the feasible set: no control, hover) or nearest;\n"
-                  "the TCP protocol is always strict")
-      ->capture_default_str();
+                  "the TCP protocol is always strict (--mode nearest with tcp:// is refused)")
+      ->capture_default_str()
+      ->each([&si](const std::string&) { si.mode_given = true; });
   sim->add_option("--config", si.config,
                   "The vehicle's model (Ts, g, Tmax, eps_max); default: the store's problem,\n"
                   "or data/paper.json with --server alone");
@@ -220,14 +221,26 @@ int main(int argc, char** argv) {
     return kExitUsage;
   }
 
-  if (*eval) return run_eval(ev);
-  if (*exp) return run_export(ex);
-  if (*build) return run_build(bu);
-  if (*verify) return run_verify(ve);
-  if (*info) return run_info(in);
-  if (*serve) return run_serve(se);
-  if (*query) return run_query(qu);
-  if (*sim) return run_sim(si);
-  if (*bench) return run_bench(be);
+  // A subcommand promises one line and an exit code for every failure; an
+  // exception that escapes one anyway (a library's, out of memory) says so
+  // in a line too, never terminate().
+  try {
+    if (*eval) return run_eval(ev);
+    if (*exp) return run_export(ex);
+    if (*build) return run_build(bu);
+    if (*verify) return run_verify(ve);
+    if (*info) return run_info(in);
+    if (*serve) return run_serve(se);
+    if (*query) return run_query(qu);
+    if (*sim) return run_sim(si);
+    if (*bench) return run_bench(be);
+  } catch (const std::exception& e) {
+    std::cerr << "flatmpc: " << app.get_subcommands().front()->get_name()
+              << ": internal error: " << e.what() << '\n';
+    return 1;
+  } catch (...) {
+    std::cerr << "flatmpc: internal error (unknown exception)\n";
+    return 1;
+  }
   return kExitUsage;
 }

@@ -41,7 +41,7 @@ bool print(const Asked& a, bool json, std::ostream& out) {
       j = api::answer_to_json(a.reply.value().status, a.reply.value().control);
     }
     j["latency_us"] = std::round(a.latency_us * 10) / 10;
-    out << j.dump() << '\n';
+    out << j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) << '\n';
     return a.reply && a.reply.value().status == index::EvalStatus::kOk;
   }
   char line[512];
@@ -105,7 +105,9 @@ int run_query(const QueryArgs& a) {
     if (!q) {
       ++failed;
       if (a.json) {
-        std::cout << api::error_to_json(api::kBadRequest, q.error().message).dump() << '\n';
+        std::cout << api::error_to_json(api::kBadRequest, q.error().message)
+                         .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace)
+                  << '\n';
       } else {
         std::cout << "bad query: " << q.error().message << '\n';
       }

@@ -176,6 +176,10 @@ int parse_inputs(const SimArgs& a, SimInputs* in) {
     auto u = client::parse_server_url(a.server);
     if (!u) return fail(cmd, "--server: " + u.error().message, kExitUsage);
     in->url = u.value();
+    if (a.mode_given && a.mode == "nearest" && in->url->scheme == client::ServerUrl::Scheme::kTcp)
+      return fail(cmd,
+                  "--mode nearest needs an http:// server: the TCP frame cannot carry the mode",
+                  kExitUsage);
   }
   if (!a.out.empty()) {
     const auto folder = std::filesystem::path(a.out).parent_path();
@@ -242,7 +246,10 @@ int make_sources(const SimArgs& a, const SimInputs& in, const std::optional<Cont
   options.connect_timeout_s = a.timeout_s;
   f->remote_client = client::make_client(*in.url, options);
   const bool tcp = in.url->scheme == client::ServerUrl::Scheme::kTcp;
-  client::ControlSource remote = client::remote_source(*f->remote_client, in.mode);
+  // The binary protocol is strict (its frame has no mode): the default
+  // nearest mode stays with the embedded fallback.
+  client::ControlSource remote =
+      client::remote_source(*f->remote_client, tcp ? index::LookupMode::kStrict : in.mode);
   const std::string server_text =
       "server " + in.url->text() + (tcp ? " (binary protocol, strict)" : " (" + a.mode + ")");
   if (!controller) {

@@ -28,7 +28,8 @@ class HttpClient final : public ControlClient {
   std::string url() const override { return url_.text(); }
 
   index::Result<Reply> control(const api::ControlQuery& q) override {
-    const std::string body = api::query_to_json(q).dump();
+    const std::string body =
+        api::query_to_json(q).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
     auto r = http_.Post("/v1/control", body, "application/json");
     // A broken keep-alive connection is retried; a timeout (Read) is not.
     for (int attempt = 0; !r && r.error() != httplib::Error::Read && attempt < options_.reconnects;

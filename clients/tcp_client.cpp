@@ -104,6 +104,14 @@ index::Result<api::ResponseFrame> TcpClient::round_trip(const api::RequestFrame&
 }
 
 index::Result<Reply> TcpClient::control(const api::ControlQuery& q) {
+  // The 64-byte frame has no field for the mode: a nearest-mode query sent
+  // as a frame would come back strict. The hint needs none: the server walks
+  // from the connection's previous answer (docs/protocol.md).
+  if (q.mode != index::LookupMode::kStrict)
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             url_.text() +
+                                 ": nearest mode is not in the TCP protocol (its frame has no "
+                                 "field for it); ask over http:// instead");
   api::RequestFrame f;
   f.id = next_id_++;
   f.x = q.x;

@@ -331,17 +331,17 @@ int ExplicitMpc::least_violated(const StateVector& x) const {
   return best;
 }
 
-void ExplicitMpc::clip_plan_into_sv(Eigen::VectorXd* plan) const {
+bool ExplicitMpc::clip_plan_into_sv(Eigen::VectorXd* plan) const {
   const Polytope& S = problem_.sv.facets;
   auto solver = DenseQpSolver::create(Eigen::MatrixXd::Identity(kInputDim, kInputDim), S.H);
-  if (!solver) return;
+  if (!solver) return false;
   for (Eigen::Index k = 0; k + kInputDim <= plan->size(); k += kInputDim) {
     const Eigen::VectorXd v = plan->segment(k, kInputDim);
     if (S.max_violation(v) <= 0) continue;
-    if (solver.value().solve(-v, S.h) == QpOutcome::kOptimal) {
-      plan->segment(k, kInputDim) = solver.value().z();
-    }
+    if (solver.value().solve(-v, S.h) != QpOutcome::kOptimal) return false;
+    plan->segment(k, kInputDim) = solver.value().z();
   }
+  return true;
 }
 
 StateVector ExplicitMpc::clip_into_domain(const StateVector& x) const {
@@ -360,7 +360,9 @@ EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, Looku
     id = least_violated(xc);
     const Region r = region(id);
     const NearestPoint p = nearest_point(r.H, r.h, xc);
-    if (p.outcome == QpOutcome::kOptimal) at = p.point;
+    // Unsure where the region is: its law is not evaluated elsewhere.
+    if (p.outcome != QpOutcome::kOptimal) return EvalStatus::kFailed;
+    at = p.point;
   }
   control_in(id, at, psi, out);
   if (detail == Detail::kPlan) {
@@ -368,7 +370,7 @@ EvalStatus ExplicitMpc::evaluate_outside(const StateVector& x, double psi, Looku
   } else {
     out->sequence = out->v;
   }
-  clip_plan_into_sv(&out->sequence);
+  if (!clip_plan_into_sv(&out->sequence)) return EvalStatus::kFailed;
   out->v = out->sequence.head<kInputDim>();
   if (detail == Detail::kFirstMove) out->sequence.resize(0);
   out->u = applied_input(out->v, psi, problem_.model);

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <vector>
 
@@ -169,7 +170,15 @@ void TcpService::accept_loop() {
     ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
     state_.metrics().tcp_connection_opened();
     std::thread([this, fd] {
-      serve_connection(fd);
+      // Nothing a peer sends may end the process: whatever escapes the
+      // connection (an allocation that fails under load) closes it alone.
+      try {
+        serve_connection(fd);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "serve: tcp: connection closed: %s\n", e.what());
+      } catch (...) {
+        std::fprintf(stderr, "serve: tcp: connection closed: unknown exception\n");
+      }
       // A graceful close: closing with unread input makes the kernel send a
       // reset, which can destroy the last answer in flight to the client
       // (the status-2 reply to a bad frame was lost so under load). Send a

@@ -97,7 +97,8 @@ TEST(Cli, SimRefusesBadArgumentsWithOneLine) {
         "sim --server tcp://127.0.0.1:1 --fallback embedded",
         "sim --store a.fmpc --server tcp://127.0.0.1:1 --fallback local",
         "sim --store a.fmpc --noise -1", "sim --store a.fmpc --mode fuzzy",
-        "sim --server tcp://127.0.0.1:1 --locator grid", "sim --store a.fmpc --timeout 0"}) {
+        "sim --server tcp://127.0.0.1:1 --locator grid", "sim --store a.fmpc --timeout 0",
+        "sim --server tcp://127.0.0.1:1 --mode nearest"}) {
     const CliRun r = run(args);
     EXPECT_EQ(r.exit_code, 2) << args << ": " << r.err;
     EXPECT_EQ(count_lines(r.err), 1) << args << ": " << r.err;

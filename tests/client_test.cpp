@@ -117,6 +117,14 @@ TEST(Client, BothProtocolsAnswerAsTheEmbeddedFacade) {
   ASSERT_TRUE(r);
   EXPECT_TRUE(r.value().control.fallback);
   EXPECT_EQ(r.value().control.sequence.size(), 6);
+  // TCP's frame has no field for the mode: refused in words, not answered
+  // strict (it once came back outside_feasible_set as a strict query), and
+  // the connection goes on answering.
+  auto t = tcp->control(far);
+  ASSERT_FALSE(t) << "a nearest-mode query answered over TCP";
+  EXPECT_NE(t.error().message.find("nearest mode is not in the TCP protocol"), std::string::npos)
+      << t.error().message;
+  EXPECT_TRUE(tcp->control(api::ControlQuery{}));
   // A non-finite state: HTTP cannot even encode it as JSON numbers (null),
   // TCP gets status 2; both are errors, and the clients go on working.
   api::ControlQuery nan;
@@ -124,6 +132,13 @@ TEST(Client, BothProtocolsAnswerAsTheEmbeddedFacade) {
   EXPECT_FALSE(tcp->control(nan));
   EXPECT_FALSE(http->control(nan));
   EXPECT_TRUE(tcp->control(api::ControlQuery{}));
+  EXPECT_TRUE(http->control(api::ControlQuery{}));
+  // A name that is not UTF-8 (a caller's bytes): the encoder once threw
+  // nlohmann's type_error out of a call that promises a Result.
+  api::ControlQuery named;
+  named.vehicle = std::string("\xff\xfe drone");
+  index::Result<client::Reply> answer = index::make_error(index::ErrorCode::kIo, "not asked");
+  EXPECT_NO_THROW(answer = http->control(named));
   EXPECT_TRUE(http->control(api::ControlQuery{}));
 }
 

@@ -31,7 +31,7 @@ client::SimOptions paper_start() {
 
 // The walk over a store of the paper's problem with horizon Np. Most cases
 // fly the Np = 2 store (1,523 regions, built in 0.3 s); the settling case
-// needs the paper's Np = 3 (20,009 regions, minutes under the sanitizers).
+// needs the paper's Np = 3 (20,125 regions, minutes under the sanitizers).
 const Controller& walk_over(int Np) {
   static std::map<int, Controller> controllers;
   auto it = controllers.find(Np);
@@ -78,7 +78,7 @@ TEST(Simulator, NonlinearModelWithPhiIsTheLinearModel) {
 
 TEST(Simulator, ThePapersControllerSettlesWithInputsInU) {
 #ifdef FLATMPC_SANITIZED_BUILD
-  GTEST_SKIP() << "builds the 20,009-region store: minutes under the sanitizers; the Release "
+  GTEST_SKIP() << "builds the 20,125-region store: minutes under the sanitizers; the Release "
                   "suite runs it, and every other case flies the same code on Np = 2";
 #endif
   const index::Problem& p = testing::paper_problem();

@@ -1,5 +1,5 @@
 // A store file of the paper's problem with horizon Np (1523 regions for
-// Np = 2, built in about 0.3 s; 20,009 for Np = 3, several seconds), built
+// Np = 2, built in about 0.3 s; 20,125 for Np = 3, several seconds), built
 // once per test binary: ctest runs every test case in a process of its own,
 // so the file is kept in a shared temporary folder under a name that carries
 // the binary's identity (path and modification time) and reused while it

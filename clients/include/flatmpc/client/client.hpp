@@ -39,7 +39,8 @@ class ControlClient {
  public:
   virtual ~ControlClient() = default;
   // An error when the server cannot be reached, times out, refuses the
-  // query as bad, or answers something that is not an answer.
+  // query as bad, or answers something that is not an answer; over TCP also
+  // for a nearest-mode query (the binary frame cannot carry the mode).
   virtual index::Result<Reply> control(const api::ControlQuery& q) = 0;
   virtual std::string url() const = 0;
 };

@@ -225,14 +225,17 @@ class ExplicitMpc {
   // feasible (in S_v); it is still projected onto S_v against round-off. An
   // affine law extrapolated far from its region can point the wrong way (a
   // vehicle falling at 60 m/s got zero thrust), so it is never evaluated
-  // there. (index::evaluate() in locator.hpp locates and answers in one call.)
+  // there. kFailed, out partly written, when the nearest point or the
+  // projection does not converge: an unknown is not an answer.
+  // (index::evaluate() in locator.hpp locates and answers in one call.)
   EvalStatus evaluate_outside(const StateVector& x, double psi, LookupMode mode, Control* out,
                               int clipped_region = -1, Detail detail = Detail::kFirstMove) const;
 
   // The region whose half-spaces x violates least (the nearest in that sense).
   int least_violated(const StateVector& x) const;
-  // Projects each move of the plan onto S_v.
-  void clip_plan_into_sv(Eigen::VectorXd* plan) const;
+  // Projects each move of the plan onto S_v; false (the plan partly
+  // projected) when a projection did not converge.
+  bool clip_plan_into_sv(Eigen::VectorXd* plan) const;
 
  private:
   ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}

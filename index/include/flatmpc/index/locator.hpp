@@ -34,9 +34,11 @@ class Locator {
   virtual std::size_t memory_bytes() const = 0;
 };
 
-// Locates x with the locator and answers as ExplicitMpc::evaluate() does
-// (nearest mode: the least-violated region's law, clipped into S_v);
-// kInvalidInput when x or psi is not finite.
+// Locates x with the locator and answers with the region's law
+// (ExplicitMpc::control_in), or, where no region holds x,
+// ExplicitMpc::evaluate_outside (strict: outside; nearest: a law evaluated
+// where it is valid, clipped into S_v); kInvalidInput when x or psi is not
+// finite.
 EvalStatus evaluate(const ExplicitMpc& mpc, const Locator& locator, const StateVector& x,
                     double psi, LookupMode mode, Control* out, int hint = -1,
                     Detail detail = Detail::kFirstMove);
