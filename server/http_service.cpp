@@ -177,11 +177,14 @@ class HttpService::Impl {
         return timed("/v1/vehicles", req, res,
                      [&] { send_json(res, 200, state_.vehicles().to_json()); });
       if (get && p == "/v1/slice") return timed("/v1/slice", req, res, [&] { slice(req, res); });
-      if (get && p == "/" && state_.options().ui) {
-        return timed("/", req, res, [&] {
+      if (get && (p == "/" || p == "/ui.js") && state_.options().ui) {
+        const bool page = p == "/";
+        return timed(page ? "/" : "/ui.js", req, res, [&] {
           res.status = 200;
-          res.content_type = "text/html; charset=utf-8";
-          res.body = ground_station_page();
+          res.content_type = page ? "text/html; charset=utf-8" : "text/javascript; charset=utf-8";
+          res.body = page ? ground_station_page() : ground_station_script();
+          res.headers = {{"Content-Security-Policy", ground_station_policy()},
+                         {"X-Content-Type-Options", "nosniff"}};
         });
       }
       if (get && p == "/healthz")

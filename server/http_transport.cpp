@@ -238,6 +238,7 @@ class Session : public std::enable_shared_from_this<Session> {
     response_.version(version_);
     response_.result(static_cast<unsigned>(r.status));
     response_.set(http::field::content_type, r.content_type);
+    for (const auto& [name, value] : r.headers) response_.set(name, value);
     response_.body() = r.body;
     response_.keep_alive(keep);
     response_.prepare_payload();

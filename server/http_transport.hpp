@@ -38,6 +38,8 @@ struct HttpResponse {
   std::string content_type = "application/json";
   std::string body;
   bool close = false;  // Connection: close after this answer
+  // More header fields (the page's Content-Security-Policy): name, value.
+  std::vector<std::pair<std::string, std::string>> headers;
 };
 
 struct HttpLimits {

@@ -52,8 +52,12 @@ constexpr const char* kPage = R"HTML(<!DOCTYPE html>
  <canvas id="slice" width="400" height="400"></canvas>
  <div id="hover" class="muted">hover over the slice for the region, v and thrust there</div>
 </div>
-<script>
-"use strict";
+<script src="/ui.js"></script>
+</body>
+</html>
+)HTML";
+
+constexpr const char* kScript = R"JS("use strict";
 const NAMES = ["x", "y", "z", "vx", "vy", "vz"];
 const state = { store: null, lo: null, hi: null, vehicles: [], selected: null, trails: {}, slice: null };
 
@@ -61,6 +65,12 @@ function colour(region) {
   if (region < 0) return "#ffffff";
   const h = (region * 137.508) % 360;
   return "hsl(" + h.toFixed(0) + ",60%," + (45 + (region % 3) * 10) + "%)";
+}
+// An element with children: strings become text nodes (never markup).
+function el(tag, ...children) {
+  const e = document.createElement(tag);
+  e.append(...children.map(c => (c instanceof Node ? c : String(c))));
+  return e;
 }
 function fmt(v, d) { return (typeof v === "number" && isFinite(v)) ? v.toFixed(d) : "-"; }
 async function getJson(url) { const r = await fetch(url, { cache: "no-store" }); return r.json(); }
@@ -79,9 +89,14 @@ async function loadStore() {
     const b = X.h[k] / row[i];
     if (row[i] > 0) state.hi[i] = b; else state.lo[i] = b;
   });
-  document.getElementById("store-line").innerHTML =
-    "problem <b>" + s.problem.name + "</b>, <b id=\"regions\">" + s.regions + "</b> regions, checksum " +
-    s.checksum + ", " + s.store_bytes + " bytes, horizon Np = " + s.horizon + ", locator " + loc;
+  // Text nodes only: the store's name and every figure are the server's
+  // data, never markup.
+  const line = document.getElementById("store-line");
+  const regions = el("b", s.regions);
+  regions.id = "regions";
+  line.replaceChildren("problem ", el("b", s.problem.name), ", ", regions,
+    " regions, checksum " + s.checksum + ", " + s.store_bytes + " bytes, horizon Np = " + s.horizon +
+    ", locator " + loc);
   for (const id of ["axis-i", "axis-j"]) {
     const sel = document.getElementById(id);
     NAMES.forEach((n, i) => { const o = document.createElement("option"); o.value = i; o.textContent = n; sel.appendChild(o); });
@@ -117,16 +132,24 @@ function drawTrails(id, a, b) {
 }
 
 function renderVehicles() {
+  // Built from text nodes: a vehicle's name is whatever a client sent
+  // (issue 29), so it never reaches innerHTML.
   const body = document.querySelector("#vehicles tbody");
-  if (!state.vehicles.length) { body.innerHTML = "<tr><td colspan=\"14\" class=\"muted\">no vehicle yet</td></tr>"; return; }
+  if (!state.vehicles.length) {
+    const td = el("td", "no vehicle yet"); td.colSpan = 14; td.className = "muted";
+    body.replaceChildren(el("tr", td)); return;
+  }
   const deg = 180 / Math.PI;
-  body.innerHTML = state.vehicles.map(v =>
-    "<tr class=\"vehicle" + (v.id === state.selected ? " selected" : "") + "\" data-id=\"" + v.id + "\"><td>" + v.id + "</td>" +
-    v.x.map(e => "<td>" + fmt(e, 3) + "</td>").join("") + "<td>" + v.region + "</td><td>" +
-    v.v.map(e => fmt(e, 2)).join(", ") + "</td><td>" + fmt(v.u.thrust, 3) + "</td><td>" + fmt(v.u.roll * deg, 2) +
-    "</td><td>" + fmt(v.u.pitch * deg, 2) + "</td><td>" + fmt(v.rate_hz, 1) + "</td><td>" + fmt(v.age_s, 1) + "</td></tr>").join("");
-  for (const tr of body.querySelectorAll("tr.vehicle"))
-    tr.onclick = () => { state.selected = tr.dataset.id; renderVehicles(); refreshSlice(); };
+  body.replaceChildren(...state.vehicles.map(v => {
+    const cells = [String(v.id), ...v.x.map(e => fmt(e, 3)), String(v.region),
+      v.v.map(e => fmt(e, 2)).join(", "), fmt(v.u.thrust, 3), fmt(v.u.roll * deg, 2),
+      fmt(v.u.pitch * deg, 2), fmt(v.rate_hz, 1), fmt(v.age_s, 1)];
+    const tr = el("tr", ...cells.map(c => el("td", c)));
+    tr.className = "vehicle" + (v.id === state.selected ? " selected" : "");
+    tr.dataset.id = v.id;  // an attribute set through the DOM: never parsed
+    tr.onclick = () => { state.selected = v.id; renderVehicles(); refreshSlice(); };
+    return tr;
+  }));
 }
 
 async function pollVehicles() {
@@ -237,16 +260,25 @@ loadStore().then(() => { pollVehicles(); pollMetrics(); refreshSlice(); });
 setInterval(pollVehicles, 200);
 setInterval(pollMetrics, 1000);
 setInterval(refreshSlice, 1000);
-</script>
-</body>
-</html>
-)HTML";
+)JS";
 
 }  // namespace
 
 const std::string& ground_station_page() {
   static const std::string page = kPage;
   return page;
+}
+
+const std::string& ground_station_script() {
+  static const std::string script = kScript;
+  return script;
+}
+
+const char* ground_station_policy() {
+  // No inline script, no script but this server's /ui.js, no frames, no
+  // forms, fetches to this server only; the page's own <style> is allowed.
+  return "default-src 'none'; script-src 'self'; connect-src 'self'; style-src 'unsafe-inline'; "
+         "img-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'";
 }
 
 }  // namespace flatmpc::server
