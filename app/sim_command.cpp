@@ -226,7 +226,7 @@ struct Flight {
 };
 
 int make_sources(const SimArgs& a, const SimInputs& in, const std::optional<Controller>& controller,
-                 Flight* f) {
+                 const index::Model& model, Flight* f) {
   client::ControlSource embedded;
   if (controller) {
     if (a.locator == "online_qp") {
@@ -249,7 +249,7 @@ int make_sources(const SimArgs& a, const SimInputs& in, const std::optional<Cont
   // The binary protocol is strict (its frame has no mode): the default
   // nearest mode stays with the embedded fallback.
   client::ControlSource remote =
-      client::remote_source(*f->remote_client, tcp ? index::LookupMode::kStrict : in.mode);
+      client::remote_source(*f->remote_client, tcp ? index::LookupMode::kStrict : in.mode, &model);
   const std::string server_text =
       "server " + in.url->text() + (tcp ? " (binary protocol, strict)" : " (" + a.mode + ")");
   if (!controller) {
@@ -313,7 +313,7 @@ int run_sim(const SimArgs& a) {
   index::Model model;
   if (const int bad = vehicle_model(a, controller, &model); bad != kExitOk) return bad;
   Flight flight;
-  if (const int bad = make_sources(a, in, controller, &flight); bad != kExitOk) return bad;
+  if (const int bad = make_sources(a, in, controller, model, &flight); bad != kExitOk) return bad;
 
   // With --rate, each step waits for its tick of wall-clock time.
   const auto start = std::chrono::steady_clock::now();

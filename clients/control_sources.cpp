@@ -1,7 +1,9 @@
 #include "flatmpc/client/control_sources.hpp"
 
 #include <chrono>
+
 #include <memory>
+#include "flatmpc/client/answer_check.hpp"
 
 namespace flatmpc::client {
 namespace {
@@ -46,9 +48,10 @@ ControlSource online_source(index::OnlineMpc mpc, index::LookupMode mode) {
   };
 }
 
-ControlSource remote_source(ControlClient& client, index::LookupMode mode) {
-  return [&client, mode](const index::StateVector& x, double psi, int hint,
-                         double* lookup_ns) -> SourceAnswer {
+ControlSource remote_source(ControlClient& client, index::LookupMode mode,
+                            const index::Model* model) {
+  return [&client, mode, model](const index::StateVector& x, double psi, int hint,
+                                double* lookup_ns) -> SourceAnswer {
     api::ControlQuery q;
     q.x = x;
     q.psi = psi;
@@ -59,6 +62,10 @@ ControlSource remote_source(ControlClient& client, index::LookupMode mode) {
     *lookup_ns = nanoseconds_since(t0);
     if (!reply) return reply.error();
     if (reply.value().status != index::EvalStatus::kOk) return std::optional<index::Control>();
+    if (model) {
+      if (auto s = check_answer(reply.value().control, *model, psi); !s)
+        return index::make_error(s.error().code, client.url() + ": " + s.error().message);
+    }
     return std::optional<index::Control>(std::move(reply).value().control);
   };
 }

@@ -1,4 +1,5 @@
 // The HTTP client (cpp-httplib, keep-alive, TCP_NODELAY).
+#include "flatmpc/client/answer_check.hpp"
 #include "flatmpc/client/client.hpp"
 #include "tcp_client.hpp"
 
@@ -56,6 +57,8 @@ class HttpClient final : public ControlClient {
       return index::make_error(index::ErrorCode::kCorrupt, url_.text() + ": answer is not JSON");
     auto c = api::control_from_json(j);
     if (!c) return index::make_error(c.error().code, url_.text() + ": " + c.error().message);
+    if (auto s = check_answer(c.value()); !s)
+      return index::make_error(s.error().code, url_.text() + ": " + s.error().message);
     Reply reply;
     reply.control = std::move(c).value();
     return reply;

@@ -1,5 +1,7 @@
 #include "tcp_client.hpp"
 
+#include "flatmpc/client/answer_check.hpp"
+
 #include <arpa/inet.h>
 #include <fcntl.h>
 #include <netdb.h>
@@ -157,6 +159,9 @@ index::Result<Reply> TcpClient::control(const api::ControlQuery& q) {
   reply.control.u.roll = a.roll;
   reply.control.u.pitch = a.pitch;
   reply.control.cost = a.cost;
+  // A well-framed status 0 proves nothing of the numbers in it.
+  if (auto s = check_answer(reply.control); !s)
+    return index::make_error(index::ErrorCode::kCorrupt, url_.text() + ": " + s.error().message);
   return reply;
 }
 

@@ -3,6 +3,7 @@
 // gone, silent, answering garbage. Every wait is bounded by the clients'
 // timeouts.
 #include "flatmpc/client/client.hpp"
+#include "flatmpc/client/answer_check.hpp"
 
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
@@ -15,7 +16,9 @@
 #include <thread>
 
 #include "flatmpc/api/tcp_frame.hpp"
+#include "flatmpc/client/control_sources.hpp"
 #include "flatmpc/flatmpc.hpp"
+#include "flatmpc/index/flatness.hpp"
 #include "flatmpc/server/server.hpp"
 #include "server_fixture.hpp"
 
@@ -245,6 +248,94 @@ TEST(Client, LyingServersAreErrorsNotCrashes) {
     EXPECT_NO_THROW(r = c->control(api::ControlQuery{})) << body;
     EXPECT_FALSE(r) << body;
   }
+}
+
+// A lying TCP server: a well-framed status-0 answer whose numbers are NaN,
+// Inf or absurd, or whose region is none. Each is an error; the frames once
+// reached the vehicle as controls (sim flew 20 steps on NaN). With the
+// vehicle's model the remote source also refuses what does not fit it.
+TEST(Client, LyingTcpServersAreErrors) {
+  client::ClientOptions o;
+  o.timeout_s = 1.0;
+  o.reconnects = 0;
+  // An honest answer at psi = 0 (u = phi_psi(v)), then one field made a lie.
+  const index::Model model = testing::paper_problem().model;
+  const index::Attitude honest_u = index::applied_input(index::InputVector(0.1, 0, 0), 0.0, model);
+  auto frame = [&](auto&& edit) {
+    api::ResponseFrame f;
+    f.status = api::FrameStatus::kOk;
+    f.region = 3;
+    f.v = index::InputVector(0.1, 0.0, 0.0);
+    f.thrust = honest_u.thrust;
+    f.roll = honest_u.roll;
+    f.pitch = honest_u.pitch;
+    f.cost = 1.0;
+    edit(f);
+    return f;
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const std::vector<api::ResponseFrame> lies = {
+      frame([&](api::ResponseFrame& f) { f.v(0) = nan; }),
+      frame([&](api::ResponseFrame& f) { f.thrust = INFINITY; }),
+      frame([&](api::ResponseFrame& f) { f.roll = nan; }),
+      frame([&](api::ResponseFrame& f) { f.cost = -INFINITY; }),
+      frame([&](api::ResponseFrame& f) { f.region = -5; }),
+  };
+  for (const api::ResponseFrame& lie : lies) {
+    FakeServer liar([lie](int fd) {
+      std::uint8_t in[api::kRequestBytes];
+      if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
+      api::ResponseFrame f = lie;
+      f.id = api::decode_request(in).id;
+      const auto out = api::encode(f);
+      ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
+    });
+    auto c = client::make_client(url(ServerUrl::Scheme::kTcp, liar.port()), o);
+    index::Result<client::Reply> r = index::make_error(index::ErrorCode::kIo, "not asked");
+    EXPECT_NO_THROW(r = c->control(api::ControlQuery{}));
+    ASSERT_FALSE(r) << "a lie was taken for an answer";
+    EXPECT_EQ(r.error().code, index::ErrorCode::kCorrupt) << r.error().message;
+  }
+  // Finite but not a control of this vehicle: thrust beyond Tmax, a tilt
+  // beyond eps_max, v of 1e308, or u that is not phi_psi(v).
+  const std::vector<api::ResponseFrame> misfits = {
+      frame([&](api::ResponseFrame& f) { f.thrust = -1.0; }),
+      frame([&](api::ResponseFrame& f) { f.thrust = 2 * model.Tmax; }),
+      frame([&](api::ResponseFrame& f) { f.pitch = 0.5; }),
+      frame([&](api::ResponseFrame& f) { f.v(2) = 1e308; }),
+      frame([&](api::ResponseFrame& f) { f.v(0) = 1.0; }),  // roll and pitch no longer follow
+  };
+  for (const api::ResponseFrame& lie : misfits) {
+    FakeServer liar([lie](int fd) {
+      std::uint8_t in[api::kRequestBytes];
+      if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
+      api::ResponseFrame f = lie;
+      f.id = api::decode_request(in).id;
+      const auto out = api::encode(f);
+      ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
+    });
+    auto c = client::make_client(url(ServerUrl::Scheme::kTcp, liar.port()), o);
+    client::ControlSource src = client::remote_source(*c, LookupMode::kStrict, &model);
+    double ns = 0;
+    client::SourceAnswer a = src(index::StateVector::Zero(), 0.0, -1, &ns);
+    ASSERT_FALSE(a) << "a misfit answer was flown: thrust " << lie.thrust << " pitch " << lie.pitch;
+    EXPECT_EQ(a.error().code, index::ErrorCode::kCorrupt) << a.error().message;
+  }
+  // The honest frame itself is flown.
+  FakeServer honest([&](int fd) {
+    std::uint8_t in[api::kRequestBytes];
+    if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
+    api::ResponseFrame f = frame([](api::ResponseFrame&) {});
+    f.id = api::decode_request(in).id;
+    const auto out = api::encode(f);
+    ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
+  });
+  auto c = client::make_client(url(ServerUrl::Scheme::kTcp, honest.port()), o);
+  client::ControlSource src = client::remote_source(*c, LookupMode::kStrict, &model);
+  double ns = 0;
+  client::SourceAnswer a = src(index::StateVector::Zero(), 0.0, -1, &ns);
+  ASSERT_TRUE(a) << a.error().message;
+  EXPECT_TRUE(a.value().has_value());
 }
 
 }  // namespace

@@ -533,8 +533,19 @@ TEST(Server, VehiclesSliceAndThePage) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(r->get_header_value("Content-Type"), "text/html; charset=utf-8");
+  EXPECT_NE(r->body.find("<script src=\"/ui.js\">"), std::string::npos);
+  EXPECT_EQ(r->body.find("<script>"), std::string::npos);  // no inline script
+  EXPECT_EQ(r->body.find("http://"), std::string::npos);   // nothing fetched from elsewhere
+  EXPECT_EQ(r->body.find("https://"), std::string::npos);
+  EXPECT_NE(r->get_header_value("Content-Security-Policy").find("script-src 'self'"),
+            std::string::npos);
+  r = c.Get("/ui.js");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "text/javascript; charset=utf-8");
   EXPECT_NE(r->body.find("/v1/vehicles"), std::string::npos);
-  EXPECT_EQ(r->body.find("http://"), std::string::npos);  // nothing fetched from elsewhere
+  EXPECT_EQ(r->body.find("innerHTML"), std::string::npos);  // names are text, never markup
+  EXPECT_EQ(r->body.find("http://"), std::string::npos);
   EXPECT_EQ(r->body.find("https://"), std::string::npos);
 
   server::ServerOptions no_ui;

@@ -21,9 +21,13 @@ ControlSource online_source(index::OnlineMpc mpc, index::LookupMode mode);
 
 // A server; lookup_ns is the round trip. The hint travels with HTTP queries;
 // over TCP the server keeps each connection's last region itself, and the
-// binary protocol is strict (an outside state gets no control). The client
-// must outlive the source.
-ControlSource remote_source(ControlClient& client, index::LookupMode mode);
+// binary protocol is strict (an outside state gets no control). With the
+// vehicle's model, an answer that does not fit it (check_answer of
+// answer_check.hpp: thrust or attitude outside U, u not phi_psi(v)) is the
+// source failing, as a server gone is. The client and the model must outlive
+// the source.
+ControlSource remote_source(ControlClient& client, index::LookupMode mode,
+                            const index::Model* model = nullptr);
 
 // primary until it fails, then backup for the rest of the run; on_switch is
 // told once, with primary's error.
