@@ -97,31 +97,35 @@ void DenseQpSolver::solve_working(Eigen::Ref<Eigen::VectorXd> x) const {
   }
 }
 
-bool DenseQpSolver::add_row_forced(int j, double residual2) {
-  const int k = k_;
-  if (k == n_ || !(residual2 > 0.0)) return false;
-  for (int i = 0; i < k; ++i) {
+void DenseQpSolver::project_row(int j) {
+  // tmp = L^{-1} W(A, j)
+  for (int i = 0; i < k_; ++i) {
     double s = w_entry(ws_[i], j);
     for (int l = 0; l < i; ++l) s -= L_(i, l) * tmp_(l);
     tmp_(i) = s / L_(i, i);
   }
+}
+
+void DenseQpSolver::append_row(int j, double pivot) {
+  const int k = k_;
   for (int l = 0; l < k; ++l) L_(k, l) = tmp_(l);
-  L_(k, k) = std::sqrt(residual2);
+  L_(k, k) = std::sqrt(pivot);
   ws_[k] = j;
   in_ws_[j] = 1;
   lam_(k) = 0.0;
   ++k_;
+}
+
+bool DenseQpSolver::add_row_forced(int j, double residual2) {
+  if (k_ == n_ || !(residual2 > 0.0)) return false;
+  project_row(j);
+  append_row(j, residual2);
   return true;
 }
 
 bool DenseQpSolver::add_row(int j) {
   const int k = k_;
-  // l = L^{-1} W(A, j)
-  for (int i = 0; i < k; ++i) {
-    double s = w_entry(ws_[i], j);
-    for (int l = 0; l < i; ++l) s -= L_(i, l) * tmp_(l);
-    tmp_(i) = s / L_(i, i);
-  }
+  project_row(j);
   const double pivot = norm2_(j) - tmp_.head(k).squaredNorm();
   if (k == n_ || norm2_(j) == 0.0 || pivot <= options_.singular_tol * norm2_(j)) {
     // dep = L'^{-1} l: the coefficients of M_j in the working rows.
@@ -132,12 +136,7 @@ bool DenseQpSolver::add_row(int j) {
     }
     return false;
   }
-  for (int l = 0; l < k; ++l) L_(k, l) = tmp_(l);
-  L_(k, k) = std::sqrt(pivot);
-  ws_[k] = j;
-  in_ws_[j] = 1;
-  lam_(k) = 0.0;
-  ++k_;
+  append_row(j, pivot);
   return true;
 }
 

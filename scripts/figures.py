@@ -315,11 +315,13 @@ def table(info, bench):
         ("Size of exported data", "45 MB", "%.3f MB" % (info["store_bytes"] / 1e6)),
     ]
     # States whose optimum has an active constraint (where explicit MPC earns
-    # its keep), and infeasible states (strict mode's miss path), when the
-    # bench measured them; "interleaved" when the methods took turns.
+    # its keep), infeasible states (strict mode's miss path) and one interior
+    # point of every region (the worst case, issue 26), when the bench
+    # measured them; "interleaved" when the methods took turns.
     mode = ("interleaved every %d queries" % bench["interleave"]) if bench.get("interleave") \
         else "one pass per method"
-    for kind, label in (("constrained", "constrained states"), ("miss", "infeasible states")):
+    for kind, label in (("constrained", "constrained states"), ("miss", "infeasible states"),
+                        ("per_region", "one interior point of every region")):
         if kind not in bench:
             continue
         w = bench[kind]

@@ -250,6 +250,19 @@ TEST(Client, LyingServersAreErrorsNotCrashes) {
   }
 }
 
+// A TCP server's behaviour: read one request frame, answer it with frame
+// (its id set to the request's).
+std::function<void(int)> answers_with(const api::ResponseFrame& frame) {
+  return [frame](int fd) {
+    std::uint8_t in[api::kRequestBytes];
+    if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
+    api::ResponseFrame f = frame;
+    f.id = api::decode_request(in).id;
+    const auto out = api::encode(f);
+    ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
+  };
+}
+
 // A lying TCP server: a well-framed status-0 answer whose numbers are NaN,
 // Inf or absurd, or whose region is none. Each is an error; the frames once
 // reached the vehicle as controls (sim flew 20 steps on NaN). With the
@@ -282,14 +295,7 @@ TEST(Client, LyingTcpServersAreErrors) {
       frame([&](api::ResponseFrame& f) { f.region = -5; }),
   };
   for (const api::ResponseFrame& lie : lies) {
-    FakeServer liar([lie](int fd) {
-      std::uint8_t in[api::kRequestBytes];
-      if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
-      api::ResponseFrame f = lie;
-      f.id = api::decode_request(in).id;
-      const auto out = api::encode(f);
-      ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
-    });
+    FakeServer liar(answers_with(lie));
     auto c = client::make_client(url(ServerUrl::Scheme::kTcp, liar.port()), o);
     index::Result<client::Reply> r = index::make_error(index::ErrorCode::kIo, "not asked");
     EXPECT_NO_THROW(r = c->control(api::ControlQuery{}));
@@ -306,14 +312,7 @@ TEST(Client, LyingTcpServersAreErrors) {
       frame([&](api::ResponseFrame& f) { f.v(0) = 1.0; }),  // roll and pitch no longer follow
   };
   for (const api::ResponseFrame& lie : misfits) {
-    FakeServer liar([lie](int fd) {
-      std::uint8_t in[api::kRequestBytes];
-      if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
-      api::ResponseFrame f = lie;
-      f.id = api::decode_request(in).id;
-      const auto out = api::encode(f);
-      ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
-    });
+    FakeServer liar(answers_with(lie));
     auto c = client::make_client(url(ServerUrl::Scheme::kTcp, liar.port()), o);
     client::ControlSource src = client::remote_source(*c, LookupMode::kStrict, &model);
     double ns = 0;
@@ -322,14 +321,7 @@ TEST(Client, LyingTcpServersAreErrors) {
     EXPECT_EQ(a.error().code, index::ErrorCode::kCorrupt) << a.error().message;
   }
   // The honest frame itself is flown.
-  FakeServer honest([&](int fd) {
-    std::uint8_t in[api::kRequestBytes];
-    if (::recv(fd, in, sizeof in, MSG_WAITALL) != static_cast<ssize_t>(sizeof in)) return;
-    api::ResponseFrame f = frame([](api::ResponseFrame&) {});
-    f.id = api::decode_request(in).id;
-    const auto out = api::encode(f);
-    ::send(fd, out.data(), out.size(), MSG_NOSIGNAL);
-  });
+  FakeServer honest(answers_with(frame([](api::ResponseFrame&) {})));
   auto c = client::make_client(url(ServerUrl::Scheme::kTcp, honest.port()), o);
   client::ControlSource src = client::remote_source(*c, LookupMode::kStrict, &model);
   double ns = 0;

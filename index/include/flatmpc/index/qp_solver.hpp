@@ -96,8 +96,10 @@ class DenseQpSolver {
   // Adds j whatever its pivot, with residual2 (|M_j - its projection on the
   // working rows|^2) as the pivot's square; false when there is no room.
   bool add_row_forced(int j, double residual2);
-  void remove_at(int pos);      // drops working-set entry pos, refactors
-  void refactor_from(int pos);  // recomputes Cholesky rows pos..k-1
+  void project_row(int j);               // tmp_ = L^{-1} W(A, j)
+  void append_row(int j, double pivot);  // j joins with tmp_ and sqrt(pivot) as its row of L
+  void remove_at(int pos);               // drops working-set entry pos, refactors
+  void refactor_from(int pos);           // recomputes Cholesky rows pos..k-1
   double w_entry(int i, int j) const { return gram_ ? W_(i, j) : Mr_.row(i).dot(Mr_.row(j)); }
   void solve_working(Eigen::Ref<Eigen::VectorXd> rhs_to_sol) const;  // (L L') x = rhs in place
 
