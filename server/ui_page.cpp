@@ -133,7 +133,7 @@ function drawTrails(id, a, b) {
 
 function renderVehicles() {
   // Built from text nodes: a vehicle's name is whatever a client sent
-  // (issue 29), so it never reaches innerHTML.
+  // (issue 29), so it is never parsed as markup.
   const body = document.querySelector("#vehicles tbody");
   if (!state.vehicles.length) {
     const td = el("td", "no vehicle yet"); td.colSpan = 14; td.className = "muted";
