@@ -229,6 +229,9 @@ TEST(Client, LyingServersAreErrorsNotCrashes) {
       {200, R"({"region":1,"v":[0,0,0],)" + good_u + R"(,"fallback":"no"})"},
       {200, R"({"region":1,"v":[0,0,1e999],)" + good_u + "}"},
       {200, R"({"region":99999999999,"v":[0,0,0],)" + good_u + "}"},
+      // 2^64 - 1 was read as -1 and taken (exit 0; issue 29).
+      {200, R"({"region":18446744073709551615,"v":[0,0,0],)" + good_u + "}"},
+      {200, R"({"region":-1,"v":[0,0,0],)" + good_u + "}"},
       {200, R"({"region":1,"v":[0,0,0],)" + good_u + R"(,"sequence":[[0,0,0],"x"]})"},
       {400, R"({"error":{"code":"bad_request","message":7}})"},
       {500, R"({"error":"oops"})"},
