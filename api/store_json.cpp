@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "flatmpc/index/checksum_text.hpp"
+
 namespace flatmpc::api {
 namespace {
 
@@ -34,9 +36,7 @@ ordered_json polytope(const index::Polytope& p) {
 ordered_json store_to_json(const index::ExplicitMpc& mpc) {
   const index::Problem& p = mpc.problem();
   const index::CondensedMpqp& q = mpc.mpqp();
-  char checksum[32];
-  std::snprintf(checksum, sizeof checksum, "%016llx",
-                static_cast<unsigned long long>(mpc.file_info().checksum));
+  const std::string checksum = index::checksum_text(mpc.file_info().checksum);
   ordered_json problem = {
       {"name", p.name},
       {"Ts", p.model.Ts},

@@ -5,6 +5,7 @@
 
 #include "cli_util.hpp"
 #include "commands.hpp"
+#include "flatmpc/index/checksum_text.hpp"
 #include "flatmpc/partition/builder.hpp"
 #include "flatmpc/partition/config.hpp"
 #include "progress.hpp"
@@ -48,12 +49,12 @@ int run_build(const BuildArgs& a) {
       "built %s from %s: %zu critical regions in %.2f s (%d threads; %lld active sets tested, "
       "%lld LPs); %.1f facets per region, smallest Chebyshev radius %.2e (%lld below 1e-6, "
       "%lld below 1e-4); store %llu bytes "
-      "(%.1f bytes per region), checksum %016llx\n",
+      "(%.1f bytes per region), checksum %s\n",
       a.out.c_str(), a.config.c_str(), b.data.regions.size(), seconds, threads, b.stats.candidates,
       b.stats.lps, b.mean_facets, b.min_radius, b.thinner_than_1e6, b.thinner_than_1e4,
       static_cast<unsigned long long>(file.bytes),
       double(file.bytes) / static_cast<double>(b.data.regions.size()),
-      static_cast<unsigned long long>(file.checksum));
+      index::checksum_text(file.checksum).c_str());
   std::printf(
       "coverage %s: %lld facet points checked in %d passes (%.2f s of the %.2f s); the "
       "certificate's seeds added %lld regions (%lld kept against a tie no set won)\n",

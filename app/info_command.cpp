@@ -5,6 +5,7 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "flatmpc/api/store_json.hpp"
+#include "flatmpc/index/checksum_text.hpp"
 #include "flatmpc/index/explicit_mpc.hpp"
 
 namespace flatmpc::app {
@@ -23,9 +24,9 @@ int run_info(const InfoArgs& a) {
   const index::Problem& p = m.problem();
   double facets = 0;
   for (const auto& r : m.regions()) facets += static_cast<double>(r.facets.size());
-  std::printf("store       %s (format %u, %llu bytes, checksum %016llx)\n", a.store.c_str(),
+  std::printf("store       %s (format %u, %llu bytes, checksum %s)\n", a.store.c_str(),
               m.file_info().version, static_cast<unsigned long long>(m.file_info().bytes),
-              static_cast<unsigned long long>(m.file_info().checksum));
+              index::checksum_text(m.file_info().checksum).c_str());
   std::printf(
       "problem     %s: Ts %.3g s, g %.4g m/s^2, Tmax %.6g m/s^2, eps_max %.4g rad (%.2f deg)\n",
       p.name.c_str(), p.model.Ts, p.model.g, p.model.Tmax, p.model.eps_max,

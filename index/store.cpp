@@ -1,5 +1,7 @@
 #include "flatmpc/index/store.hpp"
 
+#include "flatmpc/index/checksum_text.hpp"
+
 #include "flatmpc/index/atomic_file.hpp"
 
 #include <unistd.h>
@@ -351,6 +353,12 @@ Result<StoreData> read_store(const std::string& path, StoreFileInfo* info) {
   auto r = decode_store(bytes, info);
   if (!r) return make_error(r.error().code, path + ": " + r.error().message);
   return r;
+}
+
+std::string checksum_text(std::uint64_t checksum) {
+  char text[17];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(checksum));
+  return text;
 }
 
 }  // namespace flatmpc::index

@@ -20,6 +20,7 @@
 #include "flatmpc/client/mission.hpp"
 #include "flatmpc/client/simulator.hpp"
 #include "flatmpc/flatmpc.hpp"
+#include "flatmpc/index/checksum_text.hpp"
 #include "flatmpc/partition/builder.hpp"
 #include "flatmpc/partition/config.hpp"
 
@@ -263,10 +264,7 @@ py::dict build(const std::string& config, const std::string& out, int threads, b
   d["regions"] = b.data.regions.size();
   d["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   d["bytes"] = file.bytes;
-  char checksum[32];
-  std::snprintf(checksum, sizeof checksum, "%016llx",
-                static_cast<unsigned long long>(file.checksum));
-  d["checksum"] = std::string(checksum);
+  d["checksum"] = flatmpc::index::checksum_text(file.checksum);
   d["certified"] = b.certificate.certified();
   d["facet_points"] = b.certificate.facet_points;
   d["path"] = out;

@@ -4,6 +4,8 @@
 
 #include <cstdio>
 
+#include "flatmpc/index/checksum_text.hpp"
+
 namespace flatmpc::server {
 
 EvalStatus Snapshot::evaluate(const api::ControlQuery& q, Control* out) const {
@@ -21,10 +23,8 @@ index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& 
   auto walk = cold.value().locator().name() == "grid" ? Result<Controller>(cold.value())
                                                       : cold.value().with_locator("walk");
   if (!walk) return walk.error();
-  char checksum[32];
   const auto& info = cold.value().mpc().file_info();
-  std::snprintf(checksum, sizeof checksum, "%016llx",
-                static_cast<unsigned long long>(info.checksum));
+  const std::string checksum = index::checksum_text(info.checksum);
   return std::make_shared<const Snapshot>(Snapshot{std::move(cold).value(), std::move(walk).value(),
                                                    path, checksum,
                                                    static_cast<long long>(info.bytes), generation});

@@ -361,6 +361,7 @@ TEST_P(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
 TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
   auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "some.fmpc");
   ASSERT_TRUE(code);
+  // Spelled out here, not by index::checksum_text: the test holds the format.
   char checksum[32];
   std::snprintf(checksum, sizeof checksum, "%016llx",
                 static_cast<unsigned long long>(mpc().file_info().checksum));
