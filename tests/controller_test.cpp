@@ -25,7 +25,10 @@ TEST(Controller, OpensAStoreAndAnswersLikeTheIndexLayer) {
   auto ctl = Controller::open(np2_store());
   ASSERT_TRUE(ctl) << ctl.error().message;
   EXPECT_EQ(ctl.value().locator().name(), index::kDefaultLocator);
-  EXPECT_EQ(ctl.value().regions(), 1523u);
+  // The store file's own count (not a number one build once gave).
+  auto data = index::read_store(np2_store());
+  ASSERT_TRUE(data) << data.error().message;
+  EXPECT_EQ(ctl.value().regions(), data.value().regions.size());
   const auto linear = index::make_locator("linear", ctl.value().mpc());
   std::mt19937_64 rng(7);
   for (const std::string& name : Controller::locator_names()) {

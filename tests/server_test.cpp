@@ -168,7 +168,9 @@ TEST(Server, EveryEndpointAndCode) {
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
   const json store = json::parse(r->body);
-  EXPECT_EQ(store["regions"], 1523);
+  // The store's own count, not a number one build once gave.
+  const int regions = embedded().mpc().num_regions();
+  EXPECT_EQ(store["regions"], regions);
   EXPECT_EQ(store["problem"]["Np"], 2);
 
   r = c.Get("/v1/regions/7");
@@ -177,8 +179,11 @@ TEST(Server, EveryEndpointAndCode) {
   const json region = json::parse(r->body);
   EXPECT_EQ(region["H"].size(), embedded().mpc().regions()[7].H.rows());
   EXPECT_TRUE(region.contains("F") && region.contains("mu") && region.contains("neighbors"));
-  for (const char* bad : {"/v1/regions/1523", "/v1/regions/-1", "/v1/regions/abc",
-                          "/v1/regions/99999999999999999999", "/nope", "/v1/control"}) {
+  const std::string past_the_end = "/v1/regions/" + std::to_string(regions);
+  for (const std::string& bad :
+       {past_the_end, std::string("/v1/regions/-1"), std::string("/v1/regions/abc"),
+        std::string("/v1/regions/99999999999999999999"), std::string("/nope"),
+        std::string("/v1/control")}) {
     r = c.Get(bad);
     ASSERT_TRUE(r) << bad;
     EXPECT_EQ(r->status, 404) << bad;
@@ -191,12 +196,14 @@ TEST(Server, EveryEndpointAndCode) {
   r = c.Get("/metrics");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
-  for (const char* want_line :
-       {"flatmpc_http_requests_total{endpoint=\"/v1/control\",status=\"200\"}",
-        "flatmpc_http_requests_total{endpoint=\"/v1/control\",status=\"422\"}",
-        "flatmpc_http_request_duration_seconds_bucket{endpoint=\"/v1/control\",le=\"+Inf\"}",
-        "flatmpc_lookup_duration_seconds_count", "flatmpc_store_regions 1523",
-        "flatmpc_store_info{checksum=\""}) {
+  const std::string regions_line = "flatmpc_store_regions " + std::to_string(regions);
+  for (const std::string& want_line :
+       {std::string("flatmpc_http_requests_total{endpoint=\"/v1/control\",status=\"200\"}"),
+        std::string("flatmpc_http_requests_total{endpoint=\"/v1/control\",status=\"422\"}"),
+        std::string(
+            "flatmpc_http_request_duration_seconds_bucket{endpoint=\"/v1/control\",le=\"+Inf\"}"),
+        std::string("flatmpc_lookup_duration_seconds_count"), regions_line,
+        std::string("flatmpc_store_info{checksum=\"")}) {
     EXPECT_NE(r->body.find(want_line), std::string::npos) << want_line;
   }
 }
