@@ -11,10 +11,39 @@ index::Error bad(const std::string& message) {
   return index::make_error(index::ErrorCode::kInvalidArgument, message);
 }
 
+// Whether the brackets of text nest at most max_depth deep (outside
+// strings), by one pass over the bytes: a body of 4 MB of '[' once cost a
+// connection thread 0.5-0.9 s and 300 MB in the parser (issue 29). A
+// control query nests 2 deep, a batch 4.
+bool nesting_within(const std::string& text, int max_depth) {
+  int depth = 0;
+  bool in_string = false, escaped = false;
+  for (const char c : text) {
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > max_depth) return false;
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+  return true;
+}
+
 // A request body as JSON. nlohmann stops at a NUL and ignores what follows,
-// so such a body is refused.
+// so such a body is refused; so is one nested deeper than any query.
 index::Result<nlohmann::json> parse_body(const std::string& text, const char* malformed) {
   if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
+  if (!nesting_within(text, kMaxBodyDepth))
+    return bad("JSON nested deeper than " + std::to_string(kMaxBodyDepth) + " levels");
   nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (body.is_discarded()) return bad(malformed);
   return body;

@@ -232,6 +232,10 @@ TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
       R"({"x":[0,0,0,0,0,0],"hint":1.5})",
       std::string("\xff\xfe{\"x\":[0,0,0,0,0,0]}"),
       std::string("{\"x\":[0,0,0,0,0,0]}\0junk", 24),  // nlohmann stopped at the NUL
+      // Nested past any query (issue 29: 4 MB of '[' once took a thread
+      // for 0.9 s): refused before parsing; brackets inside strings count not.
+      std::string(60000, '['),
+      R"({"x":[0,0,0,0,0,0],"vehicle":[[[[[[[[[]]]]]]]]]})",
   };
   for (const std::string& b : bodies) {
     auto r = c.Post("/v1/control", b, "application/json");
@@ -239,6 +243,17 @@ TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
     EXPECT_EQ(r->status, 400) << b;
     EXPECT_EQ(json::parse(r->body)["error"]["code"], "bad_request") << b;
   }
+  {
+    auto r = c.Post("/v1/control", std::string(60000, '['), "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_NE(r->body.find("nested deeper than 8"), std::string::npos) << r->body;
+    // Brackets inside a string are no nesting.
+    r = c.Post("/v1/control", R"({"x":[0.1,0,0,0,0,0],"vehicle":"[[[[[[[[[[[["})",
+               "application/json");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200) << r->body;
+  }
+
   for (const std::string& b : {std::string("{"), std::string(R"({"queries":3})")}) {
     auto r = c.Post("/v1/control/batch", b, "application/json");
     ASSERT_TRUE(r);

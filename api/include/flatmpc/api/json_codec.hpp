@@ -34,6 +34,10 @@ struct ControlQuery {
 // {"x": [6 numbers], "psi": number, "mode": "strict"|"nearest", "hint": int,
 //  "vehicle": "name"};
 // only "x" is required. Fails with a message naming the field.
+// Request bodies nested deeper than this are refused before parsing (a
+// control query nests 2 deep, a batch 4).
+inline constexpr int kMaxBodyDepth = 8;
+
 index::Result<ControlQuery> parse_control_query(const nlohmann::json& body);
 index::Result<ControlQuery> parse_control_query(const std::string& text);
 
