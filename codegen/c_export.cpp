@@ -413,6 +413,38 @@ void write_walk_exceptions(const WalkExceptions& essential, const WalkExceptions
   out->swap_search = swap_search;
 }
 
+// The precision's maths functions, its tolerances, and the loop limits the
+// stated worst case is derived from (worst_case.hpp).
+void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
+  c << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
+                   "#define FMPC_ASIN asinf\n#define FMPC_ATAN atanf\n"
+                 : "#define FMPC_SQRT sqrt\n#define FMPC_SIN sin\n#define FMPC_COS cos\n"
+                   "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n")
+    << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
+    << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
+    << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
+    << "\n#define FMPC_REFINE " << tol.refine << "\n"
+    << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
+    << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_DETOURS " << kMaxDetours
+    << "\n#define FMPC_NEAREST " << kNearest << "\n\n";
+}
+
+// The worst case over every state (worst_case.hpp) and the stack of the
+// deepest call chain: fmpc_kkt and fmpc_rhs of the runtime, four KKT
+// states live at once (evaluate, locate, the subset search, a test).
+void state_bounds(const index::ExplicitMpc& mpc, int krows, bool is_float, CExport* out) {
+  const int nz = mpc.mpqp().num_decisions(), m = mpc.mpqp().num_constraints();
+  int facet_rows = 0;
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    facet_rows = std::max(facet_rows, static_cast<int>(mpc.region(id).facets.size()));
+  }
+  out->worst_case = worst_case(m, nz, facet_rows, krows, out->swap_search);
+  const std::size_t real = is_float ? sizeof(float) : sizeof(double);
+  const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
+  const std::size_t rhs = sizeof(void*) + m * (real + 1);
+  out->ram_estimate = 4 * kkt + rhs + 1024;
+}
+
 // The header: the interface, and which store, problem and precision.
 std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_name,
                         const char* checksum, bool is_float, const WorstCase& worst) {
@@ -492,19 +524,8 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "\n#define FMPC_REC (FMPC_ABYTES + FMPC_FBYTES)\n"
     << "#define FMPC_OUTSIDE_MARGIN " << tol.outside << "\n"
     << "#define FMPC_G " << w.real(model.g) << "\n#define FMPC_TMAX " << w.real(model.Tmax)
-    << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n"
-    << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
-                   "#define FMPC_ASIN asinf\n#define FMPC_ATAN atanf\n"
-                 : "#define FMPC_SQRT sqrt\n#define FMPC_SIN sin\n#define FMPC_COS cos\n"
-                   "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n")
-    << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
-
-    << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
-    << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
-    << "\n#define FMPC_REFINE " << tol.refine << "\n"
-    << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
-    << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_DETOURS " << kMaxDetours
-    << "\n#define FMPC_NEAREST " << kNearest << "\n\n";
+    << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n";
+  write_tuning(is_float, tol, c);
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
   w.reals(c, "fmpc_Mu", t.M);
   w.reals(c, "fmpc_Mnorm", t.mnorm);
@@ -539,19 +560,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   CExport out;
   write_walk_exceptions(essential, all, options.flash_budget, w, c, &out);
   c << kCRuntime;
-  int facet_rows = 0;
-  for (int id = 0; id < mpc.num_regions(); ++id) {
-    facet_rows = std::max(facet_rows, static_cast<int>(mpc.region(id).facets.size()));
-  }
-  out.worst_case = worst_case(m, nz, facet_rows, krows, out.swap_search);
-  {
-    // fmpc_kkt and fmpc_rhs of the runtime; four KKT states are live at
-    // once on the deepest chain (evaluate, locate, the subset search, a test).
-    const std::size_t real = is_float ? sizeof(float) : sizeof(double);
-    const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
-    const std::size_t rhs = sizeof(void*) + m * (real + 1);
-    out.ram_estimate = 4 * kkt + rhs + 1024;
-  }
+  state_bounds(mpc, krows, is_float, &out);
   out.header = header_text(mpc, store_name, checksum, is_float, out.worst_case);
   out.source = c.str();
   out.flash_estimate = w.table_bytes() + kCodeBytes;
