@@ -117,7 +117,9 @@ void adversarial_queries(const ExplicitMpc& mpc, int max_regions, std::vector<Qu
   for (long long k = 0; k < take; ++k) {
     const int id = static_cast<int>(k * n / take);
     const StateVector& c = centres[static_cast<std::size_t>(id)].x;
-    const bool thin = centres[static_cast<std::size_t>(id)].radius < kFloatResolution;
+    // A centre the LP was unsure of (radius < 0) is held to the allowance.
+    const double radius = centres[static_cast<std::size_t>(id)].radius;
+    const bool thin = radius >= 0 && radius < kFloatResolution;
     q->push_back({"per_region", c, 0.1 * (id % 61) - 3.0, -1, thin});
     const std::vector<StateVector> f = flatmpc::index::facet_points(mpc, id, c);
     if (!f.empty())

@@ -299,7 +299,7 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
   const std::vector<Query> q = every_region();
   std::vector<bool> thin;
   for (const index::InteriorPoint& c : index::region_centres(mpc()))
-    thin.push_back(c.radius < kFloatResolution);
+    thin.push_back(c.radius >= 0 && c.radius < kFloatResolution);  // unsure: not exempt
   expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_every"), thin);
 }
 
