@@ -2,5 +2,5 @@
 add_library(flatmpc_codegen STATIC c_export.cpp worst_case.cpp)
 target_include_directories(flatmpc_codegen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(flatmpc_codegen PUBLIC flatmpc::index PRIVATE flatmpc::partition)
+target_link_libraries(flatmpc_codegen PUBLIC flatmpc::index)
 add_library(flatmpc::codegen ALIAS flatmpc_codegen)

@@ -12,8 +12,9 @@
 #include "flatmpc/index/atomic_file.hpp"
 #include "flatmpc/index/checksum_text.hpp"
 #include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/move_rule.hpp"
 #include "flatmpc/index/qp_solver.hpp"
-#include "flatmpc/partition/lp.hpp"
+#include "flatmpc/index/region_points.hpp"
 
 namespace flatmpc::codegen {
 namespace {
@@ -97,11 +98,12 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
   auto qp = index::DenseQpSolver::create(q.H, q.G);
   std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> rows;
   if (!qp) return rows;
-  for (const index::Region& r : mpc.regions()) {
-    const partition::ChebyshevBall ball =
-        partition::chebyshev_ball(r.H, r.h, index::StateVector(0.5 * (r.lower + r.upper)), 1e3);
-    if (!ball.ok || !(ball.radius > 0)) continue;
-    const Eigen::VectorXd slack = r.h - r.H * ball.center;
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    const index::Region r = mpc.region(id);
+    const index::InteriorPoint& ball = centres[static_cast<std::size_t>(id)];
+    if (!(ball.radius > 0)) continue;
+    const Eigen::VectorXd slack = r.h - r.H * ball.x;
     for (size_t fi = 0; fi < r.facets.size(); ++fi) {
       const Eigen::Index f = static_cast<Eigen::Index>(fi);
       if (r.facets[fi] >= q.num_constraints() || r.facet_neighbor[fi] >= 0) continue;
@@ -112,9 +114,9 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
         index::StateVector dir = a.transpose();
         if (t >= 0) dir(t / 2) += t % 2 ? -0.5 : 0.5;
         double best_t = INFINITY;
-        const int best = partition::first_row_hit(r.H * dir, slack, &best_t);
+        const int best = index::first_row_hit(r.H * dir, slack, &best_t);
         if (best != f || !std::isfinite(best_t)) continue;
-        foot = ball.center + best_t * dir;
+        foot = ball.x + best_t * dir;
         const Eigen::VectorXd room = r.h - r.H * foot;
         found = true;
         for (Eigen::Index k = 0; k < room.size(); ++k) {
@@ -141,28 +143,18 @@ std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
 // ascending order (the C's swap search). -1 when none is a region.
 void c_move_rule(const std::map<std::vector<int>, int>& by_active, std::span<const int> active,
                  int j, int nz, int* first, int* swapped) {
-  auto find = [&](std::vector<int> rows) {
-    std::sort(rows.begin(), rows.end());
-    if (static_cast<int>(rows.size()) > nz) return -1;
-    const auto f = by_active.find(rows);
-    return f == by_active.end() ? -1 : f->second;
-  };
-  std::vector<int> rows(active.begin(), active.end());
-  const auto it = std::find(rows.begin(), rows.end(), j);
-  if (it != rows.end()) {
-    rows.erase(it);
-    *first = *swapped = find(rows);
-    return;
-  }
-  rows.push_back(j);
-  *first = *swapped = find(rows);
-  for (size_t i = 0; i < active.size() && *swapped < 0; ++i) {
-    std::vector<int> other;
-    for (int v : rows) {
-      if (v != active[i]) other.push_back(v);
+  *first = *swapped = -1;
+  index::for_each_moved_set(active, j, [&](int drop) {
+    const std::vector<int> rows = index::moved_set(active, j, drop);
+    int found = -1;
+    if (static_cast<int>(rows.size()) <= nz) {
+      const auto f = by_active.find(rows);
+      if (f != by_active.end()) found = f->second;
     }
-    *swapped = find(other);
-  }
+    if (drop < 0) *first = found;
+    *swapped = found;
+    return found >= 0;  // the C stops at the first region found
+  });
 }
 
 // Where the move rule names no region across facet i of r, the facet is

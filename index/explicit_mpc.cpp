@@ -8,9 +8,11 @@
 
 #include "active_set_table.hpp"
 #include "flatmpc/index/distinct_laws.hpp"
+#include "flatmpc/index/move_rule.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "nearest_point.hpp"
+#include "region_choice.hpp"
 
 namespace flatmpc::index {
 namespace {
@@ -134,12 +136,11 @@ Result<LoadedNeighbors> find_neighbors(const std::vector<StoredRegion>& stored,
             has_reversed_row(layout.H(rows, f), layout.h(rows, f), H.row(i), h(i)))
           across[fi] = f;
       };
-      const std::uint64_t other = by_active.flip(keys[id], j);
-      add(other, -1);
-      if (!std::binary_search(r.active.begin(), r.active.end(), j)) {
-        for (int drop : r.active)
-          add(by_active.flip(other, drop), drop);  // swaps, for dependent rows
-      }
+      const std::uint64_t toggled = by_active.flip(keys[id], j);
+      for_each_moved_set(r.active, j, [&](int drop) {
+        add(drop < 0 ? toggled : by_active.flip(toggled, drop), drop);
+        return false;  // every set the rule names is a neighbour
+      });
     }
   };
   parallel_for(0, stored.size(), 64, [&](std::size_t k) { search(static_cast<int>(k)); });
@@ -272,18 +273,14 @@ int ExplicitMpc::locate_first_hit(const StateVector& x, long long* candidates) c
   // A region that holds x exactly ends the search; one that holds it only
   // within the boundary tolerance is kept in case an exact one follows (laws
   // can be steep across a facet, so the exact one is the better answer).
-  int best = -1;
-  double best_violation = INFINITY;
+  Choice choice;
   for (int id = 0; id < num_regions(); ++id) {
     if (candidates) ++*candidates;
     const double v = region(id).violation_upto(x, kBoundaryTolerance);
     if (v <= 0.0) return id;
-    if (v <= kBoundaryTolerance && v < best_violation) {
-      best_violation = v;
-      best = id;
-    }
+    choice.offer(id, v);
   }
-  return best;
+  return choice.best();
 }
 
 void ExplicitMpc::control_in(int id, const StateVector& x, double psi, Control* out) const {

@@ -59,16 +59,13 @@ class LinearLocator final : public Locator {
   std::string name() const override { return "linear"; }
   int locate(const StateVector& x, int, LocateStats* stats) const override {
     const auto& regions = mpc_.regions();
-    int best = -1, near = -1;
-    double best_cost = INFINITY, near_violation = INFINITY;
+    int best = -1;
+    double best_cost = INFINITY;
+    LooseChoice near;
     for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
       const double v = regions[id].violation_upto(x, kBoundaryTolerance);
-      if (v > kBoundaryTolerance) continue;
       if (v > 0.0) {
-        if (v < near_violation) {
-          near_violation = v;
-          near = id;
-        }
+        near.offer(id, v);
         continue;
       }
       const double cost = regions[id].cost(x);
@@ -78,7 +75,7 @@ class LinearLocator final : public Locator {
       }
     }
     if (stats) stats->candidates += static_cast<long long>(regions.size());
-    return best >= 0 ? best : near;
+    return best >= 0 ? best : near.id;
   }
   std::size_t memory_bytes() const override { return 0; }
 

@@ -29,6 +29,21 @@ std::vector<InteriorPoint> region_centres(const ExplicitMpc& mpc) {
   return out;
 }
 
+int first_row_hit(const Eigen::VectorXd& rate, const Eigen::VectorXd& slack, double* t) {
+  int best = -1;
+  double best_t = INFINITY;
+  for (Eigen::Index j = 0; j < rate.size(); ++j) {
+    if (rate(j) <= 0) continue;
+    const double tj = slack(j) / rate(j);
+    if (tj < best_t) {
+      best_t = tj;
+      best = static_cast<int>(j);
+    }
+  }
+  if (t) *t = best_t;
+  return best;
+}
+
 std::vector<StateVector> facet_points(const ExplicitMpc& mpc, int id, const StateVector& centre,
                                       double inset) {
   const Region r = mpc.region(id);

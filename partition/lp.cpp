@@ -222,21 +222,6 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
   return LpOutcome::kFailed;
 }
 
-int first_row_hit(const Eigen::VectorXd& rate, const Eigen::VectorXd& slack, double* t) {
-  int best = -1;
-  double best_t = INFINITY;
-  for (Eigen::Index j = 0; j < rate.size(); ++j) {
-    if (rate(j) <= 0) continue;
-    const double tj = slack(j) / rate(j);
-    if (tj < best_t) {
-      best_t = tj;
-      best = static_cast<int>(j);
-    }
-  }
-  if (t) *t = best_t;
-  return best;
-}
-
 ChebyshevBall chebyshev_ball(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
                              const Eigen::VectorXd& hint, double radius_cap,
                              const Eigen::VectorXd* lo, const Eigen::VectorXd* hi) {

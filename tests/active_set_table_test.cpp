@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "active_set_table.hpp"
+#include "flatmpc/index/move_rule.hpp"
 
 namespace flatmpc::index::internal {
 namespace {
@@ -60,8 +61,16 @@ TEST(ActiveSetTable, FindsTheSetsOneMoveAwayExactlyWhenTheyExist) {
       const bool added = !std::binary_search(base.begin(), base.end(), j);
       std::vector<int> drops{-1};
       if (added) drops.insert(drops.end(), base.begin(), base.end());
+      // The move rule names exactly these, in this order.
+      std::vector<int> named;
+      flatmpc::index::for_each_moved_set(base, j, [&](int drop) {
+        named.push_back(drop);
+        return false;
+      });
+      ASSERT_EQ(named, drops);
       for (int drop : drops) {
         const std::vector<int> want = moved(base, j, drop);
+        ASSERT_EQ(flatmpc::index::moved_set(base, j, drop), want);
         std::uint64_t key = table.flip(keys[id], j);
         if (drop >= 0) key = table.flip(key, drop);
         ASSERT_EQ(key, table.key(want));

@@ -34,6 +34,12 @@ std::vector<InteriorPoint> region_centres(const ExplicitMpc& mpc);
 // the region, moved back towards c by inset (relative to the way from c,
 // so the point stays inside). A point just inside a facet (row i's own or
 // one that blocks the ray first). Empty for a region without rows.
+// Where a ray x(t) = c + t d first leaves {H x <= h}, given the rates
+// rate = H d and the slacks slack = h - H c: the row with the least
+// slack(j) / rate(j) over rate(j) > 0, that t in *t (INFINITY and -1 when
+// the ray never leaves).
+int first_row_hit(const Eigen::VectorXd& rate, const Eigen::VectorXd& slack, double* t = nullptr);
+
 std::vector<StateVector> facet_points(const ExplicitMpc& mpc, int id, const StateVector& centre,
                                       double inset = 1e-3);
 

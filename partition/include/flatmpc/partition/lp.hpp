@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/index/region_points.hpp"
 
 namespace flatmpc::partition {
 
@@ -95,12 +96,9 @@ class LpSolver {
   int qp_solves_ = 0;
 };
 
-// The row of {A y <= b} that a ray from a point with slacks b - A y >= 0
-// meets first, given the rows' rates A dir along the ray; in *t how far
-// along dir (when not null); -1 when no row bounds the ray. (Seeds
-// Clarkson's method, names the facet a coverage probe leaves through, finds
-// points inside a facet.)
-int first_row_hit(const Eigen::VectorXd& rate, const Eigen::VectorXd& slack, double* t = nullptr);
+// first_row_hit (the row a ray meets first) is index::first_row_hit
+// (flatmpc/index/region_points.hpp).
+using index::first_row_hit;
 
 // The largest ball {|y - center| <= radius} inside {A y <= b} (rows of A unit
 // norm). radius < 0 means the set is empty; a tiny radius means it is thin.
