@@ -5,6 +5,9 @@
 #include <cstddef>
 #include <string>
 
+#include "flatmpc/client/simulator.hpp"
+#include "flatmpc/server/server.hpp"
+
 namespace flatmpc::app {
 
 struct BuildArgs {
@@ -53,16 +56,10 @@ struct BenchArgs {
 int run_bench(const BenchArgs& args);
 
 struct ServeArgs {
-  std::string store;
+  // The flags fill the server's options directly; the listen addresses,
+  // given as HOST:PORT, are parsed into them by run_serve.
+  server::ServerOptions options;
   std::string http = "127.0.0.1:8080", tcp = "127.0.0.1:9090";
-  int threads = 0;
-  int max_connections = 256;
-  int max_http_connections = 512;
-  std::size_t max_body_bytes = 4u << 20;
-  int read_timeout_s = 5, idle_timeout_s = 30;
-  double batch_deadline_s = 2.0;
-  std::string locator;
-  bool log_requests = false;
   bool no_ui = false;
 };
 int run_serve(const ServeArgs& args);
@@ -82,14 +79,14 @@ struct SimArgs {
   std::string out;  // CSV
   std::string locator = "walk", mode = "nearest";
   bool mode_given = false;  // --mode on the command line (not the default)
-  int steps = 400;
-  double psi0 = 0.0, yaw_rate = 0.0, disturbance = 0.0, noise = 0.0;
-  unsigned long long seed = 1;
+  // The flight: the flags fill it directly (steps, psi0, yaw rate,
+  // disturbance, noise, seed, reach); x0 and the waypoints from --x0 and
+  // --waypoints when the arguments are parsed.
+  client::SimOptions flight;
   double timeout_s = 0.5, settle = 0.05;
   bool json = false;
   std::string waypoints;  // mission file
-  double reach = 0.05;
-  double rate_hz = 0.0;  // 0: as fast as the source answers
+  double rate_hz = 0.0;   // 0: as fast as the source answers
 };
 int run_sim(const SimArgs& args);
 

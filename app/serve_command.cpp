@@ -14,23 +14,13 @@ namespace flatmpc::app {
 
 int run_serve(const ServeArgs& a) {
   const std::string cmd = "serve";
-  server::ServerOptions o;
-  o.store_path = a.store;
+  server::ServerOptions o = a.options;
   auto http = server::parse_endpoint(a.http);
   if (!http) return fail(cmd, "--http: " + http.error().message, kExitUsage);
   auto tcp = server::parse_endpoint(a.tcp);
   if (!tcp) return fail(cmd, "--tcp: " + tcp.error().message, kExitUsage);
   o.http = http.value();
   o.tcp = tcp.value();
-  o.http_threads = a.threads;
-  o.max_http_connections = a.max_http_connections;
-  o.max_tcp_connections = a.max_connections;
-  o.max_body_bytes = a.max_body_bytes;
-  o.read_timeout_s = a.read_timeout_s;
-  o.idle_timeout_s = a.idle_timeout_s;
-  o.batch_deadline_s = a.batch_deadline_s;
-  o.locator = a.locator;
-  o.log_requests = a.log_requests;
   o.ui = !a.no_ui;
 
   // Signals are taken by sigwait() below, so every thread blocks them (the
@@ -56,7 +46,7 @@ int run_serve(const ServeArgs& a) {
     where += where.empty() ? "" : ", ";
     where += "tcp://" + o.tcp.host + ":" + std::to_string(s.tcp_port());
   }
-  std::printf("flatmpc serve: %s on %s (SIGHUP reloads, SIGINT/SIGTERM stop)\n", a.store.c_str(),
+  std::printf("flatmpc serve: %s on %s (SIGHUP reloads, SIGINT/SIGTERM stop)\n", a.options.store_path.c_str(),
               where.c_str());
   std::fflush(stdout);
   for (;;) {

@@ -48,7 +48,7 @@ std::string duration_ns(double ns) {
 void print_summary(const SimArgs& a, const index::Model& m, const std::string& source,
                    const client::SimSummary& s, int fallback_step, bool complete) {
   std::printf("flown         %d of %d steps of %g s from x0 = %s, psi %g rad + %g rad/s\n", s.steps,
-              a.steps, m.Ts, a.x0.c_str(), a.psi0, a.yaw_rate);
+              a.flight.steps, m.Ts, a.x0.c_str(), a.flight.psi0, a.flight.yaw_rate);
   std::printf("controller    %s\n", source.c_str());
   if (fallback_step >= 0)
     std::printf("fallback      the server failed at step %d; the embedded store flew on\n",
@@ -90,7 +90,7 @@ void print_json(const SimArgs& a, const index::Model& m, const std::string& sour
                 const client::SimSummary& s, int fallback_step, bool complete) {
   nlohmann::ordered_json j;
   j["steps"] = s.steps;
-  j["steps_requested"] = a.steps;
+  j["steps_requested"] = a.flight.steps;
   j["complete"] = complete;
   j["Ts"] = m.Ts;
   j["source"] = source;
@@ -132,18 +132,12 @@ int check_flags(const SimArgs& a) {
                 "--store and --server together need --fallback embedded (else say which one "
                 "flies)",
                 kExitUsage);
-  if (a.steps < 1 || a.steps > 100'000'000)
-    return fail(cmd, "--steps must be between 1 and 100000000", kExitUsage);
-  for (auto [name, v] : {std::pair{"--psi0", a.psi0}, {"--yaw-rate", a.yaw_rate}})
-    if (!std::isfinite(v)) return fail(cmd, std::string(name) + " must be finite", kExitUsage);
-  for (auto [name, v] :
-       {std::pair{"--disturbance", a.disturbance}, {"--noise", a.noise}, {"--settle", a.settle}})
-    if (!std::isfinite(v) || v < 0)
-      return fail(cmd, std::string(name) + " must be a finite number >= 0", kExitUsage);
+  if (const index::Status s = a.flight.is_valid(); !s)
+    return fail(cmd, s.error().message, kExitUsage);
+  if (!std::isfinite(a.settle) || a.settle < 0)
+    return fail(cmd, "--settle must be a finite number >= 0", kExitUsage);
   if (!std::isfinite(a.rate_hz) || a.rate_hz < 0 || a.rate_hz > 1e6)
     return fail(cmd, "--rate must be between 0 (unpaced) and 1000000 steps a second", kExitUsage);
-  if (!std::isfinite(a.reach) || !(a.reach > 0))
-    return fail(cmd, "--reach must be a positive distance (m)", kExitUsage);
   if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
     return fail(cmd, "--timeout must be a positive number of seconds", kExitUsage);
   if (a.mode != "strict" && a.mode != "nearest")
@@ -326,16 +320,9 @@ int run_sim(const SimArgs& a) {
     ++flight.steps_asked;
     return flight.source(x, psi, hint, ns);
   };
-  client::SimOptions o;
+  client::SimOptions o = a.flight;
   o.x0 = in.x0;
-  o.steps = a.steps;
-  o.psi0 = a.psi0;
-  o.yaw_rate = a.yaw_rate;
-  o.disturbance_std = a.disturbance;
-  o.noise_std = a.noise;
-  o.seed = a.seed;
   o.waypoints = in.waypoints;
-  o.reach = a.reach;
   std::vector<client::SimStep> steps;
   std::vector<int> reached;
   const index::Status flown = client::simulate(model, o, counted, &steps, &reached);

@@ -29,6 +29,21 @@ index::StateVector step_model(const index::Model& model, const index::StateVecto
   return A * x + B * (index::h_psi(u, psi, model.g) + w);
 }
 
+index::Status SimOptions::is_valid() const {
+  auto bad = [](const std::string& m) {
+    return index::make_error(index::ErrorCode::kInvalidArgument, m);
+  };
+  if (steps < 1 || steps > kMaxSteps)
+    return bad("steps must be between 1 and " + std::to_string(kMaxSteps));
+  if (!x0.allFinite()) return bad("x0 must be finite");
+  for (auto [name, v] : {std::pair{"psi0", psi0}, {"yaw rate", yaw_rate}})
+    if (!std::isfinite(v)) return bad(std::string(name) + " must be finite");
+  for (auto [name, v] : {std::pair{"disturbance", disturbance_std}, {"noise", noise_std}})
+    if (!std::isfinite(v) || v < 0) return bad(std::string(name) + " must be a finite number >= 0");
+  if (!std::isfinite(reach) || !(reach > 0)) return bad("reach must be a positive distance (m)");
+  return index::Ok{};
+}
+
 index::Status simulate(const index::Model& model, const SimOptions& o, const ControlSource& source,
                        std::vector<SimStep>* out, std::vector<int>* reached) {
   MissionTracker mission(o.waypoints, o.reach, model.Ts);

@@ -333,11 +333,6 @@ py::dict simulate(py::object source, const py::handle& x0, int steps, const py::
                   double psi0, double yaw_rate, double disturbance, double noise,
                   unsigned long long seed, const std::string& mode_name, double reach,
                   const std::string& config) {
-  if (steps < 1) throw py::value_error("steps must be >= 1");
-  if (!(reach > 0)) throw py::value_error("reach must be a positive distance (m)");
-  for (double v : {psi0, yaw_rate, disturbance, noise})
-    if (!std::isfinite(v)) throw py::value_error("psi0, yaw_rate, disturbance, noise: not finite");
-  if (disturbance < 0 || noise < 0) throw py::value_error("disturbance and noise must be >= 0");
   const flatmpc::LookupMode mode = parse_mode(mode_name);
   flatmpc::client::SimOptions o;
   o.x0 = state_from(x0, "x0");
@@ -349,6 +344,8 @@ py::dict simulate(py::object source, const py::handle& x0, int steps, const py::
   o.seed = seed;
   o.waypoints = waypoints_from(waypoints);
   o.reach = reach;
+  if (const flatmpc::index::Status ok = o.is_valid(); !ok)
+    throw py::value_error(ok.error().message);
 
   // The vehicle's model: config= if given, else the Controller's store.
   flatmpc::index::Model model;

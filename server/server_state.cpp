@@ -8,10 +8,10 @@
 
 namespace flatmpc::server {
 
-EvalStatus Snapshot::evaluate(const api::ControlQuery& q, Control* out) const {
-  // HTTP answers carry the whole plan.
-  if (q.hint) return walk.evaluate(q.x, q.psi, out, q.mode, *q.hint, index::Detail::kPlan);
-  return cold.evaluate(q.x, q.psi, out, q.mode, -1, index::Detail::kPlan);
+EvalStatus Snapshot::answer(const StateVector& x, double psi, LookupMode mode, int hint,
+                            Detail detail, Control* out) const {
+  if (hint >= 0) return walk.evaluate(x, psi, out, mode, hint, detail);
+  return cold.evaluate(x, psi, out, mode, -1, detail);
 }
 
 index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,

@@ -27,7 +27,15 @@ struct Snapshot {
   long long bytes = 0;
   unsigned long long generation = 0;  // unique per load: 1, 2, ...
 
-  EvalStatus evaluate(const api::ControlQuery& q, Control* out) const;
+  // The one answer of both transports: from the hint (a region id >= 0)
+  // `walk`, else `cold`, in the query's mode. HTTP asks for the whole plan
+  // (Detail::kPlan), TCP frames carry the first move.
+  EvalStatus answer(const StateVector& x, double psi, LookupMode mode, int hint, Detail detail,
+                    Control* out) const;
+  // An HTTP query's answer (the whole plan).
+  EvalStatus evaluate(const api::ControlQuery& q, Control* out) const {
+    return answer(q.x, q.psi, q.mode, q.hint ? *q.hint : -1, Detail::kPlan, out);
+  }
 };
 
 index::Result<std::shared_ptr<const Snapshot>> open_snapshot(const std::string& path,

@@ -307,9 +307,9 @@ void TcpService::serve_connection(int fd) {
       } else {
         Control c;
         const auto start = Clock::now();
+        // Strict: a frame has no mode (the clients refuse nearest over TCP).
         const EvalStatus s =
-            hint >= 0 ? snap->walk.evaluate(req.x, req.psi, &c, LookupMode::kStrict, hint)
-                      : snap->cold.evaluate(req.x, req.psi, &c);
+            snap->answer(req.x, req.psi, LookupMode::kStrict, hint, Detail::kFirstMove, &c);
         state_.metrics().observe_lookup(
             std::chrono::duration<double>(Clock::now() - start).count());
         resp = api::response_for(req, s, c);

@@ -31,6 +31,13 @@ struct SimOptions {
   // current waypoint; none: hover at the origin.
   std::vector<Waypoint> waypoints;
   double reach = 0.05;  // m
+
+  // The one check of a flight's options, for every front (flatmpc sim,
+  // Python's flatmpc.simulate): steps in [1, kMaxSteps], x0, psi0 and the
+  // yaw rate finite, the disturbance and the noise finite and >= 0, reach a
+  // positive distance. The message names the field as the user wrote it.
+  static constexpr int kMaxSteps = 100'000'000;
+  index::Status is_valid() const;
 };
 
 struct SimStep {
