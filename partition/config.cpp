@@ -146,18 +146,10 @@ class Reader {
 
 }  // namespace
 
-index::Result<index::Problem> parse_config(const std::string& text) {
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::exception& e) {
-    return index::make_error(ErrorCode::kBadConfig, std::string("not valid JSON: ") + e.what());
-  }
-  if (!root.is_object()) return bad("(top level)", "must be an object");
-  Reader rd;
-  index::Problem p;
-  p.name = root.contains("name") && root["name"].is_string() ? root["name"].get<std::string>() : "";
+namespace {
 
+// "model": Ts, g, Tmax, eps_max, checked.
+index::Result<index::Model> parse_model(Reader& rd, const json& root) {
   auto model = rd.object(root, "", "model");
   if (!model) return model.error();
   const json& jm = *model.value();
@@ -179,55 +171,83 @@ index::Result<index::Problem> parse_config(const std::string& text) {
     return bad("model.Tmax", "must be at most 100 model.g (and model.g at most 1e3)");
   if (!(eps.value() > 0 && eps.value() < std::numbers::pi / 2))
     return bad("model.eps_max", "must be in (0, pi/2)");
-  p.model = {Ts.value(), g.value(), Tmax.value(), eps.value()};
+  return index::Model{Ts.value(), g.value(), Tmax.value(), eps.value()};
+}
 
-  auto sv = rd.object(root, "", "flat_input_set");
-  if (!sv) return sv.error();
-  auto s1 = rd.integer(*sv.value(), "flat_input_set.", "s1");
-  if (!s1) return s1.error();
-  auto s2 = rd.integer(*sv.value(), "flat_input_set.", "s2");
-  if (!s2) return s2.error();
+// "mpc.terminal_cost" ("none" or "riccati", P solved for the model) and
+// "mpc.terminal_set" (a polytope, or none) into p.mpc.
+index::Status parse_terminal(const json& jc, index::Problem* p) {
+  const std::string tc = jc.contains("terminal_cost") && jc["terminal_cost"].is_string()
+                             ? jc["terminal_cost"].get<std::string>()
+                             : (jc.contains("terminal_cost") ? "?" : "none");
+  if (tc == "none") {
+    p->mpc.terminal_cost = index::TerminalCost::kNone;
+  } else if (tc == "riccati") {
+    p->mpc.terminal_cost = index::TerminalCost::kRiccati;
+    auto P = index::solve_dare(index::state_matrix(p->model), index::input_matrix(p->model),
+                               p->mpc.Q, p->mpc.R);
+    if (!P) return P.error();
+    p->mpc.P = P.value();
+  } else {
+    return bad("mpc.terminal_cost", "must be \"none\" or \"riccati\"");
+  }
+  p->mpc.terminal_set.H.resize(0, index::kStateDim);
+  p->mpc.terminal_set.h.resize(0);
+  if (jc.contains("terminal_set") && !jc.at("terminal_set").is_null()) {
+    auto T = Reader::polytope(jc.at("terminal_set"), "mpc.terminal_set", /*allow_general=*/true);
+    if (!T) return T.error();
+    p->mpc.terminal_set = T.value();
+  }
+  return index::Ok{};
+}
 
+// "mpc": Np, Q, R, X and the terminal ingredients into p->mpc (the model
+// already read: a Riccati terminal cost needs it).
+index::Status parse_mpc(Reader& rd, const json& root, index::Problem* p) {
   auto mpc = rd.object(root, "", "mpc");
   if (!mpc) return mpc.error();
   const json& jc = *mpc.value();
   auto Np = rd.integer(jc, "mpc.", "Np");
   if (!Np) return Np.error();
   if (Np.value() < 1 || Np.value() > 20) return bad("mpc.Np", "must be in 1..20");
-  p.mpc.Np = Np.value();
+  p->mpc.Np = Np.value();
   auto Q = Reader::weight(jc, "mpc.", "Q", index::kStateDim);
   if (!Q) return Q.error();
-  p.mpc.Q = Q.value();
+  p->mpc.Q = Q.value();
   auto R = Reader::weight(jc, "mpc.", "R", index::kInputDim);
   if (!R) return R.error();
-  p.mpc.R = R.value();
+  p->mpc.R = R.value();
   if (!jc.contains("X")) return bad("mpc.X", "missing");
   auto X = Reader::polytope(jc.at("X"), "mpc.X", /*allow_general=*/false);
   if (!X) return X.error();
-  p.mpc.X = X.value();
+  p->mpc.X = X.value();
+  return parse_terminal(jc, p);
+}
 
-  const std::string tc = jc.contains("terminal_cost") && jc["terminal_cost"].is_string()
-                             ? jc["terminal_cost"].get<std::string>()
-                             : (jc.contains("terminal_cost") ? "?" : "none");
-  if (tc == "none") {
-    p.mpc.terminal_cost = index::TerminalCost::kNone;
-  } else if (tc == "riccati") {
-    p.mpc.terminal_cost = index::TerminalCost::kRiccati;
-    auto P = index::solve_dare(index::state_matrix(p.model), index::input_matrix(p.model), p.mpc.Q,
-                               p.mpc.R);
-    if (!P) return P.error();
-    p.mpc.P = P.value();
-  } else {
-    return bad("mpc.terminal_cost", "must be \"none\" or \"riccati\"");
-  }
-  p.mpc.terminal_set.H.resize(0, index::kStateDim);
-  p.mpc.terminal_set.h.resize(0);
-  if (jc.contains("terminal_set") && !jc.at("terminal_set").is_null()) {
-    auto T = Reader::polytope(jc.at("terminal_set"), "mpc.terminal_set", /*allow_general=*/true);
-    if (!T) return T.error();
-    p.mpc.terminal_set = T.value();
-  }
+}  // namespace
 
+index::Result<index::Problem> parse_config(const std::string& text) {
+  json root;
+  try {
+    root = json::parse(text);
+  } catch (const json::exception& e) {
+    return index::make_error(ErrorCode::kBadConfig, std::string("not valid JSON: ") + e.what());
+  }
+  if (!root.is_object()) return bad("(top level)", "must be an object");
+  Reader rd;
+  index::Problem p;
+  p.name = root.contains("name") && root["name"].is_string() ? root["name"].get<std::string>() : "";
+  auto model = parse_model(rd, root);
+  if (!model) return model.error();
+  p.model = model.value();
+  // S_v's sizes are read (and reported) before the MPC's fields, as always.
+  auto sv = rd.object(root, "", "flat_input_set");
+  if (!sv) return sv.error();
+  auto s1 = rd.integer(*sv.value(), "flat_input_set.", "s1");
+  if (!s1) return s1.error();
+  auto s2 = rd.integer(*sv.value(), "flat_input_set.", "s2");
+  if (!s2) return s2.error();
+  if (const index::Status s = parse_mpc(rd, root, &p); !s) return s.error();
   auto set = build_flat_input_set(p.model, s1.value(), s2.value());
   if (!set) return set.error();
   p.sv = std::move(set).value();

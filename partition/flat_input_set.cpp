@@ -67,35 +67,25 @@ struct Facet {
   std::vector<int> vertices;  // hull vertex indices
 };
 
-}  // namespace
-
-index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& model, int s1, int s2) {
-  using index::ErrorCode;
-  using index::make_error;
-  if (s1 < 4)
-    return make_error(ErrorCode::kBadConfig,
-                      "flat_input_set.s1: must be >= 4 (three distinct angles)");
-  if (s2 < 2) return make_error(ErrorCode::kBadConfig, "flat_input_set.s2: must be >= 2");
-  if (s1 > 1000 || s2 > 1000)
-    return make_error(ErrorCode::kBadConfig, "flat_input_set: s1 and s2 must be <= 1000");
-
-  const std::vector<Vec3> pts = generator_points(model, s1, s2);
+// The convex hull of the generator points (CGAL), its vertices in the
+// mesh's order; false when the points span no 3-D hull.
+bool hull_of(const std::vector<Vec3>& pts, Mesh* mesh, std::vector<Vec3>* hull_pts) {
   std::vector<Point> cgal_pts;
   for (const Vec3& p : pts) cgal_pts.emplace_back(p[0], p[1], p[2]);
-  Mesh mesh;
-  CGAL::convex_hull_3(cgal_pts.begin(), cgal_pts.end(), mesh);
-  if (mesh.number_of_faces() < 4) {
-    return make_error(ErrorCode::kBadConfig, "flat_input_set: the points span no 3-D hull");
+  CGAL::convex_hull_3(cgal_pts.begin(), cgal_pts.end(), *mesh);
+  if (mesh->number_of_faces() < 4) return false;
+  for (Mesh::Vertex_index v : mesh->vertices()) {
+    const Point& p = mesh->point(v);
+    hull_pts->push_back({p.x(), p.y(), p.z()});
   }
+  return true;
+}
 
-  std::vector<Vec3> hull_pts;
-  for (Mesh::Vertex_index v : mesh.vertices()) {
-    const Point& p = mesh.point(v);
-    hull_pts.push_back({p.x(), p.y(), p.z()});
-  }
-
-  // Group the hull's triangles by outward normal: in a convex polytope two
-  // faces with the same normal lie on the same facet.
+// The hull's triangles grouped by outward normal (in a convex polytope two
+// faces with the same normal lie on the same facet), each facet's offset
+// the largest n.p over its vertices (every vertex holds the row exactly or
+// with slack), sorted by normal.
+std::vector<Facet> facets_of(const Mesh& mesh, const std::vector<Vec3>& hull_pts) {
   std::vector<Facet> facets;
   constexpr double kSameNormal = 1e-9;
   for (Mesh::Face_index f : mesh.faces()) {
@@ -124,8 +114,6 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
     }
   }
   for (Facet& g : facets) {
-    // The offset is taken as the largest n.p over the facet's vertices, so
-    // that every vertex satisfies the row exactly or with slack.
     g.offset = -INFINITY;
     for (int i : g.vertices) {
       const Vec3& p = hull_pts[i];
@@ -137,8 +125,12 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
     return std::tie(a.normal[2], a.normal[0], a.normal[1]) <
            std::tie(b.normal[2], b.normal[0], b.normal[1]);
   });
+  return facets;
+}
 
-  // Vertices: hull points on at least three distinct facets.
+// The polytope's vertices: hull points on at least three distinct facets,
+// sorted.
+std::vector<Vec3> vertices_of(const std::vector<Facet>& facets, const std::vector<Vec3>& hull_pts) {
   std::vector<Vec3> vertices;
   for (int i = 0; i < static_cast<int>(hull_pts.size()); ++i) {
     int count = 0;
@@ -150,7 +142,11 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
   std::sort(vertices.begin(), vertices.end(), [](const Vec3& a, const Vec3& b) {
     return std::tie(a[2], a[0], a[1]) < std::tie(b[2], b[0], b[1]);
   });
+  return vertices;
+}
 
+index::FlatInputSet assemble(int s1, int s2, const std::vector<Vec3>& vertices,
+                             const std::vector<Facet>& facets) {
   index::FlatInputSet out;
   out.s1 = s1;
   out.s2 = s2;
@@ -166,7 +162,27 @@ index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& mode
     out.facets.H.row(r) << facets[i].normal[0], facets[i].normal[1], facets[i].normal[2];
     out.facets.h(r) = facets[i].offset;
   }
+  return out;
+}
 
+}  // namespace
+
+index::Result<index::FlatInputSet> build_flat_input_set(const index::Model& model, int s1, int s2) {
+  using index::ErrorCode;
+  using index::make_error;
+  if (s1 < 4)
+    return make_error(ErrorCode::kBadConfig,
+                      "flat_input_set.s1: must be >= 4 (three distinct angles)");
+  if (s2 < 2) return make_error(ErrorCode::kBadConfig, "flat_input_set.s2: must be >= 2");
+  if (s1 > 1000 || s2 > 1000)
+    return make_error(ErrorCode::kBadConfig, "flat_input_set: s1 and s2 must be <= 1000");
+
+  Mesh mesh;
+  std::vector<Vec3> hull_pts;
+  if (!hull_of(generator_points(model, s1, s2), &mesh, &hull_pts))
+    return make_error(ErrorCode::kBadConfig, "flat_input_set: the points span no 3-D hull");
+  const std::vector<Facet> facets = facets_of(mesh, hull_pts);
+  index::FlatInputSet out = assemble(s1, s2, vertices_of(facets, hull_pts), facets);
   for (Eigen::Index i = 0; i < out.vertices.rows(); ++i) {
     const index::InputVector v = out.vertices.row(i).transpose();
     if (!index::in_yaw_free_set(v, model, kFlatSetTolerance)) {
