@@ -407,6 +407,33 @@ void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long int
   }
 }
 
+// The methods of one workload: every locator (the walk only with hints:
+// without one it is its cold locator), then the online QP (warm-started
+// with hints). Each locator counts its work in (*locate_stats)[i].
+std::vector<Method> workload_methods(const index::ExplicitMpc& mpc, index::OnlineMpc& online,
+                                     const std::vector<std::unique_ptr<index::Locator>>& locators,
+                                     std::vector<index::LocateStats>* locate_stats, bool hinted) {
+  std::vector<Method> out;
+  for (std::size_t i = 0; i < locators.size(); ++i) {
+    const index::Locator* loc = locators[i].get();
+    if (loc->name() == "walk" && !hinted) continue;
+    index::LocateStats* st = &(*locate_stats)[i];
+    out.push_back({loc->name(),
+                   [&mpc, loc, st, hinted](const Query& q) {
+                     index::Control ctl;
+                     const int id = loc->locate(q.x, hinted ? q.hint : -1, st);
+                     if (id >= 0) mpc.control_in(id, q.x, 0.0, &ctl);
+                   },
+                   loc, st});
+  }
+  out.push_back({"online_qp", [&online, hinted](const Query& q) {
+                   index::Control ctl;
+                   online.evaluate(q.x, 0.0, index::LookupMode::kStrict, &ctl,
+                                   hinted ? std::span<const int>(q.warm) : std::span<const int>());
+                 }});
+  return out;
+}
+
 }  // namespace
 
 int run_bench(const BenchArgs& a) {
@@ -429,30 +456,8 @@ int run_bench(const BenchArgs& a) {
   for (const std::string& name : index::locator_names())
     locators.push_back(index::make_locator(name, mpc));
   std::vector<index::LocateStats> locate_stats(locators.size());
-  // The methods of one workload: every locator (the walk only with hints:
-  // without one it is its cold locator), then the online QP (warm-started
-  // with hints).
   auto methods = [&](bool hinted) {
-    std::vector<Method> out;
-    for (std::size_t i = 0; i < locators.size(); ++i) {
-      const index::Locator* loc = locators[i].get();
-      if (loc->name() == "walk" && !hinted) continue;
-      index::LocateStats* st = &locate_stats[i];
-      out.push_back({loc->name(),
-                     [&mpc, loc, st, hinted](const Query& q) {
-                       index::Control ctl;
-                       const int id = loc->locate(q.x, hinted ? q.hint : -1, st);
-                       if (id >= 0) mpc.control_in(id, q.x, 0.0, &ctl);
-                     },
-                     loc, st});
-    }
-    out.push_back({"online_qp", [&online, hinted](const Query& q) {
-                     index::Control ctl;
-                     online.evaluate(
-                         q.x, 0.0, index::LookupMode::kStrict, &ctl,
-                         hinted ? std::span<const int>(q.warm) : std::span<const int>());
-                   }});
-    return out;
+    return workload_methods(mpc, online, locators, &locate_stats, hinted);
   };
   auto measure = [&](const char* label, const std::vector<Query>& qs,
                      const std::vector<Query>& warm, bool hinted, ordered_json* out) {

@@ -78,6 +78,78 @@ constexpr double kSharedFacetTol = 1e-7;
 
 }  // namespace
 
+namespace {
+
+// Notes a failure: the first one is described.
+void note(std::string* first_failure, const std::string& what) {
+  if (first_failure->empty()) *first_failure = what;
+}
+
+// x moved to within 1e-5 of the feasible set's boundary, on either side, by
+// bisection between a feasible and an infeasible state; false (x as it
+// was) when no such pair was found.
+template <class Feasible>
+bool to_boundary(Sampler& sampler, const Feasible& feasible, index::StateVector* x) {
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  index::StateVector in = index::StateVector::Zero(), out = *x;
+  if (feasible(out)) {
+    const index::StateVector dir = sampler.uniform().normalized();
+    out = *x + 4.0 * dir;
+  }
+  if (feasible(out) || !feasible(in)) return false;
+  for (int it = 0; it < 60 && (out - in).norm() > 1e-5; ++it) {
+    const index::StateVector mid = 0.5 * (in + out);
+    (feasible(mid) ? in : out) = mid;
+  }
+  *x = unit(sampler.rng) < 0.5 ? in : out;
+  return true;
+}
+
+// One sample's verdict: the store's answer (region id, -1 none) against the
+// QP's (status qs, plan in qp).
+void judge_sample(const index::ExplicitMpc& mpc, RobustFeasibility& robust,
+                  const VerifyOptions& options, const index::StateVector& x, index::EvalStatus qs,
+                  const index::Control& qp, int id, VerifyReport* rep) {
+  if (qs == index::EvalStatus::kFailed) {
+    ++rep->mismatches;
+    note(&rep->first_failure, "online QP failed at " + describe(x));
+    return;
+  }
+  if (qs != index::EvalStatus::kOk) {
+    ++rep->infeasible;
+    // Inside only within the boundary tolerance is allowed (SPEC section 2).
+    if (id >= 0 && mpc.regions()[id].violation(x) <= 0.0) {
+      ++rep->mismatches;
+      note(&rep->first_failure,
+           "infeasible state strictly inside region " + std::to_string(id) + ": " + describe(x));
+    }
+    return;
+  }
+  ++rep->feasible;
+  if (id < 0) {
+    if (!robust(x)) {
+      ++rep->boundary_tolerated;  // feasible by less than the margin
+      return;
+    }
+    ++rep->mismatches;
+    note(&rep->first_failure, "feasible state in no region: " + describe(x));
+    return;
+  }
+  index::Control ex;
+  mpc.control_in(id, x, 0.0, &ex);
+  mpc.plan_in(id, x, &ex.sequence);
+  const double err = (ex.sequence - qp.sequence).cwiseAbs().maxCoeff();
+  rep->worst_law_error = std::max(rep->worst_law_error, err);
+  if (err > options.law_tol) {
+    ++rep->mismatches;
+    std::ostringstream s;
+    s << "law differs from the QP by " << err << " in region " << id << " at " << describe(x);
+    note(&rep->first_failure, s.str());
+  }
+}
+
+}  // namespace
+
 VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOptions& options) {
   VerifyReport rep;
   auto online = index::OnlineMpc::create(mpc.problem());
@@ -89,7 +161,7 @@ VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOption
   Sampler sampler = make_sampler(mpc.problem(), options.seed);
   RobustFeasibility robust(mpc.mpqp(), kBoundaryMargin);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  index::Control qp, ex;
+  index::Control qp;
   auto feasible = [&](const index::StateVector& x) {
     return online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp) ==
            index::EvalStatus::kOk;
@@ -97,71 +169,69 @@ VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOption
   const long long report_every = std::max<long long>(1, options.samples / 100);
   for (long long s = 0; s < options.samples; ++s) {
     index::StateVector x = sampler.uniform();
-    if (unit(sampler.rng) < options.boundary_share) {
-      // Bisect between a feasible and an infeasible state to land within
-      // 1e-5 of the boundary of the feasible set, on either side.
-      index::StateVector in = index::StateVector::Zero(), out = x;
-      if (feasible(out)) {
-        const index::StateVector dir = sampler.uniform().normalized();
-        out = x + 4.0 * dir;
-      }
-      if (!feasible(out) && feasible(in)) {
-        for (int it = 0; it < 60 && (out - in).norm() > 1e-5; ++it) {
-          const index::StateVector mid = 0.5 * (in + out);
-          (feasible(mid) ? in : out) = mid;
-        }
-        x = unit(sampler.rng) < 0.5 ? in : out;
-        ++rep.near_boundary;
-      }
-    }
+    if (unit(sampler.rng) < options.boundary_share && to_boundary(sampler, feasible, &x))
+      ++rep.near_boundary;
     ++rep.samples;
     const index::EvalStatus qs = online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp);
-    const int id = mpc.locate_first_hit(x);
-    if (qs == index::EvalStatus::kFailed) {
-      ++rep.mismatches;
-      if (rep.first_failure.empty()) rep.first_failure = "online QP failed at " + describe(x);
-      continue;
-    }
-    if (qs == index::EvalStatus::kOk) {
-      ++rep.feasible;
-      if (id < 0) {
-        if (!robust(x)) {
-          ++rep.boundary_tolerated;  // feasible by less than the margin
-          continue;
-        }
-        ++rep.mismatches;
-        if (rep.first_failure.empty()) {
-          rep.first_failure = "feasible state in no region: " + describe(x);
-        }
-        continue;
-      }
-      mpc.control_in(id, x, 0.0, &ex);
-      mpc.plan_in(id, x, &ex.sequence);
-      const double err = (ex.sequence - qp.sequence).cwiseAbs().maxCoeff();
-      rep.worst_law_error = std::max(rep.worst_law_error, err);
-      if (err > options.law_tol) {
-        ++rep.mismatches;
-        if (rep.first_failure.empty()) {
-          std::ostringstream s;
-          s << "law differs from the QP by " << err << " in region " << id << " at " << describe(x);
-          rep.first_failure = s.str();
-        }
-      }
-    } else {
-      ++rep.infeasible;
-      // Inside only within the boundary tolerance is allowed (SPEC section 2).
-      if (id >= 0 && mpc.regions()[id].violation(x) <= 0.0) {
-        ++rep.mismatches;
-        if (rep.first_failure.empty()) {
-          rep.first_failure =
-              "infeasible state strictly inside region " + std::to_string(id) + ": " + describe(x);
-        }
-      }
-    }
+    judge_sample(mpc, robust, options, x, qs, qp, mpc.locate_first_hit(x), &rep);
     if (options.progress && (s + 1) % report_every == 0) options.progress(s + 1, options.samples);
   }
   return rep;
 }
+
+namespace {
+
+// The region named across each facet of region id must lie on its other
+// side: it has the same hyperplane with the normal reversed among its
+// facets. (The neighbour lists are symmetric by construction, so symmetry
+// alone proves nothing.)
+void check_facet_neighbors(const index::ExplicitMpc& mpc, int id, InvariantReport* rep) {
+  const auto& regions = mpc.regions();
+  const index::Region& r = regions[id];
+  for (size_t fi = 0; fi < r.facet_neighbor.size(); ++fi) {
+    const int nb = r.facet_neighbor[fi];
+    if (nb < 0) continue;
+    ++rep->facet_neighbors;
+    const index::Region& o = regions[nb];
+    const auto f = static_cast<Eigen::Index>(fi);
+    bool shared = false;
+    for (Eigen::Index k = 0; k < o.H.rows() && !shared; ++k) {
+      shared = (o.H.row(k) + r.H.row(f)).cwiseAbs().maxCoeff() <= kSharedFacetTol &&
+               std::abs(o.h(k) + r.h(f)) <= kSharedFacetTol;
+    }
+    if (!shared) {
+      ++rep->misplaced_neighbors;
+      note(&rep->first_failure, "region " + std::to_string(nb) + ", named across facet " +
+                                    std::to_string(r.facets[fi]) + " of region " +
+                                    std::to_string(id) + ", does not share that facet");
+    }
+  }
+}
+
+// Region id is not empty, and its law is the QP's at its Chebyshev centre.
+void check_region_law(const index::ExplicitMpc& mpc, int id, index::OnlineMpc& online,
+                      InvariantReport* rep) {
+  const index::Region& r = mpc.regions()[id];
+  const ChebyshevBall ball = chebyshev_ball(r.H, r.h, (r.lower + r.upper) / 2, 1e3);
+  if (!ball.ok || ball.radius <= 0)
+    note(&rep->first_failure, "region " + std::to_string(id) + " is empty");
+  rep->min_radius = std::min(rep->min_radius, ball.ok ? ball.radius : -1.0);
+  if (!ball.ok) return;
+  const index::StateVector c = ball.center;
+  index::Control qp, ex;
+  if (online.evaluate(c, 0.0, index::LookupMode::kStrict, &qp) != index::EvalStatus::kOk) {
+    ++rep->law_mismatches;
+  } else {
+    mpc.control_in(id, c, 0.0, &ex);
+    mpc.plan_in(id, c, &ex.sequence);
+    if ((ex.sequence - qp.sequence).cwiseAbs().maxCoeff() > 1e-6) ++rep->law_mismatches;
+  }
+  if (rep->law_mismatches == 1)
+    note(&rep->first_failure,
+         "region " + std::to_string(id) + "'s law differs from the QP at its centre");
+}
+
+}  // namespace
 
 InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long samples,
                                  unsigned long long seed) {
@@ -177,56 +247,12 @@ InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long sample
     rep.setup_failed = true;
     return rep;
   }
-  index::Control qp, ex;
   for (int id = 0; id < static_cast<int>(regions.size()); ++id) {
-    const index::Region& r = regions[id];
-    const ChebyshevBall ball = chebyshev_ball(r.H, r.h, (r.lower + r.upper) / 2, 1e3);
-    if (!ball.ok || ball.radius <= 0) {
-      if (rep.first_failure.empty())
-        rep.first_failure = "region " + std::to_string(id) + " is empty";
-    }
-    rep.min_radius = std::min(rep.min_radius, ball.ok ? ball.radius : -1.0);
-    // The region named across a facet must lie on its other side: it has
-    // the same hyperplane with the normal reversed among its facets. (The
-    // neighbour lists are symmetric by construction, so symmetry alone
-    // proves nothing.)
-    for (size_t fi = 0; fi < r.facet_neighbor.size(); ++fi) {
-      const int nb = r.facet_neighbor[fi];
-      if (nb < 0) continue;
-      ++rep.facet_neighbors;
-      const index::Region& o = regions[nb];
-      bool shared = false;
-      for (Eigen::Index k = 0; k < o.H.rows() && !shared; ++k) {
-        shared = (o.H.row(k) + r.H.row(static_cast<Eigen::Index>(fi))).cwiseAbs().maxCoeff() <=
-                     kSharedFacetTol &&
-                 std::abs(o.h(k) + r.h(static_cast<Eigen::Index>(fi))) <= kSharedFacetTol;
-      }
-      if (!shared) {
-        ++rep.misplaced_neighbors;
-        if (rep.first_failure.empty()) {
-          rep.first_failure = "region " + std::to_string(nb) + ", named across facet " +
-                              std::to_string(r.facets[fi]) + " of region " + std::to_string(id) +
-                              ", does not share that facet";
-        }
-      }
-    }
-    if (ball.ok && online) {
-      const index::StateVector c = ball.center;
-      if (online.value().evaluate(c, 0.0, index::LookupMode::kStrict, &qp) !=
-          index::EvalStatus::kOk) {
-        ++rep.law_mismatches;
-      } else {
-        mpc.control_in(id, c, 0.0, &ex);
-        mpc.plan_in(id, c, &ex.sequence);
-        if ((ex.sequence - qp.sequence).cwiseAbs().maxCoeff() > 1e-6) ++rep.law_mismatches;
-      }
-      if (rep.law_mismatches == 1 && rep.first_failure.empty()) {
-        rep.first_failure =
-            "region " + std::to_string(id) + "'s law differs from the QP at its centre";
-      }
-    }
+    check_region_law(mpc, id, online.value(), &rep);
+    check_facet_neighbors(mpc, id, &rep);
   }
   Sampler sampler = make_sampler(mpc.problem(), seed);
+  index::Control qp;
   for (long long s = 0; s < samples; ++s) {
     const index::StateVector x = sampler.uniform();
     int strictly = 0, loosely = 0;
@@ -237,13 +263,12 @@ InvariantReport check_invariants(const index::ExplicitMpc& mpc, long long sample
     }
     if (strictly > 1) {
       ++rep.overlaps;
-      if (rep.first_failure.empty()) rep.first_failure = "two regions overlap at " + describe(x);
+      note(&rep.first_failure, "two regions overlap at " + describe(x));
     }
-    if (online && loosely == 0 &&
-        online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp) ==
-            index::EvalStatus::kOk) {
+    if (loosely == 0 && online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp) ==
+                            index::EvalStatus::kOk) {
       ++rep.uncovered;
-      if (rep.first_failure.empty()) rep.first_failure = "feasible state uncovered: " + describe(x);
+      note(&rep.first_failure, "feasible state uncovered: " + describe(x));
     }
   }
   return rep;

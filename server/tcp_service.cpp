@@ -245,6 +245,52 @@ class VehiclePublisher {
   Clock::time_point published_ = Clock::now() - std::chrono::seconds(1);
 };
 
+// Answers the whole frames at the front of in (frames of them) into out,
+// each from the hint (the previous answer's region, updated). A frame with
+// a bad magic is answered and ends the connection: the frames after it are
+// not read (close_after, used counting it).
+struct FramesAnswered {
+  std::size_t used = 0;  // bytes of in consumed
+  bool close_after = false;
+};
+
+FramesAnswered answer_frames(ServerState& state, const Snapshot& snap,
+                             const std::vector<std::uint8_t>& in, std::size_t frames, int* hint,
+                             VehiclePublisher* vehicle, std::vector<std::uint8_t>* out) {
+  FramesAnswered done;
+  for (std::size_t f = 0; f < frames; ++f, done.used += api::kRequestBytes) {
+    const api::RequestFrame req = api::decode_request(
+        std::span<const std::uint8_t>(in.data() + done.used, api::kRequestBytes));
+    api::ResponseFrame resp;
+    if (!req.magic_ok()) {
+      resp = api::bad_request_response(req.id);
+      done.close_after = true;
+      log_event(LogLevel::kWarn, "tcp_bad_magic", {{"magic", req.magic}});
+    } else if (!req.finite()) {
+      resp = api::bad_request_response(req.id);
+      log_event(LogLevel::kWarn, "tcp_bad_request", {{"id", req.id}, {"reason", "non-finite"}});
+    } else {
+      Control c;
+      const auto start = Clock::now();
+      // Strict: a frame has no mode (the clients refuse nearest over TCP).
+      const EvalStatus s =
+          snap.answer(req.x, req.psi, LookupMode::kStrict, *hint, Detail::kFirstMove, &c);
+      state.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
+      resp = api::response_for(req, s, c);
+      *hint = s == EvalStatus::kOk ? c.region : -1;
+      if (s == EvalStatus::kOk) vehicle->answered(req.x, c);
+    }
+    state.metrics().count_tcp_frame(static_cast<int>(resp.status));
+    const auto bytes = api::encode(resp);
+    out->insert(out->end(), bytes.begin(), bytes.end());
+    if (done.close_after) {
+      done.used += api::kRequestBytes;
+      break;
+    }
+  }
+  return done;
+}
+
 }  // namespace
 
 void TcpService::serve_connection(int fd) {
@@ -291,39 +337,9 @@ void TcpService::serve_connection(int fd) {
       hinted_for = snap->generation;
     }
     out.clear();
-    bool close_after = false;
-    std::size_t used = 0;
-    for (std::size_t f = 0; f < frames; ++f, used += api::kRequestBytes) {
-      const api::RequestFrame req =
-          api::decode_request(std::span<const std::uint8_t>(in.data() + used, api::kRequestBytes));
-      api::ResponseFrame resp;
-      if (!req.magic_ok()) {
-        resp = api::bad_request_response(req.id);
-        close_after = true;
-        log_event(LogLevel::kWarn, "tcp_bad_magic", {{"magic", req.magic}});
-      } else if (!req.finite()) {
-        resp = api::bad_request_response(req.id);
-        log_event(LogLevel::kWarn, "tcp_bad_request", {{"id", req.id}, {"reason", "non-finite"}});
-      } else {
-        Control c;
-        const auto start = Clock::now();
-        // Strict: a frame has no mode (the clients refuse nearest over TCP).
-        const EvalStatus s =
-            snap->answer(req.x, req.psi, LookupMode::kStrict, hint, Detail::kFirstMove, &c);
-        state_.metrics().observe_lookup(
-            std::chrono::duration<double>(Clock::now() - start).count());
-        resp = api::response_for(req, s, c);
-        hint = s == EvalStatus::kOk ? c.region : -1;
-        if (s == EvalStatus::kOk) vehicle.answered(req.x, c);
-      }
-      state_.metrics().count_tcp_frame(static_cast<int>(resp.status));
-      const auto bytes = api::encode(resp);
-      out.insert(out.end(), bytes.begin(), bytes.end());
-      if (close_after) {
-        used += api::kRequestBytes;
-        break;
-      }
-    }
+    const FramesAnswered done = answer_frames(state_, *snap, in, frames, &hint, &vehicle, &out);
+    const std::size_t used = done.used;
+    const bool close_after = done.close_after;
     in.erase(in.begin(), in.begin() + static_cast<std::ptrdiff_t>(used));
     vehicle.publish();
     if (!send_all(fd, out.data(), out.size())) {
