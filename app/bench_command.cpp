@@ -323,6 +323,38 @@ ordered_json ratios(const std::map<std::string, Stats>& s) {
 
 // The human-readable form: the paper's TAB. 1 beside ours, every method's
 // figures, and the ratios.
+// The TAB. 1 footnotes: the best locator against the paper's scan and the
+// online QP, per workload.
+template <class Best>
+void print_ratios(const std::string& best, std::map<std::string, Stats>& cs,
+                  std::map<std::string, Stats>& ks, std::map<std::string, Stats>& ps,
+                  const Best& best_locator) {
+  std::printf(
+      "\n%s against linear (the paper's sequential search): %.0fx at the median, %.0fx at p99; "
+      "against the online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
+      best.c_str(), cs["linear"].median / std::max(1.0, cs[best].median),
+      cs["linear"].p99 / std::max(1.0, cs[best].p99),
+      cs["online_qp"].median / std::max(1.0, cs[best].median),
+      cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
+  const std::string kbest = best_locator(ks);
+  std::printf(
+      "%s against the online QP where a constraint is active: %.2fx at the median, %.2fx at "
+      "p99.\n",
+      kbest.c_str(), ks["online_qp"].median / std::max(1.0, ks[kbest].median),
+      ks["online_qp"].p99 / std::max(1.0, ks[kbest].p99));
+  const std::string pbest = best_locator(ps);
+  std::printf(
+      "%s against the online QP at one interior point of every region: %.2fx at the median, "
+      "%.2fx at p99 (max %.1f us against %.1f us).\n",
+      pbest.c_str(), ps["online_qp"].median / std::max(1.0, ps[pbest].median),
+      ps["online_qp"].p99 / std::max(1.0, ps[pbest].p99), ps[pbest].max / 1e3,
+      ps["online_qp"].max / 1e3);
+  std::printf("%s against first_hit: %.2fx at the median, %.1fx on average, %.0fx at p99.\n",
+              best.c_str(), cs["first_hit"].median / std::max(1.0, cs[best].median),
+              cs["first_hit"].mean / std::max(1.0, cs[best].mean),
+              cs["first_hit"].p99 / std::max(1.0, cs[best].p99));
+}
+
 void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long interleave,
                 std::map<std::string, Stats>& cs, std::map<std::string, Stats>& ts,
                 std::map<std::string, Stats>& ks, std::map<std::string, Stats>& ms,
@@ -372,30 +404,7 @@ void print_tab1(const index::ExplicitMpc& mpc, const Workloads& w, long long int
   for (const auto& [n, s] : ks) row("constrained", n, s);
   for (const auto& [n, s] : ms) row("miss", n, s);
   for (const auto& [n, s] : ps) row("per_region", n, s);
-  std::printf(
-      "\n%s against linear (the paper's sequential search): %.0fx at the median, %.0fx at p99; "
-      "against the online QP: %.2fx at the median, %.2fx at p99 (cold, same queries).\n",
-      best.c_str(), cs["linear"].median / std::max(1.0, cs[best].median),
-      cs["linear"].p99 / std::max(1.0, cs[best].p99),
-      cs["online_qp"].median / std::max(1.0, cs[best].median),
-      cs["online_qp"].p99 / std::max(1.0, cs[best].p99));
-  const std::string kbest = best_locator(ks);
-  std::printf(
-      "%s against the online QP where a constraint is active: %.2fx at the median, %.2fx at "
-      "p99.\n",
-      kbest.c_str(), ks["online_qp"].median / std::max(1.0, ks[kbest].median),
-      ks["online_qp"].p99 / std::max(1.0, ks[kbest].p99));
-  const std::string pbest = best_locator(ps);
-  std::printf(
-      "%s against the online QP at one interior point of every region: %.2fx at the median, "
-      "%.2fx at p99 (max %.1f us against %.1f us).\n",
-      pbest.c_str(), ps["online_qp"].median / std::max(1.0, ps[pbest].median),
-      ps["online_qp"].p99 / std::max(1.0, ps[pbest].p99), ps[pbest].max / 1e3,
-      ps["online_qp"].max / 1e3);
-  std::printf("%s against first_hit: %.2fx at the median, %.1fx on average, %.0fx at p99.\n",
-              best.c_str(), cs["first_hit"].median / std::max(1.0, cs[best].median),
-              cs["first_hit"].mean / std::max(1.0, cs[best].mean),
-              cs["first_hit"].p99 / std::max(1.0, cs[best].p99));
+  print_ratios(best, cs, ks, ps, best_locator);
   for (const auto& loc : locators) {
     if (const auto* tree = dynamic_cast<const index::TreeLocator*>(loc.get())) {
       const index::TreeShape& t = tree->shape();

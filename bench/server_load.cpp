@@ -139,84 +139,104 @@ bool exchange_window(int fd, const std::function<flatmpc::api::RequestFrame(int)
   return true;
 }
 
+// What the soak's clients count, shared by their threads.
+struct SoakCounts {
+  std::atomic<long> http_ok{0}, frames_ok{0}, churns{0}, errors{0};
+};
+
+// One HTTP client of the soak until the deadline: 1 request in 50 a batch,
+// 1 in 20 a bad body, 1 in 25 an unknown region, 1 in 101 a health check,
+// the others a control query; each must get its own status.
+void soak_http(int port, const std::vector<StateVector>& states, int k, int connections,
+               Clock::time_point deadline, SoakCounts* n) {
+  httplib::Client c("127.0.0.1", port);
+  c.set_tcp_nodelay(true);
+  c.set_keep_alive(true);
+  std::string batch = "{\"queries\":[";
+  for (int j = 0; j < 100; ++j) {
+    if (j > 0) batch += ',';
+    batch += body(states[(k + j) % states.size()]);
+  }
+  batch += "]}";
+  for (long i = k; Clock::now() < deadline; i += connections) {
+    const int want = i % 50 == 0 ? 200 : i % 20 == 0 ? 400 : i % 25 == 0 ? 404 : 200;
+    auto r = i % 50 == 0   ? c.Post("/v1/control/batch", batch, "application/json")
+             : i % 20 == 0 ? c.Post("/v1/control", "{\"x\":[1,2,", "application/json")
+             : i % 25 == 0 ? c.Get("/v1/regions/99999999")
+             : i % 101 == 0
+                 ? c.Get("/healthz")
+                 : c.Post("/v1/control", body(states[i % states.size()]), "application/json");
+    if (r && r->status == want) {
+      ++n->http_ok;
+    } else {
+      ++n->errors;
+    }
+  }
+}
+
+// One TCP client of the soak until the deadline: windows of 32 frames, the
+// last with a NaN (answered bad request), the others answered in order.
+void soak_tcp(int port, const std::vector<StateVector>& states, int k, Clock::time_point deadline,
+              SoakCounts* n) {
+  const int fd = tcp_connect(port);
+  if (fd < 0) {
+    ++n->errors;
+    return;
+  }
+  std::vector<flatmpc::api::ResponseFrame> answers;
+  for (long round = 0; Clock::now() < deadline; ++round) {
+    const auto frame = [&](int j) {
+      flatmpc::api::RequestFrame f;
+      f.id = static_cast<std::uint32_t>(round * kWindow + j);
+      f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
+      if (j == kWindow - 1) f.psi = std::nan("");
+      return f;
+    };
+    if (!exchange_window(fd, frame, &answers)) {
+      ++n->errors;
+      break;
+    }
+    for (int j = 0; j < kWindow; ++j) {
+      const auto want = j == kWindow - 1 ? flatmpc::api::FrameStatus::kBadRequest
+                                         : flatmpc::api::FrameStatus::kOk;
+      if (answers[j].id == static_cast<std::uint32_t>(round * kWindow + j) &&
+          answers[j].status == want) {
+        ++n->frames_ok;
+      } else {
+        ++n->errors;
+      }
+    }
+  }
+  ::close(fd);
+}
+
+// Connection churn until the deadline: connect, send half a frame, hang up.
+void soak_churn(int port, Clock::time_point deadline, SoakCounts* n) {
+  while (Clock::now() < deadline) {
+    const int fd = tcp_connect(port);
+    if (fd >= 0) {
+      const std::uint8_t half[20] = {0x46, 0x4d, 0x50, 0x51};
+      ::send(fd, half, sizeof half, MSG_NOSIGNAL);
+      ::close(fd);
+      ++n->churns;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+}
+
 // The soak: mixed traffic of every kind for `seconds`, memory sampled.
 int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states, int connections,
          double seconds, const std::string& store) {
-  std::atomic<long> http_ok{0}, frames_ok{0}, churns{0}, errors{0};
-  std::atomic<bool> done{false};
-  const auto deadline = Clock::now() + std::chrono::duration<double>(seconds);
+  SoakCounts n;
+  const Clock::time_point deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                                        std::chrono::duration<double>(seconds));
   std::vector<std::thread> th;
   for (int k = 0; k < connections; ++k) {
-    th.emplace_back([&, k] {  // HTTP: 1 in 50 a batch, 1 in 20 a bad body, 1 in 25 a region
-      httplib::Client c("127.0.0.1", server.http_port());
-      c.set_tcp_nodelay(true);
-      c.set_keep_alive(true);
-      std::string batch = "{\"queries\":[";
-      for (int j = 0; j < 100; ++j) {
-        if (j > 0) batch += ',';
-        batch += body(states[(k + j) % states.size()]);
-      }
-      batch += "]}";
-      for (long i = k; Clock::now() < deadline; i += connections) {
-        const int want = i % 50 == 0 ? 200 : i % 20 == 0 ? 400 : i % 25 == 0 ? 404 : 200;
-        auto r = i % 50 == 0   ? c.Post("/v1/control/batch", batch, "application/json")
-                 : i % 20 == 0 ? c.Post("/v1/control", "{\"x\":[1,2,", "application/json")
-                 : i % 25 == 0 ? c.Get("/v1/regions/99999999")
-                 : i % 101 == 0
-                     ? c.Get("/healthz")
-                     : c.Post("/v1/control", body(states[i % states.size()]), "application/json");
-        if (r && r->status == want) {
-          ++http_ok;
-        } else {
-          ++errors;
-        }
-      }
-    });
-    th.emplace_back([&, k] {  // TCP: windows of 32 frames, the last with a NaN
-      const int fd = tcp_connect(server.tcp_port());
-      if (fd < 0) {
-        ++errors;
-        return;
-      }
-      std::vector<flatmpc::api::ResponseFrame> answers;
-      for (long round = 0; Clock::now() < deadline; ++round) {
-        const auto frame = [&](int j) {
-          flatmpc::api::RequestFrame f;
-          f.id = static_cast<std::uint32_t>(round * kWindow + j);
-          f.x = states[(k * 7919 + round * kWindow + j) % states.size()];
-          if (j == kWindow - 1) f.psi = std::nan("");
-          return f;
-        };
-        if (!exchange_window(fd, frame, &answers)) {
-          ++errors;
-          break;
-        }
-        for (int j = 0; j < kWindow; ++j) {
-          const auto want = j == kWindow - 1 ? flatmpc::api::FrameStatus::kBadRequest
-                                             : flatmpc::api::FrameStatus::kOk;
-          if (answers[j].id == static_cast<std::uint32_t>(round * kWindow + j) &&
-              answers[j].status == want) {
-            ++frames_ok;
-          } else {
-            ++errors;
-          }
-        }
-      }
-      ::close(fd);
-    });
+    th.emplace_back(
+        [&, k] { soak_http(server.http_port(), states, k, connections, deadline, &n); });
+    th.emplace_back([&, k] { soak_tcp(server.tcp_port(), states, k, deadline, &n); });
   }
-  th.emplace_back([&] {  // connection churn: connect, send half a frame, hang up
-    while (Clock::now() < deadline) {
-      const int fd = tcp_connect(server.tcp_port());
-      if (fd >= 0) {
-        const std::uint8_t half[20] = {0x46, 0x4d, 0x50, 0x51};
-        ::send(fd, half, sizeof half, MSG_NOSIGNAL);
-        ::close(fd);
-        ++churns;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-  });
+  th.emplace_back([&] { soak_churn(server.tcp_port(), deadline, &n); });
   std::vector<std::pair<double, long>> samples;
   const auto t0 = Clock::now();
   samples.emplace_back(0.0, rss_kb());
@@ -226,11 +246,10 @@ int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states
     if (t >= 10.0 * static_cast<double>(samples.size())) {
       samples.emplace_back(t, rss_kb());
       std::fprintf(stderr, "soak %5.0f s: rss %ld kB, %ld HTTP, %ld frames, %ld errors\n", t,
-                   samples.back().second, http_ok.load(), frames_ok.load(), errors.load());
+                   samples.back().second, n.http_ok.load(), n.frames_ok.load(), n.errors.load());
     }
   }
   for (auto& t : th) t.join();
-  done = true;
   samples.emplace_back(std::chrono::duration<double>(Clock::now() - t0).count(), rss_kb());
   server.stop();
   long peak = 0;
@@ -247,9 +266,9 @@ int soak(flatmpc::server::Server& server, const std::vector<StateVector>& states
       "{\"store\":\"%s\",\"soak_seconds\":%.0f,\"connections\":%d,\"http_answers\":%ld,"
       "\"tcp_frames\":%ld,\"connections_churned\":%ld,\"errors\":%ld,"
       "\"rss_kb\":{\"after_warmup\":%ld,\"end\":%ld,\"peak\":%ld,\"samples\":[%s]}}\n",
-      store.c_str(), seconds, connections, http_ok.load(), frames_ok.load(), churns.load(),
-      errors.load(), warm, samples.back().second, peak, series.c_str());
-  return errors == 0 ? 0 : 1;
+      store.c_str(), seconds, connections, n.http_ok.load(), n.frames_ok.load(), n.churns.load(),
+      n.errors.load(), warm, samples.back().second, peak, series.c_str());
+  return n.errors == 0 ? 0 : 1;
 }
 
 struct Options {

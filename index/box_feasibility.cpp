@@ -49,6 +49,48 @@ bool proves_empty(const Eigen::MatrixXd& A, const Eigen::VectorXd& c, const Eige
   return low > margin;
 }
 
+// The ratio test along d from y: the row not in the working set that
+// blocks first (ties: the lowest row, Bland's rule), its step in *step; -1
+// when none does.
+int first_blocking_row(const Lp& lp, const std::vector<char>& in, const Vec& y, const Vec& d,
+                       double* step) {
+  int enter = -1;
+  for (int j = 0; j < lp.rows(); ++j) {
+    if (in[static_cast<std::size_t>(j)]) continue;
+    const Vec n = lp.normal(j);
+    const double rate = n.dot(d);
+    if (rate <= 1e-12 * n.norm() * d.norm()) continue;
+    const double a = std::max(lp.rhs(j) - n.dot(y), 0.0) / rate;
+    if (enter < 0 || a < *step - 1e-14 * (1.0 + *step)) {
+      *step = a;
+      enter = j;
+    }
+  }
+  return enter;
+}
+
+// The answer at the LP's optimum y (working rows work, multipliers mu): a
+// point when t* <= margin, else emptiness when the multipliers prove it.
+BoxFeasibility at_optimum(const Lp& lp, const Vec& y, const std::vector<int>& work,
+                          const Eigen::VectorXd& mu, double margin) {
+  BoxFeasibility out;
+  const int m = static_cast<int>(lp.A.rows());
+  out.worst = y(kStateDim);
+  // In the box exactly (the steps leave it by round-off at most).
+  out.point = y.head<kStateDim>().cwiseMax(lp.lo).cwiseMin(lp.hi);
+  if (out.worst <= margin) {
+    out.outcome = QpOutcome::kOptimal;
+    return out;
+  }
+  Eigen::VectorXd weights = Eigen::VectorXd::Zero(m);
+  for (std::size_t i = 0; i < work.size(); ++i) {
+    const int j = work[i];
+    if (j < m) weights(j) = std::max(mu(static_cast<Eigen::Index>(i)), 0.0);
+  }
+  if (proves_empty(lp.A, lp.c, weights, lp.lo, lp.hi, margin)) out.outcome = QpOutcome::kInfeasible;
+  return out;
+}
+
 }  // namespace
 
 BoxFeasibility box_feasibility(const Eigen::MatrixXd& A, const Eigen::VectorXd& c,
@@ -89,19 +131,8 @@ BoxFeasibility box_feasibility(const Eigen::MatrixXd& A, const Eigen::VectorXd& 
     Vec d = Vec::Zero();
     for (int col = k; col < kVars; ++col) d -= Q.col(col) * Q.col(col).dot(g);
     if (d.norm() > 1e-12) {
-      int enter = -1;
       double step = INFINITY;
-      for (int j = 0; j < rows; ++j) {
-        if (in[static_cast<std::size_t>(j)]) continue;
-        const Vec n = lp.normal(j);
-        const double rate = n.dot(d);
-        if (rate <= 1e-12 * n.norm() * d.norm()) continue;
-        const double a = std::max(lp.rhs(j) - n.dot(y), 0.0) / rate;
-        if (enter < 0 || a < step - 1e-14 * (1.0 + step)) {  // ties: the lowest row (Bland)
-          step = a;
-          enter = j;
-        }
-      }
+      const int enter = first_blocking_row(lp, in, y, d, &step);
       if (enter < 0) return out;  // unbounded below: round-off, unknown
       y += step * d;
       work.push_back(enter);
@@ -122,20 +153,7 @@ BoxFeasibility box_feasibility(const Eigen::MatrixXd& A, const Eigen::VectorXd& 
       work.erase(work.begin() + leave);
       continue;
     }
-    out.worst = y(kStateDim);
-    // In the box exactly (the steps leave it by round-off at most).
-    out.point = y.head<kStateDim>().cwiseMax(lo).cwiseMin(hi);
-    if (out.worst <= margin) {
-      out.outcome = QpOutcome::kOptimal;
-      return out;
-    }
-    Eigen::VectorXd weights = Eigen::VectorXd::Zero(m);
-    for (int i = 0; i < k; ++i) {
-      const int j = work[static_cast<std::size_t>(i)];
-      if (j < m) weights(j) = std::max(mu(i), 0.0);
-    }
-    if (proves_empty(A, c, weights, lo, hi, margin)) out.outcome = QpOutcome::kInfeasible;
-    return out;
+    return at_optimum(lp, y, work, mu, margin);
   }
   return out;
 }

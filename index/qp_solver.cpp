@@ -183,134 +183,143 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
   }
   lam_.head(k_).setZero();
   iterations_ = 0;
-
-  bool singular = false;
-  int pending = -1;
-  double pending_violation = 0.0;
-  double pending_lambda = 0.0;
-  int last_added = -1;
-  double last_violation = 0.0;
+  Pending pending;
   while (iterations_ < options_.max_iterations) {
-    if (singular) {
-      // M_pending = sum_i dep_i M_{ws_i}: move along the dual null-space
-      // direction (lam_A -= t dep, lam_pending = t) until a multiplier hits 0.
-      const double ref = std::sqrt(norm2_(pending));
-      double t = std::numeric_limits<double>::infinity();
-      int block = -1;
-      for (int i = 0; i < k_; ++i) {
-        if (dep_(i) * std::sqrt(norm2_(ws_[i])) > 1e-12 * ref) {
-          t = std::min(t, lam_(i) / dep_(i));
-        }
-      }
-      // Among the rows that block first (ties are common at t = 0), swap out
-      // the one with the largest coefficient: the pending row then enters
-      // with the best-conditioned pivot.
-      // Under Bland's rule the lowest row id leaves instead.
-      const bool bland = iterations_ >= options_.bland_after;
-      double best_weight = 0.0;
-      for (int i = 0; i < k_; ++i) {
-        const double weight = dep_(i) * std::sqrt(norm2_(ws_[i]));
-        if (weight > 1e-12 * ref && lam_(i) / dep_(i) <= t + 1e-12 * (1.0 + t)) {
-          if (bland ? (block < 0 || ws_[i] < ws_[block]) : weight > best_weight) {
-            best_weight = weight;
-            block = i;
-          }
-        }
-      }
-      ++iterations_;
-      if (block < 0) {
-        // A dual ray: the QP is infeasible, unless the violation that led
-        // here is round-off at an (over-determined) optimal vertex, or the
-        // ray is no certificate (M_pending is not in the span after all).
-        if (pending_violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
-        rhs_ = Mr_.row(pending).transpose();
-        for (int i = 0; i < k_; ++i) rhs_.noalias() -= dep_(i) * Mr_.row(ws_[i]).transpose();
-        if (rhs_.norm() <= 1e-8 * ref) {
-          u_.setZero();
-          return QpOutcome::kInfeasible;
-        }
-        // Not a certificate: the row is independent of the working set, only
-        // nearly dependent (a pivot under singular_tol). It enters with that
-        // small pivot, the exact residual's, as leaving it out would find it
-        // again at once and loop to the iteration limit. With no room for it
-        // the outcome is unknown now, not after max_iterations.
-        if (!add_row_forced(pending, rhs_.squaredNorm())) return QpOutcome::kIterationLimit;
-        lam_(k_ - 1) = pending_lambda;
-        singular = false;
-        continue;
-      }
-      lam_.head(k_) -= t * dep_.head(k_);
-      lam_(block) = 0.0;
-      pending_lambda += t;
-      remove_at(block);
-      // With nearly dependent working rows the pending row can still look
-      // dependent; add_row() then left its new coefficients in dep_, and the
-      // next step along the new null-space direction removes another row.
-      if (add_row(pending)) {
-        lam_(k_ - 1) = pending_lambda;
-        singular = false;
-      }
-      continue;
-    }
-
-    for (int i = 0; i < k_; ++i) lam_star_(i) = -d(ws_[i]);
-    solve_working(lam_star_.head(k_));
-    double t = 1.0;
-    int block = -1;
-    const bool bland = iterations_ >= options_.bland_after;
-    for (int i = 0; i < k_; ++i) {
-      if (lam_star_(i) * std::sqrt(norm2_(ws_[i])) < -options_.dual_tol) {
-        const double ti = lam_(i) / (lam_(i) - lam_star_(i));
-        if (ti < t || (bland && ti == t && block >= 0 && ws_[i] < ws_[block])) {
-          t = ti;
-          block = i;
-        }
-      }
-    }
-    if (block >= 0) {
-      // The row that just entered leaving at once, with no step, means its
-      // violation was round-off: the previous point is optimal.
-      const bool bounce = ws_[block] == last_added && t == 0.0;
-      lam_.head(k_) += t * (lam_star_.head(k_) - lam_.head(k_));
-      lam_(block) = 0.0;
-      remove_at(block);
-      ++iterations_;
-      if (bounce && last_violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
-      continue;
-    }
-    lam_.head(k_) = lam_star_.head(k_);
-    u_.setZero();
-    for (int i = 0; i < k_; ++i) u_.noalias() -= lam_(i) * Mr_.row(ws_[i]).transpose();
-    mu_ = d;
-    mu_.noalias() -= M_ * u_;
-    // The most violated row enters; after bland_after changes, the first
-    // violated one (Bland's rule), which cannot cycle on degenerate vertices.
-    int worst = -1;
-    double worst_val = -options_.primal_tol;
-    for (int j = 0; j < m_; ++j) {
-      if (in_ws_[j]) continue;
-      const double v = mu_(j) * inv_norm_(j);
-      if (v < worst_val) {
-        worst_val = v;
-        worst = j;
-        if (bland) break;
-      }
-    }
-    if (worst < 0) return QpOutcome::kOptimal;
-    ++iterations_;
-    last_added = worst;
-    last_violation = worst_val;
-    if (!add_row(worst)) {
-      // A dependent row missing by round-off only: the point is optimal
-      // (swapping rows here could cycle between near-parallel rows).
-      if (worst_val >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
-      singular = true;
-      pending = worst;
-      pending_violation = worst_val;
-      pending_lambda = 0.0;
-    }
+    const std::optional<QpOutcome> done =
+        pending.singular ? dependent_step(&pending) : working_set_step(d, &pending);
+    if (done) return *done;
   }
   return QpOutcome::kIterationLimit;
+}
+
+// M_pending = sum_i dep_i M_{ws_i}: moves along the dual null-space
+// direction (lam_A -= t dep, lam_pending = t) until a multiplier hits 0,
+// and swaps that row for the pending one.
+std::optional<QpOutcome> DenseQpSolver::dependent_step(Pending* p) {
+  const double ref = std::sqrt(norm2_(p->row));
+  double t = std::numeric_limits<double>::infinity();
+  int block = -1;
+  for (int i = 0; i < k_; ++i) {
+    if (dep_(i) * std::sqrt(norm2_(ws_[i])) > 1e-12 * ref) {
+      t = std::min(t, lam_(i) / dep_(i));
+    }
+  }
+  // Among the rows that block first (ties are common at t = 0), swap out
+  // the one with the largest coefficient: the pending row then enters
+  // with the best-conditioned pivot.
+  // Under Bland's rule the lowest row id leaves instead.
+  const bool bland = iterations_ >= options_.bland_after;
+  double best_weight = 0.0;
+  for (int i = 0; i < k_; ++i) {
+    const double weight = dep_(i) * std::sqrt(norm2_(ws_[i]));
+    if (weight > 1e-12 * ref && lam_(i) / dep_(i) <= t + 1e-12 * (1.0 + t)) {
+      if (bland ? (block < 0 || ws_[i] < ws_[block]) : weight > best_weight) {
+        best_weight = weight;
+        block = i;
+      }
+    }
+  }
+  ++iterations_;
+  if (block < 0) {
+    // A dual ray: the QP is infeasible, unless the violation that led
+    // here is round-off at an (over-determined) optimal vertex, or the
+    // ray is no certificate (M_pending is not in the span after all).
+    if (p->violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
+    rhs_ = Mr_.row(p->row).transpose();
+    for (int i = 0; i < k_; ++i) rhs_.noalias() -= dep_(i) * Mr_.row(ws_[i]).transpose();
+    if (rhs_.norm() <= 1e-8 * ref) {
+      u_.setZero();
+      return QpOutcome::kInfeasible;
+    }
+    // Not a certificate: the row is independent of the working set, only
+    // nearly dependent (a pivot under singular_tol). It enters with that
+    // small pivot, the exact residual's, as leaving it out would find it
+    // again at once and loop to the iteration limit. With no room for it
+    // the outcome is unknown now, not after max_iterations.
+    if (!add_row_forced(p->row, rhs_.squaredNorm())) return QpOutcome::kIterationLimit;
+    lam_(k_ - 1) = p->lambda;
+    p->singular = false;
+    return std::nullopt;
+  }
+  lam_.head(k_) -= t * dep_.head(k_);
+  lam_(block) = 0.0;
+  p->lambda += t;
+  remove_at(block);
+  // With nearly dependent working rows the pending row can still look
+  // dependent; add_row() then left its new coefficients in dep_, and the
+  // next step along the new null-space direction removes another row.
+  if (add_row(p->row)) {
+    lam_(k_ - 1) = p->lambda;
+    p->singular = false;
+  }
+  return std::nullopt;
+}
+
+// The multipliers of the working set at d: a row whose multiplier would
+// turn negative leaves (a partial step); else the point is the working
+// set's and the most violated row enters.
+std::optional<QpOutcome> DenseQpSolver::working_set_step(const Eigen::VectorXd& d, Pending* p) {
+  for (int i = 0; i < k_; ++i) lam_star_(i) = -d(ws_[i]);
+  solve_working(lam_star_.head(k_));
+  double t = 1.0;
+  int block = -1;
+  const bool bland = iterations_ >= options_.bland_after;
+  for (int i = 0; i < k_; ++i) {
+    if (lam_star_(i) * std::sqrt(norm2_(ws_[i])) < -options_.dual_tol) {
+      const double ti = lam_(i) / (lam_(i) - lam_star_(i));
+      if (ti < t || (bland && ti == t && block >= 0 && ws_[i] < ws_[block])) {
+        t = ti;
+        block = i;
+      }
+    }
+  }
+  if (block < 0) return enter_worst_row(d, p);
+  // The row that just entered leaving at once, with no step, means its
+  // violation was round-off: the previous point is optimal.
+  const bool bounce = ws_[block] == p->last_added && t == 0.0;
+  lam_.head(k_) += t * (lam_star_.head(k_) - lam_.head(k_));
+  lam_(block) = 0.0;
+  remove_at(block);
+  ++iterations_;
+  if (bounce && p->last_violation >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
+  return std::nullopt;
+}
+
+// At the working set's point: optimal when no row is violated, else the
+// most violated row enters (after bland_after changes, the first violated
+// one: Bland's rule cannot cycle on degenerate vertices).
+std::optional<QpOutcome> DenseQpSolver::enter_worst_row(const Eigen::VectorXd& d, Pending* p) {
+  lam_.head(k_) = lam_star_.head(k_);
+  u_.setZero();
+  for (int i = 0; i < k_; ++i) u_.noalias() -= lam_(i) * Mr_.row(ws_[i]).transpose();
+  mu_ = d;
+  mu_.noalias() -= M_ * u_;
+  const bool bland = iterations_ >= options_.bland_after;
+  int worst = -1;
+  double worst_val = -options_.primal_tol;
+  for (int j = 0; j < m_; ++j) {
+    if (in_ws_[j]) continue;
+    const double v = mu_(j) * inv_norm_(j);
+    if (v < worst_val) {
+      worst_val = v;
+      worst = j;
+      if (bland) break;
+    }
+  }
+  if (worst < 0) return QpOutcome::kOptimal;
+  ++iterations_;
+  p->last_added = worst;
+  p->last_violation = worst_val;
+  if (!add_row(worst)) {
+    // A dependent row missing by round-off only: the point is optimal
+    // (swapping rows here could cycle between near-parallel rows).
+    if (worst_val >= -options_.infeasibility_tol) return QpOutcome::kOptimal;
+    p->singular = true;
+    p->row = worst;
+    p->violation = worst_val;
+    p->lambda = 0.0;
+  }
+  return std::nullopt;
 }
 
 Eigen::VectorXd DenseQpSolver::lambda() const {

@@ -17,6 +17,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -100,6 +101,21 @@ class DenseQpSolver {
   void append_row(int j, double pivot);  // j joins with tmp_ and sqrt(pivot) as its row of L
   void remove_at(int pos);               // drops working-set entry pos, refactors
   void refactor_from(int pos);           // recomputes Cholesky rows pos..k-1
+  // One solve's state between its steps: a dependent row waiting to enter
+  // (singular), and the row that entered last with its violation.
+  struct Pending {
+    bool singular = false;
+    int row = -1;
+    double violation = 0.0;
+    double lambda = 0.0;
+    int last_added = -1;
+    double last_violation = 0.0;
+  };
+  // The steps of solve_least_distance; each returns the outcome when the
+  // solve ends there, nullopt to go on.
+  std::optional<QpOutcome> dependent_step(Pending* p);
+  std::optional<QpOutcome> working_set_step(const Eigen::VectorXd& d, Pending* p);
+  std::optional<QpOutcome> enter_worst_row(const Eigen::VectorXd& d, Pending* p);
   double w_entry(int i, int j) const { return gram_ ? W_(i, j) : Mr_.row(i).dot(Mr_.row(j)); }
   void solve_working(Eigen::Ref<Eigen::VectorXd> rhs_to_sol) const;  // (L L') x = rhs in place
 
