@@ -63,6 +63,15 @@ std::string run_shell(const std::string& cmd) {
   return out;
 }
 
+// The TCP frames a server answered with status 0, from its /metrics at
+// http (an http://HOST:PORT URL); -1 when they cannot be read.
+long long tcp_frames_ok(const std::string& http) {
+  const std::string metrics = run_shell("curl -s -m 5 " + http + "/metrics");
+  const std::string key = "flatmpc_tcp_frames_total{status=\"0\"} ";
+  const auto at = metrics.find(key);
+  return at == std::string::npos ? -1 : std::atoll(metrics.c_str() + at + key.size());
+}
+
 int count_lines(const std::string& s) {
   return static_cast<int>(std::count(s.begin(), s.end(), '\n'));
 }
@@ -324,6 +333,8 @@ TEST(Cli, SimFliesEmbeddedAndThroughTheServerAndFallsBack) {
   // The server goes away in mid-flight: with --fallback embedded the
   // vehicle says so once and flies on; every step is flown.
   const std::string long_flight = " --steps 100000 --json";
+  const long long frames_before = tcp_frames_ok(http);
+  ASSERT_GE(frames_before, 0);
   std::string sim_out = (dir / "sim_out").string(), sim_err = (dir / "sim_err").string();
   const pid_t sim = ::fork();
   if (sim == 0) {
@@ -333,7 +344,10 @@ TEST(Cli, SimFliesEmbeddedAndThroughTheServerAndFallsBack) {
     ::execl("/bin/sh", "sh", "-c", cmd.c_str(), static_cast<char*>(nullptr));
     ::_exit(127);
   }
-  ::usleep(300000);
+  // The server goes away once the vehicle is flying on it (a hundred steps
+  // answered), not after a guessed time: bounded by 60 s.
+  for (int i = 0; i < 6000 && tcp_frames_ok(http) < frames_before + 100; ++i) ::usleep(10000);
+  ASSERT_GE(tcp_frames_ok(http), frames_before + 100) << "the vehicle never flew on the server";
   ::kill(pid, SIGTERM);
   EXPECT_EQ(wait_exit(pid, 20), 0);
   EXPECT_EQ(wait_exit(sim, 120), 0) << slurp(sim_err);
@@ -385,23 +399,45 @@ TEST(Cli, EvalConfigAnswersOneStateAndJsonLines) {
   EXPECT_EQ(count_lines(lines.out), 3);
 }
 
-TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
-  // The paper's setup with Np = 1 builds in milliseconds.
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("flatmpc_cli_store_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  std::ifstream in(testing::data_path("paper.json"));
-  nlohmann::json cfg = nlohmann::json::parse(in);
-  cfg["mpc"]["Np"] = 1;
-  const std::string config = (dir / "np1.json").string(), store = (dir / "np1.fmpc").string();
-  std::ofstream(config) << cfg.dump();
+// The paper's setup with Np = 1 (it builds in milliseconds), built once
+// with `flatmpc build` for the suite: each test reads it (the damaged-store
+// test damages a copy).
+class CliSmallStore : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new std::filesystem::path(std::filesystem::temp_directory_path() /
+                                     ("flatmpc_cli_store_" + std::to_string(::getpid())));
+    std::filesystem::create_directories(*dir_);
+    std::ifstream in(testing::data_path("paper.json"));
+    nlohmann::json cfg = nlohmann::json::parse(in);
+    cfg["mpc"]["Np"] = 1;
+    std::ofstream(config()) << cfg.dump();
+    build_ = new CliRun(run("build --config " + config() + " --out " + store() + " --threads 2"));
+  }
+  static void TearDownTestSuite() {
+    std::filesystem::remove_all(*dir_);
+    delete dir_;
+    delete build_;
+  }
+  static const std::filesystem::path& dir() { return *dir_; }
+  static std::string config() { return (*dir_ / "np1.json").string(); }
+  static std::string store() { return (*dir_ / "np1.fmpc").string(); }
+  static const CliRun& build() { return *build_; }
+  void SetUp() override { ASSERT_EQ(build().exit_code, 0) << build().err; }
 
-  const CliRun build = run("build --config " + config + " --out " + store + " --threads 2");
-  ASSERT_EQ(build.exit_code, 0) << build.err;
-  EXPECT_NE(build.out.find("critical regions"), std::string::npos);
-  EXPECT_TRUE(build.err.empty()) << "progress must stay off when stderr is not a terminal: "
-                                 << build.err;
+ private:
+  static std::filesystem::path* dir_;
+  static CliRun* build_;
+};
+std::filesystem::path* CliSmallStore::dir_ = nullptr;
+CliRun* CliSmallStore::build_ = nullptr;
 
+TEST_F(CliSmallStore, BuildCertifiesQuietlyAndInfoDescribesTheStore) {
+  const std::string store = CliSmallStore::store();
+  EXPECT_NE(build().out.find("critical regions"), std::string::npos);
+  EXPECT_NE(build().out.find("coverage certified"), std::string::npos) << build().out;
+  EXPECT_TRUE(build().err.empty())
+      << "progress must stay off when stderr is not a terminal: " << build().err;
   const CliRun info = run("info --store " + store + " --json");
   ASSERT_EQ(info.exit_code, 0) << info.err;
   const auto j = nlohmann::json::parse(info.out);
@@ -411,11 +447,13 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_EQ(j["S_v"]["vertices"].size(), 6u);
   EXPECT_EQ(j["store_bytes"].get<long long>(),
             static_cast<long long>(std::filesystem::file_size(store)));
+}
 
+TEST_F(CliSmallStore, VerifyFindsNoMismatchAndTheCertificateFindsAHole) {
+  const std::string store = CliSmallStore::store(), config = CliSmallStore::config();
   const CliRun verify = run("verify --store " + store + " --samples 2000");
   EXPECT_EQ(verify.exit_code, 0) << verify.out << verify.err;
   EXPECT_NE(verify.out.find("0 mismatches"), std::string::npos) << verify.out;
-  EXPECT_NE(build.out.find("coverage certified"), std::string::npos) << build.out;
 
   // The coverage certificate: clean on the built store; on the same store
   // with a region taken out it fails and prints the holes as eval input,
@@ -444,8 +482,10 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_EQ(solved.out.find("error"), std::string::npos) << solved.out;
   EXPECT_EQ(run("verify --store " + store + " --json").exit_code, 2);
   std::filesystem::remove(holed);
+}
 
-  // eval --store agrees with eval --config (online QP) on the plan.
+TEST_F(CliSmallStore, EvalAgreesWithTheOnlineQp) {
+  const std::string store = CliSmallStore::store(), config = CliSmallStore::config();
   const CliRun ex = run("eval --store " + store + " --x 0.3,-0.2,0.1,0.1,0,0");
   const CliRun on = run("eval --config " + config + " --x 0.3,-0.2,0.1,0.1,0,0");
   ASSERT_EQ(ex.exit_code, 0) << ex.err;
@@ -454,8 +494,10 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_GE(a["region"].get<int>(), 0);
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(a["v"][i].get<double>(), b["v"][i].get<double>(), 1e-9);
   EXPECT_NEAR(a["cost"].get<double>(), b["cost"].get<double>(), 1e-7);
+}
 
-  // bench --json: SPEC section 8's layout.
+TEST_F(CliSmallStore, BenchJsonHasSpecSection8sLayout) {
+  const std::string store = CliSmallStore::store();
   const CliRun bench = run("bench --store " + store + " --queries 300 --json");
   ASSERT_EQ(bench.exit_code, 0) << bench.err;
   const auto bj = nlohmann::json::parse(bench.out);
@@ -474,8 +516,11 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_TRUE(bj["speedup"]["cold"].contains("grid_vs_linear_p99"));
   EXPECT_TRUE(bj["speedup"]["cold"].contains("grid_vs_first_hit_mean"));
   EXPECT_TRUE(bj["speedup"]["trajectory"].contains("walk_vs_online_qp"));
+}
 
-  // export writes exactly the two C files; a bad precision is a usage error.
+TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
+  const std::string store = CliSmallStore::store();
+  const auto dir = CliSmallStore::dir();
   const std::string cdir = (dir / "c").string();
   const CliRun exported = run("export --store " + store + " --out " + cdir);
   ASSERT_EQ(exported.exit_code, 0) << exported.err;
@@ -494,8 +539,12 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   const CliRun nostore = run("export --store " + (dir / "none.fmpc").string() + " --out " + cdir);
   EXPECT_EQ(nostore.exit_code, 1);
   EXPECT_EQ(count_lines(nostore.err), 1) << nostore.err;
+}
 
-  // A damaged store is refused with one line and exit 1.
+TEST_F(CliSmallStore, ADamagedStoreIsRefusedInOneLine) {
+  const std::string store = (dir() / "damaged.fmpc").string();
+  std::filesystem::copy_file(CliSmallStore::store(), store,
+                             std::filesystem::copy_options::overwrite_existing);
   {
     std::fstream f(store, std::ios::in | std::ios::out | std::ios::binary);
     f.seekp(100);
@@ -505,7 +554,6 @@ TEST(Cli, BuildInfoVerifyEvalOnASmallStore) {
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_EQ(count_lines(bad.err), 1) << bad.err;
   EXPECT_NE(bad.err.find("checksum"), std::string::npos) << bad.err;
-  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

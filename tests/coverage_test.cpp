@@ -7,9 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "flatmpc/index/distinct_laws.hpp"
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/online_mpc.hpp"
+#include "flatmpc/index/region_points.hpp"
 #include "flatmpc/partition/builder.hpp"
 #include "flatmpc/partition/validator.hpp"
 #include "store_fixture.hpp"
@@ -50,21 +53,45 @@ TEST(Coverage, ThePapersStoreIsCertified) {
   EXPECT_GT(r.boundary, 0);  // the feasible set ends somewhere
 }
 
-TEST(Coverage, TheReportedHoleStatesGetTheQpAnswerFromEveryLocator) {
-  if (kHorizon != 3) GTEST_SKIP() << "the paper's store is checked by the Release suite";
+// States just beyond every facet of the thinnest regions (where a hole
+// once hid, near the corners of X; generated from the store being tested,
+// not pinned from one old build), and their mirror images under the x-y
+// symmetry of the problem: wherever the QP is feasible, every locator
+// answers it.
+TEST(Coverage, StatesJustBeyondTheThinnestRegionsGetTheQpAnswerFromEveryLocator) {
   const index::ExplicitMpc& mpc = paper_mpc();
   auto online = index::OnlineMpc::create(mpc.problem());
   ASSERT_TRUE(online.ok());
-  index::StateVector hole, mirror;
-  hole << -1.44477988859, -1.498822481199, 1.220949278037, -0.495902189269, -0.009472327967,
-      0.580143487;
-  mirror << hole(1), hole(0), hole(2), hole(4), hole(3), hole(5);
-  for (const std::string& name : index::locator_names()) {
-    const auto loc = index::make_locator(name, mpc);
-    for (const index::StateVector& x : {hole, mirror}) {
-      index::Control qp;
-      ASSERT_EQ(online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp),
-                index::EvalStatus::kOk);
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  std::vector<int> order(centres.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = static_cast<int>(k);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return centres[a].radius < centres[b].radius; });
+  std::vector<index::StateVector> states;
+  for (int k = 0; k < 40 && k < static_cast<int>(order.size()); ++k) {
+    const int id = order[k];
+    for (const index::StateVector& x :
+         index::facet_points(mpc, id, centres[id].x, /*inset=*/-1e-6)) {
+      states.push_back(x);
+      index::StateVector mirror;
+      mirror << x(1), x(0), x(2), x(4), x(3), x(5);
+      states.push_back(mirror);
+    }
+  }
+  ASSERT_GT(states.size(), 400u);
+  std::vector<std::unique_ptr<index::Locator>> locators;
+  for (const std::string& name : index::locator_names())
+    locators.push_back(index::make_locator(name, mpc));
+  int feasible = 0;
+  for (const index::StateVector& x : states) {
+    if (mpc.problem().mpc.X.max_violation(x) > 0) continue;
+    index::Control qp;
+    const index::EvalStatus qs = online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp);
+    ASSERT_NE(qs, index::EvalStatus::kFailed) << x.transpose();
+    if (qs != index::EvalStatus::kOk) continue;
+    ++feasible;
+    for (const auto& loc : locators) {
+      const std::string name = loc->name();
       index::Control ex;
       ASSERT_EQ(index::evaluate(mpc, *loc, x, 0.0, index::LookupMode::kStrict, &ex, -1,
                                 index::Detail::kPlan),
@@ -73,6 +100,7 @@ TEST(Coverage, TheReportedHoleStatesGetTheQpAnswerFromEveryLocator) {
       EXPECT_LE((ex.sequence - qp.sequence).cwiseAbs().maxCoeff(), kLawTol) << name;
     }
   }
+  EXPECT_GT(feasible, 200);  // most of them lie in a neighbour, not beyond the feasible set
 }
 
 TEST(Invariants, ThePapersStoreHoldsThem) {

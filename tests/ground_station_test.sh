@@ -40,7 +40,13 @@ regions=$("$flatmpc" info --store "$store" --json | grep -o '"regions":[0-9]*' |
 "$flatmpc" sim --server "$tcp" --config "$config" --x0 1.2,-1.0,0.8,0,0,0 --steps 600 --rate 10 \
   >"$work/sim.out" 2>&1 &
 sim_pid=$!
-sleep 2  # the vehicle is flying and has a trail
+# Wait until the server lists the vehicle (it is flying), at most 30 s.
+for _ in $(seq 1 300); do
+  curl -s "$http/v1/vehicles" | grep -q '"tcp 127.0.0.1:' && break
+  sleep 0.1
+done
+curl -s "$http/v1/vehicles" | grep -q '"tcp 127.0.0.1:' || {
+  echo "ground_station_test: the vehicle never appeared in /v1/vehicles"; exit 1; }
 
 # Hostile names, as any client of the API could send them.
 hostile=("<img src=x onerror=document.title='pwned'>" '"><svg onload=document.title=1>'

@@ -82,6 +82,24 @@ class TcpConn {
     if (!recv_bytes(b, sizeof b)) return std::nullopt;
     return api::decode_response(b);
   }
+  // Reads one HTTP response (headers, then Content-Length bytes of body);
+  // false on close or timeout.
+  bool recv_http_response() {
+    std::string got;
+    std::uint8_t c;
+    while (got.find("\r\n\r\n") == std::string::npos) {
+      if (!recv_bytes(&c, 1)) return false;
+      got += static_cast<char>(c);
+    }
+    std::string lower = got;
+    for (char& ch : lower) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+    const auto at = lower.find("content-length: ");
+    std::size_t body = at == std::string::npos ? 0 : std::stoul(got.substr(at + 16));
+    for (; body > 0; --body) {
+      if (!recv_bytes(&c, 1)) return false;
+    }
+    return true;
+  }
   // True when the server closed the connection (EOF) within the timeout,
   // after sending nothing more (or, with any_answer, after anything).
   bool closed_by_peer(bool any_answer = false, std::string* answer = nullptr) {
@@ -117,7 +135,9 @@ const Controller& embedded() {
   return c;
 }
 
-TEST(Server, EveryEndpointAndCode) {
+// The control endpoints: an answer, outside in strict and nearest mode,
+// with a hint, and a batch mixing them.
+TEST(Server, ControlAnswersOutsideHintAndBatch) {
   auto s = start_server();
   ASSERT_TRUE(s);
   auto c = client(*s);
@@ -163,8 +183,18 @@ TEST(Server, EveryEndpointAndCode) {
   EXPECT_EQ(batch[0]["u"]["thrust"], 9.81);
   EXPECT_EQ(batch[1]["error"]["code"], "bad_request");
   EXPECT_EQ(batch[2]["error"]["code"], "outside_feasible_set");
+}
 
-  r = c.Get("/v1/store");
+// The read-only endpoints: the store's description, a region, 404s, health
+// and the metrics.
+TEST(Server, StoreRegionHealthAndMetricsEndpoints) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  // One answered and one refused query, for the metrics below.
+  ASSERT_TRUE(c.Post("/v1/control", R"({"x":[0.5,-0.3,0.2,0,0,0]})", "application/json"));
+  ASSERT_TRUE(c.Post("/v1/control", R"({"x":[1.5,1.5,1.5,1,1,1]})", "application/json"));
+  auto r = c.Get("/v1/store");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
   const json store = json::parse(r->body);
@@ -208,7 +238,8 @@ TEST(Server, EveryEndpointAndCode) {
   }
 }
 
-TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
+// Malformed bodies get 400 bad_request, and serving goes on.
+TEST(Server, BadHttpBodiesGetAnError) {
   server::ServerOptions o;
   o.max_body_bytes = 64 * 1024;
   o.read_timeout_s = 1;
@@ -259,6 +290,18 @@ TEST(Server, BadHttpInputGetsAnErrorAndServingGoesOn) {
     ASSERT_TRUE(r);
     EXPECT_EQ(r->status, 400) << b;
   }
+}
+
+// Oversized bodies and batches get 413; a half-sent request 400 at its read
+// timeout; garbage 400; serving goes on.
+TEST(Server, OversizedSlowAndGarbageHttpInput) {
+  server::ServerOptions o;
+  o.max_body_bytes = 64 * 1024;
+  o.read_timeout_s = 1;
+  o.idle_timeout_s = 2;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  auto c = client(*s);
   // Oversized: one body over the limit, one batch over 10,000 queries.
   auto r = c.Post("/v1/control", std::string(70 * 1024, ' '), "application/json");
   ASSERT_TRUE(r);
@@ -397,9 +440,15 @@ TEST(Server, ConnectionCapPipeliningAndHeaderFlood) {
   o.max_http_connections = 16;
   auto s = start_server(o);
   ASSERT_TRUE(s);
+  // Each of the 16 answered once (so the server holds it, not a guessed
+  // time after connecting), then idle, the first the longest.
   std::vector<std::unique_ptr<TcpConn>> idle;
-  for (int i = 0; i < 16; ++i) idle.push_back(std::make_unique<TcpConn>(s->http_port()));
-  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const std::string health = "GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n";
+  for (int i = 0; i < 16; ++i) {
+    idle.push_back(std::make_unique<TcpConn>(s->http_port()));
+    ASSERT_TRUE(idle.back()->send_bytes(health.data(), health.size()));
+    ASSERT_TRUE(idle.back()->recv_http_response()) << "connection " << i;
+  }
   auto c = client(*s);
   auto r = c.Get("/healthz");
   ASSERT_TRUE(r);
@@ -452,11 +501,9 @@ TEST(Server, ConnectionCapPipeliningAndHeaderFlood) {
   EXPECT_EQ(r->status, 200);
 }
 
-// The ground-station endpoints (issue 19): the vehicle table from TCP
-// connections and named HTTP queries, bounded against a flood of names;
-// /v1/slice against eval at sampled pixels, its refusals naming the field;
-// the page at GET /, and none with ui off.
-TEST(Server, VehiclesSliceAndThePage) {
+// The ground-station endpoints (issue 19). The vehicle table: from TCP
+// connections and named HTTP queries, bounded against a flood of names.
+TEST(Server, VehiclesFromTcpAndNamedHttpQueriesBounded) {
   auto s = start_server();
   ASSERT_TRUE(s);
   auto c = client(*s);
@@ -504,9 +551,15 @@ TEST(Server, VehiclesSliceAndThePage) {
   r = c.Get("/v1/vehicles");
   ASSERT_TRUE(r);
   EXPECT_LE(json::parse(r->body)["vehicles"].size(), 256u);
+}
 
+// /v1/slice against eval at sampled pixels; its refusals name the field.
+TEST(Server, SliceAgreesWithEvalAndNamesWhatItRefuses) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  auto c = client(*s);
   // The slice: entry r*N + c is the state with axis I at lo + (c + 0.5) step.
-  r = c.Get("/v1/slice?axes=0,3&at=0,0.1,0,0,0.2,0&lo=-1.5,-1&hi=1.5,1&res=40");
+  auto r = c.Get("/v1/slice?axes=0,3&at=0,0.1,0,0,0.2,0&lo=-1.5,-1&hi=1.5,1&res=40");
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 200) << r->body;
   const json sl = json::parse(r->body);
@@ -551,7 +604,15 @@ TEST(Server, VehiclesSliceAndThePage) {
               std::string::npos)
         << query << ": " << r->body;
   }
-  r = c.Get("/");
+}
+
+// The page at GET / and its script, with no inline script and nothing
+// from elsewhere; none with ui off.
+TEST(Server, ThePageAndItsScriptAndNoneWithUiOff) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  auto r = c.Get("/");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 200);
   EXPECT_EQ(r->get_header_value("Content-Type"), "text/html; charset=utf-8");
@@ -932,11 +993,22 @@ TEST(Server, StopLetsInFlightRequestsFinish) {
     auto r = c.Post("/v1/control/batch", many, "application/json");
     status = r ? r->status : -1;
   });
-  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  // Stop only once the batch is being answered (the server counts its
+  // lookups) or has been: then it is in flight, and a stop that cut it
+  // would leave the client without an answer.
+  auto lookups = [&] {
+    auto r = client(*s).Get("/metrics");
+    const std::string key = "flatmpc_lookup_duration_seconds_count ";
+    const auto at = r ? r->body.find(key) : std::string::npos;
+    return at == std::string::npos ? 0LL : std::atoll(r->body.c_str() + at + key.size());
+  };
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (lookups() == 0 && status == 0 && std::chrono::steady_clock::now() < give_up) {
+  }
+  ASSERT_TRUE(lookups() > 0 || status != 0) << "the batch never started";
   s->stop();
   t.join();
-  // Either answered in full before the stop, or never accepted.
-  EXPECT_TRUE(status == 200 || status == -1) << status;
+  EXPECT_EQ(status, 200);
 }
 
 }  // namespace
