@@ -18,6 +18,9 @@ constexpr double kSingularTol = 1e-11;
 constexpr double kConstantRowTol = 1e-10;
 // Relative residual below which a row is in the span of the active rows.
 constexpr double kStructuralTol = 1e-12;
+// Growth of round-off (in units of the plan's size) above which an active
+// set's plan is solved again in extended precision.
+constexpr double kRoundOffGrowth = 1e6;
 // Perturbation coefficients below this are zero in the lexicographic test.
 constexpr double kLexZeroTol = 1e-9;
 
@@ -68,6 +71,16 @@ Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
   maps.W_ = maps.M_ * maps.M_.transpose();
   maps.D_ = q.S + maps.M_ * maps.r_inv_.transpose() * q.F;
   maps.K_ = maps.r_inv_ * maps.r_inv_.transpose() * q.F;
+  {  // H = R'R, M = G R^{-1}, D = S + M R^{-T} F, K = R^{-1} R^{-T} F, in long double
+    using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+    const Eigen::LLT<MatL> llt(q.H.cast<long double>());
+    const MatL R = llt.matrixU();
+    maps.r_inv_l_ = R.triangularView<Eigen::Upper>().solve(MatL::Identity(maps.n_, maps.n_));
+    maps.m_l_ = q.G.cast<long double>() * maps.r_inv_l_;
+  }
+  maps.rtf_l_ = maps.r_inv_l_.transpose() * q.F.cast<long double>();
+  maps.K_l_ = maps.r_inv_l_ * maps.rtf_l_;
+  maps.m_scale_ = maps.r_inv_.cwiseAbs().maxCoeff() * maps.M_.cwiseAbs().maxCoeff();
   maps.ext_all_.resize(maps.n_ + kStateDim, maps.m_);
   maps.ext_all_.topRows(maps.n_) = q.G.transpose();
   maps.ext_all_.bottomRows(kStateDim) = q.S.transpose();
@@ -106,11 +119,14 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
     (*wA)(i) = mpqp_.w(active[i]);
   }
   Eigen::LLT<Eigen::MatrixXd> llt(WAA);
+  double min_pivot = 1.0;  // the smallest relative pivot of W_AA's Cholesky factor
   if (k > 0) {
     if (llt.info() != Eigen::Success) return std::nullopt;
     const Eigen::MatrixXd L = llt.matrixL();
     for (int i = 0; i < k; ++i) {
-      if (L(i, i) * L(i, i) <= kSingularTol * WAA(i, i)) return std::nullopt;
+      const double pivot = L(i, i) * L(i, i) / WAA(i, i);
+      if (pivot <= kSingularTol) return std::nullopt;
+      min_pivot = std::min(min_pivot, pivot);
     }
     out.w_inv = llt.solve(Eigen::MatrixXd::Identity(k, k));
   } else {
@@ -119,8 +135,38 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
   // lambda_A(x) = Lam x + lam0;  u(x) = -M_A' lambda_A(x);  z = R^{-1} u - K x.
   *Lam = k > 0 ? Eigen::MatrixXd(-out.w_inv * DA) : Eigen::MatrixXd(0, kStateDim);
   *lam0 = k > 0 ? Eigen::VectorXd(-out.w_inv * *wA) : Eigen::VectorXd(0);
+  // z = R^{-1} u - K x.
   out.Fz = -r_inv_ * MA.transpose() * *Lam - K_;
   out.fz = -r_inv_ * MA.transpose() * *lam0;
+  // Its round-off grows with the multipliers' size and the pivots'
+  // smallness against the plan's own size. Where that growth is large (20 %
+  // of the paper's regions, nearly all with 5 to 9 active rows), the plan is
+  // solved again in extended precision (long double: 64-bit significands on
+  // x86-64) from the problem's data, refined once, as the C export solves
+  // it at run time with refinement. In the paper's 9-row regions the law's
+  // coefficients reach 6e5, and the double plan's first move was up to 6e-7
+  // off at interior points; 4.5e-10 now, the rounding of such coefficients.
+  // The region's half-spaces keep the double maps above: they decided the
+  // partition the store records, and round-off moves its boundaries only.
+  const double lam_size =
+      k > 0 ? std::max(Lam->cwiseAbs().maxCoeff(), lam0->cwiseAbs().maxCoeff()) : 0.0;
+  const double plan_size =
+      std::max({out.Fz.cwiseAbs().maxCoeff(), out.fz.cwiseAbs().maxCoeff(), 1.0});
+  if (k == 0 || lam_size * m_scale_ / (min_pivot * plan_size) < kRoundOffGrowth) return out;
+  using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+  MatL MAl(k, n_), SA(k, kStateDim), rhs(k, kStateDim + 1);
+  for (int i = 0; i < k; ++i) {
+    MAl.row(i) = m_l_.row(active[i]);
+    SA.row(i) = mpqp_.S.row(active[i]).cast<long double>();
+  }
+  rhs.leftCols(kStateDim) = -(SA + MAl * rtf_l_);  // -D_A, D = S + M R^{-T} F
+  rhs.col(kStateDim) = -wA->cast<long double>();
+  const Eigen::LLT<MatL> lltl(MAl * MAl.transpose());
+  MatL X = lltl.solve(rhs);
+  X += lltl.solve(rhs - MAl * (MAl.transpose() * X));
+  const MatL U = -r_inv_l_ * (MAl.transpose() * X);
+  out.Fz = (U.leftCols(kStateDim) - K_l_).cast<double>();
+  out.fz = U.col(kStateDim).cast<double>();
   return out;
 }
 

@@ -17,7 +17,7 @@ flatmpc_test(index_test
   LIBS flatmpc::index flatmpc::partition)
 # The index library's internal headers (the load's tables), tested directly.
 target_include_directories(index_test PRIVATE ${PROJECT_SOURCE_DIR}/index)
-flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp
+flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp active_set_law_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
   SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp lp_test.cpp store_test.cpp

@@ -207,7 +207,8 @@ double control_error(const index::ExplicitMpc& mpc, const Query& q, int region, 
 }
 
 // Where the library's affine law is itself off by more than 1e-9 (it is
-// formed once per region, and large multipliers cancel in it), the C answer,
+// formed once per region; large multipliers cancel in it, which the
+// extended-precision plan of active_set_law.cpp now keeps to round-off), the C answer,
 // solved at the point, must be within 1e-9 of the region's KKT point solved
 // in long double instead.
 // max_relaxed: the most answers (a fraction) that may match the long-double
@@ -271,13 +272,13 @@ TEST_P(CExport, WithoutTheWalksExceptionsTheAnswersAreTheSame) {
 }
 
 // Double at one interior point of every region, not a sample (issue 26).
-// There the library's own affine law, formed once per region, is off by
-// more than 1e-9 in 2.7 % of the paper store's regions (small ones with
-// large multipliers; issue 28 asks for the refinement the C has): each
-// such answer is held to the long-double KKT point instead.
+// The library's law was off by more than 1e-9 in 542 of the paper store's
+// 20,125 regions (small ones with large multipliers) until it solved those
+// plans in extended precision (issue 28): now none is, and at most 1 in
+// 2,000 answers may be held to the long-double KKT point instead.
 TEST_P(CExport, DoubleGivesTheLibrarysAnswersAtEveryRegion) {
   const std::vector<Query> q = every_region();
-  expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "double_every"), 0.05);
+  expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "double_every"), 5e-4);
 }
 
 // Float within its tolerances on the states of q (SPEC section 9: at most

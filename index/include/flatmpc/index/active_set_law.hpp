@@ -104,11 +104,14 @@ class MpqpMaps {
   CondensedMpqp mpqp_;
   int m_ = 0, n_ = 0;
   Eigen::MatrixXd M_, W_, D_, K_, r_inv_;
+  // R^{-1}, M, R^{-T} F and K in long double, for the plan (solve_plan).
+  Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic> r_inv_l_, m_l_, rtf_l_, K_l_;
   Eigen::MatrixXd ext_all_;  // [G S]', one column per constraint row
   Eigen::VectorXd ext_norm_;
   RowMatrix6 domain_H_;
   Eigen::VectorXd domain_h_;
   double zero_tol_ = 0.0;
+  double m_scale_ = 1.0;  // |R^{-1}|_max |M|_max: the plan's size per unit multiplier
 };
 
 }  // namespace flatmpc::index

@@ -1,0 +1,80 @@
+// The library's laws against an oracle in extended precision: at the
+// Chebyshev centre of every region, the plan from the region's active set by
+// the whole KKT system of the condensed mpQP (H, F, G, w, S as condensed,
+// nothing of the library's least-distance form), solved by full-pivot LU in
+// long double. The library derives the law through M = G R^{-1} and the Gram
+// matrix M_A M_A', which in the paper's 9-row regions lost up to 6e-7 at
+// these points (issue 28, item 4); the C export, solving at run time with
+// refinement, was within 1e-13.
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+
+#include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/region_points.hpp"
+#include "store_fixture.hpp"
+
+namespace flatmpc {
+namespace {
+
+// As coverage_test.cpp: the paper's store in the Release suite, Np = 2
+// under AddressSanitizer (where building the paper's takes minutes).
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kHorizon = 2;
+#else
+constexpr int kHorizon = 3;
+#endif
+
+using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+
+// z*(x) of active set A: [H G_A'; G_A 0] [z; lam] = [-F x; w_A + S_A x].
+Eigen::Matrix<long double, Eigen::Dynamic, 1> exact_plan(const index::CondensedMpqp& q,
+                                                         std::span<const int> active,
+                                                         const index::StateVector& x) {
+  const int n = q.num_decisions(), k = static_cast<int>(active.size());
+  MatL K = MatL::Zero(n + k, n + k);
+  Eigen::Matrix<long double, Eigen::Dynamic, 1> rhs(n + k);
+  const Eigen::Matrix<long double, 6, 1> xl = x.cast<long double>();
+  K.topLeftCorner(n, n) = q.H.cast<long double>();
+  rhs.head(n) = -(q.F.cast<long double>() * xl);
+  for (int i = 0; i < k; ++i) {
+    K.block(n + i, 0, 1, n) = q.G.row(active[i]).cast<long double>();
+    K.block(0, n + i, n, 1) = q.G.row(active[i]).transpose().cast<long double>();
+    rhs(n + i) =
+        static_cast<long double>(q.w(active[i])) + q.S.row(active[i]).cast<long double>().dot(xl);
+  }
+  return K.fullPivLu().solve(rhs).head(n);
+}
+
+TEST(ActiveSetLaw, FirstMoveAndPlanAreExactAtEveryRegionsCentre) {
+  const auto loaded = index::ExplicitMpc::load(testing::store_with_horizon(kHorizon));
+  ASSERT_TRUE(loaded.ok());
+  const index::ExplicitMpc& mpc = loaded.value();
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  double worst_move = 0.0, worst_plan = 0.0;
+  int worst_region = -1;
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    const index::StateVector& c = centres[static_cast<std::size_t>(id)].x;
+    const auto exact = exact_plan(mpc.mpqp(), mpc.region(id).active, c);
+    index::Control got;
+    mpc.control_in(id, c, 0.0, &got);
+    Eigen::VectorXd plan;
+    mpc.plan_in(id, c, &plan);
+    ASSERT_EQ(plan.size(), exact.size());
+    double move = 0.0;
+    for (int i = 0; i < index::kInputDim; ++i)
+      move = std::max(move, static_cast<double>(std::abs(got.v(i) - exact(i))));
+    const double whole =
+        static_cast<double>((plan.cast<long double>() - exact).cwiseAbs().maxCoeff());
+    if (move > worst_move) worst_region = id;
+    worst_move = std::max(worst_move, move);
+    worst_plan = std::max(worst_plan, whole);
+  }
+  // 4.5e-10 on the paper's store: the double rounding of coefficients up to
+  // 6e5 (before the extended-precision plan: 5.7e-7).
+  EXPECT_LE(worst_move, 2e-9) << "region " << worst_region;
+  EXPECT_LE(worst_plan, 2e-9);
+}
+
+}  // namespace
+}  // namespace flatmpc
