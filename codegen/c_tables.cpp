@@ -1,0 +1,300 @@
+#include "c_tables.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <span>
+
+#include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/move_rule.hpp"
+#include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/index/region_points.hpp"
+
+namespace flatmpc::codegen::internal {
+namespace {
+
+// Supporting half-spaces of the feasible set K (convex: the projection of
+// {(x, z) : G z <= w + S x}), a x <= b with |a| = 1, taken from the facets
+// of regions that lie on its boundary: no region across by the move rule,
+// and the QP infeasible just beyond a point well inside the facet (where a
+// ray from the region's Chebyshev centre leaves through it, every other row
+// 1e-5 away). A flat piece of K's boundary spans a supporting hyperplane, so
+// each half-space holds K whole; a facet of K that no probe finds only
+// leaves some outside states to the QP. Duplicates (to 1e-9) are merged.
+std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
+    const index::ExplicitMpc& mpc) {
+  const index::CondensedMpqp& q = mpc.mpqp();
+  auto qp = index::DenseQpSolver::create(q.H, q.G);
+  std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> rows;
+  if (!qp) return rows;
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    const index::Region r = mpc.region(id);
+    const index::InteriorPoint& ball = centres[static_cast<std::size_t>(id)];
+    if (!(ball.radius > 0)) continue;
+    const Eigen::VectorXd slack = r.h - r.H * ball.x;
+    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
+      const Eigen::Index f = static_cast<Eigen::Index>(fi);
+      if (r.facets[fi] >= q.num_constraints() || r.facet_neighbor[fi] >= 0) continue;
+      const Eigen::Matrix<double, 1, index::kStateDim> a = r.H.row(f);
+      bool found = false;
+      index::StateVector foot;
+      for (int t = -1; t < 2 * index::kStateDim && !found; ++t) {
+        index::StateVector dir = a.transpose();
+        if (t >= 0) dir(t / 2) += t % 2 ? -0.5 : 0.5;
+        double best_t = INFINITY;
+        const int best = index::first_row_hit(r.H * dir, slack, &best_t);
+        if (best != f || !std::isfinite(best_t)) continue;
+        foot = ball.x + best_t * dir;
+        const Eigen::VectorXd room = r.h - r.H * foot;
+        found = true;
+        for (Eigen::Index k = 0; k < room.size(); ++k) {
+          if (k != f && room(k) < 1e-5) found = false;
+        }
+      }
+      if (!found) continue;
+      const index::StateVector beyond = foot + 1e-6 * a.transpose();
+      if (qp.value().solve(q.F * beyond, q.w + q.S * beyond) != index::QpOutcome::kInfeasible)
+        continue;
+      Eigen::Matrix<double, 1, index::kStateDim + 1> row;
+      row << a, r.h(f);
+      bool seen = false;
+      for (const auto& e : rows) seen = seen || (e - row).cwiseAbs().maxCoeff() < 1e-9;
+      if (!seen) rows.push_back(row);
+    }
+  }
+  return rows;
+}
+
+// The regions the C walk's move rule (fmpc_across) names across facet row j
+// of a region with these active rows: *first by dropping j when active, else
+// adding it; *swapped by that, else swapping j for each active row in
+// ascending order (the C's swap search). -1 when none is a region.
+void c_move_rule(const std::map<std::vector<int>, int>& by_active, std::span<const int> active,
+                 int j, int nz, int* first, int* swapped) {
+  *first = *swapped = -1;
+  index::for_each_moved_set(active, j, [&](int drop) {
+    const std::vector<int> rows = index::moved_set(active, j, drop);
+    int found = -1;
+    if (static_cast<int>(rows.size()) <= nz) {
+      const auto f = by_active.find(rows);
+      if (f != by_active.end()) found = f->second;
+    }
+    if (drop < 0) *first = found;
+    *swapped = found;
+    return found >= 0;  // the C stops at the first region found
+  });
+}
+
+// Where the move rule names no region across facet i of r, the facet is
+// shared with several regions (or bounds the feasible set): the region just
+// beyond it at most of 13 points of the facet (nearest to r's box centre and
+// to that centre moved by half the box along each axis, both ways), the
+// lowest id on ties; -1 when none.
+int region_across_most(const index::Region& r, int i, const index::Locator& point_query) {
+  const index::StateVector mid = 0.5 * (r.lower + r.upper), half = 0.5 * (r.upper - r.lower);
+  std::map<int, int> hits;
+  for (int t = -1; t < 2 * index::kStateDim; ++t) {
+    index::StateVector toward = mid;
+    if (t >= 0) toward(t / 2) += (t % 2 ? -0.5 : 0.5) * half(t / 2);
+    const int beyond = index::region_beyond_facet(r, i, point_query, toward);
+    if (beyond >= 0) ++hits[beyond];
+  }
+  int best = -1, most = 0;
+  for (const auto& [id, n] : hits) {
+    if (n > most) {
+      best = id;
+      most = n;
+    }
+  }
+  return best;
+}
+
+void walk_exceptions(const index::ExplicitMpc& mpc, const index::Locator& point_query,
+                     WalkExceptions* essential, WalkExceptions* all) {
+  const int m = mpc.mpqp().num_constraints(), nz = mpc.mpqp().num_decisions();
+  std::map<std::vector<int>, int> by_active;
+  const auto& regions = mpc.regions();
+  for (size_t id = 0; id < regions.size(); ++id)
+    by_active.emplace(std::vector<int>(regions[id].active.begin(), regions[id].active.end()),
+                      static_cast<int>(id));
+  for (size_t id = 0; id < regions.size(); ++id) {
+    const index::Region& r = regions[id];
+    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
+      const int j = r.facets[fi];
+      if (j >= m) continue;
+      int across = r.facet_neighbor[fi];
+      if (across < 0) across = region_across_most(r, static_cast<int>(fi), point_query);
+      if (across < 0) continue;
+      int first = -1, swapped = -1;
+      c_move_rule(by_active, r.active, j, nz, &first, &swapped);
+      if (across != first) all->add(id, j, across);
+      if (across != swapped) essential->add(id, j, across);
+    }
+  }
+}  // both sorted: regions, then rows, ascending
+
+index::Result<LeastDistance> least_distance(const index::CondensedMpqp& q) {
+  const int nz = q.num_decisions(), m = q.num_constraints();
+  const Eigen::LLT<Eigen::MatrixXd> llt(q.H);
+  if (llt.info() != Eigen::Success)
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             "the store's QP Hessian is not positive definite");
+  const Eigen::MatrixXd R = llt.matrixU();
+  const Eigen::MatrixXd Rinv =
+      R.triangularView<Eigen::Upper>().solve(Eigen::MatrixXd::Identity(nz, nz));
+  const Eigen::MatrixXd HinvF = llt.solve(q.F);
+  LeastDistance t;
+  t.M = q.G * Rinv;
+  t.D = q.S + q.G * HinvF;
+  t.mnorm.resize(m);
+  t.mnorm2.resize(m);
+  for (int i = 0; i < m; ++i) {
+    t.mnorm2(i) = t.M.row(i).squaredNorm();
+    t.mnorm(i) = t.mnorm2(i) > 0 ? std::sqrt(t.mnorm2(i)) : 1.0;
+    if (t.mnorm2(i) == 0) t.mnorm2(i) = 1.0;
+  }
+  t.Zu = Rinv.topRows(3);
+  t.W = t.M * t.M.transpose();
+  t.Zx = -HinvF.topRows(3);
+  return t;
+}
+
+// One fixed-size record a region: the mask of its active rows (abytes),
+// then the mask of its facet rows.
+index::Result<std::vector<uint8_t>> region_records(const index::ExplicitMpc& mpc, int abytes,
+                                                   int fbytes) {
+  const auto& regions = mpc.regions();
+  std::vector<uint8_t> records(regions.size() * static_cast<size_t>(abytes + fbytes), 0);
+  for (size_t id = 0; id < regions.size(); ++id) {
+    const index::Region& r = regions[id];
+    uint8_t* rec = &records[id * static_cast<size_t>(abytes + fbytes)];
+    for (int a : r.active) rec[a / 8] |= static_cast<uint8_t>(1u << (a % 8));
+    for (int f : r.facets) rec[abytes + f / 8] |= static_cast<uint8_t>(1u << (f % 8));
+  }
+  return records;
+}
+
+// The region ids ordered by their active masks read as numbers, the highest
+// byte first (the order fmpc_find searches in).
+std::vector<uint16_t> mask_order(const std::vector<uint8_t>& records, int abytes, int rec) {
+  std::vector<uint16_t> order(records.size() / static_cast<size_t>(rec));
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint16_t>(i);
+  auto key = [&](uint16_t id, int byte) { return records[id * static_cast<size_t>(rec) + byte]; };
+  std::sort(order.begin(), order.end(), [&](uint16_t a, uint16_t b) {
+    for (int i = abytes - 1; i >= 0; --i) {
+      if (key(a, i) != key(b, i)) return key(a, i) < key(b, i);
+    }
+    return false;
+  });
+  return order;
+}
+
+// The seed grid of unhinted walks: per cell of the box [lo, hi] (cells per
+// axis, scale = cells / (hi - lo)), the region holding its centre; a centre
+// outside the feasible set takes the region met first on the way towards
+// the centre of X.
+std::vector<uint16_t> seed_grid(const index::Locator& locator, const Eigen::VectorXd& lo,
+                                const Eigen::VectorXd& hi, const Eigen::VectorXd& scale,
+                                int cells) {
+  long long total = 1;
+  for (int i = 0; i < index::kStateDim; ++i) total *= cells;
+  std::vector<uint16_t> grid(static_cast<size_t>(total));
+  for (long long id = 0; id < total; ++id) {
+    long long rest = id;
+    index::StateVector x;
+    for (int i = index::kStateDim - 1; i >= 0; --i) {
+      const int c = static_cast<int>(rest % cells);
+      rest /= cells;
+      x(i) = lo(i) + (c + 0.5) / scale(i);
+    }
+    const index::StateVector mid = 0.5 * (lo + hi);
+    int r = -1;
+    for (int k = 0; k <= 10 && r < 0; ++k) r = locator.locate(mid + (1.0 - 0.1 * k) * (x - mid));
+    grid[static_cast<size_t>(id)] = static_cast<uint16_t>(std::max(0, r));
+  }
+  return grid;
+}
+
+// Fails unless the store fits the C tables' types and X is a box.
+index::Status exportable(const index::ExplicitMpc& mpc) {
+  using index::ErrorCode;
+  const index::CondensedMpqp& q = mpc.mpqp();
+  const int nz = q.num_decisions(), m = q.num_constraints(), xrows = q.domain.rows();
+  if (m > 255 || nz > 255 || m + xrows > 255)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 255 rows or decisions; the C tables use "
+                             "8-bit row ids");
+  if (mpc.regions().size() > 65535)
+    return index::make_error(ErrorCode::kInvalidArgument,
+                             "the store has more than 65,535 regions; the C seed grid uses "
+                             "16-bit region ids");
+  if (mpc.regions().empty())
+    return index::make_error(ErrorCode::kInvalidArgument, "the store has no regions");
+  for (int i = 0; i < xrows; ++i) {
+    int axes = 0;
+    for (int j = 0; j < index::kStateDim; ++j) axes += q.domain.H(i, j) != 0.0;
+    if (axes != 1)
+      return index::make_error(ErrorCode::kUnsupported, "the C export needs X to be a box");
+  }
+  return index::Ok{};
+}
+
+// X as box rows: row i is sign(i) * x[axis[i]] <= X.h(i).
+void box_rows(const index::Polytope& X, std::vector<uint8_t>* axis, Eigen::VectorXd* sign) {
+  const int rows = X.rows();
+  axis->assign(static_cast<std::size_t>(rows), 0);
+  sign->resize(rows);
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < index::kStateDim; ++j) {
+      if (X.H(i, j) != 0.0) {
+        (*axis)[static_cast<std::size_t>(i)] = static_cast<uint8_t>(j);
+        (*sign)(i) = X.H(i, j);
+      }
+    }
+  }
+}
+
+}  // namespace
+
+index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
+  if (auto ok = exportable(mpc); !ok) return ok.error();
+  const index::CondensedMpqp& q = mpc.mpqp();
+  CTables t;
+  t.nz = q.num_decisions();
+  t.m = q.num_constraints();
+  t.xrows = q.domain.rows();
+  auto ld = least_distance(q);
+  if (!ld) return ld.error();
+  t.qp = std::move(ld).value();
+  t.abytes = (t.m + 7) / 8;
+  t.fbytes = (t.m + t.xrows + 7) / 8;
+  auto records = region_records(mpc, t.abytes, t.fbytes);
+  if (!records) return records.error();
+  t.records = std::move(records).value();
+  t.by_mask = mask_order(t.records, t.abytes, t.abytes + t.fbytes);
+  q.domain.axis_bounds(&t.lo, &t.hi);
+  t.scale.resize(index::kStateDim);
+  for (int i = 0; i < index::kStateDim; ++i) t.scale(i) = kGridCells / (t.hi(i) - t.lo(i));
+  box_rows(q.domain, &t.box_axis, &t.box_sign);
+  const auto k_rows = feasible_set_rows(mpc);
+  t.KH.resize(static_cast<Eigen::Index>(k_rows.size()), index::kStateDim);
+  t.Kh.resize(static_cast<Eigen::Index>(k_rows.size()));
+  for (size_t i = 0; i < k_rows.size(); ++i) {
+    t.KH.row(static_cast<Eigen::Index>(i)) = k_rows[i].head<index::kStateDim>();
+    t.Kh(static_cast<Eigen::Index>(i)) = k_rows[i](index::kStateDim);
+  }
+  const auto point_query = index::make_locator(index::kDefaultLocator, mpc);
+  t.grid = seed_grid(*point_query, t.lo, t.hi, t.scale, kGridCells);
+  walk_exceptions(mpc, *point_query, &t.essential, &t.all);
+  t.ctz8.assign(256, 0);
+  for (int v = 1; v < 256; ++v) {
+    while (!((v >> t.ctz8[v]) & 1)) ++t.ctz8[v];
+  }
+  for (int id = 0; id < mpc.num_regions(); ++id)
+    t.facet_rows = std::max(t.facet_rows, static_cast<int>(mpc.region(id).facets.size()));
+  return t;
+}
+
+}  // namespace flatmpc::codegen::internal

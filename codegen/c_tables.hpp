@@ -1,0 +1,68 @@
+// Internal to the C exporter: the analysis of a store, every table the
+// generated controller needs as numbers (c_tables.cpp). c_export.cpp only
+// formats them as C; nothing here knows the C's syntax.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/status.hpp"
+
+namespace flatmpc::codegen::internal {
+
+// Cells per axis of the seed grid: 5^6 = 15,625 cells (31 KiB of flash).
+constexpr int kGridCells = 5;
+
+// The QP in least-distance form (as index::DenseQpSolver): H = R'R,
+// z = R^-1 u - H^-1 F x, and G z <= w + S x  <=>  M u <= w + D x with
+// M = G R^-1, D = S + G H^-1 F; W = M M'; the first move v = Zu u + Zx x.
+struct LeastDistance {
+  Eigen::MatrixXd M, D, W, Zu, Zx;
+  Eigen::VectorXd mnorm, mnorm2;  // |M_i| and |M_i|^2 (1 for a zero row)
+};
+
+// The walk's exceptions: the facets (region, row) where the move rule names
+// no region, or one that is not across, while a region lies just beyond the
+// facet. At a degenerate facet the region across differs by more than one
+// row, and without the exception the walk stops there and the QP must
+// answer. Sorted keys region * 256 + row, with the region across. Two sets:
+// against the move rule with the swap search (essential), and against the
+// rule without it (all: the C then needs no swap search, which costs a
+// binary search per active row on every add that fails).
+struct WalkExceptions {
+  std::vector<uint32_t> keys;
+  std::vector<uint16_t> across;
+  void add(size_t region, int row, int to) {
+    keys.push_back(static_cast<uint32_t>(region) * 256u + static_cast<uint32_t>(row));
+    across.push_back(static_cast<uint16_t>(to));
+  }
+};
+
+// Every table of the controller, for one store.
+struct CTables {
+  int nz = 0, m = 0, xrows = 0;  // decisions, constraint rows, rows of X
+  int abytes = 0, fbytes = 0;    // bytes of a region's active and facet masks
+  LeastDistance qp;
+  Eigen::VectorXd lo, hi, scale;  // X's bounds; the seed grid's cells per unit
+  // X as box rows: row i is box_sign(i) * x[box_axis[i]] <= X.h(i).
+  std::vector<uint8_t> box_axis;
+  Eigen::VectorXd box_sign;
+  // Supporting half-spaces of the feasible set: KH x <= Kh, unit rows.
+  Eigen::MatrixXd KH;
+  Eigen::VectorXd Kh;
+  std::vector<uint16_t> grid;     // the seed grid's region per cell
+  std::vector<uint8_t> records;   // per region: active mask, facet mask
+  std::vector<uint16_t> by_mask;  // region ids in the order of their active masks
+  std::vector<uint8_t> ctz8;      // the lowest set bit of each byte
+  WalkExceptions essential, all;
+  int facet_rows = 0;  // the most facet rows of one region
+};
+
+// Fails when the store does not fit the tables' types (more than 255 rows
+// or decisions, more than 65,535 regions), X is not a box, or H is not
+// positive definite.
+index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc);
+
+}  // namespace flatmpc::codegen::internal
