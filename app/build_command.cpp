@@ -56,10 +56,11 @@ int run_build(const BuildArgs& a) {
       double(file.bytes) / static_cast<double>(b.data.regions.size()),
       index::checksum_text(file.checksum).c_str());
   std::printf(
-      "coverage %s: %lld facet points checked in %d passes (%.2f s of the %.2f s); the "
-      "certificate's seeds added %lld regions (%lld kept against a tie no set won)\n",
+      "coverage %s: %lld facet points checked in %d passes (%.2f s of the %.2f s), %lld "
+      "unknown; the certificate's seeds added %lld regions (%lld kept against a tie no set "
+      "won)\n",
       cert.certified() ? "certified" : "NOT certified", cert.facet_points, cert.rounds,
-      cert.seconds, seconds, cert.regions_added, cert.adopted);
+      cert.seconds, seconds, cert.unknown, cert.regions_added, cert.adopted);
   if (!cert.certified())
     std::printf("warning: %s; written because of --allow-holes\n",
                 partition::describe_holes(cert).c_str());

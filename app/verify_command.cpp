@@ -32,6 +32,8 @@ nlohmann::json coverage_json(const partition::CoverageReport& r) {
             {"boundary", r.boundary},
             {"uncovered", r.uncovered},
             {"lp_failures", r.lp_failures},
+            {"unknown", r.unknown},
+            {"decided_by_simplex", r.decided_by_simplex},
             {"seconds", r.seconds},
             {"first_uncovered", first}}}};
 }
@@ -56,9 +58,9 @@ int run_coverage(const VerifyArgs& a, const index::ExplicitMpc& mpc) {
     std::printf(
         "verify --coverage %s: %lld regions, %lld facets (%lld too thin to probe), %lld facet "
         "points checked in %.2f s: %lld held by the region across, %lld by another region, %lld "
-        "beyond the feasible set, %lld uncovered%s\n",
+        "beyond the feasible set, %lld uncovered, %lld unknown%s\n",
         a.store.c_str(), r.regions, r.facets, r.thin_facets, r.facet_points, r.seconds,
-        r.by_neighbor, r.by_other, r.boundary, r.uncovered,
+        r.by_neighbor, r.by_other, r.boundary, r.uncovered, r.unknown,
         r.lp_failures ? (", " + std::to_string(r.lp_failures) + " facet LPs failed").c_str() : "");
     for (const auto& u : r.uncovered_points) {
       std::printf("{\"x\":[%.17g,%.17g,%.17g,%.17g,%.17g,%.17g]}\n", u.x(0), u.x(1), u.x(2), u.x(3),
@@ -71,6 +73,10 @@ int run_coverage(const VerifyArgs& a, const index::ExplicitMpc& mpc) {
                          "printed above as eval input");
   if (r.lp_failures > 0)
     return fail(cmd, std::to_string(r.lp_failures) + " facets could not be probed (LP failures)");
+  if (r.unknown > 0)
+    return fail(cmd, std::to_string(r.unknown) +
+                         " points the QP could not decide (it stopped on its iteration limit): "
+                         "the certificate does not hold");
   return kExitOk;
 }
 

@@ -61,6 +61,7 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     stats->facet_points += rep.value().facet_points;
     stats->uncovered = rep.value().uncovered;
     stats->lp_failures = rep.value().lp_failures;
+    stats->unknown = rep.value().unknown;
     stats->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     for (int id : ids) checked.emplace(regions[id].active.begin(), regions[id].active.end());
     recheck.clear();
@@ -112,7 +113,8 @@ std::string describe_holes(const CertificateStats& c) {
   return "the coverage certificate failed after " + std::to_string(c.rounds) +
          " passes: " + std::to_string(c.uncovered) +
          " feasible states beyond facets are in no region, " + std::to_string(c.lp_failures) +
-         " facets could not be probed";
+         " facets could not be probed, " + std::to_string(c.unknown) +
+         " points the QP could not decide (iteration limit)";
 }
 
 index::Result<WrittenStore> build_store(const index::Problem& problem, const std::string& out,

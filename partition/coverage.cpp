@@ -21,7 +21,7 @@ constexpr double kRadiusCap = 10.0;  // bounds the facet-centre LP (X is far sma
 // What one region's facets gave; merged in region order.
 struct RegionCoverage {
   long long facets = 0, thin = 0, points = 0, by_neighbor = 0, by_other = 0, boundary = 0,
-            uncovered = 0, lp_failures = 0;
+            uncovered = 0, lp_failures = 0, unknown = 0, by_simplex = 0;
   std::vector<UncoveredPoint> found;
 };
 
@@ -223,11 +223,25 @@ class FacetProber {
     // Where the move rule names no region across, the facet most likely
     // bounds the feasible set: the QP says so at once. Elsewhere a walk from
     // the region across (or this one) finds the holder in a few steps.
+    // Whether the QP is feasible there (with the margin); a solve that
+    // stops on its iteration limit shows neither, and the point is counted
+    // unknown: a failure of the certificate, never the boundary.
     const index::CondensedMpqp& q = mpc_.mpqp();
     const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
-    auto feasible = [&] { return qp_.solve(f, b - shrink_) == index::QpOutcome::kOptimal; };
+    std::optional<index::QpOutcome> outcome;
+    auto feasible = [&] {
+      if (!outcome) {
+        outcome = qp_.solve(f, b - shrink_);
+        if (*outcome == index::QpOutcome::kIterationLimit && options_.simplex_fallback) {
+          outcome = feasible_by_simplex(b - shrink_);
+          out->by_simplex += *outcome != index::QpOutcome::kIterationLimit;
+        }
+      }
+      return *outcome == index::QpOutcome::kOptimal;
+    };
+    auto unknown = [&] { return outcome == index::QpOutcome::kIterationLimit; };
     if (across < 0 && !feasible()) {
-      ++out->boundary;
+      ++(unknown() ? out->unknown : out->boundary);
       return;
     }
     // Usually a neighbour of this region or of the one across holds it
@@ -242,7 +256,7 @@ class FacetProber {
       }
     }
     if (across >= 0 && !feasible()) {
-      ++out->boundary;
+      ++(unknown() ? out->unknown : out->boundary);
       return;
     }
     const int found = locator_.locate(x);
@@ -261,6 +275,33 @@ class FacetProber {
     }
   }
 
+  // Whether {z : G z <= b} is empty, by GLPK's simplex: for the few probes
+  // the QP leaves undecided (a full, ill-conditioned working set whose dual
+  // ray is no clean certificate: 41 of the paper store's 1.86 million). A
+  // point found is checked against every row; kIterationLimit when neither
+  // is shown.
+  index::QpOutcome feasible_by_simplex(const Eigen::VectorXd& b) {
+    const index::CondensedMpqp& q = mpc_.mpqp();
+    if (!simplex_) {
+      auto lp = LpSolver::create(q.G);
+      if (!lp) return index::QpOutcome::kIterationLimit;
+      simplex_.emplace(std::move(lp).value());
+    }
+    const Eigen::VectorXd none = Eigen::VectorXd::Zero(q.num_decisions());
+    switch (simplex_->minimize_by_simplex(none, b)) {
+      case LpOutcome::kInfeasible:
+        return index::QpOutcome::kInfeasible;
+      case LpOutcome::kOptimal: {
+        const Eigen::VectorXd slack = b - q.G * simplex_->y();
+        const double tol = 1e-12 * (1.0 + b.cwiseAbs().maxCoeff());
+        return slack.minCoeff() >= -tol ? index::QpOutcome::kOptimal
+                                        : index::QpOutcome::kIterationLimit;
+      }
+      default:
+        return index::QpOutcome::kIterationLimit;
+    }
+  }
+
   bool held(int id, const index::StateVector& x) const {
     return mpc_.regions()[id].violation_upto(x, index::kBoundaryTolerance) <=
            index::kBoundaryTolerance;
@@ -270,6 +311,7 @@ class FacetProber {
   const index::Locator& locator_;
   const CoverageOptions& options_;
   index::DenseQpSolver qp_;
+  std::optional<LpSolver> simplex_;  // made on first need
   Eigen::VectorXd shrink_;
 };
 
@@ -310,7 +352,7 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
       return index::make_error(index::ErrorCode::kInvalidArgument,
                                "region " + std::to_string(id) + " is not in the store");
   }
-  auto qp = index::DenseQpSolver::create(mpc.mpqp().H, mpc.mpqp().G);
+  auto qp = index::DenseQpSolver::create(mpc.mpqp().H, mpc.mpqp().G, options.qp);
   if (!qp) return qp.error();
   const auto rtree = index::make_locator("rtree", mpc);
   const int threads = std::max(
@@ -344,6 +386,8 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
     rep.boundary += c.boundary;
     rep.uncovered += c.uncovered;
     rep.lp_failures += c.lp_failures;
+    rep.unknown += c.unknown;
+    rep.decided_by_simplex += c.by_simplex;
     for (UncoveredPoint& u : c.found) {
       if (static_cast<int>(rep.uncovered_points.size()) < options.max_reported)
         rep.uncovered_points.push_back(std::move(u));

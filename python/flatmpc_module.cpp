@@ -267,6 +267,7 @@ py::dict build(const std::string& config, const std::string& out, int threads, b
   d["checksum"] = flatmpc::index::checksum_text(file.checksum);
   d["certified"] = b.certificate.certified();
   d["facet_points"] = b.certificate.facet_points;
+  d["unknown"] = b.certificate.unknown;
   d["path"] = out;
   return d;
 }

@@ -47,10 +47,40 @@ TEST(Coverage, ThePapersStoreIsCertified) {
                                     ? std::string("-")
                                     : std::to_string(r.uncovered_points[0].x(0)) + ", ...");
   EXPECT_EQ(r.lp_failures, 0);
+  EXPECT_EQ(r.unknown, 0);
+  EXPECT_TRUE(r.ok());
   EXPECT_EQ(r.regions, static_cast<long long>(mpc.regions().size()));
   EXPECT_GT(r.facet_points, 8 * r.facets);  // the centre and up to ten probes per facet
   EXPECT_GT(r.by_neighbor, r.facet_points / 2);
   EXPECT_GT(r.boundary, 0);  // the feasible set ends somewhere
+}
+
+// A probe whose QP stops on its iteration limit has decided nothing: it is
+// counted unknown and fails the certificate, never taken as the feasible
+// set's boundary (issue 27; it once counted as infeasible). Forced here
+// with a limit of 2 working-set changes on the Np = 1 store; with the
+// simplex fallback on (the default) GLPK decides those points instead.
+TEST(Coverage, AProbeTheQpCannotDecideFailsTheCertificate) {
+  const auto loaded = index::ExplicitMpc::load(testing::store_with_horizon(1));
+  ASSERT_TRUE(loaded.ok());
+  partition::CoverageOptions strangled;
+  strangled.qp.max_iterations = 2;
+  strangled.simplex_fallback = false;
+  auto rep = partition::certify_coverage(loaded.value(), strangled);
+  ASSERT_TRUE(rep.ok()) << rep.error().message;
+  EXPECT_GT(rep.value().unknown, 0);
+  EXPECT_FALSE(rep.value().ok());
+  strangled.simplex_fallback = true;
+  auto rescued = partition::certify_coverage(loaded.value(), strangled);
+  ASSERT_TRUE(rescued.ok());
+  EXPECT_EQ(rescued.value().unknown, 0);
+  EXPECT_EQ(rescued.value().decided_by_simplex, rep.value().unknown);
+  EXPECT_TRUE(rescued.value().ok());
+  auto fair = partition::certify_coverage(loaded.value(), {});
+  ASSERT_TRUE(fair.ok());
+  EXPECT_EQ(fair.value().unknown, 0);
+  EXPECT_TRUE(fair.value().ok());
+  EXPECT_LT(fair.value().boundary, rep.value().boundary + rep.value().unknown + 1);
 }
 
 // States just beyond every facet of the thinnest regions (where a hole

@@ -27,8 +27,11 @@ struct CertificateStats {
   long long adopted = 0;        // of those, kept by Explorer::adopt_region_at()
   long long uncovered = 0;      // left uncovered by the last pass (0: certified)
   long long lp_failures = 0;    // facets the last pass could not probe
+  long long unknown = 0;        // points the last pass's QP could not decide
   double seconds = 0.0;         // in the certificate (the walks it seeded excluded)
-  bool certified() const { return rounds > 0 && uncovered == 0 && lp_failures == 0; }
+  bool certified() const {
+    return rounds > 0 && uncovered == 0 && lp_failures == 0 && unknown == 0;
+  }
 };
 
 struct BuildResult {

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/status.hpp"
 
 namespace flatmpc::partition {
@@ -45,6 +46,12 @@ struct CoverageOptions {
   // (z, x)): round-off at the feasible set's boundary is not a hole.
   double feasibility_margin = 1e-9;
   int threads = 0;  // 0: all cores
+  // The probes' QP solver (its iteration limit: a solve that reaches it
+  // decides nothing, and the point counts as unknown).
+  index::QpOptions qp;
+  // Points the QP leaves undecided go to GLPK's simplex (off: they stay
+  // unknown).
+  bool simplex_fallback = true;
   // Uncovered points returned in full (all are counted).
   int max_reported = 100000;
   // Called about once a second from the calling thread: regions done, total.
@@ -71,9 +78,12 @@ struct CoverageReport {
   long long uncovered = 0;     // feasible, and no region holds it
   long long lp_failures = 0;   // facet centres that could not be computed (counted as
                                // uncovered facets: the certificate does not hold)
+  long long unknown = 0;       // points neither the QP nor GLPK's simplex decided: not shown
+                               // feasible or infeasible, so the certificate does not hold
+  long long decided_by_simplex = 0;  // points the QP left undecided and the simplex decided
   std::vector<UncoveredPoint> uncovered_points;  // in region, facet, probe order
   double seconds = 0.0;
-  bool ok() const { return uncovered == 0 && lp_failures == 0; }
+  bool ok() const { return uncovered == 0 && lp_failures == 0 && unknown == 0; }
 };
 
 // Checks the facets of the regions listed in `regions` (all when empty).
