@@ -1,8 +1,8 @@
 #include "flatmpc/api/json_codec.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <unordered_set>
 
 namespace flatmpc::api {
 namespace {
@@ -39,13 +39,31 @@ bool nesting_within(const std::string& text, int max_depth) {
 }
 
 // A request body as JSON. nlohmann stops at a NUL and ignores what follows,
-// so such a body is refused; so is one nested deeper than any query.
+// so such a body is refused; so is one nested deeper than any query, and
+// one with a key twice in an object (nlohmann keeps the last, so
+// "x":[in],"x":[out] meant one thing to a front or a log and another here).
 index::Result<nlohmann::json> parse_body(const std::string& text, const char* malformed) {
   if (text.find('\0') != std::string::npos) return bad("a NUL byte in the body");
   if (!nesting_within(text, kMaxBodyDepth))
     return bad("JSON nested deeper than " + std::to_string(kMaxBodyDepth) + " levels");
-  nlohmann::json body = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  std::vector<std::unordered_set<std::string>> keys;  // per open object, its keys so far
+  std::string duplicate;
+  const nlohmann::json::parser_callback_t note_keys = [&](int, nlohmann::json::parse_event_t event,
+                                                          nlohmann::json& parsed) {
+    using E = nlohmann::json::parse_event_t;
+    if (event == E::object_start) {
+      keys.emplace_back();
+    } else if (event == E::object_end) {
+      if (!keys.empty()) keys.pop_back();
+    } else if (event == E::key && !keys.empty() && duplicate.empty()) {
+      const std::string& key = parsed.get_ref<const std::string&>();
+      if (!keys.back().insert(key).second) duplicate = key.substr(0, 40);
+    }
+    return true;
+  };
+  nlohmann::json body = nlohmann::json::parse(text, note_keys, /*allow_exceptions=*/false);
   if (body.is_discarded()) return bad(malformed);
+  if (!duplicate.empty()) return bad("the key \"" + duplicate + "\" appears twice in one object");
   return body;
 }
 
@@ -171,9 +189,15 @@ index::Result<index::Control> control_from_json_checked(const nlohmann::json& b)
     return index::make_error(index::ErrorCode::kCorrupt,
                              "not a control answer (region, v, u, cost expected)");
   }
+  // Read as its own kind: 18446744073709551615 taken as a signed number is
+  // -1, which once passed for a region id.
   const auto& region = b["region"];
-  if (region.get<long long>() < -1 || region.get<long long>() > std::numeric_limits<int>::max())
-    return index::make_error(index::ErrorCode::kCorrupt, "region id out of range");
+  const bool in_range = region.is_number_unsigned()
+                            ? region.get<unsigned long long>() <=
+                                  static_cast<unsigned long long>(std::numeric_limits<int>::max())
+                            : region.get<long long>() >= -1 &&
+                                  region.get<long long>() <= std::numeric_limits<int>::max();
+  if (!in_range) return index::make_error(index::ErrorCode::kCorrupt, "region id out of range");
   index::Control c;
   c.region = region.get<int>();
   for (int i = 0; i < index::kInputDim; ++i) c.v(i) = b["v"][i].get<double>();

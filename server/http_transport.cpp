@@ -160,6 +160,45 @@ class Session : public std::enable_shared_from_this<Session> {
   void read_header() {
     // One deadline for the whole request, from its first byte.
     stream_.expires_after(seconds(owner_.limits().request_timeout_s));
+    collect_header();
+  }
+
+  // The header section is gathered whole before Beast parses it, so that
+  // what Beast would accept silently is refused as nginx refuses it: a
+  // folded line (obs-fold, which Beast joins). A section over the limit is
+  // left to the parser (431).
+  void collect_header() {
+    const auto data = buffer_.data();
+    const std::string_view bytes(static_cast<const char*>(data.data()), data.size());
+    const auto end = bytes.find("\r\n\r\n");
+    if (end == std::string_view::npos && bytes.size() <= owner_.limits().max_header_bytes) {
+      stream_.async_read_some(buffer_.prepare(4096),
+                              [self = shared_from_this()](beast::error_code ec, std::size_t n) {
+                                if (ec) return self->failed(ec);
+                                self->buffer_.commit(n);
+                                self->collect_header();
+                              });
+      return;
+    }
+    if (end != std::string_view::npos) {
+      const std::string_view section = bytes.substr(0, end + 2);
+      if (section.find("\r\n ") != std::string_view::npos ||
+          section.find("\r\n\t") != std::string_view::npos)
+        return refuse(400, "a folded header line (obs-fold)");
+    }
+    parse_header();
+  }
+
+  // Answers status with message and closes (the request is not read on).
+  void refuse(int status, const std::string& message) {
+    HttpResponse r;
+    owner_.handlers().protocol_error(status, message, &r);
+    r.close = true;
+    keep_alive_ = false;
+    respond(r);
+  }
+
+  void parse_header() {
     parser_.emplace();
     parser_->header_limit(static_cast<std::uint32_t>(owner_.limits().max_header_bytes));
     parser_->body_limit(owner_.limits().max_body_bytes);
@@ -179,6 +218,12 @@ class Session : public std::enable_shared_from_this<Session> {
     request_.remote = remote_;
     version_ = h.version();
     keep_alive_ = h.keep_alive();
+    // What nginx refuses and Beast takes: HTTP/1.1 without Host (RFC 9112
+    // 3.2), and Content-Length given twice (a request-smuggling vector
+    // behind a front that reads the other one).
+    if (version_ >= 11 && h.count(http::field::host) == 0)
+      return refuse(400, "an HTTP/1.1 request without Host");
+    if (h.count(http::field::content_length) > 1) return refuse(400, "a repeated Content-Length");
     HttpResponse refusal;
     if (owner_.handlers().check_head && owner_.handlers().check_head(request_, &refusal)) {
       refusal.close = true;
@@ -252,17 +297,23 @@ class Session : public std::enable_shared_from_this<Session> {
   }
 
   // After a last answer: send FIN, then read and drop what the peer still
-  // sends (an unread body) for a moment, so that the kernel does not answer
-  // unread input with RST, which can destroy the answer in flight.
+  // sends (an unread body) until it closes, as nginx's lingering close does,
+  // so that the kernel does not answer unread input with RST, which destroys
+  // the answer in flight: a client that writes a whole body over the limit
+  // before reading (Python's http.client) gets its 413. Bounded: at most
+  // kLingerBytes and kLingerTime, then the close.
+  static constexpr std::size_t kLingerBytes = 64u << 20;
+  static constexpr auto kLingerTime = std::chrono::seconds(2);
   void linger_close() {
     beast::error_code ec;
     stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
     if (ec) return close();
-    drain_deadline_ = Clock::now() + std::chrono::milliseconds(200);
+    drain_deadline_ = Clock::now() + kLingerTime;
     drain();
   }
   void drain() {
-    if (Clock::now() >= drain_deadline_ || drained_ > (1u << 20)) return close();
+    if (Clock::now() >= drain_deadline_ || drained_ > kLingerBytes || owner_.stopping())
+      return close();
     stream_.expires_at(drain_deadline_);
     stream_.async_read_some(net::buffer(scratch_),
                             [self = shared_from_this()](beast::error_code ec, std::size_t n) {
@@ -291,7 +342,7 @@ class Session : public std::enable_shared_from_this<Session> {
   std::atomic<Clock::rep> idle_since_{0};
   Clock::time_point drain_deadline_;
   std::size_t drained_ = 0;
-  char scratch_[4096];
+  char scratch_[16 * 1024];
 };
 
 void HttpTransport::Impl::accept() {

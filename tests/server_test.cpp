@@ -346,6 +346,64 @@ TEST(Server, OversizedSlowAndGarbageHttpInput) {
   EXPECT_EQ(r->status, 200);
 }
 
+// Requests that mean one thing here and another to a front, a log or a
+// proxy are refused, as nginx refuses them (issue 29, item 7): a key twice
+// in one JSON object (the last won), a folded header line, HTTP/1.1
+// without Host, a repeated Content-Length. HTTP/1.0 needs no Host.
+TEST(Server, AmbiguousRequestsAreRefused) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  for (const auto& [body, key] : std::vector<std::pair<std::string, std::string>>{
+           {R"({"x":[0,0,0,0,0,0],"x":[9,9,9,9,9,9]})", "x"},
+           {R"({"x":[0,0,0,0,0,0],"mode":"bogus","mode":"strict"})", "mode"},
+           {R"({"queries":[{"x":[0,0,0,0,0,0],"psi":0,"psi":1}]})", "psi"}}) {
+    auto r = c.Post(body.find("queries") != std::string::npos ? "/v1/control/batch" : "/v1/control",
+                    body, "application/json");
+    ASSERT_TRUE(r) << body;
+    EXPECT_EQ(r->status, 400) << body;
+    EXPECT_NE(r->body.find("\"" + key + "\\\" appears twice"), std::string::npos) << r->body;
+  }
+  const std::string q = R"({"x":[0,0,0,0,0,0]})";
+  const std::string length = "Content-Length: " + std::to_string(q.size()) + "\r\n";
+  for (const auto& [head, status] : std::vector<std::pair<std::string, std::string>>{
+           {"POST /v1/control HTTP/1.1\r\nHost: x\r\nX-A: a\r\n b\r\n" + length, "400"},
+           {"POST /v1/control HTTP/1.1\r\n" + length, "400"},
+           {"POST /v1/control HTTP/1.1\r\nHost: x\r\n" + length + length, "400"},
+           {"POST /v1/control HTTP/1.0\r\n" + length, "200"},
+           {"POST /v1/control HTTP/1.1\r\nHost: x\r\n" + length, "200"}}) {
+    TcpConn conn(s->http_port());
+    const std::string request = head + "Connection: close\r\n\r\n" + q;
+    ASSERT_TRUE(conn.send_bytes(request.data(), request.size()));
+    std::string answer;
+    conn.closed_by_peer(true, &answer);
+    EXPECT_EQ(answer.substr(9, 3), status) << head << answer;
+  }
+}
+
+// A body over the limit with an honest Content-Length, written whole before
+// the answer is read (as Python's http.client does): the server answers
+// 413 and reads on, discarding, until the client is done, so the client
+// gets the 413 and not a reset (issue 29, item 5: BrokenPipeError 20 times
+// in 20 when the server closed after 1 MB).
+TEST(Server, ABodyOverTheLimitWrittenWholeGets413NotAReset) {
+  server::ServerOptions o;
+  o.max_body_bytes = 64 * 1024;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  const std::string body(8u << 20, ' ');
+  const std::string head =
+      "POST /v1/control HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+      "Content-Length: " +
+      std::to_string(body.size()) + "\r\n\r\n";
+  TcpConn conn(s->http_port());
+  ASSERT_TRUE(conn.send_bytes(head.data(), head.size()));
+  ASSERT_TRUE(conn.send_bytes(body.data(), body.size())) << "the server reset the connection";
+  std::string answer;
+  conn.closed_by_peer(true, &answer);
+  EXPECT_EQ(answer.substr(0, 12), "HTTP/1.1 413") << answer.substr(0, 200);
+}
+
 // Bodies whose size the body limit does not bound are refused before a byte
 // of them is read: chunked (411), compressed (415), no length (411), and a
 // declared length above the limit (413, at once, not after reading it). A
