@@ -46,8 +46,8 @@ int run_serve(const ServeArgs& a) {
     where += where.empty() ? "" : ", ";
     where += "tcp://" + o.tcp.host + ":" + std::to_string(s.tcp_port());
   }
-  std::printf("flatmpc serve: %s on %s (SIGHUP reloads, SIGINT/SIGTERM stop)\n", a.options.store_path.c_str(),
-              where.c_str());
+  std::printf("flatmpc serve: %s on %s (SIGHUP reloads, SIGINT/SIGTERM stop)\n",
+              a.options.store_path.c_str(), where.c_str());
   std::fflush(stdout);
   for (;;) {
     int sig = 0;

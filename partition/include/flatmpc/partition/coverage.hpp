@@ -68,18 +68,18 @@ struct UncoveredPoint {
 };
 
 struct CoverageReport {
-  long long regions = 0;       // regions whose facets were checked
-  long long facets = 0;        // facets checked (box facets excluded)
-  long long thin_facets = 0;   // skipped: narrower than min_facet_radius
-  long long facet_points = 0;  // points checked beyond facets
-  long long by_neighbor = 0;   // held by the region across the facet (the move rule)
-  long long by_other = 0;      // held by another region
-  long long boundary = 0;      // the QP is infeasible there: the feasible set ends
-  long long uncovered = 0;     // feasible, and no region holds it
-  long long lp_failures = 0;   // facet centres that could not be computed (counted as
-                               // uncovered facets: the certificate does not hold)
-  long long unknown = 0;       // points neither the QP nor GLPK's simplex decided: not shown
-                               // feasible or infeasible, so the certificate does not hold
+  long long regions = 0;             // regions whose facets were checked
+  long long facets = 0;              // facets checked (box facets excluded)
+  long long thin_facets = 0;         // skipped: narrower than min_facet_radius
+  long long facet_points = 0;        // points checked beyond facets
+  long long by_neighbor = 0;         // held by the region across the facet (the move rule)
+  long long by_other = 0;            // held by another region
+  long long boundary = 0;            // the QP is infeasible there: the feasible set ends
+  long long uncovered = 0;           // feasible, and no region holds it
+  long long lp_failures = 0;         // facet centres that could not be computed (counted as
+                                     // uncovered facets: the certificate does not hold)
+  long long unknown = 0;             // points neither the QP nor GLPK's simplex decided: not shown
+                                     // feasible or infeasible, so the certificate does not hold
   long long decided_by_simplex = 0;  // points the QP left undecided and the simplex decided
   std::vector<UncoveredPoint> uncovered_points;  // in region, facet, probe order
   double seconds = 0.0;
