@@ -7,14 +7,76 @@
 #include <httplib.h>
 
 #include <charconv>
+#include <chrono>
+#include <condition_variable>
+#include <cstdlib>
+#include <mutex>
+#include <thread>
 
 namespace flatmpc::client {
 namespace {
 
+// Ends a request at its deadline from another thread: cpp-httplib's
+// timeouts are per read, so a server sending a byte every 0.3 s kept a
+// 2 s request going for 21 s. stop() is the one thread-safe call on a
+// request in flight (it shuts the socket down).
+class Deadline {
+ public:
+  explicit Deadline(httplib::Client& http) : http_(http), thread_([this] { watch(); }) {}
+  ~Deadline() {
+    {
+      std::lock_guard lock(mutex_);
+      quit_ = true;
+    }
+    wake_.notify_all();
+    thread_.join();
+  }
+  void arm(std::chrono::steady_clock::time_point at) {
+    {
+      std::lock_guard lock(mutex_);
+      at_ = at;
+      armed_ = true;
+      fired_ = false;
+    }
+    wake_.notify_all();
+  }
+  // Disarms; true when it had fired (the request was cut).
+  bool disarm() {
+    std::lock_guard lock(mutex_);
+    armed_ = false;
+    return fired_;
+  }
+
+ private:
+  void watch() {
+    std::unique_lock lock(mutex_);
+    while (!quit_) {
+      if (!armed_) {
+        wake_.wait(lock);
+      } else if (wake_.wait_until(lock, at_) == std::cv_status::timeout && armed_ &&
+                 std::chrono::steady_clock::now() >= at_) {
+        fired_ = true;
+        armed_ = false;
+        http_.stop();
+      }
+    }
+  }
+  httplib::Client& http_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::chrono::steady_clock::time_point at_;
+  bool armed_ = false, fired_ = false, quit_ = false;
+  std::thread thread_;
+};
+
 class HttpClient final : public ControlClient {
  public:
+  // The largest answer body read: a control answer with its whole plan is
+  // under 2 KB; a server announcing 2 GiB once made `query` grow to 8.2 GB.
+  static constexpr std::size_t kMaxAnswerBytes = 1u << 20;
+
   HttpClient(ServerUrl url, ClientOptions options)
-      : url_(std::move(url)), http_(url_.host, url_.port), options_(options) {
+      : url_(std::move(url)), http_(url_.host, url_.port), options_(options), deadline_(http_) {
     http_.set_tcp_nodelay(true);
     http_.set_keep_alive(true);
     const auto whole = [](double s) { return static_cast<time_t>(s); };
@@ -31,26 +93,39 @@ class HttpClient final : public ControlClient {
   index::Result<Reply> control(const api::ControlQuery& q) override {
     const std::string body =
         api::query_to_json(q).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-    auto r = http_.Post("/v1/control", body, "application/json");
+    // One deadline for the whole answer, retries included.
+    deadline_.arm(std::chrono::steady_clock::now() +
+                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                      std::chrono::duration<double>(options_.timeout_s)));
+    Answer r = post(body);
     // A broken keep-alive connection is retried; a timeout (Read) is not.
-    for (int attempt = 0; !r && r.error() != httplib::Error::Read && attempt < options_.reconnects;
+    for (int attempt = 0;
+         !r.ok && r.error != httplib::Error::Read && !r.too_large && attempt < options_.reconnects;
          ++attempt) {
-      r = http_.Post("/v1/control", body, "application/json");
+      r = post(body);
     }
-    if (!r) return index::make_error(index::ErrorCode::kIo, url_.text() + ": " + why(r.error()));
-    const nlohmann::json j = nlohmann::json::parse(r->body, nullptr, false);
-    if (r->status == 422) {
+    const bool cut = deadline_.disarm();
+    if (!r.ok) {
+      const std::string what =
+          cut ? "no answer within " + std::to_string(options_.timeout_s) + " s"
+              : (r.too_large ? "an answer larger than " + std::to_string(kMaxAnswerBytes) + " bytes"
+                             : why(r.error));
+      return index::make_error(r.too_large ? index::ErrorCode::kCorrupt : index::ErrorCode::kIo,
+                               url_.text() + ": " + what);
+    }
+    const nlohmann::json j = nlohmann::json::parse(r.body, nullptr, false);
+    if (r.status == 422) {
       Reply reply;
       reply.status = index::EvalStatus::kOutsideFeasibleSet;
       return reply;
     }
-    if (r->status != 200) {
-      std::string message = "HTTP " + std::to_string(r->status);
+    if (r.status != 200) {
+      std::string message = "HTTP " + std::to_string(r.status);
       if (!j.is_discarded() && j.is_object() && j.contains("error") && j["error"].is_object() &&
           j["error"].contains("message") && j["error"]["message"].is_string())
         message += ": " + j["error"]["message"].get<std::string>();
-      const auto code = r->status >= 400 && r->status < 500 ? index::ErrorCode::kInvalidArgument
-                                                            : index::ErrorCode::kIo;
+      const auto code = r.status >= 400 && r.status < 500 ? index::ErrorCode::kInvalidArgument
+                                                          : index::ErrorCode::kIo;
       return index::make_error(code, url_.text() + ": " + message);
     }
     if (j.is_discarded())
@@ -65,6 +140,41 @@ class HttpClient final : public ControlClient {
   }
 
  private:
+  struct Answer {
+    bool ok = false;
+    httplib::Error error = httplib::Error::Success;
+    bool too_large = false;  // the body (announced or sent) passed kMaxAnswerBytes
+    int status = 0;
+    std::string body;
+  };
+
+  // One POST /v1/control, its body read at most kMaxAnswerBytes long.
+  Answer post(const std::string& body) {
+    Answer a;
+    httplib::Request req;
+    req.method = "POST";
+    req.path = "/v1/control";
+    req.headers.emplace("Content-Type", "application/json");
+    req.body = body;
+    req.response_handler = [&](const httplib::Response& res) {
+      const auto length = res.get_header_value("Content-Length");
+      a.too_large = !length.empty() && std::strtoull(length.c_str(), nullptr, 10) > kMaxAnswerBytes;
+      return !a.too_large;
+    };
+    req.content_receiver = [&](const char* data, size_t n, uint64_t, uint64_t) {
+      if (a.body.size() + n > kMaxAnswerBytes) {
+        a.too_large = true;
+        return false;
+      }
+      a.body.append(data, n);
+      return true;
+    };
+    httplib::Response res;
+    a.ok = http_.send(req, res, a.error);
+    a.status = res.status;
+    return a;
+  }
+
   std::string why(httplib::Error e) const {
     switch (e) {
       case httplib::Error::Connection:
@@ -83,6 +193,7 @@ class HttpClient final : public ControlClient {
   ServerUrl url_;
   httplib::Client http_;
   ClientOptions options_;
+  Deadline deadline_;  // after http_: it stops http_
 };
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -58,7 +59,7 @@ index::Status TcpClient::connect() {
   ::freeaddrinfo(res);
   if (rc < 0 && errno == EINPROGRESS) {
     pollfd p{fd, POLLOUT, 0};
-    rc = ::poll(&p, 1, static_cast<int>(options_.connect_timeout_s * 1000));
+    rc = ::poll(&p, 1, std::min(ms_left(), static_cast<int>(options_.connect_timeout_s * 1000)));
     if (rc == 0) {
       ::close(fd);
       return io(url_, "connect timed out");
@@ -91,9 +92,15 @@ index::Result<api::ResponseFrame> TcpClient::round_trip(const api::RequestFrame&
   std::uint8_t in[api::kResponseBytes];
   std::size_t got = 0;
   while (got < sizeof in) {
-    const ssize_t n = ::recv(fd_, in + got, sizeof in - got, 0);
+    // Each wait only as long as the deadline leaves: a server that dribbles
+    // a byte at a time cannot stretch the answer (it once took 21 s of a
+    // 2 s timeout).
+    pollfd p{fd_, POLLIN, 0};
+    const int ready = ::poll(&p, 1, ms_left());
+    if (ready < 0 && errno == EINTR) continue;
+    const ssize_t n = ready > 0 ? ::recv(fd_, in + got, sizeof in - got, 0) : -1;
     if (n < 0 && errno == EINTR) continue;
-    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+    if (ready == 0 || (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))) {
       timed_out_ = true;
       return index::make_error(
           index::ErrorCode::kIo,
@@ -105,6 +112,13 @@ index::Result<api::ResponseFrame> TcpClient::round_trip(const api::RequestFrame&
   return api::decode_response(in);
 }
 
+int TcpClient::ms_left() const {
+  const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+                        deadline_ - std::chrono::steady_clock::now())
+                        .count();
+  return static_cast<int>(std::clamp<long long>(left, 0, 1 << 30));
+}
+
 index::Result<Reply> TcpClient::control(const api::ControlQuery& q) {
   // The 64-byte frame has no field for the mode: a nearest-mode query sent
   // as a frame would come back strict. The hint needs none: the server walks
@@ -114,12 +128,16 @@ index::Result<Reply> TcpClient::control(const api::ControlQuery& q) {
                              url_.text() +
                                  ": nearest mode is not in the TCP protocol (its frame has no "
                                  "field for it); ask over http:// instead");
+  deadline_ = std::chrono::steady_clock::now() +
+              std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                  std::chrono::duration<double>(options_.timeout_s));
   api::RequestFrame f;
   f.id = next_id_++;
   f.x = q.x;
   f.psi = q.psi;
   index::Result<api::ResponseFrame> r = io(url_, "not connected");
-  for (int attempt = 0; attempt <= options_.reconnects; ++attempt) {
+  for (int attempt = 0; attempt <= options_.reconnects && (attempt == 0 || ms_left() > 0);
+       ++attempt) {
     if (fd_ < 0) {
       if (auto c = connect(); !c) {
         r = c.error();

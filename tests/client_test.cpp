@@ -217,6 +217,57 @@ TEST(Client, SilentAndGarbageServersAreErrorsWithinTheTimeout) {
   }
 }
 
+// --timeout is a deadline for the whole answer, whatever the server's pace
+// or size (issue 29, item 3): a server dribbling a byte every 0.2 s once
+// kept a 2 s request going for 21 s, and one announcing a 2 GiB body made
+// `query` grow to 8.2 GB. Each fake stops when the client hangs up.
+TEST(Client, DribblingAndHugeAnswersEndAtTheDeadline) {
+  client::ClientOptions o;
+  o.timeout_s = 0.5;
+  using Clock = std::chrono::steady_clock;
+  auto dribble = [](const std::string& bytes, bool read_frame) {
+    return [bytes, read_frame](int fd) {
+      std::uint8_t in[4096];
+      ::recv(fd, in, read_frame ? api::kRequestBytes : sizeof in, read_frame ? MSG_WAITALL : 0);
+      for (char c : bytes) {
+        if (::send(fd, &c, 1, MSG_NOSIGNAL) != 1) return;  // the client hung up
+        std::this_thread::sleep_for(std::chrono::milliseconds(200));
+      }
+    };
+  };
+  const std::string http_answer =
+      "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 120\r\n\r\n" +
+      std::string(120, ' ');
+  api::ResponseFrame frame;
+  const auto frame_bytes = api::encode(frame);
+  for (const auto& [scheme, bytes] : std::vector<std::pair<ServerUrl::Scheme, std::string>>{
+           {ServerUrl::Scheme::kHttp, http_answer},
+           {ServerUrl::Scheme::kTcp, std::string(frame_bytes.begin(), frame_bytes.end())}}) {
+    FakeServer slow(dribble(bytes, scheme == ServerUrl::Scheme::kTcp));
+    auto c = client::make_client(url(scheme, slow.port()), o);
+    const auto t0 = Clock::now();
+    auto r = c->control(api::ControlQuery{});
+    const double took = std::chrono::duration<double>(Clock::now() - t0).count();
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message.find("no answer within"), std::string::npos) << r.error().message;
+    EXPECT_LT(took, 1.5) << c->url();  // 0.5 s and the last read in flight
+  }
+  FakeServer huge([](int fd) {
+    char in[4096];
+    ::recv(fd, in, sizeof in, 0);
+    const std::string head =
+        "HTTP/1.1 200 OK\r\nContent-Type: application/json\r\nContent-Length: 2147483648\r\n\r\n{";
+    ::send(fd, head.data(), head.size(), MSG_NOSIGNAL);
+    ::recv(fd, in, sizeof in, 0);  // until the client hangs up
+  });
+  auto c = client::make_client(url(ServerUrl::Scheme::kHttp, huge.port()), o);
+  const auto t0 = Clock::now();
+  auto r = c->control(api::ControlQuery{});
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("larger than"), std::string::npos) << r.error().message;
+  EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 0.5);
+}
+
 // A lying server: well-formed JSON with a field of the wrong type, a
 // non-finite number, an out-of-range region, or an error body whose message
 // is not a string. Each is an error (the vehicle falls back on it); none may

@@ -26,8 +26,11 @@ index::Result<ServerUrl> parse_server_url(const std::string& url);
 
 struct ClientOptions {
   double connect_timeout_s = 2.0;
-  double timeout_s = 2.0;  // per request, send and receive
-  int reconnects = 1;      // after a broken connection, tries this often again
+  // The deadline of one whole answer from control()'s call: connecting,
+  // reconnecting, sending and reading, whatever the server's pace. HTTP
+  // answers are read at most 1 MiB long (else an error at once).
+  double timeout_s = 2.0;
+  int reconnects = 1;  // after a broken connection, tries this often again
 };
 
 struct Reply {
