@@ -15,6 +15,7 @@
 #include <span>
 #include <vector>
 
+#include "flatmpc/index/move_rule.hpp"
 #include "splitmix64.hpp"
 
 namespace flatmpc::index::internal {
@@ -76,22 +77,8 @@ class ActiveSetTable {
 inline bool is_moved_set(std::span<const int> set, std::span<const int> base, int j,
                          int drop = -1) {
   std::size_t k = 0;
-  auto take = [&](int v) { return k < set.size() && set[k++] == v; };
-  bool placed = false;  // j added or dropped
-  for (int b : base) {
-    if (b == drop) continue;
-    if (b == j) {
-      placed = true;
-      continue;
-    }
-    if (!placed && j < b) {
-      placed = true;
-      if (!take(j)) return false;
-    }
-    if (!take(b)) return false;
-  }
-  if (!placed && !take(j)) return false;
-  return k == set.size();
+  return visit_moved_set(base, j, drop, [&](int v) { return k < set.size() && set[k++] == v; }) &&
+         k == set.size();
 }
 
 }  // namespace flatmpc::index::internal

@@ -8,10 +8,9 @@
 // refinement, was within 1e-13.
 #include <gtest/gtest.h>
 
-#include <Eigen/LU>
-
 #include "flatmpc/index/explicit_mpc.hpp"
 #include "flatmpc/index/region_points.hpp"
+#include "kkt_oracle.hpp"
 #include "store_fixture.hpp"
 
 namespace flatmpc {
@@ -25,27 +24,6 @@ constexpr int kHorizon = 2;
 constexpr int kHorizon = 3;
 #endif
 
-using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
-
-// z*(x) of active set A: [H G_A'; G_A 0] [z; lam] = [-F x; w_A + S_A x].
-Eigen::Matrix<long double, Eigen::Dynamic, 1> exact_plan(const index::CondensedMpqp& q,
-                                                         std::span<const int> active,
-                                                         const index::StateVector& x) {
-  const int n = q.num_decisions(), k = static_cast<int>(active.size());
-  MatL K = MatL::Zero(n + k, n + k);
-  Eigen::Matrix<long double, Eigen::Dynamic, 1> rhs(n + k);
-  const Eigen::Matrix<long double, 6, 1> xl = x.cast<long double>();
-  K.topLeftCorner(n, n) = q.H.cast<long double>();
-  rhs.head(n) = -(q.F.cast<long double>() * xl);
-  for (int i = 0; i < k; ++i) {
-    K.block(n + i, 0, 1, n) = q.G.row(active[i]).cast<long double>();
-    K.block(0, n + i, n, 1) = q.G.row(active[i]).transpose().cast<long double>();
-    rhs(n + i) =
-        static_cast<long double>(q.w(active[i])) + q.S.row(active[i]).cast<long double>().dot(xl);
-  }
-  return K.fullPivLu().solve(rhs).head(n);
-}
-
 TEST(ActiveSetLaw, FirstMoveAndPlanAreExactAtEveryRegionsCentre) {
   const auto loaded = index::ExplicitMpc::load(testing::store_with_horizon(kHorizon));
   ASSERT_TRUE(loaded.ok());
@@ -55,7 +33,7 @@ TEST(ActiveSetLaw, FirstMoveAndPlanAreExactAtEveryRegionsCentre) {
   int worst_region = -1;
   for (int id = 0; id < mpc.num_regions(); ++id) {
     const index::StateVector& c = centres[static_cast<std::size_t>(id)].x;
-    const auto exact = exact_plan(mpc.mpqp(), mpc.region(id).active, c);
+    const auto exact = testing::exact_plan(mpc.mpqp(), mpc.region(id).active, c);
     index::Control got;
     mpc.control_in(id, c, 0.0, &got);
     Eigen::VectorXd plan;

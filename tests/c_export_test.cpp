@@ -25,6 +25,7 @@
 
 #include "flatmpc/index/flatness.hpp"
 #include "flatmpc/index/region_points.hpp"
+#include "kkt_oracle.hpp"
 #include "state_samples.hpp"
 #include "store_fixture.hpp"
 
@@ -176,23 +177,7 @@ double control_error(const index::Control& c, const Answer& a, double apex = kAp
 // The law of region r at the query, from its KKT system solved in long
 // double (the oracle where the library's affine law loses digits).
 index::Control kkt_control(const index::ExplicitMpc& mpc, int r, const Query& q) {
-  using Mat = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
-  using Vec = Eigen::Matrix<long double, Eigen::Dynamic, 1>;
-  const index::CondensedMpqp& p = mpc.mpqp();
-  const std::span<const int> act = mpc.regions()[r].active;
-  const int nz = p.num_decisions(), k = static_cast<int>(act.size());
-  Mat K = Mat::Zero(nz + k, nz + k);
-  Vec rhs(nz + k);
-  const Vec x = q.x.cast<long double>();
-  K.topLeftCorner(nz, nz) = p.H.cast<long double>();
-  rhs.head(nz) = -(p.F.cast<long double>() * x);
-  for (int i = 0; i < k; ++i) {
-    K.block(nz + i, 0, 1, nz) = p.G.row(act[i]).cast<long double>();
-    K.block(0, nz + i, nz, 1) = p.G.row(act[i]).transpose().cast<long double>();
-    rhs(nz + i) =
-        static_cast<long double>(p.w(act[i])) + p.S.row(act[i]).cast<long double>().dot(x);
-  }
-  const Vec sol = K.fullPivLu().solve(rhs);
+  const auto sol = testing::exact_plan(mpc.mpqp(), mpc.regions()[r].active, q.x);
   index::Control c;
   for (int i = 0; i < 3; ++i) c.v(i) = static_cast<double>(sol(i));
   c.u = index::applied_input(c.v, q.psi, mpc.problem().model);

@@ -238,13 +238,19 @@ TEST(Server, StoreRegionHealthAndMetricsEndpoints) {
   }
 }
 
-// Malformed bodies get 400 bad_request, and serving goes on.
-TEST(Server, BadHttpBodiesGetAnError) {
+// A 64 KiB body limit, a 1 s read timeout and a 2 s idle timeout: the bad
+// input tests meet each limit in well under a second.
+server::ServerOptions tight_http_limits() {
   server::ServerOptions o;
   o.max_body_bytes = 64 * 1024;
   o.read_timeout_s = 1;
   o.idle_timeout_s = 2;
-  auto s = start_server(o);
+  return o;
+}
+
+// Malformed bodies get 400 bad_request, and serving goes on.
+TEST(Server, BadHttpBodiesGetAnError) {
+  auto s = start_server(tight_http_limits());
   ASSERT_TRUE(s);
   auto c = client(*s);
   const std::vector<std::string> bodies = {
@@ -295,11 +301,7 @@ TEST(Server, BadHttpBodiesGetAnError) {
 // Oversized bodies and batches get 413; a half-sent request 400 at its read
 // timeout; garbage 400; serving goes on.
 TEST(Server, OversizedSlowAndGarbageHttpInput) {
-  server::ServerOptions o;
-  o.max_body_bytes = 64 * 1024;
-  o.read_timeout_s = 1;
-  o.idle_timeout_s = 2;
-  auto s = start_server(o);
+  auto s = start_server(tight_http_limits());
   ASSERT_TRUE(s);
   auto c = client(*s);
   // Oversized: one body over the limit, one batch over 10,000 queries.

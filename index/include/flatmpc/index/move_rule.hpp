@@ -29,11 +29,12 @@ void for_each_moved_set(std::span<const int> active, int j, Fn&& fn) {
   }
 }
 
-// The set for_each_moved_set names for drop, built (sorted).
-inline std::vector<int> moved_set(std::span<const int> active, int j, int drop) {
-  std::vector<int> rows;
-  rows.reserve(active.size() + 1);
-  bool placed = false;
+// The rows of the set for_each_moved_set names for drop (active with j
+// toggled and drop dropped), in ascending order, each given to fn; false
+// as soon as fn returns false.
+template <class Fn>
+bool visit_moved_set(std::span<const int> active, int j, int drop, Fn&& fn) {
+  bool placed = false;  // j added or dropped
   for (int b : active) {
     if (b == drop) continue;
     if (b == j) {
@@ -42,11 +43,21 @@ inline std::vector<int> moved_set(std::span<const int> active, int j, int drop) 
     }
     if (!placed && j < b) {
       placed = true;
-      rows.push_back(j);
+      if (!fn(j)) return false;
     }
-    rows.push_back(b);
+    if (!fn(b)) return false;
   }
-  if (!placed) rows.push_back(j);
+  return placed || fn(j);
+}
+
+// The set for_each_moved_set names for drop, built (sorted).
+inline std::vector<int> moved_set(std::span<const int> active, int j, int drop) {
+  std::vector<int> rows;
+  rows.reserve(active.size() + 1);
+  visit_moved_set(active, j, drop, [&](int v) {
+    rows.push_back(v);
+    return true;
+  });
   return rows;
 }
 
