@@ -126,6 +126,17 @@ BAD = {
     "header_flood": lambda: (b"GET /healthz HTTP/1.1\r\nHost: x\r\n" +
                              b"".join(b"X-F-%d: %s\r\n" % (i, b"y" * 64) for i in range(16000)) +
                              b"\r\n"),
+    # Issue 29: ambiguous requests (400), deep nesting (400), and a body over
+    # the limit written whole before the answer is read (413, not a reset).
+    "duplicate_key": lambda: post(b"/v1/control",
+                                  b'{"x":[0,0,0,0,0,0],"x":[9,9,9,9,9,9]}'),
+    "obs_fold": lambda: post(b"/v1/control", b'{"x":[0,0,0,0,0,0]}', b"X-A: a\r\n b\r\n"),
+    "no_host": lambda: (b"POST /v1/control HTTP/1.1\r\nContent-Length: 19\r\n\r\n"
+                        b'{"x":[0,0,0,0,0,0]}'),
+    "double_length": lambda: post(b"/v1/control", b'{"x":[0,0,0,0,0,0]}',
+                                  b"Content-Length: 19\r\n"),
+    "deep_nesting": lambda: post(b"/v1/control", b"[" * 60000),
+    "whole_body_over_limit": lambda: post(b"/v1/control", b" " * (5 << 20)),
 }
 
 
@@ -326,6 +337,12 @@ def main():
         "TCP round trips under 100 ms": bool(rtts) and not vehicle_errors and max(rtts) < 0.1,
         "RSS growth under 40 MiB": rss_max - rss0 < 40 * 1024,
         "bad requests answered 4xx or closed within 2 s": bad_ok,
+        "ambiguous requests answered 400 (issue 29)": all(
+            r["status"] == 400 for r in bad
+            if r["kind"] in ("duplicate_key", "obs_fold", "no_host", "double_length",
+                             "deep_nesting")),
+        "a whole body over the limit reads its 413 (issue 29)": all(
+            r["status"] == 413 for r in bad if r["kind"] == "whole_body_over_limit"),
     }
     report["checks"] = checks
     text = json.dumps(report, indent=1)
