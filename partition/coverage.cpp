@@ -10,6 +10,7 @@
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/index/region_points.hpp"
 #include "flatmpc/partition/lp.hpp"
 
 namespace flatmpc::partition {
@@ -67,7 +68,7 @@ class FacetProber {
     const Eigen::VectorXd slack = r.h - r.H * c;
     auto exit_through = [&](const index::StateVector& dir, index::StateVector* hit) {
       double t = INFINITY;
-      const int best = first_row_hit(r.H * dir, slack, &t);
+      const int best = index::first_row_hit(r.H * dir, slack, &t);
       *hit = c + t * dir;
       return best == fi;
     };

@@ -10,6 +10,7 @@
 #include "flatmpc/index/control.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
+#include "flatmpc/index/region_points.hpp"
 #include "flatmpc/partition/lp.hpp"
 
 namespace flatmpc::partition {
@@ -145,7 +146,7 @@ void mark_facets(const Eigen::MatrixXd& A, const Eigen::VectorXd& b,
   Eigen::VectorXd rate(r);
   auto first_hit = [&](const Eigen::VectorXd& dir) {
     for (int j = 0; j < r; ++j) rate(j) = A.row(j).dot(dir);
-    return first_row_hit(rate, slack);
+    return index::first_row_hit(rate, slack);
   };
   std::vector<int> known = facets_met_by_rays(n, first_hit, facet);
   auto add = [&](int j) {

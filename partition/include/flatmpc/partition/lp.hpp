@@ -22,7 +22,6 @@
 #include <vector>
 
 #include "flatmpc/index/qp_solver.hpp"
-#include "flatmpc/index/region_points.hpp"
 
 namespace flatmpc::partition {
 
@@ -95,10 +94,6 @@ class LpSolver {
   double gap_ = 0.0;
   int qp_solves_ = 0;
 };
-
-// first_row_hit (the row a ray meets first) is index::first_row_hit
-// (flatmpc/index/region_points.hpp).
-using index::first_row_hit;
 
 // The largest ball {|y - center| <= radius} inside {A y <= b} (rows of A unit
 // norm). radius < 0 means the set is empty; a tiny radius means it is thin.
