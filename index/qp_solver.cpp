@@ -187,9 +187,23 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
   while (iterations_ < options_.max_iterations) {
     const std::optional<QpOutcome> done =
         pending.singular ? dependent_step(&pending) : working_set_step(d, &pending);
-    if (done) return *done;
+    if (done)
+      return *done != QpOutcome::kOptimal || holds_every_row() ? *done : QpOutcome::kIterationLimit;
   }
   return QpOutcome::kIterationLimit;
+}
+
+// Every optimal exit leaves u_ and mu_ = d - M u_ from the last
+// enter_worst_row. The rows outside the working set were checked there; the
+// working set's own rows hold only as well as its factor: a row forced in
+// with a pivot of 1e-11 left points 1e-4 outside the set, with multipliers
+// of 1e14, where no point holds every row (sv_5_3 store, issue 27).
+bool DenseQpSolver::holds_every_row() const {
+  for (int i = 0; i < k_; ++i) {
+    const int j = ws_[i];
+    if (mu_(j) * inv_norm_(j) < -options_.infeasibility_tol) return false;
+  }
+  return true;
 }
 
 // M_pending = sum_i dep_i M_{ws_i}: moves along the dual null-space

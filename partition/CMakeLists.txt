@@ -4,6 +4,7 @@ add_library(flatmpc_partition
   builder.cpp
   config.cpp
   coverage.cpp
+  feasible_set.cpp
   flat_input_set.cpp
   explorer.cpp
   lp.cpp

@@ -11,6 +11,7 @@
 #include "flatmpc/index/parallel.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/region_points.hpp"
+#include "flatmpc/partition/feasible_set.hpp"
 #include "flatmpc/partition/lp.hpp"
 
 namespace flatmpc::partition {
@@ -30,15 +31,12 @@ struct RegionCoverage {
 class FacetProber {
  public:
   FacetProber(const index::ExplicitMpc& mpc, const index::Locator& locator,
-              const CoverageOptions& options, index::DenseQpSolver qp)
-      : mpc_(mpc), locator_(locator), options_(options), qp_(std::move(qp)) {
-    const index::CondensedMpqp& q = mpc.mpqp();
-    shrink_.resize(q.num_constraints());
-    for (int i = 0; i < q.num_constraints(); ++i) {
-      shrink_(i) = options.feasibility_margin *
-                   std::sqrt(q.G.row(i).squaredNorm() + q.S.row(i).squaredNorm());
-    }
-  }
+              const CoverageOptions& options, index::DenseQpSolver qp, FeasibleSetOracle oracle)
+      : mpc_(mpc),
+        locator_(locator),
+        options_(options),
+        qp_(std::move(qp)),
+        oracle_(std::move(oracle)) {}
 
   RegionCoverage check_region(int id) {
     RegionCoverage out;
@@ -227,16 +225,11 @@ class FacetProber {
     // Whether the QP is feasible there (with the margin); a solve that
     // stops on its iteration limit shows neither, and the point is counted
     // unknown: a failure of the certificate, never the boundary.
-    const index::CondensedMpqp& q = mpc_.mpqp();
-    const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
     std::optional<index::QpOutcome> outcome;
     auto feasible = [&] {
       if (!outcome) {
-        outcome = qp_.solve(f, b - shrink_);
-        if (*outcome == index::QpOutcome::kIterationLimit && options_.simplex_fallback) {
-          outcome = feasible_by_simplex(b - shrink_);
-          out->by_simplex += *outcome != index::QpOutcome::kIterationLimit;
-        }
+        outcome = oracle_.decide(x);
+        out->by_simplex += oracle_.decided_by_simplex();
       }
       return *outcome == index::QpOutcome::kOptimal;
     };
@@ -271,35 +264,10 @@ class FacetProber {
       u.x = x;
       u.region = id;
       u.facet = r.facets[fi];
-      if (qp_.solve(f, b) == index::QpOutcome::kOptimal) u.active = qp_.active_set();
+      const index::CondensedMpqp& q = mpc_.mpqp();
+      if (qp_.solve(q.F * x, q.w + q.S * x) == index::QpOutcome::kOptimal)
+        u.active = qp_.active_set();
       out->found.push_back(std::move(u));
-    }
-  }
-
-  // Whether {z : G z <= b} is empty, by GLPK's simplex: for the few probes
-  // the QP leaves undecided (a full, ill-conditioned working set whose dual
-  // ray is no clean certificate: 41 of the paper store's 1.86 million). A
-  // point found is checked against every row; kIterationLimit when neither
-  // is shown.
-  index::QpOutcome feasible_by_simplex(const Eigen::VectorXd& b) {
-    const index::CondensedMpqp& q = mpc_.mpqp();
-    if (!simplex_) {
-      auto lp = LpSolver::create(q.G);
-      if (!lp) return index::QpOutcome::kIterationLimit;
-      simplex_.emplace(std::move(lp).value());
-    }
-    const Eigen::VectorXd none = Eigen::VectorXd::Zero(q.num_decisions());
-    switch (simplex_->minimize_by_simplex(none, b)) {
-      case LpOutcome::kInfeasible:
-        return index::QpOutcome::kInfeasible;
-      case LpOutcome::kOptimal: {
-        const Eigen::VectorXd slack = b - q.G * simplex_->y();
-        const double tol = 1e-12 * (1.0 + b.cwiseAbs().maxCoeff());
-        return slack.minCoeff() >= -tol ? index::QpOutcome::kOptimal
-                                        : index::QpOutcome::kIterationLimit;
-      }
-      default:
-        return index::QpOutcome::kIterationLimit;
     }
   }
 
@@ -311,9 +279,8 @@ class FacetProber {
   const index::ExplicitMpc& mpc_;
   const index::Locator& locator_;
   const CoverageOptions& options_;
-  index::DenseQpSolver qp_;
-  std::optional<LpSolver> simplex_;  // made on first need
-  Eigen::VectorXd shrink_;
+  index::DenseQpSolver qp_;  // the active set reported at an uncovered point
+  FeasibleSetOracle oracle_;
 };
 
 }  // namespace
@@ -355,6 +322,12 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
   }
   auto qp = index::DenseQpSolver::create(mpc.mpqp().H, mpc.mpqp().G, options.qp);
   if (!qp) return qp.error();
+  FeasibilityOptions feasibility;
+  feasibility.margin = options.feasibility_margin;
+  feasibility.qp = options.qp;
+  feasibility.simplex_fallback = options.simplex_fallback;
+  auto oracle = FeasibleSetOracle::create(mpc.mpqp(), feasibility);
+  if (!oracle) return oracle.error();
   const auto rtree = index::make_locator("rtree", mpc);
   const int threads = std::max(
       1, std::min<int>(index::resolve_threads(options.threads), static_cast<int>(ids.size())));
@@ -363,7 +336,7 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
   std::atomic<size_t> next{0}, done{0};
   auto last_report = std::chrono::steady_clock::now();
   auto work = [&](bool reporting) {
-    FacetProber prober(mpc, *rtree, options, qp.value());
+    FacetProber prober(mpc, *rtree, options, qp.value(), oracle.value());
     for (size_t i; (i = next.fetch_add(1)) < ids.size();) {
       per[i] = prober.check_region(ids[i]);
       ++done;

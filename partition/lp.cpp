@@ -20,8 +20,11 @@ constexpr double kRefineBelow = 1e-6;
 // load): with the tight tolerances the dual simplex was seen to cycle for
 // ever on one LP of the Np = 4 partition (a stalled build); an LP that hits
 // the bound is kFailed, which the explorer answers conservatively.
+// lambda: the multipliers of A y <= b at the optimum (c + A'lambda = 0 up to
+// round-off), for the caller's proof of optimality.
 LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
-                        const Eigen::VectorXd& b, Eigen::VectorXd* y, double* value) {
+                        const Eigen::VectorXd& b, Eigen::VectorXd* y, double* value,
+                        Eigen::VectorXd* lambda) {
   const int m = static_cast<int>(A.rows()), n = static_cast<int>(A.cols());
   glp_prob* lp = glp_create_prob();
   glp_set_obj_dir(lp, GLP_MIN);
@@ -65,6 +68,9 @@ LpOutcome glpk_minimize(const Eigen::VectorXd& c, const Eigen::MatrixXd& A,
       y->resize(n);
       for (int j = 0; j < n; ++j) (*y)(j) = glp_get_col_prim(lp, j + 1);
       *value = glp_get_obj_val(lp);
+      // GLPK's row duals are <= 0 on upper bounds of a minimisation.
+      lambda->resize(m);
+      for (int i = 0; i < m; ++i) (*lambda)(i) = std::max(0.0, -glp_get_row_dual(lp, i + 1));
       out = LpOutcome::kOptimal;
     } else if (status == GLP_NOFEAS) {
       out = LpOutcome::kInfeasible;
@@ -116,8 +122,19 @@ LpOutcome LpSolver::minimize_by_simplex(const Eigen::VectorXd& c, const Eigen::V
   // GLPK keeps global state; one solve at a time.
   static std::mutex glpk_mutex;
   std::lock_guard<std::mutex> lock(glpk_mutex);
-  gap_ = 0.0;  // the simplex's optimum is a vertex: exact up to its tolerances
-  return glpk_minimize(c, A_, b, &y_, &value_);
+  gap_ = 0.0;  // without an enclosure: a vertex, exact up to GLPK's tolerances
+  Eigen::VectorXd lambda;
+  const LpOutcome out = glpk_minimize(c, A_, b, &y_, &value_, &lambda);
+  if (out != LpOutcome::kOptimal || lo_.size() != c.size()) return out;
+  // With an enclosure GLPK's optimum gets a proven gap like the proximal
+  // method's, from its multipliers: on nearly parallel rows its dual simplex
+  // once ended "optimal" at a vertex 0.195 short of the maximum (a bounding
+  // box that left out part of its region: a hole in the sv_5_3 store). The
+  // gap is not held to a tolerance: with multipliers of 1e4 the proof is
+  // loose by 1e-6 at an exact vertex, and every caller decides on
+  // value() - gap(), which a loose gap only makes conservative.
+  gap_ = std::max(0.0, value_ - dual_bound(c, b, lambda));
+  return out;
 }
 
 void LpSolver::set_enclosure(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
@@ -125,9 +142,9 @@ void LpSolver::set_enclosure(const Eigen::VectorXd& lo, const Eigen::VectorXd& h
   hi_ = hi;
 }
 
-double LpSolver::dual_bound(const Eigen::VectorXd& c, const Eigen::VectorXd& b) const {
+double LpSolver::dual_bound(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
+                            const Eigen::VectorXd& lambda) const {
   if (lo_.size() != c.size()) return -INFINITY;
-  const Eigen::VectorXd lambda = qp_.lambda().cwiseMax(0.0);
   const Eigen::VectorXd r = c + A_.transpose() * lambda;
   double bound = -lambda.dot(b);
   for (Eigen::Index i = 0; i < r.size(); ++i) bound += std::min(r(i) * lo_(i), r(i) * hi_(i));
@@ -181,7 +198,8 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
         2.0 * std::sqrt(static_cast<double>(y_.size())) * std::max(1.0, y_.cwiseAbs().maxCoeff());
     const double estimate = options_.rho * step * diameter;
     const bool proven = lo_.size() == c.size();
-    const double bound = proven ? std::max(0.0, c.dot(y_) - dual_bound(c, b)) : estimate;
+    const double bound =
+        proven ? std::max(0.0, c.dot(y_) - dual_bound(c, b, qp_.lambda().cwiseMax(0.0))) : estimate;
     if ((proven || same_face) && bound <= options_.gap_tol) {
       value_ = c.dot(y_);
       gap_ = bound;

@@ -20,7 +20,8 @@ target_include_directories(index_test PRIVATE ${PROJECT_SOURCE_DIR}/index)
 flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp active_set_law_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
-  SOURCES config_test.cpp explorer_test.cpp flat_input_set_test.cpp lp_test.cpp store_test.cpp
+  SOURCES config_test.cpp explorer_test.cpp feasible_set_test.cpp flat_input_set_test.cpp lp_test.cpp
+    store_test.cpp
   LIBS flatmpc::partition nlohmann_json::nlohmann_json)
 # The exact oracle (CGAL) in a binary of its own: CGAL TUs are slow to compile.
 flatmpc_test(cgal_oracle_test

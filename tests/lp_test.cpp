@@ -91,6 +91,60 @@ TEST(LpSolver, ACertifiedBoundHoldsOnASliverTheEstimateGotWrong) {
   EXPECT_LE(lp.value().gap(), partition::LpOptions{}.certified_gap_tol);
 }
 
+// The facets of a thin region of the sv_5_3 store (s1 = 5, s2 = 3; active
+// set {10, 14, 37, 44, 49, 54}, Chebyshev radius 2.6e-5) and its centre.
+// Maximising x4 over them, the proximal method fails twice and GLPK's dual
+// simplex ends "optimal" at x4 = 0 while the region reaches x4 = 0.1955 (and
+// its centre lies at 0.0209): its bounding box left out most of the region,
+// and the coverage certificate found 11 holes beside it (issue 27). GLPK's
+// answer now carries the gap its multipliers prove.
+TEST(LpSolver, GlpksShortVertexGetsTheGapItsMultipliersProve) {
+  Eigen::MatrixXd A(14, 6);
+  A << -7.5038925474166016e-13, 8.9599295435983958e-13, 0.99503719021011261,
+      -1.6191562560153987e-13, 2.7111840031517439e-13, 0.099503719019763653,
+      -5.9974177640583802e-13, -0.1282402171998922, 0.98673879856510816, -1.2446793565645506e-13,
+      -0.012824021719916543, 0.098673879855504631, 2.1572773728193639e-13, 0.043229348854196471,
+      -0.99409769806514814, 6.6986325433740804e-14, 0.0043229348854143335, -0.099409769807560194,
+      -4.965541402854521e-12, -0.99503719021006731, 1.5429391264239663e-10, 1.2614700547181592e-13,
+      -0.099503719020217221, 1.2717715385343266e-11, 0.014419900704435443, -0.014419900704404978,
+      0.99482212007173365, 0.0028839801408870915, -0.0028839801408853507, 0.09948089093099545,
+      -0.014420281632569197, 0.014420281632538732, -0.99482197790173665, -0.0028840563265138466,
+      0.0028840563265121041, -0.099482197790173685, 0.012966954015125529, -0.073331285927610027,
+      0.99225276286872832, 0.0025911368005888296, -0.0060386871935991385, 0.099225276286872888,
+      -0.043188609587252555, 0.04318860958722226, -0.99316086204845722, -0.0043188609586816973,
+      0.004318860958679816, -0.099316086204839824, 0.014420082221477051, -0.013528410016047697,
+      0.99483464284646428, 0.0028840164442954122, -0.0028394328340237275, 0.099482143191838859,
+      0.014347348451030636, -0.014347348451003031, 0.99484916100493592, 0.0028694696902061274,
+      -0.0028694696902049773, 0.099231982344501188, 3.5482810960652126e-14, 0.99875233887784509,
+      -1.3625399408890417e-12, 5.3224216440978191e-15, 0.049937616943883698, -1.135449950740868e-13,
+      0.021609513545557561, -0.043219027091519861, 0.99386033987556899, 0.0032414270318121999,
+      -0.0043219027091098844, 0.099386033987556896, 0, 1, 0, 0, 0, 0, 0, 0, -1, 0, 0, 0;
+  Eigen::VectorXd b(14), centre(6), lo(6), hi(6);
+  b << -1.5142515937161982, -1.6939833938046609, 1.5779327918442134, -1.4925557845532684,
+      -1.5575761452821233, 1.5576300812984529, -1.6397280033256125, 1.6412286649618286,
+      -1.5562584100270924, -1.5572870013678899, 1.4981285083149083, -1.609970303120912, 1.5, 1.5;
+  centre << -1.4788298117699197, 1.4979330297246281, -1.4999736433461646, -0.15739510723335326,
+      0.020934573917549437, -0.2207119171522714;
+  lo << -1.5, -1.5, -1.5, -1, -1, -1;
+  hi = -lo;
+  ASSERT_LE((A * centre - b).maxCoeff(), 0.0);
+  Eigen::VectorXd c = Eigen::VectorXd::Zero(6);
+  c(4) = -1.0;  // maximise x4
+  auto lp = partition::LpSolver::create(A);
+  ASSERT_TRUE(lp.ok());
+  lp.value().set_enclosure(lo, hi);
+  for (const bool simplex_only : {false, true}) {
+    SCOPED_TRACE(simplex_only ? "GLPK alone" : "proximal, then GLPK");
+    const partition::LpOutcome o =
+        simplex_only ? lp.value().minimize_by_simplex(c, b) : lp.value().minimize(c, b, centre);
+    ASSERT_EQ(o, partition::LpOutcome::kOptimal);
+    const double bound = lp.value().value() - lp.value().gap();
+    // A lower bound of the minimum: below every feasible point's value.
+    EXPECT_LE(bound, c.dot(centre));
+    EXPECT_LE(bound, -0.1954) << "value " << lp.value().value() << " gap " << lp.value().gap();
+  }
+}
+
 // min c'y over {0 <= y2 <= 1, |y1| <= 50} with c = (-1e-5, 1): the optimum
 // (50, 0) is at the end of an edge along which the cost falls by 1e-5 a
 // unit; proximal steps of weight 1e-4 cover 0.1 a step there.

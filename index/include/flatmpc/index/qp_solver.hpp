@@ -54,6 +54,9 @@ struct QpOptions {
 };
 
 // What a solve that ran found; separate from call errors (Result/Error).
+// kIterationLimit is "no answer": the iteration limit, or a working set too
+// ill-conditioned to hold its own rows (never kOptimal for a point that
+// misses a row by more than infeasibility_tol).
 enum class QpOutcome { kOptimal, kInfeasible, kIterationLimit };
 const char* to_string(QpOutcome outcome);
 
@@ -116,6 +119,9 @@ class DenseQpSolver {
   std::optional<QpOutcome> dependent_step(Pending* p);
   std::optional<QpOutcome> working_set_step(const Eigen::VectorXd& d, Pending* p);
   std::optional<QpOutcome> enter_worst_row(const Eigen::VectorXd& d, Pending* p);
+  // Whether the point the solve ends on holds every row within
+  // infeasibility_tol (kOptimal requires it).
+  bool holds_every_row() const;
   double w_entry(int i, int j) const { return gram_ ? W_(i, j) : Mr_.row(i).dot(Mr_.row(j)); }
   void solve_working(Eigen::Ref<Eigen::VectorXd> rhs_to_sol) const;  // (L L') x = rhs in place
 

@@ -65,9 +65,10 @@ class LpSolver {
 
   const Eigen::VectorXd& y() const { return y_; }
   double value() const { return value_; }
-  // After kOptimal: value() exceeds the LP's optimum by at most gap() (0 when
-  // GLPK answered), so value() - gap() is a lower bound on the optimum (a
-  // proven one with an enclosure). Decisions made on value() must allow for it.
+  // After kOptimal: value() exceeds the LP's optimum by at most gap() (GLPK's
+  // answers too: proven from its multipliers with an enclosure, 0 without),
+  // so value() - gap() is a lower bound on the optimum (a proven one with an
+  // enclosure). Decisions made on value() must allow for it.
   double gap() const { return gap_; }
   int qp_solves() const { return qp_solves_; }
   // Solves handed to GLPK after the proximal method failed twice.
@@ -80,9 +81,10 @@ class LpSolver {
   // (0 when none bounds it).
   double ray_to_boundary(const Eigen::VectorXd& b, const Eigen::VectorXd& y,
                          const Eigen::VectorXd& dir) const;
-  // The weak-duality lower bound on the optimum from the last QP step's
-  // multipliers (-inf without an enclosure).
-  double dual_bound(const Eigen::VectorXd& c, const Eigen::VectorXd& b) const;
+  // The weak-duality lower bound on the optimum from multipliers lambda >= 0
+  // of A y <= b (-inf without an enclosure).
+  double dual_bound(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
+                    const Eigen::VectorXd& lambda) const;
   index::DenseQpSolver qp_;
   LpOptions options_;
   Eigen::MatrixXd A_;
