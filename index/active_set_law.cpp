@@ -215,6 +215,15 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       continue;
     }
     double b, scale;
+    // The size of x's coefficients at which the row counts as constant: for
+    // a multiplier, lambda_j = -mu_j / s_j, with mu_j the slack of row j
+    // under A without j and s_j = 1 / w_inv_jj its Schur pivot, so lambda_j
+    // is constant exactly when that slack is. Testing lambda_j's own
+    // coefficients instead amplified mu_j's round-off by 1 / s_j: where the
+    // set without j called row j constant (a tie, handed to A by the
+    // lexicographic rule), A called it a facet and cut its region in two,
+    // and the other half belonged to no set (11 holes of the Np = 4 store).
+    double zero = zero_tol_;
     if (span.at_col[j] >= 0 &&
         span.residual.col(span.at_col[j]).norm() <= kStructuralTol * ext_norm_(j)) {
       const Eigen::VectorXd coef = span.qr.solve(Eigen::VectorXd(ext_all_.col(j)));
@@ -228,6 +237,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       a = -Lam.row(pos[j]);
       b = lam0(pos[j]);
       scale = lam0_scale(pos[j]);
+      zero = zero_tol_ * out.w_inv(pos[j], pos[j]);
     } else {  // mu_j(x) >= 0  <=>  -(D_j + W_jA Lam) x <= w_j + W_jA lam0
       Eigen::RowVectorXd WjA(k);
       for (int i = 0; i < k; ++i) WjA(i) = W_(j, active[i]);
@@ -237,7 +247,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       scale = std::abs(mpqp_.w(j)) + (k > 0 ? WjA.cwiseAbs().dot(lam0_scale) : 0.0);
     }
     const double norm = a.norm();
-    if (norm <= zero_tol_) {
+    if (norm <= zero) {
       out.rows.row(j).setZero();
       out.rhs(j) = b;
       out.rhs_scale(j) = scale;

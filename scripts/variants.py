@@ -2,10 +2,11 @@
 """Builds the explicit MPC for variants of the paper's setup and prints a
 Markdown table (regions, build seconds, store bytes) for docs/partition.md.
 
-Usage: scripts/variants.py [--flatmpc build/app/flatmpc] [--threads 2] [--timeout 600] [NAME ...]
+Usage: scripts/variants.py [--flatmpc build/app/flatmpc] [--threads 2] [--timeout 1800] [NAME ...]
 Each variant is data/paper.json with a few fields changed; configurations and
-stores go to a temporary folder. A build that exceeds the timeout is reported
-as such.
+stores go to a temporary folder. Every store must be certified: a build that
+the certificate refuses, fails or exceeds the timeout is reported as such, and
+the script exits 1.
 """
 import argparse
 import copy
@@ -47,39 +48,50 @@ def main():
     ap.add_argument("--flatmpc", default="build/app/flatmpc")
     ap.add_argument("--config", default="data/paper.json")
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--timeout", type=float, default=600)
+    ap.add_argument("--timeout", type=float, default=1800, help="seconds per variant (Np5: 30 min)")
     ap.add_argument("names", nargs="*", help="variants to run (default: all)")
     args = ap.parse_args()
     base = json.load(open(args.config))
     names = args.names or list(VARIANTS)
-    print("| variant | change | regions | build s (%d threads) | store bytes | coverage |" % args.threads)
-    print("|---|---|---|---|---|---|")
+    print("| variant | change | regions | distinct plans | distinct first moves | build s (%d threads) "
+          "| store bytes | coverage |" % args.threads)
+    print("|---|---|---|---|---|---|---|---|")
+    failed = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
-            changes = VARIANTS[name]
-            cfg = os.path.join(tmp, name + ".json")
-            store = os.path.join(tmp, name + ".fmpc")
-            json.dump(apply(base, changes), open(cfg, "w"))
-            change = ", ".join("%s=%s" % (k, json.dumps(v)) for k, v in changes.items()) or "(paper)"
-            t0 = time.time()
-            try:
-                r = subprocess.run([args.flatmpc, "build", "--config", cfg, "--out", store,
-                                    "--threads", str(args.threads), "--allow-holes"],
-                                   capture_output=True, text=True, timeout=args.timeout)
-            except subprocess.TimeoutExpired:
-                print("| %s | %s | not finished | > %.0f | | |" % (name, change, args.timeout), flush=True)
-                continue
-            m = re.search(r": (\d+) critical regions in ([\d.]+) s .* store (\d+) bytes", r.stdout)
-            if r.returncode != 0 or not m:
-                print("| %s | %s | failed: %s | | | |" % (name, change, (r.stderr or r.stdout).strip()[:80]), flush=True)
-                continue
-            c = re.search(r"coverage (certified|NOT certified): (\d+) facet points", r.stdout)
-            u = re.search(r"passes: (\d+) feasible states", r.stdout)
-            cov = "?" if not c else ("certified, %s points" % c.group(2) if c.group(1) == "certified"
-                                     else "%s uncovered of %s points" % (u.group(1) if u else "?", c.group(2)))
-            print("| %s | %s | %s | %s | %s | %s |" % (name, change, m.group(1), m.group(2), m.group(3), cov),
-                  flush=True)
-    return 0
+            ok = build_one(args, base, name, tmp)
+            failed += not ok
+    return 1 if failed else 0
+
+
+def build_one(args, base, name, tmp):
+    """Builds one variant (no --allow-holes: a store with holes is refused,
+    and so is this variant) and prints its row; False when it failed."""
+    changes = VARIANTS[name]
+    cfg = os.path.join(tmp, name + ".json")
+    store = os.path.join(tmp, name + ".fmpc")
+    json.dump(apply(base, changes), open(cfg, "w"))
+    change = ", ".join("%s=%s" % (k, json.dumps(v)) for k, v in changes.items()) or "(paper)"
+    row = lambda *cells: print("| %s | %s | " % (name, change) + " | ".join(cells) + " |", flush=True)
+    try:
+        r = subprocess.run([args.flatmpc, "build", "--config", cfg, "--out", store,
+                            "--threads", str(args.threads)],
+                           capture_output=True, text=True, timeout=args.timeout)
+    except subprocess.TimeoutExpired:
+        row("not finished", "", "", "> %.0f" % args.timeout, "", "")
+        return False
+    m = re.search(r": (\d+) critical regions in ([\d.]+) s .* store (\d+) bytes", r.stdout)
+    c = re.search(r"coverage certified: (\d+) facet points", r.stdout)
+    if r.returncode != 0 or not m or not c:
+        last = ((r.stderr or r.stdout).strip().splitlines() or ["exit %d" % r.returncode])[-1]
+        row("failed: %s" % last[:120], "", "", "", "", "")
+        return False
+    info = subprocess.run([args.flatmpc, "info", "--store", store, "--json"],
+                          capture_output=True, text=True, timeout=args.timeout)
+    laws = json.loads(info.stdout)["distinct_laws"] if info.returncode == 0 else {}
+    row(m.group(1), str(laws.get("plans", "?")), str(laws.get("first_moves", "?")), m.group(2),
+        m.group(3), "certified, %s points" % c.group(1))
+    return True
 
 
 if __name__ == "__main__":

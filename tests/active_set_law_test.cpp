@@ -54,5 +54,52 @@ TEST(ActiveSetLaw, FirstMoveAndPlanAreExactAtEveryRegionsCentre) {
   EXPECT_LE(worst_plan, 2e-9);
 }
 
+// A multiplier lambda_j of A is -mu_j / s_j, with mu_j the slack of row j
+// under A without j: one is constant in x exactly when the other is. Both
+// sides of every region's active rows must say the same, else the
+// lexicographic rule hands a region to a set that cuts it in two (issue 27).
+void expect_multipliers_constant_as_slacks(const index::MpqpMaps& maps,
+                                           const std::vector<int>& active) {
+  const auto law = maps.law(active);
+  ASSERT_TRUE(law.has_value());
+  for (const int j : active) {
+    std::vector<int> without;
+    for (const int i : active) {
+      if (i != j) without.push_back(i);
+    }
+    const auto other = maps.law(without);
+    ASSERT_TRUE(other.has_value());
+    EXPECT_EQ(law->constant[j], other->constant[j]) << "row " << j;
+  }
+}
+
+TEST(ActiveSetLaw, AMultiplierIsConstantWhereTheSlackWithoutItIs) {
+  const auto loaded = index::ExplicitMpc::load(testing::store_with_horizon(2));
+  ASSERT_TRUE(loaded.ok());
+  const index::ExplicitMpc& mpc = loaded.value();
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    const auto a = mpc.region(id).active;
+    SCOPED_TRACE("region " + std::to_string(id));
+    expect_multipliers_constant_as_slacks(mpc.maps(), std::vector<int>(a.begin(), a.end()));
+  }
+}
+
+// The Np = 4 case that left 11 facet points in no region: under
+// {1, 3, 9, 11, 16, 17, 51, 63, 68, 76} the slack of state row 75 does not
+// depend on x (a tie, which the lexicographic rule gives to the set with
+// 75), while lambda_75 of that set, the same function over a Schur pivot of
+// 1e-4, was taken for a facet.
+TEST(ActiveSetLaw, TheNp4SetWhoseTieCutItsRegionInTwo) {
+  index::Problem p = testing::paper_problem();
+  p.mpc.Np = 4;
+  auto maps = index::MpqpMaps::create(index::condense(p));
+  ASSERT_TRUE(maps.ok()) << maps.error().message;
+  const std::vector<int> active = {1, 3, 9, 11, 16, 17, 51, 63, 68, 75, 76};
+  expect_multipliers_constant_as_slacks(maps.value(), active);
+  const auto law = maps.value().law(active);
+  ASSERT_TRUE(law.has_value());
+  EXPECT_TRUE(law->constant[75]);
+}
+
 }  // namespace
 }  // namespace flatmpc
