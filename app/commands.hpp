@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <string>
 
+#include "flatmpc/client/client.hpp"
 #include "flatmpc/client/simulator.hpp"
 #include "flatmpc/server/server.hpp"
 
@@ -68,7 +69,9 @@ struct QueryArgs {
   std::string server = "http://127.0.0.1:8080";
   std::string x, file, input;  // input: "-" reads stdin
   double psi = 0.0;
-  double timeout_s = 2.0;
+  // --timeout (the whole answer's deadline, and the connect timeout) and
+  // --resend-after fill it.
+  client::ClientOptions client;
   bool json = false;
 };
 int run_query(const QueryArgs& args);
@@ -83,7 +86,13 @@ struct SimArgs {
   // disturbance, noise, seed, reach); x0 and the waypoints from --x0 and
   // --waypoints when the arguments are parsed.
   client::SimOptions flight;
-  double timeout_s = 0.5, settle = 0.05;
+  // --timeout (per step) and --resend-after; timeout_s 0.5 s by default.
+  client::ClientOptions client = [] {
+    client::ClientOptions o;
+    o.timeout_s = 0.5;
+    return o;
+  }();
+  double settle = 0.05;
   bool json = false;
   std::string waypoints;  // mission file
   double rate_hz = 0.0;   // 0: as fast as the source answers

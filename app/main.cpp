@@ -145,7 +145,12 @@ CLI::App* add_query(CLI::App& app, QueryArgs& a) {
   cmd->add_option("--psi", a.psi, "Yaw angle (rad)")->capture_default_str();
   cmd->add_option("--file", a.file, "File of JSON queries, one per line ('-' for stdin)");
   cmd->add_option("input", a.input, "'-': read JSON queries from stdin");
-  cmd->add_option("--timeout", a.timeout_s, "Seconds to wait for the server")
+  cmd->add_option("--timeout", a.client.timeout_s,
+                  "Seconds to wait for the server's answer (one deadline, resends included)")
+      ->capture_default_str();
+  cmd->add_option("--resend-after", a.client.resend_after_s,
+                  "Seconds after which an unanswered query is sent again on a new connection\n"
+                  "(answers are pure: behind the front it goes to another replica); 0: never")
       ->capture_default_str();
   cmd->add_flag("--json", a.json, "One JSON object a line (the answer body + latency_us)");
   return cmd;
@@ -189,7 +194,12 @@ CLI::App* add_sim(CLI::App& app, SimArgs& a) {
   cmd->add_option("--config", a.config,
                   "The vehicle's model (Ts, g, Tmax, eps_max); default: the store's problem,\n"
                   "or data/paper.json with --server alone");
-  cmd->add_option("--timeout", a.timeout_s, "Seconds to wait for the server per step")
+  cmd->add_option("--timeout", a.client.timeout_s,
+                  "Seconds to wait for the server per step (one deadline, resends included)")
+      ->capture_default_str();
+  cmd->add_option("--resend-after", a.client.resend_after_s,
+                  "Seconds after which an unanswered query is sent again on a new connection\n"
+                  "(answers are pure: behind the front it goes to another replica); 0: never")
       ->capture_default_str();
   cmd->add_option("--settle", a.settle, "Distance to hover (max |x_i|) counted as settled")
       ->capture_default_str();

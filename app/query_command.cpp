@@ -74,9 +74,10 @@ int run_query(const QueryArgs& a) {
   if (from_stream == !a.x.empty())
     return fail(cmd, "give exactly one of --x, --file F or '-'", kExitUsage);
   if (!std::isfinite(a.psi)) return fail(cmd, "--psi must be finite", kExitUsage);
-  client::ClientOptions options;
-  options.timeout_s = a.timeout_s;
-  options.connect_timeout_s = a.timeout_s;
+  client::ClientOptions options = a.client;
+  options.connect_timeout_s = options.timeout_s;
+  if (const index::Status s = options.is_valid(); !s)
+    return fail(cmd, s.error().message, kExitUsage);
   auto c = client::make_client(url.value(), options);
 
   if (!from_stream) {

@@ -138,8 +138,8 @@ int check_flags(const SimArgs& a) {
     return fail(cmd, "--settle must be a finite number >= 0", kExitUsage);
   if (!std::isfinite(a.rate_hz) || a.rate_hz < 0 || a.rate_hz > 1e6)
     return fail(cmd, "--rate must be between 0 (unpaced) and 1000000 steps a second", kExitUsage);
-  if (!(a.timeout_s > 0) || !std::isfinite(a.timeout_s))
-    return fail(cmd, "--timeout must be a positive number of seconds", kExitUsage);
+  if (const index::Status s = a.client.is_valid(); !s)
+    return fail(cmd, s.error().message, kExitUsage);
   if (a.mode != "strict" && a.mode != "nearest")
     return fail(cmd, "--mode must be strict or nearest", kExitUsage);
   return kExitOk;
@@ -235,9 +235,8 @@ int make_sources(const SimArgs& a, const SimInputs& in, const std::optional<Cont
   }
   f->source = embedded;
   if (!in.url) return kExitOk;
-  client::ClientOptions options;
-  options.timeout_s = a.timeout_s;
-  options.connect_timeout_s = a.timeout_s;
+  client::ClientOptions options = a.client;
+  options.connect_timeout_s = options.timeout_s;
   f->remote_client = client::make_client(*in.url, options);
   const bool tcp = in.url->scheme == client::ServerUrl::Scheme::kTcp;
   // The binary protocol is strict (its frame has no mode): the default

@@ -1,4 +1,5 @@
 // The HTTP client (cpp-httplib, keep-alive, TCP_NODELAY).
+#include "attempts.hpp"
 #include "flatmpc/client/answer_check.hpp"
 #include "flatmpc/client/client.hpp"
 #include "tcp_client.hpp"
@@ -8,6 +9,7 @@
 
 #include <charconv>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <cstdlib>
 #include <mutex>
@@ -93,21 +95,24 @@ class HttpClient final : public ControlClient {
   index::Result<Reply> control(const api::ControlQuery& q) override {
     const std::string body =
         api::query_to_json(q).dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-    // One deadline for the whole answer, retries included.
-    deadline_.arm(std::chrono::steady_clock::now() +
-                  std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                      std::chrono::duration<double>(options_.timeout_s)));
-    Answer r = post(body);
-    // A broken keep-alive connection is retried; a timeout (Read) is not.
-    for (int attempt = 0;
-         !r.ok && r.error != httplib::Error::Read && !r.too_large && attempt < options_.reconnects;
-         ++attempt) {
+    // One deadline for the whole answer; within it a broken or refused
+    // connection is made again, and a query unanswered for resend_after_s
+    // (the watchdog cuts it) or refused by a front with no replica to
+    // answer (502, 503, 504) is sent again (the answer is pure).
+    Attempts attempts(options_);
+    Answer r;
+    bool cut = false;
+    while (attempts.next()) {
+      deadline_.arm(attempts.attempt_deadline());
       r = post(body);
+      cut = deadline_.disarm();
+      if (r.too_large || (r.ok && r.status != 502 && r.status != 503 && r.status != 504)) break;
+      if (!r.ok && r.error == httplib::Error::Connection) attempts.pause();
     }
-    const bool cut = deadline_.disarm();
     if (!r.ok) {
       const std::string what =
-          cut ? "no answer within " + std::to_string(options_.timeout_s) + " s"
+          (cut || r.error == httplib::Error::Read) && attempts.expired()
+              ? "no answer within " + std::to_string(options_.timeout_s) + " s"
               : (r.too_large ? "an answer larger than " + std::to_string(kMaxAnswerBytes) + " bytes"
                              : why(r.error));
       return index::make_error(r.too_large ? index::ErrorCode::kCorrupt : index::ErrorCode::kIo,
@@ -197,6 +202,22 @@ class HttpClient final : public ControlClient {
 };
 
 }  // namespace
+
+index::Status ClientOptions::is_valid() const {
+  auto bad = [](const std::string& what) {
+    return index::make_error(index::ErrorCode::kInvalidArgument, what);
+  };
+  if (!(timeout_s > 0) || !std::isfinite(timeout_s))
+    return bad("the timeout must be a positive number of seconds");
+  if (!(connect_timeout_s > 0) || !std::isfinite(connect_timeout_s))
+    return bad("the connect timeout must be a positive number of seconds");
+  if (!(resend_after_s >= 0) || !std::isfinite(resend_after_s))
+    return bad("the resend delay (--resend-after) must be a number of seconds >= 0 (0: never)");
+  if (reconnects < 0 || reconnects > 1000) return bad("reconnects must be between 0 and 1000");
+  if (!(retry_pause_s >= 0) || !std::isfinite(retry_pause_s))
+    return bad("the retry pause must be a number of seconds >= 0");
+  return index::Ok{};
+}
 
 std::string ServerUrl::text() const {
   return std::string(scheme == Scheme::kTcp ? "tcp://" : "http://") + host + ":" +

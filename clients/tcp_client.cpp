@@ -1,5 +1,6 @@
 #include "tcp_client.hpp"
 
+#include "attempts.hpp"
 #include "flatmpc/client/answer_check.hpp"
 
 #include <arpa/inet.h>
@@ -41,7 +42,7 @@ void TcpClient::disconnect() {
   fd_ = -1;
 }
 
-index::Status TcpClient::connect() {
+index::Status TcpClient::connect(std::chrono::steady_clock::time_point until) {
   addrinfo hints{};
   hints.ai_family = AF_INET;
   hints.ai_socktype = SOCK_STREAM;
@@ -59,7 +60,9 @@ index::Status TcpClient::connect() {
   ::freeaddrinfo(res);
   if (rc < 0 && errno == EINPROGRESS) {
     pollfd p{fd, POLLOUT, 0};
-    rc = ::poll(&p, 1, std::min(ms_left(), static_cast<int>(options_.connect_timeout_s * 1000)));
+    rc = ::poll(
+        &p, 1,
+        std::min(Attempts::ms_until(until), static_cast<int>(options_.connect_timeout_s * 1000)));
     if (rc == 0) {
       ::close(fd);
       return io(url_, "connect timed out");
@@ -85,38 +88,28 @@ index::Status TcpClient::connect() {
   return index::Ok{};
 }
 
-index::Result<api::ResponseFrame> TcpClient::round_trip(const api::RequestFrame& f) {
+index::Result<api::ResponseFrame> TcpClient::round_trip(
+    const api::RequestFrame& f, std::chrono::steady_clock::time_point until) {
   const auto out = api::encode(f);
   if (::send(fd_, out.data(), out.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(out.size()))
     return io(url_, "connection broken while sending");
   std::uint8_t in[api::kResponseBytes];
   std::size_t got = 0;
   while (got < sizeof in) {
-    // Each wait only as long as the deadline leaves: a server that dribbles
+    // Each wait only as long as the attempt leaves: a server that dribbles
     // a byte at a time cannot stretch the answer (it once took 21 s of a
     // 2 s timeout).
     pollfd p{fd_, POLLIN, 0};
-    const int ready = ::poll(&p, 1, ms_left());
+    const int ready = ::poll(&p, 1, Attempts::ms_until(until));
     if (ready < 0 && errno == EINTR) continue;
     const ssize_t n = ready > 0 ? ::recv(fd_, in + got, sizeof in - got, 0) : -1;
     if (n < 0 && errno == EINTR) continue;
-    if (ready == 0 || (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK))) {
-      timed_out_ = true;
-      return index::make_error(
-          index::ErrorCode::kIo,
-          url_.text() + ": no answer within " + std::to_string(options_.timeout_s) + " s");
-    }
+    if (ready == 0 || (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)))
+      return io(url_, "no answer");
     if (n <= 0) return io(url_, "connection closed by the server");
     got += static_cast<std::size_t>(n);
   }
   return api::decode_response(in);
-}
-
-int TcpClient::ms_left() const {
-  const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
-                        deadline_ - std::chrono::steady_clock::now())
-                        .count();
-  return static_cast<int>(std::clamp<long long>(left, 0, 1 << 30));
 }
 
 index::Result<Reply> TcpClient::control(const api::ControlQuery& q) {
@@ -128,27 +121,35 @@ index::Result<Reply> TcpClient::control(const api::ControlQuery& q) {
                              url_.text() +
                                  ": nearest mode is not in the TCP protocol (its frame has no "
                                  "field for it); ask over http:// instead");
-  deadline_ = std::chrono::steady_clock::now() +
-              std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                  std::chrono::duration<double>(options_.timeout_s));
   api::RequestFrame f;
   f.id = next_id_++;
   f.x = q.x;
   f.psi = q.psi;
+  // Until the deadline: a broken or refused connection is made again, and
+  // an unanswered query is sent again on a new connection (the answer is
+  // pure; behind the front the new connection goes to another replica).
+  Attempts attempts(options_);
   index::Result<api::ResponseFrame> r = io(url_, "not connected");
-  for (int attempt = 0; attempt <= options_.reconnects && (attempt == 0 || ms_left() > 0);
-       ++attempt) {
+  bool connected = false;  // the last failure was a round trip, not a connect
+  while (attempts.next()) {
     if (fd_ < 0) {
-      if (auto c = connect(); !c) {
+      if (auto c = connect(attempts.deadline()); !c) {
         r = c.error();
+        connected = false;
+        attempts.pause();
         continue;
       }
     }
-    timed_out_ = false;
-    r = round_trip(f);
+    connected = true;
+    r = round_trip(f, attempts.attempt_deadline());
     if (r) break;
     disconnect();
-    if (timed_out_) break;  // a slow server is not helped by asking again
+  }
+  if (!r && attempts.expired()) {
+    // After a failed connect, say why (its message is "URL: why").
+    const std::string& last = r.error().message;
+    const std::string why = connected ? "" : " (" + last.substr(url_.text().size() + 2) + ")";
+    return io(url_, "no answer within " + std::to_string(options_.timeout_s) + " s" + why);
   }
   if (!r) return r.error();
   const api::ResponseFrame& a = r.value();

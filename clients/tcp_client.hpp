@@ -16,21 +16,18 @@ class TcpClient final : public ControlClient {
   std::string url() const override { return url_.text(); }
 
  private:
-  index::Status connect();
+  // Connects within min(connect_timeout_s, until).
+  index::Status connect(std::chrono::steady_clock::time_point until);
   void disconnect();
-  // One round trip; a broken connection is reported as kIo.
-  index::Result<api::ResponseFrame> round_trip(const api::RequestFrame& f);
-  // Milliseconds left before the answer's deadline (0 when past it).
-  int ms_left() const;
+  // One round trip, waiting for the answer until `until`; a broken
+  // connection or no answer by then is kIo.
+  index::Result<api::ResponseFrame> round_trip(const api::RequestFrame& f,
+                                               std::chrono::steady_clock::time_point until);
 
   ServerUrl url_;
   ClientOptions options_;
   int fd_ = -1;
   std::uint32_t next_id_ = 1;
-  bool timed_out_ = false;
-  // options_.timeout_s after control() was called: the deadline of the whole
-  // answer, connecting and reconnecting included, whatever the server's pace.
-  std::chrono::steady_clock::time_point deadline_;
 };
 
 }  // namespace flatmpc::client

@@ -206,15 +206,15 @@ class PyController {
 
 class PyClient {
  public:
-  PyClient(const std::string& url, double timeout) {
-    if (!(timeout > 0) || !std::isfinite(timeout))
-      throw py::value_error("timeout must be a positive number of seconds");
-    auto u = flatmpc::client::parse_server_url(url);
-    if (!u) throw py::value_error(u.error().message);
-    url_ = u.value();
+  PyClient(const std::string& url, double timeout, double resend_after) {
     flatmpc::client::ClientOptions o;
     o.timeout_s = timeout;
     o.connect_timeout_s = timeout;
+    o.resend_after_s = resend_after;
+    if (auto s = o.is_valid(); !s) throw py::value_error(s.error().message);
+    auto u = flatmpc::client::parse_server_url(url);
+    if (!u) throw py::value_error(u.error().message);
+    url_ = u.value();
     client_ = flatmpc::client::make_client(url_, o);
   }
 
@@ -438,7 +438,8 @@ PYBIND11_MODULE(flatmpc, m) {
            "cost (NaN where status != 0), fallback. Runs without the GIL.");
 
   py::class_<PyClient>(m, "Client", "A flatmpc server (the ground station's view).")
-      .def(py::init<const std::string&, double>(), py::arg("url"), py::arg("timeout") = 2.0,
+      .def(py::init<const std::string&, double, double>(), py::arg("url"), py::arg("timeout") = 2.0,
+           py::arg("resend_after") = 0.1,
            "url: 'tcp://host:port' or 'http://host:port'; connects on the first query.")
       .def_property_readonly("url", &PyClient::url)
       .def("evaluate", &PyClient::evaluate, py::arg("x"), py::arg("psi") = 0.0,

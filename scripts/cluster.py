@@ -257,7 +257,19 @@ http {{
     # The control endpoints are POSTs, but each answer is a pure function of
     # the read-only store: asking another replica again gives the same answer
     # and changes nothing, so retrying a POST (non_idempotent) is safe.
-    location /v1/control {{
+    # One query is answered in well under a millisecond: a replica that has
+    # not answered in 100 ms is hung (SIGSTOPped, swapping) and the query
+    # goes to the next one, within a vehicle's 0.5 s step (issue 29, item 4);
+    # with max_fails=1 the hung replica is then out for fail_timeout.
+    location = /v1/control {{
+      proxy_pass http://flatmpc_http;
+      proxy_connect_timeout 100ms;
+      proxy_read_timeout 100ms;
+      proxy_send_timeout 100ms;
+      proxy_next_upstream error timeout http_502 http_503 non_idempotent;
+      proxy_next_upstream_timeout 450ms;
+    }}
+    location /v1/control {{       # batches: up to --batch-deadline (2 s) each
       proxy_pass http://flatmpc_http;
       proxy_next_upstream error timeout non_idempotent;
     }}
@@ -275,7 +287,10 @@ stream {{
   server {{
     listen {tcp_listen};
     proxy_pass flatmpc_tcp;
-    proxy_connect_timeout 1s;
+    # A refused connection goes to the next replica at once; a hung replica
+    # accepts (its kernel does) but never answers: the vehicle's client sends
+    # the frame again on a new connection after --resend-after (0.1 s).
+    proxy_connect_timeout 100ms;
     proxy_next_upstream on;      # a replica that refuses the connection: the next one
     proxy_next_upstream_tries {tries};
     proxy_timeout 60s;           # a vehicle silent for 60 s is disconnected (it reconnects)

@@ -8,10 +8,12 @@
 #include <arpa/inet.h>
 #include <gtest/gtest.h>
 #include <netinet/in.h>
+#include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <random>
 #include <thread>
 
@@ -266,6 +268,122 @@ TEST(Client, DribblingAndHugeAnswersEndAtTheDeadline) {
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().message.find("larger than"), std::string::npos) << r.error().message;
   EXPECT_LT(std::chrono::duration<double>(Clock::now() - t0).count(), 0.5);
+}
+
+// A front between the client and a real server: it listens only after
+// listen_after (connections before are refused, as while nginx restarts),
+// holds the first connection without answering when hang_first (a replica
+// SIGSTOPped behind the front), and relays the next one to the server.
+class Front {
+ public:
+  Front(int target_port, bool hang_first, std::chrono::milliseconds listen_after)
+      : target_(target_port) {
+    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
+    socklen_t len = sizeof a;
+    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
+    port_ = ntohs(a.sin_port);
+    if (listen_after.count() == 0) ::listen(fd_, 8);
+    thread_ = std::thread([this, hang_first, listen_after] {
+      if (listen_after.count() > 0) {
+        std::this_thread::sleep_for(listen_after);
+        ::listen(fd_, 8);
+      }
+      const int held = hang_first ? ::accept(fd_, nullptr, nullptr) : -1;
+      const int c = ::accept(fd_, nullptr, nullptr);
+      if (c >= 0) relay(c);
+      if (c >= 0) ::close(c);
+      if (held >= 0) ::close(held);
+    });
+  }
+  ~Front() {
+    ::shutdown(fd_, SHUT_RDWR);
+    ::close(fd_);
+    thread_.join();
+  }
+  int port() const { return port_; }
+
+ private:
+  // Bytes both ways until either side closes (at most 3 s).
+  void relay(int c) {
+    const int s = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<std::uint16_t>(target_));
+    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
+    if (::connect(s, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0) {
+      const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(3);
+      char buf[4096];
+      for (bool open = true; open && std::chrono::steady_clock::now() < end;) {
+        pollfd p[2] = {{c, POLLIN, 0}, {s, POLLIN, 0}};
+        if (::poll(p, 2, 100) <= 0) continue;
+        for (int i = 0; i < 2 && open; ++i) {
+          if (!(p[i].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+          const ssize_t n = ::recv(p[i].fd, buf, sizeof buf, 0);
+          open = n > 0 && ::send(p[1 - i].fd, buf, static_cast<size_t>(n), MSG_NOSIGNAL) == n;
+        }
+      }
+    }
+    ::close(s);
+  }
+  int fd_ = -1, port_ = 0, target_ = 0;
+  std::thread thread_;
+};
+
+// Issue 29, item 4: answers are pure, so a query that a hung replica holds
+// is sent again on a new connection within the deadline (behind the front,
+// to another replica), and a front that refuses connections while it
+// restarts is tried again. Without resends the same query has no answer.
+TEST(Client, AHungOrRestartingFrontIsAskedAgainWithinTheDeadline) {
+  auto s = start_server();
+  ASSERT_TRUE(s);
+  for (const auto scheme : {ServerUrl::Scheme::kTcp, ServerUrl::Scheme::kHttp}) {
+    const int target = scheme == ServerUrl::Scheme::kTcp ? s->tcp_port() : s->http_port();
+    client::ClientOptions o;
+    o.timeout_s = 1.5;
+    o.resend_after_s = 0.1;
+    {
+      Front hung(target, true, std::chrono::milliseconds(0));
+      auto c = client::make_client(url(scheme, hung.port()), o);
+      auto r = c->control(api::ControlQuery{});
+      ASSERT_TRUE(r) << c->url() << ": " << r.error().message;
+      EXPECT_GE(r.value().control.region, 0);
+    }
+    {
+      Front restarting(target, false, std::chrono::milliseconds(150));
+      auto c = client::make_client(url(scheme, restarting.port()), o);
+      auto r = c->control(api::ControlQuery{});
+      ASSERT_TRUE(r) << c->url() << ": " << r.error().message;
+    }
+    {
+      client::ClientOptions once = o;
+      once.timeout_s = 0.5;
+      once.resend_after_s = 0.0;  // wait for the whole deadline on one connection
+      Front hung(target, true, std::chrono::milliseconds(0));
+      auto c = client::make_client(url(scheme, hung.port()), once);
+      auto r = c->control(api::ControlQuery{});
+      ASSERT_FALSE(r);
+      EXPECT_NE(r.error().message.find("no answer within"), std::string::npos) << r.error().message;
+    }
+  }
+}
+
+TEST(Client, BadOptionsAreRefusedInOneLine) {
+  client::ClientOptions o;
+  EXPECT_TRUE(o.is_valid());
+  o.resend_after_s = -1;
+  ASSERT_FALSE(o.is_valid());
+  EXPECT_NE(o.is_valid().error().message.find("resend"), std::string::npos);
+  o = {};
+  o.timeout_s = std::nan("");
+  ASSERT_FALSE(o.is_valid());
+  EXPECT_NE(o.is_valid().error().message.find("timeout"), std::string::npos);
+  o = {};
+  o.reconnects = -1;
+  EXPECT_FALSE(o.is_valid());
 }
 
 // A lying server: well-formed JSON with a field of the wrong type, a

@@ -5,6 +5,8 @@
     and the supervisor brings the replica back;
   - a vehicle flying over TCP through nginx while its replica is SIGKILLed: every
     step is answered (the client reconnects and sends the frame again);
+  - a vehicle at 10 Hz over TCP and over HTTP while a replica is SIGSTOPped,
+    and while nginx is SIGKILLed and restarted: no step goes unanswered;
   - a rolling reload to another store under batch load: no request fails and every
     batch is answered wholly by one store (each answer equals `flatmpc eval`'s on
     one store or the other, never a mixture).
@@ -235,6 +237,73 @@ class ClusterTest(unittest.TestCase):
                                 "the rest flew on another replica")
         self.wait_restarted(carrier, victim["pid"])
 
+    def fly(self, scheme, steps, rate):
+        """The vehicle through the front at `rate` Hz (a 0.5 s deadline a step)."""
+        return subprocess.Popen([FLATMPC, "sim", "--server", f"{scheme}://{self.cluster[scheme]}",
+                                 "--steps", str(steps), "--rate", str(rate), "--json",
+                                 "--config", CONFIG],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    def assert_flew_every_step(self, sim, steps):
+        try:
+            out, err = sim.communicate(timeout=60)
+        finally:
+            if sim.poll() is None:
+                sim.kill()
+                sim.communicate()
+        self.assertEqual(sim.returncode, 0, err)
+        summary = json.loads(out)
+        self.assertEqual(summary["steps"], steps)
+        self.assertTrue(summary["complete"])
+        self.assertEqual(summary["unanswered"], 0, err)
+
+    def carrier_of_frames(self, sim):
+        """The replica whose TCP frame count moves: the vehicle's."""
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and sim.poll() is None:
+            moving = [k for k, r in enumerate(self.cluster["replicas"])
+                      if tcp_frames(r["http"]) >= 3]
+            if moving:
+                return moving[0]
+            time.sleep(0.05)
+        sim.kill()
+        self.fail(f"no replica answered the vehicle's frames: {sim.communicate()[1]}")
+
+    def test_vehicle_at_10hz_loses_no_step_while_a_replica_hangs(self):
+        # Issue 29, item 4: a SIGSTOPped replica accepts connections (its
+        # kernel does) and answers nothing. Over TCP the vehicle's client
+        # sends the frame again on a new connection after 0.1 s; over HTTP
+        # nginx gives up on the replica after 100 ms and asks the next.
+        steps = 30
+        for scheme in ("tcp", "http"):
+            with self.subTest(scheme=scheme):
+                sim = self.fly(scheme, steps, 10)
+                victim = self.cluster["replicas"][
+                    self.carrier_of_frames(sim) if scheme == "tcp" else 0]
+                os.kill(victim["pid"], signal.SIGSTOP)
+                try:
+                    time.sleep(1.5)
+                finally:
+                    os.kill(victim["pid"], signal.SIGCONT)
+                self.assert_flew_every_step(sim, steps)
+
+    def test_vehicle_at_10hz_loses_no_step_while_nginx_restarts(self):
+        # SIGKILL of nginx's master: the supervisor stops its orphaned
+        # workers (every connection drops) and starts it again on the same
+        # ports; the client connects again within its deadline.
+        steps = 30
+        for scheme in ("tcp", "http"):
+            with self.subTest(scheme=scheme):
+                sim = self.fly(scheme, steps, 10)
+                time.sleep(1.0)
+                nginx = self.cluster_json()["nginx_pid"]
+                os.kill(nginx, signal.SIGKILL)
+                self.assert_flew_every_step(sim, steps)
+                deadline = time.monotonic() + 10
+                while self.cluster_json()["nginx_pid"] == nginx and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                self.assertNotEqual(self.cluster_json()["nginx_pid"], nginx, "nginx came back")
+
     def test_rolling_reload_under_load_answers_every_batch_from_one_store(self):
         other = OTHER_STORE
         batches = [[{"x": x, "mode": "nearest"} for x in states(20, seed=100 + b)]
@@ -357,7 +426,8 @@ def main():
     workdir = tempfile.mkdtemp(prefix="flatmpc-cluster-stores-")
     try:
         build_stores(sys.argv[2], workdir)
-        prog = unittest.main(argv=[sys.argv[0], "-v"], exit=False)
+        # Names of tests after CONFIG run those alone (python3 cluster_test.py B C ClusterTest.x).
+        prog = unittest.main(argv=[sys.argv[0], "-v", *sys.argv[3:]], exit=False)
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     return 0 if prog.result.wasSuccessful() else 1

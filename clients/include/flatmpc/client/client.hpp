@@ -1,6 +1,7 @@
 // Clients of the control server (SPEC sections 4 and 5): the vehicle's TCP
-// client and the ground station's HTTP client, with timeouts, one reconnect
-// on a broken connection, and one-line errors that name the server.
+// client and the ground station's HTTP client, with one deadline for each
+// answer, resends on new connections within it, and one-line errors that
+// name the server.
 //
 // Thread-safety: a client owns one connection; use one client per thread.
 #pragma once
@@ -30,7 +31,19 @@ struct ClientOptions {
   // reconnecting, sending and reading, whatever the server's pace. HTTP
   // answers are read at most 1 MiB long (else an error at once).
   double timeout_s = 2.0;
-  int reconnects = 1;  // after a broken connection, tries this often again
+  // Answers are pure functions of the store, so a query may be asked again:
+  // one unanswered this long is sent again on a new connection (behind the
+  // nginx front, to another replica: a hung one cannot hold the vehicle up).
+  // 0: wait for the whole deadline on one connection.
+  double resend_after_s = 0.1;
+  // New connections an answer may take after the first (broken, refused or
+  // unanswered ones), all within timeout_s; a refused one waits
+  // retry_pause_s first (a front restarting takes tens of milliseconds).
+  int reconnects = 16;
+  double retry_pause_s = 0.025;
+
+  // One line naming the bad option, or Ok.
+  index::Status is_valid() const;
 };
 
 struct Reply {
