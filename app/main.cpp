@@ -126,6 +126,11 @@ CLI::App* add_serve(CLI::App& app, ServeArgs& a) {
                   "Seconds a /v1/control/batch may compute before it is answered 503")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  cmd->add_option("--max-queued-batches", a.options.max_queued_batches,
+                  "Batches held at once, running and waiting (slices alike, in a queue of\n"
+                  "their own); more are answered 503 busy")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   cmd->add_option("--locator", a.options.locator, "Cold locator (default: grid)");
   cmd->add_flag("--log-requests", a.options.log_requests,
                 "Log every request (default: errors only)");

@@ -10,12 +10,14 @@ The server runs under a 1024-descriptor limit. For --seconds, at once:
 second, reopened when cut); a flood of 1,100 more HTTP connections (beyond
 the descriptor limit); chunked, gzip, length-less, 100 MB Content-Length and
 header-flood requests in turn; a 10,000-query nearest-mode batch far outside
-X every 2 s; a TCP peer dribbling a byte every 2 s. Measured: a fresh HTTP
-client every 200 ms (connect + POST /v1/control), a TCP vehicle's round trip
-every 10 ms, each bad request's answer (4xx or closed) and the server's RSS.
+X every 2 s; 40 of the largest slices at once, again and again; a TCP peer
+dribbling a byte every 2 s. Measured: a fresh HTTP client every 200 ms
+(connect + POST /v1/control), a one-query batch every 200 ms, a TCP
+vehicle's round trip every 10 ms, each bad request's answer (4xx or closed)
+and the server's RSS.
 
-Exit 1 when a target is missed: fresh clients answered within 1 s, TCP
-round trips under 100 ms, RSS growth under 40 MiB, every bad request
+Exit 1 when a target is missed: fresh clients and one-query batches
+answered within 1 s, slices 200 or 503 busy, TCP round trips under 100 ms, RSS growth under 40 MiB, every bad request
 answered 4xx or closed within 2 s. Every loop is bounded by --seconds; all
 sockets are on 127.0.0.1."""
 import argparse
@@ -179,6 +181,45 @@ def far_batches(port, results):
         STOP.wait(2.0)
 
 
+SLICE = (b"GET /v1/slice?axes=0,1&at=0,0,0,0,0,0&lo=-1.5,-1.5&hi=1.5,1.5&res=400 HTTP/1.1\r\n"
+         b"Host: soak\r\n\r\n")
+
+
+def slice_flood(port, results):
+    """40 of the largest slices at once, again and again (issue 29, item 6)."""
+    while not STOP.is_set():
+        conns = []
+        for _ in range(40):
+            try:
+                s = connect(port, timeout=10)
+                s.sendall(SLICE)
+                conns.append(s)
+            except OSError:
+                pass
+        for s in conns:
+            try:
+                results.append(read_status(s, 10.0))
+            except OSError:
+                results.append(0)
+            s.close()
+
+
+def small_batches(port, results):
+    """A one-query batch every 0.2 s, timed: the slices must not hold it up."""
+    body = b"{\"queries\":[{\"x\":[0.5,-0.3,0.2,0,0,0]}]}"
+    while not STOP.is_set():
+        t0 = time.perf_counter()
+        try:
+            s = connect(port, timeout=5)
+            s.sendall(post(b"/v1/control/batch", body, b"Connection: close\r\n"))
+            status = read_status(s, 5.0)
+            s.close()
+        except OSError:
+            status = None
+        results.append({"status": status, "seconds": time.perf_counter() - t0})
+        STOP.wait(0.2)
+
+
 def dribbler(port):
     try:
         s = connect(port)
@@ -271,12 +312,15 @@ def main():
     stats = {"slowloris_cut": 0, "flood_refused": 0}
     held_idle, held_flood = [], []
     bad, batches, fresh, rtts, vehicle_errors = [], [], [], [], []
+    slices, small = [], []
     threads = [
         threading.Thread(target=idle, args=(http, 300, held_idle)),
         threading.Thread(target=slowloris, args=(http, 80, stats)),
         threading.Thread(target=flood, args=(http, 1100, held_flood, stats)),
         threading.Thread(target=bad_requests, args=(http, bad)),
         threading.Thread(target=far_batches, args=(http, batches)),
+        threading.Thread(target=slice_flood, args=(http, slices)),
+        threading.Thread(target=small_batches, args=(http, small)),
         threading.Thread(target=dribbler, args=(tcp,)),
         threading.Thread(target=fresh_clients, args=(http, fresh)),
         threading.Thread(target=vehicle, args=(tcp, rtts, vehicle_errors)),
@@ -325,6 +369,11 @@ def main():
         "far_batches": {"sent": len(batches),
                         "statuses": sorted({str(r["status"]) for r in batches}),
                         "max_seconds": max((r["seconds"] for r in batches), default=None)},
+        "slice_flood": {"sent": len(slices),
+                        "statuses": {str(k): slices.count(k) for k in sorted(set(slices))}},
+        "one_query_batches": {"sent": len(small),
+                              "failed": sum(1 for r in small if r["status"] != 200),
+                              "max_s": max((r["seconds"] for r in small), default=None)},
         "slowloris_cut": stats["slowloris_cut"],
         "flood_refused_by_the_kernel": stats["flood_refused"],
         "idle_held": len(held_idle), "flood_held": len(held_flood),
@@ -336,6 +385,9 @@ def main():
         max(fresh_times) < 1.0,
         "TCP round trips under 100 ms": bool(rtts) and not vehicle_errors and max(rtts) < 0.1,
         "RSS growth under 40 MiB": rss_max - rss0 < 40 * 1024,
+        "one-query batches answered within 1 s under a slice flood (issue 29)": bool(small) and
+        all(r["status"] == 200 and r["seconds"] < 1.0 for r in small),
+        "slices answered 200 or 503 busy": bool(slices) and set(slices) <= {200, 503},
         "bad requests answered 4xx or closed within 2 s": bad_ok,
         "ambiguous requests answered 400 (issue 29)": all(
             r["status"] == 400 for r in bad

@@ -19,6 +19,9 @@ using nlohmann::ordered_json;
 using Clock = std::chrono::steady_clock;
 
 constexpr std::size_t kMaxBatch = 10000;
+// The HTTP transport's lanes for long requests (ServerOptions::
+// max_queued_batches bounds each).
+constexpr int kBatchLane = 0, kSliceLane = 1;
 constexpr const char* kJson = "application/json";
 
 void send_json(HttpResponse& res, int status, const ordered_json& body) {
@@ -74,15 +77,27 @@ class HttpService::Impl {
     limits.threads = o.http_threads > 0
                          ? o.http_threads
                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-    limits.slow_threads = std::max(1, limits.threads);
+    // Batches and slices each in a lane of their own (issue 29, item 6): a
+    // flood of one kind waits in its own queue, bounded, and the other goes on.
+    limits.lanes = {{std::max(1, limits.threads), o.max_queued_batches},
+                    {std::max(1, limits.threads), o.max_queued_batches}};
     HttpHandlers h;
     h.check_head = [this](const HttpRequest& req, HttpResponse* res) {
       return refuse_unbounded_body(req, *res);
     };
     h.handle = [this](const HttpRequest& req, HttpResponse* res) { route(req, *res); };
-    // A batch may run up to its deadline (seconds): not on a connection's thread.
-    h.slow = [](const HttpRequest& req) {
-      return req.path == "/v1/control/batch" || req.path == "/v1/slice";
+    // A batch may run up to its deadline (seconds), a slice a while: not on
+    // a connection's thread.
+    h.lane = [](const HttpRequest& req) {
+      if (req.path == "/v1/control/batch") return kBatchLane;
+      return req.path == "/v1/slice" ? kSliceLane : -1;
+    };
+    h.busy = [this, held = o.max_queued_batches](const HttpRequest& req, HttpResponse* res) {
+      const bool batch = req.path == "/v1/control/batch";
+      send_error(*res, 503, api::kBusy,
+                 std::string("too many ") + (batch ? "batches" : "slices") +
+                     " are waiting (at most " + std::to_string(held) + "); try again later");
+      state_.metrics().count_http(batch ? "/v1/control/batch" : "/v1/slice", 503, 0.0);
     };
     h.protocol_error = [this](int status, const std::string& why, HttpResponse* res) {
       const char* code = status == 413 ? api::kPayloadTooLarge : api::kBadRequest;

@@ -39,7 +39,11 @@ class Session;
 class HttpTransport::Impl {
  public:
   Impl(const HttpLimits& limits, HttpHandlers handlers)
-      : limits_(limits), handlers_(std::move(handlers)), slow_(std::max(1, limits.slow_threads)) {
+      : limits_(limits), handlers_(std::move(handlers)) {
+    for (const HttpLimits::Lane& lane : limits.lanes) {
+      lanes_.push_back(std::make_unique<net::thread_pool>(std::max(1, lane.threads)));
+      held_.push_back(std::make_unique<std::atomic<int>>(0));
+    }
     // One io_context a thread, each connection on one of them: its
     // completions never hop threads (on 2 cores, 8 threads sharing one
     // context took the median from 80 to 167 us).
@@ -77,8 +81,17 @@ class HttpTransport::Impl {
     }
   }
 
-  // Slow requests (a batch) run here, off the connection's thread.
-  net::thread_pool& slow_pool() { return slow_; }
+  // Long requests (a batch, a slice) run on their lane's threads, off the
+  // connection's. enter_lane() counts a request in, false when the lane
+  // holds its most already; leave_lane() counts it out.
+  int num_lanes() const { return static_cast<int>(lanes_.size()); }
+  net::thread_pool& lane_pool(int lane) { return *lanes_[lane]; }
+  bool enter_lane(int lane) {
+    if (held_[lane]->fetch_add(1) < limits_.lanes[lane].max_held) return true;
+    --*held_[lane];
+    return false;
+  }
+  void leave_lane(int lane) { --*held_[lane]; }
 
   void stop();
 
@@ -101,7 +114,8 @@ class HttpTransport::Impl {
   std::mutex sessions_mutex_;
   std::vector<std::weak_ptr<Session>> sessions_;
   std::vector<std::thread> threads_;
-  net::thread_pool slow_;
+  std::vector<std::unique_ptr<net::thread_pool>> lanes_;
+  std::vector<std::unique_ptr<std::atomic<int>>> held_;  // per lane: running and waiting
   // Declared last: destroyed first, with the handlers still queued in them
   // (whose sessions count themselves out above).
   std::vector<std::unique_ptr<net::io_context>> contexts_;
@@ -239,13 +253,20 @@ class Session : public std::enable_shared_from_this<Session> {
     if (ec) return failed(ec);
     request_.body = std::move(parser_->get().body());
     parser_.reset();
-    if (owner_.handlers().slow && owner_.handlers().slow(request_)) {
+    const int lane = owner_.handlers().lane ? owner_.handlers().lane(request_) : -1;
+    if (lane >= 0 && lane < owner_.num_lanes()) {
+      if (!owner_.enter_lane(lane)) {
+        HttpResponse busy;
+        owner_.handlers().busy(request_, &busy);
+        return respond(busy);
+      }
       // Off this connection's thread, so that the others on it go on; the
       // answer comes back to it. Nothing else touches the session meanwhile
       // (it is neither idle nor reading).
-      net::post(owner_.slow_pool(), [self = shared_from_this()] {
+      net::post(owner_.lane_pool(lane), [self = shared_from_this(), lane] {
         auto response = std::make_shared<HttpResponse>();
         self->owner_.handlers().handle(self->request_, response.get());
+        self->owner_.leave_lane(lane);
         net::post(self->stream_.get_executor(), [self, response] { self->respond(*response); });
       });
       return;
@@ -408,8 +429,10 @@ void HttpTransport::Impl::stop() {
   // Requests being served finish (their answers close the connection).
   for (int i = 0; i < 600 && open_ > 0; ++i)
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  slow_.stop();
-  slow_.join();
+  for (auto& lane : lanes_) {
+    lane->stop();
+    lane->join();
+  }
   for (auto& c : contexts_) c->stop();
   for (auto& t : threads_) {
     if (t.joinable()) t.join();

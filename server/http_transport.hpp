@@ -49,18 +49,29 @@ struct HttpLimits {
   double idle_timeout_s = 30.0;
   double write_timeout_s = 5.0;
   int max_connections = 512;
-  int threads = 2;       // connection threads, one io_context each
-  int slow_threads = 2;  // threads for the requests HttpHandlers::slow names
+  int threads = 2;  // connection threads, one io_context each
+  // Lanes for requests that may take long (HttpHandlers::lane), each with
+  // threads of its own and a bound on the requests it holds, running and
+  // waiting: a full lane answers HttpHandlers::busy at once. So one kind of
+  // long request cannot hold up another (a flood of slices once delayed a
+  // one-query batch by 2 s), and none waits without bound.
+  struct Lane {
+    int threads = 2;
+    int max_held = 64;
+  };
+  std::vector<Lane> lanes;
 };
 
 struct HttpHandlers {
   // After the headers, before any body byte: true refuses the request with
   // *refusal (the connection closes after it).
   std::function<bool(const HttpRequest& head, HttpResponse* refusal)> check_head;
-  // A whole request. Called on the connection's thread, unless slow says
-  // it may take long (then on a thread of its own pool).
+  // A whole request. Called on the connection's thread, unless lane names
+  // one of HttpLimits::lanes (then on a thread of that lane; -1: none).
   std::function<void(const HttpRequest& request, HttpResponse* response)> handle;
-  std::function<bool(const HttpRequest& request)> slow;
+  std::function<int(const HttpRequest& request)> lane;
+  // The answer to a request whose lane is full (a 503), on the connection's thread.
+  std::function<void(const HttpRequest& request, HttpResponse* response)> busy;
   // A request that could not be read: status 400 (malformed or not finished
   // in time) or 431 (headers too large); the answer is sent, then closed.
   std::function<void(int status, const std::string& why, HttpResponse* response)> protocol_error;

@@ -51,6 +51,9 @@ index::Result<std::unique_ptr<Server>> Server::start(const ServerOptions& o) {
     return index::make_error(index::ErrorCode::kInvalidArgument, "max connections: must be >= 1");
   if (o.read_timeout_s < 1 || o.idle_timeout_s < 1)
     return index::make_error(index::ErrorCode::kInvalidArgument, "timeouts: must be >= 1 s");
+  if (o.max_queued_batches < 1 || o.max_queued_batches > 100000)
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             "max queued batches: must be 1 .. 100000");
   if (!(o.batch_deadline_s > 0))
     return index::make_error(index::ErrorCode::kInvalidArgument, "batch deadline: must be > 0 s");
   if (o.max_body_bytes < 1024)

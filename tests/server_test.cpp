@@ -781,6 +781,43 @@ TEST(Server, ABatchPastItsDeadlineIs503) {
   EXPECT_EQ(r->status, 200);
 }
 
+// Issue 29, item 6: batches and slices wait in queues of their own, each
+// bounded. 100 of the largest slices sent at once overflow the slice queue
+// (held to 4 here: the rest get 503 busy at once, not a wait), and a
+// one-query batch sent after them is answered (one shared queue had it wait
+// behind the slices, 1.7-2.0 s, or with a bound refused it).
+TEST(Server, ASliceFloodNeitherHoldsUpABatchNorQueuesWithoutBound) {
+  server::ServerOptions o;
+  o.max_queued_batches = 4;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  const std::string slice =
+      "GET /v1/slice?axes=0,1&at=0,0,0,0,0,0&lo=-1.5,-1.5&hi=1.5,1.5&res=400 HTTP/1.1\r\n"
+      "Host: x\r\n\r\n";
+  std::vector<std::unique_ptr<TcpConn>> slices;
+  for (int i = 0; i < 100; ++i) {
+    slices.push_back(std::make_unique<TcpConn>(s->http_port()));
+    ASSERT_TRUE(slices.back()->ok());
+    ASSERT_TRUE(slices.back()->send_bytes(slice.data(), slice.size()));
+  }
+  auto c = client(*s);
+  auto r = c.Post("/v1/control/batch", R"({"queries":[{"x":[0,0,0,0,0,0]}]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+  int ok = 0, busy = 0;
+  for (auto& t : slices) {
+    std::string head;
+    std::uint8_t ch;
+    while (head.find("\r\n") == std::string::npos && t->recv_bytes(&ch, 1))
+      head += static_cast<char>(ch);
+    ok += head.rfind("HTTP/1.1 200", 0) == 0;
+    busy += head.rfind("HTTP/1.1 503", 0) == 0;
+  }
+  EXPECT_EQ(ok + busy, 100);
+  EXPECT_GE(busy, 1);
+  EXPECT_GE(ok, 4);
+}
+
 TEST(Server, TcpAnswersPipelinedFramesInOrderAsTheFacadeDoes) {
   auto s = start_server();
   ASSERT_TRUE(s);

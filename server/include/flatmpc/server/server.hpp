@@ -27,8 +27,11 @@ struct ServerOptions {
   Endpoint tcp{"127.0.0.1", 9090, true};
   // Threads serving HTTP connections, each with its own share of them
   // (asynchronous: an idle or slow connection holds no thread); as many
-  // again answer batches. 0: one per core.
+  // again answer batches, and as many slices. 0: one per core.
   int http_threads = 0;
+  // Batches, and slices, held at once (running and waiting), each kind in a
+  // queue of its own; more get 503 busy at once.
+  int max_queued_batches = 64;
   // HTTP connections open at once (also kept under the descriptor limit
   // less the TCP connections); at the cap the longest idle one is closed
   // for a new client.
