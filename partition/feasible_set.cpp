@@ -32,8 +32,7 @@ index::QpOutcome FeasibleSetOracle::decide(const Eigen::VectorXd& x) {
   // outside a row once passed for a feasible state where no plan exists
   // (806 of the sv_5_3 store's 817 holes, issue 27). A plan proves
   // feasibility only when it holds every row within half the margin.
-  if (outcome == index::QpOutcome::kOptimal &&
-      !((b + 0.5 * shrink_ - mpqp_->G * qp_.z()).array() >= 0.0).all()) {
+  if (outcome == index::QpOutcome::kOptimal && !holds_rows(b, qp_.z())) {
     outcome = index::QpOutcome::kIterationLimit;
   }
   if (outcome != index::QpOutcome::kIterationLimit || !options_.simplex_fallback) return outcome;
@@ -42,8 +41,13 @@ index::QpOutcome FeasibleSetOracle::decide(const Eigen::VectorXd& x) {
   return outcome;
 }
 
+bool FeasibleSetOracle::holds_rows(const Eigen::VectorXd& b, const Eigen::VectorXd& z) const {
+  return ((b + 0.5 * shrink_ - mpqp_->G * z).array() >= 0.0).all();
+}
+
 // Whether {z : G z <= b} is empty, by GLPK's simplex: a point found is
-// checked against every row; kIterationLimit when neither is shown.
+// checked as the QP's is (GLPK's own tolerance, 1e-10, is looser than the
+// margin); kIterationLimit when neither is shown.
 index::QpOutcome FeasibleSetOracle::decide_by_simplex(const Eigen::VectorXd& b) {
   if (!simplex_) {
     auto lp = LpSolver::create(mpqp_->G);
@@ -54,12 +58,9 @@ index::QpOutcome FeasibleSetOracle::decide_by_simplex(const Eigen::VectorXd& b) 
   switch (simplex_->minimize_by_simplex(none, b)) {
     case LpOutcome::kInfeasible:
       return index::QpOutcome::kInfeasible;
-    case LpOutcome::kOptimal: {
-      const Eigen::VectorXd slack = b - mpqp_->G * simplex_->y();
-      const double tol = 1e-12 * (1.0 + b.cwiseAbs().maxCoeff());
-      return slack.minCoeff() >= -tol ? index::QpOutcome::kOptimal
-                                      : index::QpOutcome::kIterationLimit;
-    }
+    case LpOutcome::kOptimal:
+      return holds_rows(b, simplex_->y()) ? index::QpOutcome::kOptimal
+                                          : index::QpOutcome::kIterationLimit;
     default:
       return index::QpOutcome::kIterationLimit;
   }

@@ -40,6 +40,9 @@ class FeasibleSetOracle {
   FeasibleSetOracle(const index::CondensedMpqp& mpqp, const FeasibilityOptions& options,
                     index::DenseQpSolver qp);
   index::QpOutcome decide_by_simplex(const Eigen::VectorXd& b);
+  // Whether plan z holds G z <= b (the tightened rows) within half the
+  // margin: then it holds the rows themselves with half the margin to spare.
+  bool holds_rows(const Eigen::VectorXd& b, const Eigen::VectorXd& z) const;
 
   const index::CondensedMpqp* mpqp_;
   FeasibilityOptions options_;
