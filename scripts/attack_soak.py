@@ -204,19 +204,25 @@ def slice_flood(port, results):
             s.close()
 
 
+def fresh_post(port, path, body):
+    """One POST on a new connection: (status or None, seconds)."""
+    t0 = time.perf_counter()
+    try:
+        s = connect(port, timeout=5)
+        s.sendall(post(path, body, b"Connection: close\r\n"))
+        status = read_status(s, 5.0)
+        s.close()
+    except OSError:
+        status = None
+    return status, time.perf_counter() - t0
+
+
 def small_batches(port, results):
     """A one-query batch every 0.2 s, timed: the slices must not hold it up."""
     body = b"{\"queries\":[{\"x\":[0.5,-0.3,0.2,0,0,0]}]}"
     while not STOP.is_set():
-        t0 = time.perf_counter()
-        try:
-            s = connect(port, timeout=5)
-            s.sendall(post(b"/v1/control/batch", body, b"Connection: close\r\n"))
-            status = read_status(s, 5.0)
-            s.close()
-        except OSError:
-            status = None
-        results.append({"status": status, "seconds": time.perf_counter() - t0})
+        status, seconds = fresh_post(port, b"/v1/control/batch", body)
+        results.append({"status": status, "seconds": seconds})
         STOP.wait(0.2)
 
 
@@ -233,16 +239,8 @@ def dribbler(port):
 def fresh_clients(port, results):
     body = b"{\"x\":[0.5,-0.3,0.2,0,0,0]}"
     while not STOP.is_set():
-        t0 = time.perf_counter()
-        try:
-            s = connect(port, timeout=5)
-            s.sendall(post(b"/v1/control", body, b"Connection: close\r\n"))
-            status = read_status(s, 5.0)
-            s.close()
-        except OSError:
-            status = None
-        results.append({"status": status, "seconds": time.perf_counter() - t0,
-                        "at": time.time() - T0})
+        status, seconds = fresh_post(port, b"/v1/control", body)
+        results.append({"status": status, "seconds": seconds, "at": time.time() - T0})
         STOP.wait(0.2)
 
 

@@ -39,19 +39,43 @@ ServerUrl url(ServerUrl::Scheme scheme, int port) {
   return u;
 }
 
-// A listening socket that accepts and then does whatever `behave` says.
-class FakeServer {
+// A socket bound to a free loopback port, and the thread that serves it.
+// stop() shuts the socket (ending a blocked accept) and joins; a derived
+// class calls it in its destructor, before its own members go.
+class Listener {
  public:
-  explicit FakeServer(std::function<void(int)> behave) {
+  Listener() {
     fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
     inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
     ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    ::listen(fd_, 4);
     socklen_t len = sizeof a;
     ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
     port_ = ntohs(a.sin_port);
+  }
+  ~Listener() { stop(); }
+  void stop() {
+    if (fd_ < 0) return;
+    ::shutdown(fd_, SHUT_RDWR);
+    if (thread_.joinable()) thread_.join();
+    ::close(fd_);
+    fd_ = -1;
+  }
+  Listener(const Listener&) = delete;
+  Listener& operator=(const Listener&) = delete;
+  int port() const { return port_; }
+
+ protected:
+  int fd_ = -1, port_ = 0;
+  std::thread thread_;
+};
+
+// A listening socket that accepts and then does whatever `behave` says.
+class FakeServer : public Listener {
+ public:
+  explicit FakeServer(std::function<void(int)> behave) {
+    ::listen(fd_, 4);
     thread_ = std::thread([this, behave] {
       const int c = ::accept(fd_, nullptr, nullptr);
       if (c >= 0) {
@@ -60,16 +84,7 @@ class FakeServer {
       }
     });
   }
-  ~FakeServer() {
-    ::shutdown(fd_, SHUT_RDWR);
-    ::close(fd_);
-    thread_.join();
-  }
-  int port() const { return port_; }
-
- private:
-  int fd_ = -1, port_ = 0;
-  std::thread thread_;
+  ~FakeServer() { stop(); }
 };
 
 TEST(Client, ParsesServerUrls) {
@@ -274,18 +289,10 @@ TEST(Client, DribblingAndHugeAnswersEndAtTheDeadline) {
 // listen_after (connections before are refused, as while nginx restarts),
 // holds the first connection without answering when hang_first (a replica
 // SIGSTOPped behind the front), and relays the next one to the server.
-class Front {
+class Front : public Listener {
  public:
   Front(int target_port, bool hang_first, std::chrono::milliseconds listen_after)
       : target_(target_port) {
-    fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    inet_pton(AF_INET, "127.0.0.1", &a.sin_addr);
-    ::bind(fd_, reinterpret_cast<sockaddr*>(&a), sizeof a);
-    socklen_t len = sizeof a;
-    ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &len);
-    port_ = ntohs(a.sin_port);
     if (listen_after.count() == 0) ::listen(fd_, 8);
     thread_ = std::thread([this, hang_first, listen_after] {
       if (listen_after.count() > 0) {
@@ -299,12 +306,7 @@ class Front {
       if (held >= 0) ::close(held);
     });
   }
-  ~Front() {
-    ::shutdown(fd_, SHUT_RDWR);
-    ::close(fd_);
-    thread_.join();
-  }
-  int port() const { return port_; }
+  ~Front() { stop(); }
 
  private:
   // Bytes both ways until either side closes (at most 3 s).
@@ -329,8 +331,7 @@ class Front {
     }
     ::close(s);
   }
-  int fd_ = -1, port_ = 0, target_ = 0;
-  std::thread thread_;
+  int target_ = 0;
 };
 
 // Issue 29, item 4: answers are pure, so a query that a hung replica holds

@@ -197,40 +197,17 @@ class ClusterTest(unittest.TestCase):
 
     def test_vehicle_over_tcp_flies_every_step_while_its_replica_dies(self):
         steps = 60
-        sim = subprocess.Popen([FLATMPC, "sim", "--server", f"tcp://{self.cluster['tcp']}",
-                                "--steps", str(steps), "--rate", "20", "--json", "--config",
-                                CONFIG],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        try:
-            # The vehicle's replica is the one whose frame count moves.
-            deadline = time.monotonic() + 10
-            carrier = None
-            while carrier is None and time.monotonic() < deadline and sim.poll() is None:
-                counts = [tcp_frames(r["http"]) for r in self.cluster["replicas"]]
-                moving = [k for k, c in enumerate(counts) if c >= 5]
-                carrier = moving[0] if moving else None
-                time.sleep(0.05)
-            if carrier is None:
-                sim.kill()
-                self.fail(f"no replica answered the vehicle's frames: {sim.communicate()[1]}")
-            victim = self.cluster["replicas"][carrier]
-            read_at = time.monotonic()
-            frames_before = tcp_frames(victim["http"])
-            os.kill(victim["pid"], signal.SIGKILL)
-            # The vehicle may fly a step or more on the victim between the read and the kill
-            # (one every 50 ms at 20 Hz; a loaded CI machine can delay the kill).
-            slipped = int((time.monotonic() - read_at) / 0.05) + 1
-            out, err = sim.communicate(timeout=60)
-        finally:
-            if sim.poll() is None:
-                sim.kill()
-                sim.communicate()
-        self.assertEqual(sim.returncode, 0, err)
-        summary = json.loads(out)
+        sim = self.fly("tcp", steps, 20)
+        carrier = self.carrier_of_frames(sim)
+        victim = self.cluster["replicas"][carrier]
+        read_at = time.monotonic()
+        frames_before = tcp_frames(victim["http"])
+        os.kill(victim["pid"], signal.SIGKILL)
+        # The vehicle may fly a step or more on the victim between the read and the kill
+        # (one every 50 ms at 20 Hz; a loaded CI machine can delay the kill).
+        slipped = int((time.monotonic() - read_at) / 0.05) + 1
+        self.assert_flew_every_step(sim, steps)
         self.assertLess(frames_before, steps, "the replica was killed after the flight")
-        self.assertEqual(summary["steps"], steps)
-        self.assertTrue(summary["complete"])
-        self.assertEqual(summary["unanswered"], 0, err)
         others = sum(tcp_frames(r["http"]) for k, r in enumerate(self.cluster["replicas"])
                      if k != carrier)
         self.assertGreaterEqual(others, steps - frames_before - slipped,
