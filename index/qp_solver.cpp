@@ -201,7 +201,7 @@ QpOutcome DenseQpSolver::solve_least_distance(const Eigen::VectorXd& d,
 bool DenseQpSolver::holds_every_row() const {
   for (int i = 0; i < k_; ++i) {
     const int j = ws_[i];
-    if (mu_(j) * inv_norm_(j) < -options_.infeasibility_tol) return false;
+    if (!(mu_(j) * inv_norm_(j) >= -options_.infeasibility_tol)) return false;  // NaN too
   }
   return true;
 }

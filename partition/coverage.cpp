@@ -164,6 +164,7 @@ class FacetProber {
     y0.head<kW>() = *w0;
     if (!lp || lp.value().minimize(c, rhs, y0) != LpOutcome::kOptimal) return false;
     *w0 = lp.value().y().head<kW>();
+    if (!w0->allFinite()) return false;
     *radius = facet_radius(f, *w0, slack0);
     return true;
   }
@@ -208,6 +209,10 @@ class FacetProber {
   void probe(int id, int fi, const index::StateVector& on_facet,
              const Eigen::Matrix<double, index::kStateDim, 1>& normal, RegionCoverage* out) {
     const index::StateVector x = on_facet + options_.step_out * normal;
+    if (!x.allFinite()) {  // no point to probe: the facet is not certified
+      ++out->lp_failures;
+      return;
+    }
     ++out->points;
     const index::Region& r = mpc_.regions()[id];
     const int across = r.facet_neighbor[fi];

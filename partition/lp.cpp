@@ -125,6 +125,7 @@ LpOutcome LpSolver::minimize_by_simplex(const Eigen::VectorXd& c, const Eigen::V
   gap_ = 0.0;  // without an enclosure: a vertex, exact up to GLPK's tolerances
   Eigen::VectorXd lambda;
   const LpOutcome out = glpk_minimize(c, A_, b, &y_, &value_, &lambda);
+  if (out == LpOutcome::kOptimal && !y_.allFinite()) return LpOutcome::kFailed;
   if (out != LpOutcome::kOptimal || lo_.size() != c.size()) return out;
   // With an enclosure GLPK's optimum gets a proven gap like the proximal
   // method's, from its multipliers: on nearly parallel rows its dual simplex
@@ -180,7 +181,9 @@ LpOutcome LpSolver::proximal(const Eigen::VectorXd& c, const Eigen::VectorXd& b,
       ++qp_solves_;
     }
     if (o == index::QpOutcome::kInfeasible) return LpOutcome::kInfeasible;
-    if (o != index::QpOutcome::kOptimal) return LpOutcome::kFailed;
+    // A non-finite point is no answer (round-off in a breakdown of the
+    // factor once gave NaN, which a coverage probe then took for a state).
+    if (o != index::QpOutcome::kOptimal || !qp_.z().allFinite()) return LpOutcome::kFailed;
     const Eigen::VectorXd dir = qp_.z() - y_;
     const double step = dir.cwiseAbs().maxCoeff();
     y_ = qp_.z();
