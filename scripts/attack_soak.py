@@ -10,7 +10,7 @@ The server runs under a 1024-descriptor limit. For --seconds, at once:
 second, reopened when cut); a flood of 1,100 more HTTP connections (beyond
 the descriptor limit); chunked, gzip, length-less, 100 MB Content-Length and
 header-flood requests in turn; a 10,000-query nearest-mode batch far outside
-X every 2 s; 40 of the largest slices at once, again and again; a TCP peer
+X every 2 s; 24 slices of 300 x 300 states at once, again and again; a TCP peer
 dribbling a byte every 2 s. Measured: a fresh HTTP client every 200 ms
 (connect + POST /v1/control), a one-query batch every 200 ms, a TCP
 vehicle's round trip every 10 ms, each bad request's answer (4xx or closed)
@@ -181,15 +181,16 @@ def far_batches(port, results):
         STOP.wait(2.0)
 
 
-SLICE = (b"GET /v1/slice?axes=0,1&at=0,0,0,0,0,0&lo=-1.5,-1.5&hi=1.5,1.5&res=400 HTTP/1.1\r\n"
+SLICE = (b"GET /v1/slice?axes=0,1&at=0,0,0,0,0,0&lo=-1.5,-1.5&hi=1.5,1.5&res=300 HTTP/1.1\r\n"
          b"Host: soak\r\n\r\n")
 
 
 def slice_flood(port, results):
-    """40 of the largest slices at once, again and again (issue 29, item 6)."""
+    """24 slices of 300 x 300 states at once, again and again (issue 29, item 6);
+    their answers, 0.5 MB each, are kept small enough not to mask the RSS check."""
     while not STOP.is_set():
         conns = []
-        for _ in range(40):
+        for _ in range(24):
             try:
                 s = connect(port, timeout=10)
                 s.sendall(SLICE)
