@@ -301,8 +301,8 @@ index::Status CoverageOptions::is_valid() const {
     return index::make_error(ErrorCode::kInvalidArgument, "edge_share must be in (0, 1)");
   if (!(min_facet_radius >= 0))
     return index::make_error(ErrorCode::kInvalidArgument, "min_facet_radius must be >= 0");
-  if (!(feasibility_margin >= 0))
-    return index::make_error(ErrorCode::kInvalidArgument, "feasibility_margin must be >= 0");
+  if (!(feasibility.margin >= 0))
+    return index::make_error(ErrorCode::kInvalidArgument, "feasibility margin must be >= 0");
   if (threads < 0) return index::make_error(ErrorCode::kInvalidArgument, "threads must be >= 0");
   if (max_reported < 0)
     return index::make_error(ErrorCode::kInvalidArgument, "max_reported must be >= 0");
@@ -325,13 +325,9 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
       return index::make_error(index::ErrorCode::kInvalidArgument,
                                "region " + std::to_string(id) + " is not in the store");
   }
-  auto qp = index::DenseQpSolver::create(mpc.mpqp().H, mpc.mpqp().G, options.qp);
+  auto qp = index::DenseQpSolver::create(mpc.mpqp().H, mpc.mpqp().G, options.feasibility.qp);
   if (!qp) return qp.error();
-  FeasibilityOptions feasibility;
-  feasibility.margin = options.feasibility_margin;
-  feasibility.qp = options.qp;
-  feasibility.simplex_fallback = options.simplex_fallback;
-  auto oracle = FeasibleSetOracle::create(mpc.mpqp(), feasibility);
+  auto oracle = FeasibleSetOracle::create(mpc.mpqp(), options.feasibility);
   if (!oracle) return oracle.error();
   const auto rtree = index::make_locator("rtree", mpc);
   const int threads = std::max(

@@ -64,13 +64,13 @@ TEST(Coverage, AProbeTheQpCannotDecideFailsTheCertificate) {
   const auto loaded = index::ExplicitMpc::load(testing::store_with_horizon(1));
   ASSERT_TRUE(loaded.ok());
   partition::CoverageOptions strangled;
-  strangled.qp.max_iterations = 2;
-  strangled.simplex_fallback = false;
+  strangled.feasibility.qp.max_iterations = 2;
+  strangled.feasibility.simplex_fallback = false;
   auto rep = partition::certify_coverage(loaded.value(), strangled);
   ASSERT_TRUE(rep.ok()) << rep.error().message;
   EXPECT_GT(rep.value().unknown, 0);
   EXPECT_FALSE(rep.value().ok());
-  strangled.simplex_fallback = true;
+  strangled.feasibility.simplex_fallback = true;
   auto rescued = partition::certify_coverage(loaded.value(), strangled);
   ASSERT_TRUE(rescued.ok());
   EXPECT_EQ(rescued.value().unknown, 0);

@@ -8,7 +8,7 @@
 // the hyperplane (both signs). Each is moved a short step outside the region;
 // there some stored region must hold it (within the boundary tolerance of
 // SPEC section 2), or the QP must be infeasible with the constraints
-// tightened by feasibility_margin. A point that fails both is uncovered: a
+// tightened by feasibility.margin. A point that fails both is uncovered: a
 // feasible state no region holds (a hole), returned with the QP's optimal
 // active set there so that the builder can seed its walk with it.
 //
@@ -24,6 +24,7 @@
 #include "flatmpc/index/explicit_mpc.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/status.hpp"
+#include "flatmpc/partition/feasible_set.hpp"
 
 namespace flatmpc::partition {
 
@@ -41,17 +42,14 @@ struct CoverageOptions {
   // Facets narrower than this (the largest ball inside them, within their
   // hyperplane) are lower-dimensional contacts: skipped and counted.
   double min_facet_radius = 1e-9;
-  // A state beyond a facet counts as feasible when the QP stays feasible
-  // with every row tightened by this (relative to the row's norm over
-  // (z, x)): round-off at the feasible set's boundary is not a hole.
-  double feasibility_margin = 1e-9;
-  int threads = 0;  // 0: all cores
-  // The probes' QP solver (its iteration limit: a solve that reaches it
-  // decides nothing, and the point counts as unknown).
-  index::QpOptions qp;
-  // Points the QP leaves undecided go to GLPK's simplex (off: they stay
+  // Whether a state beyond a facet is feasible (FeasibleSetOracle): with
+  // every row tightened by feasibility.margin (round-off at the feasible
+  // set's boundary is not a hole), by feasibility.qp (a solve that reaches
+  // its iteration limit decides nothing), then, with
+  // feasibility.simplex_fallback, by GLPK (off: undecided points stay
   // unknown).
-  bool simplex_fallback = true;
+  FeasibilityOptions feasibility;
+  int threads = 0;  // 0: all cores
   // Uncovered points returned in full (all are counted).
   int max_reported = 100000;
   // Called about once a second from the calling thread: regions done, total.
