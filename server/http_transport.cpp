@@ -6,6 +6,7 @@
 #include <boost/asio.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <cerrno>
 #include <chrono>
 #include <mutex>
 #include <optional>
@@ -145,14 +146,25 @@ class Session : public std::enable_shared_from_this<Session> {
     net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->wait_request(); });
   }
 
-  bool idle() const { return idle_; }
+  // Idle and not asked to close already: what evict_idle() may choose.
+  bool evictable() const { return idle_ && !evicting_; }
   Clock::time_point idle_since() const { return Clock::time_point(Clock::duration(idle_since_)); }
   // From another thread: end the wait of an idle connection (evicted, or
-  // the server stopping); a request being served is left to finish.
-  void end_if_idle() {
+  // the server stopping); a request being served is left to finish. False
+  // when another caller asked first: each eviction then frees its own
+  // connection (before, a burst of accepts chose the same one again and
+  // again until it had closed, and the sessions outgrew the cap).
+  bool end_if_idle() {
+    bool asked = false;
+    if (!idle_ || !evicting_.compare_exchange_strong(asked, true)) return false;
     net::post(stream_.get_executor(), [self = shared_from_this()] {
-      if (self->idle_) self->stream_.cancel();
+      if (self->idle_) {
+        self->idle_ = false;  // closing: not to be chosen again
+        self->stream_.cancel();
+      }
+      self->evicting_ = false;  // else a request came first: it is served
     });
+    return true;
   }
 
  private:
@@ -363,6 +375,7 @@ class Session : public std::enable_shared_from_this<Session> {
   unsigned version_ = 11;
   bool keep_alive_ = true;
   std::atomic<bool> idle_{false};
+  std::atomic<bool> evicting_{false};
   std::atomic<Clock::rep> idle_since_{0};
   Clock::time_point drain_deadline_;
   std::size_t drained_ = 0;
@@ -375,9 +388,14 @@ void HttpTransport::Impl::accept() {
   acceptor_->async_accept(home, [this](beast::error_code ec, tcp::socket socket) {
     if (stopping_ || !acceptor_->is_open()) return;
     if (ec) {
-      // Out of descriptors (EMFILE) or the like: try again shortly rather
-      // than spin; the connections that hold them time out meanwhile.
-      retry_->expires_after(std::chrono::milliseconds(50));
+      // Out of descriptors (EMFILE, ENFILE): free one, as nginx drains its
+      // idle keep-alive connections, since nothing else would until
+      // connections time out, and the waiting clients (in the kernel's
+      // queue) would wait for that (5 s under the attack soak). Then try
+      // again shortly rather than spin.
+      const bool out_of_descriptors = ec == net::error::no_descriptors || ec.value() == ENFILE;
+      const bool freed = out_of_descriptors && evict_idle();
+      retry_->expires_after(std::chrono::milliseconds(freed ? 2 : 50));
       retry_->async_wait([this](beast::error_code) {
         if (!stopping_) accept();
       });
@@ -400,17 +418,21 @@ void HttpTransport::Impl::accept() {
 }
 
 bool HttpTransport::Impl::evict_idle() {
-  std::shared_ptr<Session> oldest;
-  {
-    std::lock_guard<std::mutex> lock(sessions_mutex_);
-    for (const auto& w : sessions_) {
-      auto s = w.lock();
-      if (s && s->idle() && (!oldest || s->idle_since() < oldest->idle_since())) oldest = s;
+  // Rarely more than one pass: a connection chosen can turn busy (or be
+  // chosen by a stopping server) before it is asked.
+  for (int pass = 0; pass < 4; ++pass) {
+    std::shared_ptr<Session> oldest;
+    {
+      std::lock_guard<std::mutex> lock(sessions_mutex_);
+      for (const auto& w : sessions_) {
+        auto s = w.lock();
+        if (s && s->evictable() && (!oldest || s->idle_since() < oldest->idle_since())) oldest = s;
+      }
     }
+    if (!oldest) return false;
+    if (oldest->end_if_idle()) return true;
   }
-  if (!oldest) return false;
-  oldest->end_if_idle();
-  return true;
+  return false;
 }
 
 void HttpTransport::Impl::stop() {

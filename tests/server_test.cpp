@@ -102,6 +102,11 @@ class TcpConn {
   }
   // True when the server closed the connection (EOF) within the timeout,
   // after sending nothing more (or, with any_answer, after anything).
+  // True when the server has closed the connection by now (no waiting).
+  bool closed_already() {
+    std::uint8_t b;
+    return ::recv(fd_, &b, 1, MSG_PEEK | MSG_DONTWAIT) == 0;
+  }
   bool closed_by_peer(bool any_answer = false, std::string* answer = nullptr) {
     std::uint8_t b[4096];
     for (int i = 0; i < 1000; ++i) {
@@ -515,6 +520,30 @@ TEST(Server, ConnectionCapPipeliningAndHeaderFlood) {
   EXPECT_EQ(r->status, 200);
   EXPECT_TRUE(idle.front()->closed_by_peer());  // the oldest made room
   idle.clear();
+
+  // A burst of new connections, each beyond the cap: each evicts one idle
+  // connection of its own. (Accepted faster than the evicted ones closed,
+  // they used to choose the same longest-idle connection again and again,
+  // so the sessions outgrew the cap; under issue 29's attack soak they took
+  // every descriptor and the server accepted nothing for 5 s.)
+  std::vector<std::unique_ptr<TcpConn>> burst;
+  for (int i = 0; i < 200; ++i) {
+    burst.push_back(std::make_unique<TcpConn>(s->http_port()));
+    ASSERT_TRUE(burst.back()->ok()) << i;
+  }
+  r = c.Get("/healthz");  // accepted after the whole burst
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  int still_open = 0;
+  for (int wait = 0; wait < 250; ++wait) {  // at most 5 s for the closes to land
+    still_open = 0;
+    for (auto& conn : burst) still_open += !conn->closed_already();
+    if (still_open <= 16) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_LE(still_open, 16);
+  EXPECT_TRUE(burst.back()->ok() && !burst.back()->closed_already());  // the newest is kept
+  burst.clear();
 
   TcpConn pipe(s->http_port());
   std::string ten;
