@@ -11,14 +11,15 @@ second, reopened when cut); a flood of 1,100 more HTTP connections (beyond
 the descriptor limit); chunked, gzip, length-less, 100 MB Content-Length and
 header-flood requests in turn; a 10,000-query nearest-mode batch far outside
 X every 2 s; 24 slices of 300 x 300 states at once, again and again; a TCP peer
-dribbling a byte every 2 s. Measured: a fresh HTTP client every 200 ms
+dribbling a byte every 2 s; a query named with markup every 0.5 s. Measured: a fresh HTTP client every 200 ms
 (connect + POST /v1/control), a one-query batch every 200 ms, a TCP
 vehicle's round trip every 10 ms, each bad request's answer (4xx or closed)
 and the server's RSS.
 
 Exit 1 when a target is missed: fresh clients and one-query batches
 answered within 1 s, slices 200 or 503 busy, TCP round trips under 100 ms, RSS growth under 40 MiB, every bad request
-answered 4xx or closed within 2 s. Every loop is bounded by --seconds; all
+answered 4xx or closed within 2 s, the hostile names answered and kept as
+text (the page forbids inline script). Every loop is bounded by --seconds; all
 sockets are on 127.0.0.1."""
 import argparse
 import json
@@ -227,6 +228,55 @@ def small_batches(port, results):
         STOP.wait(0.2)
 
 
+HOSTILE_NAMES = ["<img src=x onerror=document.title='pwned'>", '"><svg onload=document.title=1>',
+                 "a'b\"c<d>&e"]
+
+
+def hostile_names(port, results):
+    """Issue 29, item 1: names that are markup, sent as any API client could."""
+    k = 0
+    while not STOP.is_set():
+        name = HOSTILE_NAMES[k % len(HOSTILE_NAMES)]
+        k += 1
+        body = json.dumps({"x": [0.1, 0, 0, 0, 0, 0], "vehicle": name}).encode()
+        status, _ = fresh_post(port, b"/v1/control", body)
+        results.append(status)
+        STOP.wait(0.5)
+
+
+def get(port, path):
+    """GET on a new connection: (head, body), or (None, None)."""
+    try:
+        s = connect(port, timeout=5)
+        s.sendall(b"GET " + path + b" HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        data = b""
+        while True:
+            chunk = s.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+        s.close()
+    except OSError:
+        return None, None
+    head, _, body = data.partition(b"\r\n\r\n")
+    return head.decode("latin-1"), body
+
+
+def page_is_safe(port):
+    """The page forbids inline script, and the names come back as JSON strings
+    exactly as sent (the page writes them as text: tests/ground_station_test.sh)."""
+    head, _ = get(port, b"/")
+    script = re.search(r"(?im)^content-security-policy:.*?script-src ([^;\r\n]*)", head or "")
+    if not script or script.group(1).split() != ["'self'"]:
+        return False
+    _, body = get(port, b"/v1/vehicles")
+    try:
+        names = json.dumps(json.loads(body))
+    except (TypeError, ValueError):
+        return False
+    return all(json.dumps(n) in names for n in HOSTILE_NAMES)
+
+
 def dribbler(port):
     try:
         s = connect(port)
@@ -311,7 +361,7 @@ def main():
     stats = {"slowloris_cut": 0, "flood_refused": 0}
     held_idle, held_flood = [], []
     bad, batches, fresh, rtts, vehicle_errors = [], [], [], [], []
-    slices, small = [], []
+    slices, small, named = [], [], []
     threads = [
         threading.Thread(target=idle, args=(http, 300, held_idle)),
         threading.Thread(target=slowloris, args=(http, 80, stats)),
@@ -321,6 +371,7 @@ def main():
         threading.Thread(target=slice_flood, args=(http, slices)),
         threading.Thread(target=small_batches, args=(http, small)),
         threading.Thread(target=dribbler, args=(tcp,)),
+        threading.Thread(target=hostile_names, args=(http, named)),
         threading.Thread(target=fresh_clients, args=(http, fresh)),
         threading.Thread(target=vehicle, args=(tcp, rtts, vehicle_errors)),
     ]
@@ -338,6 +389,7 @@ def main():
     for s in held_idle + held_flood:
         s.close()
     alive = server.poll() is None
+    safe_page = alive and page_is_safe(http)
     server.terminate()
     server.wait(timeout=30)
 
@@ -392,6 +444,8 @@ def main():
             r["status"] == 400 for r in bad
             if r["kind"] in ("duplicate_key", "obs_fold", "no_host", "double_length",
                              "deep_nesting")),
+        "hostile vehicle names answered 200, stored as text, the page without inline script "
+        "(issue 29)": bool(named) and set(named) == {200} and safe_page,
         "a whole body over the limit reads its 413 (issue 29)": all(
             r["status"] == 413 for r in bad if r["kind"] == "whole_body_over_limit"),
     }
