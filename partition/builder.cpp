@@ -68,7 +68,7 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     int seeded = 0;
     for (const UncoveredPoint& u : rep.value().uncovered_points) {
       recheck.emplace_back(regions[u.region].active.begin(), regions[u.region].active.end());
-      seeded += ex->seed_at(u.x) || ex->adopt_region_at(u.x);
+      seeded += ex->seed_at(u.x) || ex->adopt_region_at(u.x) || ex->seed_tight_sets_at(u.x) > 0;
     }
     if (rep.value().uncovered == 0 || seeded == 0) break;
     if (auto s = ex->run(); !s) return s;

@@ -20,6 +20,9 @@ constexpr double kRadiusCap = 1e3;        // bounds the Chebyshev LP; regions ar
 constexpr double kDependencyZero = 1e-9;  // relative size of a zero dependency coefficient
 // A row moved out by this (unit rows) lies far beyond the parameter box.
 constexpr double kFarOut = 1e3;
+// A row this close to the plan (per unit of its norm) is tight there; a looser
+// figure only queues more sets, which evaluate() turns down.
+constexpr double kTightSlack = 1e-8;
 
 std::vector<int> with(const std::vector<int>& a, int add, int drop) {
   std::vector<int> out;
@@ -368,6 +371,34 @@ bool Explorer::adopt_region_at(const index::StateVector& x) {
     if (visited_.insert(c).second) frontier_.push_back(std::move(c));
   }
   return true;
+}
+
+int Explorer::seed_tight_sets_at(const index::StateVector& x) {
+  const index::CondensedMpqp& q = maps_->mpqp();
+  const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
+  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return 0;
+  const std::vector<int> working = solver_.active_set();
+  const Eigen::VectorXd slack = b - q.G * solver_.z();
+  int queued = 0;
+  auto offer = [&](std::vector<int> set) {
+    std::sort(set.begin(), set.end());
+    if (!visited_.insert(set).second) return;
+    frontier_.push_back(std::move(set));
+    ++queued;
+  };
+  for (int t = 0; t < static_cast<int>(q.G.rows()); ++t) {
+    if (std::binary_search(working.begin(), working.end(), t)) continue;
+    if (!(slack(t) <= kTightSlack * std::max(1.0, q.G.row(t).norm()))) continue;
+    std::vector<int> set = working;
+    set.push_back(t);
+    offer(set);
+    for (size_t k = 0; k < working.size(); ++k) {
+      set = working;
+      set[k] = t;
+      offer(set);
+    }
+  }
+  return queued;
 }
 
 index::Status Explorer::run_round() {

@@ -159,6 +159,44 @@ TEST(Explorer, FourPlanesThroughAVertexPartitionWithoutOverlap) {
   expect_partition_matches_qp(q, regions, 2000);
 }
 
+index::CondensedMpqp pyramid_mpqp() {
+  // z3 >= |z1| + |z2| - 1 and z3 <= 1: four rows meet at the apex (0, 0, -1).
+  Eigen::MatrixXd P = Eigen::MatrixXd::Zero(3, 6), G(5, 3), S = Eigen::MatrixXd::Zero(5, 6);
+  P(0, 0) = 1.0;
+  P(1, 1) = 1.0;
+  P(2, 2) = 1.0;
+  G << 1, 1, -1, 1, -1, -1, -1, 1, -1, -1, -1, -1, 0, 0, 1;
+  return projection_mpqp(P, G, Eigen::VectorXd::Ones(5), S);
+}
+
+TEST(Explorer, TightRowsTheWorkingSetLeavesOutAreQueuedOnce) {
+  // Below the apex the projection is the apex: four tight rows, of which
+  // the QP's working set holds two (opposite faces) or three. Each row left
+  // out is queued added to the set and swapped for each of its rows; a
+  // second call finds them all seen.
+  const auto q = pyramid_mpqp();
+  auto maps = index::MpqpMaps::create(q).value();
+  auto ex = partition::Explorer::create(maps, partition::ExplorerOptions{}).value();
+  index::StateVector apex_below = index::StateVector::Zero();
+  apex_below(2) = -1.8;
+  auto qp = index::DenseQpSolver::create(q.H, q.G).value();
+  ASSERT_EQ(qp.solve(q.F * apex_below, q.w + q.S * apex_below), index::QpOutcome::kOptimal);
+  const int in_set = static_cast<int>(qp.active_set().size());
+  ASSERT_TRUE(in_set == 2 || in_set == 3) << in_set;
+  const int left_out = 4 - in_set;
+  EXPECT_EQ(ex.seed_tight_sets_at(apex_below), left_out * (1 + in_set));
+  EXPECT_EQ(ex.seed_tight_sets_at(apex_below), 0);
+  // A state whose plan touches no row has nothing to queue.
+  index::StateVector inside = index::StateVector::Zero();
+  inside(2) = 0.5;
+  EXPECT_EQ(ex.seed_tight_sets_at(inside), 0);
+  // Seeded only there, the walk still finds the whole partition.
+  ASSERT_TRUE(ex.run().ok());
+  const auto regions = ex.sorted_result().regions;
+  EXPECT_EQ(regions.size(), explore_or_die(q).size());
+  expect_partition_matches_qp(q, regions, 2000);
+}
+
 TEST(Explorer, PaperProblemWithNpOneVerifiesAndIsThreadIndependent) {
   index::Problem p = testing::paper_problem();
   p.mpc.Np = 1;

@@ -100,6 +100,14 @@ class Explorer {
   // holds x strictly; no other region can overlap it, since every set that
   // describes the same region was turned down. False otherwise.
   bool adopt_region_at(const index::StateVector& x);
+  // For a state in no region where the optimum is primal degenerate: rows
+  // tight at the QP's plan that its working set leaves out (Np = 5: a 13th
+  // tight row beside 12 in the set). The region holding x may need one of
+  // them, and no walk may reach it: its neighbours' moves name other sets.
+  // Queues, if not seen before, the working set with each such row added,
+  // and with each such row swapped for one of the set's. Returns how many
+  // sets were queued (0 when the QP is infeasible at x).
+  int seed_tight_sets_at(const index::StateVector& x);
   // Explores until no candidate is left.
   index::Status run();
   // run(), then options.random_seeds random states of the domain (fixed
