@@ -100,7 +100,8 @@ std::optional<ActiveSetLaw> MpqpMaps::plan_law(std::span<const int> active) cons
 }
 
 std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Eigen::MatrixXd* Lam,
-                                                 Eigen::VectorXd* lam0, Eigen::VectorXd* wA) const {
+                                                 Eigen::VectorXd* lam0, Eigen::VectorXd* wA,
+                                                 std::optional<ExtendedMultipliers>* ext) const {
   const int k = static_cast<int>(active.size());
   if (k > n_) return std::nullopt;
   for (int i = 0; i < k; ++i) {
@@ -146,14 +147,16 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
   // it at run time with refinement. In the paper's 9-row regions the law's
   // coefficients reach 6e5, and the double plan's first move was up to 6e-7
   // off at interior points; 4.5e-10 now, the rounding of such coefficients.
-  // The region's half-spaces keep the double maps above: they decided the
-  // partition the store records, and round-off moves its boundaries only.
+  // The half-spaces of such a set are formed from the extended multipliers
+  // too (law()): a multiplier's row there sums terms up to 4e10 times its
+  // unit-normalised value at Np = 5, so in double a facet shared by two
+  // regions was placed differently by each, up to 1.8e-7 apart, and the
+  // states between them were in no region (the last 4 holes of issue 27).
   const double lam_size =
       k > 0 ? std::max(Lam->cwiseAbs().maxCoeff(), lam0->cwiseAbs().maxCoeff()) : 0.0;
   const double plan_size =
       std::max({out.Fz.cwiseAbs().maxCoeff(), out.fz.cwiseAbs().maxCoeff(), 1.0});
   if (k == 0 || lam_size * m_scale_ / (min_pivot * plan_size) < kRoundOffGrowth) return out;
-  using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
   MatL MAl(k, n_), SA(k, kStateDim), rhs(k, kStateDim + 1);
   for (int i = 0; i < k; ++i) {
     MAl.row(i) = m_l_.row(active[i]);
@@ -167,6 +170,7 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
   const MatL U = -r_inv_l_ * (MAl.transpose() * X);
   out.Fz = (U.leftCols(kStateDim) - K_l_).cast<double>();
   out.fz = U.col(kStateDim).cast<double>();
+  if (ext) *ext = ExtendedMultipliers{std::move(X), std::move(MAl)};
   return out;
 }
 
@@ -178,7 +182,8 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
                                           std::optional<std::span<const int>> rows_wanted) const {
   Eigen::MatrixXd Lam;
   Eigen::VectorXd lam0, wA;
-  std::optional<ActiveSetLaw> plan = solve_plan(active, &Lam, &lam0, &wA);
+  std::optional<ExtendedMultipliers> ext;
+  std::optional<ActiveSetLaw> plan = solve_plan(active, &Lam, &lam0, &wA, &ext);
   if (!plan) return std::nullopt;
   ActiveSetLaw& out = *plan;
   const int k = static_cast<int>(active.size());
@@ -233,7 +238,16 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       out.constant[j] = 1;
       continue;
     }
-    if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
+    if (ext) {
+      extended_row(*ext, j, pos[j], &a, &b);
+      if (pos[j] >= 0) {
+        scale = lam0_scale(pos[j]);
+        zero = zero_tol_ * out.w_inv(pos[j], pos[j]);
+      } else {
+        scale = std::abs(mpqp_.w(j));
+        for (int i = 0; i < k; ++i) scale += std::abs(W_(j, active[i])) * lam0_scale(i);
+      }
+    } else if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
       a = -Lam.row(pos[j]);
       b = lam0(pos[j]);
       scale = lam0_scale(pos[j]);
@@ -260,6 +274,27 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
   }
   add_domain_rows(&out);
   return out;
+}
+
+void MpqpMaps::extended_row(const ExtendedMultipliers& ext, int j, int pos,
+                            Eigen::Matrix<double, 1, kStateDim>* a, double* b) const {
+  // As law()'s double rows, in long double, then rounded once.
+  Eigen::Matrix<long double, 1, kStateDim + 1> row;
+  if (pos >= 0) {
+    row = ext.lam.row(pos);  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
+    row.head(kStateDim) = -row.head(kStateDim);
+  } else {
+    // mu_j(x) = D_j x + w_j + W_jA lambda_A(x), with D_j = S_j + M_j R^-T F
+    // and W_jA = M_j M_A'.
+    const auto mj = m_l_.row(j);
+    const Eigen::Matrix<long double, 1, Eigen::Dynamic> wja = mj * ext.m_active.transpose();
+    row = wja * ext.lam;
+    row.head(kStateDim) += mpqp_.S.row(j).cast<long double>() + mj * rtf_l_;
+    row.head(kStateDim) = -row.head(kStateDim);
+    row(kStateDim) += static_cast<long double>(mpqp_.w(j));
+  }
+  *a = row.head(kStateDim).cast<double>();
+  *b = static_cast<double>(row(kStateDim));
 }
 
 std::vector<char> MpqpMaps::wanted_rows(std::optional<std::span<const int>> rows) const {

@@ -84,6 +84,43 @@ TEST(ActiveSetLaw, AMultiplierIsConstantWhereTheSlackWithoutItIs) {
   }
 }
 
+// The facet lambda_j = 0 of A is the facet mu_j = 0 of A without j: the two
+// regions must place it alike, or the states between them are in no region.
+// At Np = 5, where a multiplier's row sums terms up to 4e10 times its value,
+// the double maps placed it up to 1.8e-7 apart (the last 4 holes of issue
+// 27); ill-conditioned sets now form their rows in extended precision.
+TEST(ActiveSetLaw, BothSidesOfAMultipliersFacetPlaceItAlike) {
+  const auto loaded = index::ExplicitMpc::load(testing::store_with_horizon(kHorizon));
+  ASSERT_TRUE(loaded.ok());
+  const index::ExplicitMpc& mpc = loaded.value();
+  const index::MpqpMaps& maps = mpc.maps();
+  double worst = 0.0;
+  int compared = 0;
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    const std::vector<int> active(mpc.region(id).active.begin(), mpc.region(id).active.end());
+    const auto law = maps.law(active);
+    ASSERT_TRUE(law.has_value());
+    for (const int j : active) {
+      if (law->constant[j]) continue;
+      std::vector<int> without;
+      for (const int i : active) {
+        if (i != j) without.push_back(i);
+      }
+      const auto other = maps.law(without);
+      ASSERT_TRUE(other.has_value());
+      ASSERT_FALSE(other->constant[j]) << "region " << id << " row " << j;
+      // Unit rows of opposite sides: a x <= b and -a x <= -b.
+      const double gap = std::max((law->rows.row(j) + other->rows.row(j)).cwiseAbs().maxCoeff(),
+                                  std::abs(law->rhs(j) + other->rhs(j)));
+      worst = std::max(worst, gap);
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 1000);
+  // Paper's store: 2.2e-9 in double, 2.3e-11 now, over 125,126 facets.
+  EXPECT_LE(worst, 1e-9) << "over " << compared << " facets";
+}
+
 // The Np = 4 case that left 11 facet points in no region: under
 // {1, 3, 9, 11, 16, 17, 51, 63, 68, 76} the slack of state row 75 does not
 // depend on x (a tie, which the lexicographic rule gives to the set with

@@ -93,10 +93,23 @@ class MpqpMaps {
   bool lex_positive(const ActiveSetLaw& law, int id) const;
 
  private:
+  using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
+  // The multipliers' map in extended precision, for a set whose round-off
+  // growth sent its plan there: [Lam lam0] (k x 7) and M_A (k x n).
+  struct ExtendedMultipliers {
+    MatL lam;
+    MatL m_active;
+  };
   // plan_law(), also giving the multipliers' map lambda_A(x) = Lam x + lam0
-  // and w_A, which law() goes on with.
+  // and w_A, which law() goes on with, and, when the plan was solved in
+  // extended precision and ext is given, that map too.
   std::optional<ActiveSetLaw> solve_plan(std::span<const int> active, Eigen::MatrixXd* Lam,
-                                         Eigen::VectorXd* lam0, Eigen::VectorXd* wA) const;
+                                         Eigen::VectorXd* lam0, Eigen::VectorXd* wA,
+                                         std::optional<ExtendedMultipliers>* ext = nullptr) const;
+  // Candidate row j (pos: its place in A, or -1) as the half-space
+  // a x <= b, before normalisation, formed from the extended multipliers.
+  void extended_row(const ExtendedMultipliers& ext, int j, int pos,
+                    Eigen::Matrix<double, 1, kStateDim>* a, double* b) const;
   // Per constraint row: whether it is among rows (all when nullopt).
   std::vector<char> wanted_rows(std::optional<std::span<const int>> rows) const;
   void add_cost(ActiveSetLaw* law) const;         // gamma, alpha, beta from the plan
