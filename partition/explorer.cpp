@@ -352,7 +352,15 @@ bool Explorer::seed_at(const index::StateVector& x) {
 bool Explorer::adopt_region_at(const index::StateVector& x) {
   const auto found = optimal_active_set(x);
   if (!found) return false;
-  const std::vector<int>& a = *found;
+  const auto variants = tight_variants(x, *found);  // while the solver holds x's plan
+  if (adopt(*found, x)) return true;
+  for (const std::vector<int>& a : variants) {
+    if (visited_.count(a) && adopt(a, x)) return true;
+  }
+  return false;
+}
+
+bool Explorer::adopt(const std::vector<int>& a, const index::StateVector& x) {
   if (accepted_.count(a)) return false;  // accepted already: x is a question of tolerance
   if (std::find(frontier_.begin(), frontier_.end(), a) != frontier_.end()) return false;
   Evaluation ev = evaluate(*maps_, a, options_, Ties::kKeep);
@@ -373,30 +381,36 @@ bool Explorer::adopt_region_at(const index::StateVector& x) {
   return true;
 }
 
-int Explorer::seed_tight_sets_at(const index::StateVector& x) {
+std::vector<std::vector<int>> Explorer::tight_variants(const index::StateVector& x,
+                                                       const std::vector<int>& working) const {
   const index::CondensedMpqp& q = maps_->mpqp();
-  const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
-  if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return 0;
-  const std::vector<int> working = solver_.active_set();
-  const Eigen::VectorXd slack = b - q.G * solver_.z();
-  int queued = 0;
-  auto offer = [&](std::vector<int> set) {
-    std::sort(set.begin(), set.end());
-    if (!visited_.insert(set).second) return;
-    frontier_.push_back(std::move(set));
-    ++queued;
-  };
+  const Eigen::VectorXd slack = q.w + q.S * x - q.G * solver_.z();
+  std::vector<std::vector<int>> out;
   for (int t = 0; t < static_cast<int>(q.G.rows()); ++t) {
     if (std::binary_search(working.begin(), working.end(), t)) continue;
     if (!(slack(t) <= kTightSlack * std::max(1.0, q.G.row(t).norm()))) continue;
     std::vector<int> set = working;
     set.push_back(t);
-    offer(set);
+    std::sort(set.begin(), set.end());
+    out.push_back(set);
     for (size_t k = 0; k < working.size(); ++k) {
       set = working;
       set[k] = t;
-      offer(set);
+      std::sort(set.begin(), set.end());
+      out.push_back(set);
     }
+  }
+  return out;
+}
+
+int Explorer::seed_tight_sets_at(const index::StateVector& x) {
+  const auto working = optimal_active_set(x);
+  if (!working) return 0;
+  int queued = 0;
+  for (std::vector<int>& set : tight_variants(x, *working)) {
+    if (!visited_.insert(set).second) continue;
+    frontier_.push_back(std::move(set));
+    ++queued;
   }
   return queued;
 }

@@ -2,11 +2,14 @@
 """Builds the explicit MPC for variants of the paper's setup and prints a
 Markdown table (regions, build seconds, store bytes) for docs/partition.md.
 
-Usage: scripts/variants.py [--flatmpc build/app/flatmpc] [--threads 2] [--timeout 1800] [NAME ...]
+Usage: scripts/variants.py [--flatmpc build/app/flatmpc] [--threads 2] [--timeout 1800]
+                           [--verify] [NAME ...]
 Each variant is data/paper.json with a few fields changed; configurations and
 stores go to a temporary folder. Every store must be certified: a build that
 the certificate refuses, fails or exceeds the timeout is reported as such, and
-the script exits 1.
+the script exits 1. With --verify, `flatmpc verify --coverage` checks each
+store again (from the store's rounded boxes, not the builder's) and must
+agree: 0 uncovered, 0 unknown.
 """
 import argparse
 import copy
@@ -49,13 +52,15 @@ def main():
     ap.add_argument("--config", default="data/paper.json")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--timeout", type=float, default=1800, help="seconds per variant (Np5: 30 min)")
+    ap.add_argument("--verify", action="store_true",
+                    help="also run verify --coverage on each store (a column more)")
     ap.add_argument("names", nargs="*", help="variants to run (default: all)")
     args = ap.parse_args()
     base = json.load(open(args.config))
     names = args.names or list(VARIANTS)
     print("| variant | change | regions | distinct plans | distinct first moves | build s (%d threads) "
-          "| store bytes | coverage |" % args.threads)
-    print("|---|---|---|---|---|---|---|---|")
+          "| store bytes | coverage |%s" % (args.threads, " verify --coverage |" if args.verify else ""))
+    print("|---|---|---|---|---|---|---|---|%s" % ("---|" if args.verify else ""))
     failed = 0
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
@@ -89,9 +94,24 @@ def build_one(args, base, name, tmp):
     info = subprocess.run([args.flatmpc, "info", "--store", store, "--json"],
                           capture_output=True, text=True, timeout=args.timeout)
     laws = json.loads(info.stdout)["distinct_laws"] if info.returncode == 0 else {}
-    row(m.group(1), str(laws.get("plans", "?")), str(laws.get("first_moves", "?")), m.group(2),
-        m.group(3), "certified, %s points" % c.group(1))
-    return True
+    cells = [m.group(1), str(laws.get("plans", "?")), str(laws.get("first_moves", "?")),
+             m.group(2), m.group(3), "certified, %s points" % c.group(1)]
+    agrees = True
+    if args.verify:
+        v = subprocess.run([args.flatmpc, "verify", "--store", store, "--coverage", "--json",
+                            "--threads", str(args.threads)],
+                           capture_output=True, text=True, timeout=args.timeout)
+        try:
+            cov = json.loads(v.stdout)["coverage"]
+            agrees = v.returncode == 0 and cov["uncovered"] == 0 and cov["unknown"] == 0
+            cells.append("%s: %d points, %d uncovered, %d unknown" % (
+                "agrees" if agrees else "DISAGREES", cov["facet_points"], cov["uncovered"],
+                cov["unknown"]))
+        except (ValueError, KeyError):
+            agrees = False
+            cells.append("failed: exit %d" % v.returncode)
+    row(*cells)
+    return agrees
 
 
 if __name__ == "__main__":

@@ -98,7 +98,11 @@ class Explorer {
   // that were themselves rejected (chains of ties among several constant
   // rows, seen at Np = 4). Its region is kept if it is full-dimensional and
   // holds x strictly; no other region can overlap it, since every set that
-  // describes the same region was turned down. False otherwise.
+  // describes the same region was turned down. When it does not hold x,
+  // the same is tried for the sets seed_tight_sets_at() queues, once they
+  // were visited (at Np = 5 the set holding x is the working set with a
+  // tight row swapped in, tied with two rows that point to sets which hold
+  // nothing). False otherwise.
   bool adopt_region_at(const index::StateVector& x);
   // For a state in no region where the optimum is primal degenerate: rows
   // tight at the QP's plan that its working set leaves out (Np = 5: a 13th
@@ -129,6 +133,14 @@ class Explorer {
   index::Status run_round();
   // The QP's optimal active set at x, or nullopt when the QP is infeasible.
   std::optional<std::vector<int>> optimal_active_set(const index::StateVector& x);
+  // After optimal_active_set(x) found `working`: that set with each row tight
+  // at the plan but outside it added, and swapped for each of its rows
+  // (sorted sets, in a fixed order, duplicates possible).
+  std::vector<std::vector<int>> tight_variants(const index::StateVector& x,
+                                               const std::vector<int>& working) const;
+  // Keeps the region of a visited, rejected set a if, ties kept, it is
+  // full-dimensional and holds x strictly (adopt_region_at()).
+  bool adopt(const std::vector<int>& a, const index::StateVector& x);
 
   const index::MpqpMaps* maps_;
   ExplorerOptions options_;
