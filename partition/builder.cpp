@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <map>
 #include <set>
 
@@ -62,6 +63,12 @@ index::Status certify(const index::Problem& problem, const CertificateOptions& o
     stats->uncovered = rep.value().uncovered;
     stats->lp_failures = rep.value().lp_failures;
     stats->unknown = rep.value().unknown;
+    stats->first_uncovered.clear();
+    for (const UncoveredPoint& u : rep.value().uncovered_points) {
+      if (static_cast<int>(stats->first_uncovered.size()) >= CertificateStats::kFirstUncovered)
+        break;
+      stats->first_uncovered.push_back(u.x);
+    }
     stats->seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     for (int id : ids) checked.emplace(regions[id].active.begin(), regions[id].active.end());
     recheck.clear();
@@ -109,12 +116,33 @@ index::Result<BuildResult> build_partition(const index::Problem& problem,
   return out;
 }
 
+namespace {
+
+// "; the first in no region: x = [a, b, ...], ..." (17 significant digits,
+// so that the state can be given back to `eval` or the QP as it is).
+std::string first_states(const std::vector<index::StateVector>& states) {
+  if (states.empty()) return "";
+  std::string out = "; the first in no region:";
+  for (std::size_t i = 0; i < states.size(); ++i) {
+    out += i == 0 ? " x = [" : ", [";
+    for (int d = 0; d < index::kStateDim; ++d) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%s%.17g", d ? "," : "", states[i](d));
+      out += buf;
+    }
+    out += "]";
+  }
+  return out;
+}
+
+}  // namespace
+
 std::string describe_holes(const CertificateStats& c) {
   return "the coverage certificate failed after " + std::to_string(c.rounds) +
          " passes: " + std::to_string(c.uncovered) +
          " feasible states beyond facets are in no region, " + std::to_string(c.lp_failures) +
          " facets could not be probed, " + std::to_string(c.unknown) +
-         " points the QP could not decide (iteration limit)";
+         " points the QP could not decide (iteration limit)" + first_states(c.first_uncovered);
 }
 
 index::Result<WrittenStore> build_store(const index::Problem& problem, const std::string& out,

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <sstream>
 
 #include "flatmpc/index/explicit_mpc.hpp"
 #include "flatmpc/index/qp_solver.hpp"
@@ -221,6 +222,38 @@ TEST(Explorer, PaperProblemWithNpOneVerifiesAndIsThreadIndependent) {
   EXPECT_TRUE(rep.ok()) << rep.first_failure;
   EXPECT_GT(rep.feasible, 100);
   EXPECT_GT(rep.near_boundary, 100);
+}
+
+// A refusal names the states it found in no region, each as it is (17
+// digits: the same double when read back), so that a user can ask the QP
+// or `eval` about them.
+TEST(Builder, ARefusalNamesItsFirstUncoveredStates) {
+  partition::CertificateStats c;
+  c.rounds = 3;
+  c.facet_points = 1000;
+  c.uncovered = 4;
+  EXPECT_EQ(partition::describe_holes(c).find("the first"), std::string::npos);
+  index::StateVector a, b;
+  a << 1.4563069590188975, -1.4125856211967818, -1.4829917797161976, 0.33056138132345214,
+      -0.33690653215834748, -0.38734722760392187;
+  b = -a;
+  c.first_uncovered = {a, b};
+  const std::string text = partition::describe_holes(c);
+  EXPECT_NE(text.find("4 feasible states beyond facets are in no region"), std::string::npos);
+  const auto at = text.find("x = [");
+  ASSERT_NE(at, std::string::npos) << text;
+  std::string list = text.substr(at + 5);
+  for (char& ch : list) {
+    if (ch == '[' || ch == ']' || ch == ',') ch = ' ';
+  }
+  std::istringstream in(list);
+  for (const index::StateVector* want : {&a, &b}) {
+    for (int d = 0; d < 6; ++d) {
+      double got = 0;
+      ASSERT_TRUE(in >> got) << text;
+      EXPECT_EQ(got, (*want)(d)) << text;
+    }
+  }
 }
 
 }  // namespace

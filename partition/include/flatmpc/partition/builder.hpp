@@ -4,6 +4,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "flatmpc/index/store.hpp"
 #include "flatmpc/partition/coverage.hpp"
@@ -29,6 +30,10 @@ struct CertificateStats {
   long long lp_failures = 0;    // facets the last pass could not probe
   long long unknown = 0;        // points the last pass's QP could not decide
   double seconds = 0.0;         // in the certificate (the walks it seeded excluded)
+  // The last pass's first uncovered states (at most kFirstUncovered), for
+  // the refusal to name: `flatmpc eval` or the QP can be asked about them.
+  static constexpr int kFirstUncovered = 3;
+  std::vector<index::StateVector> first_uncovered;
   bool certified() const {
     return rounds > 0 && uncovered == 0 && lp_failures == 0 && unknown == 0;
   }
