@@ -101,6 +101,7 @@ class HttpTransport::Impl {
   bool stopping() const { return stopping_; }
   void opened() { ++open_; }
   void closed() { --open_; }
+  void leaving(int delta) { leaving_ += delta; }
 
  private:
   void accept();
@@ -112,6 +113,7 @@ class HttpTransport::Impl {
   HttpHandlers handlers_;
   std::atomic<bool> stopping_{false};
   std::atomic<int> open_{0};
+  std::atomic<int> leaving_{0};  // asked to close (evicted), not closed yet
   std::mutex sessions_mutex_;
   std::vector<std::weak_ptr<Session>> sessions_;
   std::vector<std::thread> threads_;
@@ -139,8 +141,18 @@ class Session : public std::enable_shared_from_this<Session> {
     stream_.socket().set_option(tcp::no_delay(true), ec);  // DEPENDENCIES.md: 88 ms stalls
     const auto peer = stream_.socket().remote_endpoint(ec);
     remote_ = ec ? std::string() : peer.address().to_string();
+    // Idle from its accept: under a burst, the connections accepted but not
+    // yet started by their threads are what can make room (before, none of
+    // them could, and a new client found nothing to evict and was closed).
+    // An eviction is posted to the same thread after the start, so it
+    // cancels the first read.
+    idle_since_ = Clock::now().time_since_epoch().count();
+    idle_ = true;
   }
-  ~Session() { owner_.closed(); }
+  ~Session() {
+    if (left_) owner_.leaving(-1);
+    owner_.closed();
+  }
 
   void start() {
     net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->wait_request(); });
@@ -154,15 +166,21 @@ class Session : public std::enable_shared_from_this<Session> {
   // when another caller asked first: each eviction then frees its own
   // connection (before, a burst of accepts chose the same one again and
   // again until it had closed, and the sessions outgrew the cap).
+  // Until it has closed (or a request came first), the connection counts
+  // as leaving: a new one is let in for it without another eviction.
   bool end_if_idle() {
     bool asked = false;
     if (!idle_ || !evicting_.compare_exchange_strong(asked, true)) return false;
+    owner_.leaving(+1);
     net::post(stream_.get_executor(), [self = shared_from_this()] {
       if (self->idle_) {
         self->idle_ = false;  // closing: not to be chosen again
+        self->left_ = true;   // counted out as it is destroyed
         self->stream_.cancel();
+      } else {
+        self->owner_.leaving(-1);  // a request came first: it is served
       }
-      self->evicting_ = false;  // else a request came first: it is served
+      self->evicting_ = false;
     });
     return true;
   }
@@ -376,6 +394,7 @@ class Session : public std::enable_shared_from_this<Session> {
   bool keep_alive_ = true;
   std::atomic<bool> idle_{false};
   std::atomic<bool> evicting_{false};
+  std::atomic<bool> left_{false};  // evicted: owner_'s leaving count holds it
   std::atomic<Clock::rep> idle_since_{0};
   Clock::time_point drain_deadline_;
   std::size_t drained_ = 0;
@@ -401,7 +420,8 @@ void HttpTransport::Impl::accept() {
       });
       return;
     }
-    if (open_ >= limits_.max_connections && !evict_idle()) {
+    // Those asked to close already make room for as many new ones.
+    if (open_ - leaving_ >= limits_.max_connections && !evict_idle()) {
       beast::error_code ignored;
       socket.close(ignored);
     } else {
