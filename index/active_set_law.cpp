@@ -238,16 +238,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       out.constant[j] = 1;
       continue;
     }
-    if (ext) {
-      extended_row(*ext, j, pos[j], &a, &b);
-      if (pos[j] >= 0) {
-        scale = lam0_scale(pos[j]);
-        zero = zero_tol_ * out.w_inv(pos[j], pos[j]);
-      } else {
-        scale = std::abs(mpqp_.w(j));
-        for (int i = 0; i < k; ++i) scale += std::abs(W_(j, active[i])) * lam0_scale(i);
-      }
-    } else if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
+    if (pos[j] >= 0) {  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
       a = -Lam.row(pos[j]);
       b = lam0(pos[j]);
       scale = lam0_scale(pos[j]);
@@ -260,6 +251,7 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
       b = mpqp_.w(j) + (k > 0 ? WjA.dot(lam0) : 0.0);
       scale = std::abs(mpqp_.w(j)) + (k > 0 ? WjA.cwiseAbs().dot(lam0_scale) : 0.0);
     }
+    if (ext) extended_row(*ext, j, pos[j], &a, &b);  // the same row, rounded once
     const double norm = a.norm();
     if (norm <= zero) {
       out.rows.row(j).setZero();
