@@ -11,6 +11,7 @@ add_library(flatmpc_index
   grid_locator.cpp
   locator.cpp
   mpqp.cpp
+  mpqp_problem.cpp
   online_mpc.cpp
   problem.cpp
   qp_solver.cpp

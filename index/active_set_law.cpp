@@ -57,6 +57,15 @@ ActiveSpan active_span(const CondensedMpqp& q, const Eigen::MatrixXd& ext_all,
   return out;
 }
 
+// |a|. In the quadcopter's 6 dimensions by Eigen's fixed-size reduction, so
+// that its stores keep their bytes (a dynamic-size norm sums in another
+// order, and a last bit moved decides redundancy tests differently).
+double row_norm(const ParamRow& a) {
+  if (a.size() == kStateDim)
+    return Eigen::Map<const Eigen::Matrix<double, 1, kStateDim>>(a.data()).norm();
+  return a.norm();
+}
+
 }  // namespace
 
 Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
@@ -66,6 +75,7 @@ Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
   maps.mpqp_ = q;
   maps.m_ = q.num_constraints();
   maps.n_ = q.num_decisions();
+  maps.nx_ = q.num_parameters();
   maps.r_inv_ = solver.value().r_inverse();
   maps.M_ = solver.value().m_matrix();
   maps.W_ = maps.M_ * maps.M_.transpose();
@@ -80,10 +90,16 @@ Result<MpqpMaps> MpqpMaps::create(const CondensedMpqp& q) {
   }
   maps.rtf_l_ = maps.r_inv_l_.transpose() * q.F.cast<long double>();
   maps.K_l_ = maps.r_inv_l_ * maps.rtf_l_;
+  // A linear term f shifts the least-distance point: u = R (z + K x + k0),
+  // k0 = H^{-1} f, so the rows hold M u <= w + G k0 + D x.
+  const Eigen::VectorXd f = q.f.size() == maps.n_ ? q.f : Eigen::VectorXd::Zero(maps.n_);
+  maps.k0_l_ = maps.r_inv_l_ * (maps.r_inv_l_.transpose() * f.cast<long double>());
+  maps.k0_ = maps.k0_l_.cast<double>();
+  maps.w_ = f.isZero(0.0) ? q.w : Eigen::VectorXd(q.w + q.G * maps.k0_);
   maps.m_scale_ = maps.r_inv_.cwiseAbs().maxCoeff() * maps.M_.cwiseAbs().maxCoeff();
-  maps.ext_all_.resize(maps.n_ + kStateDim, maps.m_);
+  maps.ext_all_.resize(maps.n_ + maps.nx_, maps.m_);
   maps.ext_all_.topRows(maps.n_) = q.G.transpose();
-  maps.ext_all_.bottomRows(kStateDim) = q.S.transpose();
+  maps.ext_all_.bottomRows(maps.nx_) = q.S.transpose();
   maps.ext_norm_ = maps.ext_all_.colwise().norm().transpose();
   maps.domain_H_ = q.domain.H;
   maps.domain_h_ = q.domain.h;
@@ -111,13 +127,13 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
   }
   ActiveSetLaw out;
   out.active.assign(active.begin(), active.end());
-  Eigen::MatrixXd WAA(k, k), DA(k, kStateDim), MA(k, n_);
+  Eigen::MatrixXd WAA(k, k), DA(k, nx_), MA(k, n_);
   wA->resize(k);
   for (int i = 0; i < k; ++i) {
     for (int l = 0; l < k; ++l) WAA(i, l) = W_(active[i], active[l]);
     DA.row(i) = D_.row(active[i]);
     MA.row(i) = M_.row(active[i]);
-    (*wA)(i) = mpqp_.w(active[i]);
+    (*wA)(i) = w_(active[i]);
   }
   Eigen::LLT<Eigen::MatrixXd> llt(WAA);
   double min_pivot = 1.0;  // the smallest relative pivot of W_AA's Cholesky factor
@@ -134,11 +150,11 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
     out.w_inv.resize(0, 0);
   }
   // lambda_A(x) = Lam x + lam0;  u(x) = -M_A' lambda_A(x);  z = R^{-1} u - K x.
-  *Lam = k > 0 ? Eigen::MatrixXd(-out.w_inv * DA) : Eigen::MatrixXd(0, kStateDim);
+  *Lam = k > 0 ? Eigen::MatrixXd(-out.w_inv * DA) : Eigen::MatrixXd(0, nx_);
   *lam0 = k > 0 ? Eigen::VectorXd(-out.w_inv * *wA) : Eigen::VectorXd(0);
-  // z = R^{-1} u - K x.
+  // z = R^{-1} u - K x - k0.
   out.Fz = -r_inv_ * MA.transpose() * *Lam - K_;
-  out.fz = -r_inv_ * MA.transpose() * *lam0;
+  out.fz = -r_inv_ * MA.transpose() * *lam0 - k0_;
   // Its round-off grows with the multipliers' size and the pivots'
   // smallness against the plan's own size. Where that growth is large (20 %
   // of the paper's regions, nearly all with 5 to 9 active rows), the plan is
@@ -157,19 +173,19 @@ std::optional<ActiveSetLaw> MpqpMaps::solve_plan(std::span<const int> active, Ei
   const double plan_size =
       std::max({out.Fz.cwiseAbs().maxCoeff(), out.fz.cwiseAbs().maxCoeff(), 1.0});
   if (k == 0 || lam_size * m_scale_ / (min_pivot * plan_size) < kRoundOffGrowth) return out;
-  MatL MAl(k, n_), SA(k, kStateDim), rhs(k, kStateDim + 1);
+  MatL MAl(k, n_), SA(k, nx_), rhs(k, nx_ + 1);
   for (int i = 0; i < k; ++i) {
     MAl.row(i) = m_l_.row(active[i]);
     SA.row(i) = mpqp_.S.row(active[i]).cast<long double>();
   }
-  rhs.leftCols(kStateDim) = -(SA + MAl * rtf_l_);  // -D_A, D = S + M R^{-T} F
-  rhs.col(kStateDim) = -wA->cast<long double>();
+  rhs.leftCols(nx_) = -(SA + MAl * rtf_l_);  // -D_A, D = S + M R^{-T} F
+  rhs.col(nx_) = -wA->cast<long double>();
   const Eigen::LLT<MatL> lltl(MAl * MAl.transpose());
   MatL X = lltl.solve(rhs);
   X += lltl.solve(rhs - MAl * (MAl.transpose() * X));
   const MatL U = -r_inv_l_ * (MAl.transpose() * X);
-  out.Fz = (U.leftCols(kStateDim) - K_l_).cast<double>();
-  out.fz = U.col(kStateDim).cast<double>();
+  out.Fz = (U.leftCols(nx_) - K_l_).cast<double>();
+  out.fz = (U.col(nx_) - k0_l_).cast<double>();
   if (ext) *ext = ExtendedMultipliers{std::move(X), std::move(MAl)};
   return out;
 }
@@ -192,13 +208,13 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
 
   // Candidate rows. Slack of row j: mu_j(x) = D_j x + w_j + W_jA lambda_A(x).
   const int rows = num_candidate_rows();
-  out.rows.resize(rows, kStateDim);
+  out.rows.resize(rows, nx_);
   out.rhs.resize(rows);
   out.rhs_scale.resize(rows);
   out.constant.assign(rows, 0);
   std::vector<int> pos(m_, -1);
   for (int i = 0; i < k; ++i) pos[active[i]] = i;
-  Eigen::Matrix<double, 1, kStateDim> a;
+  ParamRow a;
   // Rows whose (G_j, S_j) lie in the span of the active rows' (G_A, S_A)
   // have a slack that does not depend on x: w_j - a'w_A, computed from the
   // problem data directly. Deciding this structurally, rather than from the
@@ -233,8 +249,8 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
         span.residual.col(span.at_col[j]).norm() <= kStructuralTol * ext_norm_(j)) {
       const Eigen::VectorXd coef = span.qr.solve(Eigen::VectorXd(ext_all_.col(j)));
       out.rows.row(j).setZero();
-      out.rhs(j) = mpqp_.w(j) - coef.dot(wA);
-      out.rhs_scale(j) = std::abs(mpqp_.w(j)) + coef.cwiseAbs().dot(wa_abs);
+      out.rhs(j) = w_(j) - coef.dot(wA);
+      out.rhs_scale(j) = std::abs(w_(j)) + coef.cwiseAbs().dot(wa_abs);
       out.constant[j] = 1;
       continue;
     }
@@ -246,13 +262,12 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
     } else {  // mu_j(x) >= 0  <=>  -(D_j + W_jA Lam) x <= w_j + W_jA lam0
       Eigen::RowVectorXd WjA(k);
       for (int i = 0; i < k; ++i) WjA(i) = W_(j, active[i]);
-      a = -(D_.row(j) +
-            (k > 0 ? Eigen::RowVectorXd(WjA * Lam) : Eigen::RowVectorXd::Zero(kStateDim)));
-      b = mpqp_.w(j) + (k > 0 ? WjA.dot(lam0) : 0.0);
-      scale = std::abs(mpqp_.w(j)) + (k > 0 ? WjA.cwiseAbs().dot(lam0_scale) : 0.0);
+      a = -(D_.row(j) + (k > 0 ? Eigen::RowVectorXd(WjA * Lam) : Eigen::RowVectorXd::Zero(nx_)));
+      b = w_(j) + (k > 0 ? WjA.dot(lam0) : 0.0);
+      scale = std::abs(w_(j)) + (k > 0 ? WjA.cwiseAbs().dot(lam0_scale) : 0.0);
     }
     if (ext) extended_row(*ext, j, pos[j], &a, &b);  // the same row, rounded once
-    const double norm = a.norm();
+    const double norm = row_norm(a);
     if (norm <= zero) {
       out.rows.row(j).setZero();
       out.rhs(j) = b;
@@ -268,25 +283,25 @@ std::optional<ActiveSetLaw> MpqpMaps::law(std::span<const int> active,
   return out;
 }
 
-void MpqpMaps::extended_row(const ExtendedMultipliers& ext, int j, int pos,
-                            Eigen::Matrix<double, 1, kStateDim>* a, double* b) const {
+void MpqpMaps::extended_row(const ExtendedMultipliers& ext, int j, int pos, ParamRow* a,
+                            double* b) const {
   // As law()'s double rows, in long double, then rounded once.
-  Eigen::Matrix<long double, 1, kStateDim + 1> row;
+  Eigen::Matrix<long double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kMaxParameters + 1> row;
   if (pos >= 0) {
     row = ext.lam.row(pos);  // lambda_j(x) >= 0  <=>  -Lam_j x <= lam0_j
-    row.head(kStateDim) = -row.head(kStateDim);
+    row.head(nx_) = -row.head(nx_);
   } else {
     // mu_j(x) = D_j x + w_j + W_jA lambda_A(x), with D_j = S_j + M_j R^-T F
     // and W_jA = M_j M_A'.
     const auto mj = m_l_.row(j);
     const Eigen::Matrix<long double, 1, Eigen::Dynamic> wja = mj * ext.m_active.transpose();
     row = wja * ext.lam;
-    row.head(kStateDim) += mpqp_.S.row(j).cast<long double>() + mj * rtf_l_;
-    row.head(kStateDim) = -row.head(kStateDim);
-    row(kStateDim) += static_cast<long double>(mpqp_.w(j));
+    row.head(nx_) += mpqp_.S.row(j).cast<long double>() + mj * rtf_l_;
+    row.head(nx_) = -row.head(nx_);
+    row(nx_) += static_cast<long double>(w_(j));
   }
-  *a = row.head(kStateDim).cast<double>();
-  *b = static_cast<double>(row(kStateDim));
+  *a = row.head(nx_).cast<double>();
+  *b = static_cast<double>(row(nx_));
 }
 
 std::vector<char> MpqpMaps::wanted_rows(std::optional<std::span<const int>> rows) const {
@@ -298,7 +313,7 @@ std::vector<char> MpqpMaps::wanted_rows(std::optional<std::span<const int>> rows
 }
 
 void MpqpMaps::add_cost(ActiveSetLaw* law) const {
-  // Cost J = 1/2 z'Hz + x'F'z + x'Yx with z = Fz x + fz.
+  // Cost J = 1/2 z'Hz + (f + F x)'z + x'Yx with z = Fz x + fz.
   ActiveSetLaw& out = *law;
   const Eigen::MatrixXd& H = mpqp_.H;
   const Eigen::MatrixXd& F = mpqp_.F;
@@ -307,6 +322,10 @@ void MpqpMaps::add_cost(ActiveSetLaw* law) const {
   out.gamma = 0.5 * (gamma + gamma.transpose());
   out.alpha = out.Fz.transpose() * H * out.fz + F.transpose() * out.fz;
   out.beta = 0.5 * out.fz.dot(H * out.fz);
+  if (mpqp_.f.size() == n_ && !mpqp_.f.isZero(0.0)) {
+    out.alpha += out.Fz.transpose() * mpqp_.f;
+    out.beta += mpqp_.f.dot(out.fz);
+  }
 }
 
 void MpqpMaps::add_domain_rows(ActiveSetLaw* law) const {

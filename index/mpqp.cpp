@@ -3,7 +3,8 @@
 namespace flatmpc::index {
 
 double CondensedMpqp::cost(const Eigen::VectorXd& x, const Eigen::VectorXd& z) const {
-  return 0.5 * z.dot(H * z) + x.dot(F.transpose() * z) + x.dot(Y * x);
+  const double linear = f.size() == 0 ? 0.0 : f.dot(z);
+  return 0.5 * z.dot(H * z) + linear + x.dot(F.transpose() * z) + x.dot(Y * x);
 }
 
 CondensedMpqp condense(const Problem& problem) {

@@ -270,7 +270,7 @@ class FacetProber {
       u.region = id;
       u.facet = r.facets[fi];
       const index::CondensedMpqp& q = mpc_.mpqp();
-      if (qp_.solve(q.F * x, q.w + q.S * x) == index::QpOutcome::kOptimal)
+      if (qp_.solve(q.linear_term(x), q.w + q.S * x) == index::QpOutcome::kOptimal)
         u.active = qp_.active_set();
       out->found.push_back(std::move(u));
     }

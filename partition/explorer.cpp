@@ -246,7 +246,7 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
     ids.push_back(id);
   }
   const int r = static_cast<int>(ids.size());
-  Eigen::MatrixXd A(r, index::kStateDim);
+  Eigen::MatrixXd A(r, maps.num_parameters());
   Eigen::VectorXd b(r);
   for (int i = 0; i < r; ++i) {
     A.row(i) = law->rows.row(ids[i]);
@@ -257,7 +257,7 @@ Evaluation evaluate(const index::MpqpMaps& maps, const std::vector<int>& active,
   Eigen::VectorXd lo, hi;
   maps.mpqp().domain.axis_bounds(&lo, &hi);
   const ChebyshevBall ball =
-      chebyshev_ball(A, b, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap, &lo, &hi);
+      chebyshev_ball(A, b, Eigen::VectorXd::Zero(maps.num_parameters()), kRadiusCap, &lo, &hi);
   ++ev.lps;
   if (!ball.ok) {
     ev.lp_failed = true;
@@ -335,21 +335,21 @@ Explorer::Explorer(const index::MpqpMaps& maps, const ExplorerOptions& options,
       solver_(std::move(solver)),
       t0_(std::chrono::steady_clock::now()) {}
 
-std::optional<std::vector<int>> Explorer::optimal_active_set(const index::StateVector& x) {
+std::optional<std::vector<int>> Explorer::optimal_active_set(const index::ParamVector& x) {
   const index::CondensedMpqp& q = maps_->mpqp();
-  const Eigen::VectorXd f = q.F * x, b = q.w + q.S * x;
+  const Eigen::VectorXd f = q.linear_term(x), b = q.w + q.S * x;
   if (solver_.solve(f, b) != index::QpOutcome::kOptimal) return std::nullopt;
   return solver_.active_set();
 }
 
-bool Explorer::seed_at(const index::StateVector& x) {
+bool Explorer::seed_at(const index::ParamVector& x) {
   auto a = optimal_active_set(x);
   if (!a || !visited_.insert(*a).second) return false;
   frontier_.push_back(std::move(*a));
   return true;
 }
 
-bool Explorer::adopt_region_at(const index::StateVector& x) {
+bool Explorer::adopt_region_at(const index::ParamVector& x) {
   const auto found = optimal_active_set(x);
   if (!found) return false;
   const auto variants = tight_variants(x, *found);  // while the solver holds x's plan
@@ -360,7 +360,7 @@ bool Explorer::adopt_region_at(const index::StateVector& x) {
   return false;
 }
 
-bool Explorer::adopt(const std::vector<int>& a, const index::StateVector& x) {
+bool Explorer::adopt(const std::vector<int>& a, const index::ParamVector& x) {
   if (accepted_.count(a)) return false;  // accepted already: x is a question of tolerance
   if (std::find(frontier_.begin(), frontier_.end(), a) != frontier_.end()) return false;
   Evaluation ev = evaluate(*maps_, a, options_, Ties::kKeep);
@@ -381,7 +381,7 @@ bool Explorer::adopt(const std::vector<int>& a, const index::StateVector& x) {
   return true;
 }
 
-std::vector<std::vector<int>> Explorer::tight_variants(const index::StateVector& x,
+std::vector<std::vector<int>> Explorer::tight_variants(const index::ParamVector& x,
                                                        const std::vector<int>& working) const {
   const index::CondensedMpqp& q = maps_->mpqp();
   const Eigen::VectorXd slack = q.w + q.S * x - q.G * solver_.z();
@@ -403,7 +403,7 @@ std::vector<std::vector<int>> Explorer::tight_variants(const index::StateVector&
   return out;
 }
 
-int Explorer::seed_tight_sets_at(const index::StateVector& x) {
+int Explorer::seed_tight_sets_at(const index::ParamVector& x) {
   const auto working = optimal_active_set(x);
   if (!working) return 0;
   int queued = 0;
@@ -481,8 +481,8 @@ index::Status Explorer::run_with_random_seeds() {
     if (auto s = run(); !s) return s;
     while (frontier_.empty() && seeds_left > 0) {
       --seeds_left;
-      Eigen::VectorXd x(index::kStateDim);
-      for (int d = 0; d < index::kStateDim; ++d) {
+      Eigen::VectorXd x(q.num_parameters());
+      for (int d = 0; d < q.num_parameters(); ++d) {
         x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
       }
       if (q.domain.max_violation(x) <= 0 && seed_at(x)) ++result_.stats.seeds_used;
@@ -511,7 +511,7 @@ ExploreResult Explorer::sorted_result() const {
 index::Status Explorer::run_from_domain() {
   const index::CondensedMpqp& q = maps_->mpqp();
   const ChebyshevBall dom =
-      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(index::kStateDim), kRadiusCap);
+      chebyshev_ball(q.domain.H, q.domain.h, Eigen::VectorXd::Zero(q.num_parameters()), kRadiusCap);
   if (dom.ok) seed_at(dom.center);
   return run_with_random_seeds();
 }

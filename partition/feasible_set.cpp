@@ -25,7 +25,7 @@ FeasibleSetOracle::FeasibleSetOracle(const index::CondensedMpqp& mpqp,
 
 index::QpOutcome FeasibleSetOracle::decide(const Eigen::VectorXd& x) {
   by_simplex_ = false;
-  const Eigen::VectorXd f = mpqp_->F * x, b = mpqp_->w + mpqp_->S * x - shrink_;
+  const Eigen::VectorXd f = mpqp_->linear_term(x), b = mpqp_->w + mpqp_->S * x - shrink_;
   index::QpOutcome outcome = qp_.solve(f, b);
   // The QP's tolerances are distances in its least-distance space, where a
   // row of G R^-1 can be 1e4 times longer than G's: an "optimal" plan 3.5e-5

@@ -59,7 +59,7 @@ class RobustFeasibility {
   }
   bool operator()(const index::StateVector& x) {
     if (!solver_) return true;
-    const Eigen::VectorXd f = q_.F * x, b = q_.w + q_.S * x - shrink_;
+    const Eigen::VectorXd f = q_.linear_term(x), b = q_.w + q_.S * x - shrink_;
     return solver_->solve(f, b) == index::QpOutcome::kOptimal;
   }
 

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "flatmpc/index/mpqp.hpp"
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/status.hpp"
 
 namespace flatmpc::index {
@@ -24,16 +25,16 @@ using RowMatrix6 = Eigen::Matrix<double, Eigen::Dynamic, kStateDim, Eigen::RowMa
 
 struct ActiveSetLaw {
   std::vector<int> active;  // sorted rows of G, linearly independent
-  Eigen::MatrixXd Fz;       // z(x) = Fz x + fz, nz x 6
+  Eigen::MatrixXd Fz;       // z(x) = Fz x + fz, nz x nx
   Eigen::VectorXd fz;
-  // J(x) = x' gamma x + alpha' x + beta, the MPC cost on the region.
-  Eigen::Matrix<double, kStateDim, kStateDim> gamma;
-  Eigen::Matrix<double, kStateDim, 1> alpha;
+  // J(x) = x' gamma x + alpha' x + beta, the problem's cost on the region.
+  Eigen::MatrixXd gamma;
+  Eigen::VectorXd alpha;
   double beta = 0.0;
   // Candidate half-spaces rows.row(id) x <= rhs(id), unit-normalised, or with
   // constant(id) set when the row does not depend on x (then rows.row(id) is
   // zero and the row holds iff rhs(id) >= 0).
-  RowMatrix6 rows;
+  RowMatrixX rows;
   Eigen::VectorXd rhs;
   std::vector<char> constant;
   // Per candidate row: the size of the terms summed to form rhs(id) (same
@@ -60,6 +61,7 @@ class MpqpMaps {
   static Result<MpqpMaps> create(const CondensedMpqp& mpqp);
 
   int num_constraints() const { return m_; }
+  int num_parameters() const { return nx_; }
   int num_candidate_rows() const { return m_ + static_cast<int>(domain_h_.size()); }
   const CondensedMpqp& mpqp() const { return mpqp_; }
 
@@ -95,7 +97,7 @@ class MpqpMaps {
  private:
   using MatL = Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic>;
   // The multipliers' map in extended precision, for a set whose round-off
-  // growth sent its plan there: [Lam lam0] (k x 7) and M_A (k x n).
+  // growth sent its plan there: [Lam lam0] (k x (nx + 1)) and M_A (k x n).
   struct ExtendedMultipliers {
     MatL lam;
     MatL m_active;
@@ -108,20 +110,23 @@ class MpqpMaps {
                                          std::optional<ExtendedMultipliers>* ext = nullptr) const;
   // Candidate row j (pos: its place in A, or -1) as the half-space
   // a x <= b, before normalisation, formed from the extended multipliers.
-  void extended_row(const ExtendedMultipliers& ext, int j, int pos,
-                    Eigen::Matrix<double, 1, kStateDim>* a, double* b) const;
+  void extended_row(const ExtendedMultipliers& ext, int j, int pos, ParamRow* a, double* b) const;
   // Per constraint row: whether it is among rows (all when nullopt).
   std::vector<char> wanted_rows(std::optional<std::span<const int>> rows) const;
   void add_cost(ActiveSetLaw* law) const;         // gamma, alpha, beta from the plan
   void add_domain_rows(ActiveSetLaw* law) const;  // the candidate rows of X (ids >= m)
   CondensedMpqp mpqp_;
-  int m_ = 0, n_ = 0;
+  int m_ = 0, n_ = 0, nx_ = 0;
   Eigen::MatrixXd M_, W_, D_, K_, r_inv_;
-  // R^{-1}, M, R^{-T} F and K in long double, for the plan (solve_plan).
+  // The least-distance problem's constant right-hand side w + G H^{-1} f and
+  // the plan's offset H^{-1} f (z = R^{-1} u - K x - k0); w and 0 when f = 0.
+  Eigen::VectorXd w_, k0_;
+  // R^{-1}, M, R^{-T} F, K and k0 in long double, for the plan (solve_plan).
   Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic> r_inv_l_, m_l_, rtf_l_, K_l_;
+  Eigen::Matrix<long double, Eigen::Dynamic, 1> k0_l_;
   Eigen::MatrixXd ext_all_;  // [G S]', one column per constraint row
   Eigen::VectorXd ext_norm_;
-  RowMatrix6 domain_H_;
+  RowMatrixX domain_H_;
   Eigen::VectorXd domain_h_;
   double zero_tol_ = 0.0;
   double m_scale_ = 1.0;  // |R^{-1}|_max |M|_max: the plan's size per unit multiplier

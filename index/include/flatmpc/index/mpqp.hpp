@@ -1,7 +1,12 @@
-// The MPC problem of SPEC section 1 condensed into a multi-parametric QP
+// A multi-parametric QP in the form every layer below the problem kinds uses
 //
-//   min_z  1/2 z'Hz + x'F'z + x'Yx   s.t.  G z <= w + S x,   x in domain
+//   min_z  1/2 z'Hz + (f + F x)'z + x'Yx   s.t.  G z <= w + S x,   x in domain
 //
+// with any parameter dimension up to kMaxParameters (parameter.hpp). The
+// quadcopter's MPC of SPEC section 1 is condensed into it here (f = 0); the
+// other kinds of SPEC section 13 are in partition/problem_kinds.hpp.
+//
+// For the quadcopter:
 // with decision z = [v_0; ...; v_{Np-1}] (flat inputs, m/s^2) and parameter
 // x = x_0 (the measured state). The objective equals the MPC cost
 // sum_{k<Np} x_k'Q x_k + v_k'R v_k (+ x_Np'P x_Np) exactly, so J*(x) is the
@@ -30,18 +35,24 @@ struct RowOrigin {
 struct CondensedMpqp {
   Eigen::MatrixXd H;              // nz x nz, symmetric positive definite
   Eigen::MatrixXd F;              // nz x nx
+  Eigen::VectorXd f;              // nz, or empty for zero (the quadcopter's)
   Eigen::MatrixXd Y;              // nx x nx, symmetric positive semidefinite
   Eigen::MatrixXd G;              // m x nz
   Eigen::VectorXd w;              // m
   Eigen::MatrixXd S;              // m x nx
   Polytope domain;                // the parameter set X (x_0 in X)
-  std::vector<RowOrigin> origin;  // one per row of G
+  std::vector<RowOrigin> origin;  // one per row of G (the quadcopter's; empty for other kinds)
 
   int num_decisions() const { return static_cast<int>(H.rows()); }
   int num_parameters() const { return static_cast<int>(F.cols()); }
   int num_constraints() const { return static_cast<int>(G.rows()); }
 
   // The objective at (x, z), equal to the MPC cost of the rolled-out plan.
+  // The linear term (f + F x)'z: what the online QP is given.
+  Eigen::VectorXd linear_term(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+    if (f.size() == 0) return F * x;
+    return f + F * x;
+  }
   double cost(const Eigen::VectorXd& x, const Eigen::VectorXd& z) const;
 };
 

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "flatmpc/index/active_set_law.hpp"
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/status.hpp"
 
@@ -56,12 +57,12 @@ struct ExplorerOptions {
 };
 
 struct BuiltRegion {
-  std::vector<int> active;  // sorted rows of G
-  std::vector<int> facets;  // sorted candidate row ids of the non-redundant half-spaces
-  index::StateVector center = index::StateVector::Zero();  // Chebyshev centre
-  double radius = 0.0;                                     // Chebyshev radius
-  index::StateVector lower = index::StateVector::Zero();   // bounding box
-  index::StateVector upper = index::StateVector::Zero();
+  std::vector<int> active;    // sorted rows of G
+  std::vector<int> facets;    // sorted candidate row ids of the non-redundant half-spaces
+  index::ParamVector center;  // Chebyshev centre
+  double radius = 0.0;        // Chebyshev radius
+  index::ParamVector lower;   // bounding box
+  index::ParamVector upper;
 };
 
 struct ExploreStats {
@@ -91,7 +92,7 @@ class Explorer {
 
   // Queues the optimal active set of the QP at x, unless it was seen before.
   // False when the QP is infeasible at x or the set is not new.
-  bool seed_at(const index::StateVector& x);
+  bool seed_at(const index::ParamVector& x);
   // For a state the certificate found in no region although the QP is
   // feasible there, when seed_at() has nothing new to try: the optimal
   // active set at x was visited, but it lost a lexicographic tie to sets
@@ -103,7 +104,7 @@ class Explorer {
   // were visited (at Np = 5 the set holding x is the working set with a
   // tight row swapped in, tied with two rows that point to sets which hold
   // nothing). False otherwise.
-  bool adopt_region_at(const index::StateVector& x);
+  bool adopt_region_at(const index::ParamVector& x);
   // For a state in no region where the optimum is primal degenerate: rows
   // tight at the QP's plan that its working set leaves out (Np = 5: a 13th
   // tight row beside 12 in the set). The region holding x may need one of
@@ -111,7 +112,7 @@ class Explorer {
   // Queues, if not seen before, the working set with each such row added,
   // and with each such row swapped for one of the set's. Returns how many
   // sets were queued (0 when the QP is infeasible at x).
-  int seed_tight_sets_at(const index::StateVector& x);
+  int seed_tight_sets_at(const index::ParamVector& x);
   // Explores until no candidate is left.
   index::Status run();
   // run(), then options.random_seeds random states of the domain (fixed
@@ -132,15 +133,15 @@ class Explorer {
            index::DenseQpSolver solver);
   index::Status run_round();
   // The QP's optimal active set at x, or nullopt when the QP is infeasible.
-  std::optional<std::vector<int>> optimal_active_set(const index::StateVector& x);
+  std::optional<std::vector<int>> optimal_active_set(const index::ParamVector& x);
   // After optimal_active_set(x) found `working`: that set with each row tight
   // at the plan but outside it added, and swapped for each of its rows
   // (sorted sets, in a fixed order, duplicates possible).
-  std::vector<std::vector<int>> tight_variants(const index::StateVector& x,
+  std::vector<std::vector<int>> tight_variants(const index::ParamVector& x,
                                                const std::vector<int>& working) const;
   // Keeps the region of a visited, rejected set a if, ties kept, it is
   // full-dimensional and holds x strictly (adopt_region_at()).
-  bool adopt(const std::vector<int>& a, const index::StateVector& x);
+  bool adopt(const std::vector<int>& a, const index::ParamVector& x);
 
   const index::MpqpMaps* maps_;
   ExplorerOptions options_;
