@@ -6,6 +6,7 @@ add_library(flatmpc_index
   controller.cpp
   distinct_laws.cpp
   explicit_mpc.cpp
+  explicit_solution.cpp
   facet_walk.cpp
   flatness.cpp
   grid_locator.cpp

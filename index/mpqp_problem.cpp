@@ -304,4 +304,16 @@ Result<CondensedMpqp> condensed(const LtiProblem& lti) {
   return condensed(p.value(), Y);
 }
 
+Status check(const GeneralProblem& p) {
+  if (p.kind == ProblemKind::kLti) return check(p.lti);
+  if (p.kind == ProblemKind::kMpqp) return check(p.mpqp);
+  return make_error(ErrorCode::kInvalidArgument, "not a general problem kind");
+}
+
+Result<CondensedMpqp> condensed(const GeneralProblem& p) {
+  if (auto s = check(p); !s) return s.error();
+  if (p.kind == ProblemKind::kLti) return condensed(p.lti);
+  return condensed(p.mpqp);
+}
+
 }  // namespace flatmpc::index

@@ -136,7 +136,7 @@ Error corrupt(const std::string& what) {
 }
 
 // The parameter box of X (the config only allows boxes).
-void domain_box(const Polytope& X, StateVector* lo, StateVector* hi) {
+void domain_box(const Polytope& X, Eigen::VectorXd* lo, Eigen::VectorXd* hi) {
   Eigen::VectorXd l, u;
   X.axis_bounds(&l, &u);
   *lo = l.cwiseMax(-1e300);
@@ -171,6 +171,142 @@ bool finite(const Eigen::MatrixXd& m) {
   return m.allFinite();
 }
 
+// A matrix with its shape (rows, cols as varints, then row-major doubles).
+void write_sized(Writer& w, const Eigen::MatrixXd& m) {
+  w.varint(static_cast<std::uint64_t>(m.rows()));
+  w.varint(static_cast<std::uint64_t>(m.cols()));
+  w.matrix(m);
+}
+
+Eigen::MatrixXd read_sized(Reader& rd) {
+  const std::size_t rows = rd.count(0, kMaxConstraints * 4);
+  const std::size_t cols = rd.count(0, kMaxConstraints * 4);
+  if (!rd.ok() || rows * cols > 4'000'000) {
+    rd.fail();
+    return {};
+  }
+  return rd.matrix(static_cast<Eigen::Index>(rows), static_cast<Eigen::Index>(cols));
+}
+
+// The problem section of a version-2 store: the kind, the name and the
+// problem's source data, each matrix with its shape.
+void write_general(Writer& w, const GeneralProblem& g) {
+  w.u8(static_cast<std::uint8_t>(g.kind));
+  w.varint(g.name.size());
+  for (char c : g.name) w.u8(static_cast<std::uint8_t>(c));
+  if (g.kind == ProblemKind::kLti) {
+    const LtiProblem& l = g.lti;
+    for (const Eigen::MatrixXd* m : {&l.A, &l.B, &l.Q, &l.R, &l.P, &l.terminal_H})
+      write_sized(w, *m);
+    for (const Eigen::VectorXd* v : {&l.xmin, &l.xmax, &l.umin, &l.umax, &l.terminal_h})
+      write_sized(w, *v);
+    w.varint(static_cast<std::uint64_t>(l.N));
+    w.u8(l.riccati ? 1 : 0);
+    return;
+  }
+  const MpqpProblem& p = g.mpqp;
+  for (const Eigen::MatrixXd* m : {&p.H, &p.F, &p.A, &p.B, &p.Ath}) write_sized(w, *m);
+  for (const Eigen::VectorXd* v : {&p.f, &p.b, &p.thmin, &p.thmax, &p.bth}) write_sized(w, *v);
+  w.varint(static_cast<std::uint64_t>(p.outputs));
+}
+
+Eigen::VectorXd read_sized_vector(Reader& rd) {
+  Eigen::MatrixXd m = read_sized(rd);
+  if (m.cols() != 1 && m.size() > 0) rd.fail();
+  return m.size() > 0 ? Eigen::VectorXd(m.col(0)) : Eigen::VectorXd(0);
+}
+
+GeneralProblem read_general(Reader& rd) {
+  GeneralProblem g;
+  const std::uint8_t kind = rd.fixed<std::uint8_t>();
+  if (kind != static_cast<std::uint8_t>(ProblemKind::kMpqp) &&
+      kind != static_cast<std::uint8_t>(ProblemKind::kLti)) {
+    rd.fail();
+    return g;
+  }
+  g.kind = static_cast<ProblemKind>(kind);
+  g.name = rd.str(4096);
+  if (g.kind == ProblemKind::kLti) {
+    LtiProblem& l = g.lti;
+    for (Eigen::MatrixXd* m : {&l.A, &l.B, &l.Q, &l.R, &l.P, &l.terminal_H}) *m = read_sized(rd);
+    for (Eigen::VectorXd* v : {&l.xmin, &l.xmax, &l.umin, &l.umax, &l.terminal_h})
+      *v = read_sized_vector(rd);
+    l.N = static_cast<int>(rd.count(0, kMaxDecisions));
+    l.riccati = rd.fixed<std::uint8_t>() == 1;
+    if (l.terminal_H.size() == 0) l.terminal_H.resize(0, l.A.rows());
+    return g;
+  }
+  MpqpProblem& p = g.mpqp;
+  for (Eigen::MatrixXd* m : {&p.H, &p.F, &p.A, &p.B, &p.Ath}) *m = read_sized(rd);
+  for (Eigen::VectorXd* v : {&p.f, &p.b, &p.thmin, &p.thmax, &p.bth}) *v = read_sized_vector(rd);
+  p.outputs = static_cast<int>(rd.count(0, kMaxDecisions));
+  if (p.Ath.size() == 0) p.Ath.resize(0, p.thmin.size());
+  return g;
+}
+
+// The regions' boxes, each bound on the 16-bit grid of the parameter box.
+void write_regions(Writer& w, const std::vector<StoredRegion>& regions, const Polytope& domain) {
+  Eigen::VectorXd dlo, dhi;
+  domain_box(domain, &dlo, &dhi);
+  w.varint(regions.size());
+  for (const StoredRegion& r : regions) {
+    w.ids(r.active);
+    w.ids(r.facets);
+    for (Eigen::Index d = 0; d < dlo.size(); ++d) {
+      // The nearest grid point, moved one step outward when decoding it would
+      // not contain the bound; a bound read from a store re-encodes as is.
+      const double span = dhi(d) - dlo(d);
+      double ql = std::clamp(std::round((r.lower(d) - dlo(d)) / span * kBoxGrid), 0.0, kBoxGrid);
+      if (ql > 0 && decode_grid(dlo(d), span, ql) > r.lower(d)) ql -= 1;
+      double qh = std::clamp(std::round((r.upper(d) - dlo(d)) / span * kBoxGrid), 0.0, kBoxGrid);
+      if (qh < kBoxGrid && decode_grid(dlo(d), span, qh) < r.upper(d)) qh += 1;
+      w.u16(static_cast<std::uint16_t>(ql));
+      w.u16(static_cast<std::uint16_t>(qh));
+    }
+  }
+}
+
+// m constraint rows, candidate_rows ids, at most max_active of them active.
+// An empty string, or what is wrong.
+std::string read_regions(Reader& rd, std::size_t region_count, const Polytope& domain, int m,
+                         int candidate_rows, int max_active, std::vector<StoredRegion>* out) {
+  Eigen::VectorXd dlo, dhi;
+  domain_box(domain, &dlo, &dhi);
+  const auto dim = dlo.size();
+  const std::size_t n = rd.count(2 + 4 * static_cast<std::size_t>(dim), 100'000'000);
+  if (rd.ok() && n != region_count) return "store region count disagrees with its header";
+  out->resize(n);
+  for (std::size_t i = 0; i < n && rd.ok(); ++i) {
+    StoredRegion& r = (*out)[i];
+    r.active = rd.ids(m);
+    r.facets = rd.ids(candidate_rows);
+    if (static_cast<int>(r.active.size()) > max_active) rd.fail();
+    r.lower.resize(dim);
+    r.upper.resize(dim);
+    for (Eigen::Index d = 0; d < dim; ++d) {
+      const double span = dhi(d) - dlo(d);
+      r.lower(d) = decode_grid(dlo(d), span, rd.fixed<std::uint16_t>());
+      r.upper(d) = decode_grid(dlo(d), span, rd.fixed<std::uint16_t>());
+    }
+  }
+  return rd.ok() && rd.at_end() ? "" : "store region section is malformed";
+}
+
+std::vector<std::uint8_t> with_header(std::vector<std::uint8_t> payload, std::uint32_t version,
+                                      std::size_t regions) {
+  Writer h;
+  for (char c : kMagic) h.u8(static_cast<std::uint8_t>(c));
+  h.u32(version);
+  h.u32(kEndianMarker);
+  h.u64(payload.size());
+  h.u64(fnv1a64(payload));
+  h.u64(regions);
+  h.u64(0);
+  std::vector<std::uint8_t> out = std::move(h.bytes());
+  out.insert(out.end(), payload.begin(), payload.end());
+  return out;
+}
+
 }  // namespace
 
 std::uint64_t fnv1a64(std::span<const std::uint8_t> bytes) {
@@ -180,6 +316,13 @@ std::uint64_t fnv1a64(std::span<const std::uint8_t> bytes) {
 }
 
 std::vector<std::uint8_t> encode_store(const StoreData& data) {
+  if (data.kind != ProblemKind::kQuadcopter) {
+    Writer w;
+    write_general(w, data.general);
+    auto q = condensed(data.general);
+    write_regions(w, data.regions, q ? q.value().domain : Polytope{});
+    return with_header(std::move(w.bytes()), kGeneralStoreFormatVersion, data.regions.size());
+  }
   const Problem& p = data.problem;
   Writer w;
   w.varint(p.name.size());
@@ -201,37 +344,8 @@ std::vector<std::uint8_t> encode_store(const StoreData& data) {
   w.matrix(p.mpc.P);
   write_polytope(w, p.mpc.terminal_set);
 
-  StateVector dlo, dhi;
-  domain_box(p.mpc.X, &dlo, &dhi);
-  w.varint(data.regions.size());
-  for (const StoredRegion& r : data.regions) {
-    w.ids(r.active);
-    w.ids(r.facets);
-    for (int d = 0; d < kStateDim; ++d) {
-      // The nearest grid point, moved one step outward when decoding it would
-      // not contain the bound; a bound read from a store re-encodes as is.
-      const double span = dhi(d) - dlo(d);
-      double ql = std::clamp(std::round((r.lower(d) - dlo(d)) / span * kBoxGrid), 0.0, kBoxGrid);
-      if (ql > 0 && decode_grid(dlo(d), span, ql) > r.lower(d)) ql -= 1;
-      double qh = std::clamp(std::round((r.upper(d) - dlo(d)) / span * kBoxGrid), 0.0, kBoxGrid);
-      if (qh < kBoxGrid && decode_grid(dlo(d), span, qh) < r.upper(d)) qh += 1;
-      w.u16(static_cast<std::uint16_t>(ql));
-      w.u16(static_cast<std::uint16_t>(qh));
-    }
-  }
-  std::vector<std::uint8_t> payload = std::move(w.bytes());
-
-  Writer h;
-  for (char c : kMagic) h.u8(static_cast<std::uint8_t>(c));
-  h.u32(kStoreFormatVersion);
-  h.u32(kEndianMarker);
-  h.u64(payload.size());
-  h.u64(fnv1a64(payload));
-  h.u64(data.regions.size());
-  h.u64(0);
-  std::vector<std::uint8_t> out = std::move(h.bytes());
-  out.insert(out.end(), payload.begin(), payload.end());
-  return out;
+  write_regions(w, data.regions, p.mpc.X);
+  return with_header(std::move(w.bytes()), kStoreFormatVersion, data.regions.size());
 }
 
 Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInfo* info) {
@@ -246,9 +360,10 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
   const auto region_count = hd.fixed<std::uint64_t>();
   if (endian != kEndianMarker) return corrupt("store written with another byte order");
   if (region_count == 0) return corrupt("the store has no regions");
-  if (version != kStoreFormatVersion) {
+  if (version != kStoreFormatVersion && version != kGeneralStoreFormatVersion) {
     return corrupt("store format version " + std::to_string(version) + ", this flatmpc reads " +
-                   std::to_string(kStoreFormatVersion) + " (rebuild it with flatmpc build)");
+                   std::to_string(kStoreFormatVersion) + " and " +
+                   std::to_string(kGeneralStoreFormatVersion) + " (rebuild it with flatmpc build)");
   }
   if (payload_bytes != bytes.size() - kHeaderBytes) {
     return corrupt("store truncated or padded: header says " + std::to_string(payload_bytes) +
@@ -259,6 +374,24 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
 
   Reader rd(payload);
   StoreData data;
+  if (info) {
+    info->bytes = bytes.size();
+    info->checksum = checksum;
+    info->version = version;
+  }
+  if (version == kGeneralStoreFormatVersion) {
+    data.general = read_general(rd);
+    if (!rd.ok()) return corrupt("store problem section is malformed");
+    data.kind = data.general.kind;
+    auto q = condensed(data.general);
+    if (!q) return corrupt("store problem section holds an invalid problem: " + q.error().message);
+    const int m = q.value().num_constraints();
+    const int candidate_rows = m + q.value().domain.rows();
+    const std::string bad = read_regions(rd, region_count, q.value().domain, m, candidate_rows,
+                                         q.value().num_decisions(), &data.regions);
+    if (!bad.empty()) return corrupt(bad);
+    return data;
+  }
   Problem& p = data.problem;
   p.name = rd.str(4096);
   p.model.Ts = rd.f64();
@@ -288,29 +421,10 @@ Result<StoreData> decode_store(std::span<const std::uint8_t> bytes, StoreFileInf
   }
   const int m = p.mpc.Np * (p.sv.facets.rows() + p.mpc.X.rows()) + p.mpc.terminal_set.rows();
   const int candidate_rows = m + p.mpc.X.rows();
-  StateVector dlo, dhi;
-  domain_box(p.mpc.X, &dlo, &dhi);
-
-  const std::size_t n = rd.count(26, 100'000'000);
-  if (n != region_count) return corrupt("store region count disagrees with its header");
-  data.regions.resize(n);
-  for (std::size_t i = 0; i < n && rd.ok(); ++i) {
-    StoredRegion& r = data.regions[i];
-    r.active = rd.ids(m);
-    r.facets = rd.ids(candidate_rows);
-    if (static_cast<int>(r.active.size()) > kInputDim * p.mpc.Np) rd.fail();
-    for (int d = 0; d < kStateDim; ++d) {
-      const double span = dhi(d) - dlo(d);
-      r.lower(d) = decode_grid(dlo(d), span, rd.fixed<std::uint16_t>());
-      r.upper(d) = decode_grid(dlo(d), span, rd.fixed<std::uint16_t>());
-    }
-  }
-  if (!rd.ok() || !rd.at_end()) return corrupt("store region section is malformed");
-  if (info) {
-    info->bytes = bytes.size();
-    info->checksum = checksum;
-    info->version = version;
-  }
+  if (p.mpc.X.dim() != kStateDim) return corrupt("store problem section holds invalid values");
+  const std::string bad = read_regions(rd, region_count, p.mpc.X, m, candidate_rows,
+                                       kInputDim * p.mpc.Np, &data.regions);
+  if (!bad.empty()) return corrupt(bad);
   return data;
 }
 
@@ -322,7 +436,8 @@ Result<StoreFileInfo> write_store(const std::string& path, const StoreData& data
   StoreFileInfo info;
   info.bytes = bytes.size();
   info.checksum = fnv1a64(std::span(bytes).subspan(kHeaderBytes));
-  info.version = kStoreFormatVersion;
+  info.version =
+      data.kind == ProblemKind::kQuadcopter ? kStoreFormatVersion : kGeneralStoreFormatVersion;
   return info;
 }
 

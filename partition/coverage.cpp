@@ -27,23 +27,58 @@ struct RegionCoverage {
   std::vector<UncoveredPoint> found;
 };
 
-// One worker's solvers.
+// The vectors of a dimension N (the quadcopter's 6, fixed, so that its
+// certificate keeps its arithmetic; or Eigen::Dynamic up to kMaxParameters).
+template <int N>
+struct Dims {
+  static constexpr int kMax = N == Eigen::Dynamic ? index::kMaxParameters : N;
+  static constexpr int kW = N == Eigen::Dynamic ? Eigen::Dynamic : N - 1;  // a facet's hyperplane
+  static constexpr int kMaxW = kMax - 1;
+  using Vec = Eigen::Matrix<double, N, 1, Eigen::ColMajor, kMax, 1>;
+  using Mat = Eigen::Matrix<double, N, N, Eigen::ColMajor, kMax, kMax>;
+  using WVec = Eigen::Matrix<double, kW, 1, Eigen::ColMajor, kMaxW, 1>;
+  using WRow = Eigen::Matrix<double, 1, kW, Eigen::RowMajor, 1, kMaxW>;
+  using Frame = Eigen::Matrix<double, N, kW, Eigen::ColMajor, kMax, kMaxW>;
+};
+
+// Region lookup by the partition's own locator: the R-tree of an
+// ExplicitMpc, or an ExplicitSolution's.
+struct MpcLocate {
+  const index::Locator& locator;
+  int operator()(const index::StateVector& x) const { return locator.locate(x); }
+};
+struct SolutionLocate {
+  const index::ExplicitSolution& solution;
+  int operator()(const index::ParamVector& x) const { return solution.locate(x); }
+};
+
+// One worker's solvers, over a partition P (ExplicitMpc or ExplicitSolution)
+// of parameter dimension N.
+template <class P, int Dim, class Locate>
 class FacetProber {
+  using Vec = typename Dims<Dim>::Vec;
+  using Mat = typename Dims<Dim>::Mat;
+  using WVec = typename Dims<Dim>::WVec;
+  using WRow = typename Dims<Dim>::WRow;
+  static constexpr int kWFixed = Dims<Dim>::kW;
+
  public:
-  FacetProber(const index::ExplicitMpc& mpc, const index::Locator& locator,
-              const CoverageOptions& options, index::DenseQpSolver qp, FeasibleSetOracle oracle)
+  FacetProber(const P& mpc, Locate locate, const CoverageOptions& options, index::DenseQpSolver qp,
+              FeasibleSetOracle oracle)
       : mpc_(mpc),
-        locator_(locator),
+        locate_(locate),
         options_(options),
         qp_(std::move(qp)),
-        oracle_(std::move(oracle)) {}
+        oracle_(std::move(oracle)),
+        n_(mpc.mpqp().num_parameters()),
+        kw_(n_ - 1) {}
 
   RegionCoverage check_region(int id) {
     RegionCoverage out;
-    const index::Region& r = mpc_.regions()[id];
+    const auto& r = mpc_.region(id);
     const int m = mpc_.mpqp().num_constraints();
     const ChebyshevBall ball =
-        chebyshev_ball(r.H, r.h, index::StateVector(r.lower + 0.5 * (r.upper - r.lower)), 1e3);
+        chebyshev_ball(r.H, r.h, Vec(r.lower + 0.5 * (r.upper - r.lower)), 1e3);
     const bool centred = ball.ok && ball.radius > 0;
     for (size_t fi = 0; fi < r.facets.size(); ++fi) {
       if (r.facets[fi] >= m) continue;  // the parameter box: nothing lies beyond
@@ -61,57 +96,60 @@ class FacetProber {
   // of its hyperplane. False, with nothing probed, when the normal ray leaves
   // through another facet (then the facet's own centre is needed).
   bool probe_by_rays(int id, int fi, const Eigen::VectorXd& c, RegionCoverage* out) {
-    const index::Region& r = mpc_.regions()[id];
-    const Eigen::Matrix<double, index::kStateDim, 1> a = r.H.row(fi).transpose();
+    const auto& r = mpc_.region(id);
+    const Vec a = r.H.row(fi).transpose();
     const Eigen::VectorXd slack = r.h - r.H * c;
-    auto exit_through = [&](const index::StateVector& dir, index::StateVector* hit) {
+    auto exit_through = [&](const Vec& dir, Vec* hit) {
       double t = INFINITY;
       const int best = index::first_row_hit(r.H * dir, slack, &t);
       *hit = c + t * dir;
       return best == fi;
     };
-    index::StateVector hit;
+    Vec hit;
     if (!exit_through(a, &hit)) return false;
     probe(id, fi, hit, a, out);
-    const Eigen::HouseholderQR<Eigen::Matrix<double, index::kStateDim, 1>> qr(a);
-    const Eigen::Matrix<double, index::kStateDim, index::kStateDim> Q = qr.householderQ();
-    for (int d = 0; d < std::min(options_.directions, index::kStateDim - 1); ++d) {
+    const Eigen::HouseholderQR<Vec> qr(a);
+    const Mat Q = qr.householderQ();
+    for (int d = 0; d < std::min(options_.directions, kw_); ++d) {
       for (const double sign : {1.0, -1.0}) {
-        const index::StateVector dir = a + sign * Q.col(d + 1);
+        const Vec dir = a + sign * Q.col(d + 1);
         if (exit_through(dir, &hit)) probe(id, fi, hit, a, out);
       }
     }
     return true;
   }
 
-  static constexpr int kW = index::kStateDim - 1;  // dimension of a facet's hyperplane
-
   // Facet fi of a region in coordinates w of its hyperplane, x = p0 + N w:
   // the other rows become G w <= e, with |G_j| in g_norm (the radius
   // coefficient of the facet's Chebyshev LP).
   struct FacetFrame {
-    Eigen::Matrix<double, index::kStateDim, 1> a;  // the facet's unit normal
-    index::StateVector p0;
-    Eigen::Matrix<double, index::kStateDim, kW> N;
+    Vec a;  // the facet's unit normal
+    Vec p0;
+    typename Dims<Dim>::Frame N;
     Eigen::MatrixXd G;
     Eigen::VectorXd e, g_norm;
   };
 
   // False when an opposite parallel row closes the facet.
-  static bool facet_frame(const index::Region& r, int fi, FacetFrame* f) {
+  template <class R>
+  bool facet_frame(const R& r, int fi, FacetFrame* f) const {
     const int nf = static_cast<int>(r.H.rows());
     f->a = r.H.row(fi).transpose();
-    const Eigen::HouseholderQR<Eigen::Matrix<double, index::kStateDim, 1>> qr(f->a);
-    const Eigen::Matrix<double, index::kStateDim, index::kStateDim> Q = qr.householderQ();
-    f->N = Q.rightCols<kW>();
+    const Eigen::HouseholderQR<Vec> qr(f->a);
+    const Mat Q = qr.householderQ();
+    if constexpr (Dim == Eigen::Dynamic) {
+      f->N = Q.rightCols(kw_);
+    } else {
+      f->N = Q.template rightCols<kWFixed>();
+    }
     f->p0 = r.h(fi) * f->a;
-    f->G.resize(nf, kW);
+    f->G.resize(nf, kw_);
     f->e.resize(nf);
     f->g_norm.resize(nf);
     int k = 0;
     for (int j = 0; j < nf; ++j) {
       if (j == fi) continue;
-      const Eigen::Matrix<double, 1, kW> g = r.H.row(j) * f->N;
+      const WRow g = r.H.row(j) * f->N;
       const double e = r.h(j) - r.H.row(j).dot(f->p0);
       const double gn = g.norm();
       if (gn <= kParallel) {
@@ -123,15 +161,14 @@ class FacetProber {
       f->g_norm(k) = gn;
       ++k;
     }
-    f->G.conservativeResize(k, kW);
+    f->G.conservativeResize(k, kw_);
     f->e.conservativeResize(k);
     f->g_norm.conservativeResize(k);
     return true;
   }
 
   // The radius of the largest ball about w inside the facet, and the slacks there.
-  static double facet_radius(const FacetFrame& f, const Eigen::Matrix<double, kW, 1>& w,
-                             Eigen::VectorXd* slack) {
+  static double facet_radius(const FacetFrame& f, const WVec& w, Eigen::VectorXd* slack) {
     *slack = f.e - f.G * w;
     double radius = INFINITY;
     for (Eigen::Index j = 0; j < slack->size(); ++j)
@@ -142,10 +179,11 @@ class FacetProber {
   // A point well inside the facet: the foot of the region's box centre on
   // the hyperplane when it is inside (cheap), else the facet's Chebyshev
   // centre (an LP). False when that LP fails.
-  static bool facet_centre(const index::Region& r, const FacetFrame& f,
-                           Eigen::Matrix<double, kW, 1>* w0, Eigen::VectorXd* slack0,
-                           double* radius, double min_radius) {
-    const index::StateVector centre = r.lower + 0.5 * (r.upper - r.lower);
+  template <class R>
+  bool facet_centre(const R& r, const FacetFrame& f, WVec* w0, Eigen::VectorXd* slack0,
+                    double* radius, double min_radius) const {
+    const int kW = kw_;
+    const Vec centre = r.lower + 0.5 * (r.upper - r.lower);
     *w0 = f.N.transpose() * (centre - f.p0);
     *radius = facet_radius(f, *w0, slack0);
     if (*radius >= min_radius) return true;
@@ -161,9 +199,9 @@ class FacetProber {
     auto lp = LpSolver::create(rows);
     Eigen::VectorXd c = Eigen::VectorXd::Zero(kW + 1), y0 = Eigen::VectorXd::Zero(kW + 1);
     c(kW) = -1.0;
-    y0.head<kW>() = *w0;
+    y0.head(kW) = *w0;
     if (!lp || lp.value().minimize(c, rhs, y0) != LpOutcome::kOptimal) return false;
-    *w0 = lp.value().y().head<kW>();
+    *w0 = lp.value().y().head(kW);
     if (!w0->allFinite()) return false;
     *radius = facet_radius(f, *w0, slack0);
     return true;
@@ -172,13 +210,13 @@ class FacetProber {
   // The facet's centre within its hyperplane, and points part of the way
   // from it towards the facet's edges.
   void probe_from_facet_centre(int id, int fi, RegionCoverage* out) {
-    const index::Region& r = mpc_.regions()[id];
+    const auto& r = mpc_.region(id);
     FacetFrame f;
     if (!facet_frame(r, fi, &f)) {
       ++out->thin;
       return;
     }
-    Eigen::Matrix<double, kW, 1> w0;
+    WVec w0;
     Eigen::VectorXd slack0;
     double radius = 0.0;
     if (!facet_centre(r, f, &w0, &slack0, &radius, options_.min_facet_radius)) {
@@ -190,7 +228,7 @@ class FacetProber {
       return;
     }
     probe(id, fi, f.p0 + f.N * w0, f.a, out);
-    for (int d = 0; d < std::min(options_.directions, kW); ++d) {
+    for (int d = 0; d < std::min(options_.directions, kw_); ++d) {
       for (const double sign : {1.0, -1.0}) {
         const Eigen::VectorXd rate = sign * f.G.col(d);
         double t = INFINITY;
@@ -198,7 +236,7 @@ class FacetProber {
           if (rate(j) > 0) t = std::min(t, slack0(j) / rate(j));
         }
         if (!std::isfinite(t)) continue;
-        Eigen::Matrix<double, kW, 1> w = w0;
+        WVec w = w0;
         w(d) += sign * options_.edge_share * t;
         probe(id, fi, f.p0 + f.N * w, f.a, out);
       }
@@ -206,21 +244,20 @@ class FacetProber {
   }
 
   // One point of facet fi of region id, moved step_out beyond it.
-  void probe(int id, int fi, const index::StateVector& on_facet,
-             const Eigen::Matrix<double, index::kStateDim, 1>& normal, RegionCoverage* out) {
-    const index::StateVector x = on_facet + options_.step_out * normal;
+  void probe(int id, int fi, const Vec& on_facet, const Vec& normal, RegionCoverage* out) {
+    const Vec x = on_facet + options_.step_out * normal;
     if (!x.allFinite()) {  // no point to probe: the facet is not certified
       ++out->lp_failures;
       return;
     }
     ++out->points;
-    const index::Region& r = mpc_.regions()[id];
+    const auto& r = mpc_.region(id);
     const int across = r.facet_neighbor[fi];
     if (across >= 0 && held(across, x)) {
       ++out->by_neighbor;
       return;
     }
-    if (mpc_.problem().mpc.X.max_violation(x) > index::kBoundaryTolerance) {
+    if (mpc_.mpqp().domain.max_violation(x) > index::kBoundaryTolerance) {
       ++out->boundary;  // beyond the parameter box: not part of the domain
       return;
     }
@@ -247,7 +284,7 @@ class FacetProber {
     // (boxes overlap in 6-D, so the R-tree tests dozens of candidates).
     for (const int from : {id, across}) {
       if (from < 0) continue;
-      for (int nb : mpc_.regions()[from].neighbors) {
+      for (int nb : mpc_.region(from).neighbors) {
         if (nb != across && nb != id && held(nb, x)) {
           ++out->by_other;
           return;
@@ -258,7 +295,7 @@ class FacetProber {
       ++(unknown() ? out->unknown : out->boundary);
       return;
     }
-    const int found = locator_.locate(x);
+    const int found = locate_(x);
     if (found >= 0 && found != id) {
       ++out->by_other;
       return;
@@ -276,16 +313,17 @@ class FacetProber {
     }
   }
 
-  bool held(int id, const index::StateVector& x) const {
-    return mpc_.regions()[id].violation_upto(x, index::kBoundaryTolerance) <=
+  bool held(int id, const Vec& x) const {
+    return mpc_.region(id).violation_upto(x, index::kBoundaryTolerance) <=
            index::kBoundaryTolerance;
   }
 
-  const index::ExplicitMpc& mpc_;
-  const index::Locator& locator_;
+  const P& mpc_;
+  Locate locate_;
   const CoverageOptions& options_;
   index::DenseQpSolver qp_;  // the active set reported at an uncovered point
   FeasibleSetOracle oracle_;
+  int n_, kw_;  // the parameter's dimension and its facets'
 };
 
 }  // namespace
@@ -309,12 +347,14 @@ index::Status CoverageOptions::is_valid() const {
   return index::Ok{};
 }
 
-index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
-                                               const CoverageOptions& options,
-                                               const std::vector<int>& regions) {
+namespace {
+
+template <int N, class P, class Locate>
+index::Result<CoverageReport> certify(const P& mpc, Locate locate, const CoverageOptions& options,
+                                      const std::vector<int>& regions) {
   if (auto s = options.is_valid(); !s) return s.error();
   const auto t0 = std::chrono::steady_clock::now();
-  const int total = static_cast<int>(mpc.regions().size());
+  const int total = mpc.num_regions();
   std::vector<int> ids = regions;
   if (ids.empty()) {
     ids.resize(total);
@@ -329,7 +369,6 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
   if (!qp) return qp.error();
   auto oracle = FeasibleSetOracle::create(mpc.mpqp(), options.feasibility);
   if (!oracle) return oracle.error();
-  const auto rtree = index::make_locator("rtree", mpc);
   const int threads = std::max(
       1, std::min<int>(index::resolve_threads(options.threads), static_cast<int>(ids.size())));
 
@@ -337,7 +376,7 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
   std::atomic<size_t> next{0}, done{0};
   auto last_report = std::chrono::steady_clock::now();
   auto work = [&](bool reporting) {
-    FacetProber prober(mpc, *rtree, options, qp.value(), oracle.value());
+    FacetProber<P, N, Locate> prober(mpc, locate, options, qp.value(), oracle.value());
     for (size_t i; (i = next.fetch_add(1)) < ids.size();) {
       per[i] = prober.check_region(ids[i]);
       ++done;
@@ -370,6 +409,21 @@ index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
   }
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
+}
+
+}  // namespace
+
+index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
+                                               const CoverageOptions& options,
+                                               const std::vector<int>& regions) {
+  const auto rtree = index::make_locator("rtree", mpc);
+  return certify<index::kStateDim>(mpc, MpcLocate{*rtree}, options, regions);
+}
+
+index::Result<CoverageReport> certify_coverage(const index::ExplicitSolution& solution,
+                                               const CoverageOptions& options,
+                                               const std::vector<int>& regions) {
+  return certify<Eigen::Dynamic>(solution, SolutionLocate{solution}, options, regions);
 }
 
 }  // namespace flatmpc::partition

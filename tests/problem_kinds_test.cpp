@@ -1,15 +1,18 @@
-// The problem kinds of SPEC section 13 through the builder's explorer, held
-// against the peers' own test problems (the region counts their test suites
-// assert: MPT3, ParametricDAQP.jl, PPOPT) and against the online QP at
-// sampled parameters, on a double integrator and on random mpQPs.
+// The problem kinds of SPEC section 13 through the certified builder, the
+// store and ExplicitSolution, held against the peers' own test problems (the
+// region counts their test suites assert: MPT3, ParametricDAQP.jl, PPOPT)
+// and against the online QP at sampled parameters, on a double integrator
+// and on random mpQPs.
 #include <gtest/gtest.h>
 
 #include <random>
 
 #include "flatmpc/index/active_set_law.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
 #include "flatmpc/index/mpqp_problem.hpp"
 #include "flatmpc/index/qp_solver.hpp"
-#include "flatmpc/partition/explorer.hpp"
+#include "flatmpc/index/store.hpp"
+#include "flatmpc/partition/builder.hpp"
 
 namespace flatmpc {
 namespace {
@@ -17,24 +20,48 @@ namespace {
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
-std::vector<partition::BuiltRegion> explore_or_die(const index::CondensedMpqp& q) {
-  auto maps = index::MpqpMaps::create(q);
-  EXPECT_TRUE(maps.ok()) << maps.error().message;
+// The problem built (coverage certified), written, read back and loaded.
+index::ExplicitSolution build_or_die(const index::GeneralProblem& p) {
   partition::ExplorerOptions o;
   o.threads = 2;
-  auto r = partition::explore(maps.value(), o);
-  EXPECT_TRUE(r.ok()) << r.error().message;
-  EXPECT_EQ(r.value().stats.lp_failures, 0);
-  return r.value().regions;
+  auto built = partition::build_partition(p, o);
+  EXPECT_TRUE(built.ok()) << built.error().message;
+  const partition::BuildResult& b = built.value();
+  EXPECT_TRUE(b.certificate.certified()) << partition::describe_holes(b.certificate);
+  EXPECT_EQ(b.stats.lp_failures, 0);
+  index::StoreFileInfo info;
+  auto decoded = index::decode_store(index::encode_store(b.data), &info);
+  EXPECT_TRUE(decoded.ok()) << decoded.error().message;
+  EXPECT_EQ(info.version, index::kGeneralStoreFormatVersion);
+  EXPECT_EQ(decoded.value().regions.size(), b.data.regions.size());
+  auto solution = index::ExplicitSolution::from_data(std::move(decoded).value(), info);
+  EXPECT_TRUE(solution.ok()) << solution.error().message;
+  return std::move(solution).value();
+}
+
+index::GeneralProblem kind_of(const index::MpqpProblem& p) {
+  index::GeneralProblem g;
+  g.kind = index::ProblemKind::kMpqp;
+  g.mpqp = p;
+  return g;
+}
+
+index::GeneralProblem kind_of(const index::LtiProblem& p) {
+  index::GeneralProblem g;
+  g.kind = index::ProblemKind::kLti;
+  g.lti = p;
+  return g;
 }
 
 // Every sampled parameter of the domain: when the QP is feasible there, some
-// region holds it and its plan is the QP's; regions never overlap; and no
+// region holds it, its plan is the QP's and ExplicitSolution::solve() gives
+// that plan's outputs and the optimal value; regions never overlap; and no
 // region holds an infeasible parameter. Returns the feasible samples.
-int expect_partition_matches_qp(const index::CondensedMpqp& q,
-                                const std::vector<partition::BuiltRegion>& regions, int samples,
+int expect_partition_matches_qp(const index::ExplicitSolution& solution, int samples,
                                 unsigned seed = 3) {
-  auto maps = index::MpqpMaps::create(q).value();
+  const index::CondensedMpqp& q = solution.mpqp();
+  const index::MpqpMaps& maps = solution.maps();
+  const std::vector<index::SolutionRegion>& regions = solution.regions();
   auto qp = index::DenseQpSolver::create(q.H, q.G).value();
   std::vector<index::ActiveSetLaw> laws;
   for (const auto& r : regions) laws.push_back(maps.law(r.active).value());
@@ -70,27 +97,22 @@ int expect_partition_matches_qp(const index::CondensedMpqp& q,
       EXPECT_NEAR(cost, q.cost(x, qp.z()), 1e-7 * std::max(1.0, std::abs(cost)));
     }
     EXPECT_LE(strictly, 1) << "overlap at x = " << x.transpose();
+    index::SolutionAnswer answer;
+    const index::EvalStatus status = solution.solve(x, &answer);
     if (feasible) {
       EXPECT_GE(inside, 1) << "hole at x = " << x.transpose();
+      EXPECT_EQ(status, index::EvalStatus::kOk) << "x = " << x.transpose();
+      if (status != index::EvalStatus::kOk) continue;
+      const VectorXd z = qp.z().head(solution.num_outputs());
+      EXPECT_LE((answer.z - z).cwiseAbs().maxCoeff(),
+                1e-7 * std::max(1.0, z.cwiseAbs().maxCoeff()));
+      const double cost = q.cost(x, qp.z());
+      EXPECT_NEAR(answer.cost, cost, 1e-7 * std::max(1.0, std::abs(cost)));
     } else {
       EXPECT_EQ(strictly, 0) << "a region holds the infeasible x = " << x.transpose();
     }
   }
   return feasible_count;
-}
-
-index::CondensedMpqp condensed_or_die(const index::MpqpProblem& p) {
-  EXPECT_TRUE(index::check(p).ok()) << index::check(p).error().message;
-  auto q = index::condensed(p);
-  EXPECT_TRUE(q.ok()) << q.error().message;
-  return q.value();
-}
-
-index::CondensedMpqp condensed_or_die(const index::LtiProblem& p) {
-  EXPECT_TRUE(index::check(p).ok()) << index::check(p).error().message;
-  auto q = index::condensed(p);
-  EXPECT_TRUE(q.ok()) << q.error().message;
-  return q.value();
 }
 
 MatrixXd mat(int rows, int cols, std::initializer_list<double> v) {
@@ -127,17 +149,25 @@ index::LtiProblem mpt3_scalar() {
 }
 
 TEST(ProblemKinds, Mpt3ScalarLtiHasFiveRegionsOverItsFeasibleSet) {
-  const index::CondensedMpqp q = condensed_or_die(mpt3_scalar());
-  const auto regions = explore_or_die(q);
-  EXPECT_EQ(regions.size(), 5u);
+  const index::ExplicitSolution s = build_or_die(kind_of(mpt3_scalar()));
+  EXPECT_EQ(s.num_regions(), 5);
+  // The feasible set's ends: the outermost regions' rows (the stored boxes
+  // are rounded outward to 16 bits of the parameter box).
   double lo = INFINITY, hi = -INFINITY;
-  for (const auto& r : regions) {
-    lo = std::min(lo, r.lower(0));
-    hi = std::max(hi, r.upper(0));
+  for (const auto& r : s.regions()) {
+    for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
+      if (r.H(i, 0) > 0) hi = std::max(hi, r.h(i) / r.H(i, 0));
+      if (r.H(i, 0) < 0) lo = std::min(lo, r.h(i) / r.H(i, 0));
+    }
   }
   EXPECT_NEAR(lo, -3.77551020408163, 1e-12);
   EXPECT_NEAR(hi, 3.77551020408163, 1e-12);
-  EXPECT_GT(expect_partition_matches_qp(q, regions, 2000), 1000);
+  EXPECT_GT(expect_partition_matches_qp(s, 2000), 1000);
+  index::SolutionAnswer a;
+  EXPECT_EQ(s.solve(index::ParamVector::Constant(1, 3.8), &a),
+            index::EvalStatus::kOutsideFeasibleSet);
+  EXPECT_EQ(s.solve(index::ParamVector::Constant(1, NAN), &a), index::EvalStatus::kInvalidInput);
+  EXPECT_EQ(s.solve(index::ParamVector::Zero(2), &a), index::EvalStatus::kInvalidInput);
 }
 
 // ParametricDAQP.jl's "Violated Facet-to-facet" problem: 12 full-dimensional
@@ -153,10 +183,9 @@ TEST(ProblemKinds, ParametricDaqpFacetToFacetHasTwelveRegions) {
   p.thmin = VectorXd::Constant(2, -1.5);
   p.thmax = VectorXd::Constant(2, 1.5);
   p.Ath.resize(0, 2);
-  const index::CondensedMpqp q = condensed_or_die(p);
-  const auto regions = explore_or_die(q);
-  EXPECT_EQ(regions.size(), 12u);
-  EXPECT_GT(expect_partition_matches_qp(q, regions, 4000), 1000);
+  const index::ExplicitSolution s = build_or_die(kind_of(p));
+  EXPECT_EQ(s.num_regions(), 12);
+  EXPECT_GT(expect_partition_matches_qp(s, 4000), 1000);
 }
 
 // PPOPT's factory problem (a linear term f, no F): 4 regions.
@@ -174,10 +203,9 @@ TEST(ProblemKinds, PpoptFactoryProblemHasFourRegions) {
   p.thmin = VectorXd::Zero(2);
   p.thmax = VectorXd::Constant(2, 1000.0);
   p.Ath.resize(0, 2);
-  const index::CondensedMpqp q = condensed_or_die(p);
-  const auto regions = explore_or_die(q);
-  EXPECT_EQ(regions.size(), 4u);
-  EXPECT_GT(expect_partition_matches_qp(q, regions, 4000), 500);
+  const index::ExplicitSolution s = build_or_die(kind_of(p));
+  EXPECT_EQ(s.num_regions(), 4);
+  EXPECT_GT(expect_partition_matches_qp(s, 4000), 500);
 }
 
 TEST(ProblemKinds, DoubleIntegratorOverEightStepsMatchesTheQp) {
@@ -192,10 +220,9 @@ TEST(ProblemKinds, DoubleIntegratorOverEightStepsMatchesTheQp) {
   p.umin = vec({-1});
   p.umax = vec({1});
   p.terminal_H.resize(0, 2);
-  const index::CondensedMpqp q = condensed_or_die(p);
-  const auto regions = explore_or_die(q);
-  EXPECT_GT(regions.size(), 20u);
-  EXPECT_GT(expect_partition_matches_qp(q, regions, 3000), 1000);
+  const index::ExplicitSolution s = build_or_die(kind_of(p));
+  EXPECT_GT(s.num_regions(), 20);
+  EXPECT_GT(expect_partition_matches_qp(s, 3000), 1000);
 }
 
 // Random mpQPs of 1-8 parameters, 1-8 variables and up to 70 rows, made as
@@ -220,10 +247,9 @@ TEST(ProblemKinds, RandomMpqpsMatchTheQp) {
     p.Ath.resize(0, np);
     SCOPED_TRACE("trial " + std::to_string(trial) + ": " + std::to_string(np) + " parameters, " +
                  std::to_string(n) + " variables, " + std::to_string(m) + " rows");
-    const index::CondensedMpqp q = condensed_or_die(p);
-    const auto regions = explore_or_die(q);
-    EXPECT_GE(regions.size(), 1u);
-    EXPECT_GT(expect_partition_matches_qp(q, regions, 600, 100 + trial), 0);
+    const index::ExplicitSolution s = build_or_die(kind_of(p));
+    EXPECT_GE(s.num_regions(), 1);
+    EXPECT_GT(expect_partition_matches_qp(s, 600, 100 + trial), 0);
   }
 }
 

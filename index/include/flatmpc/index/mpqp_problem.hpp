@@ -57,6 +57,24 @@ struct LtiProblem {
   Eigen::VectorXd terminal_h;
 };
 
+// A problem of kind mpqp or lti as a configuration gives it and a store keeps
+// it: the source data (an LTI problem is condensed again at load, by the same
+// code, so a store holds what the user wrote).
+struct GeneralProblem {
+  ProblemKind kind = ProblemKind::kMpqp;  // kMpqp or kLti
+  std::string name;
+  MpqpProblem mpqp;  // kMpqp
+  LtiProblem lti;    // kLti
+
+  int num_parameters() const {
+    return kind == ProblemKind::kLti ? static_cast<int>(lti.A.rows()) : mpqp.num_parameters();
+  }
+  // Entries of z in the answer (an LTI problem's: u_0).
+  int num_outputs() const {
+    return kind == ProblemKind::kLti ? static_cast<int>(lti.B.cols()) : mpqp.num_outputs();
+  }
+};
+
 // Validates with the field's name: "mpqp.H: must be symmetric", ...
 Status check(const MpqpProblem& p);
 Status check(const LtiProblem& p);
@@ -78,5 +96,7 @@ Result<Eigen::MatrixXd> terminal_weight(const LtiProblem& lti);
 // 0 <= b_j with b_j < 0 (infeasible for every th).
 Result<CondensedMpqp> condensed(const MpqpProblem& p, const Eigen::MatrixXd& Y = {});
 Result<CondensedMpqp> condensed(const LtiProblem& lti);
+Status check(const GeneralProblem& p);
+Result<CondensedMpqp> condensed(const GeneralProblem& p);
 
 }  // namespace flatmpc::index

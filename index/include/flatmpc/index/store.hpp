@@ -20,22 +20,29 @@
 #include <string>
 #include <vector>
 
+#include "flatmpc/index/mpqp_problem.hpp"
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/problem.hpp"
 #include "flatmpc/index/status.hpp"
 
 namespace flatmpc::index {
 
+// Version 1 holds the quadcopter (SPEC section 1), version 2 a problem of
+// another kind (SPEC section 13); each reader takes both.
 inline constexpr std::uint32_t kStoreFormatVersion = 1;
+inline constexpr std::uint32_t kGeneralStoreFormatVersion = 2;
 
 struct StoredRegion {
-  std::vector<int> active;                  // sorted rows of G
-  std::vector<int> facets;                  // sorted candidate row ids (ActiveSetLaw)
-  StateVector lower = StateVector::Zero();  // bounding box (contains the region)
-  StateVector upper = StateVector::Zero();
+  std::vector<int> active;  // sorted rows of G
+  std::vector<int> facets;  // sorted candidate row ids (ActiveSetLaw)
+  ParamVector lower;        // bounding box (contains the region)
+  ParamVector upper;
 };
 
 struct StoreData {
-  Problem problem;
+  ProblemKind kind = ProblemKind::kQuadcopter;
+  Problem problem;         // kQuadcopter
+  GeneralProblem general;  // the other kinds
   std::vector<StoredRegion> regions;
 };
 

@@ -33,7 +33,7 @@ struct CertificateStats {
   // The last pass's first uncovered states (at most kFirstUncovered), for
   // the refusal to name: `flatmpc eval` or the QP can be asked about them.
   static constexpr int kFirstUncovered = 3;
-  std::vector<index::StateVector> first_uncovered;
+  std::vector<index::ParamVector> first_uncovered;
   bool certified() const {
     return rounds > 0 && uncovered == 0 && lp_failures == 0 && unknown == 0;
   }
@@ -52,6 +52,10 @@ struct BuildResult {
 index::Result<BuildResult> build_partition(const index::Problem& problem,
                                            const ExplorerOptions& options,
                                            const CertificateOptions& certificate = {});
+// The same for a problem of kind mpqp or lti (SPEC section 13).
+index::Result<BuildResult> build_partition(const index::GeneralProblem& problem,
+                                           const ExplorerOptions& options,
+                                           const CertificateOptions& certificate = {});
 
 // What a failed certificate left: passes, uncovered states, unprobed facets.
 std::string describe_holes(const CertificateStats& certificate);
@@ -67,6 +71,10 @@ struct WrittenStore {
 };
 index::Result<WrittenStore> build_store(const index::Problem& problem, const std::string& out,
                                         const ExplorerOptions& options,
+                                        const CertificateOptions& certificate, bool allow_holes,
+                                        const std::string& allow_holes_hint);
+index::Result<WrittenStore> build_store(const index::GeneralProblem& problem,
+                                        const std::string& out, const ExplorerOptions& options,
                                         const CertificateOptions& certificate, bool allow_holes,
                                         const std::string& allow_holes_hint);
 

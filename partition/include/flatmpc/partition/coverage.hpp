@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/status.hpp"
 #include "flatmpc/partition/feasible_set.hpp"
@@ -59,7 +60,7 @@ struct CoverageOptions {
 };
 
 struct UncoveredPoint {
-  index::StateVector x = index::StateVector::Zero();
+  index::ParamVector x;
   int region = -1;          // the region whose facet it lies beyond
   int facet = -1;           // the candidate row id of that facet
   std::vector<int> active;  // the QP's optimal active set at x
@@ -87,6 +88,10 @@ struct CoverageReport {
 // Checks the facets of the regions listed in `regions` (all when empty).
 // Deterministic: the report does not depend on the thread count.
 index::Result<CoverageReport> certify_coverage(const index::ExplicitMpc& mpc,
+                                               const CoverageOptions& options,
+                                               const std::vector<int>& regions = {});
+// The same for a problem of kind mpqp or lti.
+index::Result<CoverageReport> certify_coverage(const index::ExplicitSolution& solution,
                                                const CoverageOptions& options,
                                                const std::vector<int>& regions = {});
 
