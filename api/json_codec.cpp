@@ -240,6 +240,54 @@ nlohmann::ordered_json error_to_json(const std::string& code, const std::string&
   return {{"error", {{"code", code}, {"message", message}}}};
 }
 
+index::Result<index::ParamVector> parse_solve_query(const nlohmann::json& body,
+                                                    int num_parameters) {
+  if (!body.is_object()) return bad("the query must be a JSON object {\"theta\": [...]}");
+  if (!body.contains("theta")) return bad("theta: missing");
+  for (const auto& item : body.items()) {
+    if (item.key() != "theta") return bad(item.key().substr(0, 40) + ": unknown field");
+  }
+  const nlohmann::json& t = body["theta"];
+  if (!t.is_array() || static_cast<int>(t.size()) != num_parameters) {
+    return bad("theta: must be an array of " + std::to_string(num_parameters) + " numbers");
+  }
+  index::ParamVector theta(num_parameters);
+  for (int i = 0; i < num_parameters; ++i) {
+    if (!t[i].is_number()) return bad("theta[" + std::to_string(i) + "]: must be a number");
+    theta(i) = t[i].get<double>();
+    if (!std::isfinite(theta(i))) return bad("theta[" + std::to_string(i) + "]: must be finite");
+  }
+  return theta;
+}
+
+index::Result<index::ParamVector> parse_solve_query(const std::string& text, int num_parameters) {
+  auto body = parse_body(text, "malformed JSON");
+  if (!body) return body.error();
+  return parse_solve_query(body.value(), num_parameters);
+}
+
+nlohmann::ordered_json solution_to_json(const index::SolutionAnswer& answer) {
+  nlohmann::ordered_json z = nlohmann::ordered_json::array();
+  for (Eigen::Index i = 0; i < answer.z.size(); ++i) z.push_back(answer.z(i));
+  return {{"region", answer.region}, {"z", std::move(z)}, {"cost", answer.cost}};
+}
+
+nlohmann::ordered_json solve_answer_to_json(index::EvalStatus status,
+                                            const index::SolutionAnswer& answer) {
+  switch (status) {
+    case index::EvalStatus::kOk:
+      return solution_to_json(answer);
+    case index::EvalStatus::kOutsideFeasibleSet:
+      return error_to_json(kOutsideFeasibleSet,
+                           "the parameter is outside the feasible set of the problem");
+    case index::EvalStatus::kInvalidInput:
+      return error_to_json(kBadRequest, "the parameter must be finite, of the problem's size");
+    case index::EvalStatus::kFailed:
+      break;
+  }
+  return error_to_json(kSolverFailure, "the online solver did not converge");
+}
+
 nlohmann::ordered_json answer_to_json(index::EvalStatus status, const index::Control& control) {
   switch (status) {
     case index::EvalStatus::kOk:

@@ -74,6 +74,55 @@ ordered_json store_to_json(const index::ExplicitMpc& mpc) {
           {"checksum", checksum}};
 }
 
+ordered_json store_to_json(const index::ExplicitSolution& s) {
+  const index::GeneralProblem& g = s.problem();
+  const index::CondensedMpqp& q = s.mpqp();
+  ordered_json problem;
+  if (g.kind == index::ProblemKind::kLti) {
+    const index::LtiProblem& l = g.lti;
+    problem = {{"A", rows(l.A)},
+               {"B", rows(l.B)},
+               {"Q", rows(l.Q)},
+               {"R", rows(l.R)},
+               {"N", l.N},
+               {"xmin", vec(l.xmin)},
+               {"xmax", vec(l.xmax)},
+               {"umin", vec(l.umin)},
+               {"umax", vec(l.umax)},
+               {"P", l.riccati    ? ordered_json("riccati")
+                     : l.P.size() ? rows(l.P)
+                                  : ordered_json()},
+               {"terminal_set", l.terminal_h.size() ? ordered_json{{"H", rows(l.terminal_H)},
+                                                                   {"h", vec(l.terminal_h)}}
+                                                    : ordered_json()}};
+  } else {
+    const index::MpqpProblem& p = g.mpqp;
+    problem = {{"H", rows(p.H)},
+               {"f", vec(p.f)},
+               {"F", rows(p.F)},
+               {"A", rows(p.A)},
+               {"b", vec(p.b)},
+               {"B", rows(p.B)},
+               {"thmin", vec(p.thmin)},
+               {"thmax", vec(p.thmax)},
+               {"Ath", rows(p.Ath)},
+               {"bth", vec(p.bth)},
+               {"outputs", p.num_outputs()}};
+  }
+  return {{"kind", index::to_string(g.kind)},
+          {"name", g.name},
+          {"regions", s.num_regions()},
+          {"dimensions",
+           {{"parameters", s.num_parameters()},
+            {"decisions", q.num_decisions()},
+            {"constraints", q.num_constraints()},
+            {"outputs", s.num_outputs()}}},
+          {"problem", std::move(problem)},
+          {"store_bytes", s.file_info().bytes},
+          {"format_version", s.file_info().version},
+          {"checksum", index::checksum_text(s.file_info().checksum)}};
+}
+
 ordered_json region_to_json(const index::ExplicitMpc& mpc, int id) {
   const index::Region& r = mpc.regions()[id];
   ordered_json active = ordered_json::array();

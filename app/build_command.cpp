@@ -16,8 +16,13 @@ int run_build(const BuildArgs& a) {
   const std::string cmd = "build";
   if (a.threads < 0) return fail(cmd, "--threads must be >= 0", kExitUsage);
   const auto t0 = std::chrono::steady_clock::now();
-  auto problem = partition::load_config(a.config);
-  if (!problem) return fail(cmd, problem.error().message);
+  auto problem = partition::load_problem_config(a.config);
+  // A configuration that is read but wrong is bad input (exit 2); one that
+  // cannot be read is a failure (exit 1), as for every command.
+  if (!problem)
+    return fail(cmd, problem.error().message,
+                problem.error().code == index::ErrorCode::kBadConfig ? kExitUsage : kExitFailure);
+  const partition::ProblemConfig& config = problem.value();
   partition::ExplorerOptions options;
   options.threads = a.threads;
   Progress progress;
@@ -33,8 +38,11 @@ int run_build(const BuildArgs& a) {
     progress.show("build: " + std::to_string(regions) + " regions; coverage certificate, pass " +
                   std::to_string(round));
   };
-  auto stored = partition::build_store(problem.value(), a.out, options, certificate, a.allow_holes,
-                                       "--allow-holes");
+  auto stored = config.kind == index::ProblemKind::kQuadcopter
+                    ? partition::build_store(config.quadcopter, a.out, options, certificate,
+                                             a.allow_holes, "--allow-holes")
+                    : partition::build_store(config.general, a.out, options, certificate,
+                                             a.allow_holes, "--allow-holes");
   progress.done();
   if (!stored) return fail(cmd, stored.error().message);
   const partition::BuildResult& b = stored.value().built;

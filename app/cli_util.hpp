@@ -5,6 +5,7 @@
 #include <optional>
 #include <string>
 
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/problem.hpp"
 
 namespace flatmpc::app {
@@ -16,6 +17,9 @@ inline constexpr int kExitUsage = 2;    // bad arguments or a command not built 
 
 // Parses "x,y,z,vx,vy,vz" (6 finite numbers); nullopt with a message otherwise.
 std::optional<index::StateVector> parse_state(const std::string& text, std::string* error);
+// Parses "t1,t2,..." (n finite numbers, a problem's parameter).
+std::optional<index::ParamVector> parse_parameter(const std::string& text, int n,
+                                                  std::string* error);
 
 // Prints "flatmpc <command>: <message>" on stderr and returns code.
 int fail(const std::string& command, const std::string& message, int code = kExitFailure);

@@ -43,7 +43,7 @@ struct ExportArgs {
 int run_export(const ExportArgs& args);
 
 struct EvalArgs {
-  std::string store, config, x, mode = "strict", locator;
+  std::string store, config, x, theta, mode = "strict", locator;
   double psi = 0.0;
 };
 int run_eval(const EvalArgs& args);

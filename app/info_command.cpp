@@ -7,10 +7,39 @@
 #include "flatmpc/api/store_json.hpp"
 #include "flatmpc/index/checksum_text.hpp"
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
 
 namespace flatmpc::app {
+namespace {
+
+// A store of kind mpqp or lti.
+int general_info(const InfoArgs& a) {
+  auto loaded = index::ExplicitSolution::load(a.store);
+  if (!loaded) return fail("info", loaded.error().message);
+  const index::ExplicitSolution& s = loaded.value();
+  if (a.json) {
+    std::cout << api::store_to_json(s).dump() << '\n';
+    return kExitOk;
+  }
+  double facets = 0;
+  for (const auto& r : s.regions()) facets += static_cast<double>(r.facets.size());
+  std::printf("store       %s (format %u, %llu bytes, checksum %s)\n", a.store.c_str(),
+              s.file_info().version, static_cast<unsigned long long>(s.file_info().bytes),
+              index::checksum_text(s.file_info().checksum).c_str());
+  std::printf(
+      "problem     %s, kind %s: %d parameters, %d variables (%d in the answer), %d "
+      "constraint rows\n",
+      s.problem().name.c_str(), index::to_string(s.problem().kind), s.num_parameters(),
+      s.mpqp().num_decisions(), s.num_outputs(), s.mpqp().num_constraints());
+  std::printf("regions     %d (%.1f facets each on average)\n", s.num_regions(),
+              s.num_regions() ? facets / s.num_regions() : 0.0);
+  return kExitOk;
+}
+
+}  // namespace
 
 int run_info(const InfoArgs& a) {
+  if (index::peek_store_kind(a.store) != index::ProblemKind::kQuadcopter) return general_info(a);
   const auto t0 = std::chrono::steady_clock::now();
   auto mpc = index::ExplicitMpc::load(a.store);
   if (!mpc) return fail("info", mpc.error().message);

@@ -16,7 +16,12 @@ namespace {
 // Each subcommand's flags, bound to its arguments.
 
 CLI::App* add_build(CLI::App& app, BuildArgs& a) {
-  auto* cmd = app.add_subcommand("build", "Solve the multi-parametric QP and write a region store");
+  auto* cmd = app.add_subcommand(
+      "build",
+      "Solve the multi-parametric QP and write a region store (coverage certified).\n"
+      "The config is the quadcopter's (data/paper.json), or \"problem\": \"mpqp\" or \"lti\"\n"
+      "(SPEC section 13; data/ppopt_factory.json, data/mpt3_scalar.json): at most 16\n"
+      "parameters, 64 variables and 512 constraint rows");
   cmd->add_option("--config", a.config, "Problem configuration (JSON)")->capture_default_str();
   cmd->add_option("--out", a.out, "Store file to write (atomically)")->capture_default_str();
   cmd->add_option("--threads", a.threads, "Worker threads (0: all cores)")->capture_default_str();
@@ -78,6 +83,10 @@ CLI::App* add_eval(CLI::App& app, EvalArgs& a) {
   cmd->add_option("--config", a.config,
                   "Problem configuration: solve online (locator online_qp, region -1)");
   cmd->add_option("--x", a.x, "State x,y,z,vx,vy,vz (m, m/s)");
+  cmd->add_option("--theta", a.theta,
+                  "Parameter t1,t2,... of an mpqp or lti store or config (SPEC section 13;\n"
+                  "answers {\"region\", \"z\", \"cost\"}); for the quadcopter the same as --x.\n"
+                  "Without it such a problem reads {\"theta\": [...]} lines on stdin");
   cmd->add_option("--psi", a.psi, "Yaw angle (rad)")->capture_default_str();
   cmd->add_option("--mode", a.mode, "strict | nearest")
       ->check(CLI::IsMember({"strict", "nearest"}))

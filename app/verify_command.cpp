@@ -1,6 +1,7 @@
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <type_traits>
 
 #include "cli_util.hpp"
 #include "commands.hpp"
@@ -38,7 +39,8 @@ nlohmann::json coverage_json(const partition::CoverageReport& r) {
             {"first_uncovered", first}}}};
 }
 
-int run_coverage(const VerifyArgs& a, const index::ExplicitMpc& mpc) {
+template <class Solution>
+int run_coverage(const VerifyArgs& a, const Solution& mpc) {
   const std::string cmd = "verify";
   Progress progress;
   partition::CoverageOptions options;
@@ -62,9 +64,12 @@ int run_coverage(const VerifyArgs& a, const index::ExplicitMpc& mpc) {
         a.store.c_str(), r.regions, r.facets, r.thin_facets, r.facet_points, r.seconds,
         r.by_neighbor, r.by_other, r.boundary, r.uncovered, r.unknown,
         r.lp_failures ? (", " + std::to_string(r.lp_failures) + " facet LPs failed").c_str() : "");
+    // As eval input: {"x": [...]} for the quadcopter, {"theta": [...]} otherwise.
+    const char* key = std::is_same_v<Solution, index::ExplicitMpc> ? "x" : "theta";
     for (const auto& u : r.uncovered_points) {
-      std::printf("{\"x\":[%.17g,%.17g,%.17g,%.17g,%.17g,%.17g]}\n", u.x(0), u.x(1), u.x(2), u.x(3),
-                  u.x(4), u.x(5));
+      std::printf("{\"%s\":[", key);
+      for (Eigen::Index d = 0; d < u.x.size(); ++d) std::printf("%s%.17g", d ? "," : "", u.x(d));
+      std::printf("]}\n");
     }
   }
   if (r.uncovered > 0)
@@ -80,23 +85,17 @@ int run_coverage(const VerifyArgs& a, const index::ExplicitMpc& mpc) {
   return kExitOk;
 }
 
-}  // namespace
-
-int run_verify(const VerifyArgs& a) {
+// verify --samples: the store against the online QP of its own problem.
+template <class Solution>
+int run_samples(const VerifyArgs& a, const Solution& mpc) {
   const std::string cmd = "verify";
-  if (a.samples < 1) return fail(cmd, "--samples must be >= 1", kExitUsage);
-  if (a.threads < 0) return fail(cmd, "--threads must be >= 0", kExitUsage);
-  if (a.json && !a.coverage) return fail(cmd, "--json needs --coverage", kExitUsage);
-  auto mpc = index::ExplicitMpc::load(a.store);
-  if (!mpc) return fail(cmd, mpc.error().message);
-  if (a.coverage) return run_coverage(a, mpc.value());
   Progress progress;
   partition::VerifyOptions options;
   options.samples = a.samples;
   options.progress = [&](long long done, long long total) {
     progress.show("verify: " + std::to_string(done) + " / " + std::to_string(total) + " states");
   };
-  const partition::VerifyReport r = partition::verify_against_qp(mpc.value(), options);
+  const partition::VerifyReport r = partition::verify_against_qp(mpc, options);
   progress.done();
   std::printf(
       "verify %s: %lld states (%lld feasible, %lld infeasible, %lld near the boundary) against "
@@ -106,6 +105,26 @@ int run_verify(const VerifyArgs& a) {
       r.worst_law_error, r.boundary_tolerated);
   if (!r.ok()) return fail(cmd, "first mismatch: " + r.first_failure);
   return kExitOk;
+}
+
+template <class Solution>
+int verify_store(const VerifyArgs& a) {
+  auto loaded = Solution::load(a.store);
+  if (!loaded) return fail("verify", loaded.error().message);
+  if (a.coverage) return run_coverage(a, loaded.value());
+  return run_samples(a, loaded.value());
+}
+
+}  // namespace
+
+int run_verify(const VerifyArgs& a) {
+  const std::string cmd = "verify";
+  if (a.samples < 1) return fail(cmd, "--samples must be >= 1", kExitUsage);
+  if (a.threads < 0) return fail(cmd, "--threads must be >= 0", kExitUsage);
+  if (a.json && !a.coverage) return fail(cmd, "--json needs --coverage", kExitUsage);
+  if (index::peek_store_kind(a.store) != index::ProblemKind::kQuadcopter)
+    return verify_store<index::ExplicitSolution>(a);
+  return verify_store<index::ExplicitMpc>(a);
 }
 
 }  // namespace flatmpc::app

@@ -176,6 +176,12 @@ Result<ExplicitMpc> ExplicitMpc::load(const std::string& path) {
 }
 
 Result<ExplicitMpc> ExplicitMpc::from_data(StoreData data, const StoreFileInfo& info) {
+  if (data.kind != ProblemKind::kQuadcopter) {
+    return make_error(ErrorCode::kUnsupported,
+                      std::string("a store of kind ") + to_string(data.kind) +
+                          ", not the quadcopter: this command answers the quadcopter only (for "
+                          "other kinds: flatmpc eval --theta, info, verify, SPEC section 13)");
+  }
   auto maps = MpqpMaps::create(condense(data.problem));
   if (!maps) return make_error(ErrorCode::kCorrupt, "store problem: " + maps.error().message);
   ExplicitMpc mpc(std::move(data.problem), std::move(maps).value());

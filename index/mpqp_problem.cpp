@@ -64,9 +64,9 @@ Status check_weight(const Eigen::MatrixXd& W, const std::string& field, bool sem
 Status check_limit(int value, int limit, const std::string& what) {
   if (value < 1) return bad(what, "must be at least 1");
   if (value > limit) {
-    return make_error(ErrorCode::kUnsupported, what + ": " + std::to_string(value) +
-                                                   " is beyond flatmpc's limit of " +
-                                                   std::to_string(limit));
+    return make_error(ErrorCode::kBadConfig, what + ": " + std::to_string(value) +
+                                                 " is beyond flatmpc's limit of " +
+                                                 std::to_string(limit));
   }
   return Ok{};
 }
@@ -102,9 +102,9 @@ Status check(const MpqpProblem& p) {
   if (auto s = check_limit(static_cast<int>(np), kMaxParameters, "mpqp.thmin (parameters)"); !s)
     return s;
   if (m > kMaxConstraints) {
-    return make_error(ErrorCode::kUnsupported, "mpqp.A (rows): " + std::to_string(m) +
-                                                   " is beyond flatmpc's limit of " +
-                                                   std::to_string(kMaxConstraints));
+    return make_error(ErrorCode::kBadConfig, "mpqp.A (rows): " + std::to_string(m) +
+                                                 " is beyond flatmpc's limit of " +
+                                                 std::to_string(kMaxConstraints));
   }
   if (auto s = check_matrix(p.H, "mpqp.H", n, n); !s) return s;
   if (auto s = check_weight(p.H, "mpqp.H", false); !s) return s;
@@ -139,10 +139,10 @@ Status check(const LtiProblem& p) {
   if (auto s = check_matrix(p.B, "lti.B", nx, nu); !s) return s;
   if (p.N < 1) return bad("lti.N", "must be at least 1");
   if (static_cast<long long>(p.N) * nu > kMaxDecisions) {
-    return make_error(ErrorCode::kUnsupported, "lti.N: " + std::to_string(p.N) + " steps of " +
-                                                   std::to_string(nu) +
-                                                   " inputs are beyond flatmpc's limit of " +
-                                                   std::to_string(kMaxDecisions) + " variables");
+    return make_error(ErrorCode::kBadConfig, "lti.N: " + std::to_string(p.N) + " steps of " +
+                                                 std::to_string(nu) +
+                                                 " inputs are beyond flatmpc's limit of " +
+                                                 std::to_string(kMaxDecisions) + " variables");
   }
   if (auto s = check_matrix(p.Q, "lti.Q", nx, nx); !s) return s;
   if (auto s = check_weight(p.Q, "lti.Q", true); !s) return s;
@@ -163,10 +163,9 @@ Status check(const LtiProblem& p) {
   if (auto s = check_vector(p.terminal_h, "lti.terminal_set.h", t); !s) return s;
   const long long rows = 2ll * p.N * (nx + nu) + t;
   if (rows > kMaxConstraints) {
-    return make_error(ErrorCode::kUnsupported,
-                      "lti.N: " + std::to_string(rows) +
-                          " constraint rows are beyond flatmpc's limit of " +
-                          std::to_string(kMaxConstraints));
+    return make_error(ErrorCode::kBadConfig, "lti.N: " + std::to_string(rows) +
+                                                 " constraint rows are beyond flatmpc's limit of " +
+                                                 std::to_string(kMaxConstraints));
   }
   return Ok{};
 }

@@ -470,6 +470,22 @@ Result<StoreData> read_store(const std::string& path, StoreFileInfo* info) {
   return r;
 }
 
+ProblemKind peek_store_kind(const std::string& path) {
+  std::uint8_t head[kHeaderBytes + 1] = {};
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return ProblemKind::kQuadcopter;
+  const std::size_t got = std::fread(head, 1, sizeof head, f);
+  std::fclose(f);
+  std::uint32_t version = 0;
+  if (got < sizeof head || std::memcmp(head, kMagic, 8) != 0) return ProblemKind::kQuadcopter;
+  std::memcpy(&version, head + 8, 4);
+  if (version != kGeneralStoreFormatVersion) return ProblemKind::kQuadcopter;
+  const std::uint8_t kind = head[kHeaderBytes];
+  if (kind == static_cast<std::uint8_t>(ProblemKind::kMpqp)) return ProblemKind::kMpqp;
+  if (kind == static_cast<std::uint8_t>(ProblemKind::kLti)) return ProblemKind::kLti;
+  return ProblemKind::kQuadcopter;
+}
+
 std::string checksum_text(std::uint64_t checksum) {
   char text[17];
   std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(checksum));

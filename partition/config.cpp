@@ -226,14 +226,246 @@ index::Status parse_mpc(Reader& rd, const json& root, index::Problem* p) {
 
 }  // namespace
 
-index::Result<index::Problem> parse_config(const std::string& text) {
-  json root;
+namespace {
+
+// A matrix as a list of rows of equal length (a number: 1 x 1; an empty
+// list: 0 rows of `cols` columns).
+index::Result<Eigen::MatrixXd> matrix_value(const json& v, const std::string& field,
+                                            Eigen::Index cols) {
+  if (v.is_number()) {
+    auto d = Reader::number_value(v, field);
+    if (!d) return d.error();
+    return Eigen::MatrixXd(Eigen::MatrixXd::Constant(1, 1, d.value()));
+  }
+  if (!v.is_array()) return bad(field, "must be a matrix (a list of rows)");
+  if (v.empty()) return Eigen::MatrixXd(0, cols);
+  if (!v[0].is_array()) return bad(field, "must be a matrix (a list of rows)");
+  const auto rows = static_cast<Eigen::Index>(v.size());
+  const auto n = static_cast<int>(v[0].size());
+  if (rows > 4096 || n > 4096) return bad(field, "is too large");
+  Eigen::MatrixXd M(rows, n);
+  for (Eigen::Index i = 0; i < rows; ++i) {
+    const std::string row_field = field + "[" + std::to_string(i) + "]";
+    if (!v[i].is_array() || static_cast<int>(v[i].size()) != n)
+      return bad(row_field, "must have " + std::to_string(n) + " entries, as the first row");
+    auto row = Reader::vector_value(v[i], row_field, n);
+    if (!row) return row.error();
+    M.row(i) = row.value().transpose();
+  }
+  return M;
+}
+
+index::Result<Eigen::VectorXd> vector_field(const json& parent, const std::string& path,
+                                            const std::string& key) {
+  if (!parent.contains(key)) return bad(path + key, "missing");
+  const json& v = parent.at(key);
+  if (!v.is_array()) return bad(path + key, "must be a list of numbers");
+  return Reader::vector_value(v, path + key, static_cast<int>(v.size()));
+}
+
+index::Result<Eigen::MatrixXd> matrix_field(const json& parent, const std::string& path,
+                                            const std::string& key, Eigen::Index cols) {
+  if (!parent.contains(key)) return bad(path + key, "missing");
+  return matrix_value(parent.at(key), path + key, cols);
+}
+
+// A weight: a matrix, or its diagonal as a list of numbers.
+index::Result<Eigen::MatrixXd> weight_field(const json& parent, const std::string& path,
+                                            const std::string& key) {
+  if (!parent.contains(key)) return bad(path + key, "missing");
+  const json& v = parent.at(key);
+  if (v.is_array() && !v.empty() && v[0].is_number()) {
+    auto d = Reader::vector_value(v, path + key, static_cast<int>(v.size()));
+    if (!d) return d.error();
+    return Eigen::MatrixXd(d.value().asDiagonal());
+  }
+  return matrix_value(v, path + key, 0);
+}
+
+// Fills the fields of `fields` in order, stopping at the first error.
+template <class... Fields>
+index::Status read_all(Fields&&... fields) {
+  index::Status s = index::Ok{};
+  ((s.ok() ? (void)(s = fields()) : (void)0), ...);
+  return s;
+}
+
+index::Result<index::MpqpProblem> parse_mpqp(const json& root) {
+  Reader rd;
+  auto obj = rd.object(root, "", "mpqp");
+  if (!obj) return obj.error();
+  const json& j = *obj.value();
+  const std::string path = "mpqp.";
+  index::MpqpProblem p;
+  auto vec = [&](const char* key, Eigen::VectorXd* out) {
+    return [&j, &path, key, out]() -> index::Status {
+      auto v = vector_field(j, path, key);
+      if (!v) return v.error();
+      *out = v.value();
+      return index::Ok{};
+    };
+  };
+  auto mat = [&](const char* key, Eigen::MatrixXd* out, const Eigen::Index* cols) {
+    return [&j, &path, key, out, cols]() -> index::Status {
+      auto m = matrix_field(j, path, key, *cols);
+      if (!m) return m.error();
+      *out = m.value();
+      return index::Ok{};
+    };
+  };
+  Eigen::Index n = 0, np = 0;
+  if (auto s = read_all(vec("thmin", &p.thmin), vec("thmax", &p.thmax), vec("f", &p.f)); !s)
+    return s.error();
+  n = p.f.size();
+  np = p.thmin.size();
+  if (auto s = read_all(mat("H", &p.H, &n), mat("F", &p.F, &np), mat("A", &p.A, &n), vec("b", &p.b),
+                        mat("B", &p.B, &np));
+      !s)
+    return s.error();
+  p.Ath.resize(0, np);
+  if (j.contains("Ath") || j.contains("bth")) {
+    if (auto s = read_all(mat("Ath", &p.Ath, &np), vec("bth", &p.bth)); !s) return s.error();
+  }
+  if (j.contains("outputs")) {
+    auto k = rd.integer(j, path, "outputs");
+    if (!k) return k.error();
+    if (k.value() < 1) return bad("mpqp.outputs", "must be at least 1");
+    p.outputs = k.value();
+  }
+  if (auto s = index::check(p); !s) return s.error();
+  return p;
+}
+
+index::Result<index::LtiProblem> parse_lti(const json& root) {
+  Reader rd;
+  auto obj = rd.object(root, "", "lti");
+  if (!obj) return obj.error();
+  const json& j = *obj.value();
+  const std::string path = "lti.";
+  index::LtiProblem p;
+  auto A = matrix_field(j, path, "A", 0);
+  if (!A) return A.error();
+  p.A = A.value();
+  auto B = matrix_field(j, path, "B", 0);
+  if (!B) return B.error();
+  p.B = B.value();
+  auto Q = weight_field(j, path, "Q");
+  if (!Q) return Q.error();
+  p.Q = Q.value();
+  auto R = weight_field(j, path, "R");
+  if (!R) return R.error();
+  p.R = R.value();
+  auto N = rd.integer(j, path, "N");
+  if (!N) return N.error();
+  p.N = N.value();
+  for (auto [key, out] : {std::pair{"xmin", &p.xmin}, std::pair{"xmax", &p.xmax},
+                          std::pair{"umin", &p.umin}, std::pair{"umax", &p.umax}}) {
+    auto v = vector_field(j, path, key);
+    if (!v) return v.error();
+    *out = v.value();
+  }
+  if (j.contains("P") && !j.at("P").is_null()) {
+    if (j.at("P").is_string()) {
+      if (j.at("P").get<std::string>() != "riccati")
+        return bad("lti.P", "must be a matrix or \"riccati\"");
+      p.riccati = true;
+    } else {
+      auto P = weight_field(j, path, "P");
+      if (!P) return P.error();
+      p.P = P.value();
+    }
+  }
+  p.terminal_H.resize(0, p.A.rows());
+  if (j.contains("terminal_set") && !j.at("terminal_set").is_null()) {
+    const json& t = j.at("terminal_set");
+    if (!t.is_object()) return bad("lti.terminal_set", "must be an object {\"H\", \"h\"}");
+    auto H = matrix_field(t, "lti.terminal_set.", "H", p.A.rows());
+    if (!H) return H.error();
+    auto h = vector_field(t, "lti.terminal_set.", "h");
+    if (!h) return h.error();
+    p.terminal_H = H.value();
+    p.terminal_h = h.value();
+  }
+  if (auto s = index::check(p); !s) return s.error();
+  if (p.riccati) {
+    if (auto P = index::terminal_weight(p); !P) return P.error();
+  }
+  return p;
+}
+
+index::Result<json> parse_json(const std::string& text) {
   try {
-    root = json::parse(text);
+    json root = json::parse(text);
+    if (!root.is_object()) return bad("(top level)", "must be an object");
+    return root;
   } catch (const json::exception& e) {
     return index::make_error(ErrorCode::kBadConfig, std::string("not valid JSON: ") + e.what());
   }
-  if (!root.is_object()) return bad("(top level)", "must be an object");
+}
+
+index::Result<std::string> read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return index::make_error(ErrorCode::kIo, path + ": cannot open");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+index::Result<index::Problem> parse_quadcopter(const json& root);
+
+}  // namespace
+
+index::Result<ProblemConfig> parse_problem_config(const std::string& text) {
+  auto root = parse_json(text);
+  if (!root) return root.error();
+  const json& r = root.value();
+  ProblemConfig out;
+  if (!r.contains("problem")) {
+    auto q = parse_quadcopter(r);
+    if (!q) return q.error();
+    out.quadcopter = std::move(q).value();
+    return out;
+  }
+  const json& kind = r.at("problem");
+  const std::string k = kind.is_string() ? kind.get<std::string>() : "";
+  out.general.name =
+      r.contains("name") && r["name"].is_string() ? r["name"].get<std::string>() : "";
+  if (k == "mpqp") {
+    auto p = parse_mpqp(r);
+    if (!p) return p.error();
+    out.kind = out.general.kind = index::ProblemKind::kMpqp;
+    out.general.mpqp = std::move(p).value();
+  } else if (k == "lti") {
+    auto p = parse_lti(r);
+    if (!p) return p.error();
+    out.kind = out.general.kind = index::ProblemKind::kLti;
+    out.general.lti = std::move(p).value();
+  } else {
+    return bad("problem", "must be \"mpqp\" or \"lti\" (absent: the quadcopter of SPEC section 1)");
+  }
+  return out;
+}
+
+index::Result<ProblemConfig> load_problem_config(const std::string& path) {
+  auto text = read_text(path);
+  if (!text) return text.error();
+  auto r = parse_problem_config(text.value());
+  if (!r) return index::make_error(r.error().code, path + ": " + r.error().message);
+  return r;
+}
+
+index::Result<index::Problem> parse_config(const std::string& text) {
+  auto root = parse_json(text);
+  if (!root) return root.error();
+  if (root.value().contains("problem")) {
+    return bad("problem", "this command takes the quadcopter's configuration only");
+  }
+  return parse_quadcopter(root.value());
+}
+
+namespace {
+
+index::Result<index::Problem> parse_quadcopter(const json& root) {
   Reader rd;
   index::Problem p;
   p.name = root.contains("name") && root["name"].is_string() ? root["name"].get<std::string>() : "";
@@ -254,12 +486,12 @@ index::Result<index::Problem> parse_config(const std::string& text) {
   return p;
 }
 
+}  // namespace
+
 index::Result<index::Problem> load_config(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return index::make_error(ErrorCode::kIo, path + ": cannot open");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  auto r = parse_config(ss.str());
+  auto text = read_text(path);
+  if (!text) return text.error();
+  auto r = parse_config(text.value());
   if (!r) return index::make_error(r.error().code, path + ": " + r.error().message);
   return r;
 }

@@ -12,11 +12,11 @@
 namespace flatmpc::partition {
 namespace {
 
-std::string describe(const index::StateVector& x) {
+std::string describe(const index::ParamVector& x) {
   std::ostringstream s;
   s.precision(17);
   s << "x = [" << x(0);
-  for (int i = 1; i < index::kStateDim; ++i) s << ", " << x(i);
+  for (Eigen::Index i = 1; i < x.size(); ++i) s << ", " << x(i);
   s << "]";
   return s.str();
 }
@@ -57,7 +57,7 @@ class RobustFeasibility {
       shrink_(i) = margin * std::sqrt(q.G.row(i).squaredNorm() + q.S.row(i).squaredNorm());
     }
   }
-  bool operator()(const index::StateVector& x) {
+  bool operator()(const index::ParamVector& x) {
     if (!solver_) return true;
     const Eigen::VectorXd f = q_.linear_term(x), b = q_.w + q_.S * x - shrink_;
     return solver_->solve(f, b) == index::QpOutcome::kOptimal;
@@ -174,6 +174,93 @@ VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOption
     ++rep.samples;
     const index::EvalStatus qs = online.value().evaluate(x, 0.0, index::LookupMode::kStrict, &qp);
     judge_sample(mpc, robust, options, x, qs, qp, mpc.locate_first_hit(x), &rep);
+    if (options.progress && (s + 1) % report_every == 0) options.progress(s + 1, options.samples);
+  }
+  return rep;
+}
+
+VerifyReport verify_against_qp(const index::ExplicitSolution& solution,
+                               const VerifyOptions& options) {
+  VerifyReport rep;
+  const index::CondensedMpqp& q = solution.mpqp();
+  auto qp = index::DenseQpSolver::create(q.H, q.G);
+  if (!qp) {
+    rep.mismatches = 1;
+    rep.first_failure = qp.error().message;
+    return rep;
+  }
+  const int n = solution.num_parameters();
+  Eigen::VectorXd lo, hi;
+  q.domain.axis_bounds(&lo, &hi);
+  std::mt19937_64 rng(options.seed);
+  auto uniform = [&] {
+    index::ParamVector x(n);
+    for (int d = 0; d < n; ++d) x(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+    return x;
+  };
+  auto in_domain = [&](const index::ParamVector& x) { return q.domain.max_violation(x) <= 0.0; };
+  auto feasible = [&](const index::ParamVector& x) {
+    return in_domain(x) &&
+           qp.value().solve(q.linear_term(x), q.w + q.S * x) == index::QpOutcome::kOptimal;
+  };
+  RobustFeasibility robust(q, kBoundaryMargin);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const long long report_every = std::max<long long>(1, options.samples / 100);
+  for (long long s = 0; s < options.samples; ++s) {
+    index::ParamVector x = uniform();
+    while (!in_domain(x)) x = uniform();
+    // Near the feasible set's boundary: bisection towards another sample
+    // when exactly one of the two is feasible.
+    if (unit(rng) < options.boundary_share) {
+      index::ParamVector other = uniform();
+      index::ParamVector in = x, out = other;
+      const bool fx = feasible(x), fo = feasible(other);
+      if (fx != fo) {
+        if (!fx) std::swap(in, out);
+        for (int it = 0; it < 60 && (out - in).norm() > 1e-5; ++it) {
+          const index::ParamVector mid = 0.5 * (in + out);
+          (feasible(mid) ? in : out) = mid;
+        }
+        x = unit(rng) < 0.5 ? in : out;
+        ++rep.near_boundary;
+      }
+    }
+    ++rep.samples;
+    const index::QpOutcome outcome = qp.value().solve(q.linear_term(x), q.w + q.S * x);
+    index::SolutionAnswer answer;
+    const index::EvalStatus st = solution.solve(x, &answer);
+    if (outcome == index::QpOutcome::kIterationLimit) {
+      ++rep.mismatches;
+      note(&rep.first_failure, "online QP stopped on its iteration limit at " + describe(x));
+    } else if (outcome == index::QpOutcome::kInfeasible) {
+      ++rep.infeasible;
+      if (st == index::EvalStatus::kOk && solution.region(answer.region).violation(x) <= 0.0) {
+        ++rep.mismatches;
+        note(&rep.first_failure, "infeasible parameter strictly inside region " +
+                                     std::to_string(answer.region) + ": " + describe(x));
+      }
+    } else {
+      ++rep.feasible;
+      if (st != index::EvalStatus::kOk) {
+        if (!robust(x)) {
+          ++rep.boundary_tolerated;
+        } else {
+          ++rep.mismatches;
+          note(&rep.first_failure, "feasible parameter in no region: " + describe(x));
+        }
+      } else {
+        const Eigen::VectorXd z = qp.value().z().head(solution.num_outputs());
+        const double err = (answer.z - z).cwiseAbs().maxCoeff();
+        rep.worst_law_error = std::max(rep.worst_law_error, err);
+        if (err > options.law_tol * std::max(1.0, z.cwiseAbs().maxCoeff())) {
+          ++rep.mismatches;
+          std::ostringstream m;
+          m << "law differs from the QP by " << err << " in region " << answer.region << " at "
+            << describe(x);
+          note(&rep.first_failure, m.str());
+        }
+      }
+    }
     if (options.progress && (s + 1) % report_every == 0) options.progress(s + 1, options.samples);
   }
   return rep;

@@ -558,3 +558,99 @@ TEST_F(CliSmallStore, ADamagedStoreIsRefusedInOneLine) {
 
 }  // namespace
 }  // namespace flatmpc
+
+namespace flatmpc {
+namespace {
+
+// The peers' own test problems (SPEC section 13) as configs under data/,
+// through the binary: build (certified), info --json, verify against the
+// online QP and by coverage, eval --theta against eval --config.
+struct PeerProblem {
+  const char* config;
+  int regions;  // what the peer's test suite asserts (-1: no published count)
+  const char* theta;
+};
+
+class PeerProblems : public ::testing::TestWithParam<PeerProblem> {};
+
+TEST_P(PeerProblems, BuildCertifiedWithThePeersRegionCount) {
+  const PeerProblem& p = GetParam();
+  const auto store = std::filesystem::temp_directory_path() /
+                     ("flatmpc_peer_" + std::to_string(::getpid()) + ".fmpc");
+  const std::string config = std::string(FLATMPC_DATA_DIR) + "/" + p.config;
+  const CliRun built = run("build --config " + config + " --out " + store.string());
+  ASSERT_EQ(built.exit_code, 0) << built.err;
+  EXPECT_NE(built.out.find("coverage certified"), std::string::npos) << built.out;
+  const CliRun info = run("info --json --store " + store.string());
+  ASSERT_EQ(info.exit_code, 0) << info.err;
+  const auto j = nlohmann::json::parse(info.out);
+  if (p.regions > 0) EXPECT_EQ(j["regions"].get<int>(), p.regions);
+  EXPECT_EQ(j["format_version"].get<int>(), 2);
+  const CliRun verified = run("verify --samples 3000 --store " + store.string());
+  EXPECT_EQ(verified.exit_code, 0) << verified.out << verified.err;
+  EXPECT_NE(verified.out.find(" 0 mismatches"), std::string::npos) << verified.out;
+  const CliRun covered = run("verify --coverage --json --store " + store.string());
+  EXPECT_EQ(covered.exit_code, 0) << covered.err;
+  EXPECT_EQ(nlohmann::json::parse(covered.out)["coverage"]["uncovered"].get<int>(), 0);
+  const CliRun stored = run("eval --store " + store.string() + " --theta " + p.theta);
+  const CliRun online = run("eval --config " + config + " --theta " + p.theta);
+  ASSERT_EQ(stored.exit_code, 0) << stored.out << stored.err;
+  ASSERT_EQ(online.exit_code, 0) << online.out << online.err;
+  const auto a = nlohmann::json::parse(stored.out), b = nlohmann::json::parse(online.out);
+  EXPECT_GE(a["region"].get<int>(), 0);
+  EXPECT_EQ(b["region"].get<int>(), -1);
+  ASSERT_EQ(a["z"].size(), b["z"].size());
+  for (std::size_t i = 0; i < a["z"].size(); ++i) {
+    EXPECT_NEAR(a["z"][i].get<double>(), b["z"][i].get<double>(),
+                1e-9 * std::max(1.0, std::abs(b["z"][i].get<double>())));
+  }
+  EXPECT_NEAR(a["cost"].get<double>(), b["cost"].get<double>(),
+              1e-9 * std::max(1.0, std::abs(b["cost"].get<double>())));
+  std::filesystem::remove(store);
+}
+
+INSTANTIATE_TEST_SUITE_P(Configs, PeerProblems,
+                         ::testing::Values(PeerProblem{"mpt3_scalar.json", 5, "2.5"},
+                                           PeerProblem{"pdaqp_facet_to_facet.json", 12, "0.3,-0.7"},
+                                           PeerProblem{"ppopt_factory.json", 4, "300,500"},
+                                           PeerProblem{"double_integrator.json", -1, "-2,1.5"}),
+                         [](const ::testing::TestParamInfo<PeerProblem>& info) {
+                           std::string name = info.param.config;
+                           return name.substr(0, name.find('.'));
+                         });
+
+TEST(GeneralProblems, BadInputGetsOneLineAndExit2NothingWritten) {
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("flatmpc_general_bad_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return (dir / name).string();
+  };
+  const std::string indefinite =
+      write("indefinite.json",
+            R"({"problem": "mpqp", "mpqp": {"H": [[1, 0], [0, -1]], "f": [0, 0], "F": [[0], [0]],
+          "A": [[1, 0]], "b": [1], "B": [[0]], "thmin": [-1], "thmax": [1]}})");
+  const std::string out = (dir / "out.fmpc").string();
+  CliRun r = run("build --config " + indefinite + " --out " + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("mpqp.H: must be positive definite"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const std::string shapes = write(
+      "shapes.json",
+      R"({"problem": "lti", "lti": {"A": [[1, 1], [0, 1]], "B": [[1], [0.5], [2]], "Q": [1, 1],
+          "R": [1], "N": 3, "xmin": [-1, -1], "xmax": [1, 1], "umin": [-1], "umax": [1]}})");
+  r = run("build --config " + shapes + " --out " + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("lti.B: must have 2 rows"), std::string::npos) << r.err;
+  const std::string kind = write("kind.json", R"({"problem": "nmpc"})");
+  r = run("build --config " + kind + " --out " + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("problem: must be \"mpqp\" or \"lti\""), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace flatmpc

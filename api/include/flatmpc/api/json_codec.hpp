@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "flatmpc/index/control.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
 #include "flatmpc/index/status.hpp"
 
 namespace flatmpc::api {
@@ -63,5 +64,15 @@ nlohmann::ordered_json error_to_json(const std::string& code, const std::string&
 // The answer to one query as HTTP would give it: the control, or the error
 // object for an outside state or a solver failure.
 nlohmann::ordered_json answer_to_json(index::EvalStatus status, const index::Control& control);
+
+// The queries and answers of the problem kinds of SPEC section 13.
+// {"theta": [num_parameters numbers]}: fails with a message naming the field.
+index::Result<index::ParamVector> parse_solve_query(const nlohmann::json& body, int num_parameters);
+index::Result<index::ParamVector> parse_solve_query(const std::string& text, int num_parameters);
+// {"region": r, "z": [...], "cost": J}.
+nlohmann::ordered_json solution_to_json(const index::SolutionAnswer& answer);
+// The answer, or the error object for an infeasible parameter.
+nlohmann::ordered_json solve_answer_to_json(index::EvalStatus status,
+                                            const index::SolutionAnswer& answer);
 
 }  // namespace flatmpc::api

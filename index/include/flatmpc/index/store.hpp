@@ -66,6 +66,11 @@ inline constexpr std::uint64_t kMaxStoreBytes = 1ull << 30;
 
 Result<StoreData> read_store(const std::string& path, StoreFileInfo* info = nullptr);
 
+// The kind of the store at path from its first bytes (a format-1 store is
+// the quadcopter's), so that a command picks its loader; an unreadable or
+// foreign file reads as kQuadcopter and that loader says what is wrong.
+ProblemKind peek_store_kind(const std::string& path);
+
 std::uint64_t fnv1a64(std::span<const std::uint8_t> bytes);
 
 }  // namespace flatmpc::index

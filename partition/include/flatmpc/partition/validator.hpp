@@ -6,6 +6,7 @@
 #include <string>
 
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
 
 namespace flatmpc::partition {
 
@@ -32,6 +33,10 @@ struct VerifyReport {
 // region's plan within law_tol of the QP's, and "outside" exactly where the
 // QP is infeasible, except within the boundary tolerance of a region.
 VerifyReport verify_against_qp(const index::ExplicitMpc& mpc, const VerifyOptions& options);
+// The same for a problem of kind mpqp or lti: the answer's entries of z
+// within law_tol (relative to the plan's size above 1).
+VerifyReport verify_against_qp(const index::ExplicitSolution& solution,
+                               const VerifyOptions& options);
 
 struct InvariantReport {
   long long regions = 0;
