@@ -21,6 +21,9 @@
 #include "flatmpc/client/simulator.hpp"
 #include "flatmpc/flatmpc.hpp"
 #include "flatmpc/index/checksum_text.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
+#include "flatmpc/index/mpqp_problem.hpp"
+#include "flatmpc/index/store.hpp"
 #include "flatmpc/partition/builder.hpp"
 #include "flatmpc/partition/config.hpp"
 
@@ -90,16 +93,119 @@ std::string control_repr(const PyControl& c) {
   return buf;
 }
 
+// The answer of a problem of kind mpqp or lti: flatmpc.Solution.
+struct PySolution {
+  int region = -1;
+  std::vector<double> z;
+  double cost = 0;
+};
+
+std::string solution_repr(const PySolution& s) {
+  std::string z;
+  for (double v : s.z) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%s%.6g", z.empty() ? "" : ", ", v);
+    z += buf;
+  }
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "Solution(region=%d, cost=%.6g, z=[", s.region, s.cost);
+  return buf + z + "])";
+}
+
+// A parameter of n finite numbers from any sequence.
+flatmpc::index::ParamVector parameter_from(const py::handle& t, int n) {
+  const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(t);
+  if (!a || a.ndim() != 1 || a.shape(0) != n)
+    throw py::value_error("theta must be " + std::to_string(n) +
+                          " numbers (the problem's "
+                          "parameters)");
+  flatmpc::index::ParamVector th(n);
+  for (int i = 0; i < n; ++i) th(i) = a.at(i);
+  if (!th.allFinite()) throw py::value_error("theta must be finite");
+  return th;
+}
+
 class PyController {
  public:
   PyController(const std::string& path, const std::string& locator) {
+    locator_ = locator;
+    if (flatmpc::index::peek_store_kind(path) != flatmpc::index::ProblemKind::kQuadcopter) {
+      if (locator != flatmpc::index::kDefaultLocator && locator != "rtree")
+        throw py::value_error("an mpqp or lti store is located by its R-tree (locator='rtree')");
+      auto s = flatmpc::index::ExplicitSolution::load(path);
+      if (!s) throw py::value_error(s.error().message);
+      solution_ = std::make_shared<const flatmpc::index::ExplicitSolution>(std::move(s).value());
+      locator_ = "rtree";
+      return;
+    }
     auto c = flatmpc::Controller::open(path, locator);
     if (!c) throw py::value_error(c.error().message);
     ctl_ = std::make_shared<flatmpc::Controller>(std::move(c).value());
-    locator_ = locator;
+  }
+
+  // z*(theta) of an mpqp or lti store; for the quadcopter's, theta is x
+  // and the answer evaluate()'s Control.
+  py::object solve(const py::handle& theta) const {
+    if (!solution_) return py::cast(evaluate(theta, 0.0, "strict", -1));
+    const flatmpc::index::ParamVector th = parameter_from(theta, solution_->num_parameters());
+    flatmpc::index::SolutionAnswer a;
+    flatmpc::EvalStatus st;
+    {
+      py::gil_scoped_release free;
+      st = solution_->solve(th, &a);
+    }
+    if (st == flatmpc::EvalStatus::kOutsideFeasibleSet)
+      throw OutsideFeasibleSet("the parameter is outside the feasible set of the problem");
+    if (st != flatmpc::EvalStatus::kOk) throw py::value_error("theta must be finite");
+    PySolution out;
+    out.region = a.region;
+    out.z.assign(a.z.data(), a.z.data() + a.z.size());
+    out.cost = a.cost;
+    return py::cast(out);
+  }
+
+  // Every row of Theta (N, p): {status, region, z (N, k), cost}; for the
+  // quadcopter's store evaluate_batch(Theta).
+  py::dict solve_batch(const py::handle& Theta) const {
+    if (!solution_) return evaluate_batch(Theta, py::float_(0.0), "strict");
+    const int p = solution_->num_parameters(), k = solution_->num_outputs();
+    const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(Theta);
+    if (!a || a.ndim() != 2 || a.shape(1) != p)
+      throw py::value_error("Theta must be an array of shape (N, " + std::to_string(p) + ")");
+    const py::ssize_t n = a.shape(0);
+    py::array_t<int8_t> status(n);
+    py::array_t<int32_t> region(n);
+    py::array_t<double> z({n, static_cast<py::ssize_t>(k)}), cost(n);
+    {
+      auto th = a.unchecked<2>();
+      auto st = status.mutable_unchecked<1>();
+      auto rg = region.mutable_unchecked<1>();
+      auto zz = z.mutable_unchecked<2>();
+      auto co = cost.mutable_unchecked<1>();
+      py::gil_scoped_release free;
+      const double nan = std::nan("");
+      flatmpc::index::ParamVector t(p);
+      flatmpc::index::SolutionAnswer ans;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        for (int d = 0; d < p; ++d) t(d) = th(i, d);
+        const flatmpc::EvalStatus e = solution_->solve(t, &ans);
+        const bool ok = e == flatmpc::EvalStatus::kOk;
+        st(i) = ok ? 0 : (e == flatmpc::EvalStatus::kInvalidInput ? 2 : 1);
+        rg(i) = ok ? ans.region : -1;
+        for (int d = 0; d < k; ++d) zz(i, d) = ok ? ans.z(d) : nan;
+        co(i) = ok ? ans.cost : nan;
+      }
+    }
+    py::dict out;
+    out["status"] = status;
+    out["region"] = region;
+    out["z"] = z;
+    out["cost"] = cost;
+    return out;
   }
 
   PyControl evaluate(const py::handle& x, double psi, const std::string& mode, int hint) const {
+    quadcopter_only("evaluate");
     const StateVector s = state_from(x, "x");
     flatmpc::Control out;
     flatmpc::EvalStatus st;
@@ -122,6 +228,7 @@ class PyController {
 
   py::dict evaluate_batch(const py::handle& X, const py::handle& psi,
                           const std::string& mode_name) const {
+    quadcopter_only("evaluate_batch");
     const flatmpc::LookupMode mode = parse_mode(mode_name);
     const py::array raw = py::array::ensure(X);
     if (!raw) throw py::value_error("X must be an array of shape (N, 6)");
@@ -195,13 +302,30 @@ class PyController {
     return out;
   }
 
-  std::size_t regions() const { return ctl_->regions(); }
+  std::size_t regions() const {
+    return solution_ ? static_cast<std::size_t>(solution_->num_regions()) : ctl_->regions();
+  }
   const std::string& locator() const { return locator_; }
-  const flatmpc::Controller& controller() const { return *ctl_; }
+  // Precondition: a quadcopter's store (simulate() checks).
+  const flatmpc::Controller& controller() const {
+    quadcopter_only("simulate");
+    return *ctl_;
+  }
+  std::string kind() const {
+    return solution_ ? flatmpc::index::to_string(solution_->problem().kind) : "quadcopter";
+  }
 
  private:
   std::shared_ptr<flatmpc::Controller> ctl_;
   std::string locator_;
+  std::shared_ptr<const flatmpc::index::ExplicitSolution> solution_;  // mpqp, lti stores
+  void quadcopter_only(const char* what) const {
+    if (solution_)
+      throw py::value_error(std::string(what) +
+                            " answers the quadcopter's stores; this one is of "
+                            "kind " +
+                            kind() + ": use solve(theta) / solve_batch(Theta)");
+  }
 };
 
 class PyClient {
@@ -244,17 +368,19 @@ class PyClient {
   std::unique_ptr<flatmpc::client::ControlClient> client_;
 };
 
-py::dict build(const std::string& config, const std::string& out, int threads, bool allow_holes) {
+// The builder of `flatmpc build` for a problem of any kind, without the GIL;
+// the summary as a dict.
+template <class Problem>
+py::dict build_problem(const Problem& problem, const std::string& out, int threads,
+                       bool allow_holes) {
   if (threads < 0) throw py::value_error("threads must be >= 0");
   const auto t0 = std::chrono::steady_clock::now();
-  auto problem = flatmpc::partition::load_config(config);
-  if (!problem) throw py::value_error(problem.error().message);
   flatmpc::partition::ExplorerOptions options;
   options.threads = threads;
   std::optional<flatmpc::index::Result<flatmpc::partition::WrittenStore>> stored;
   {
     py::gil_scoped_release free;
-    stored.emplace(flatmpc::partition::build_store(problem.value(), out, options, {}, allow_holes,
+    stored.emplace(flatmpc::partition::build_store(problem, out, options, {}, allow_holes,
                                                    "allow_holes=True"));
   }
   if (!*stored) throw std::runtime_error(stored->error().message);
@@ -270,6 +396,107 @@ py::dict build(const std::string& config, const std::string& out, int threads, b
   d["unknown"] = b.certificate.unknown;
   d["path"] = out;
   return d;
+}
+
+py::dict build(const std::string& config, const std::string& out, int threads, bool allow_holes) {
+  if (threads < 0) throw py::value_error("threads must be >= 0");
+  auto problem = flatmpc::partition::load_problem_config(config);
+  if (!problem) throw py::value_error(problem.error().message);
+  if (problem.value().kind == flatmpc::index::ProblemKind::kQuadcopter)
+    return build_problem(problem.value().quadcopter, out, threads, allow_holes);
+  return build_problem(problem.value().general, out, threads, allow_holes);
+}
+
+// numpy in: a matrix (2-D, or a number for 1 x 1), a vector (1-D, or a
+// number for one entry); NaN and infinities are left to check().
+Eigen::MatrixXd matrix_from(const py::handle& h, const char* name) {
+  const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(h);
+  if (!a) throw py::value_error(std::string(name) + " must be a matrix of numbers");
+  if (a.ndim() == 0) return Eigen::MatrixXd::Constant(1, 1, *a.data());
+  if (a.ndim() != 2) throw py::value_error(std::string(name) + " must be a 2-D matrix");
+  Eigen::MatrixXd M(a.shape(0), a.shape(1));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i)
+    for (py::ssize_t j = 0; j < a.shape(1); ++j) M(i, j) = a.at(i, j);
+  return M;
+}
+
+Eigen::VectorXd vector_from(const py::handle& h, const char* name) {
+  const auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(h);
+  if (!a) throw py::value_error(std::string(name) + " must be a vector of numbers");
+  if (a.ndim() == 0) return Eigen::VectorXd::Constant(1, *a.data());
+  if (a.ndim() != 1) throw py::value_error(std::string(name) + " must be a 1-D vector");
+  Eigen::VectorXd v(a.shape(0));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) v(i) = a.at(i);
+  return v;
+}
+
+// flatmpc.Mpqp and flatmpc.Lti: a problem of SPEC section 13, checked when
+// made (ValueError naming the field), built by build(path).
+struct PyProblem {
+  flatmpc::index::GeneralProblem problem;
+  py::dict build(const std::string& out, int threads, bool allow_holes) const {
+    return build_problem(problem, out, threads, allow_holes);
+  }
+};
+
+PyProblem make_mpqp(const py::handle& H, const py::handle& f, const py::handle& F,
+                    const py::handle& A, const py::handle& b, const py::handle& B,
+                    const py::handle& thmin, const py::handle& thmax, const py::handle& Ath,
+                    const py::handle& bth, const py::handle& outputs, const std::string& name) {
+  PyProblem p;
+  p.problem.kind = flatmpc::index::ProblemKind::kMpqp;
+  p.problem.name = name;
+  flatmpc::index::MpqpProblem& q = p.problem.mpqp;
+  q.H = matrix_from(H, "H");
+  q.f = vector_from(f, "f");
+  q.F = matrix_from(F, "F");
+  q.A = matrix_from(A, "A");
+  q.b = vector_from(b, "b");
+  q.B = matrix_from(B, "B");
+  q.thmin = vector_from(thmin, "thmin");
+  q.thmax = vector_from(thmax, "thmax");
+  if (Ath.is_none() != bth.is_none()) throw py::value_error("give both Ath and bth, or neither");
+  if (Ath.is_none()) {
+    q.Ath.resize(0, q.thmin.size());
+  } else {
+    q.Ath = matrix_from(Ath, "Ath");
+    q.bth = vector_from(bth, "bth");
+  }
+  if (!outputs.is_none()) {
+    q.outputs = outputs.cast<int>();
+    if (q.outputs < 1) throw py::value_error("mpqp.outputs: must be at least 1");
+  }
+  if (auto s = flatmpc::index::check(q); !s) throw py::value_error(s.error().message);
+  return p;
+}
+
+PyProblem make_lti(const py::handle& A, const py::handle& B, const py::handle& Q,
+                   const py::handle& R, int N, const py::handle& xmin, const py::handle& xmax,
+                   const py::handle& umin, const py::handle& umax, const py::handle& P,
+                   const std::string& name) {
+  PyProblem p;
+  p.problem.kind = flatmpc::index::ProblemKind::kLti;
+  p.problem.name = name;
+  flatmpc::index::LtiProblem& l = p.problem.lti;
+  l.A = matrix_from(A, "A");
+  l.B = matrix_from(B, "B");
+  l.Q = matrix_from(Q, "Q");
+  l.R = matrix_from(R, "R");
+  l.N = N;
+  l.xmin = vector_from(xmin, "xmin");
+  l.xmax = vector_from(xmax, "xmax");
+  l.umin = vector_from(umin, "umin");
+  l.umax = vector_from(umax, "umax");
+  if (py::isinstance<py::str>(P)) {
+    if (P.cast<std::string>() != "riccati") throw py::value_error("lti.P: a matrix or 'riccati'");
+    l.riccati = true;
+  } else if (!P.is_none()) {
+    l.P = matrix_from(P, "P");
+  }
+  l.terminal_H.resize(0, l.A.rows());
+  if (auto s = flatmpc::index::check(l); !s) throw py::value_error(s.error().message);
+  if (auto w = flatmpc::index::terminal_weight(l); !w) throw py::value_error(w.error().message);
+  return p;
 }
 
 std::vector<flatmpc::client::Waypoint> waypoints_from(const py::handle& w) {
@@ -426,6 +653,14 @@ PYBIND11_MODULE(flatmpc, m) {
            "fails.")
       .def_property_readonly("regions", &PyController::regions)
       .def_property_readonly("locator", &PyController::locator)
+      .def_property_readonly("kind", &PyController::kind)
+      .def("solve", &PyController::solve, py::arg("theta"),
+           "z*(theta) of an mpqp or lti store as a Solution (region, z, cost); outside the "
+           "feasible set raises OutsideFeasibleSet. For the quadcopter's store theta is x and "
+           "the answer is evaluate(x)'s Control.")
+      .def("solve_batch", &PyController::solve_batch, py::arg("Theta"),
+           "Every row of Theta (N, p): a dict of numpy arrays status (int8: 0 ok, 1 outside, "
+           "2 invalid), region, z (N, k), cost (NaN where status != 0). Without the GIL.")
       .def("evaluate", &PyController::evaluate, py::arg("x"), py::arg("psi") = 0.0,
            py::arg("mode") = "strict", py::arg("hint") = -1,
            "The control at state x (6 numbers, m and m/s) and yaw psi (rad). Strict mode "
@@ -436,6 +671,32 @@ PYBIND11_MODULE(flatmpc, m) {
            "Every row of X (N, 6); psi a number or (N,). Returns a dict of numpy arrays: status "
            "(int8: 0 ok, 1 outside, 2 invalid), region (int32), v (N, 3), thrust, roll, pitch, "
            "cost (NaN where status != 0), fallback. Runs without the GIL.");
+
+  py::class_<PySolution>(m, "Solution", "The answer of an mpqp or lti store: region, z, cost.")
+      .def_readonly("region", &PySolution::region)
+      .def_property_readonly("z",
+                             [](const PySolution& s) { return vector_of(s.z.data(), s.z.size()); })
+      .def_readonly("cost", &PySolution::cost)
+      .def("__repr__", &solution_repr);
+
+  py::class_<PyProblem>(m, "Problem", "An mpqp or lti problem (flatmpc.Mpqp, flatmpc.Lti).")
+      .def_property_readonly(
+          "kind", [](const PyProblem& p) { return flatmpc::index::to_string(p.problem.kind); })
+      .def("build", &PyProblem::build, py::arg("path"), py::arg("threads") = 0,
+           py::arg("allow_holes") = false,
+           "Builds the explicit solution into a store (as `flatmpc build`; coverage "
+           "certified); returns the summary dict of flatmpc.build.");
+  m.def("Mpqp", &make_mpqp, py::arg("H"), py::arg("f"), py::arg("F"), py::arg("A"), py::arg("b"),
+        py::arg("B"), py::arg("thmin"), py::arg("thmax"), py::arg("Ath") = py::none(),
+        py::arg("bth") = py::none(), py::arg("outputs") = py::none(), py::arg("name") = "",
+        "min 1/2 z'Hz + (f + F th)'z s.t. A z <= b + B th, thmin <= th <= thmax, "
+        "Ath th <= bth (pdaqp's convention, numpy in). ValueError naming the field when the "
+        "problem is not valid (shapes, finite entries, H positive definite, the limits).");
+  m.def("Lti", &make_lti, py::arg("A"), py::arg("B"), py::arg("Q"), py::arg("R"), py::arg("N"),
+        py::arg("xmin"), py::arg("xmax"), py::arg("umin"), py::arg("umax"),
+        py::arg("P") = py::none(), py::arg("name") = "",
+        "A linear MPC in MPT3's conventions (x+ = A x + B u, bounds on x_1..x_N and u, cost "
+        "sum x'Qx + u'Ru + x_N'P x_N, P a matrix, 'riccati' or None); parameter x_0, answer u_0.");
 
   py::class_<PyClient>(m, "Client", "A flatmpc server (the ground station's view).")
       .def(py::init<const std::string&, double, double>(), py::arg("url"), py::arg("timeout") = 2.0,

@@ -281,3 +281,80 @@ def test_simulate_through_a_server(server, store, controller):
     local = flatmpc.simulate(flatmpc.Controller(store[0], locator="walk"),
                              [1.2, -1.0, 0.8, 0, 0, 0], steps=100, mode="strict")
     assert np.abs(remote["x"] - local["x"]).max() < 1e-9
+
+
+# Problem kinds of SPEC section 13: flatmpc.Mpqp and flatmpc.Lti from numpy,
+# held against the CLI's build of the same problem in data/ (the peers' own
+# test problems) and `flatmpc eval --theta`.
+
+def factory_problem():
+    return flatmpc.Mpqp(
+        H=2 * np.diag([153.0, 162.0, 162.0, 126.0]), f=25 * np.ones(4), F=np.zeros((4, 2)),
+        A=np.vstack([[1, 1, 0, 0], [0, 0, 1, 1], [-1, 0, -1, 0], [0, -1, 0, -1], -np.eye(4)]),
+        b=[350, 600, 0, 0, 0, 0, 0, 0],
+        B=np.vstack([[0, 0], [0, 0], [-1, 0], [0, -1], np.zeros((4, 2))]),
+        thmin=[0, 0], thmax=[1000, 1000], name="ppopt_factory")
+
+
+def test_mpqp_builds_the_peers_region_count_and_answers_as_the_cli(scratch):
+    problem = factory_problem()
+    assert problem.kind == "mpqp"
+    out = scratch / "factory.fmpc"
+    summary = problem.build(str(out), threads=2)
+    assert summary["regions"] == 4 and summary["certified"]
+    c = flatmpc.Controller(str(out))
+    assert c.kind == "mpqp" and c.regions == 4 and c.locator == "rtree"
+    # The same problem from its config, built by the binary, answers alike.
+    cli_store = scratch / "factory_cli.fmpc"
+    subprocess.run([BINARY, "build", "--config", os.path.join(SOURCE, "data", "ppopt_factory.json"),
+                    "--out", str(cli_store)], check=True, capture_output=True)
+    Theta = np.array([[300.0, 500.0], [100.0, 200.0], [10.0, 900.0], [950.0, 0.0]])
+    batch = c.solve_batch(Theta)
+    for i, theta in enumerate(Theta):
+        one = c.solve(theta)
+        cli = json.loads(subprocess.run(
+            [BINARY, "eval", "--store", str(cli_store), "--theta", ",".join(map(repr, theta))],
+            check=True, capture_output=True, text=True).stdout)
+        assert one.region == cli["region"] == batch["region"][i]
+        assert np.array_equal(one.z, np.array(cli["z"]))
+        assert np.array_equal(batch["z"][i], one.z)
+        assert one.cost == cli["cost"] == batch["cost"][i]
+
+
+def test_solve_outside_raises_and_batches_mark_it(scratch):
+    out = scratch / "factory2.fmpc"
+    factory_problem().build(str(out))
+    c = flatmpc.Controller(str(out))
+    with pytest.raises(flatmpc.OutsideFeasibleSet):
+        c.solve([900, 900])  # z1 + z2 <= 350 and z3 + z4 <= 600: at most 950 in all
+    with pytest.raises(ValueError, match="theta must be 2 numbers"):
+        c.solve([1.0])
+    with pytest.raises(ValueError, match="use solve"):
+        c.evaluate([0] * 6)
+    b = c.solve_batch(np.array([[900.0, 900.0], [np.nan, 1.0]]))
+    assert list(b["status"]) == [1, 2]
+    assert np.isnan(b["z"]).all() and list(b["region"]) == [-1, -1]
+
+
+def test_lti_builds_mpt3s_five_regions(scratch):
+    problem = flatmpc.Lti(A=[[1.4]], B=[[1.0]], Q=[[1.0]], R=[[1.0]], N=2, xmin=[-5], xmax=[5],
+                          umin=[-1], umax=[1])
+    out = scratch / "mpt3.fmpc"
+    assert problem.build(str(out))["regions"] == 5
+    c = flatmpc.Controller(str(out))
+    s = c.solve([2.0])
+    assert s.z.shape == (1,) and s.z[0] == pytest.approx(-1.0)
+    with pytest.raises(flatmpc.OutsideFeasibleSet):
+        c.solve([3.8])  # the feasible set is +-3.7755
+
+
+def test_problems_refuse_bad_data_naming_the_field():
+    with pytest.raises(ValueError, match="mpqp.H: must be positive definite"):
+        flatmpc.Mpqp(H=[[1, 0], [0, -1]], f=[0, 0], F=np.zeros((2, 1)), A=[[1, 0]], b=[1], B=[[0]],
+                     thmin=[-1], thmax=[1])
+    with pytest.raises(ValueError, match="mpqp.b: must have 1 entries"):
+        flatmpc.Mpqp(H=np.eye(2), f=[0, 0], F=np.zeros((2, 1)), A=[[1, 0]], b=[1, 2], B=[[0]],
+                     thmin=[-1], thmax=[1])
+    with pytest.raises(ValueError, match="lti.R: must be positive definite"):
+        flatmpc.Lti(A=[[1.0]], B=[[1.0]], Q=[[1.0]], R=[[0.0]], N=2, xmin=[-1], xmax=[1],
+                    umin=[-1], umax=[1])
