@@ -260,6 +260,10 @@ index::Result<index::ParamVector> parse_solve_query(const nlohmann::json& body,
   return theta;
 }
 
+index::Result<nlohmann::json> parse_json_body(const std::string& text) {
+  return parse_body(text, "malformed JSON");
+}
+
 index::Result<index::ParamVector> parse_solve_query(const std::string& text, int num_parameters) {
   auto body = parse_body(text, "malformed JSON");
   if (!body) return body.error();

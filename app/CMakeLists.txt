@@ -2,6 +2,7 @@
 # small library so that tests can drive it in-process.
 add_library(flatmpc_cli STATIC
   bench_command.cpp
+  bench_general.cpp
   build_command.cpp
   cli_util.cpp
   eval_command.cpp

@@ -31,11 +31,13 @@
 #include <nlohmann/json.hpp>
 #include <random>
 
+#include "bench_stats.hpp"
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/online_mpc.hpp"
 #include "flatmpc/index/region_points.hpp"
+#include "flatmpc/index/store.hpp"
 #include "flatmpc/index/tree_locator.hpp"
 #include "progress.hpp"
 
@@ -52,52 +54,6 @@ struct Query {
   int hint = -1;
   std::vector<int> warm;  // the previous step's active set (online_qp)
 };
-
-struct Stats {
-  double median = 0, p99 = 0, max = 0, mean = 0;
-  double mean_candidates = -1;  // < 0: not a locator
-  // The most regions one query tested and facets one walk crossed: a
-  // locator's worst case in its own steps, beside its time.
-  long long max_candidates = 0;
-  long long max_walk_steps = 0;
-  std::size_t memory_bytes = 0;
-};
-
-double clock_cost_ns() {
-  std::vector<double> t(10000);
-  for (double& v : t) {
-    const auto a = Clock::now();
-    const auto b = Clock::now();
-    v = std::chrono::duration<double, std::nano>(b - a).count();
-  }
-  std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
-  return t[t.size() / 2];
-}
-
-Stats summarize(std::vector<double> ns, double overhead) {
-  Stats s;
-  for (double& v : ns) v = std::max(0.0, v - overhead);
-  std::sort(ns.begin(), ns.end());
-  s.median = ns[ns.size() / 2];
-  s.p99 = ns[static_cast<std::size_t>(0.99 * (ns.size() - 1))];
-  s.max = ns.back();
-  double sum = 0;
-  for (double v : ns) sum += v;
-  s.mean = sum / ns.size();
-  return s;
-}
-
-ordered_json to_json(const Stats& s) {
-  ordered_json j = {
-      {"median_ns", s.median}, {"p99_ns", s.p99}, {"max_ns", s.max}, {"mean_ns", s.mean}};
-  if (s.mean_candidates >= 0) {
-    j["mean_candidates"] = s.mean_candidates;
-    j["max_candidates"] = s.max_candidates;
-    j["max_walk_steps"] = s.max_walk_steps;
-    j["memory_bytes"] = s.memory_bytes;
-  }
-  return j;
-}
 
 // Runs answer(q) over qs untimed, for at most kWarmUpSeconds.
 template <typename Answer>
@@ -448,6 +404,8 @@ std::vector<Method> workload_methods(const index::ExplicitMpc& mpc, index::Onlin
 int run_bench(const BenchArgs& a) {
   const std::string cmd = "bench";
   if (a.queries < 100) return fail(cmd, "--queries must be >= 100", kExitUsage);
+  if (index::peek_store_kind(a.store) != index::ProblemKind::kQuadcopter)
+    return run_bench_general(a);
   auto loaded = index::ExplicitMpc::load(a.store);
   if (!loaded) return fail(cmd, loaded.error().message);
   const index::ExplicitMpc& mpc = loaded.value();

@@ -55,6 +55,8 @@ struct BenchArgs {
   bool json = false;
 };
 int run_bench(const BenchArgs& args);
+// bench on a store of kind mpqp or lti (bench_general.cpp).
+int run_bench_general(const BenchArgs& args);
 
 struct ServeArgs {
   // The flags fill the server's options directly; the listen addresses,

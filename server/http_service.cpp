@@ -89,15 +89,15 @@ class HttpService::Impl {
     // A batch may run up to its deadline (seconds), a slice a while: not on
     // a connection's thread.
     h.lane = [](const HttpRequest& req) {
-      if (req.path == "/v1/control/batch") return kBatchLane;
+      if (req.path == "/v1/control/batch" || req.path == "/v1/solve/batch") return kBatchLane;
       return req.path == "/v1/slice" ? kSliceLane : -1;
     };
     h.busy = [this, held = o.max_queued_batches](const HttpRequest& req, HttpResponse* res) {
-      const bool batch = req.path == "/v1/control/batch";
+      const bool batch = req.path == "/v1/control/batch" || req.path == "/v1/solve/batch";
       send_error(*res, 503, api::kBusy,
                  std::string("too many ") + (batch ? "batches" : "slices") +
                      " are waiting (at most " + std::to_string(held) + "); try again later");
-      state_.metrics().count_http(batch ? "/v1/control/batch" : "/v1/slice", 503, 0.0);
+      state_.metrics().count_http(batch ? req.path.c_str() : "/v1/slice", 503, 0.0);
     };
     h.protocol_error = [this](int status, const std::string& why, HttpResponse* res) {
       const char* code = status == 413 ? api::kPayloadTooLarge : api::kBadRequest;
@@ -179,10 +179,15 @@ class HttpService::Impl {
         return timed("/v1/control", req, res, [&] { control(req, res); });
       if (post && p == "/v1/control/batch")
         return timed("/v1/control/batch", req, res, [&] { batch(req, res); });
+      if (post && p == "/v1/solve") return timed("/v1/solve", req, res, [&] { solve(req, res); });
+      if (post && p == "/v1/solve/batch")
+        return timed("/v1/solve/batch", req, res, [&] { solve_batch(req, res); });
       if (get && p == "/v1/store") {
         return timed("/v1/store", req, res, [&] {
           const auto snap = state_.current();
-          send_json(res, 200, api::store_to_json(snap->cold.mpc()));
+          send_json(res, 200,
+                    snap->quadcopter() ? api::store_to_json(snap->cold->mpc())
+                                       : api::store_to_json(*snap->solution));
         });
       }
       if (get && p.rfind("/v1/regions/", 0) == 0 && p.size() > 12 &&
@@ -208,9 +213,8 @@ class HttpService::Impl {
         return timed("/metrics", req, res, [&] {
           const auto snap = state_.current();
           res.status = 200;
-          res.body =
-              state_.metrics().render(static_cast<long long>(snap->cold.regions()), snap->checksum,
-                                      snap->bytes, snap->cold.locator().name());
+          res.body = state_.metrics().render(snap->regions(), snap->checksum, snap->bytes,
+                                             snap->locator_name());
           res.content_type = "text/plain; version=0.0.4";
         });
       }
@@ -241,10 +245,92 @@ class HttpService::Impl {
     }
   }
 
+  // A quadcopter's endpoint asked of a store of another kind: 400, saying
+  // where its answers are. True when it answered.
+  bool refuse_other_kind(const Snapshot& snap, HttpResponse& res) {
+    if (snap.quadcopter()) return false;
+    send_error(res, 400, api::kBadRequest,
+               std::string("this store is of kind ") +
+                   index::to_string(snap.solution->problem().kind) +
+                   ": POST /v1/solve {\"theta\": [...]} (SPEC section 13)");
+    return true;
+  }
+
+  // POST /v1/solve {"theta": [...]}: z*(theta) of an mpqp or lti store; for
+  // the quadcopter's store theta is x, answered as /v1/control.
+  ordered_json solve_one(const Snapshot& snap, const nlohmann::json& body, int* status) {
+    if (snap.quadcopter()) {
+      auto theta = api::parse_solve_query(body, index::kStateDim);
+      if (!theta) {
+        *status = 400;
+        return api::error_to_json(api::kBadRequest, theta.error().message);
+      }
+      Control c;
+      const auto start = Clock::now();
+      const EvalStatus s = snap.answer(index::StateVector(theta.value()), 0.0, LookupMode::kStrict,
+                                       -1, Detail::kPlan, &c);
+      state_.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
+      *status = status_for(s);
+      return api::answer_to_json(s, c);
+    }
+    auto theta = api::parse_solve_query(body, snap.solution->num_parameters());
+    if (!theta) {
+      *status = 400;
+      return api::error_to_json(api::kBadRequest, theta.error().message);
+    }
+    index::SolutionAnswer a;
+    const auto start = Clock::now();
+    const EvalStatus s = snap.solution->solve(theta.value(), &a);
+    state_.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
+    *status = status_for(s);
+    return api::solve_answer_to_json(s, a);
+  }
+
+  void solve(const HttpRequest& req, HttpResponse& res) {
+    auto body = api::parse_json_body(req.body);
+    if (!body) return send_error(res, 400, api::kBadRequest, body.error().message);
+    const auto snap = state_.current();
+    int status = 200;
+    ordered_json answer = solve_one(*snap, body.value(), &status);
+    send_json(res, status, answer);
+  }
+
+  // POST /v1/solve/batch {"queries": [{"theta": [...]}, ...]}: the limits,
+  // the deadline and the answer of /v1/control/batch.
+  void solve_batch(const HttpRequest& req, HttpResponse& res) {
+    auto body = api::parse_json_body(req.body);
+    if (!body) return send_error(res, 400, api::kBadRequest, body.error().message);
+    const nlohmann::json& b = body.value();
+    if (!b.is_object() || !b.contains("queries") || !b["queries"].is_array())
+      return send_error(res, 400, api::kBadRequest, "queries: must be an array of queries");
+    if (b["queries"].size() > kMaxBatch) {
+      return send_error(res, 413, api::kPayloadTooLarge,
+                        "queries: at most " + std::to_string(kMaxBatch) + " a request, got " +
+                            std::to_string(b["queries"].size()));
+    }
+    const auto snap = state_.current();
+    const auto deadline =
+        Clock::now() + std::chrono::duration<double>(state_.options().batch_deadline_s);
+    ordered_json results = ordered_json::array();
+    std::size_t done = 0;
+    for (const auto& q : b["queries"]) {
+      if (++done % 16 == 0 && Clock::now() > deadline) {
+        return send_error(res, 503, api::kBusy,
+                          "the batch took longer than " +
+                              std::to_string(state_.options().batch_deadline_s) +
+                              " s; send fewer queries");
+      }
+      int status = 200;
+      results.push_back(solve_one(*snap, q, &status));
+    }
+    send_json(res, 200, {{"results", std::move(results)}});
+  }
+
   void control(const HttpRequest& req, HttpResponse& res) {
     auto q = api::parse_control_query(req.body);
     if (!q) return send_error(res, 400, api::kBadRequest, q.error().message);
     const auto snap = state_.current();
+    if (refuse_other_kind(*snap, res)) return;
     Control c;
     const auto start = Clock::now();
     const EvalStatus s = snap->evaluate(q.value(), &c);
@@ -258,11 +344,12 @@ class HttpService::Impl {
   // axes I and J swept over [lo, hi], the others at `at`; strict mode.
   void slice(const HttpRequest& req, HttpResponse& res) {
     const auto snap = state_.current();
-    auto p = parse_slice(req.target, snap->cold.mpc());
+    if (refuse_other_kind(*snap, res)) return;
+    auto p = parse_slice(req.target, snap->cold->mpc());
     if (!p) return send_error(res, 400, api::kBadRequest, p.error().message);
     const SliceQuery& s = p.value();
     std::vector<int> ids(static_cast<std::size_t>(s.res) * s.res, -1);
-    const index::Locator& walk = snap->walk.locator();
+    const index::Locator& walk = snap->walk->locator();
     int hint = -1;
     for (int r = 0; r < s.res; ++r) {
       for (int c = 0; c < s.res; ++c) {
@@ -286,6 +373,7 @@ class HttpService::Impl {
                         queries.error().message);
     }
     const auto snap = state_.current();
+    if (refuse_other_kind(*snap, res)) return;
     ordered_json results = ordered_json::array();
     // Bounded work per request: 10,000 nearest-mode queries far outside X
     // once took 43 s (and slowed every TCP vehicle meanwhile). A batch that
@@ -317,7 +405,8 @@ class HttpService::Impl {
 
   void region(const std::string& text, HttpResponse& res) {
     const auto snap = state_.current();
-    const long long n = static_cast<long long>(snap->cold.regions());
+    if (refuse_other_kind(*snap, res)) return;
+    const long long n = snap->regions();
     long long id = -1;
     bool digits = !text.empty() && text.size() <= 12 &&
                   text.find_first_not_of("0123456789") == std::string::npos;
@@ -327,7 +416,7 @@ class HttpService::Impl {
           res, 404, api::kNotFound,
           "no region '" + text.substr(0, 40) + "' (ids are 0.." + std::to_string(n - 1) + ")");
     }
-    send_json(res, 200, api::region_to_json(snap->cold.mpc(), static_cast<int>(id)));
+    send_json(res, 200, api::region_to_json(snap->cold->mpc(), static_cast<int>(id)));
   }
 
   ServerState& state_;

@@ -77,9 +77,9 @@ index::Result<std::unique_ptr<Server>> Server::start(const ServerOptions& o) {
   const auto snap = impl->state.current();
   log_event(LogLevel::kInfo, "started",
             {{"store", o.store_path},
-             {"regions", snap->cold.regions()},
+             {"regions", snap->regions()},
              {"checksum", snap->checksum},
-             {"locator", snap->cold.locator().name()},
+             {"locator", snap->locator_name()},
              {"http_port", impl->http ? impl->http->port() : -1},
              {"tcp_port", impl->tcp ? impl->tcp->port() : -1}});
   return std::unique_ptr<Server>(new Server(std::move(impl)));
@@ -105,7 +105,7 @@ index::Status Server::reload(const std::string& path) {
   impl_->path = target;
   const auto snap = impl_->state.current();
   log_event(LogLevel::kInfo, "reloaded",
-            {{"store", target}, {"regions", snap->cold.regions()}, {"checksum", snap->checksum}});
+            {{"store", target}, {"regions", snap->regions()}, {"checksum", snap->checksum}});
   return loaded;
 }
 

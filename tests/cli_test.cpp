@@ -606,6 +606,14 @@ TEST_P(PeerProblems, BuildCertifiedWithThePeersRegionCount) {
   }
   EXPECT_NEAR(a["cost"].get<double>(), b["cost"].get<double>(),
               1e-9 * std::max(1.0, std::abs(b["cost"].get<double>())));
+  const CliRun bench = run("bench --json --queries 100 --store " + store.string());
+  ASSERT_EQ(bench.exit_code, 0) << bench.err;
+  const auto bj = nlohmann::json::parse(bench.out);
+  for (const char* method : {"rtree", "linear", "online_qp"}) {
+    EXPECT_GT(bj["cold"][method]["median_ns"].get<double>(), 0.0) << method;
+    EXPECT_TRUE(bj["per_region"].contains(method)) << method;
+  }
+  EXPECT_GE(bj["cold"]["rtree"]["mean_candidates"].get<double>(), 1.0);
   std::filesystem::remove(store);
 }
 

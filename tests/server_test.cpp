@@ -22,6 +22,8 @@
 
 #include "flatmpc/api/tcp_frame.hpp"
 #include "flatmpc/flatmpc.hpp"
+#include "flatmpc/index/explicit_solution.hpp"
+#include "flatmpc/partition/builder.hpp"
 #include "log.hpp"  // server-internal: the warning budget
 #include "server_fixture.hpp"
 
@@ -192,6 +194,94 @@ TEST(Server, ControlAnswersOutsideHintAndBatch) {
 
 // The read-only endpoints: the store's description, a region, 404s, health
 // and the metrics.
+// A store of kind mpqp (SPEC section 13): POST /v1/solve and /v1/solve/batch
+// answer z*(theta) as ExplicitSolution::solve does; the quadcopter's
+// endpoints refuse it in one line, /v1/store describes it; on the
+// quadcopter's store /v1/solve takes theta as x.
+TEST(Server, SolvesAnMpqpStoreAndTheQuadcoptersByTheta) {
+  const std::string path = ::testing::TempDir() + "/server_factory.fmpc";
+  {
+    index::GeneralProblem g;
+    g.kind = index::ProblemKind::kMpqp;
+    index::MpqpProblem& p = g.mpqp;
+    p.H = Eigen::Vector4d(306, 324, 324, 252).asDiagonal();
+    p.f = Eigen::VectorXd::Constant(4, 25.0);
+    p.F = Eigen::MatrixXd::Zero(4, 2);
+    p.A.resize(8, 4);
+    p.A << 1, 1, 0, 0, 0, 0, 1, 1, -1, 0, -1, 0, 0, -1, 0, -1, -Eigen::MatrixXd::Identity(4, 4);
+    p.b = Eigen::VectorXd::Zero(8);
+    p.b(0) = 350;
+    p.b(1) = 600;
+    p.B = Eigen::MatrixXd::Zero(8, 2);
+    p.B(2, 0) = -1;
+    p.B(3, 1) = -1;
+    p.thmin = Eigen::VectorXd::Zero(2);
+    p.thmax = Eigen::VectorXd::Constant(2, 1000.0);
+    p.Ath.resize(0, 2);
+    partition::ExplorerOptions eo;
+    eo.threads = 2;
+    auto written = partition::build_store(g, path, eo, {}, false, "");
+    ASSERT_TRUE(written) << written.error().message;
+  }
+  auto solution = index::ExplicitSolution::load(path);
+  ASSERT_TRUE(solution) << solution.error().message;
+  server::ServerOptions o;
+  o.store_path = path;
+  auto s = start_server(o);
+  ASSERT_TRUE(s);
+  auto c = client(*s);
+  auto r = c.Post("/v1/solve", R"({"theta": [300, 500]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200) << r->body;
+  index::SolutionAnswer want;
+  ASSERT_EQ(solution.value().solve(index::ParamVector(Eigen::Vector2d(300, 500)), &want),
+            EvalStatus::kOk);
+  const json ok = json::parse(r->body);
+  EXPECT_EQ(ok["region"].get<int>(), want.region);
+  ASSERT_EQ(ok["z"].size(), 4u);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(ok["z"][i].get<double>(), want.z(i));
+  EXPECT_EQ(ok["cost"].get<double>(), want.cost);
+  r = c.Post("/v1/solve", R"({"theta": [900, 900]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 422);
+  EXPECT_EQ(json::parse(r->body)["error"]["code"], "outside_feasible_set");
+  r = c.Post("/v1/solve", R"({"theta": [1, 2, 3]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  r = c.Post("/v1/solve/batch",
+             R"({"queries": [{"theta": [300, 500]}, {"theta": [900, 900]}, {}]})",
+             "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  const json batch = json::parse(r->body)["results"];
+  ASSERT_EQ(batch.size(), 3u);
+  EXPECT_EQ(batch[0], ok);
+  EXPECT_EQ(batch[1]["error"]["code"], "outside_feasible_set");
+  EXPECT_EQ(batch[2]["error"]["code"], "bad_request");
+  r = c.Post("/v1/control", R"({"x": [0, 0, 0, 0, 0, 0]})", "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  EXPECT_NE(r->body.find("POST /v1/solve"), std::string::npos) << r->body;
+  r = c.Get("/v1/store");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(json::parse(r->body)["kind"], "mpqp");
+  EXPECT_EQ(json::parse(r->body)["regions"], 4);
+  s.reset();
+
+  auto q = start_server();  // the quadcopter's store: theta is x
+  ASSERT_TRUE(q);
+  auto qc = client(*q);
+  r = qc.Post("/v1/solve", R"({"theta": [0.5, -0.3, 0.2, 0, 0, 0]})", "application/json");
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->status, 200) << r->body;
+  StateVector x;
+  x << 0.5, -0.3, 0.2, 0, 0, 0;
+  Control control;
+  ASSERT_EQ(embedded().evaluate(x, 0.0, &control), EvalStatus::kOk);
+  EXPECT_EQ(json::parse(r->body)["region"], control.region);
+  EXPECT_NEAR(json::parse(r->body)["u"]["thrust"].get<double>(), control.u.thrust, 1e-12);
+}
+
 TEST(Server, StoreRegionHealthAndMetricsEndpoints) {
   auto s = start_server();
   ASSERT_TRUE(s);

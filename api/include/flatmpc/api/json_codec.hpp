@@ -65,6 +65,10 @@ nlohmann::ordered_json error_to_json(const std::string& code, const std::string&
 // object for an outside state or a solver failure.
 nlohmann::ordered_json answer_to_json(index::EvalStatus status, const index::Control& control);
 
+// A request body as JSON, refused as every body is: a NUL byte, nesting past
+// kMaxBodyDepth, a key twice in an object, malformed JSON.
+index::Result<nlohmann::json> parse_json_body(const std::string& text);
+
 // The queries and answers of the problem kinds of SPEC section 13.
 // {"theta": [num_parameters numbers]}: fails with a message naming the field.
 index::Result<index::ParamVector> parse_solve_query(const nlohmann::json& body, int num_parameters);
