@@ -1,5 +1,6 @@
-// `flatmpc bench` on a store of kind mpqp or lti (SPEC section 13): the
-// R-tree, the sequential search and the online QP on the same parameters, in
+// `flatmpc bench` on a store of kind mpqp or lti (SPEC section 13): the walk
+// (the default locator), the R-tree, the sequential search and the online QP
+// on the same parameters, in
 // one run (with --interleave K taking turns every K queries):
 //   cold:       random parameters of the domain the QP finds feasible
 //               (fixed seed);
@@ -106,12 +107,18 @@ int run_bench_general(const BenchArgs& a) {
   }
   std::shuffle(per_region.begin(), per_region.end(), rng);
 
-  long long rtree_candidates = 0, linear_candidates = 0;
+  long long walk_candidates = 0, rtree_candidates = 0, linear_candidates = 0;
   index::SolutionAnswer answer;
   std::vector<GeneralMethod> methods = {
+      {"walk",
+       [&](const index::ParamVector& th) {
+         const int id = s.locate(th, &walk_candidates);
+         if (id >= 0) s.answer_in(id, th, &answer);
+       },
+       &walk_candidates},
       {"rtree",
        [&](const index::ParamVector& th) {
-         const int id = s.locate(th, &rtree_candidates);
+         const int id = s.locate_rtree(th, &rtree_candidates);
          if (id >= 0) s.answer_in(id, th, &answer);
        },
        &rtree_candidates},
@@ -143,9 +150,10 @@ int run_bench_general(const BenchArgs& a) {
       if (methods[m].candidates) w[methods[m].name]["memory_bytes"] = s.memory_bytes();
     }
     out[name] = w;
-    speedup[name] = {{"rtree_vs_linear", st[1].median / std::max(st[0].median, 1.0)},
-                     {"rtree_vs_online_qp", st[2].median / std::max(st[0].median, 1.0)},
-                     {"rtree_vs_online_qp_p99", st[2].p99 / std::max(st[0].p99, 1.0)}};
+    speedup[name] = {{"walk_vs_linear", st[2].median / std::max(st[0].median, 1.0)},
+                     {"rtree_vs_linear", st[2].median / std::max(st[1].median, 1.0)},
+                     {"walk_vs_online_qp", st[3].median / std::max(st[0].median, 1.0)},
+                     {"walk_vs_online_qp_p99", st[3].p99 / std::max(st[0].p99, 1.0)}};
   }
   out["speedup"] = speedup;
   if (a.json) {

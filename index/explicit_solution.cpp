@@ -174,10 +174,48 @@ Result<ExplicitSolution> ExplicitSolution::from_data(StoreData data, const Store
                          static_cast<int>(k));
   }
   out.index_->tree = Tree(entries.begin(), entries.end());  // packed (bulk) load
+  // Walks start at the region holding the parameter box's centre (or the
+  // first region the R-tree names near it).
+  Eigen::VectorXd lo, hi;
+  out.mpqp().domain.axis_bounds(&lo, &hi);
+  const ParamVector centre = 0.5 * (lo + hi);
+  const int at_centre = out.locate_rtree(centre);
+  out.seed_ = at_centre >= 0 ? at_centre : 0;
   return out;
 }
 
 int ExplicitSolution::locate(const ParamVector& th, long long* candidates) const {
+  int at = seed_, came_from = -1;
+  long long n = 0;
+  int seen[kMaxWalk];
+  for (int step = 0; step < kMaxWalk && at >= 0; ++step) {
+    seen[step] = at;
+    ++n;
+    const SolutionRegion& r = regions_[static_cast<std::size_t>(at)];
+    double worst = -INFINITY;
+    Eigen::Index row = -1;
+    for (Eigen::Index i = 0; i < r.H.rows(); ++i) {
+      const double v = r.H.row(i).dot(th) - r.h(i);
+      if (v > worst) {
+        worst = v;
+        row = i;
+      }
+    }
+    if (worst <= 0.0) {
+      if (candidates) *candidates += n;
+      return at;
+    }
+    const int next = row >= 0 ? r.facet_neighbor[static_cast<std::size_t>(row)] : -1;
+    if (next < 0 || next == came_from || std::find(seen, seen + step + 1, next) != seen + step + 1)
+      break;
+    came_from = at;
+    at = next;
+  }
+  if (candidates) *candidates += n;
+  return locate_rtree(th, candidates);
+}
+
+int ExplicitSolution::locate_rtree(const ParamVector& th, long long* candidates) const {
   int best = -1;
   double best_violation = kBoundaryTolerance;
   long long n = 0;

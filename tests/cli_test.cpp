@@ -609,7 +609,7 @@ TEST_P(PeerProblems, BuildCertifiedWithThePeersRegionCount) {
   const CliRun bench = run("bench --json --queries 100 --store " + store.string());
   ASSERT_EQ(bench.exit_code, 0) << bench.err;
   const auto bj = nlohmann::json::parse(bench.out);
-  for (const char* method : {"rtree", "linear", "online_qp"}) {
+  for (const char* method : {"walk", "rtree", "linear", "online_qp"}) {
     EXPECT_GT(bj["cold"][method]["median_ns"].get<double>(), 0.0) << method;
     EXPECT_TRUE(bj["per_region"].contains(method)) << method;
   }

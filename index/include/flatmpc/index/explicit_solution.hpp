@@ -76,7 +76,14 @@ class ExplicitSolution {
   // The region holding th (the least violated within the boundary
   // tolerance when none holds it exactly), or -1; candidates (optional)
   // counts regions tested. Precondition: th has num_parameters() entries.
+  // A walk from the region at the domain's centre across the most violated
+  // facet to the region the move rule names there, at most kMaxWalk steps;
+  // where it cannot go on (no region named across, a region seen before),
+  // the R-tree answers.
   int locate(const ParamVector& th, long long* candidates = nullptr) const;
+  static constexpr int kMaxWalk = 64;
+  // The R-tree alone: every region whose box holds th, until one holds it.
+  int locate_rtree(const ParamVector& th, long long* candidates = nullptr) const;
   // The sequential search over every region (the baseline of `bench`).
   int locate_linear(const ParamVector& th, long long* candidates = nullptr) const;
   // Region id's answer at th.
@@ -95,6 +102,7 @@ class ExplicitSolution {
   int outputs_ = 0;
   std::vector<SolutionRegion> regions_;
   std::unique_ptr<Index> index_;
+  int seed_ = 0;  // where walks start: the region at the domain's centre
   StoreFileInfo info_;
 };
 
