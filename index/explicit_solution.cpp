@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "flatmpc/index/parallel.hpp"
+#include "region_choice.hpp"
 
 namespace flatmpc::index {
 namespace {
@@ -216,45 +217,38 @@ int ExplicitSolution::locate(const ParamVector& th, long long* candidates) const
 }
 
 int ExplicitSolution::locate_rtree(const ParamVector& th, long long* candidates) const {
-  int best = -1;
-  double best_violation = kBoundaryTolerance;
+  Choice choice;
   long long n = 0;
   const BoxPoint at = point_of(th, 0.0);
   for (auto it = index_->tree.qbegin(bgi::intersects(at)); it != index_->tree.qend(); ++it) {
     ++n;
     const double v =
         regions_[static_cast<std::size_t>(it->second)].violation_upto(th, kBoundaryTolerance);
-    if (v <= 0.0) {
-      best = it->second;
+    // Strictly inside: no other region holds th exactly (disjoint interiors).
+    if (v < 0.0) {
+      choice.exact = it->second;
       break;
     }
-    if (v <= best_violation) {
-      best_violation = v;
-      best = it->second;
-    }
+    choice.offer(it->second, v);
   }
   if (candidates) *candidates += n;
-  return best;
+  return choice.best();
 }
 
 int ExplicitSolution::locate_linear(const ParamVector& th, long long* candidates) const {
-  int best = -1;
-  double best_violation = kBoundaryTolerance;
+  Choice choice;
   long long n = 0;
   for (int id = 0; id < num_regions(); ++id) {
     ++n;
     const double v = regions_[static_cast<std::size_t>(id)].violation_upto(th, kBoundaryTolerance);
-    if (v <= 0.0) {
-      best = id;
+    if (v < 0.0) {
+      choice.exact = id;
       break;
     }
-    if (v <= best_violation) {
-      best_violation = v;
-      best = id;
-    }
+    choice.offer(id, v);
   }
   if (candidates) *candidates += n;
-  return best;
+  return choice.best();
 }
 
 void ExplicitSolution::answer_in(int id, const ParamVector& th, SolutionAnswer* out) const {

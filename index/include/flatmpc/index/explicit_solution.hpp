@@ -84,7 +84,8 @@ class ExplicitSolution {
   static constexpr int kMaxWalk = 64;
   // The R-tree alone: every region whose box holds th, until one holds it.
   int locate_rtree(const ParamVector& th, long long* candidates = nullptr) const;
-  // The sequential search over every region (the baseline of `bench`).
+  // The sequential search in id order, stopping at the first region that
+  // holds th strictly (the baseline of `bench`); the same choice otherwise.
   int locate_linear(const ParamVector& th, long long* candidates = nullptr) const;
   // Region id's answer at th.
   void answer_in(int id, const ParamVector& th, SolutionAnswer* out) const;
