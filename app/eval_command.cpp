@@ -20,6 +20,22 @@
 #include <string>
 
 namespace flatmpc::app {
+namespace {
+
+// A line of the quadcopter's stream: {"x": [...], ...}, or, as for every
+// problem kind (SPEC section 13), {"theta": [...]} with theta = x.
+index::Result<api::ControlQuery> quadcopter_query(const std::string& line) {
+  auto body = api::parse_json_body(line);
+  if (!body) return body.error();
+  nlohmann::json& b = body.value();
+  if (b.is_object() && b.contains("theta") && !b.contains("x")) {
+    b["x"] = b["theta"];
+    b.erase("theta");
+  }
+  return api::parse_control_query(b);
+}
+
+}  // namespace
 
 EvalStreamSummary run_eval_stream(std::istream& in, std::ostream& out, const Evaluator& evaluate,
                                   std::size_t max_line_bytes) {
@@ -32,7 +48,7 @@ EvalStreamSummary run_eval_stream(std::istream& in, std::ostream& out, const Eva
     if (line.size() > max_line_bytes) {
       answer = api::error_to_json(api::kBadRequest,
                                   "line longer than " + std::to_string(max_line_bytes) + " bytes");
-    } else if (auto q = api::parse_control_query(line); !q) {
+    } else if (auto q = quadcopter_query(line); !q) {
       answer = api::error_to_json(api::kBadRequest, q.error().message);
     } else {
       index::Control control;

@@ -70,6 +70,32 @@ TEST(EvalStream, AnswersEachLineAndSurvivesBadOnes) {
   EXPECT_EQ(answers[7]["error"]["code"], "bad_request");
 }
 
+// SPEC section 13: every kind reads {"theta": [...]} lines; the quadcopter's
+// theta is x, answered exactly as the {"x": [...]} line.
+TEST(EvalStream, TheQuadcoptersThetaIsX) {
+  auto created = index::OnlineMpc::create(testing::paper_problem());
+  ASSERT_TRUE(created.ok());
+  index::OnlineMpc& mpc = created.value();
+  const app::Evaluator evaluate = [&](const api::ControlQuery& q, index::Control* c) {
+    return mpc.evaluate(q.x, q.psi, q.mode, c);
+  };
+  std::istringstream in(
+      "{\"x\":[0.3,-0.2,0.1,0.05,0,0]}\n"
+      "{\"theta\":[0.3,-0.2,0.1,0.05,0,0]}\n"
+      "{\"theta\":[0.3]}\n");
+  std::ostringstream out;
+  const app::EvalStreamSummary sum = app::run_eval_stream(in, out, evaluate);
+  EXPECT_EQ(sum.answered, 2);
+  EXPECT_EQ(sum.errors, 1);
+  std::istringstream lines(out.str());
+  std::string by_x, by_theta, bad;
+  std::getline(lines, by_x);
+  std::getline(lines, by_theta);
+  std::getline(lines, bad);
+  EXPECT_EQ(by_x, by_theta);
+  EXPECT_EQ(json::parse(bad)["error"]["code"], "bad_request");
+}
+
 TEST(JsonCodec, ParsesQueriesAndRefusesBadFields) {
   auto ok = api::parse_control_query(
       std::string("{\"x\":[1,2,3,4,5,6],\"psi\":0.25,\"mode\":\"nearest\",\"hint\":17}"));
