@@ -4,11 +4,51 @@
 #include "cli_util.hpp"
 #include "commands.hpp"
 #include "flatmpc/codegen/c_export.hpp"
+#include "flatmpc/codegen/c_solve_export.hpp"
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/store.hpp"
 
 namespace flatmpc::app {
 
+namespace {
+
+// An mpqp or lti store: fmpc_solve (codegen/c_solve_export.hpp).
+int export_solution(const ExportArgs& a) {
+  auto s = index::ExplicitSolution::load(a.store);
+  if (!s) return fail("export", s.error().message);
+  const codegen::Precision precision =
+      a.precision == "double" ? codegen::Precision::kDouble : codegen::Precision::kFloat;
+  auto code = codegen::export_solution_c(s.value(), precision, a.store);
+  if (!code) return fail("export", code.error().message);
+  const codegen::CExport& c = code.value();
+  if (auto w = codegen::write_c_export(c, a.out); !w) return fail("export", w.error().message);
+  if (a.json) {
+    const nlohmann::ordered_json j = {{"flash_bytes", c.flash_estimate},
+                                      {"ram_bytes", c.ram_estimate},
+                                      {"worst_case",
+                                       {{"instructions", c.worst_case.instructions},
+                                        {"depth", c.worst_case.depth},
+                                        {"kkt_solves", 0},
+                                        {"half_spaces", c.worst_case.half_spaces}}},
+                                      {"regions", s.value().num_regions()},
+                                      {"precision", a.precision},
+                                      {"kind", index::to_string(s.value().problem().kind)}};
+    std::printf("%s\n", j.dump().c_str());
+    return kExitOk;
+  }
+  std::printf(
+      "wrote %s/flatmpc_controller.h and %s/flatmpc_controller.c (%s, %d regions, fmpc_solve); "
+      "about %zu KiB of flash; worst case over every parameter: %lld half-spaces, about %lld "
+      "instructions on a Cortex-M4F\n",
+      a.out.c_str(), a.out.c_str(), a.precision.c_str(), s.value().num_regions(),
+      c.flash_estimate / 1024, c.worst_case.half_spaces, c.worst_case.instructions);
+  return kExitOk;
+}
+
+}  // namespace
+
 int run_export(const ExportArgs& a) {
+  if (index::peek_store_kind(a.store) != index::ProblemKind::kQuadcopter) return export_solution(a);
   auto mpc = index::ExplicitMpc::load(a.store);
   if (!mpc) return fail("export", mpc.error().message);
   const codegen::Precision precision =

@@ -86,6 +86,9 @@ find_program(FLATMPC_HOST_CC NAMES cc gcc clang REQUIRED)
 flatmpc_test(c_export_test SOURCES c_export_test.cpp
   LIBS flatmpc::codegen flatmpc::partition)
 target_compile_definitions(c_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")
+flatmpc_test(c_solve_export_test SOURCES c_solve_export_test.cpp
+  LIBS flatmpc::codegen flatmpc::partition)
+target_compile_definitions(c_solve_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")
 
 # The float export on the STM32F405 under QEMU (scripts/embedded.sh): the
 # firmware's answers against the library's, and the footprint and

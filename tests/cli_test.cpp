@@ -614,6 +614,12 @@ TEST_P(PeerProblems, BuildCertifiedWithThePeersRegionCount) {
     EXPECT_TRUE(bj["per_region"].contains(method)) << method;
   }
   EXPECT_GE(bj["cold"]["rtree"]["mean_candidates"].get<double>(), 1.0);
+  const std::string c_dir = store.string() + ".c";
+  const CliRun exported = run("export --json --store " + store.string() + " --out " + c_dir);
+  ASSERT_EQ(exported.exit_code, 0) << exported.err;
+  EXPECT_GT(nlohmann::json::parse(exported.out)["worst_case"]["half_spaces"].get<long long>(), 0);
+  EXPECT_TRUE(std::filesystem::exists(c_dir + "/flatmpc_controller.c"));
+  std::filesystem::remove_all(c_dir);
   std::filesystem::remove(store);
 }
 

@@ -33,8 +33,9 @@ struct StepCosts {
 
 struct WorstCase {
   long long instructions = 0;
-  int depth = 0;             // walk steps and detours on the longest path
-  long long kkt_solves = 0;  // KKT solves on it (the QP's factorisations included)
+  int depth = 0;              // walk steps and detours on the longest path
+  long long kkt_solves = 0;   // KKT solves on it (the QP's factorisations included)
+  long long half_spaces = 0;  // rows evaluated on it (the other problem kinds' export)
 };
 
 // m constraint rows, nz decisions, at most facet_rows facet rows in a
