@@ -710,7 +710,8 @@ PYBIND11_MODULE(flatmpc, m) {
 
   m.def("build", &build, py::arg("config_path"), py::arg("out_path"), py::arg("threads") = 0,
         py::arg("allow_holes") = false,
-        "Builds the explicit MPC of a configuration into a store (as `flatmpc build`); returns "
+        "Builds the explicit solution of a configuration of any kind (the quadcopter's, "
+        "\"mpqp\" or \"lti\") into a store (as `flatmpc build`); returns "
         "{'regions', 'seconds', 'bytes', 'checksum', 'certified', 'facet_points', 'path'}.");
   m.def("simulate", &simulate, py::arg("source"), py::arg("x0"), py::arg("steps") = 400,
         py::arg("waypoints") = py::none(), py::arg("psi0") = 0.0, py::arg("yaw_rate") = 0.0,
