@@ -72,6 +72,54 @@ std::vector<Stats> time_all(std::vector<GeneralMethod>& methods,
   return out;
 }
 
+// The workloads: up to `queries` random parameters of the domain the QP
+// finds feasible (fixed seed), and every region's Chebyshev centre (as many
+// at most), shuffled.
+void sample(const index::ExplicitSolution& s, index::DenseQpSolver& qp, long long queries,
+            std::vector<index::ParamVector>* cold, std::vector<index::ParamVector>* per_region) {
+  const index::CondensedMpqp& q = s.mpqp();
+  Eigen::VectorXd lo, hi;
+  q.domain.axis_bounds(&lo, &hi);
+  std::mt19937_64 rng(7);
+  const int n = s.num_parameters();
+  for (long long tries = 0; static_cast<long long>(cold->size()) < queries && tries < 100 * queries;
+       ++tries) {
+    index::ParamVector th(n);
+    for (int d = 0; d < n; ++d) th(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
+    if (q.domain.max_violation(th) <= 0 &&
+        qp.solve(q.linear_term(th), q.w + q.S * th) == index::QpOutcome::kOptimal)
+      cold->push_back(th);
+  }
+  for (const index::SolutionRegion& r : s.regions()) {
+    const Eigen::VectorXd start = 0.5 * (r.lower + r.upper);
+    const partition::ChebyshevBall ball = partition::chebyshev_ball(r.H, r.h, start, 1e6);
+    if (ball.ok) per_region->push_back(ball.center);
+    if (static_cast<long long>(per_region->size()) >= queries) break;
+  }
+  std::shuffle(per_region->begin(), per_region->end(), rng);
+}
+
+// The human-readable table of out (run_bench_general's JSON).
+void print_general(const BenchArgs& a, const index::ExplicitSolution& s,
+                   const std::vector<GeneralMethod>& methods, const ordered_json& out) {
+  std::printf("bench %s: %s, %d regions, %zu cold and %zu per-region queries (ns)\n",
+              a.store.c_str(), index::to_string(s.problem().kind), s.num_regions(),
+              out["queries"].get<std::size_t>(), out["per_region_queries"].get<std::size_t>());
+  for (const char* w : {"cold", "per_region"}) {
+    if (!out.contains(w)) continue;
+    for (const auto& m : methods) {
+      const auto& j = out[w][m.name];
+      const std::string candidates =
+          j.contains("mean_candidates")
+              ? "  candidates " + std::to_string(j["mean_candidates"].get<double>())
+              : "";
+      std::printf("  %-10s %-9s median %9.0f  p99 %9.0f  max %9.0f%s\n", w, m.name.c_str(),
+                  j["median_ns"].get<double>(), j["p99_ns"].get<double>(),
+                  j["max_ns"].get<double>(), candidates.c_str());
+    }
+  }
+}
+
 }  // namespace
 
 int run_bench_general(const BenchArgs& a) {
@@ -84,28 +132,9 @@ int run_bench_general(const BenchArgs& a) {
   if (!solver) return fail(cmd, solver.error().message);
   index::DenseQpSolver& qp = solver.value();
 
-  // The workloads: feasible random parameters, and every region's centre.
   std::vector<index::ParamVector> cold, per_region;
-  Eigen::VectorXd lo, hi;
-  q.domain.axis_bounds(&lo, &hi);
-  std::mt19937_64 rng(7);
-  const int n = s.num_parameters();
-  for (long long tries = 0;
-       static_cast<long long>(cold.size()) < a.queries && tries < 100 * a.queries; ++tries) {
-    index::ParamVector th(n);
-    for (int d = 0; d < n; ++d) th(d) = std::uniform_real_distribution<double>(lo(d), hi(d))(rng);
-    if (q.domain.max_violation(th) <= 0 &&
-        qp.solve(q.linear_term(th), q.w + q.S * th) == index::QpOutcome::kOptimal)
-      cold.push_back(th);
-  }
+  sample(s, qp, a.queries, &cold, &per_region);
   if (cold.empty()) return fail(cmd, "no feasible parameter found by sampling the domain");
-  for (const index::SolutionRegion& r : s.regions()) {
-    const Eigen::VectorXd start = 0.5 * (r.lower + r.upper);
-    const partition::ChebyshevBall ball = partition::chebyshev_ball(r.H, r.h, start, 1e6);
-    if (ball.ok) per_region.push_back(ball.center);
-    if (static_cast<long long>(per_region.size()) >= a.queries) break;
-  }
-  std::shuffle(per_region.begin(), per_region.end(), rng);
 
   long long walk_candidates = 0, rtree_candidates = 0, linear_candidates = 0;
   index::SolutionAnswer answer;
@@ -160,21 +189,7 @@ int run_bench_general(const BenchArgs& a) {
     std::cout << out.dump() << '\n';
     return kExitOk;
   }
-  std::printf("bench %s: %s, %d regions, %zu cold and %zu per-region queries (ns)\n",
-              a.store.c_str(), index::to_string(s.problem().kind), s.num_regions(), cold.size(),
-              per_region.size());
-  for (const char* w : {"cold", "per_region"}) {
-    if (!out.contains(w)) continue;
-    for (const auto& m : methods) {
-      const auto& j = out[w][m.name];
-      std::printf(
-          "  %-10s %-9s median %9.0f  p99 %9.0f  max %9.0f%s\n", w, m.name.c_str(),
-          j["median_ns"].get<double>(), j["p99_ns"].get<double>(), j["max_ns"].get<double>(),
-          j.contains("mean_candidates")
-              ? ("  candidates " + std::to_string(j["mean_candidates"].get<double>())).c_str()
-              : "");
-    }
-  }
+  print_general(a, s, methods, out);
   return kExitOk;
 }
 

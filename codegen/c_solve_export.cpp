@@ -102,6 +102,47 @@ int fmpc_solve(const fmpc_real theta[FMPC_NTHETA], fmpc_real out[FMPC_NOUT]) {
 }
 )C";
 
+// The tables of the C source: the domain's rows, and per region where its
+// rows start, its rows, the region across each and its law.
+void write_tables(const index::ExplicitSolution& s, Precision precision, long long total_rows,
+                  std::ostringstream& c) {
+  const index::Polytope& domain = s.mpqp().domain;
+  const int n = s.num_regions(), k = s.num_outputs();
+  c << "static const fmpc_real fmpc_domain[" << std::max<Eigen::Index>(domain.rows(), 1)
+    << "][FMPC_NTHETA + 1] = {\n";
+  for (Eigen::Index i = 0; i < domain.rows(); ++i)
+    c << "  " << row_c(domain.H.row(i), domain.h(i), precision) << ",\n";
+  if (domain.rows() == 0) c << "  {0}\n";
+  c << "};\n";
+  c << "static const int32_t fmpc_first[FMPC_NREGIONS + 1] = {";
+  long long at = 0;
+  for (int r = 0; r <= n; ++r) {
+    c << (r % 16 == 0 ? "\n  " : " ") << at << (r < n ? "," : "");
+    if (r < n) at += s.region(r).H.rows();
+  }
+  c << "\n};\n";
+  c << "static const fmpc_real fmpc_rows[" << std::max(total_rows, 1LL)
+    << "][FMPC_NTHETA + 1] = {\n";
+  for (const auto& r : s.regions()) {
+    for (Eigen::Index i = 0; i < r.H.rows(); ++i)
+      c << "  " << row_c(r.H.row(i), r.h(i), precision) << ",\n";
+  }
+  c << "};\n";
+  c << "static const int32_t fmpc_across[" << std::max(total_rows, 1LL) << "] = {";
+  long long i = 0;
+  for (const auto& r : s.regions()) {
+    for (int across : r.facet_neighbor) c << (i++ % 16 == 0 ? "\n  " : " ") << across << ",";
+  }
+  c << "\n};\n";
+  c << "static const fmpc_real fmpc_law[FMPC_NREGIONS][FMPC_NOUT][FMPC_NTHETA + 1] = {\n";
+  for (const auto& r : s.regions()) {
+    c << "  {";
+    for (int j = 0; j < k; ++j) c << (j ? ", " : "") << row_c(r.F.row(j), r.g(j), precision);
+    c << "},\n";
+  }
+  c << "};\n";
+}
+
 }  // namespace
 
 index::Result<CExport> export_solution_c(const index::ExplicitSolution& s, Precision precision,
@@ -167,39 +208,8 @@ index::Result<CExport> export_solution_c(const index::ExplicitSolution& s, Preci
     // the parameter's size (float's rounding of a row's terms).
     << "#define FMPC_TOL " << (single ? "1e-5f" : "1e-7") << "\n"
     << "#define FMPC_TOL_SCALES " << (single ? 1 : 0) << "\n\n";
-  c << "static const fmpc_real fmpc_domain[" << std::max<Eigen::Index>(domain.rows(), 1)
-    << "][FMPC_NTHETA + 1] = {\n";
-  for (Eigen::Index i = 0; i < domain.rows(); ++i)
-    c << "  " << row_c(domain.H.row(i), domain.h(i), precision) << ",\n";
-  if (domain.rows() == 0) c << "  {0}\n";
-  c << "};\n";
-  c << "static const int32_t fmpc_first[FMPC_NREGIONS + 1] = {";
-  long long at = 0;
-  for (int r = 0; r <= n; ++r) {
-    c << (r % 16 == 0 ? "\n  " : " ") << at << (r < n ? "," : "");
-    if (r < n) at += s.region(r).H.rows();
-  }
-  c << "\n};\n";
-  c << "static const fmpc_real fmpc_rows[" << std::max(total_rows, 1LL)
-    << "][FMPC_NTHETA + 1] = {\n";
-  for (const auto& r : s.regions()) {
-    for (Eigen::Index i = 0; i < r.H.rows(); ++i)
-      c << "  " << row_c(r.H.row(i), r.h(i), precision) << ",\n";
-  }
-  c << "};\n";
-  c << "static const int32_t fmpc_across[" << std::max(total_rows, 1LL) << "] = {";
-  long long i = 0;
-  for (const auto& r : s.regions()) {
-    for (int across : r.facet_neighbor) c << (i++ % 16 == 0 ? "\n  " : " ") << across << ",";
-  }
-  c << "\n};\n";
-  c << "static const fmpc_real fmpc_law[FMPC_NREGIONS][FMPC_NOUT][FMPC_NTHETA + 1] = {\n";
-  for (const auto& r : s.regions()) {
-    c << "  {";
-    for (int j = 0; j < k; ++j) c << (j ? ", " : "") << row_c(r.F.row(j), r.g(j), precision);
-    c << "},\n";
-  }
-  c << "};\n" << kRuntime;
+  write_tables(s, precision, total_rows, c);
+  c << kRuntime;
   out.source = c.str();
   const std::size_t bytes = single ? 4 : 8;
   out.flash_estimate = bytes * static_cast<std::size_t>(p + 1) *

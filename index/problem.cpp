@@ -23,7 +23,7 @@ const char* to_string(ErrorCode code) {
   return "unknown";
 }
 
-double Polytope::max_violation(const Eigen::VectorXd& y) const {
+double Polytope::max_violation(const Eigen::Ref<const Eigen::VectorXd>& y) const {
   if (H.rows() == 0) return -INFINITY;
   return (H * y - h).maxCoeff();
 }

@@ -309,19 +309,32 @@ class HttpService::Impl {
                             std::to_string(b["queries"].size()));
     }
     const auto snap = state_.current();
+    const nlohmann::json& queries = b["queries"];
+    answer_batch(queries.size(), res, [&](std::size_t i) {
+      int status = 200;
+      return solve_one(*snap, queries[i], &status);
+    });
+  }
+
+  // A batch's answers, answer(i) for each of its n items, as
+  // {"results": [...]}. Bounded work per request: 10,000 nearest-mode
+  // queries far outside X once took 43 s (and slowed every TCP vehicle
+  // meanwhile). A batch that runs past the deadline is answered 503, its
+  // results dropped.
+  template <typename Answer>
+  void answer_batch(std::size_t n, HttpResponse& res, Answer answer) {
     const auto deadline =
         Clock::now() + std::chrono::duration<double>(state_.options().batch_deadline_s);
     ordered_json results = ordered_json::array();
-    std::size_t done = 0;
-    for (const auto& q : b["queries"]) {
-      if (++done % 16 == 0 && Clock::now() > deadline) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((i + 1) % 16 == 0 && Clock::now() > deadline) {
+        log_event(LogLevel::kWarn, "http_batch_deadline", {{"queries", n}, {"answered", i}});
         return send_error(res, 503, api::kBusy,
                           "the batch took longer than " +
                               std::to_string(state_.options().batch_deadline_s) +
                               " s; send fewer queries");
       }
-      int status = 200;
-      results.push_back(solve_one(*snap, q, &status));
+      results.push_back(answer(i));
     }
     send_json(res, 200, {{"results", std::move(results)}});
   }
@@ -374,33 +387,16 @@ class HttpService::Impl {
     }
     const auto snap = state_.current();
     if (refuse_other_kind(*snap, res)) return;
-    ordered_json results = ordered_json::array();
-    // Bounded work per request: 10,000 nearest-mode queries far outside X
-    // once took 43 s (and slowed every TCP vehicle meanwhile). A batch that
-    // runs past the deadline is answered 503, its results dropped.
-    const auto deadline =
-        Clock::now() + std::chrono::duration<double>(state_.options().batch_deadline_s);
-    std::size_t done = 0;
-    for (const auto& q : queries.value()) {
-      if (++done % 16 == 0 && Clock::now() > deadline) {
-        log_event(LogLevel::kWarn, "http_batch_deadline",
-                  {{"queries", queries.value().size()}, {"answered", done - 1}});
-        return send_error(res, 503, api::kBusy,
-                          "the batch took longer than " +
-                              std::to_string(state_.options().batch_deadline_s) +
-                              " s; send fewer queries");
-      }
-      if (!q) {
-        results.push_back(api::error_to_json(api::kBadRequest, q.error().message));
-        continue;
-      }
+    const auto& items = queries.value();
+    answer_batch(items.size(), res, [&](std::size_t i) -> ordered_json {
+      const auto& q = items[i];
+      if (!q) return api::error_to_json(api::kBadRequest, q.error().message);
       Control c;
       const auto start = Clock::now();
       const EvalStatus s = snap->evaluate(q.value(), &c);
       state_.metrics().observe_lookup(std::chrono::duration<double>(Clock::now() - start).count());
-      results.push_back(api::answer_to_json(s, c));
-    }
-    send_json(res, 200, {{"results", std::move(results)}});
+      return api::answer_to_json(s, c);
+    });
   }
 
   void region(const std::string& text, HttpResponse& res) {

@@ -584,7 +584,9 @@ TEST_P(PeerProblems, BuildCertifiedWithThePeersRegionCount) {
   const CliRun info = run("info --json --store " + store.string());
   ASSERT_EQ(info.exit_code, 0) << info.err;
   const auto j = nlohmann::json::parse(info.out);
-  if (p.regions > 0) EXPECT_EQ(j["regions"].get<int>(), p.regions);
+  if (p.regions > 0) {
+    EXPECT_EQ(j["regions"].get<int>(), p.regions);
+  }
   EXPECT_EQ(j["format_version"].get<int>(), 2);
   const CliRun verified = run("verify --samples 3000 --store " + store.string());
   EXPECT_EQ(verified.exit_code, 0) << verified.out << verified.err;

@@ -36,7 +36,9 @@ struct Polytope {
   int rows() const { return static_cast<int>(H.rows()); }
   int dim() const { return static_cast<int>(H.cols()); }
   // Largest violation max_i (H_i y - h_i); <= 0 means inside.
-  double max_violation(const Eigen::VectorXd& y) const;
+  // (A Ref: a ParamVector or a fixed 6-vector is read in place, not copied
+  // into a heap vector on every answer.)
+  double max_violation(const Eigen::Ref<const Eigen::VectorXd>& y) const;
   // The bounds implied by the axis-aligned rows (+-e_i' y <= h); a
   // coordinate no such row bounds gets -inf / +inf. For the parameter box X
   // (always a box, see partition/config) these are its lower and upper ends.
