@@ -137,7 +137,7 @@ void write_tables(const index::ExplicitSolution& s, Precision precision, long lo
   c << "static const fmpc_real fmpc_law[FMPC_NREGIONS][FMPC_NOUT][FMPC_NTHETA + 1] = {\n";
   for (const auto& r : s.regions()) {
     c << "  {";
-    for (int j = 0; j < k; ++j) c << (j ? ", " : "") << row_c(r.F.row(j), r.g(j), precision);
+    for (int j = 0; j < k; ++j) c << (j ? ", " : "") << row_c(r.F.row(j), r.mu(j), precision);
     c << "},\n";
   }
   c << "};\n";

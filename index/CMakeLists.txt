@@ -17,6 +17,7 @@ add_library(flatmpc_index
   problem.cpp
   qp_solver.cpp
   region_points.cpp
+  region_table.cpp
   store.cpp
   box_feasibility.cpp
   tree_locator.cpp

@@ -21,7 +21,7 @@ flatmpc_test(locator_test SOURCES locator_test.cpp controller_test.cpp active_se
   LIBS flatmpc::index flatmpc::partition)
 flatmpc_test(partition_test
   SOURCES config_test.cpp explorer_test.cpp feasible_set_test.cpp flat_input_set_test.cpp lp_test.cpp
-    problem_kinds_test.cpp store_test.cpp
+    problem_kinds_test.cpp region_table_test.cpp store_test.cpp
   LIBS flatmpc::partition nlohmann_json::nlohmann_json)
 # The exact oracle (CGAL) in a binary of its own: CGAL TUs are slow to compile.
 flatmpc_test(cgal_oracle_test

@@ -61,7 +61,7 @@ int expect_partition_matches_qp(const index::ExplicitSolution& solution, int sam
                                 unsigned seed = 3) {
   const index::CondensedMpqp& q = solution.mpqp();
   const index::MpqpMaps& maps = solution.maps();
-  const std::vector<index::SolutionRegion>& regions = solution.regions();
+  const auto regions = solution.regions();
   auto qp = index::DenseQpSolver::create(q.H, q.G).value();
   std::vector<index::ActiveSetLaw> laws;
   for (const auto& r : regions) laws.push_back(maps.law(r.active).value());

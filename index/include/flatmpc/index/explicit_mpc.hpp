@@ -1,6 +1,8 @@
-// The explicit MPC loaded from a store: every critical region with its
-// half-spaces, laws and cost rebuilt from its active set, the neighbours
-// across its facets, and the control of a region at (x, psi).
+// The quadcopter's explicit MPC loaded from a store (SPEC section 1): its
+// regions in a RegionTable (the problem-independent part: half-spaces, laws
+// and cost rebuilt from each active set, neighbours across the facets), and
+// on top what is the quadcopter's: the control of a region at (x, psi)
+// through the flatness map, the whole plan, and the nearest mode.
 //
 // Thread-safety: an ExplicitMpc is immutable after load(); all const member
 // functions are safe for concurrent readers.
@@ -17,155 +19,21 @@
 
 #include "flatmpc/index/active_set_law.hpp"
 #include "flatmpc/index/control.hpp"
+#include "flatmpc/index/region_table.hpp"
 #include "flatmpc/index/store.hpp"
 
 namespace flatmpc::index {
-namespace internal {
-// The neighbours found while a store loads.
-struct LoadedNeighbors {
-  std::vector<int> facet_neighbor;          // per row, in the order of the regions' rows
-  std::vector<std::vector<int>> of_region;  // sorted, symmetric
-};
 
-// An allocator whose resize() leaves the elements default-initialised
-// (uninitialised, for numbers): a load sizes its arrays first and then
-// writes every element over the cores, and a serial zero-fill before it,
-// with the first touch of every page, was a sixth of a load's time.
-template <class T>
-struct UninitAllocator : std::allocator<T> {
-  template <class U>
-  struct rebind {
-    using other = UninitAllocator<U>;
-  };
-  UninitAllocator() noexcept = default;
-  template <class U>
-  UninitAllocator(const UninitAllocator<U>&) noexcept {}
-  template <class U>
-  void construct(U* p) noexcept {
-    ::new (static_cast<void*>(p)) U;
-  }
-  template <class U, class... Args>
-  void construct(U* p, Args&&... args) {
-    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
-  }
-};
-template <class T>
-using LoadArray = std::vector<T, UninitAllocator<T>>;
-}  // namespace internal
+// A critical region of the quadcopter's store: a view with fixed-size rows
+// (RegionView<6, 3>, region_table.hpp), its answer the first move
+// v*_0 = F x + mu (the whole plan: ExplicitMpc::plan_in).
+using Region = RegionView<kStateDim, kInputDim>;
+// The regions of an ExplicitMpc as an indexed range of views made on demand.
+using RegionList = RegionRange<kStateDim, kInputDim>;
 
-// A region's law record: what an answer reads, in 50 doubles (400 bytes,
-// 16-byte aligned). The rest of the plan is not kept (ExplicitMpc::plan_in
-// solves it from the active set when asked): a vehicle applies only the
-// first move, and the whole plan and a full gamma made the record 848 bytes
-// of the paper store's 17 MB of laws.
-struct LawRecord {
-  static constexpr int kF = 0;       // F, 3 x 6 column-major: v*_0 = F x + mu
-  static constexpr int kAlpha = 18;  // alpha
-  static constexpr int kGamma = 24;  // gamma's upper triangle row by row, off-diagonal doubled
-  static constexpr int kMu = 45;
-  static constexpr int kBeta = 48;
-  static constexpr int kSize = 50;
-  // Fills a record from a region's law (the first kInputDim rows of its plan
-  // and its cost).
-  static void write(const ActiveSetLaw& law, double* record) {
-    Eigen::Map<Eigen::Matrix<double, kInputDim, kStateDim>>(record + kF) =
-        law.Fz.topRows<kInputDim>();
-    Eigen::Map<InputVector>(record + kMu) = law.fz.head<kInputDim>();
-    Eigen::Map<StateVector>(record + kAlpha) = law.alpha;
-    double* g = record + kGamma;
-    for (int i = 0; i < kStateDim; ++i) {
-      for (int j = i; j < kStateDim; ++j) *g++ = (i == j ? 1.0 : 2.0) * law.gamma(i, j);
-    }
-    record[kBeta] = law.beta;
-    record[kSize - 1] = 0.0;  // padding, to keep records 16-byte aligned
-  }
-  // J*(x) = x'gamma x + alpha'x + beta from a record.
-  static double cost(const double* record, const StateVector& x) {
-    const double* g = record + kGamma;
-    double quadratic = 0.0;
-    for (int i = 0; i < kStateDim; ++i) {
-      double row = 0.0;
-      for (int j = i; j < kStateDim; ++j) row += *g++ * x(j);
-      quadratic += x(i) * row;
-    }
-    return quadratic + Eigen::Map<const StateVector>(record + kAlpha).dot(x) + record[kBeta];
-  }
-};
-
-// A critical region: a view, made on demand (ExplicitMpc::region), of its
-// rows, law record, box and id lists in its ExplicitMpc's contiguous arrays
-// (no heap block of its own: a lookup that leaves region 0 waits on fewer
-// cache misses). Valid as long as its ExplicitMpc.
-struct Region {
-  std::span<const int> active;  // sorted rows of G
-  std::span<const int> facets;  // candidate row ids of the half-spaces below
-  // Unit rows: the region is {x : H x <= h}.
-  Eigen::Map<const RowMatrix6> H{nullptr, 0, kStateDim};
-  Eigen::Map<const Eigen::VectorXd> h{nullptr, 0};
-  // The first move v*_0 = F x + mu (the whole plan: ExplicitMpc::plan_in).
-  Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>> F{nullptr};
-  Eigen::Map<const InputVector> mu{nullptr};
-  const double* law = nullptr;  // the law record (LawRecord)
-  // Bounding box (contains the region).
-  Eigen::Map<const StateVector> lower{nullptr}, upper{nullptr};
-  std::span<const int> neighbors;  // regions across a facet (sorted, symmetric)
-  // Per row of H: the region across that facet by the builder's move rule,
-  // or -1 (the boundary of the feasible set or of X, or not found).
-  std::span<const int> facet_neighbor;
-
-  // max_i (H_i x - h_i): <= kBoundaryTolerance means inside (SPEC section 2).
-  double violation(const StateVector& x) const { return (H * x - h).maxCoeff(); }
-  // violation(x), or any value above tol as soon as one row exceeds it.
-  double violation_upto(const StateVector& x, double tol) const;
-  // J*(x) = x'gamma x + alpha'x + beta. Kept although the QP's objective at
-  // the plan gives it: that costs 45 ns more on every answer.
-  double cost(const StateVector& x) const { return LawRecord::cost(law, x); }
-  InputVector first_move(const StateVector& x) const { return F * x + mu; }
-};
-
-class ExplicitMpc;
-
-// The regions of an ExplicitMpc as an indexed range of views made on
-// demand: a view is a few pointers, computed from a 16-byte slot (kept for
-// every region they were 256 bytes a region: 5 MB of the paper store, 110 MB
-// at Np = 5). Elements are Region values; `const Region& r = list[i]` keeps
-// the view alive for r's scope. A list is valid while its ExplicitMpc is
-// neither moved nor destroyed (the views it made stay valid across a move).
-class RegionList {
- public:
-  class iterator {
-   public:
-    using iterator_category = std::input_iterator_tag;
-    using value_type = Region;
-    using difference_type = std::ptrdiff_t;
-    using pointer = void;
-    using reference = Region;
-    iterator(const ExplicitMpc* mpc, std::size_t id) : mpc_(mpc), id_(id) {}
-    Region operator*() const;
-    iterator& operator++() {
-      ++id_;
-      return *this;
-    }
-    bool operator==(const iterator& o) const { return id_ == o.id_; }
-    bool operator!=(const iterator& o) const { return id_ != o.id_; }
-
-   private:
-    const ExplicitMpc* mpc_;
-    std::size_t id_;
-  };
-  std::size_t size() const;
-  bool empty() const { return size() == 0; }
-  Region operator[](std::size_t id) const;  // id < size()
-  Region front() const { return (*this)[0]; }
-  iterator begin() const { return {mpc_, 0}; }
-  iterator end() const { return {mpc_, size()}; }
-
- private:
-  friend class ExplicitMpc;
-  explicit RegionList(const ExplicitMpc* mpc) : mpc_(mpc) {}
-  const ExplicitMpc* mpc_;
-};
-
+// The quadcopter's problem kind on the problem-independent RegionTable: the
+// first move's law and the flatness map to u (control_in), the whole plan,
+// and the nearest mode's fallback for states no region holds.
 class ExplicitMpc {
  public:
   static Result<ExplicitMpc> load(const std::string& path);
@@ -177,10 +45,12 @@ class ExplicitMpc {
   ExplicitMpc& operator=(const ExplicitMpc&) = delete;
 
   const Problem& problem() const { return problem_; }
-  const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
-  const MpqpMaps& maps() const { return maps_; }
-  RegionList regions() const { return RegionList(this); }
-  int num_regions() const { return static_cast<int>(slots_.size()); }
+  const CondensedMpqp& mpqp() const { return table_.mpqp(); }
+  const MpqpMaps& maps() const { return table_.maps(); }
+  // The problem-independent regions beneath.
+  const RegionTable& table() const { return table_; }
+  RegionList regions() const { return table_.range<kStateDim, kInputDim>(); }
+  int num_regions() const { return table_.num_regions(); }
   // Region id's view. Precondition: 0 <= id < num_regions().
   Region region(int id) const;
   const StoreFileInfo& file_info() const { return info_; }
@@ -205,14 +75,9 @@ class ExplicitMpc {
   // its first move is the record's, bit for bit. Precondition as control_in.
   void plan_in(int id, const StateVector& x, Eigen::VectorXd* plan) const;
   // Bytes the regions hold: the Region views and the arrays behind them.
-  std::size_t memory_bytes() const;
-  struct MemoryParts {
-    std::size_t views = 0;  // what views are made from: slots and boxes
-    std::size_t rows = 0;   // H and h
-    std::size_t ids = 0;    // active sets, facets, facet neighbours, neighbours
-    std::size_t laws = 0;   // law records
-  };
-  MemoryParts memory_parts() const;
+  std::size_t memory_bytes() const { return table_.memory_bytes(); }
+  using MemoryParts = RegionTable::MemoryParts;
+  MemoryParts memory_parts() const { return table_.memory_parts(); }
 
   // x clipped into the parameter box X (X is a box, see partition/config).
   StateVector clip_into_domain(const StateVector& x) const;
@@ -238,31 +103,9 @@ class ExplicitMpc {
   bool clip_plan_into_sv(Eigen::VectorXd* plan) const;
 
  private:
-  ExplicitMpc(Problem p, MpqpMaps maps) : problem_(std::move(p)), maps_(std::move(maps)) {}
-  // Copies the loaded regions' ids into ints_ and makes the views over the
-  // arrays (rows_ and laws_ are filled by then; region k's rows start at row
-  // row_first[k]); empties stored and the neighbour lists as it goes.
-  void make_views(std::vector<StoredRegion>& stored, const std::vector<std::size_t>& row_first,
-                  internal::LoadedNeighbors& neighbors);
+  ExplicitMpc(Problem p, RegionTable table) : problem_(std::move(p)), table_(std::move(table)) {}
   Problem problem_;
-  MpqpMaps maps_;
-  // The arrays behind the regions: per region its H rows (row-major) then
-  // h; its active set, facets, facet neighbours and neighbours; and the law
-  // records (LawRecord; region id's at id * LawRecord::kSize).
-  internal::LoadArray<double> rows_;
-  internal::LoadArray<int> ints_;
-  internal::LoadArray<double> laws_;
-  internal::LoadArray<double> boxes_;  // per region lower then upper
-  // Per region: where its rows and ids start, and how many there are.
-  struct Slot {
-    std::uint32_t row;        // first row: rows_ from (kStateDim + 1) * row
-    std::uint32_t ints;       // first id in ints_: active, facets, neighbours, facet neighbours
-    std::uint16_t rows;       // rows = facets = facet neighbours
-    std::uint16_t active;     // rows of G active
-    std::uint32_t neighbors;  // neighbours
-  };
-  static_assert(sizeof(Slot) == 16);
-  std::vector<Slot> slots_;
+  RegionTable table_;
   StoreFileInfo info_;
   struct DistinctCounts {
     std::once_flag once;
@@ -273,33 +116,7 @@ class ExplicitMpc {
 };
 
 inline Region ExplicitMpc::region(int id) const {
-  const Slot& s = slots_[static_cast<std::size_t>(id)];
-  const double* rows = rows_.data() + (kStateDim + 1) * static_cast<std::size_t>(s.row);
-  const int* ids = ints_.data() + s.ints;
-  const double* rec = laws_.data() + static_cast<std::size_t>(id) * LawRecord::kSize;
-  const double* box = boxes_.data() + 2 * kStateDim * static_cast<std::size_t>(id);
-  const std::size_t m = s.rows;
-  return {std::span<const int>(ids, s.active),
-          std::span<const int>(ids + s.active, m),
-          Eigen::Map<const RowMatrix6>(rows, s.rows, kStateDim),
-          Eigen::Map<const Eigen::VectorXd>(rows + kStateDim * m, s.rows),
-          Eigen::Map<const Eigen::Matrix<double, kInputDim, kStateDim>>(rec + LawRecord::kF),
-          Eigen::Map<const InputVector>(rec + LawRecord::kMu),
-          rec,
-          Eigen::Map<const StateVector>(box),
-          Eigen::Map<const StateVector>(box + kStateDim),
-          std::span<const int>(ids + s.active + m, s.neighbors),
-          std::span<const int>(ids + s.active + m + s.neighbors, m)};
-}
-
-inline std::size_t RegionList::size() const {
-  return static_cast<std::size_t>(mpc_->num_regions());
-}
-inline Region RegionList::operator[](std::size_t id) const {
-  return mpc_->region(static_cast<int>(id));
-}
-inline Region RegionList::iterator::operator*() const {
-  return mpc_->region(static_cast<int>(id_));
+  return table_.view<kStateDim, kInputDim>(id);
 }
 
 }  // namespace flatmpc::index

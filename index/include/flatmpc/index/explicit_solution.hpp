@@ -1,10 +1,11 @@
 // The explicit solution of a problem of kind mpqp or lti (SPEC section 13),
-// loaded from a store or made from built regions: per critical region its
-// half-spaces over th, the affine law of the answer (the first outputs
-// entries of z) and the cost, rebuilt from the region's active set by the
-// same code the builder used (MpqpMaps::law), and point location by an R-tree
-// over the regions' boxes, in any dimension up to kMaxParameters, with the
-// exact test of SPEC section 2.
+// loaded from a store or made from built regions: its regions in a
+// RegionTable (per critical region its half-spaces over th, the affine law
+// of the answer, the first outputs entries of z, and the cost, rebuilt from
+// the region's active set by the same code the builder used), and point
+// location by a walk over the facet links and an R-tree over the regions'
+// boxes, in any dimension up to kMaxParameters, with the exact test of SPEC
+// section 2.
 //
 // Thread-safety: immutable after creation; all const members are safe for
 // concurrent readers.
@@ -18,34 +19,15 @@
 #include "flatmpc/index/control.hpp"
 #include "flatmpc/index/mpqp_problem.hpp"
 #include "flatmpc/index/parameter.hpp"
+#include "flatmpc/index/region_table.hpp"
 #include "flatmpc/index/status.hpp"
 #include "flatmpc/index/store.hpp"
 
 namespace flatmpc::index {
 
-// One critical region {th : H th <= h} (unit rows) and its law.
-struct SolutionRegion {
-  std::vector<int> active;  // sorted rows of the condensed G
-  std::vector<int> facets;  // candidate row ids of the rows of H
-  RowMatrixX H;
-  Eigen::VectorXd h;
-  Eigen::MatrixXd F;  // answer z(th) = F th + g (outputs x p)
-  Eigen::VectorXd g;
-  Eigen::MatrixXd gamma;  // J(th) = th'gamma th + alpha'th + beta
-  Eigen::VectorXd alpha;
-  double beta = 0.0;
-  ParamVector lower, upper;  // bounding box (contains the region)
-  // Per row of H: the region across that facet by the builder's move rule
-  // (the active set with the row toggled), or -1; and every region so
-  // linked to this one (sorted). The coverage certificate looks there first.
-  std::vector<int> neighbors;
-  std::vector<int> facet_neighbor;
-
-  // max_i (H_i th - h_i): <= kBoundaryTolerance means inside.
-  double violation(const ParamVector& th) const;
-  // violation(th), or any value above tol as soon as one row exceeds it.
-  double violation_upto(const ParamVector& th, double tol) const;
-};
+// One critical region {th : H th <= h} (unit rows) and its law z = F th + mu
+// (the answer's entries), a view into the solution's RegionTable.
+using SolutionRegion = RegionView<Eigen::Dynamic, Eigen::Dynamic>;
 
 struct SolutionAnswer {
   int region = -1;
@@ -63,15 +45,19 @@ class ExplicitSolution {
   ~ExplicitSolution();
 
   const GeneralProblem& problem() const { return problem_; }
-  const CondensedMpqp& mpqp() const { return maps_.mpqp(); }
-  const MpqpMaps& maps() const { return maps_; }
+  const CondensedMpqp& mpqp() const { return table_.mpqp(); }
+  const MpqpMaps& maps() const { return table_.maps(); }
+  // The problem-independent regions beneath.
+  const RegionTable& table() const { return table_; }
   const StoreFileInfo& file_info() const { return info_; }
-  int num_parameters() const { return maps_.num_parameters(); }
-  int num_outputs() const { return outputs_; }
-  int num_regions() const { return static_cast<int>(regions_.size()); }
+  int num_parameters() const { return table_.num_parameters(); }
+  int num_outputs() const { return table_.num_outputs(); }
+  int num_regions() const { return table_.num_regions(); }
   // Precondition: 0 <= id < num_regions().
-  const SolutionRegion& region(int id) const { return regions_[static_cast<std::size_t>(id)]; }
-  const std::vector<SolutionRegion>& regions() const { return regions_; }
+  SolutionRegion region(int id) const { return table_.view<Eigen::Dynamic, Eigen::Dynamic>(id); }
+  RegionRange<Eigen::Dynamic, Eigen::Dynamic> regions() const {
+    return table_.range<Eigen::Dynamic, Eigen::Dynamic>();
+  }
 
   // The region holding th (the least violated within the boundary
   // tolerance when none holds it exactly), or -1; candidates (optional)
@@ -97,11 +83,9 @@ class ExplicitSolution {
 
  private:
   struct Index;
-  ExplicitSolution(GeneralProblem p, MpqpMaps maps);
+  ExplicitSolution(GeneralProblem p, RegionTable table);
   GeneralProblem problem_;
-  MpqpMaps maps_;
-  int outputs_ = 0;
-  std::vector<SolutionRegion> regions_;
+  RegionTable table_;
   std::unique_ptr<Index> index_;
   int seed_ = 0;  // where walks start: the region at the domain's centre
   StoreFileInfo info_;
