@@ -44,7 +44,10 @@ int run_build(const BuildArgs& a) {
                     : partition::build_store(config.general, a.out, options, certificate,
                                              a.allow_holes, "--allow-holes");
   progress.done();
-  if (!stored) return fail(cmd, stored.error().message);
+  if (!stored) {
+    return fail(cmd, stored.error().message,
+                stored.error().code == index::ErrorCode::kBadConfig ? kExitUsage : kExitFailure);
+  }
   const partition::BuildResult& b = stored.value().built;
   const index::StoreFileInfo& file = stored.value().file;
   const partition::CertificateStats& cert = b.certificate;

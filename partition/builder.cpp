@@ -184,9 +184,11 @@ index::Result<WrittenStore> write_built(index::Result<BuildResult> built, const 
                                         bool allow_holes, const std::string& allow_holes_hint) {
   if (!built) return built.error();
   if (built.value().data.regions.empty()) {
-    return index::make_error(
-        index::ErrorCode::kUnsupported,
-        "the problem has no critical region (is its feasible set empty?); nothing written");
+    // The configuration's fault (SPEC section 13: an infeasible problem is
+    // bad input), so `build` exits 2.
+    return index::make_error(index::ErrorCode::kBadConfig,
+                             "the problem is infeasible at every parameter of its domain (no "
+                             "critical region); nothing written");
   }
   if (!built.value().certificate.certified() && !allow_holes) {
     return index::make_error(index::ErrorCode::kUnsupported,

@@ -665,6 +665,16 @@ TEST(GeneralProblems, BadInputGetsOneLineAndExit2NothingWritten) {
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("problem: must be \"mpqp\" or \"lti\""), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(out));
+  // Well formed, but z <= -1 and z >= 1: no parameter is feasible.
+  const std::string infeasible =
+      write("infeasible.json",
+            R"({"problem": "mpqp", "mpqp": {"H": [[1]], "f": [0], "F": [[0]],
+          "A": [[1], [-1]], "b": [-1, -1], "B": [[0], [0]], "thmin": [-1], "thmax": [1]}})");
+  r = run("build --config " + infeasible + " --out " + out);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("infeasible at every parameter"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
   std::filesystem::remove_all(dir);
 }
 
