@@ -138,8 +138,9 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
     << "\n#define FMPC_REFINE " << tol.refine << "\n"
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
-    << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_DETOURS " << kMaxDetours
-    << "\n#define FMPC_NEAREST " << kNearest << "\n\n";
+    << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
+    << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest
+    << "\n\n";
 }
 
 // The worst case over every state (worst_case.hpp) and the stack of the

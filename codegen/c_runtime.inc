@@ -518,9 +518,11 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
 /* At a degenerate optimum (more rows tight than independent ones, as
    where four facets of S_v meet) several active sets satisfy the KKT
    conditions, and the builder kept one of them: a subset of the rows tight
-   at the QP's optimum *opt. They are tried in turn (at most
-   2^FMPC_MAX_TIGHT subsets; the QP's own set first). The region that holds
-   x exactly, its KKT point in *sp; else -1, the others offered to near. */
+   at the QP's optimum *opt. They are tried in turn, the QP's own set first,
+   then those with at most FMPC_MAX_FLIPS of its rows flipped (794 sets for
+   12 tight rows and 4 flips, where every subset was 4,096). The region that
+   holds x exactly, its KKT point in *sp; else -1, the others offered to
+   near. */
 static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmpc_rhs* d,
                                     fmpc_nearest* near, fmpc_kkt* sp) {
   fmpc_kkt s;
@@ -528,16 +530,22 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   uint8_t tight[FMPC_MAX_TIGHT];
   int nt = 0, flips;
   uint32_t mask;
+  uint8_t in_opt[FMPC_MAX_TIGHT]; /* tight row i is in the QP's own set */
   for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
     const fmpc_real slack =
         (fmpc_d(d, i) - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt->u, FMPC_NZ)) / fmpc_Mnorm[i];
     if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
   }
+  for (i = 0; i < nt; ++i) {
+    int l;
+    in_opt[i] = 0;
+    for (l = 0; l < opt->k; ++l) in_opt[i] |= opt->rows[l] == tight[i];
+  }
   /* Fewest flips first: the kept set is most often the QP's own or one or
      two rows away from it, and each set found costs a KKT solve. Each
      count of flips visits its masks in increasing order by Gosper's rule
      (the next larger number with as many bits set). */
-  for (flips = 0; flips <= nt; ++flips)
+  for (flips = 0; flips <= nt && flips <= FMPC_MAX_FLIPS; ++flips)
   for (mask = (1u << flips) - 1u; mask < (1u << nt);
        mask = mask ? ((((mask + (mask & (0u - mask))) ^ mask) >> 2) / (mask & (0u - mask))) |
                          (mask + (mask & (0u - mask)))
@@ -547,10 +555,8 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
     int32_t cand;
     fmpc_real v;
     for (i = 0; i < nt; ++i) {
-      int in_opt = 0, l;
-      for (l = 0; l < opt->k; ++l) in_opt |= opt->rows[l] == tight[i];
       /* mask 0 is the QP's own set; other masks flip rows of it. */
-      if (((mask >> i) & 1u) ? !in_opt : in_opt) rows[k++] = tight[i];
+      if (((mask >> i) & 1u) ? !in_opt[i] : in_opt[i]) rows[k++] = tight[i];
     }
     if (k > FMPC_NZ) continue;
     cand = fmpc_find(rows, k);

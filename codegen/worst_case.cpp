@@ -10,9 +10,16 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // A detour tries the sets two rows away across a facet: one per other
   // facet or active row.
   const long long detour_tests = static_cast<long long>(facet_rows) + nz;
-  // After the QP: every subset of the tight rows (optimal), or the set it
-  // ended on with each row added (infeasible), whichever is longer.
-  const long long after_qp = std::max(1LL << std::min(kMaxTight, m), m + 1LL);
+  // After the QP: the subsets of the tight rows at most kMaxFlips rows from
+  // the QP's own set (optimal), or the set it ended on with each row added
+  // (infeasible), whichever is longer.
+  const int tight = std::min(kMaxTight, m);
+  long long subsets = 0, choose = 1;  // choose = C(tight, f)
+  for (int f = 0; f <= std::min(kMaxFlips, tight); ++f) {
+    subsets += choose;
+    choose = choose * (tight - f) / (f + 1);
+  }
+  const long long after_qp = std::max(subsets, m + 1LL);
   WorstCase w;
   w.depth = kMaxWalk + kMaxDetours;
   w.kkt_solves =

@@ -1,12 +1,11 @@
 // The C export's worst case over every state, by construction: every loop
 // of the generated point location (codegen/c_runtime.inc) has a fixed limit,
 // so the longest path is the walk at its step limit, both detours, the QP
-// at its iteration limit, every subset of the rows tight at a degenerate
-// optimum and the nearest-region choice, one after another. The limits
-// below are the runtime's (c_export.cpp writes them into the C from here,
-// so the bound and the code cannot drift apart); the per-step costs are
-// instruction counts for the STM32F405 build of scripts/embedded.sh
-// (arm-none-eabi-gcc 12 -O2, float), measured typical costs times a
+// at its iteration limit, the subsets of the rows tight at a degenerate
+// optimum up to kMaxFlips rows from the QP's own, and the nearest-region choice, one after another.
+// The limits below are the runtime's (c_export.cpp writes them into the C from here, so the bound
+// and the code cannot drift apart); the per-step costs are instruction counts for the STM32F405
+// build of scripts/embedded.sh (arm-none-eabi-gcc 12 -O2, float), measured typical costs times a
 // margin, checked against the measured counts of every query of that
 // script's workload (its adversarial classes included). docs/embedded.md
 // says how it is derived.
@@ -19,7 +18,11 @@ inline constexpr int kMaxWalk = 64;    // walk steps
 inline constexpr int kMaxDetours = 2;  // two-row moves at a shared facet
 inline constexpr int kMaxQpIterations = 300;
 inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
-inline constexpr int kNearest = 4;    // nearest regions kept for the loose answer
+// Rows of the QP's own set flipped, at most, in a subset tried: 794 sets of
+// 12 tight rows (every subset, 4,096, made the measured maximum). The
+// paper's store needs 4 at one region's centre (double, c_export_test).
+inline constexpr int kMaxFlips = 4;
+inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 
 // Per-step costs in instructions (upper estimates, float build).
 struct StepCosts {
