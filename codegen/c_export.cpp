@@ -1,6 +1,7 @@
 #include "flatmpc/codegen/c_export.hpp"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
@@ -145,7 +146,8 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
 
 // The worst case over every state (worst_case.hpp) and the stack of the
 // deepest call chain: fmpc_kkt and fmpc_rhs of the runtime, four KKT
-// states live at once (evaluate, locate, the subset search, a test).
+// states live at once (evaluate, locate, the subset search, a test), and
+// the walk's record of the states it saw (9 bytes a step).
 void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   const int nz = t.nz, m = t.m;
   out->worst_case =
@@ -153,7 +155,8 @@ void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
   const std::size_t rhs = sizeof(void*) + m * (real + 1);
-  out->ram_estimate = 4 * kkt + rhs + 1024;
+  const std::size_t seen = static_cast<std::size_t>(kMaxWalk) * (2 * sizeof(std::int32_t) + 1);
+  out->ram_estimate = 4 * kkt + rhs + seen + 1024;
 }
 
 // The header: the interface, and which store, problem and precision.

@@ -577,6 +577,8 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   fmpc_real best = 1e30f;
   int32_t r, best_r = -1, prev = -1;
   int i, step, worst, qp, detours = 0;
+  int32_t seen_r[FMPC_MAX_WALK], seen_prev[FMPC_MAX_WALK];
+  uint8_t seen_detours[FMPC_MAX_WALK];
   near.n = 0;
 
   if (hint >= 0 && hint < FMPC_REGIONS) {
@@ -592,8 +594,20 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     r = fmpc_grid[cell];
   }
   for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
-    const fmpc_real v = fmpc_violation(r, x, d, &s, &worst, 1);
+    fmpc_real v;
     int32_t next;
+    int k, again = 0;
+    /* A walk's next step depends on x, r, the region it came from and the
+       detours taken only, so a state seen before is a loop: from there the
+       walk repeats itself (offering nothing new) until its limit. */
+    for (k = 0; k < step; ++k) {
+      again |= seen_r[k] == r && seen_prev[k] == prev && seen_detours[k] == detours;
+    }
+    if (again) break;
+    seen_r[step] = r;
+    seen_prev[step] = prev;
+    seen_detours[step] = (uint8_t)detours;
+    v = fmpc_violation(r, x, d, &s, &worst, 1);
     if (v <= FMPC_HOLD_TOL) {
       *sp = s;
       return r;
