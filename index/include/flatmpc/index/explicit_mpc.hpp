@@ -60,11 +60,7 @@ class ExplicitMpc {
   int distinct_plans() const { return distinct_counts().plans; }
   int distinct_first_moves() const { return distinct_counts().first_moves; }
 
-  // The sequential search stopping at the first region containing x, testing
-  // rows in order and leaving a region at its first row violated by more than
-  // the boundary tolerance. A region holding x only within the tolerance
-  // counts when no region holds it exactly (the least violated one wins).
-  // -1 when none. candidates (optional) counts regions tested.
+  // The sequential search (RegionTable::locate_first_hit) over the 6-D views.
   int locate_first_hit(const StateVector& x, long long* candidates = nullptr) const;
 
   // The control of region id at x, out->sequence left empty. Precondition:
