@@ -12,27 +12,35 @@ namespace flatmpc::app {
 
 namespace {
 
+codegen::Precision precision_of(const ExportArgs& a) {
+  return a.precision == "double" ? codegen::Precision::kDouble : codegen::Precision::kFloat;
+}
+
+// `export --json`'s summary, every kind's fields (SPEC section 9): the
+// footprint, the worst case by construction, regions and precision.
+nlohmann::ordered_json summary(const codegen::CExport& c, int regions, const ExportArgs& a) {
+  return {{"flash_bytes", c.flash_estimate},
+          {"ram_bytes", c.ram_estimate},
+          {"worst_case",
+           {{"instructions", c.worst_case.instructions},
+            {"depth", c.worst_case.depth},
+            {"kkt_solves", c.worst_case.kkt_solves}}},
+          {"regions", regions},
+          {"precision", a.precision}};
+}
+
 // An mpqp or lti store: fmpc_solve (codegen/c_solve_export.hpp).
 int export_solution(const ExportArgs& a) {
   auto s = index::ExplicitSolution::load(a.store);
   if (!s) return fail("export", s.error().message);
-  const codegen::Precision precision =
-      a.precision == "double" ? codegen::Precision::kDouble : codegen::Precision::kFloat;
-  auto code = codegen::export_solution_c(s.value(), precision, a.store);
+  auto code = codegen::export_solution_c(s.value(), precision_of(a), a.store);
   if (!code) return fail("export", code.error().message);
   const codegen::CExport& c = code.value();
   if (auto w = codegen::write_c_export(c, a.out); !w) return fail("export", w.error().message);
   if (a.json) {
-    const nlohmann::ordered_json j = {{"flash_bytes", c.flash_estimate},
-                                      {"ram_bytes", c.ram_estimate},
-                                      {"worst_case",
-                                       {{"instructions", c.worst_case.instructions},
-                                        {"depth", c.worst_case.depth},
-                                        {"kkt_solves", 0},
-                                        {"half_spaces", c.worst_case.half_spaces}}},
-                                      {"regions", s.value().num_regions()},
-                                      {"precision", a.precision},
-                                      {"kind", index::to_string(s.value().problem().kind)}};
+    nlohmann::ordered_json j = summary(c, s.value().num_regions(), a);
+    j["worst_case"]["half_spaces"] = c.worst_case.half_spaces;
+    j["kind"] = index::to_string(s.value().problem().kind);
     std::printf("%s\n", j.dump().c_str());
     return kExitOk;
   }
@@ -51,11 +59,9 @@ int run_export(const ExportArgs& a) {
   if (index::peek_store_kind(a.store) != index::ProblemKind::kQuadcopter) return export_solution(a);
   auto mpc = index::ExplicitMpc::load(a.store);
   if (!mpc) return fail("export", mpc.error().message);
-  const codegen::Precision precision =
-      a.precision == "double" ? codegen::Precision::kDouble : codegen::Precision::kFloat;
   codegen::ExportOptions options;
   options.flash_budget = static_cast<std::size_t>(a.flash_budget_kib) * 1024;
-  auto code = codegen::export_c(mpc.value(), precision, a.store, options);
+  auto code = codegen::export_c(mpc.value(), precision_of(a), a.store, options);
   if (!code) return fail("export", code.error().message);
   const codegen::CExport& c = code.value();
   if (c.flash_estimate > options.flash_budget)
@@ -66,16 +72,9 @@ int run_export(const ExportArgs& a) {
   if (auto s = codegen::write_c_export(code.value(), a.out); !s)
     return fail("export", s.error().message);
   if (a.json) {
-    const nlohmann::ordered_json j = {{"flash_bytes", c.flash_estimate},
-                                      {"ram_bytes", c.ram_estimate},
-                                      {"worst_case",
-                                       {{"instructions", c.worst_case.instructions},
-                                        {"depth", c.worst_case.depth},
-                                        {"kkt_solves", c.worst_case.kkt_solves}}},
-                                      {"regions", mpc.value().num_regions()},
-                                      {"precision", a.precision},
-                                      {"walk_exceptions", c.exceptions},
-                                      {"walk_exceptions_left_out", c.exceptions_left_out}};
+    nlohmann::ordered_json j = summary(c, mpc.value().num_regions(), a);
+    j["walk_exceptions"] = c.exceptions;
+    j["walk_exceptions_left_out"] = c.exceptions_left_out;
     std::printf("%s\n", j.dump().c_str());
     return kExitOk;
   }

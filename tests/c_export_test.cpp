@@ -23,6 +23,7 @@
 #include <memory>
 #include <sstream>
 
+#include "c_driver.hpp"
 #include "flatmpc/index/flatness.hpp"
 #include "flatmpc/index/region_points.hpp"
 #include "kkt_oracle.hpp"
@@ -100,7 +101,6 @@ class CExport : public ::testing::TestWithParam<int> {
     EXPECT_TRUE(code) << code.error().message;
     if (!code) return {};
     EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
-    std::ofstream(dir + "/driver.c") << kDriver;
     {
       std::ofstream q(dir + "/queries.txt");
       q.precision(17);
@@ -109,16 +109,8 @@ class CExport : public ::testing::TestWithParam<int> {
         q << e.psi << ' ' << e.hint << '\n';
       }
     }
-    const std::string cc = std::string(FLATMPC_C_COMPILER) +
-                           " -std=c99 -pedantic -Wall -Wextra -Werror -O2 -I" + dir + " " + dir +
-                           "/driver.c " + dir + "/flatmpc_controller.c -lm -o " + dir + "/driver";
-    EXPECT_EQ(std::system(cc.c_str()), 0) << cc;
-    const std::string runit = dir + "/driver " + dir + "/queries.txt " + dir + "/answers.txt";
-    EXPECT_EQ(std::system(runit.c_str()), 0) << runit;
     std::vector<Answer> out;
-    std::ifstream a(dir + "/answers.txt");
-    std::string line;
-    while (std::getline(a, line)) {
+    for (const std::string& line : testing::run_c_driver(dir, kDriver, "-O2")) {
       // Reads back "nan"/"inf" too (for the untouched outputs).
       std::istringstream ls(line);
       Answer r;

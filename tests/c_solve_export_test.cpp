@@ -17,6 +17,7 @@
 #include <random>
 #include <sstream>
 
+#include "c_driver.hpp"
 #include "flatmpc/codegen/c_solve_export.hpp"
 #include "flatmpc/partition/builder.hpp"
 #include "flatmpc/partition/config.hpp"
@@ -110,7 +111,6 @@ std::vector<Answer> run_export(const index::ExplicitSolution& s, codegen::Precis
   EXPECT_TRUE(code) << code.error().message;
   if (!code) return {};
   EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
-  std::ofstream(dir + "/driver.c") << kDriver;
   {
     std::ofstream q(dir + "/queries.txt");
     q.precision(17);
@@ -119,16 +119,8 @@ std::vector<Answer> run_export(const index::ExplicitSolution& s, codegen::Precis
       q << '\n';
     }
   }
-  const std::string cc = std::string(FLATMPC_C_COMPILER) +
-                         " -std=c99 -pedantic -Wall -Wextra -Werror -O1 -I" + dir + " " + dir +
-                         "/driver.c " + dir + "/flatmpc_controller.c -lm -o " + dir + "/driver";
-  EXPECT_EQ(std::system(cc.c_str()), 0) << cc;
-  const std::string runit = dir + "/driver " + dir + "/queries.txt " + dir + "/answers.txt";
-  EXPECT_EQ(std::system(runit.c_str()), 0) << runit;
   std::vector<Answer> out;
-  std::ifstream a(dir + "/answers.txt");
-  std::string line;
-  while (std::getline(a, line)) {
+  for (const std::string& line : testing::run_c_driver(dir, kDriver, "-O1")) {
     std::istringstream ls(line);
     Answer r;
     ls >> r.status;
