@@ -571,28 +571,17 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   return -1;
 }
 
-static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
+/* The walk from region r across the most violated facet (at most
+   FMPC_MAX_WALK steps and FMPC_MAX_DETOURS detours): the region that holds
+   x, its KKT point in *sp; -1 when the walk fails, the regions it tried
+   offered to near. */
+static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_nearest* near,
+                         fmpc_kkt* sp) {
   fmpc_kkt s;
-  fmpc_nearest near;
-  fmpc_real best = 1e30f;
-  int32_t r, best_r = -1, prev = -1;
-  int i, step, worst, qp, detours = 0;
+  int32_t prev = -1;
+  int step, worst, detours = 0;
   int32_t seen_r[FMPC_MAX_WALK], seen_prev[FMPC_MAX_WALK];
   uint8_t seen_detours[FMPC_MAX_WALK];
-  near.n = 0;
-
-  if (hint >= 0 && hint < FMPC_REGIONS) {
-    r = hint;
-  } else {
-    /* The seed grid: the region at the centre of x's cell of X. */
-    int32_t cell = 0;
-    for (i = 0; i < 6; ++i) {
-      int c = (int)((x[i] - fmpc_xlo[i]) * fmpc_grid_scale[i]);
-      c = c < 0 ? 0 : (c >= FMPC_GRID ? FMPC_GRID - 1 : c);
-      cell = cell * FMPC_GRID + c;
-    }
-    r = fmpc_grid[cell];
-  }
   for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
     fmpc_real v;
     int32_t next;
@@ -612,18 +601,43 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
       *sp = s;
       return r;
     }
-    fmpc_offer(&near, r, v);
+    fmpc_offer(near, r, v);
     next = worst >= FMPC_M ? -1 : fmpc_across(r, &s, worst);
     if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
       int holds;
       ++detours;
-      next = fmpc_two_row_move(r, &s, worst, x, d, prev, &near, sp, &holds);
+      next = fmpc_two_row_move(r, &s, worst, x, d, prev, near, sp, &holds);
       if (holds) return next;
     }
     if (next == prev) break; /* back and forth over one facet */
     prev = r;
     r = next;
   }
+  return -1;
+}
+
+static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
+  fmpc_kkt s;
+  fmpc_nearest near;
+  fmpc_real best = 1e30f;
+  int32_t r, best_r = -1;
+  int i, worst, qp;
+  near.n = 0;
+
+  if (hint >= 0 && hint < FMPC_REGIONS) {
+    r = hint;
+  } else {
+    /* The seed grid: the region at the centre of x's cell of X. */
+    int32_t cell = 0;
+    for (i = 0; i < 6; ++i) {
+      int c = (int)((x[i] - fmpc_xlo[i]) * fmpc_grid_scale[i]);
+      c = c < 0 ? 0 : (c >= FMPC_GRID ? FMPC_GRID - 1 : c);
+      cell = cell * FMPC_GRID + c;
+    }
+    r = fmpc_grid[cell];
+  }
+  r = fmpc_walk(r, x, d, &near, sp);
+  if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
   for (i = 0; i < FMPC_KROWS; ++i) {
