@@ -26,13 +26,20 @@ struct Tolerances {
   const char* tight;   // a row this close to its bound at the QP's optimum may be active
   const char* steer;   // a walk step violated by more than this skips refinement
   int refine;          // steps of iterative refinement of each KKT solve
+  // Whether a state the QP proves feasible, whose region the subset search
+  // does not find, is answered from the QP's optimum (else outside). Float
+  // does not: at the paper store's region centres 36 states take that way,
+  // and at 8 of them float's optimum is off by 5e-2 in v (the library's
+  // tolerance is 1e-3), so an outside answer, which the vehicle's fallback
+  // handles, is the safer one. Double matches the library within 1e-8 there.
+  int qp_answers;
   // Beyond a supporting half-space of the feasible set by more than this,
   // x is outside without a QP (well above loose: at a sharp corner a region
   // can hold x loosely although x is beyond such a plane by a little more).
   const char* outside;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", "1e-2", 1, "1e-5"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", "1e-2f", 2, "1e-5f"};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", "1e-2", 1, 1, "1e-5"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", "1e-2f", 2, 0, "1e-5f"};
 
 class Writer {
  public:
@@ -137,7 +144,8 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
-    << "\n#define FMPC_REFINE " << tol.refine << "\n"
+    << "\n#define FMPC_REFINE " << tol.refine << "\n#define FMPC_QP_ANSWERS " << tol.qp_answers
+    << "\n"
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest
@@ -145,9 +153,10 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
 }
 
 // The worst case over every state (worst_case.hpp) and the stack of the
-// deepest call chain: fmpc_kkt and fmpc_rhs of the runtime, four KKT
-// states live at once (evaluate, locate, the subset search, a test), and
-// the walk's record of the states it saw (9 bytes a step).
+// deepest call chain: fmpc_kkt and fmpc_rhs of the runtime, five KKT
+// states live at once (evaluate, locate and the QP's optimum it keeps, the
+// subset search or the walk, a test), and the walk's record of the states
+// it saw (9 bytes a step).
 void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   const int nz = t.nz, m = t.m;
   out->worst_case =
@@ -156,7 +165,7 @@ void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
   const std::size_t rhs = sizeof(void*) + m * (real + 1);
   const std::size_t seen = static_cast<std::size_t>(kMaxWalk) * (2 * sizeof(std::int32_t) + 1);
-  out->ram_estimate = 4 * kkt + rhs + seen + 1024;
+  out->ram_estimate = 5 * kkt + rhs + seen + 1024;
 }
 
 // The header: the interface, and which store, problem and precision.

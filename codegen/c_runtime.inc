@@ -617,7 +617,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
 }
 
 static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
-  fmpc_kkt s;
+  fmpc_kkt s, opt;
   fmpc_nearest near;
   fmpc_real best = 1e30f;
   int32_t r, best_r = -1;
@@ -659,6 +659,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   } else {
     const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp);
     if (found >= 0) return found;
+    opt = s;
   }
   /* No region holds x exactly: as the library, the least violated region
      within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
@@ -672,9 +673,25 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
       best_r = near.region[i];
     }
   }
-  if (best_r < 0 || !(best <= FMPC_LOOSE_TOL)) return -1;
-  (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
-  return best_r;
+  if (best_r >= 0 && best <= FMPC_LOOSE_TOL) {
+    (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+    return best_r;
+  }
+  /* The QP proved x feasible and found its optimum, but no region tried
+     holds x: the search's limits (FMPC_MAX_FLIPS, FMPC_MAX_TIGHT) left out
+     the set the builder kept. The optimum is the law's value at x (the QP
+     is strictly convex, so every region holding x gives it), so x is
+     answered from it, not called outside, and named by the least violated
+     region tried; where the precision's optimum is not accurate enough
+     (FMPC_QP_ANSWERS 0: float), x is called outside. */
+  if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0) {
+    /* Its multipliers refined as a region's (the solve's own are off by
+       its steps' round-off, in float by up to 5e-2 in v). */
+    fmpc_kkt_refine(&opt, d, FMPC_REFINE);
+    *sp = opt;
+    return best_r;
+  }
+  return -1;
 }
 
 int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {

@@ -19,6 +19,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <memory>
 #include <sstream>
@@ -89,10 +90,11 @@ class CExport : public ::testing::TestWithParam<int> {
   }
   const index::ExplicitMpc& mpc() const { return store(GetParam()); }
 
-  // Exports, compiles and runs the controller on the queries.
+  // Exports, compiles and runs the controller on the queries; edit
+  // (optional) changes the C source first.
   std::vector<Answer> run(codegen::Precision precision, const std::vector<Query>& queries,
-                          const std::string& tag,
-                          const codegen::ExportOptions& options = {}) const {
+                          const std::string& tag, const codegen::ExportOptions& options = {},
+                          const std::function<void(std::string*)>& edit = {}) const {
     namespace fs = std::filesystem;
     const std::string dir =
         testing::temp_path("c_export_" + tag + "_np" + std::to_string(GetParam()));
@@ -100,6 +102,7 @@ class CExport : public ::testing::TestWithParam<int> {
     auto code = codegen::export_c(mpc(), precision, "test store", options);
     EXPECT_TRUE(code) << code.error().message;
     if (!code) return {};
+    if (edit) edit(&code.value().source);
     EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
     {
       std::ofstream q(dir + "/queries.txt");
@@ -256,6 +259,41 @@ TEST_P(CExport, WithoutTheWalksExceptionsTheAnswersAreTheSame) {
 TEST_P(CExport, DoubleGivesTheLibrarysAnswersAtEveryRegion) {
   const std::vector<Query> q = every_region();
   expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "double_every"), 5e-4);
+}
+
+// Where the QP proves x feasible but the subset search after it does not
+// find the region (its flip limit left the kept set out), x is answered
+// from the QP's optimum, which is the law's value at x, not called outside.
+// With no flips allowed the search tries the QP's own set only, so the
+// regions the builder kept another degenerate set for take that path: at
+// every region's interior point, every feasible state is answered, with
+// the library's controls.
+TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
+  const std::vector<Query> q = every_region();
+  const std::vector<Answer> a =
+      run(codegen::Precision::kDouble, q, "no_flips", {}, [](std::string* c) {
+        const std::string from = "#define FMPC_MAX_FLIPS 4";
+        const std::size_t at = c->find(from);
+        ASSERT_NE(at, std::string::npos);
+        c->replace(at, from.size(), "#define FMPC_MAX_FLIPS 0");
+      });
+  ASSERT_EQ(a.size(), q.size());
+  int missed = 0;  // answered from the QP's optimum: the region named does not hold x
+  for (size_t i = 0; i < q.size(); ++i) {
+    const int expected = mpc().locate_first_hit(q[i].x);
+    ASSERT_EQ(a[i].status, expected >= 0 ? 0 : 1) << "query " << i;
+    if (expected < 0) continue;
+    ASSERT_GE(a[i].region, 0);
+    ASSERT_LT(a[i].region, static_cast<long>(mpc().regions().size()));
+    if (mpc().regions()[a[i].region].violation(q[i].x) > index::kBoundaryTolerance) ++missed;
+    const double e = std::min(control_error(mpc(), q[i], expected, a[i]),
+                              control_error(kkt_control(mpc(), expected, q[i]), a[i]));
+    ASSERT_LE(e, 1e-8) << "query " << i << ", region " << expected << " answered as "
+                       << a[i].region;
+  }
+  // The path is taken (else this case would test nothing new).
+  EXPECT_GT(missed, 0);
+  std::printf("no flips: %d of %zu centres answered from the QP's optimum\n", missed, q.size());
 }
 
 // Float within its tolerances on the states of q (SPEC section 9: at most
