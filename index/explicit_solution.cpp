@@ -1,49 +1,19 @@
 #include "flatmpc/index/explicit_solution.hpp"
 
-#define BOOST_ALLOW_DEPRECATED_HEADERS
-#include <boost/geometry.hpp>
-#include <boost/geometry/index/rtree.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <unordered_map>
 
+#include "box_tree.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "region_choice.hpp"
 
 namespace flatmpc::index {
-namespace {
 
-namespace bg = boost::geometry;
-namespace bgi = boost::geometry::index;
 // Every dimension up to the limit; a problem's unused coordinates are 0 in
 // every box and query.
-using BoxPoint = bg::model::point<double, kMaxParameters, bg::cs::cartesian>;
-using Box = bg::model::box<BoxPoint>;
-using Entry = std::pair<Box, int>;
-using Tree = bgi::rtree<Entry, bgi::rstar<16>>;
-
-// Boxes grow by this so that parameters within the boundary tolerance of a
-// region (SPEC section 2) still fall in its box.
-constexpr double kBoxMargin = 2 * kBoundaryTolerance;
-
-BoxPoint point_of(const ParamVector& v, double shift) {
-  BoxPoint p;
-  bg::assign_zero(p);
-  double c[kMaxParameters] = {};
-  for (Eigen::Index d = 0; d < v.size(); ++d) c[d] = v(d) + shift;
-  // Boost.Geometry's compile-time coordinate setters, unrolled.
-  [&]<std::size_t... D>(std::index_sequence<D...>) {
-    (bg::set<D>(p, c[D]), ...);
-  }
-  (std::make_index_sequence<kMaxParameters>{});
-  return p;
-}
-
-}  // namespace
-
 struct ExplicitSolution::Index {
-  Tree tree;
+  internal::BoxTree<kMaxParameters, Eigen::Dynamic, Eigen::Dynamic> tree;
 };
 
 ExplicitSolution::ExplicitSolution(GeneralProblem p, RegionTable table)
@@ -78,13 +48,7 @@ Result<ExplicitSolution> ExplicitSolution::from_data(StoreData data, const Store
   if (!table) return table.error();
   ExplicitSolution out(std::move(data.general), std::move(table).value());
   out.info_ = info;
-  std::vector<Entry> entries;
-  entries.reserve(static_cast<std::size_t>(out.num_regions()));
-  for (int k = 0; k < out.num_regions(); ++k) {
-    const SolutionRegion r = out.region(k);
-    entries.emplace_back(Box(point_of(r.lower, -kBoxMargin), point_of(r.upper, kBoxMargin)), k);
-  }
-  out.index_->tree = Tree(entries.begin(), entries.end());  // packed (bulk) load
+  out.index_->tree = internal::BoxTree<kMaxParameters, Eigen::Dynamic, Eigen::Dynamic>(out.table_);
   // Walks start at the region holding the parameter box's centre (or the
   // first region the R-tree names near it).
   Eigen::VectorXd lo, hi;
@@ -127,21 +91,7 @@ int ExplicitSolution::locate(const ParamVector& th, long long* candidates) const
 }
 
 int ExplicitSolution::locate_rtree(const ParamVector& th, long long* candidates) const {
-  Choice choice;
-  long long n = 0;
-  const BoxPoint at = point_of(th, 0.0);
-  for (auto it = index_->tree.qbegin(bgi::intersects(at)); it != index_->tree.qend(); ++it) {
-    ++n;
-    const double v = region(it->second).violation_upto(th, kBoundaryTolerance);
-    // Strictly inside: no other region holds th exactly (disjoint interiors).
-    if (v < 0.0) {
-      choice.exact = it->second;
-      break;
-    }
-    choice.offer(it->second, v);
-  }
-  if (candidates) *candidates += n;
-  return choice.best();
+  return index_->tree.locate(table_, th, candidates);
 }
 
 int ExplicitSolution::locate_linear(const ParamVector& th, long long* candidates) const {
@@ -165,8 +115,7 @@ EvalStatus ExplicitSolution::solve(const ParamVector& th, SolutionAnswer* out) c
 }
 
 std::size_t ExplicitSolution::memory_bytes() const {
-  // The R-tree: one box and id per region, about 1.5 times over in its nodes.
-  return table_.memory_bytes() + static_cast<std::size_t>(num_regions()) * (sizeof(Entry) * 3 / 2);
+  return table_.memory_bytes() + index_->tree.memory_bytes();
 }
 
 }  // namespace flatmpc::index

@@ -1,12 +1,9 @@
 #include "flatmpc/index/locator.hpp"
 
-#define BOOST_ALLOW_DEPRECATED_HEADERS
-#include <boost/geometry.hpp>
-#include <boost/geometry/index/rtree.hpp>
-
 #include <algorithm>
 #include <cmath>
 
+#include "box_tree.hpp"
 #include "facet_walk.hpp"
 #include "flatmpc/index/tree_locator.hpp"
 #include "grid_locator.hpp"
@@ -14,17 +11,6 @@
 
 namespace flatmpc::index {
 namespace {
-
-namespace bg = boost::geometry;
-namespace bgi = boost::geometry::index;
-using BoxPoint = bg::model::point<double, kStateDim, bg::cs::cartesian>;
-using Box = bg::model::box<BoxPoint>;
-using Entry = std::pair<Box, int>;
-using Tree = bgi::rtree<Entry, bgi::rstar<16>>;
-
-// Boxes grow by this so that states within the boundary tolerance of a
-// region (SPEC section 2) still fall in its box.
-constexpr double kBoxMargin = 2 * kBoundaryTolerance;
 
 // The sequential search with an early exit: regions in id order, each left
 // at its first row violated by more than the tolerance, stopping at the
@@ -85,54 +71,16 @@ class LinearLocator final : public Locator {
 
 class RTreeLocator final : public Locator {
  public:
-  explicit RTreeLocator(const ExplicitMpc& mpc) : mpc_(mpc) {
-    std::vector<Entry> entries;
-    entries.reserve(mpc.regions().size());
-    for (int id = 0; id < static_cast<int>(mpc.regions().size()); ++id) {
-      const Region& r = mpc.regions()[id];
-      BoxPoint lo, hi;
-      set(lo, r.lower, -kBoxMargin);
-      set(hi, r.upper, kBoxMargin);
-      entries.emplace_back(Box(lo, hi), id);
-    }
-    tree_ = Tree(entries.begin(), entries.end());  // packing construction
-  }
+  explicit RTreeLocator(const ExplicitMpc& mpc) : mpc_(mpc), tree_(mpc.table()) {}
   std::string name() const override { return "rtree"; }
   int locate(const StateVector& x, int, LocateStats* stats) const override {
-    BoxPoint p;
-    set(p, x, 0.0);
-    Choice choice;
-    long long n = 0;
-    for (auto it = tree_.qbegin(bgi::intersects(p)); it != tree_.qend(); ++it) {
-      ++n;
-      const double v = mpc_.regions()[it->second].violation_upto(x, kBoundaryTolerance);
-      // Strictly inside: no other region can hold x exactly (interiors are
-      // disjoint), so this is the sequential search's answer too.
-      if (v < 0.0) {
-        choice.exact = it->second;
-        break;
-      }
-      choice.offer(it->second, v);
-    }
-    if (stats) stats->candidates += n;
-    return choice.best();
+    return tree_.locate(mpc_.table(), x, stats ? &stats->candidates : nullptr);
   }
-  std::size_t memory_bytes() const override {
-    // Entries plus the R*-tree's nodes (about one per 10 entries at fill 16).
-    return tree_.size() * sizeof(Entry) * 11 / 10 + sizeof(Tree);
-  }
+  std::size_t memory_bytes() const override { return tree_.memory_bytes(); }
 
  private:
-  static void set(BoxPoint& p, const StateVector& v, double shift) {
-    bg::set<0>(p, v(0) + shift);
-    bg::set<1>(p, v(1) + shift);
-    bg::set<2>(p, v(2) + shift);
-    bg::set<3>(p, v(3) + shift);
-    bg::set<4>(p, v(4) + shift);
-    bg::set<5>(p, v(5) + shift);
-  }
   const ExplicitMpc& mpc_;
-  Tree tree_;
+  internal::BoxTree<kStateDim, kStateDim, kInputDim> tree_;
 };
 
 class WalkLocator final : public Locator {
