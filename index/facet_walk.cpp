@@ -175,8 +175,9 @@ std::int32_t FacetWalk::link_to(int region) const {
   const std::int32_t first = first_[region], count = first_[region + 1] - first_[region];
   // Beyond the link's range (a table of 2 GB, or a region of over 500 rows)
   // the facet is no way on: a walk that needs it fails and the caller's
-  // cold locator answers, so the answers stay right, only slower.
-  if (first >= (1 << (31 - kCountBits)) || count >= (1 << kCountBits)) return -1;
+  // cold locator answers, so the answers stay right, only slower. So is a
+  // region without rows (it has no block to name it by).
+  if (count == 0 || first >= (1 << (31 - kCountBits)) || count >= (1 << kCountBits)) return -1;
   return (first << kCountBits) | count;
 }
 
