@@ -124,7 +124,6 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
   for (int id = 0; id < n; ++id)
     first_[id + 1] = first_[id] + (static_cast<std::int32_t>(mpc.region(id).H.rows()) + 3) / 4;
   blocks_.resize(static_cast<std::size_t>(first_[n]));
-  region_of_.assign(static_cast<std::size_t>(first_[n]), -1);
   const ActiveSetIndex by_active(mpc);
   // The point queries are most of the build: split over the cores.
   std::atomic<int> counter{0};
@@ -149,9 +148,8 @@ FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(
           for (int lane = static_cast<int>(i % 4); lane < (i + 1 == rows ? 4 : i % 4 + 1); ++lane) {
             for (int d = 0; d < kStateDim; ++d) block.a[d][lane] = static_cast<float>(r.H(i, d));
             block.b[lane] = static_cast<float>(r.h(i));
-            block.next[lane] = link_to(across);
+            block.next[lane] = across;
           }
-          region_of_[static_cast<std::size_t>(first_[k] + i / 4)] = k;
           h_bound = std::max(h_bound, std::abs(static_cast<float>(r.h(i))));
         }
       }
@@ -170,26 +168,14 @@ FacetWalk::Query FacetWalk::query(const StateVector& x) const {
   return q;
 }
 
-std::int32_t FacetWalk::link_to(int region) const {
-  if (region < 0) return -1;
-  const std::int32_t first = first_[region], count = first_[region + 1] - first_[region];
-  // Beyond the link's range (a table of 2 GB, or a region of over 500 rows)
-  // the facet is no way on: a walk that needs it fails and the caller's
-  // cold locator answers, so the answers stay right, only slower. So is a
-  // region without rows (it has no block to name it by).
-  if (count == 0 || first >= (1 << (31 - kCountBits)) || count >= (1 << kCountBits)) return -1;
-  return (first << kCountBits) | count;
-}
-
-FacetWalk::Step FacetWalk::test(const Query& q, std::int32_t link) const {
+FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
   // The most violated row, and the most violated one with a region behind
   // it: a facet on the boundary of the feasible set is no way on when x
   // lies inside (the feasible set is convex).
-  Step p;
+  Probe p;
   float worst = -INFINITY;
   const Lanes* xs = q.lanes;
-  const std::int32_t first = link >> kCountBits, end = first + (link & kCountMask);
-  for (std::int32_t k = first; k < end; ++k) {
+  for (int k = first_[at]; k < first_[at + 1]; ++k) {
     const Block& blk = blocks_[k];
     const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
                     blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
@@ -197,48 +183,37 @@ FacetWalk::Step FacetWalk::test(const Query& q, std::int32_t link) const {
       const float v = s[lane];
       worst = std::max(worst, v);
       if (v > p.violation && blk.next[lane] >= 0) {
-        // The way on, most likely: its first block is fetched while the
-        // rest of the rows are tested.
-        __builtin_prefetch(&blocks_[blk.next[lane] >> kCountBits]);
         p.violation = v;
         p.next = blk.next[lane];
-        p.row = 4 * (k - first) + lane;
+        p.row = 4 * (k - first_[at]) + lane;
       }
     }
   }
   // Inside exactly: the answer, unless a lower-id region holds x too (x on a
   // shared facet), which the caller's cold locator settles.
-  p.inside =
-      worst < -q.slack || (worst <= q.slack && mpc_.region(region_of_[first]).violation(q.x) < 0.0);
+  p.inside = worst < -q.slack || (worst <= q.slack && mpc_.region(at).violation(q.x) < 0.0);
   return p;
 }
 
 FacetWalk::Probe FacetWalk::probe(const Query& q, int region) const {
-  const std::int32_t link =
-      region < 0 || region + 1 >= static_cast<int>(first_.size()) ? -1 : link_to(region);
-  if (link < 0) return {};
-  const Step s = test(q, link);
-  if (s.inside) return {true, s.row, s.violation, -1};
-  return {false, s.row, s.violation, s.next >= 0 ? region_of_[s.next >> kCountBits] : -1};
+  if (region < 0 || region + 1 >= static_cast<int>(first_.size())) return {};
+  return test(q, region);
 }
 
 int FacetWalk::walk(const Query& q, int start, LocateStats* stats) const {
   const int n = static_cast<int>(first_.size()) - 1;
-  // Links, not region ids: a step reads the next region's blocks at once,
-  // with no lookup of where they start in between (one cache miss a step
-  // fewer, the walk's cost where every step misses).
-  std::int32_t at = start >= 0 && start < n ? link_to(start) : -1;
+  int at = start;
   // A step depends on x and the region only, so a region met again is a
   // loop the walk would go round until its steps ran out: found by Brent's
   // rule (compare with a mark set at steps 1, 2, 4, 8, ...), within twice
   // the loop's length, at no cost per step worth counting. Of the paper
   // store's 20,125 region centres, 391 walks looped and spent all 32 steps
   // before the fallback answered.
-  std::int32_t mark = -1;
-  for (int step = 0, power = 1, since = 0; at >= 0 && step < kMaxSteps; ++step) {
+  int mark = -1;
+  for (int step = 0, power = 1, since = 0; at >= 0 && at < n && step < kMaxSteps; ++step) {
     if (stats) ++stats->candidates;
-    const Step p = test(q, at);
-    if (p.inside) return region_of_[at >> kCountBits];
+    const Probe p = test(q, at);
+    if (p.inside) return at;
     if (p.next < 0 || p.next == mark) return -1;
     if (++since == power) {
       mark = at;
@@ -252,8 +227,7 @@ int FacetWalk::walk(const Query& q, int start, LocateStats* stats) const {
 }
 
 std::size_t FacetWalk::memory_bytes() const {
-  return blocks_.size() * sizeof(Block) +
-         (first_.size() + region_of_.size()) * sizeof(std::int32_t);
+  return blocks_.size() * sizeof(Block) + first_.size() * sizeof(std::int32_t);
 }
 
 }  // namespace internal

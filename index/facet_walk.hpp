@@ -77,28 +77,15 @@ class FacetWalk {
   struct Block {
     Lanes a[kStateDim];    // H, column by column
     Lanes b;               // h
-    std::int32_t next[4];  // a link to the region beyond each row, or -1
+    std::int32_t next[4];  // the region beyond each row, or -1
   };
   static_assert(sizeof(Block) == 128);
-  // A link to a region: its first block and its number of blocks, as
-  // (first << kCountBits) | count; -1 for none.
-  static constexpr int kCountBits = 7;
-  static constexpr std::int32_t kCountMask = (1 << kCountBits) - 1;
-  std::int32_t link_to(int region) const;  // -1 for none or out of the link's range
-  // A region tested, as Probe, with the way on as a link.
-  struct Step {
-    bool inside = false;
-    int row = -1;
-    float violation = 0.0f;
-    std::int32_t next = -1;
-  };
-  Step test(const Query& q, std::int32_t link) const;  // link >= 0
+  Probe test(const Query& q, int region) const;  // region in range
 
   const ExplicitMpc& mpc_;
-  LoadArray<Block> blocks_;              // written in place once sized
-  std::vector<std::int32_t> first_;      // region -> its first block; size regions + 1
-  std::vector<std::int32_t> region_of_;  // block -> its region
-  float h_bound_ = 0.0f;                 // max |h_i| over all rows
+  LoadArray<Block> blocks_;          // written in place once sized
+  std::vector<std::int32_t> first_;  // region -> its first block; size regions + 1
+  float h_bound_ = 0.0f;             // max |h_i| over all rows
 };
 
 }  // namespace flatmpc::index::internal
