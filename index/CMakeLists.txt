@@ -10,6 +10,7 @@ add_library(flatmpc_index
   facet_walk.cpp
   flatness.cpp
   grid_locator.cpp
+  line_walk.cpp
   locator.cpp
   mpqp.cpp
   mpqp_problem.cpp

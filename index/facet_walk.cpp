@@ -200,8 +200,9 @@ FacetWalk::Probe FacetWalk::probe(const Query& q, int region) const {
   return test(q, region);
 }
 
-int FacetWalk::walk(const Query& q, int start, LocateStats* stats) const {
+int FacetWalk::walk(const Query& q, int start, LocateStats* stats, int* ended) const {
   const int n = static_cast<int>(first_.size()) - 1;
+  if (ended) *ended = -1;
   int at = start;
   // A step depends on x and the region only, so a region met again is a
   // loop the walk would go round until its steps ran out: found by Brent's
@@ -214,6 +215,7 @@ int FacetWalk::walk(const Query& q, int start, LocateStats* stats) const {
     if (stats) ++stats->candidates;
     const Probe p = test(q, at);
     if (p.inside) return at;
+    if (ended) *ended = at;
     if (p.next < 0 || p.next == mark) return -1;
     if (++since == power) {
       mark = at;

@@ -66,7 +66,9 @@ class FacetWalk {
   // start; -1 when the walk leaves the partition, cannot go on, or takes
   // more than kMaxSteps steps (the caller falls back to a cold locator).
   // stats (optional): candidates += regions tested, walk_steps += steps.
-  int walk(const Query& q, int start, LocateStats* stats = nullptr) const;
+  // ended (optional): the last region tested (-1: none), where a walk
+  // that fails is as near x as it got.
+  int walk(const Query& q, int start, LocateStats* stats = nullptr, int* ended = nullptr) const;
 
   std::size_t memory_bytes() const;
 

@@ -11,6 +11,7 @@
 
 #include "facet_walk.hpp"
 #include "flatmpc/index/parallel.hpp"
+#include "line_walk.hpp"
 #include "splitmix64.hpp"
 
 namespace flatmpc::index::internal {
@@ -72,7 +73,12 @@ class GridWalkLocator final : public Locator {
 
   std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
   FacetWalk walk_;
-  StateVector lo_, width_, per_unit_;  // X's corner, cell sides, cells per unit
+  // Where the facet walk fails (it can loop or reach a dead end among thin
+  // regions), the walk along the segment from the cell's centre, which
+  // cannot; the R-tree answers only where that gives up too.
+  LineWalk line_;
+  std::vector<std::uint8_t> centre_held_;  // per cell: its seed holds its centre
+  StateVector lo_, width_, per_unit_;      // X's corner, cell sides, cells per unit
   // Per seed its first slot in facet_first_ (one per row of the seed), or
   // -1; slot -> first of kExitDepths regions in exit_, or -1.
   std::vector<std::int32_t> facet_first_, exit_;
@@ -94,7 +100,7 @@ class GridWalkLocator final : public Locator {
 };
 
 GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
-    : cold_(make_locator("rtree", mpc)), walk_(mpc, *cold_) {
+    : cold_(make_locator("rtree", mpc)), walk_(mpc, *cold_), line_(mpc) {
   static_assert(kCells == kCellsPerAxis * kCellsPerAxis * kCellsPerAxis * kCellsPerAxis *
                               kCellsPerAxis * kCellsPerAxis);
   Eigen::VectorXd lo, hi;
@@ -104,10 +110,12 @@ GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
   per_unit_ = width_.cwiseInverse();
   depth_per_unit_ = static_cast<float>(32.0 / width_.minCoeff());
   std::vector<int> seeds(kCells, -1);
+  centre_held_.assign(kCells, 0);
   for (int c = 0; c < kCells; ++c) {
     const StateVector centre = corner_of(c) + 0.5 * width_;
     const int id = cold_->locate(centre, -1, nullptr);
     seeds[c] = id >= 0 ? id : mpc.least_violated(centre);
+    centre_held_[c] = id >= 0;
   }
   index_cells(seeds, build_exit_table(mpc, seeds));
 }
@@ -242,7 +250,8 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
   if (stats) ++stats->candidates;
   FacetWalk::Probe p = walk_.probe(q, hub_.seed);
   if (p.inside) return hub_.seed;
-  const SeedEntry& e = entries_[cell_entry_[cell_of(x)]];
+  const int cell = cell_of(x);
+  const SeedEntry& e = entries_[cell_entry_[cell]];
   if (e.seed != hub_.seed) {
     if (stats) ++stats->candidates;
     p = walk_.probe(q, e.seed);
@@ -250,17 +259,27 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
   }
   const int exit = exit_region(e, p);
   const int start = exit >= 0 ? exit : p.next;
+  int ended = -1;
   if (start >= 0) {
     if (stats) ++stats->walk_steps;
-    const int id = walk_.walk(q, start, stats);
+    const int id = walk_.walk(q, start, stats, &ended);
     if (id >= 0) return id;
   }
+  // Along a segment from where the facet walk got to (the shortest way
+  // left), then from the cell's centre, unless the first walk left the
+  // partition (x beyond the feasible set, most likely: the R-tree decides).
+  bool boundary = false;
+  int id = line_.walk_from(ended, x, stats, &boundary);
+  if (id < 0 && !boundary && centre_held_[cell]) {
+    id = line_.walk(corner_of(cell) + 0.5 * width_, e.seed, x, stats);
+  }
+  if (id >= 0) return id;
   if (stats) stats->fell_back = true;
   return cold_->locate(x, -1, stats);
 }
 
 std::size_t GridWalkLocator::memory_bytes() const {
-  return cold_->memory_bytes() + walk_.memory_bytes() +
+  return cold_->memory_bytes() + walk_.memory_bytes() + line_.memory_bytes() + centre_held_.size() +
          (facet_first_.size() + exit_.size()) * sizeof(std::int32_t) +
          cell_entry_.size() * sizeof(std::uint16_t) + entries_.size() * sizeof(SeedEntry);
 }
