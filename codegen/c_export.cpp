@@ -37,9 +37,20 @@ struct Tolerances {
   // x is outside without a QP (well above loose: at a sharp corner a region
   // can hold x loosely although x is beyond such a plane by a little more).
   const char* outside;
+  // The walk along a segment: a crossing's exit point is this far past it
+  // (in x's units), and the region beyond must hold it within seg_tol. Both
+  // only steer (the answer is decided as the facet walk's); in float they
+  // sit above the rounding of a facet's value along the segment.
+  const char* seg_push;
+  const char* seg_tol;
+  // A row this close to its bound (or multiplier this close to 0) at a
+  // crossing is tight there: the sets toggling such rows are tried.
+  const char* seg_tight;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-7", "1e-2", 1, 1, "1e-5"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-7f", "1e-3f", "1e-2f", 2, 0, "1e-5f"};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-7", "1e-2",
+                                1,       1,       "1e-5", "1e-9", "1e-7", "1e-7"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-7f", "1e-3f", "1e-2f",
+                               2,       0,       "1e-5f", "1e-6f", "1e-3f", "1e-3f"};
 
 class Writer {
  public:
@@ -149,7 +160,10 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest
-    << "\n\n";
+    << "\n#define FMPC_MAX_LINE " << kMaxLine << "\n#define FMPC_SEG_PUSH " << tol.seg_push
+    << "\n#define FMPC_SEG_TOL " << tol.seg_tol << "\n#define FMPC_SEG_TIGHT_TOL " << tol.seg_tight
+    << "\n#define FMPC_SEG_TIGHT " << kSegmentTight << "\n#define FMPC_MAX_SEG_DEGENERATE "
+    << kMaxSegmentDegenerate << "\n\n";
 }
 
 // The worst case over every state (worst_case.hpp) and the stack of the
@@ -165,7 +179,10 @@ void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
   const std::size_t rhs = sizeof(void*) + m * (real + 1);
   const std::size_t seen = static_cast<std::size_t>(kMaxWalk) * (2 * sizeof(std::int32_t) + 1);
-  out->ram_estimate = 5 * kkt + rhs + seen + 1024;
+  // The walk along a segment keeps two more KKT states, the centre's
+  // right-hand sides and a pass's facet values beside locate's.
+  const std::size_t line = 2 * kkt + rhs + 8 * static_cast<std::size_t>(t.fbytes) * (real + 1);
+  out->ram_estimate = 5 * kkt + rhs + std::max(seen, line) + 1024;
 }
 
 // The header: the interface, and which store, problem and precision.

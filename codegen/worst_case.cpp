@@ -20,12 +20,22 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
     choose = choose * (tight - f) / (f + 1);
   }
   const long long after_qp = std::max(subsets, m + 1LL);
+  // The walk along a segment: a pass of the seed and of the region beyond
+  // each crossing, each with at most one exact test (the answer's).
+  // At a degenerate crossing, the KKT point there and a scan of every row,
+  // then each toggled set found and passed.
+  const long long toggled = (1LL << kSegmentTight) - 1;
+  const long long line = (kMaxLine + 1LL) * (costs.segment_pass + costs.region_test) +
+                         kMaxLine * costs.find * (swap_search ? nz + 1 : 1) +
+                         kMaxSegmentDegenerate * (costs.region_test + m * costs.half_space +
+                                                  toggled * (costs.find + costs.segment_pass));
   WorstCase w;
-  w.depth = kMaxWalk + kMaxDetours;
-  w.kkt_solves =
-      kMaxWalk + kMaxDetours * detour_tests + kMaxQpIterations + after_qp + 2 * kNearest + 2;
+  w.depth = kMaxWalk + kMaxDetours + kMaxLine;
+  w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
+                 kMaxSegmentDegenerate * (1 + toggled) + kMaxQpIterations + after_qp +
+                 2 * kNearest + 2;
   w.instructions = kMaxWalk * step + kMaxDetours * detour_tests * (costs.region_test + costs.find) +
-                   krows * costs.half_space + kMaxQpIterations * costs.qp_iteration +
+                   line + krows * costs.half_space + kMaxQpIterations * costs.qp_iteration +
                    after_qp * (costs.region_test + costs.find) +
                    kNearest * (costs.region_test + costs.scaled_test) + costs.region_test +
                    costs.region_test + costs.scaled_test + costs.answer;

@@ -268,15 +268,26 @@ TEST_P(CExport, DoubleGivesTheLibrarysAnswersAtEveryRegion) {
 // regions the builder kept another degenerate set for take that path: at
 // every region's interior point, every feasible state is answered, with
 // the library's controls.
+// A source edit for run(): the generated line `from` becomes `to`.
+std::function<void(std::string*)> edit_defines(
+    std::vector<std::pair<std::string, std::string>> changes) {
+  return [changes](std::string* c) {
+    for (const auto& [from, to] : changes) {
+      const std::size_t at = c->find(from + "\n");
+      ASSERT_NE(at, std::string::npos) << from;
+      c->replace(at, from.size(), to);
+    }
+  };
+}
+
 TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
   const std::vector<Query> q = every_region();
+  // No flips, and no walk along a segment after the QP (it would find most
+  // of these regions, and the path would not be taken).
   const std::vector<Answer> a =
-      run(codegen::Precision::kDouble, q, "no_flips", {}, [](std::string* c) {
-        const std::string from = "#define FMPC_MAX_FLIPS 4";
-        const std::size_t at = c->find(from);
-        ASSERT_NE(at, std::string::npos);
-        c->replace(at, from.size(), "#define FMPC_MAX_FLIPS 0");
-      });
+      run(codegen::Precision::kDouble, q, "no_flips", {},
+          edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
+                        {"#define FMPC_MAX_LINE 32", "#define FMPC_MAX_LINE 0"}}));
   ASSERT_EQ(a.size(), q.size());
   int missed = 0;  // answered from the QP's optimum: the region named does not hold x
   for (size_t i = 0; i < q.size(); ++i) {
@@ -294,6 +305,45 @@ TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
   // The path is taken (else this case would test nothing new).
   EXPECT_GT(missed, 0);
   std::printf("no flips: %d of %zu centres answered from the QP's optimum\n", missed, q.size());
+}
+
+// The walk along a segment from the cell's centre, the last try before a
+// state is called outside: with the subset search after the QP and the
+// QP's own answer turned off, it answers, as the library, at region centres
+// that the export otherwise calls outside.
+TEST_P(CExport, TheWalkAlongASegmentAnswersWhereTheQpSearchGaveUp) {
+  const std::vector<Query> q = every_region();
+  const auto without_search = [](const char* line) {
+    return edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
+                         {"#define FMPC_QP_ANSWERS 1", "#define FMPC_QP_ANSWERS 0"},
+                         {"#define FMPC_MAX_LINE 32", line}});
+  };
+  const std::vector<Answer> with =
+      run(codegen::Precision::kDouble, q, "line", {}, without_search("#define FMPC_MAX_LINE 32"));
+  const std::vector<Answer> without =
+      run(codegen::Precision::kDouble, q, "no_line", {}, without_search("#define FMPC_MAX_LINE 0"));
+  ASSERT_EQ(with.size(), q.size());
+  ASSERT_EQ(without.size(), q.size());
+  int lost_without = 0, lost_with = 0;
+  for (size_t i = 0; i < q.size(); ++i) {
+    const int expected = mpc().locate_first_hit(q[i].x);
+    if (expected < 0) continue;
+    lost_without += without[i].status != 0;
+    if (with[i].status != 0) {
+      ++lost_with;
+      continue;
+    }
+    ASSERT_LE(mpc().regions()[with[i].region].violation(q[i].x), index::kBoundaryTolerance)
+        << "query " << i;
+    ASSERT_LE(std::min(control_error(mpc(), q[i], expected, with[i]),
+                       control_error(kkt_control(mpc(), expected, q[i]), with[i])),
+              1e-8)
+        << "query " << i;
+  }
+  std::printf("without the subset search: %d centres called outside, %d with the line walk\n",
+              lost_without, lost_with);
+  EXPECT_GT(lost_without, 0);  // else this case tests nothing
+  EXPECT_LT(lost_with, lost_without);
 }
 
 // Float within its tolerances on the states of q (SPEC section 9: at most

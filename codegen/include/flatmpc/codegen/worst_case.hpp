@@ -1,6 +1,7 @@
 // The C export's worst case over every state, by construction: every loop
 // of the generated point location (codegen/c_runtime.inc) has a fixed limit,
-// so the longest path is the walk at its step limit, both detours, the QP
+// so the longest path is the walk at its step limit, both detours, the walk
+// along a segment at its crossing limit, the QP
 // at its iteration limit, the subsets of the rows tight at a degenerate
 // optimum up to kMaxFlips rows from the QP's own, and the nearest-region choice, one after another.
 // The limits below are the runtime's (c_export.cpp writes them into the C from here, so the bound
@@ -18,11 +19,23 @@ inline constexpr int kMaxWalk = 64;    // walk steps
 inline constexpr int kMaxDetours = 2;  // two-row moves at a shared facet
 inline constexpr int kMaxQpIterations = 300;
 inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
-// Rows of the QP's own set flipped, at most, in a subset tried: 794 sets of
-// 12 tight rows (every subset, 4,096, made the measured maximum). The
-// paper's store needs 4 at one region's centre (double, c_export_test).
-inline constexpr int kMaxFlips = 4;
+// Rows of the QP's own set flipped, at most, in a subset tried: 299 sets of
+// 12 tight rows (every subset, 4,096, made the measured maximum). With the
+// walk along a segment after it, 3 give the library's answer at every
+// region's centre of the paper's store (double, c_export_test); without
+// it, 4 were needed, and with it 2 name one centre's region wrongly.
+inline constexpr int kMaxFlips = 3;
 inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
+// Crossings of the walk along a segment (from the grid cell's centre to x),
+// tried where the facet walk fails. Measured on the paper's store: at most
+// 23 crossings reach the region of any region's centre in the library.
+inline constexpr int kMaxLine = 32;
+// Crossings where the region named beyond does not go on (the paper's
+// store: 3.6 % of the library's crossings), each trying the sets that toggle
+// at most kSegmentTight rows tight there (2^4 - 1 = 15 sets), at most
+// kMaxSegmentDegenerate of them in one walk.
+inline constexpr int kSegmentTight = 4;
+inline constexpr int kMaxSegmentDegenerate = 4;
 
 // Per-step costs in instructions (upper estimates, float build).
 struct StepCosts {
@@ -31,12 +44,13 @@ struct StepCosts {
   long long qp_iteration = 20000;  // one Goldfarb-Idnani step (row scan, factorisation)
   long long half_space = 40;       // one supporting half-space of the feasible set
   long long scaled_test = 12000;   // the library-scaled violation of one region
+  long long segment_pass = 18000;  // a region along a segment: one factorisation, two solves
   long long answer = 8000;         // entry checks, u = phi_psi(v), the clipped re-test
 };
 
 struct WorstCase {
   long long instructions = 0;
-  int depth = 0;              // walk steps and detours on the longest path
+  int depth = 0;              // walk steps, detours and crossings on the longest path
   long long kkt_solves = 0;   // KKT solves on it (the QP's factorisations included)
   long long half_spaces = 0;  // rows evaluated on it (the other problem kinds' export)
 };
