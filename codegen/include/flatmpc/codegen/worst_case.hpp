@@ -15,7 +15,9 @@
 namespace flatmpc::codegen {
 
 // Loop limits of the runtime.
-inline constexpr int kMaxWalk = 64;    // walk steps
+// Walk steps: a walk that loops stops at once (fmpc_walk), and the longest
+// of scripts/embedded.sh's 42,550 queries takes 44 (64 until session 18).
+inline constexpr int kMaxWalk = 48;
 inline constexpr int kMaxDetours = 2;  // two-row moves at a shared facet
 inline constexpr int kMaxQpIterations = 300;
 inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
