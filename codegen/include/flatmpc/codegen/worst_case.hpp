@@ -18,7 +18,11 @@ namespace flatmpc::codegen {
 // Walk steps: a walk that loops stops at once (fmpc_walk), and the longest
 // of scripts/embedded.sh's 42,550 queries takes 44 (64 until session 18).
 inline constexpr int kMaxWalk = 48;
-inline constexpr int kMaxDetours = 2;  // two-row moves at a shared facet
+// Two-row moves at a shared facet: with none the constrained class's
+// maximum doubled (44,463 -> 96,515 instructions, over the 50,000 the
+// sampled classes meet); a second one (until session 18) only lengthened
+// the walks that fail (facet maximum 1,323,538 with two, 1,223,993 with one).
+inline constexpr int kMaxDetours = 1;
 inline constexpr int kMaxQpIterations = 300;
 inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
 // Rows of the QP's own set flipped, at most, in a subset tried: 299 sets of
