@@ -74,8 +74,9 @@ class GridWalkLocator final : public Locator {
   std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
   FacetWalk walk_;
   // Where the facet walk fails (it can loop or reach a dead end among thin
-  // regions), the walk along the segment from the cell's centre, which
-  // cannot; the R-tree answers only where that gives up too.
+  // regions), the walk along a segment, which cannot: from the centre of
+  // the region the facet walk ended at, else from the cell's centre. The
+  // R-tree answers only where that gives up too.
   LineWalk line_;
   std::vector<std::uint8_t> centre_held_;  // per cell: its seed holds its centre
   StateVector lo_, width_, per_unit_;      // X's corner, cell sides, cells per unit
