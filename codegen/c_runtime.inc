@@ -181,8 +181,9 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
   return fmpc_find_mask(q);
 }
 
-/* The largest violation of the facets (nf rows) at the KKT point in s
-   (scaled distances), and the facet attaining it. */
+/* Facet row j's violation at the KKT point in s (a scaled distance: the
+   row of X, the multiplier of an active row, or the slack of another);
+   *pos walks s->rows, so the rows must come in ascending order. */
 static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, const fmpc_real* x, fmpc_rhs* d,
                                   int* pos) {
   if (j >= FMPC_M) {
@@ -196,6 +197,8 @@ static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, const fmpc_real* x, 
              : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
 }
 
+/* The largest violation of the facets (nf rows) at the KKT point in s
+   (scaled distances), and the facet attaining it. */
 static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
                                 const fmpc_real* x, fmpc_rhs* d, int* worst) {
   fmpc_real top = -1e30f;
@@ -704,11 +707,12 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
                                      fmpc_real ts, int32_t named, fmpc_kkt* beyond,
                                      fmpc_pass* out) {
   fmpc_rhs dq;
-  fmpc_kkt at = *s;
+  fmpc_kkt at = *s; /* r's set, factored by its pass: only the solve at q */
   uint8_t tight[FMPC_SEG_TIGHT], in[FMPC_M], rows[FMPC_M];
   int nt = 0, j, pos = 0, mask, b, k;
   fmpc_rhs_at(&dq, q);
-  if (!fmpc_kkt_solve(&at, &dq, 0)) return -1;
+  for (j = 0; j < at.k; ++j) at.lam[j] = -fmpc_d(&dq, at.rows[j]);
+  fmpc_chol_solve(&at, at.lam);
   for (j = 0; j < FMPC_M; ++j) in[j] = 0;
   for (j = 0; j < at.k; ++j) in[at.rows[j]] = 1;
   for (j = 0; j < FMPC_M; ++j) {

@@ -1,9 +1,9 @@
 // The C export's worst case over every state, by construction: every loop
 // of the generated point location (codegen/c_runtime.inc) has a fixed limit,
-// so the longest path is the walk at its step limit, both detours, the walk
-// along a segment at its crossing limit, the QP
-// at its iteration limit, the subsets of the rows tight at a degenerate
-// optimum up to kMaxFlips rows from the QP's own, and the nearest-region choice, one after another.
+// so the longest path is the walk at its step limit, its detour, the QP at
+// its iteration limit, the subsets of the rows tight at a degenerate optimum
+// up to kMaxFlips rows from the QP's own, the nearest-region choice, and the
+// walk along a segment at its crossing limit, one after another.
 // The limits below are the runtime's (c_export.cpp writes them into the C from here, so the bound
 // and the code cannot drift apart); the per-step costs are instruction counts for the STM32F405
 // build of scripts/embedded.sh (arm-none-eabi-gcc 12 -O2, float), measured typical costs times a
