@@ -19,6 +19,7 @@ add_library(flatmpc_index
   qp_solver.cpp
   region_points.cpp
   region_table.cpp
+  seed_tree.cpp
   store.cpp
   box_feasibility.cpp
   tree_locator.cpp

@@ -12,6 +12,7 @@
 #include "facet_walk.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "line_walk.hpp"
+#include "seed_tree.hpp"
 #include "splitmix64.hpp"
 
 namespace flatmpc::index::internal {
@@ -48,6 +49,15 @@ class GridWalkLocator final : public Locator {
   // Depths beyond a facet, each 1/32 of the narrowest cell side; deeper
   // states share the last.
   static constexpr int kExitDepths = 16;
+  // How near (in X's sides) a region's centre must lie for the walk to
+  // start from its region. Measured on the paper's store at two points of
+  // every region (its centre, and one 90 % of the way from there to its
+  // boundary): that region holds x at 99 % of the points within 0.001 of
+  // it and at 3 % of those 0.01 to 0.03 away, but the walk from there is
+  // short. The states in the thin layers about the hub, which the exit
+  // table serves better, lie 0.44 from every centre (median; 99.7 % lie
+  // beyond 0.1).
+  static constexpr float kNearSeed = 0.1f;
 
   int cell_of(const StateVector& x) const;
   StateVector corner_of(int cell) const;  // the cell's lowest corner
@@ -78,6 +88,10 @@ class GridWalkLocator final : public Locator {
   // the region the facet walk ended at, else from the cell's centre. The
   // R-tree answers only where that gives up too.
   LineWalk line_;
+  // Where regions crowd (near the corners of X, where the small regions
+  // are), the region whose centre lies nearest x is a better start than the
+  // cell's seed: a walk from there takes one or two steps, not ten.
+  SeedTree near_;
   std::vector<std::uint8_t> centre_held_;  // per cell: its seed holds its centre
   StateVector lo_, width_, per_unit_;      // X's corner, cell sides, cells per unit
   // Per seed its first slot in facet_first_ (one per row of the seed), or
@@ -100,8 +114,25 @@ class GridWalkLocator final : public Locator {
   float depth_per_unit_ = 0.0f;
 };
 
+// The seed tree over the regions' centres (those the LP found).
+SeedTree seed_tree_of_centres(const ExplicitMpc& mpc, const LineWalk& line) {
+  std::vector<StateVector> points;
+  std::vector<int> ids;
+  for (int r = 0; r < mpc.num_regions(); ++r) {
+    if (!line.has_centre(r)) continue;
+    points.push_back(line.centre(r));
+    ids.push_back(r);
+  }
+  Eigen::VectorXd lo, hi;
+  mpc.problem().mpc.X.axis_bounds(&lo, &hi);
+  return SeedTree(points, ids, lo, hi);
+}
+
 GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
-    : cold_(make_locator("rtree", mpc)), walk_(mpc, *cold_), line_(mpc) {
+    : cold_(make_locator("rtree", mpc)),
+      walk_(mpc, *cold_),
+      line_(mpc),
+      near_(seed_tree_of_centres(mpc, line_)) {
   static_assert(kCells == kCellsPerAxis * kCellsPerAxis * kCellsPerAxis * kCellsPerAxis *
                               kCellsPerAxis * kCellsPerAxis);
   Eigen::VectorXd lo, hi;
@@ -251,6 +282,15 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
   if (stats) ++stats->candidates;
   FacetWalk::Probe p = walk_.probe(q, hub_.seed);
   if (p.inside) return hub_.seed;
+  // Near a region's centre (the small regions crowd near the corners of
+  // X), the walk starts from that region; elsewhere (the thin layers about
+  // the hub) from the cell's seed and its exit table, which tell those
+  // layers apart better than the distance to a centre does.
+  if (const int near = near_.seed(x, kNearSeed); near >= 0) {
+    if (stats) ++stats->walk_steps;
+    const int id = walk_.walk(q, near, stats);
+    if (id >= 0) return id;
+  }
   const int cell = cell_of(x);
   const SeedEntry& e = entries_[cell_entry_[cell]];
   if (e.seed != hub_.seed) {
@@ -280,7 +320,8 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
 }
 
 std::size_t GridWalkLocator::memory_bytes() const {
-  return cold_->memory_bytes() + walk_.memory_bytes() + line_.memory_bytes() + centre_held_.size() +
+  return cold_->memory_bytes() + walk_.memory_bytes() + line_.memory_bytes() +
+         near_.memory_bytes() + centre_held_.size() +
          (facet_first_.size() + exit_.size()) * sizeof(std::int32_t) +
          cell_entry_.size() * sizeof(std::uint16_t) + entries_.size() * sizeof(SeedEntry);
 }

@@ -57,6 +57,9 @@ class LineWalk {
            !std::isnan(centres_[region](0));
   }
 
+  // Region's interior point. Precondition: has_centre(region).
+  const StateVector& centre(int region) const { return centres_[region]; }
+
   std::size_t memory_bytes() const;
 
   static constexpr int kMaxSteps = 64;

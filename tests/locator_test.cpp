@@ -121,6 +121,45 @@ TEST(Locators, GridSeldomFallsBackAtTheRegionsOwnPoints) {
   EXPECT_LE(fallbacks, states / 200);
 }
 
+// The paper's store (20,125 regions), at every region's centre: the grid's
+// walk starts from the region whose centre lies nearest (the seed tree), so
+// it tests two regions at the median (the hub, then that one) instead of
+// ten, and gives the sequential search's answer (checked at every tenth).
+// Not under the sanitizers, where building this store takes minutes.
+TEST(Locators, GridStartsWhereTheRegionsCentreIsAtThePaperStoresCentres) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "the paper's store is built only without the sanitizers";
+#endif
+  index::Problem p = testing::paper_problem();
+  auto built = partition::build_partition(p, {});
+  ASSERT_TRUE(built) << built.error().message;
+  const index::ExplicitMpc mpc =
+      index::ExplicitMpc::from_data(std::move(built).value().data).value();
+  ASSERT_GT(mpc.num_regions(), 20000);
+  auto grid = index::make_locator("grid", mpc);
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  long long states = 0, tested = 0, most = 0, fallbacks = 0;
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    if (centres[id].radius <= 0.0) continue;
+    const index::StateVector& x = centres[id].x;
+    index::LocateStats stats;
+    const int got = grid->locate(x, -1, &stats);
+    ASSERT_GE(got, 0) << "region " << id;
+    ASSERT_LE(mpc.region(got).violation(x), index::kBoundaryTolerance);
+    if (id % 10 == 0) expect_same_answer(mpc, x, mpc.locate_first_hit(x), got, "grid");
+    ++states;
+    tested += stats.candidates;
+    most = std::max(most, stats.candidates);
+    fallbacks += stats.fell_back;
+  }
+  // Measured: 2.01 regions tested a centre on average, at most 27, no
+  // fallback (10.5 and 63 with the walk from the cell's seed).
+  EXPECT_GT(states, 20000);
+  EXPECT_LE(tested, 3 * states);
+  EXPECT_LE(most, 40);
+  EXPECT_EQ(fallbacks, 0);
+}
+
 TEST(Locators, WalkFromThePreviousRegionRarelyFallsBack) {
   const index::ExplicitMpc& mpc = np2_mpc();
   const std::vector<Sample> s = samples(mpc, 0, 0, 100, 100);

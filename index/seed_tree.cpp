@@ -1,0 +1,164 @@
+#include "seed_tree.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+namespace flatmpc::index::internal {
+
+SeedTree::SeedTree(const std::vector<StateVector>& points, const std::vector<int>& ids,
+                   const StateVector& lo, const StateVector& hi)
+    : lo_(lo), per_side_((hi - lo).cwiseMax(1e-300).cwiseInverse()) {
+  const int n = static_cast<int>(points.size());
+  if (n == 0) return;
+  // Median cuts halve a cell's points, so with kBucket << depth >= n every
+  // leaf holds at most kBucket, and (kBucket >= 2, the least such depth)
+  // at least one.
+  while ((static_cast<long long>(kBucket) << depth_) < n) ++depth_;
+  std::size_t blocks = 0, per_level = 1;
+  for (int level = 0; level < depth_; level += kBlockLevels, per_level *= kFanout) {
+    blocks += per_level;
+  }
+  blocks_.assign(blocks, Block{});
+  Leaf empty;  // a leaf no point reaches: points at infinity, no region
+  for (int k = 0; k < kBucket; ++k) {
+    empty.p[k].fill(std::numeric_limits<float>::infinity());
+    empty.id[k] = -1;
+  }
+  leaves_.assign(std::size_t{1} << depth_, empty);
+  std::vector<Point> pts(n);
+  for (int k = 0; k < n; ++k) pts[k] = scaled(points[k]);
+  occupied_.assign((std::size_t{1} << (kOccupancyBits * kStateDim)) / 64, 0);
+  for (const Point& p : pts) {
+    const std::size_t cell = occupancy_cell(p);
+    occupied_[cell / 64] |= std::uint64_t{1} << (cell % 64);
+  }
+  std::vector<int> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  split(pts, ids, order, 0, n, 0, 0, 1, 0);
+}
+
+SeedTree::Point SeedTree::scaled(const StateVector& x) const {
+  Point p;
+  // Clipped: a state outside X maps to X's boundary.
+  for (int d = 0; d < kStateDim; ++d) {
+    p[d] = static_cast<float>(std::clamp((x(d) - lo_(d)) * per_side_(d), 0.0, 1.0));
+  }
+  return p;
+}
+
+std::size_t SeedTree::occupancy_cell(const Point& p) {
+  std::size_t cell = 0;
+  for (int d = 0; d < kStateDim; ++d) {
+    const auto i = static_cast<std::size_t>(std::min(p[d] * kOccupancy, kOccupancy - 1.0f));
+    cell = (cell << kOccupancyBits) | i;
+  }
+  return cell;
+}
+
+void SeedTree::split(const std::vector<Point>& pts, const std::vector<int>& ids,
+                     std::vector<int>& order, int begin, int end, int level, std::size_t b, int j,
+                     std::size_t leaf) {
+  if (level == depth_) {
+    // A leaf keeps at most kBucket points (more reach it only where many
+    // share a coordinate; the rest are left out, which costs their states
+    // a longer walk), and repeats its first in the slots left over.
+    Leaf& out = leaves_[leaf];
+    dropped_ += std::max(0, end - begin - kBucket);
+    for (int k = 0; k < kBucket && begin < end; ++k) {
+      const int src = order[begin + std::min(k, end - begin - 1)];
+      out.p[k] = pts[src];
+      out.id[k] = ids[src];
+    }
+    return;
+  }
+  // Cut the axis the cell's points spread most along, near their median.
+  int dim = 0;
+  float widest = -1.0f;
+  for (int d = 0; d < kStateDim; ++d) {
+    float a = 1.0f, z = 0.0f;
+    for (int k = begin; k < end; ++k) {
+      a = std::min(a, pts[order[k]][d]);
+      z = std::max(z, pts[order[k]][d]);
+    }
+    if (z - a > widest) widest = z - a, dim = d;
+  }
+  // Ties broken by index: the tree does not depend on the library's sort.
+  std::sort(order.begin() + begin, order.begin() + end, [&](int p, int q) {
+    return pts[p][dim] < pts[q][dim] || (pts[p][dim] == pts[q][dim] && p < q);
+  });
+  // A query goes right when its coordinate is at least the cut, so points
+  // that share the cut's coordinate must all go right: the cut is placed
+  // at the start or the end of the median's run of equal coordinates,
+  // whichever is nearer the median (many centres share a coordinate).
+  int mid = begin + (end - begin) / 2;
+  if (begin < end) {
+    const float v = pts[order[mid]][dim];
+    int first = mid, last = mid;
+    while (first > begin && pts[order[first - 1]][dim] == v) --first;
+    while (last < end && pts[order[last]][dim] == v) ++last;
+    mid = (mid - first <= last - mid || last == end) && first > begin ? first : last;
+  }
+  // Midway between the two sides' nearest points (a point on the cut
+  // would lose the states just below it to the other side), and above the
+  // left one's coordinate whatever the rounding.
+  float cut = 2.0f;  // nothing goes right
+  if (mid < end) {
+    cut = pts[order[mid]][dim];
+    if (mid > begin) {
+      const float below = pts[order[mid - 1]][dim];
+      const float half = below + 0.5f * (cut - below);
+      if (half > below) cut = half;
+    }
+  }
+  blocks_[b].cut[j] = cut;
+  blocks_[b].dim[j] = static_cast<std::uint8_t>(dim);
+  for (int side = 0; side < 2; ++side) {
+    const int from = side ? mid : begin, to = side ? end : mid;
+    int cj = 2 * j + side;
+    std::size_t cb = b;
+    if ((level + 1) % kBlockLevels == 0) {  // the next level starts a block
+      cb = kFanout * b + 1 + static_cast<std::size_t>(cj - kFanout);
+      cj = 1;
+    }
+    split(pts, ids, order, from, to, level + 1, cb, cj, 2 * leaf + side);
+  }
+}
+
+int SeedTree::seed(const StateVector& x, float max_distance) const {
+  if (leaves_.empty()) return -1;
+  const Point q = scaled(x);
+  const std::size_t cell = occupancy_cell(q);
+  if (!(occupied_[cell / 64] >> (cell % 64) & 1)) return -1;
+  std::size_t b = 0, leaf = 0;
+  for (int level = 0; level < depth_;) {
+    const Block& block = blocks_[b];
+    int j = 1, l = 0;
+    for (; l < kBlockLevels && level < depth_; ++l, ++level) {
+      j = 2 * j + (q[block.dim[j]] >= block.cut[j] ? 1 : 0);
+    }
+    const auto k = static_cast<std::size_t>(j - (1 << l));  // which of the 2^l subtrees
+    leaf = (leaf << l) | k;
+    b = kFanout * b + 1 + k;
+  }
+  const Leaf& out = leaves_[leaf];
+  int best = 0;
+  float nearest = std::numeric_limits<float>::infinity();
+  for (int k = 0; k < kBucket; ++k) {
+    float s = 0.0f;
+    for (int d = 0; d < kStateDim; ++d) {
+      const float t = out.p[k][d] - q[d];
+      s += t * t;
+    }
+    if (s < nearest) nearest = s, best = k;
+  }
+  return max_distance >= 0.0f && nearest <= max_distance * max_distance ? out.id[best] : -1;
+}
+
+std::size_t SeedTree::memory_bytes() const {
+  return blocks_.size() * sizeof(Block) + leaves_.size() * sizeof(Leaf) +
+         occupied_.size() * sizeof(std::uint64_t);
+}
+
+}  // namespace flatmpc::index::internal

@@ -1,0 +1,90 @@
+// Internal to the index library: a k-d tree over the regions' interior
+// points, for the walks' start. seed(x) descends to a leaf and returns the
+// region whose point, of the leaf's few, lies nearest x (in coordinates
+// scaled to X's box): a region near x, from which the facet walk is short.
+//
+// Why: the grid's seeds lie in the big regions near its cells' centres, so
+// a state in a small region near a corner of X walked about ten facets
+// from there (per_region median, docs/locators.md), each step a cache miss
+// or two. A region's own interior point is the best start there is; the
+// leaf's nearest lies one or two facets from most states of its region.
+//
+// Why this layout: a descent is a chain of dependent loads, one cache miss
+// a level once other work has evicted the tree. So three levels share one
+// 64-byte block: a descent of 12 levels is four blocks and a leaf, about 5
+// misses instead of 12. Coordinates are single precision, not quantized:
+// near the corners of X dozens of centres lie within 1e-5 of each other,
+// and with 16-bit coordinates (1.5e-5 of a side) 7 % of the regions'
+// centres led to another region's, tied at the same quantized point.
+//
+// Only a start: the walk decides the answer, so an approximate nearest
+// point (quantized, no backtracking across cells) costs steps, never a
+// wrong answer. Thread-safety: immutable after construction; seed() const.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "flatmpc/index/locator.hpp"
+
+namespace flatmpc::index::internal {
+
+class SeedTree {
+ public:
+  // points[k] lies inside region ids[k]; lo and hi bound X (the scale).
+  SeedTree(const std::vector<StateVector>& points, const std::vector<int>& ids,
+           const StateVector& lo, const StateVector& hi);
+
+  // The region of the leaf's point nearest x, if that point lies within
+  // max_distance of x (in X's sides, x clipped into X); else -1. Where no
+  // point lies in x's cell of a coarse grid (kOccupancy cells a side), -1
+  // at once, without a descent; also for a negative max_distance.
+  int seed(const StateVector& x, float max_distance) const;
+
+  int depth() const { return depth_; }
+  // Points no leaf keeps (a leaf keeps kBucket).
+  int dropped() const { return dropped_; }
+  std::size_t memory_bytes() const;
+
+  static constexpr int kBucket = 8;          // points a leaf holds at most
+  static constexpr int kBlockLevels = 3;     // levels of cuts a block holds
+  static constexpr std::size_t kFanout = 8;  // a block's children: 2^kBlockLevels
+  // The occupancy grid's cells a side: 8^6 bits, 32 KB. On the paper's
+  // store 1,854 of its 262,144 cells hold a centre; 2.6 % of the states
+  // with an active constraint lie in one (0.5 % of uniform states), so
+  // most queries that miss the hub pay no descent.
+  static constexpr int kOccupancyBits = 3;
+  static constexpr int kOccupancy = 1 << kOccupancyBits;
+
+ private:
+  using Point = std::array<float, kStateDim>;  // scaled: X is [0, 1]^6
+  // Nodes 1 .. 7 of a subtree of three levels, heap order (node j's
+  // children are 2j and 2j + 1); block b's eight children are blocks
+  // 8 b + 1 .. 8 b + 8.
+  struct alignas(64) Block {
+    float cut[8];
+    std::uint8_t dim[8];
+  };
+  // A leaf's points and their regions (a leaf with fewer than kBucket
+  // repeats its first).
+  struct alignas(64) Leaf {
+    Point p[kBucket];
+    std::int32_t id[kBucket];
+  };
+  static_assert(sizeof(Block) == 64 && sizeof(Leaf) == 256);
+
+  Point scaled(const StateVector& x) const;
+  static std::size_t occupancy_cell(const Point& p);
+  // Cuts points order[begin, end) at tree level `level`, node j of block b.
+  void split(const std::vector<Point>& pts, const std::vector<int>& ids, std::vector<int>& order,
+             int begin, int end, int level, std::size_t b, int j, std::size_t leaf);
+
+  int depth_ = 0, dropped_ = 0;
+  StateVector lo_, per_side_;  // X's corner and 1 / side
+  std::vector<Block> blocks_;
+  std::vector<Leaf> leaves_;
+  std::vector<std::uint64_t> occupied_;  // a bit per occupancy cell
+};
+
+}  // namespace flatmpc::index::internal
