@@ -265,6 +265,18 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   c << "/* Seed grid: the region at the centre of each cell of X (" << internal::kGridCells
     << "^6 cells). */\n";
   w.integers(c, "uint16_t", "fmpc_grid", t.grid);
+  c << "/* The walk's start beside x: a k-d tree over the regions' centres, their\n"
+       "   coordinates quantized to 16 bits of X's sides (node k's children 2k and\n"
+       "   2k + 1), per leaf a region and its centre's coordinates to 8 bits; and a\n"
+       "   bit per cell of a grid over X, set where a centre lies in the cell. */\n"
+    << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_OCCUPANCY "
+    << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST " << internal::kNearDistance << "\n";
+  w.reals(c, "fmpc_near_scale", t.near.scale.transpose());
+  w.integers(c, "uint16_t", "fmpc_near_cut", t.near.cut);
+  w.integers(c, "uint8_t", "fmpc_near_dim", t.near.dim);
+  w.integers(c, "uint16_t", "fmpc_near_leaf", t.near.leaf);
+  w.integers(c, "uint8_t", "fmpc_near_point", t.near.point);
+  w.integers(c, "uint8_t", "fmpc_near_occupied", t.near.occupied);
   c << "/* Regions, by store id: per region the mask of its active rows,\n"
        "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
   w.integers(c, "uint8_t", "fmpc_regions", t.records);

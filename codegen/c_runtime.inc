@@ -645,6 +645,37 @@ static int32_t fmpc_cell_of(const fmpc_real* x, fmpc_real* centre) {
   return cell;
 }
 
+/* The region whose centre lies beside x, to start the walk from (the small
+   regions crowd near the corners of X, where the seed grid's regions are
+   about ten facets away): x quantized as the exporter quantized the
+   centres, one descent of the k-d tree, and the leaf's centre taken if it
+   lies within FMPC_NEAR_DIST of x (in 1/256 of X's sides). -1 where none
+   does, or no centre lies in x's cell of the occupancy grid (no descent):
+   there, about the unconstrained region, the seed grid's start is better. */
+static int32_t fmpc_near_seed(const fmpc_real* x) {
+  uint16_t q[6];
+  uint32_t cell = 0, node = 1, leaf;
+  int32_t dist2 = 0;
+  int i;
+  for (i = 0; i < 6; ++i) {
+    fmpc_real t = (x[i] - fmpc_xlo[i]) * fmpc_near_scale[i];
+    t = t < 0 ? 0 : (t > (fmpc_real)65535 ? (fmpc_real)65535 : t);
+    q[i] = (uint16_t)(t + (fmpc_real)0.5);
+    cell = cell * FMPC_NEAR_OCCUPANCY + (((uint32_t)q[i] * FMPC_NEAR_OCCUPANCY) >> 16);
+  }
+  if (!((fmpc_near_occupied[cell >> 3] >> (cell & 7u)) & 1u)) return -1;
+  for (i = 0; i < FMPC_NEAR_DEPTH; ++i) {
+    node = 2u * node + (q[fmpc_near_dim[node]] >= fmpc_near_cut[node] ? 1u : 0u);
+  }
+  leaf = node - (1u << FMPC_NEAR_DEPTH);
+  if (fmpc_near_leaf[leaf] == 0xFFFFu) return -1;
+  for (i = 0; i < 6; ++i) {
+    const int32_t e = (int32_t)(q[i] >> 8) - (int32_t)fmpc_near_point[6 * leaf + (uint32_t)i];
+    dist2 += e * e;
+  }
+  return dist2 <= FMPC_NEAR_DIST * FMPC_NEAR_DIST ? (int32_t)fmpc_near_leaf[leaf] : -1;
+}
+
 /* Region r along the segment g + t (x - g), t in [0, 1]: its worst facet
    at x (at_x) and at t = ts (at_s), and where (exit, least t over the
    facets rising along the segment; 1e30 when none) and by which facet row
@@ -799,8 +830,10 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (hint >= 0 && hint < FMPC_REGIONS) {
     r = hint;
   } else {
-    /* The seed grid: the region at the centre of x's cell of X. */
-    r = fmpc_grid[fmpc_cell_of(x, 0)];
+    /* The region beside x, else the seed grid's: the region at the centre
+       of x's cell of X. */
+    r = fmpc_near_seed(x);
+    if (r < 0) r = fmpc_grid[fmpc_cell_of(x, 0)];
   }
   r = fmpc_walk(r, x, d, &near, sp);
   if (r >= 0) return r;

@@ -191,6 +191,104 @@ std::vector<uint16_t> mask_order(const std::vector<uint8_t>& records, int abytes
   return order;
 }
 
+std::size_t occupancy_cell(const std::array<uint16_t, 6>& q) {
+  std::size_t cell = 0;
+  for (int d = 0; d < 6; ++d) {
+    cell = cell * kNearOccupancy + ((static_cast<uint32_t>(q[d]) * kNearOccupancy) >> 16);
+  }
+  return cell;
+}
+
+// Splits order[begin, end) (sorted on the cut's axis by the caller) at
+// node `node` of level `level`, as index/seed_tree.cpp does: the cut at the
+// start or the end of the median's run of equal coordinates (a query at
+// the cut goes right, so equal coordinates must go one way), midway
+// between the two sides' nearest points.
+void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector<int>& ids,
+                std::vector<int>& order, int begin, int end, int level, std::size_t node,
+                NearTree* t) {
+  if (level == t->depth) {
+    // The medoid of the leaf's points (least sum of squared distances).
+    int best = -1;
+    double least = 0.0;
+    for (int a = begin; a < end; ++a) {
+      double sum = 0.0;
+      for (int b = begin; b < end; ++b) {
+        for (int d = 0; d < 6; ++d) {
+          const double e = static_cast<double>(q[order[a]][d]) - q[order[b]][d];
+          sum += e * e;
+        }
+      }
+      if (best < 0 || sum < least) least = sum, best = order[a];
+    }
+    const std::size_t leaf = node - (std::size_t{1} << t->depth);
+    t->leaf[leaf] = best < 0 ? 0xFFFF : static_cast<uint16_t>(ids[best]);
+    for (int d = 0; d < 6 && best >= 0; ++d)
+      t->point[6 * leaf + d] = static_cast<uint8_t>(q[best][d] >> 8);
+    return;
+  }
+  int dim = 0, widest = -1;
+  for (int d = 0; d < 6; ++d) {
+    int lo = 65535, hi = 0;
+    for (int k = begin; k < end; ++k) {
+      lo = std::min<int>(lo, q[order[k]][d]);
+      hi = std::max<int>(hi, q[order[k]][d]);
+    }
+    if (hi - lo > widest) widest = hi - lo, dim = d;
+  }
+  std::sort(order.begin() + begin, order.begin() + end, [&](int a, int b) {
+    return q[a][dim] < q[b][dim] || (q[a][dim] == q[b][dim] && a < b);
+  });
+  int mid = begin + (end - begin) / 2;
+  if (begin < end) {
+    const uint16_t v = q[order[mid]][dim];
+    int first = mid, last = mid;
+    while (first > begin && q[order[first - 1]][dim] == v) --first;
+    while (last < end && q[order[last]][dim] == v) ++last;
+    mid = (mid - first <= last - mid || last == end) && first > begin ? first : last;
+  }
+  // With nothing on the right (every point shares the coordinate), the cut
+  // is the top: a query there finds an empty leaf and no start.
+  int cut = mid < end ? q[order[mid]][dim] : 65535;
+  if (mid < end && mid > begin) {
+    const int below = q[order[mid - 1]][dim];
+    cut = below + (cut - below + 1) / 2;
+  }
+  t->cut[node] = static_cast<uint16_t>(cut);
+  t->dim[node] = static_cast<uint8_t>(dim);
+  near_split(q, ids, order, begin, mid, level + 1, 2 * node, t);
+  near_split(q, ids, order, mid, end, level + 1, 2 * node + 1, t);
+}
+
+NearTree near_tree(const index::ExplicitMpc& mpc, const Eigen::VectorXd& lo,
+                   const Eigen::VectorXd& hi) {
+  NearTree t;
+  t.scale = 65535.0 * (hi - lo).cwiseMax(1e-300).cwiseInverse();
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  std::vector<std::array<uint16_t, 6>> q;
+  std::vector<int> ids;
+  for (int id = 0; id < static_cast<int>(centres.size()); ++id) {
+    if (centres[id].radius <= 0.0) continue;
+    q.push_back(near_quantize(t, lo, centres[id].x));
+    ids.push_back(id);
+  }
+  const int n = static_cast<int>(q.size());
+  while ((static_cast<long long>(kNearLeafPoints) << t.depth) < n) ++t.depth;
+  t.cut.assign(std::size_t{1} << t.depth, 0);
+  t.dim.assign(std::size_t{1} << t.depth, 0);
+  t.leaf.assign(std::size_t{1} << t.depth, 0xFFFF);
+  t.point.assign(6 * (std::size_t{1} << t.depth), 0);
+  std::size_t cells = 1;
+  for (int d = 0; d < 6; ++d) cells *= kNearOccupancy;
+  t.occupied.assign((cells + 7) / 8, 0);
+  for (const auto& p : q)
+    t.occupied[occupancy_cell(p) / 8] |= static_cast<uint8_t>(1u << (occupancy_cell(p) % 8));
+  std::vector<int> order(n);
+  for (int k = 0; k < n; ++k) order[k] = k;
+  near_split(q, ids, order, 0, n, 0, 1, &t);
+  return t;
+}
+
 // The seed grid of unhinted walks: per cell of the box [lo, hi] (cells per
 // axis, scale = cells / (hi - lo)), the region holding its centre; a centre
 // outside the feasible set takes the region met first on the way towards
@@ -287,6 +385,7 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   }
   const auto point_query = index::make_locator(index::kDefaultLocator, mpc);
   t.grid = seed_grid(*point_query, t.lo, t.hi, t.scale, kGridCells);
+  t.near = near_tree(mpc, t.lo, t.hi);
   walk_exceptions(mpc, *point_query, &t.essential, &t.all);
   t.ctz8.assign(256, 0);
   for (int v = 1; v < 256; ++v) {
@@ -295,6 +394,35 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   for (int id = 0; id < mpc.num_regions(); ++id)
     t.facet_rows = std::max(t.facet_rows, static_cast<int>(mpc.region(id).facets.size()));
   return t;
+}
+
+std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& lo,
+                                      const Eigen::Ref<const Eigen::VectorXd>& x) {
+  std::array<uint16_t, 6> q;
+  for (int d = 0; d < 6; ++d) {
+    const double v = std::clamp((x(d) - lo(d)) * t.scale(d), 0.0, 65535.0);
+    q[d] = static_cast<uint16_t>(v + 0.5);
+  }
+  return q;
+}
+
+int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
+              const Eigen::Ref<const Eigen::VectorXd>& x) {
+  if (t.leaf.empty()) return -1;
+  const std::array<uint16_t, 6> q = near_quantize(t, lo, x);
+  const std::size_t cell = occupancy_cell(q);
+  if (!((t.occupied[cell / 8] >> (cell % 8)) & 1)) return -1;
+  std::size_t node = 1;
+  for (int level = 0; level < t.depth; ++level)
+    node = 2 * node + (q[t.dim[node]] >= t.cut[node] ? 1 : 0);
+  const std::size_t leaf = node - (std::size_t{1} << t.depth);
+  if (t.leaf[leaf] == 0xFFFF) return -1;
+  int dist2 = 0;
+  for (int d = 0; d < 6; ++d) {
+    const int e = (q[d] >> 8) - t.point[6 * leaf + d];
+    dist2 += e * e;
+  }
+  return dist2 <= kNearDistance * kNearDistance ? t.leaf[leaf] : -1;
 }
 
 }  // namespace flatmpc::codegen::internal

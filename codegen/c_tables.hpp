@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -41,6 +42,35 @@ struct WalkExceptions {
 };
 
 // Every table of the controller, for one store.
+// The walk's start beside x (docs/embedded.md, issue 26): a complete k-d
+// tree over the regions' Chebyshev centres, coordinates quantized to 16 bits
+// of X's sides, each leaf keeping one of its at most kNearLeafPoints
+// centres (the medoid) and that centre's coordinates to 8 bits, so that a
+// start farther than kNearDistance is refused; and an occupancy bitmap of
+// kNearOccupancy^6 cells, set where a centre lies, which spares the descent
+// elsewhere. About the unconstrained region, every centre lies far (0.3 of
+// X's sides at the median), and a walk from one took 8 regions where the
+// seed grid's took 2. As the library's seed tree (index/seed_tree.hpp),
+// with one point a leaf, not eight (flash).
+constexpr int kNearLeafPoints = 4;
+constexpr int kNearOccupancy = 6;  // cells a side: 46,656 bits
+constexpr int kNearDistance = 26;  // in 1/256 of X's sides: 0.1
+struct NearTree {
+  int depth = 0;
+  Eigen::VectorXd scale;          // 65535 / X's sides
+  std::vector<uint16_t> cut;      // node 1 .. 2^depth - 1 (heap order; [0] unused)
+  std::vector<uint8_t> dim;       // the axis node k cuts
+  std::vector<uint16_t> leaf;     // the region per leaf; 0xFFFF: none
+  std::vector<uint8_t> point;     // per leaf its centre's coordinates >> 8 (6 each)
+  std::vector<uint8_t> occupied;  // a bit per occupancy cell
+};
+// The quantized coordinates of x, as the runtime computes them.
+std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& lo,
+                                      const Eigen::Ref<const Eigen::VectorXd>& x);
+// The region the runtime's descent gives at x (-1: none), for the tests.
+int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
+              const Eigen::Ref<const Eigen::VectorXd>& x);
+
 struct CTables {
   int nz = 0, m = 0, xrows = 0;  // decisions, constraint rows, rows of X
   int abytes = 0, fbytes = 0;    // bytes of a region's active and facet masks
@@ -52,7 +82,8 @@ struct CTables {
   // Supporting half-spaces of the feasible set: KH x <= Kh, unit rows.
   Eigen::MatrixXd KH;
   Eigen::VectorXd Kh;
-  std::vector<uint16_t> grid;     // the seed grid's region per cell
+  std::vector<uint16_t> grid;  // the seed grid's region per cell
+  NearTree near;
   std::vector<uint8_t> records;   // per region: active mask, facet mask
   std::vector<uint16_t> by_mask;  // region ids in the order of their active masks
   std::vector<uint8_t> ctz8;      // the lowest set bit of each byte

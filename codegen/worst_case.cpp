@@ -38,7 +38,7 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                    line + krows * costs.half_space + kMaxQpIterations * costs.qp_iteration +
                    after_qp * (costs.region_test + costs.find) +
                    kNearest * (costs.region_test + costs.scaled_test) + costs.region_test +
-                   costs.region_test + costs.scaled_test + costs.answer;
+                   costs.region_test + costs.scaled_test + costs.answer + costs.near_seed;
   return w;
 }
 

@@ -87,6 +87,8 @@ find_program(FLATMPC_HOST_CC NAMES cc gcc clang REQUIRED)
 flatmpc_test(c_export_test SOURCES c_export_test.cpp
   LIBS flatmpc::codegen flatmpc::partition)
 target_compile_definitions(c_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")
+# The exporter's tables (c_tables.hpp), the reference for the runtime's.
+target_include_directories(c_export_test PRIVATE ${PROJECT_SOURCE_DIR}/codegen)
 flatmpc_test(c_solve_export_test SOURCES c_solve_export_test.cpp
   LIBS flatmpc::codegen flatmpc::partition)
 target_compile_definitions(c_solve_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")

@@ -25,6 +25,7 @@
 #include <sstream>
 
 #include "c_driver.hpp"
+#include "c_tables.hpp"
 #include "flatmpc/index/flatness.hpp"
 #include "flatmpc/index/region_points.hpp"
 #include "kkt_oracle.hpp"
@@ -278,6 +279,62 @@ std::function<void(std::string*)> edit_defines(
       c->replace(at, from.size(), to);
     }
   };
+}
+
+// The walk's start beside x (fmpc_near_seed), answered in place of the
+// controller's answer, at every region's centre: the runtime's descent
+// gives the region the exporter's tables give (codegen::internal::near_seed,
+// in double: the same arithmetic), in double at every centre and in float
+// but where x's quantized coordinates round the other way; most centres
+// start there, a third or more from their own region.
+void answer_the_start_beside_x(std::string* c) {
+  const std::string entry =
+      "int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {";
+  const std::size_t at = c->find(entry);
+  ASSERT_NE(at, std::string::npos);
+  c->replace(at, entry.size(),
+             "static int fmpc_evaluate_unused(const fmpc_real x[6], fmpc_real psi, int32_t hint,\n"
+             "                                fmpc_output* out) {");
+  *c +=
+      "\nint fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {\n"
+      "  (void)fmpc_evaluate_unused;\n  (void)psi;\n  (void)hint;\n"
+      "  out->region = fmpc_near_seed(x);\n  return 0;\n}\n";
+}
+
+TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
+  const auto tables = codegen::internal::analyse_store(mpc());
+  ASSERT_TRUE(tables) << tables.error().message;
+  const codegen::internal::NearTree& tree = tables.value().near;
+  const std::vector<Query> q = every_region();
+  for (const codegen::Precision precision :
+       {codegen::Precision::kDouble, codegen::Precision::kFloat}) {
+    const bool is_float = precision == codegen::Precision::kFloat;
+    const std::vector<Answer> a =
+        run(precision, q, is_float ? "near_float" : "near_double", {}, answer_the_start_beside_x);
+    ASSERT_EQ(a.size(), q.size());
+    int differ = 0, started = 0, own = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      const long got = a[i].region;
+      const int expected = codegen::internal::near_seed(tree, tables.value().lo, q[i].x);
+      differ += got != expected;
+      if (got < 0) continue;
+      ASSERT_LT(got, mpc().num_regions());
+      ++started;
+      own += got == static_cast<long>(i);
+    }
+    // Measured: in float 566 of the paper store's 20,125 differ (58 of
+    // Np = 2's 1,523), x's quantized coordinates rounding the other way at
+    // a cut or at the distance's limit; 18,261 centres start beside x (the
+    // rest from the seed grid: the leaf's one centre lies beyond 0.1),
+    // 8,182 from their own region (1,104 and 512 of 1,523).
+    if (is_float) {
+      EXPECT_LE(differ, static_cast<int>(q.size()) / 20) << differ << " of " << q.size();
+    } else {
+      EXPECT_EQ(differ, 0);
+    }
+    EXPECT_GE(started, static_cast<int>(q.size()) * 2 / 3);
+    EXPECT_GE(own, static_cast<int>(q.size()) / 4);
+  }
 }
 
 TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {

@@ -52,6 +52,7 @@ struct StepCosts {
   long long scaled_test = 12000;   // the library-scaled violation of one region
   long long segment_pass = 18000;  // a region along a segment: one factorisation, two solves
   long long answer = 8000;         // entry checks, u = phi_psi(v), the clipped re-test
+  long long near_seed = 1500;      // the start beside x: quantization, one k-d descent
 };
 
 struct WorstCase {
