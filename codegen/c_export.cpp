@@ -156,7 +156,7 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
     << "\n#define FMPC_REFINE " << tol.refine << "\n#define FMPC_QP_ANSWERS " << tol.qp_answers
-    << "\n"
+    << "\n#define FMPC_QP_WARM 1\n"
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest

@@ -345,14 +345,46 @@ static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
 #endif
 }
 
+/* A start for the dual active-set solve from the active set in s (a region
+   near x, its multipliers at x solved): the rows with a negative multiplier
+   leave, the most negative first, until the rest have none; then u is the
+   least-norm point of M_A u = d_A, which with multipliers >= 0 solves the
+   subproblem of those rows, as the method's every step does. 0 (a cold
+   start) where a set is dependent. */
+static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d) {
+  int i, c;
+  for (;;) {
+    int worst = -1;
+    fmpc_real most = 0;
+    for (i = 0; i < s->k; ++i) {
+      if (s->lam[i] < most) {
+        most = s->lam[i];
+        worst = i;
+      }
+    }
+    if (worst < 0) break;
+    for (i = worst; i + 1 < s->k; ++i) s->rows[i] = s->rows[i + 1];
+    --s->k;
+    if (!fmpc_kkt_solve(s, d, 0)) return 0;
+  }
+  for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+  for (i = 0; i < s->k; ++i) {
+    const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] -= s->lam[i] * row[c];
+  }
+  return 1;
+}
+
 /* Dual active-set (Goldfarb-Idnani) solve of min |u|^2/2 s.t. M u <= d, the
    QP in least-distance form. 1: optimal (working set in s); 0: infeasible;
    -1: out of iterations. */
-static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s) {
+static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
   fmpc_real r[FMPC_NZ], z[FMPC_NZ], lamj;
   int it, i, c;
-  s->k = 0;
-  for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+  if (!(FMPC_QP_WARM && warm && fmpc_dual_start(s, d))) {
+    s->k = 0;
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+  }
   for (it = 0; it < FMPC_MAX_QP_ITER; ++it) {
     int j = -1;
     fmpc_real most = FMPC_PRIMAL_TOL;
@@ -844,7 +876,22 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   }
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
-  qp = fmpc_qp(d, &s);
+  /* Started from the least violated region the walk tried (the dual
+     method from the nearest set takes a few steps, not the seven to
+     thirty a cold start takes at these states). */
+  {
+    int32_t from = -1;
+    fmpc_real least = 1e30f;
+    for (i = 0; i < near.n; ++i) {
+      if (near.raw[i] < least) {
+        least = near.raw[i];
+        from = near.region[i];
+      }
+    }
+    s.k = 0;
+    if (from >= 0 && fmpc_violation(from, x, d, &s, &worst, 1) > 1e29f) s.k = 0;
+    qp = fmpc_qp(d, &s, from >= 0 && s.k > 0);
+  }
   if (qp != 1 && s.k <= FMPC_NZ) {
     /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
        solve ended on, or that set with one more row, may still be the

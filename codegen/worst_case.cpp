@@ -29,13 +29,17 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                          kMaxLine * costs.find * (swap_search ? nz + 1 : 1) +
                          kMaxSegmentDegenerate * (costs.region_test + m * costs.half_space +
                                                   toggled * (costs.find + costs.segment_pass));
+  // The QP's start (session 19): the least violated region tried solved at
+  // x, then at most nz rows leaving, each a solve.
+  const long long qp_start = 1LL + nz;
   WorstCase w;
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
-                 kMaxSegmentDegenerate * (1 + toggled) + kMaxQpIterations + after_qp +
+                 kMaxSegmentDegenerate * (1 + toggled) + qp_start + kMaxQpIterations + after_qp +
                  2 * kNearest + 2;
   w.instructions = kMaxWalk * step + kMaxDetours * detour_tests * (costs.region_test + costs.find) +
-                   line + krows * costs.half_space + kMaxQpIterations * costs.qp_iteration +
+                   line + krows * costs.half_space + qp_start * costs.region_test +
+                   kMaxQpIterations * costs.qp_iteration +
                    after_qp * (costs.region_test + costs.find) +
                    kNearest * (costs.region_test + costs.scaled_test) + costs.region_test +
                    costs.region_test + costs.scaled_test + costs.answer + costs.near_seed;

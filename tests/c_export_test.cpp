@@ -337,6 +337,29 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
   }
 }
 
+// The QP started from the least violated region the walk tried ends where
+// the cold start ends: at every region's centre, in double, the same status
+// and the same controls whether it starts warm or cold. The subset search is
+// turned off so that the QP's own optimum answers wherever the walk fails.
+TEST_P(CExport, TheWarmStartedQpAnswersAsTheColdOne) {
+  const std::vector<Query> q = every_region();
+  const auto with = [](const char* warm) {
+    return edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
+                         {"#define FMPC_QP_WARM 1", warm}});
+  };
+  const std::vector<Answer> warm =
+      run(codegen::Precision::kDouble, q, "qp_warm", {}, with("#define FMPC_QP_WARM 1"));
+  const std::vector<Answer> cold =
+      run(codegen::Precision::kDouble, q, "qp_cold", {}, with("#define FMPC_QP_WARM 0"));
+  ASSERT_EQ(warm.size(), q.size());
+  ASSERT_EQ(cold.size(), q.size());
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    ASSERT_EQ(warm[i].status, cold[i].status) << "query " << i;
+    if (warm[i].status != 0) continue;
+    for (int k = 0; k < 3; ++k) ASSERT_NEAR(warm[i].v[k], cold[i].v[k], 1e-8) << "query " << i;
+  }
+}
+
 TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
   const std::vector<Query> q = every_region();
   // No flips, and no walk along a segment after the QP (it would find most
