@@ -851,6 +851,27 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp) {
   }
 }
 
+/* fmpc_qp started from the least violated region the walk tried, its
+   multipliers solved at x (the dual method from a set near the optimum
+   takes a few steps, not the seven to thirty a cold start takes at the
+   states where the walk fails); cold where there is none or its set is
+   dependent. */
+static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs* d,
+                          fmpc_kkt* s) {
+  int32_t from = -1;
+  fmpc_real least = 1e30f;
+  int i, worst;
+  for (i = 0; i < near->n; ++i) {
+    if (near->raw[i] < least) {
+      least = near->raw[i];
+      from = near->region[i];
+    }
+  }
+  s->k = 0;
+  if (from < 0 || fmpc_violation(from, x, d, s, &worst, 1) > 1e29f) return fmpc_qp(d, s, 0);
+  return fmpc_qp(d, s, 1);
+}
+
 static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
@@ -876,22 +897,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   }
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
-  /* Started from the least violated region the walk tried (the dual
-     method from the nearest set takes a few steps, not the seven to
-     thirty a cold start takes at these states). */
-  {
-    int32_t from = -1;
-    fmpc_real least = 1e30f;
-    for (i = 0; i < near.n; ++i) {
-      if (near.raw[i] < least) {
-        least = near.raw[i];
-        from = near.region[i];
-      }
-    }
-    s.k = 0;
-    if (from >= 0 && fmpc_violation(from, x, d, &s, &worst, 1) > 1e29f) s.k = 0;
-    qp = fmpc_qp(d, &s, from >= 0 && s.k > 0);
-  }
+  qp = fmpc_qp_beside(&near, x, d, &s);
   if (qp != 1 && s.k <= FMPC_NZ) {
     /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
        solve ended on, or that set with one more row, may still be the

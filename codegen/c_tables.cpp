@@ -7,6 +7,7 @@
 #include <span>
 
 #include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/median_cut.hpp"
 #include "flatmpc/index/move_rule.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/region_points.hpp"
@@ -23,12 +24,11 @@ namespace {
 // each half-space holds K whole; a facet of K that no probe finds only
 // leaves some outside states to the QP. Duplicates (to 1e-9) are merged.
 std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
-    const index::ExplicitMpc& mpc) {
+    const index::ExplicitMpc& mpc, const std::vector<index::InteriorPoint>& centres) {
   const index::CondensedMpqp& q = mpc.mpqp();
   auto qp = index::DenseQpSolver::create(q.H, q.G);
   std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> rows;
   if (!qp) return rows;
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
   for (int id = 0; id < mpc.num_regions(); ++id) {
     const index::Region r = mpc.region(id);
     const index::InteriorPoint& ball = centres[static_cast<std::size_t>(id)];
@@ -199,11 +199,9 @@ std::size_t occupancy_cell(const std::array<uint16_t, 6>& q) {
   return cell;
 }
 
-// Splits order[begin, end) (sorted on the cut's axis by the caller) at
-// node `node` of level `level`, as index/seed_tree.cpp does: the cut at the
-// start or the end of the median's run of equal coordinates (a query at
-// the cut goes right, so equal coordinates must go one way), midway
-// between the two sides' nearest points.
+// Splits order[begin, end) at node `node` of level `level`, as
+// index/seed_tree.cpp does (median_cut.hpp: equal coordinates go one way),
+// the cut midway between the two sides' nearest points.
 void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector<int>& ids,
                 std::vector<int>& order, int begin, int end, int level, std::size_t node,
                 NearTree* t) {
@@ -227,26 +225,9 @@ void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector
       t->point[6 * leaf + d] = static_cast<uint8_t>(q[best][d] >> 8);
     return;
   }
-  int dim = 0, widest = -1;
-  for (int d = 0; d < 6; ++d) {
-    int lo = 65535, hi = 0;
-    for (int k = begin; k < end; ++k) {
-      lo = std::min<int>(lo, q[order[k]][d]);
-      hi = std::max<int>(hi, q[order[k]][d]);
-    }
-    if (hi - lo > widest) widest = hi - lo, dim = d;
-  }
-  std::sort(order.begin() + begin, order.begin() + end, [&](int a, int b) {
-    return q[a][dim] < q[b][dim] || (q[a][dim] == q[b][dim] && a < b);
-  });
-  int mid = begin + (end - begin) / 2;
-  if (begin < end) {
-    const uint16_t v = q[order[mid]][dim];
-    int first = mid, last = mid;
-    while (first > begin && q[order[first - 1]][dim] == v) --first;
-    while (last < end && q[order[last]][dim] == v) ++last;
-    mid = (mid - first <= last - mid || last == end) && first > begin ? first : last;
-  }
+  const int dim =
+      index::widest_axis(order, begin, end, 6, [&](int p, int d) { return int{q[p][d]}; });
+  const int mid = index::median_cut(order, begin, end, [&](int p) { return q[p][dim]; });
   // With nothing on the right (every point shares the coordinate), the cut
   // is the top: a query there finds an empty leaf and no start.
   int cut = mid < end ? q[order[mid]][dim] : 65535;
@@ -260,11 +241,10 @@ void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector
   near_split(q, ids, order, mid, end, level + 1, 2 * node + 1, t);
 }
 
-NearTree near_tree(const index::ExplicitMpc& mpc, const Eigen::VectorXd& lo,
+NearTree near_tree(const std::vector<index::InteriorPoint>& centres, const Eigen::VectorXd& lo,
                    const Eigen::VectorXd& hi) {
   NearTree t;
   t.scale = 65535.0 * (hi - lo).cwiseMax(1e-300).cwiseInverse();
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
   std::vector<std::array<uint16_t, 6>> q;
   std::vector<int> ids;
   for (int id = 0; id < static_cast<int>(centres.size()); ++id) {
@@ -376,7 +356,10 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   t.scale.resize(index::kStateDim);
   for (int i = 0; i < index::kStateDim; ++i) t.scale(i) = kGridCells / (t.hi(i) - t.lo(i));
   box_rows(q.domain, &t.box_axis, &t.box_sign);
-  const auto k_rows = feasible_set_rows(mpc);
+  // The regions' Chebyshev centres (an LP each), for K's probes and the
+  // start beside x.
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  const auto k_rows = feasible_set_rows(mpc, centres);
   t.KH.resize(static_cast<Eigen::Index>(k_rows.size()), index::kStateDim);
   t.Kh.resize(static_cast<Eigen::Index>(k_rows.size()));
   for (size_t i = 0; i < k_rows.size(); ++i) {
@@ -385,7 +368,7 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   }
   const auto point_query = index::make_locator(index::kDefaultLocator, mpc);
   t.grid = seed_grid(*point_query, t.lo, t.hi, t.scale, kGridCells);
-  t.near = near_tree(mpc, t.lo, t.hi);
+  t.near = near_tree(centres, t.lo, t.hi);
   walk_exceptions(mpc, *point_query, &t.essential, &t.all);
   t.ctz8.assign(256, 0);
   for (int v = 1; v < 256; ++v) {

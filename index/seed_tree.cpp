@@ -5,6 +5,8 @@
 #include <limits>
 #include <numeric>
 
+#include "flatmpc/index/median_cut.hpp"
+
 namespace flatmpc::index::internal {
 
 SeedTree::SeedTree(const std::vector<StateVector>& points, const std::vector<int>& ids,
@@ -73,33 +75,11 @@ void SeedTree::split(const std::vector<Point>& pts, const std::vector<int>& ids,
     }
     return;
   }
-  // Cut the axis the cell's points spread most along, near their median.
-  int dim = 0;
-  float widest = -1.0f;
-  for (int d = 0; d < kStateDim; ++d) {
-    float a = 1.0f, z = 0.0f;
-    for (int k = begin; k < end; ++k) {
-      a = std::min(a, pts[order[k]][d]);
-      z = std::max(z, pts[order[k]][d]);
-    }
-    if (z - a > widest) widest = z - a, dim = d;
-  }
-  // Ties broken by index: the tree does not depend on the library's sort.
-  std::sort(order.begin() + begin, order.begin() + end, [&](int p, int q) {
-    return pts[p][dim] < pts[q][dim] || (pts[p][dim] == pts[q][dim] && p < q);
-  });
-  // A query goes right when its coordinate is at least the cut, so points
-  // that share the cut's coordinate must all go right: the cut is placed
-  // at the start or the end of the median's run of equal coordinates,
-  // whichever is nearer the median (many centres share a coordinate).
-  int mid = begin + (end - begin) / 2;
-  if (begin < end) {
-    const float v = pts[order[mid]][dim];
-    int first = mid, last = mid;
-    while (first > begin && pts[order[first - 1]][dim] == v) --first;
-    while (last < end && pts[order[last]][dim] == v) ++last;
-    mid = (mid - first <= last - mid || last == end) && first > begin ? first : last;
-  }
+  // Cut the axis the cell's points spread most along, near their median,
+  // equal coordinates on one side (median_cut.hpp).
+  const int dim =
+      widest_axis(order, begin, end, kStateDim, [&](int p, int d) { return pts[p][d]; });
+  const int mid = median_cut(order, begin, end, [&](int p) { return pts[p][dim]; });
   // Midway between the two sides' nearest points (a point on the cut
   // would lose the states just below it to the other side), and above the
   // left one's coordinate whatever the rounding.

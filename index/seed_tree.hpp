@@ -47,9 +47,9 @@ class SeedTree {
   int dropped() const { return dropped_; }
   std::size_t memory_bytes() const;
 
-  static constexpr int kBucket = 8;          // points a leaf holds at most
-  static constexpr int kBlockLevels = 3;     // levels of cuts a block holds
-  static constexpr std::size_t kFanout = 8;  // a block's children: 2^kBlockLevels
+  static constexpr int kBucket = 8;       // points a leaf holds at most
+  static constexpr int kBlockLevels = 3;  // levels of cuts a block holds
+  static constexpr std::size_t kFanout = std::size_t{1} << kBlockLevels;  // a block's children
   // The occupancy grid's cells a side: 8^6 bits, 32 KB. On the paper's
   // store 1,854 of its 262,144 cells hold a centre; 2.6 % of the states
   // with an active constraint lie in one (0.5 % of uniform states), so
