@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cassert>
 #include <cmath>
 #include <mutex>
 #include <optional>
@@ -168,14 +169,21 @@ FacetWalk::Query FacetWalk::query(const StateVector& x) const {
   return q;
 }
 
-FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
+std::uint32_t FacetWalk::rows_of(int region) const {
+  if (region < 0 || region + 1 >= static_cast<int>(first_.size())) return kNoRows;
+  const std::int32_t first = first_[region], count = first_[region + 1] - first;
+  if (first >= (1 << 24) || count <= 0 || count > 255) return kNoRows;
+  return static_cast<std::uint32_t>(first) << 8 | static_cast<std::uint32_t>(count);
+}
+
+FacetWalk::Probe FacetWalk::test(const Query& q, int at, int begin, int end) const {
   // The most violated row, and the most violated one with a region behind
   // it: a facet on the boundary of the feasible set is no way on when x
   // lies inside (the feasible set is convex).
   Probe p;
   float worst = -INFINITY;
   const Lanes* xs = q.lanes;
-  for (int k = first_[at]; k < first_[at + 1]; ++k) {
+  for (int k = begin; k < end; ++k) {
     const Block& blk = blocks_[k];
     const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
                     blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
@@ -185,7 +193,7 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at) const {
       if (v > p.violation && blk.next[lane] >= 0) {
         p.violation = v;
         p.next = blk.next[lane];
-        p.row = 4 * (k - first_[at]) + lane;
+        p.row = 4 * (k - begin) + lane;
       }
     }
   }
@@ -200,7 +208,9 @@ FacetWalk::Probe FacetWalk::probe(const Query& q, int region) const {
   return test(q, region);
 }
 
-int FacetWalk::walk(const Query& q, int start, LocateStats* stats, int* ended) const {
+int FacetWalk::walk(const Query& q, int start, LocateStats* stats, int* ended,
+                    std::uint32_t start_rows) const {
+  assert(start_rows == kNoRows || start_rows == rows_of(start));
   const int n = static_cast<int>(first_.size()) - 1;
   if (ended) *ended = -1;
   int at = start;
@@ -213,7 +223,12 @@ int FacetWalk::walk(const Query& q, int start, LocateStats* stats, int* ended) c
   int mark = -1;
   for (int step = 0, power = 1, since = 0; at >= 0 && at < n && step < kMaxSteps; ++step) {
     if (stats) ++stats->candidates;
-    const Probe p = test(q, at);
+    // The first test reads start's rows from the caller's word, if any.
+    const Probe p =
+        step == 0 && start_rows != kNoRows
+            ? test(q, at, static_cast<int>(start_rows >> 8),
+                   static_cast<int>(start_rows >> 8) + static_cast<int>(start_rows & 255))
+            : test(q, at);
     if (p.inside) return at;
     if (ended) *ended = at;
     if (p.next < 0 || p.next == mark) return -1;

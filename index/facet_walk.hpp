@@ -68,7 +68,16 @@ class FacetWalk {
   // stats (optional): candidates += regions tested, walk_steps += steps.
   // ended (optional): the last region tested (-1: none), where a walk
   // that fails is as near x as it got.
-  int walk(const Query& q, int start, LocateStats* stats = nullptr, int* ended = nullptr) const;
+  // start_rows (optional): rows_of(start), known beforehand, so that the
+  // first test does not wait on the look-up of where start's rows are.
+  int walk(const Query& q, int start, LocateStats* stats = nullptr, int* ended = nullptr,
+           std::uint32_t start_rows = kNoRows) const;
+
+  // Where region's rows are, in one word (first block and count), or
+  // kNoRows where that does not fit (more than 2^24 blocks before it, or
+  // more than 255 of its own) or region is out of range.
+  std::uint32_t rows_of(int region) const;
+  static constexpr std::uint32_t kNoRows = 0;
 
   std::size_t memory_bytes() const;
 
@@ -82,7 +91,11 @@ class FacetWalk {
     std::int32_t next[4];  // the region beyond each row, or -1
   };
   static_assert(sizeof(Block) == 128);
-  Probe test(const Query& q, int region) const;  // region in range
+  Probe test(const Query& q, int region) const {  // region in range
+    return test(q, region, first_[region], first_[region + 1]);
+  }
+  // The same, with region's blocks [begin, end) given.
+  Probe test(const Query& q, int region, int begin, int end) const;
 
   const ExplicitMpc& mpc_;
   LoadArray<Block> blocks_;          // written in place once sized

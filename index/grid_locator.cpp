@@ -81,6 +81,21 @@ class GridWalkLocator final : public Locator {
   // Fills cell_entry_, entries_ and hub_.
   void index_cells(const std::vector<int>& seeds, const std::map<int, std::int32_t>& first_of_seed);
 
+  // Starts loading region id's law record, which the caller reads after
+  // locate() returns: where the walk's first region holds x (most states
+  // near a region's centre) its misses overlap the region's test instead
+  // of following it (per_region, 491 -> 90 ns for the law under a cache
+  // flushed every hundred queries). Inlined early on purpose: GCC 12 finds
+  // a function of prefetches alone free of side effects and drops calls to
+  // it.
+  [[gnu::always_inline]] void prefetch_law(int id) const {
+    const char* rec = reinterpret_cast<const char*>(table_.law(id));
+    for (std::size_t b = 0; b < LawRecord::kSize * sizeof(double); b += 64)
+      __builtin_prefetch(rec + b);
+    __builtin_prefetch(rec + LawRecord::kSize * sizeof(double) - 1);
+  }
+
+  const RegionTable& table_;
   std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
   FacetWalk walk_;
   // Where the facet walk fails (it can loop or reach a dead end among thin
@@ -114,25 +129,29 @@ class GridWalkLocator final : public Locator {
   float depth_per_unit_ = 0.0f;
 };
 
-// The seed tree over the regions' centres (those the LP found).
-SeedTree seed_tree_of_centres(const ExplicitMpc& mpc, const LineWalk& line) {
+// The seed tree over the regions' centres (those the LP found), each
+// tagged with where its region's rows are.
+SeedTree seed_tree_of_centres(const ExplicitMpc& mpc, const LineWalk& line, const FacetWalk& walk) {
   std::vector<StateVector> points;
   std::vector<int> ids;
+  std::vector<std::uint32_t> rows;
   for (int r = 0; r < mpc.num_regions(); ++r) {
     if (!line.has_centre(r)) continue;
     points.push_back(line.centre(r));
     ids.push_back(r);
+    rows.push_back(walk.rows_of(r));
   }
   Eigen::VectorXd lo, hi;
   mpc.problem().mpc.X.axis_bounds(&lo, &hi);
-  return SeedTree(points, ids, lo, hi);
+  return SeedTree(points, ids, lo, hi, rows);
 }
 
 GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
-    : cold_(make_locator("rtree", mpc)),
+    : table_(mpc.table()),
+      cold_(make_locator("rtree", mpc)),
       walk_(mpc, *cold_),
       line_(mpc),
-      near_(seed_tree_of_centres(mpc, line_)) {
+      near_(seed_tree_of_centres(mpc, line_, walk_)) {
   static_assert(kCells == kCellsPerAxis * kCellsPerAxis * kCellsPerAxis * kCellsPerAxis *
                               kCellsPerAxis * kCellsPerAxis);
   Eigen::VectorXd lo, hi;
@@ -286,9 +305,11 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
   // X), the walk starts from that region; elsewhere (the thin layers about
   // the hub) from the cell's seed and its exit table, which tell those
   // layers apart better than the distance to a centre does.
-  if (const int near = near_.seed(x, kNearSeed); near >= 0) {
+  std::uint32_t rows = FacetWalk::kNoRows;
+  if (const int near = near_.seed(x, kNearSeed, &rows); near >= 0) {
+    prefetch_law(near);
     if (stats) ++stats->walk_steps;
-    const int id = walk_.walk(q, near, stats);
+    const int id = walk_.walk(q, near, stats, nullptr, rows);
     if (id >= 0) return id;
   }
   const int cell = cell_of(x);

@@ -152,11 +152,13 @@ TEST(Locators, GridStartsWhereTheRegionsCentreIsAtThePaperStoresCentres) {
     most = std::max(most, stats.candidates);
     fallbacks += stats.fell_back;
   }
-  // Measured: 2.01 regions tested a centre on average, at most 27, no
-  // fallback (10.5 and 63 with the walk from the cell's seed).
+  // Measured: 2.00 regions tested a centre on average (the hub, then the
+  // region of the nearest centre in x's fine cell: its own), at most 4, no
+  // fallback (2.01 and 27 with the k-d tree alone, 10.5 and 63 with the
+  // walk from the cell's seed).
   EXPECT_GT(states, 20000);
-  EXPECT_LE(tested, 3 * states);
-  EXPECT_LE(most, 40);
+  EXPECT_LE(tested, 21 * states / 10);
+  EXPECT_LE(most, 8);
   EXPECT_EQ(fallbacks, 0);
 }
 

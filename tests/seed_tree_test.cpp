@@ -101,6 +101,38 @@ TEST(SeedTree, AnswersLieWithinTheDistanceAskedAndStatesNearAPointAreAnswered) {
   EXPECT_LT(far_answered, 200);
 }
 
+TEST(SeedTree, ThroughTheFineCellsEveryPointLeadsToItsOwnRegionWithItsTag) {
+  // Within kFineDiagonal the hash answers first: each point's cell gives
+  // the point itself (or a twin at the same place), and the tag kept with
+  // it; where a cell holds more points than a bucket, the tree does.
+  Cloud c = lattice_cloud(4000, 48, 13);
+  std::vector<std::uint32_t> tags;
+  for (int id : c.ids) tags.push_back(static_cast<std::uint32_t>(7 * id + 1));
+  const SeedTree tree(c.points, c.ids, c.lo, c.hi, tags);
+  int own = 0;
+  for (std::size_t k = 0; k < c.points.size(); ++k) {
+    std::uint32_t tag = 0;
+    const int got = tree.seed(c.points[k], SeedTree::kFineDiagonal, &tag);
+    ASSERT_GE(got, 1000);
+    ASSERT_LT(got, 1000 + static_cast<int>(c.points.size()));
+    EXPECT_EQ(tag, static_cast<std::uint32_t>(7 * got + 1));
+    if (c.points[got - 1000] == c.points[k]) ++own;
+  }
+  EXPECT_GE(own, static_cast<int>(c.points.size()) - tree.dropped());
+  // A state between two lattice points answers one within the diagonal,
+  // whichever path found it.
+  index::internal::SplitMix64 random(17);
+  for (int q = 0; q < 2000; ++q) {
+    StateVector x = c.points[q % c.points.size()];
+    for (int d = 0; d < index::kStateDim; ++d) {
+      x(d) += (random.unit() - 0.5) * 0.02 * (c.hi(d) - c.lo(d));
+    }
+    const int got = tree.seed(x, SeedTree::kFineDiagonal);
+    if (got < 0) continue;
+    EXPECT_LE(scaled_distance(c, x, c.points[got - 1000]), SeedTree::kFineDiagonal + 1e-5);
+  }
+}
+
 TEST(SeedTree, AnEmptyTreeAndStatesFarOutsideGiveNoSeed) {
   const Cloud none;
   const SeedTree empty(none.points, none.ids, none.lo, none.hi);
