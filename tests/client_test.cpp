@@ -354,8 +354,16 @@ TEST(Client, AHungOrRestartingFrontIsAskedAgainWithinTheDeadline) {
       EXPECT_GE(r.value().control.region, 0);
     }
     {
+      // Only the deadline bounds the attempts here. With the default count
+      // (16 refused connections, 25 ms apart, about 0.4 s) a front whose
+      // thread ran late on a loaded machine found the client out of
+      // attempts before it listened: "Connection refused" after 1.35 s,
+      // once under ctest -j2, and every time with the front listening
+      // after 600 ms instead of 150.
+      client::ClientOptions patient = o;
+      patient.reconnects = 1000;
       Front restarting(target, false, std::chrono::milliseconds(150));
-      auto c = client::make_client(url(scheme, restarting.port()), o);
+      auto c = client::make_client(url(scheme, restarting.port()), patient);
       auto r = c->control(api::ControlQuery{});
       ASSERT_TRUE(r) << c->url() << ": " << r.error().message;
     }
