@@ -6,6 +6,7 @@
 #include <map>
 #include <span>
 
+#include "flatmpc/index/feasible_set_rows.hpp"
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/median_cut.hpp"
 #include "flatmpc/index/move_rule.hpp"
@@ -14,58 +15,6 @@
 
 namespace flatmpc::codegen::internal {
 namespace {
-
-// Supporting half-spaces of the feasible set K (convex: the projection of
-// {(x, z) : G z <= w + S x}), a x <= b with |a| = 1, taken from the facets
-// of regions that lie on its boundary: no region across by the move rule,
-// and the QP infeasible just beyond a point well inside the facet (where a
-// ray from the region's Chebyshev centre leaves through it, every other row
-// 1e-5 away). A flat piece of K's boundary spans a supporting hyperplane, so
-// each half-space holds K whole; a facet of K that no probe finds only
-// leaves some outside states to the QP. Duplicates (to 1e-9) are merged.
-std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> feasible_set_rows(
-    const index::ExplicitMpc& mpc, const std::vector<index::InteriorPoint>& centres) {
-  const index::CondensedMpqp& q = mpc.mpqp();
-  auto qp = index::DenseQpSolver::create(q.H, q.G);
-  std::vector<Eigen::Matrix<double, 1, index::kStateDim + 1>> rows;
-  if (!qp) return rows;
-  for (int id = 0; id < mpc.num_regions(); ++id) {
-    const index::Region r = mpc.region(id);
-    const index::InteriorPoint& ball = centres[static_cast<std::size_t>(id)];
-    if (!(ball.radius > 0)) continue;
-    const Eigen::VectorXd slack = r.h - r.H * ball.x;
-    for (size_t fi = 0; fi < r.facets.size(); ++fi) {
-      const Eigen::Index f = static_cast<Eigen::Index>(fi);
-      if (r.facets[fi] >= q.num_constraints() || r.facet_neighbor[fi] >= 0) continue;
-      const Eigen::Matrix<double, 1, index::kStateDim> a = r.H.row(f);
-      bool found = false;
-      index::StateVector foot;
-      for (int t = -1; t < 2 * index::kStateDim && !found; ++t) {
-        index::StateVector dir = a.transpose();
-        if (t >= 0) dir(t / 2) += t % 2 ? -0.5 : 0.5;
-        double best_t = INFINITY;
-        const int best = index::first_row_hit(r.H * dir, slack, &best_t);
-        if (best != f || !std::isfinite(best_t)) continue;
-        foot = ball.x + best_t * dir;
-        const Eigen::VectorXd room = r.h - r.H * foot;
-        found = true;
-        for (Eigen::Index k = 0; k < room.size(); ++k) {
-          if (k != f && room(k) < 1e-5) found = false;
-        }
-      }
-      if (!found) continue;
-      const index::StateVector beyond = foot + 1e-6 * a.transpose();
-      if (qp.value().solve(q.F * beyond, q.w + q.S * beyond) != index::QpOutcome::kInfeasible)
-        continue;
-      Eigen::Matrix<double, 1, index::kStateDim + 1> row;
-      row << a, r.h(f);
-      bool seen = false;
-      for (const auto& e : rows) seen = seen || (e - row).cwiseAbs().maxCoeff() < 1e-9;
-      if (!seen) rows.push_back(row);
-    }
-  }
-  return rows;
-}
 
 // The regions the C walk's move rule (fmpc_across) names across facet row j
 // of a region with these active rows: *first by dropping j when active, else
@@ -359,7 +308,11 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   // The regions' Chebyshev centres (an LP each), for K's probes and the
   // start beside x.
   const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
-  const auto k_rows = feasible_set_rows(mpc, centres);
+  std::vector<index::StateVector> interior(centres.size(), index::StateVector::Constant(NAN));
+  for (size_t r = 0; r < centres.size(); ++r) {
+    if (centres[r].radius > 0) interior[r] = centres[r].x;
+  }
+  const auto k_rows = index::feasible_set_rows(mpc, interior);
   t.KH.resize(static_cast<Eigen::Index>(k_rows.size()), index::kStateDim);
   t.Kh.resize(static_cast<Eigen::Index>(k_rows.size()));
   for (size_t i = 0; i < k_rows.size(); ++i) {

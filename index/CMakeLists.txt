@@ -7,6 +7,7 @@ add_library(flatmpc_index
   distinct_laws.cpp
   explicit_mpc.cpp
   explicit_solution.cpp
+  feasible_set_rows.cpp
   facet_walk.cpp
   flatness.cpp
   grid_locator.cpp

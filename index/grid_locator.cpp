@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "facet_walk.hpp"
+#include "flatmpc/index/feasible_set_rows.hpp"
 #include "flatmpc/index/parallel.hpp"
 #include "line_walk.hpp"
 #include "seed_tree.hpp"
@@ -95,6 +96,20 @@ class GridWalkLocator final : public Locator {
     __builtin_prefetch(rec + LawRecord::kSize * sizeof(double) - 1);
   }
 
+  // True where x lies beyond a supporting half-space of the feasible set
+  // by more than kOutsideMargin: outside every region (feasible_set_rows.hpp).
+  bool beyond_feasible_set(const StateVector& x) const;
+  // The distance beyond a row of K (they are unit) past which a state is
+  // taken to be outside. A region's rows can meet at so sharp an angle
+  // that a state beyond K is within the boundary tolerance of all of them:
+  // at states pushed 2e-6 beyond K's boundary, 16 of 1.24 million were
+  // held so (a row of K violated by 1.2e-6, the region's by 4.9e-8). At
+  // 1e-4 a region would have to be a thousand times sharper than that.
+  // Uniform states outside the feasible set lie 0.046 beyond K's rows at
+  // the median; 27 of 10,900 lie within 1e-4 or beyond no row found, and
+  // go on to the segment walks and the R-tree as before.
+  static constexpr double kOutsideMargin = 1e-4;
+
   const RegionTable& table_;
   std::unique_ptr<Locator> cold_;  // the R-tree, for walks that fail
   FacetWalk walk_;
@@ -107,6 +122,8 @@ class GridWalkLocator final : public Locator {
   // are), the region whose centre lies nearest x is a better start than the
   // cell's seed: a walk from there takes one or two steps, not ten.
   SeedTree near_;
+  // K's supporting half-spaces, a row each: a, then b (a x <= b).
+  Eigen::Matrix<double, Eigen::Dynamic, kStateDim + 1, Eigen::RowMajor> k_rows_;
   std::vector<std::uint8_t> centre_held_;  // per cell: its seed holds its centre
   StateVector lo_, width_, per_unit_;      // X's corner, cell sides, cells per unit
   // Per seed its first slot in facet_first_ (one per row of the seed), or
@@ -152,6 +169,9 @@ GridWalkLocator::GridWalkLocator(const ExplicitMpc& mpc)
       walk_(mpc, *cold_),
       line_(mpc),
       near_(seed_tree_of_centres(mpc, line_, walk_)) {
+  const std::vector<FeasibleSetRow> k = feasible_set_rows(mpc, line_.centres());
+  k_rows_.resize(static_cast<Eigen::Index>(k.size()), kStateDim + 1);
+  for (std::size_t i = 0; i < k.size(); ++i) k_rows_.row(static_cast<Eigen::Index>(i)) = k[i];
   static_assert(kCells == kCellsPerAxis * kCellsPerAxis * kCellsPerAxis * kCellsPerAxis *
                               kCellsPerAxis * kCellsPerAxis);
   Eigen::VectorXd lo, hi;
@@ -327,6 +347,10 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
     const int id = walk_.walk(q, start, stats, &ended);
     if (id >= 0) return id;
   }
+  // Beyond the feasible set: no region holds x, and the segment walks and
+  // the R-tree query would only confirm it (miss states: 16 regions tested,
+  // 2.7 us at the median).
+  if (beyond_feasible_set(x)) return -1;
   // Along a segment from where the facet walk got to (the shortest way
   // left), then from the cell's centre, unless the first walk left the
   // partition (x beyond the feasible set, most likely: the R-tree decides).
@@ -340,11 +364,20 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
   return cold_->locate(x, -1, stats);
 }
 
+bool GridWalkLocator::beyond_feasible_set(const StateVector& x) const {
+  for (Eigen::Index i = 0; i < k_rows_.rows(); ++i) {
+    if (k_rows_.row(i).head<kStateDim>().dot(x) - k_rows_(i, kStateDim) > kOutsideMargin)
+      return true;
+  }
+  return false;
+}
+
 std::size_t GridWalkLocator::memory_bytes() const {
   return cold_->memory_bytes() + walk_.memory_bytes() + line_.memory_bytes() +
          near_.memory_bytes() + centre_held_.size() +
          (facet_first_.size() + exit_.size()) * sizeof(std::int32_t) +
-         cell_entry_.size() * sizeof(std::uint16_t) + entries_.size() * sizeof(SeedEntry);
+         cell_entry_.size() * sizeof(std::uint16_t) + entries_.size() * sizeof(SeedEntry) +
+         static_cast<std::size_t>(k_rows_.size()) * sizeof(double);
 }
 
 }  // namespace

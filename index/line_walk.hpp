@@ -59,6 +59,8 @@ class LineWalk {
 
   // Region's interior point. Precondition: has_centre(region).
   const StateVector& centre(int region) const { return centres_[region]; }
+  // Every region's interior point, NaN where it has none.
+  const std::vector<StateVector>& centres() const { return centres_; }
 
   std::size_t memory_bytes() const;
 

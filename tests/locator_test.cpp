@@ -162,6 +162,55 @@ TEST(Locators, GridStartsWhereTheRegionsCentreIsAtThePaperStoresCentres) {
   EXPECT_EQ(fallbacks, 0);
 }
 
+// A state beyond a supporting half-space of the feasible set is outside
+// every region, and the grid says so from K's rows instead of walking along
+// segments and asking its R-tree (feasible_set_rows.hpp). It must still
+// agree with the R-tree just beyond K's boundary, where a sharp region holds
+// states within its tolerance: the margin is there for those.
+TEST(Locators, GridTellsStatesBeyondTheFeasibleSetFromItsRows) {
+  const index::ExplicitMpc& mpc = np2_mpc();
+  auto grid = index::make_locator("grid", mpc);
+  auto rtree = index::make_locator("rtree", mpc);
+  Eigen::VectorXd lo, hi;
+  mpc.problem().mpc.X.axis_bounds(&lo, &hi);
+  std::mt19937_64 random(21);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  long long outside = 0, tested = 0, fallbacks = 0;
+  for (int k = 0; k < 20000; ++k) {
+    index::StateVector x;
+    for (int d = 0; d < index::kStateDim; ++d) x(d) = lo(d) + unit(random) * (hi(d) - lo(d));
+    if (rtree->locate(x, -1, nullptr) >= 0) continue;
+    index::LocateStats stats;
+    ASSERT_EQ(grid->locate(x, -1, &stats), -1) << "state " << k;
+    ++outside;
+    tested += stats.candidates;
+    fallbacks += stats.fell_back;
+  }
+  // Measured: 3.7 regions tested, 19 of 954 fall back to the R-tree (11.8
+  // and all 954 without the rows).
+  ASSERT_GT(outside, 500);
+  EXPECT_LE(tested, 5 * outside);
+  EXPECT_LE(fallbacks, outside / 25);
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  long long near = 0;
+  for (int id = 0; id < mpc.num_regions(); id += 3) {
+    const index::Region r = mpc.region(id);
+    if (centres[id].radius <= 0.0) continue;
+    for (int f = 0; f < r.H.rows(); ++f) {
+      if (r.facet_neighbor[f] >= 0) continue;  // inside the feasible set
+      for (const index::StateVector& p : index::facet_points(mpc, id, centres[id].x)) {
+        for (const double beyond : {1e-7, 2e-6, 2e-5, 2e-4}) {
+          const index::StateVector x = p + beyond * r.H.row(f).transpose();
+          ASSERT_EQ(grid->locate(x, -1, nullptr) >= 0, rtree->locate(x, -1, nullptr) >= 0)
+              << "region " << id << " facet " << f << " beyond " << beyond;
+          ++near;
+        }
+      }
+    }
+  }
+  EXPECT_GT(near, 1000);
+}
+
 TEST(Locators, WalkFromThePreviousRegionRarelyFallsBack) {
   const index::ExplicitMpc& mpc = np2_mpc();
   const std::vector<Sample> s = samples(mpc, 0, 0, 100, 100);
