@@ -26,6 +26,7 @@
 // wrong answer. Thread-safety: immutable after construction; seed() const.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <vector>
@@ -96,13 +97,14 @@ class SeedTree {
   // walk, not a wrong answer), and per point its region (kNone: no more
   // points; kFull in the first slot: more than a bucket keeps, so the
   // tree decides), its tag and its place within the cell to 16 bits a side.
+  static constexpr std::int32_t kNone = -1, kFull = -2;
   struct alignas(64) Bucket {
+    Bucket() { std::fill(id, id + kPerCell, kNone); }  // whatever kPerCell is
     std::uint32_t key = 0;
-    std::int32_t id[kPerCell] = {kNone, kNone, kNone};
+    std::int32_t id[kPerCell];
     std::uint32_t tag[kPerCell] = {};
     std::uint16_t at[kPerCell][kStateDim] = {};
   };
-  static constexpr std::int32_t kNone = -1, kFull = -2;
   static_assert(sizeof(Block) == 64 && sizeof(Leaf) == 256 && sizeof(Bucket) == 64);
 
   Point scaled(const StateVector& x) const;
