@@ -124,21 +124,29 @@ void write_sets(const internal::CTables& t, const index::Polytope& X, Writer& w,
 // as many of them as fit (those of the lowest region ids: a subset still
 // sorted), with the swap search (docs/embedded.md). Fills out's counts.
 void write_walk_exceptions(const internal::WalkExceptions& essential,
-                           const internal::WalkExceptions& all, std::size_t budget, Writer& w,
-                           std::ostringstream& c, CExport* out) {
-  const std::size_t entry = sizeof(uint32_t) + sizeof(uint16_t);
+                           const internal::WalkExceptions& all, int regions, std::size_t budget,
+                           Writer& w, std::ostringstream& c, CExport* out) {
   const std::size_t base = w.table_bytes() + kCodeBytes;
-  const std::size_t room = budget > base ? (budget - base) / entry : 0;
-  const bool swap_search = all.keys.size() > room;
+  const std::size_t room = budget > base ? budget - base : 0;
+  const bool swap_search = internal::exception_layout(all.keys, regions).bytes() > room;
   const internal::WalkExceptions& chosen = swap_search ? essential : all;
-  const std::size_t kept = std::min(room, chosen.keys.size());
+  // A prefix of the chosen entries keeps each block's offsets, so the index
+  // is the chosen set's; each entry costs 3 bytes more.
+  const internal::ExceptionLayout full = internal::exception_layout(chosen.keys, regions);
+  const std::size_t index = full.bytes() - 3 * chosen.keys.size();
+  const std::size_t kept = std::min(room > index ? (room - index) / 3 : 0, chosen.keys.size());
   const std::vector<uint32_t> keys(chosen.keys.begin(), chosen.keys.begin() + kept);
   const std::vector<uint16_t> across(chosen.across.begin(), chosen.across.begin() + kept);
-  c << "/* The walk's exceptions: facets (key region * 256 + row) where the move\n"
-       "   rule names no region across, or the wrong one; the region across. */\n"
+  const internal::ExceptionLayout layout = internal::exception_layout(keys, regions);
+  c << "/* The walk's exceptions: facets where the move rule names no region\n"
+       "   across, or the wrong one; the region across. Region r's run of them\n"
+       "   begins at fmpc_exc_base[r / FMPC_EXC_BLOCK] + fmpc_exc_offset[r]. */\n"
     << "#define FMPC_EXCEPTIONS " << keys.size() << "\n"
+    << "#define FMPC_EXC_BLOCK " << layout.block << "\n"
     << "#define FMPC_SWAP_SEARCH " << (swap_search ? 1 : 0) << "\n";
-  w.integers(c, "uint32_t", "fmpc_exc_key", keys);
+  w.integers(c, "uint32_t", "fmpc_exc_base", layout.base);
+  w.integers(c, "uint8_t", "fmpc_exc_offset", layout.offset);
+  w.integers(c, "uint8_t", "fmpc_exc_row", layout.row);
   w.integers(c, "uint16_t", "fmpc_exc_across", across);
   out->exceptions = static_cast<int>(keys.size());
   out->exceptions_left_out = static_cast<int>(chosen.keys.size() - keys.size());
@@ -285,7 +293,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   c << "/* The lowest set bit of each byte. */\n";
   w.integers(c, "uint8_t", "fmpc_ctz8", t.ctz8);
   CExport out;
-  write_walk_exceptions(t.essential, t.all, options.flash_budget, w, c, &out);
+  write_walk_exceptions(t.essential, t.all, mpc.num_regions(), options.flash_budget, w, c, &out);
   c << kCRuntime;
   state_bounds(t, is_float, &out);
   out.header = header_text(mpc, store_name, checksum, is_float, out.worst_case);

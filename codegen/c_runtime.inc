@@ -317,19 +317,21 @@ static int32_t fmpc_moved(const fmpc_kkt* s, int drop, int add) {
 }
 
 /* The region across facet row j of region r (its active set in s): the
-   walk's exception for (r, j) when there is one (binary search), else the
+   walk's exception for (r, j) when there is one (in r's own run), else the
    builder's move rule: drop j when active, else add it, else (with the swap
    search, when the budget left out part of the exceptions) swap it for an
    active row. -1 when none is a region. */
 static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
-  const uint32_t key = (uint32_t)region * 256u + (uint32_t)j;
-  int32_t lo = 0, hi = FMPC_EXCEPTIONS - 1;
+  const uint32_t block = (uint32_t)region / FMPC_EXC_BLOCK;
+  uint32_t e = fmpc_exc_base[block] + fmpc_exc_offset[region];
+  const uint32_t end = ((uint32_t)region + 1u) % FMPC_EXC_BLOCK
+                           ? fmpc_exc_base[block] + fmpc_exc_offset[region + 1]
+                           : fmpc_exc_base[block + 1];
   int i;
   if (j < 0 || j >= FMPC_M) return -1;
-  while (lo <= hi) {
-    const int32_t mid = lo + (hi - lo) / 2;
-    if (fmpc_exc_key[mid] == key) return fmpc_exc_across[mid];
-    if (fmpc_exc_key[mid] < key) lo = mid + 1; else hi = mid - 1;
+  /* The region's own run of exceptions (a few at most), rows ascending. */
+  for (; e < end && fmpc_exc_row[e] <= j; ++e) {
+    if (fmpc_exc_row[e] == j) return fmpc_exc_across[e];
   }
   for (i = 0; i < s->k; ++i) {
     if (s->rows[i] == j) return fmpc_moved(s, j, -1);

@@ -361,4 +361,30 @@ int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
   return dist2 <= kNearDistance * kNearDistance ? t.leaf[leaf] : -1;
 }
 
+ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions) {
+  // first[r]: region r's first entry (keys are sorted by region).
+  std::vector<uint32_t> first(static_cast<std::size_t>(regions) + 1, 0);
+  for (uint32_t key : keys) ++first[key / 256u + 1];
+  for (int r = 0; r < regions; ++r) first[r + 1] += first[r];
+  ExceptionLayout t;
+  for (int block = 16; block >= 1; block /= 2) {
+    bool fits = true;
+    for (int r = 0; r <= regions && fits; ++r) fits = first[r] - first[r - r % block] <= 255u;
+    if (!fits) continue;
+    t.block = block;
+    for (int r = 0; r < regions; r += block) t.base.push_back(first[r]);
+    t.base.push_back(first[regions]);
+    // One offset more than regions: the end of the last region's run.
+    for (int r = 0; r <= regions; ++r)
+      t.offset.push_back(static_cast<uint8_t>(first[r] - first[r - r % block]));
+    break;
+  }
+  for (uint32_t key : keys) t.row.push_back(static_cast<uint8_t>(key % 256u));
+  return t;
+}
+
+std::size_t ExceptionLayout::bytes() const {
+  return 4 * base.size() + offset.size() + 3 * row.size();
+}
+
 }  // namespace flatmpc::codegen::internal

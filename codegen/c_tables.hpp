@@ -41,6 +41,21 @@ struct WalkExceptions {
   }
 };
 
+// The exceptions as the C stores them (3 bytes each, session 21): per
+// region its entries in a run, the row (1 byte) and the region across (2
+// bytes), found by a scan of the region's few; where a region's run begins
+// is a 4-byte base per block of `block` regions plus a 1-byte offset per
+// region (the largest block, at most 16, whose offsets fit in a byte).
+// `regions` regions; keys sorted (region, then row), as WalkExceptions.
+struct ExceptionLayout {
+  int block = 1;
+  std::vector<uint32_t> base;   // per block, then the total: (regions + block - 1) / block + 1
+  std::vector<uint8_t> offset;  // per region and one more: its first entry minus its block's base
+  std::vector<uint8_t> row;     // per entry
+  std::size_t bytes() const;    // with the regions across (2 bytes an entry)
+};
+ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions);
+
 // Every table of the controller, for one store.
 // The walk's start beside x (docs/embedded.md, issue 26): a complete k-d
 // tree over the regions' Chebyshev centres, coordinates quantized to 16 bits

@@ -517,6 +517,55 @@ TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
   EXPECT_EQ(code.value().source.find("malloc"), std::string::npos);
 }
 
+// The runtime's look-up of a walk exception (fmpc_across: region r's run
+// from fmpc_exc_base[r / block] + fmpc_exc_offset[r], rows ascending), done
+// here on the exporter's layout: row's region across, or -1.
+int exception_across(const codegen::internal::ExceptionLayout& t,
+                     const std::vector<uint16_t>& across, int region, int row) {
+  const int block = region / t.block;
+  uint32_t e = t.base[block] + t.offset[region];
+  const uint32_t end =
+      (region + 1) % t.block ? t.base[block] + t.offset[region + 1] : t.base[block + 1];
+  for (; e < end && t.row[e] <= row; ++e) {
+    if (t.row[e] == row) return across[e];
+  }
+  return -1;
+}
+
+// Every entry is found in its region's run and no other (facet, region)
+// is, for a layout of 16 regions a block and for one whose runs do not fit
+// a byte's offsets in blocks of 16 (two regions holding 300 entries),
+// where the layout takes smaller blocks.
+TEST(CExportTables, TheExceptionLayoutFindsEveryEntryInItsRegionsRunAndNoOther) {
+  for (const int crowded : {0, 150}) {
+    std::map<std::pair<int, int>, uint16_t> truth;
+    const int regions = 101;  // not a multiple of any block: the last is partial
+    for (int r = 0; r < regions; ++r) {
+      const int rows = r == 40 || r == 41 ? crowded : (r * 7) % 5;
+      for (int k = 0; k < rows; ++k) truth[{r, (k * 37 + r) % 251}] = static_cast<uint16_t>(r + k);
+    }
+    std::vector<uint32_t> keys;
+    std::vector<uint16_t> across;
+    for (const auto& [at, to] : truth) {
+      keys.push_back(static_cast<uint32_t>(at.first) * 256u + static_cast<uint32_t>(at.second));
+      across.push_back(to);
+    }
+    const codegen::internal::ExceptionLayout t = codegen::internal::exception_layout(keys, regions);
+    // Regions 40 and 41 hold 300 entries: in a block of 4 region 42's
+    // offset would be 300.
+    EXPECT_EQ(t.block, crowded ? 2 : 16);
+    ASSERT_EQ(t.offset.size(), static_cast<std::size_t>(regions) + 1);
+    EXPECT_EQ(t.bytes(), 4 * t.base.size() + t.offset.size() + 3 * keys.size());
+    for (int r = 0; r < regions; ++r) {
+      for (int row = 0; row < 256; ++row) {
+        const auto it = truth.find({r, row});
+        ASSERT_EQ(exception_across(t, across, r, row), it == truth.end() ? -1 : it->second)
+            << "region " << r << " row " << row;
+      }
+    }
+  }
+}
+
 // The paper's store (Np = 3) and Np = 2; under the sanitizers, where
 // building the paper's store takes minutes, Np = 2 only.
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
