@@ -56,7 +56,6 @@ struct ExceptionLayout {
 };
 ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions);
 
-// Every table of the controller, for one store.
 // The walk's start beside x (docs/embedded.md, issue 26): a complete k-d
 // tree over the regions' Chebyshev centres, coordinates quantized to 16 bits
 // of X's sides, each leaf keeping one of its at most kNearLeafPoints
@@ -66,8 +65,10 @@ ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions)
 // elsewhere. About the unconstrained region, every centre lies far (0.3 of
 // X's sides at the median), and a walk from one took 8 regions where the
 // seed grid's took 2. As the library's seed tree (index/seed_tree.hpp),
-// with one point a leaf, not eight (flash).
-constexpr int kNearLeafPoints = 4;
+// with one point a leaf, not eight (flash). Leaves of 2 centres (session
+// 21; of 4 before, until the exceptions' layout freed the flash for twice
+// the leaves): 16,384 for the paper's store, 185 KiB of tables.
+constexpr int kNearLeafPoints = 2;
 constexpr int kNearOccupancy = 6;  // cells a side: 46,656 bits
 constexpr int kNearDistance = 26;  // in 1/256 of X's sides: 0.1
 struct NearTree {
@@ -86,6 +87,7 @@ std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& 
 int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
               const Eigen::Ref<const Eigen::VectorXd>& x);
 
+// Every table of the controller, for one store.
 struct CTables {
   int nz = 0, m = 0, xrows = 0;  // decisions, constraint rows, rows of X
   int abytes = 0, fbytes = 0;    // bytes of a region's active and facet masks

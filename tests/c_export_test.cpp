@@ -322,18 +322,25 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
       ++started;
       own += got == static_cast<long>(i);
     }
-    // Measured: in float 566 of the paper store's 20,125 differ (58 of
-    // Np = 2's 1,523), x's quantized coordinates rounding the other way at
-    // a cut or at the distance's limit; 18,261 centres start beside x (the
-    // rest from the seed grid: the leaf's one centre lies beyond 0.1),
-    // 8,182 from their own region (1,104 and 512 of 1,523).
+    // Measured with leaves of 2 centres (session 21; leaves of 4 before):
+    // in float 657 of the paper store's 20,125 differ (88 of Np = 2's
+    // 1,523; 566 and 58 before), x's quantized coordinates rounding the
+    // other way at a cut or at the distance's limit: twice the leaves put
+    // cuts between centres closer together; in double 19,540 centres start
+    // beside x (the rest from the seed grid: the leaf's centre lies beyond
+    // 0.1), 16,014 from their own region (1,354 and 1,019 of 1,523; 18,261
+    // and 8,182 of 20,125 before).
+    std::printf(
+        "%s: %d of %zu starts differ from the exporter's, %d start beside x, %d in "
+        "their own region\n",
+        is_float ? "float" : "double", differ, q.size(), started, own);
     if (is_float) {
-      EXPECT_LE(differ, static_cast<int>(q.size()) / 20) << differ << " of " << q.size();
+      EXPECT_LE(differ, static_cast<int>(q.size()) / 12) << differ << " of " << q.size();
     } else {
       EXPECT_EQ(differ, 0);
     }
-    EXPECT_GE(started, static_cast<int>(q.size()) * 2 / 3);
-    EXPECT_GE(own, static_cast<int>(q.size()) / 4);
+    EXPECT_GE(started, static_cast<int>(q.size()) * 4 / 5);
+    EXPECT_GE(own, static_cast<int>(q.size()) * 3 / 5);
   }
 }
 
