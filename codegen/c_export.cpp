@@ -23,9 +23,15 @@ struct Tolerances {
   const char* primal;  // violation that makes the QP add a row (scaled)
   const char* hold;    // a region holds x when no facet is violated by more
   const char* loose;   // else the least violated region within this answers
-  const char* tight;   // a row this close to its bound at the QP's optimum may be active
-  const char* steer;   // a walk step violated by more than this skips refinement
-  int refine;          // steps of iterative refinement of each KKT solve
+  // Before the QP, a region the walk tried whose violation in the walk's
+  // own units (scaled by |M_j|) exceeds this is not tested for the loose
+  // answer (in the library's units, a KKT solve and six more): 10^4 times
+  // loose, it is far from holding x. After the QP every one is tested (a
+  // limit there too changed 109 more facet points' status in float).
+  const char* loose_raw;
+  const char* tight;  // a row this close to its bound at the QP's optimum may be active
+  const char* steer;  // a walk step violated by more than this skips refinement
+  int refine;         // steps of iterative refinement of each KKT solve
   // Whether a state the QP proves feasible, whose region the subset search
   // does not find, is answered from the QP's optimum (else outside). Float
   // does not: at the paper store's region centres 36 states take that way,
@@ -47,9 +53,9 @@ struct Tolerances {
   // crossing is tight there: the sets toggling such rows are tried.
   const char* seg_tight;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-7", "1e-2",
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-3", "1e-7", "1e-2",
                                 1,       1,       "1e-5", "1e-9", "1e-7", "1e-7"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-7f", "1e-3f", "1e-2f",
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-7f", "1e-3f", "1e-3f", "1e-2f",
                                2,       0,       "1e-5f", "1e-6f", "1e-3f", "1e-3f"};
 
 class Writer {
@@ -164,7 +170,7 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
     << "\n#define FMPC_REFINE " << tol.refine << "\n#define FMPC_QP_ANSWERS " << tol.qp_answers
-    << "\n#define FMPC_QP_WARM 1\n"
+    << "\n#define FMPC_LOOSE_RAW " << tol.loose_raw << "\n#define FMPC_QP_WARM 1\n"
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest

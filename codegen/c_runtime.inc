@@ -13,9 +13,11 @@
 // exception for that facet, else the one the move rule names (drop j if
 // active, else add it), found by binary search in the table of active masks;
 // where the walk would go back, the regions two rows away are tried. If the
-// walk fails, a dual active-set solve of the QP names the optimal active
-// set, and it and the sets near it are tested. The answer is the region found holding x, else the least violated
-// region tried within FMPC_LOOSE_TOL, else FMPC_OUTSIDE.
+// walk fails, a region it tried may hold x within FMPC_LOOSE_TOL; else a
+// dual active-set solve of the QP names the optimal active set, and it and
+// the sets near it are tested. The answer is the region found holding x,
+// else the least violated region tried within FMPC_LOOSE_TOL, else the
+// walk along a segment's, else FMPC_OUTSIDE.
 static const char* const kCRuntime = R"C(
 /* ---- fixed code: point location and the law (flatmpc export) ---- */
 /* The loop limits FMPC_MAX_* and FMPC_NEAREST are written above from
@@ -874,6 +876,29 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
   return fmpc_qp(d, s, 1);
 }
 
+/* Of the regions tried that came nearest, those within raw_limit in the
+   walk's units: the least violated in the library's units (lowest id on
+   ties), that violation in *best, its KKT point in *sp; -1 when none. */
+static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const fmpc_real* x,
+                          fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best) {
+  fmpc_kkt s;
+  int32_t best_r = -1;
+  int i, worst;
+  *best = 1e30f;
+  for (i = 0; i < near->n; ++i) {
+    fmpc_real v;
+    if (near->raw[i] > raw_limit) continue;
+    if (fmpc_violation(near->region[i], x, d, &s, &worst, 0) > 1e29f) continue;
+    v = fmpc_scaled_violation(near->region[i], x, d, &s);
+    if (v < *best || (v == *best && near->region[i] < best_r)) {
+      *best = v;
+      best_r = near->region[i];
+    }
+  }
+  if (best_r >= 0) (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+  return best_r;
+}
+
 static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
@@ -897,6 +922,14 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   for (i = 0; i < FMPC_KROWS; ++i) {
     if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) return -1;
   }
+  /* Else a region the walk tried may hold x within the library's
+     tolerance (a facet point of a thin region, which the walk's exact
+     test calls outside by round-off): as the loose answer below, before
+     the QP and its subset search pay for dozens of KKT solves. Only the
+     regions within FMPC_LOOSE_RAW in the walk's units are scaled here (a
+     KKT solve and six more each); the answer below scales every one. */
+  r = fmpc_loose(&near, FMPC_LOOSE_RAW, x, d, sp, &best);
+  if (r >= 0 && best <= FMPC_LOOSE_TOL) return r;
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
   qp = fmpc_qp_beside(&near, x, d, &s);
@@ -918,19 +951,8 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   /* No region holds x exactly: as the library, the least violated region
      within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
      answers, of those tried that came nearest. */
-  for (i = 0; i < near.n; ++i) {
-    fmpc_real v;
-    if (fmpc_violation(near.region[i], x, d, &s, &worst, 0) > 1e29f) continue;
-    v = fmpc_scaled_violation(near.region[i], x, d, &s);
-    if (v < best || (v == best && near.region[i] < best_r)) {
-      best = v;
-      best_r = near.region[i];
-    }
-  }
-  if (best_r >= 0 && best <= FMPC_LOOSE_TOL) {
-    (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
-    return best_r;
-  }
+  best_r = fmpc_loose(&near, 1e30f, x, d, sp, &best);
+  if (best_r >= 0 && best <= FMPC_LOOSE_TOL) return best_r;
   /* Last, along the segment from the cell's centre. */
   r = fmpc_line_walk(x, d, sp);
   if (r >= 0) return r;

@@ -32,17 +32,22 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // The QP's start (session 19): the least violated region tried solved at
   // x, then at most nz rows leaving, each a solve.
   const long long qp_start = 1LL + nz;
+  // The loose answer, tried twice (session 21: once before the QP, from the
+  // walk's regions; once after the subset search): each of the kNearest
+  // regions kept tested and scaled, then the least violated solved again.
+  const long long loose_tests = 2LL * (kNearest + 1);
+  const long long loose_scaled = 2LL * kNearest;
   WorstCase w;
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
                  kMaxSegmentDegenerate * (1 + toggled) + qp_start + kMaxQpIterations + after_qp +
-                 2 * kNearest + 2;
+                 loose_tests + loose_scaled + 2;
   w.instructions = kMaxWalk * step + kMaxDetours * detour_tests * (costs.region_test + costs.find) +
                    line + krows * costs.half_space + qp_start * costs.region_test +
                    kMaxQpIterations * costs.qp_iteration +
-                   after_qp * (costs.region_test + costs.find) +
-                   kNearest * (costs.region_test + costs.scaled_test) + costs.region_test +
-                   costs.region_test + costs.scaled_test + costs.answer + costs.near_seed;
+                   after_qp * (costs.region_test + costs.find) + loose_tests * costs.region_test +
+                   loose_scaled * costs.scaled_test + costs.region_test + costs.scaled_test +
+                   costs.answer + costs.near_seed;
   return w;
 }
 
