@@ -878,7 +878,8 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
 
 /* Of the regions tried that came nearest, those within raw_limit in the
    walk's units: the least violated in the library's units (lowest id on
-   ties), that violation in *best, its KKT point in *sp; -1 when none. */
+   ties), that violation in *best, and, when it is within FMPC_LOOSE_TOL
+   (an answer), its KKT point in *sp; -1 when none. */
 static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const fmpc_real* x,
                           fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best) {
   fmpc_kkt s;
@@ -895,7 +896,7 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
       best_r = near->region[i];
     }
   }
-  if (best_r >= 0) (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+  if (best_r >= 0 && *best <= FMPC_LOOSE_TOL) (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
   return best_r;
 }
 
