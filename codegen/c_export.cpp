@@ -298,6 +298,13 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.integers(c, "uint16_t", "fmpc_by_mask", t.by_mask);
   c << "/* The lowest set bit of each byte. */\n";
   w.integers(c, "uint8_t", "fmpc_ctz8", t.ctz8);
+  c << "/* The region with no active row (-1: none), its facet values a x + b\n"
+       "   (the walk's units) and their rows. */\n"
+    << "#define FMPC_HUB " << t.hub.region << "\n#define FMPC_HUB_ROWS " << t.hub.row.size()
+    << "\n";
+  w.integers(c, "uint8_t", "fmpc_hub_row", t.hub.row);
+  w.reals(c, "fmpc_hub_a", t.hub.a);
+  w.reals(c, "fmpc_hub_b", t.hub.b);
   CExport out;
   write_walk_exceptions(t.essential, t.all, mpc.num_regions(), options.flash_budget, w, c, &out);
   c << kCRuntime;

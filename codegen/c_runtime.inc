@@ -237,10 +237,27 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
                                 int* worst, int steer) {
   const uint8_t* rec = fmpc_record(r);
   uint8_t facet[8 * FMPC_FBYTES];
-  const int nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
+  int nf;
   fmpc_real top;
-  s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
   *worst = -1;
+  if (r == FMPC_HUB) {
+    /* No active row: u = 0 exactly, and each facet value is a row in x.
+       The rows of X are left out: the search's x is clipped into X. */
+    int f, c;
+    top = -1e30f;
+    s->k = 0;
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+    for (f = 0; f < FMPC_HUB_ROWS; ++f) {
+      const fmpc_real v = fmpc_dot6(&fmpc_hub_a[f * 6], x) + fmpc_hub_b[f];
+      if (v > top) {
+        top = v;
+        *worst = fmpc_hub_row[f];
+      }
+    }
+    return top;
+  }
+  nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
+  s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
   if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
   top = fmpc_facet_top(s, facet, nf, x, d, worst);
   if (!steer || top > FMPC_STEER_TOL) return top;
@@ -470,12 +487,15 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
      digits in float than the product Zu M' applied to large multipliers.) */
   fmpc_real u[FMPC_NZ];
   int l, c;
-  for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
-  for (l = 0; l < s->k; ++l) {
-    const fmpc_real* row = &fmpc_Mu[s->rows[l] * FMPC_NZ];
-    for (c = 0; c < FMPC_NZ; ++c) u[c] -= s->lam[l] * row[c];
+  for (i = 0; i < 3; ++i) v[i] = fmpc_dot6(&fmpc_Zx[i * 6], x);
+  if (s->k > 0) {
+    for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
+    for (l = 0; l < s->k; ++l) {
+      const fmpc_real* row = &fmpc_Mu[s->rows[l] * FMPC_NZ];
+      for (c = 0; c < FMPC_NZ; ++c) u[c] -= s->lam[l] * row[c];
+    }
+    for (i = 0; i < 3; ++i) v[i] += fmpc_dot(&fmpc_Zu[i * FMPC_NZ], u, FMPC_NZ);
   }
-  for (i = 0; i < 3; ++i) v[i] = fmpc_dot(&fmpc_Zu[i * FMPC_NZ], u, FMPC_NZ) + fmpc_dot6(&fmpc_Zx[i * 6], x);
   w3 = v[2] + FMPC_G;
   thrust = FMPC_SQRT(v[0] * v[0] + v[1] * v[1] + w3 * w3);
   if (thrust != 0) {

@@ -244,6 +244,29 @@ std::vector<uint16_t> seed_grid(const index::Locator& locator, const Eigen::Vect
   return grid;
 }
 
+// The region with no active row, and its facet values at the constraint
+// rows (the walk's units: (M_j u - d_j) / |M_j| at u = 0) as rows a x + b.
+HubRows hub_rows(const index::ExplicitMpc& mpc, const LeastDistance& qp, const Eigen::VectorXd& w) {
+  HubRows hub;
+  for (int id = 0; id < mpc.num_regions() && hub.region < 0; ++id) {
+    if (mpc.region(id).active.empty()) hub.region = id;
+  }
+  if (hub.region < 0) return hub;
+  const int m = static_cast<int>(w.size());
+  for (int j : mpc.region(hub.region).facets) {
+    if (j < m) hub.row.push_back(static_cast<uint8_t>(j));
+  }
+  const auto n = static_cast<Eigen::Index>(hub.row.size());
+  hub.a.resize(n, index::kStateDim);
+  hub.b.resize(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const int j = hub.row[static_cast<std::size_t>(i)];
+    hub.a.row(i) = -qp.D.row(j) / qp.mnorm(j);
+    hub.b(i) = -w(j) / qp.mnorm(j);
+  }
+  return hub;
+}
+
 // Fails unless the store fits the C tables' types and X is a box.
 index::Status exportable(const index::ExplicitMpc& mpc) {
   using index::ErrorCode;
@@ -323,6 +346,7 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   t.grid = seed_grid(*point_query, t.lo, t.hi, t.scale, kGridCells);
   t.near = near_tree(centres, t.lo, t.hi);
   walk_exceptions(mpc, *point_query, &t.essential, &t.all);
+  t.hub = hub_rows(mpc, t.qp, q.w);
   t.ctz8.assign(256, 0);
   for (int v = 1; v < 256; ++v) {
     while (!((v >> t.ctz8[v]) & 1)) ++t.ctz8[v];

@@ -87,6 +87,19 @@ std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& 
 int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
               const Eigen::Ref<const Eigen::VectorXd>& x);
 
+// The region with no active row (the unconstrained law, where most of X's
+// volume lies: the uniform states' and the closed-loop trajectories' usual
+// answer), whose KKT point is u = 0: its facet values are affine in x, so
+// the runtime tests it with its rows written out (session 21): row f's value
+// a_f x + b_f in the walk's units, row[f] its row id; the rows of X are left
+// out (the search's x is clipped into X, where they hold). region -1: none.
+struct HubRows {
+  int region = -1;
+  std::vector<uint8_t> row;
+  Eigen::MatrixXd a;  // rows x 6
+  Eigen::VectorXd b;
+};
+
 // Every table of the controller, for one store.
 struct CTables {
   int nz = 0, m = 0, xrows = 0;  // decisions, constraint rows, rows of X
@@ -105,6 +118,7 @@ struct CTables {
   std::vector<uint16_t> by_mask;  // region ids in the order of their active masks
   std::vector<uint8_t> ctz8;      // the lowest set bit of each byte
   WalkExceptions essential, all;
+  HubRows hub;
   int facet_rows = 0;  // the most facet rows of one region
 };
 
