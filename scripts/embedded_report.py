@@ -13,7 +13,8 @@ and max over the sampled classes (uniform, constrained, near the bounds,
 trajectories) <= 50,000 are checked. Issue 26's max <= 50,000 over every
 class (the adversarial ones too) and a stated bound <= 50,000 are reported
 under "open_targets" with whether they are met: today they are not
-(docs/embedded.md).
+(docs/embedded.md). Issue 26's stretch targets (flash <= 512 KiB, median on
+uniform states <= 2,000) are reported under "stretch_targets", not checked.
 
 Usage: embedded_report.py --expected F --qemu F --object controller.o
        --size arm-none-eabi-size --store S --export-json F --out out/embedded.json
@@ -27,6 +28,7 @@ import sys
 TARGETS = {"flash_bytes": 768 * 1024, "ram_bytes": 32 * 1024,
            "uniform_median": 5000, "sampled_max": 50000}
 OPEN_TARGETS = {"adversarial_max": 50000, "stated_worst_case": 50000}
+STRETCH_TARGETS = {"flash_bytes": 512 * 1024, "uniform_median": 2000}
 SAMPLED = ("uniform", "constrained", "near_bounds", "trajectory")
 ADVERSARIAL = ("per_region", "facet")
 # Classes whose float answers are measured, not yet held to the allowance:
@@ -151,6 +153,8 @@ def main():
         "open_targets": {k: {"target": v, "measured": open_measured[k],
                              "met": open_measured[k] <= v}
                          for k, v in OPEN_TARGETS.items()},
+        "stretch_targets": {k: {"target": v, "measured": measured[k], "met": measured[k] <= v}
+                            for k, v in STRETCH_TARGETS.items()},
     }
     report["meets_targets"] = all(t["met"] for t in report["targets"].values())
     checked = sum(len(v) for k, v in by_class.items() if k not in OPEN_CLASSES)
@@ -171,9 +175,10 @@ def main():
     print(f"embedded: stated worst case {stated['instructions']} instructions "
           f"({stated['depth']} walk steps, {stated['kkt_solves']} KKT solves); "
           f"{over_bound} queries over it")
-    for k, t in report["open_targets"].items():
-        print(f"embedded: open target {k} <= {t['target']}: {t['measured']} "
-              f"({'met' if t['met'] else 'not met'})")
+    for kind in ("open", "stretch"):
+        for k, t in report[f"{kind}_targets"].items():
+            print(f"embedded: {kind} target {k} <= {t['target']}: {t['measured']} "
+                  f"({'met' if t['met'] else 'not met'})")
     if over_bound:
         print("embedded: a measured count exceeds the exporter's stated worst case",
               file=sys.stderr)
