@@ -238,6 +238,40 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
   return h.str();
 }
 
+// The tables of point location: the seed grid, the start beside x, the
+// regions' records and their order, the region with no active row.
+void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c) {
+  c << "/* Seed grid: the region at the centre of each cell of X (" << internal::kGridCells
+    << "^6 cells). */\n";
+  w.integers(c, "uint16_t", "fmpc_grid", t.grid);
+  c << "/* The walk's start beside x: a k-d tree over the regions' centres, their\n"
+       "   coordinates quantized to 16 bits of X's sides (node k's children 2k and\n"
+       "   2k + 1), per leaf a region and its centre's coordinates to 8 bits; and a\n"
+       "   bit per cell of a grid over X, set where a centre lies in the cell. */\n"
+    << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_OCCUPANCY "
+    << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST " << internal::kNearDistance << "\n";
+  w.reals(c, "fmpc_near_scale", t.near.scale.transpose());
+  w.integers(c, "uint16_t", "fmpc_near_cut", t.near.cut);
+  w.integers(c, "uint8_t", "fmpc_near_dim", t.near.dim);
+  w.integers(c, "uint16_t", "fmpc_near_leaf", t.near.leaf);
+  w.integers(c, "uint8_t", "fmpc_near_point", t.near.point);
+  w.integers(c, "uint8_t", "fmpc_near_occupied", t.near.occupied);
+  c << "/* Regions, by store id: per region the mask of its active rows,\n"
+       "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
+  w.integers(c, "uint8_t", "fmpc_regions", t.records);
+  c << "/* The regions in the order of their active masks read as numbers. */\n";
+  w.integers(c, "uint16_t", "fmpc_by_mask", t.by_mask);
+  c << "/* The lowest set bit of each byte. */\n";
+  w.integers(c, "uint8_t", "fmpc_ctz8", t.ctz8);
+  c << "/* The region with no active row (-1: none), its facet values a x + b\n"
+       "   (the walk's units) and their rows. */\n"
+    << "#define FMPC_HUB " << t.hub.region << "\n#define FMPC_HUB_ROWS " << t.hub.row.size()
+    << "\n";
+  w.integers(c, "uint8_t", "fmpc_hub_row", t.hub.row);
+  w.reals(c, "fmpc_hub_a", t.hub.a);
+  w.reals(c, "fmpc_hub_b", t.hub.b);
+}
+
 }  // namespace
 
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
@@ -276,35 +310,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   w.reals(c, "fmpc_Zu", t.qp.Zu);
   w.reals(c, "fmpc_Zx", t.qp.Zx);
   write_sets(t, q.domain, w, c);
-  c << "/* Seed grid: the region at the centre of each cell of X (" << internal::kGridCells
-    << "^6 cells). */\n";
-  w.integers(c, "uint16_t", "fmpc_grid", t.grid);
-  c << "/* The walk's start beside x: a k-d tree over the regions' centres, their\n"
-       "   coordinates quantized to 16 bits of X's sides (node k's children 2k and\n"
-       "   2k + 1), per leaf a region and its centre's coordinates to 8 bits; and a\n"
-       "   bit per cell of a grid over X, set where a centre lies in the cell. */\n"
-    << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_OCCUPANCY "
-    << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST " << internal::kNearDistance << "\n";
-  w.reals(c, "fmpc_near_scale", t.near.scale.transpose());
-  w.integers(c, "uint16_t", "fmpc_near_cut", t.near.cut);
-  w.integers(c, "uint8_t", "fmpc_near_dim", t.near.dim);
-  w.integers(c, "uint16_t", "fmpc_near_leaf", t.near.leaf);
-  w.integers(c, "uint8_t", "fmpc_near_point", t.near.point);
-  w.integers(c, "uint8_t", "fmpc_near_occupied", t.near.occupied);
-  c << "/* Regions, by store id: per region the mask of its active rows,\n"
-       "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
-  w.integers(c, "uint8_t", "fmpc_regions", t.records);
-  c << "/* The regions in the order of their active masks read as numbers. */\n";
-  w.integers(c, "uint16_t", "fmpc_by_mask", t.by_mask);
-  c << "/* The lowest set bit of each byte. */\n";
-  w.integers(c, "uint8_t", "fmpc_ctz8", t.ctz8);
-  c << "/* The region with no active row (-1: none), its facet values a x + b\n"
-       "   (the walk's units) and their rows. */\n"
-    << "#define FMPC_HUB " << t.hub.region << "\n#define FMPC_HUB_ROWS " << t.hub.row.size()
-    << "\n";
-  w.integers(c, "uint8_t", "fmpc_hub_row", t.hub.row);
-  w.reals(c, "fmpc_hub_a", t.hub.a);
-  w.reals(c, "fmpc_hub_b", t.hub.b);
+  write_location(t, w, c);
   CExport out;
   write_walk_exceptions(t.essential, t.all, mpc.num_regions(), options.flash_budget, w, c, &out);
   c << kCRuntime;
