@@ -134,16 +134,17 @@ void write_walk_exceptions(const internal::WalkExceptions& essential,
                            Writer& w, std::ostringstream& c, CExport* out) {
   const std::size_t base = w.table_bytes() + kCodeBytes;
   const std::size_t room = budget > base ? budget - base : 0;
-  const bool swap_search = internal::exception_layout(all.keys, regions).bytes() > room;
+  internal::ExceptionLayout layout = internal::exception_layout(all.keys, regions);
+  const bool swap_search = layout.bytes() > room;
   const internal::WalkExceptions& chosen = swap_search ? essential : all;
+  if (swap_search) layout = internal::exception_layout(essential.keys, regions);
   // A prefix of the chosen entries keeps each block's offsets, so the index
   // is the chosen set's; each entry costs 3 bytes more.
-  const internal::ExceptionLayout full = internal::exception_layout(chosen.keys, regions);
-  const std::size_t index = full.bytes() - 3 * chosen.keys.size();
+  const std::size_t index = layout.bytes() - 3 * chosen.keys.size();
   const std::size_t kept = std::min(room > index ? (room - index) / 3 : 0, chosen.keys.size());
   const std::vector<uint32_t> keys(chosen.keys.begin(), chosen.keys.begin() + kept);
   const std::vector<uint16_t> across(chosen.across.begin(), chosen.across.begin() + kept);
-  const internal::ExceptionLayout layout = internal::exception_layout(keys, regions);
+  if (kept < chosen.keys.size()) layout = internal::exception_layout(keys, regions);
   c << "/* The walk's exceptions: facets where the move rule names no region\n"
        "   across, or the wrong one; the region across. Region r's run of them\n"
        "   begins at fmpc_exc_base[r / FMPC_EXC_BLOCK] + fmpc_exc_offset[r]. */\n"
