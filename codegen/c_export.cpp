@@ -109,6 +109,17 @@ class Writer {
 // counts 16 KiB.
 constexpr std::size_t kCodeBytes = 16 * 1024;
 
+// M of the least-distance form by its nonzeros (internal::SparseRows).
+void write_qp_rows(const Eigen::MatrixXd& M, Writer& w, std::ostringstream& c) {
+  const internal::SparseRows m = internal::sparse_rows(M);
+  c << "/* M by its nonzeros: row i is Mval[p] at column Mcol[p], p in [Mfirst[i], "
+       "Mfirst[i + 1]). */\n";
+  w.integers(c, "uint16_t", "fmpc_Mfirst", m.first);
+  w.integers(c, "uint8_t", "fmpc_Mcol", m.col);
+  w.reals(c, "fmpc_Mval",
+          Eigen::Map<const Eigen::VectorXd>(m.val.data(), static_cast<Eigen::Index>(m.val.size())));
+}
+
 // X as box rows, and the supporting half-spaces of the feasible set.
 void write_sets(const internal::CTables& t, const index::Polytope& X, Writer& w,
                 std::ostringstream& c) {
@@ -300,7 +311,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n";
   write_tuning(is_float, tol, c);
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
-  w.reals(c, "fmpc_Mu", t.qp.M);
+  write_qp_rows(t.qp.M, w, c);
   w.reals(c, "fmpc_Mnorm", t.qp.mnorm);
   w.reals(c, "fmpc_Mnorm2", t.qp.mnorm2);
   w.reals(c, "fmpc_w", q.w);

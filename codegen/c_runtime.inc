@@ -43,6 +43,25 @@ static fmpc_real fmpc_dot6(const fmpc_real* a, const fmpc_real* b) {
   return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
 }
 
+/* Row i of M times v, and v += a times row i, over the row's nonzeros
+   (fmpc_Mfirst): the zeros skipped, every sum is the dense product's. */
+static fmpc_real fmpc_mrow_dot(int i, const fmpc_real* v) {
+  fmpc_real s = 0;
+  int p;
+  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) s += fmpc_Mval[p] * v[fmpc_Mcol[p]];
+  return s;
+}
+
+static void fmpc_mrow_sub(int i, fmpc_real a, fmpc_real* v) {
+  int p;
+  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) v[fmpc_Mcol[p]] -= a * fmpc_Mval[p];
+}
+
+static void fmpc_mrow_add(int i, fmpc_real a, fmpc_real* v) {
+  int p;
+  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) v[fmpc_Mcol[p]] += a * fmpc_Mval[p];
+}
+
 /* The right-hand sides d(x) = w + D x, each computed when first needed (a
    region needs its active and facet rows: about a third of them). */
 typedef struct {
@@ -116,12 +135,8 @@ static void fmpc_kkt_refine(fmpc_kkt* s, fmpc_rhs* d, int steps) {
   int i, c, step;
   for (step = 0; step < steps; ++step) {
     for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
-    for (i = 0; i < s->k; ++i) {
-      const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
-      for (c = 0; c < FMPC_NZ; ++c) s->u[c] -= s->lam[i] * row[c];
-    }
-    for (i = 0; i < s->k; ++i)
-      e[i] = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], s->u, FMPC_NZ) - fmpc_d(d, s->rows[i]);
+    for (i = 0; i < s->k; ++i) fmpc_mrow_sub(s->rows[i], s->lam[i], s->u);
+    for (i = 0; i < s->k; ++i) e[i] = fmpc_mrow_dot(s->rows[i], s->u) - fmpc_d(d, s->rows[i]);
     fmpc_chol_solve(s, e);
     for (i = 0; i < s->k; ++i) s->lam[i] += e[i];
   }
@@ -389,10 +404,7 @@ static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d) {
     if (!fmpc_kkt_solve(s, d, 0)) return 0;
   }
   for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
-  for (i = 0; i < s->k; ++i) {
-    const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
-    for (c = 0; c < FMPC_NZ; ++c) s->u[c] -= s->lam[i] * row[c];
-  }
+  for (i = 0; i < s->k; ++i) fmpc_mrow_sub(s->rows[i], s->lam[i], s->u);
   return 1;
 }
 
@@ -400,7 +412,7 @@ static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d) {
    QP in least-distance form. 1: optimal (working set in s); 0: infeasible;
    -1: out of iterations. */
 static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
-  fmpc_real r[FMPC_NZ], z[FMPC_NZ], lamj;
+  fmpc_real r[FMPC_NZ], z[FMPC_NZ], mj[FMPC_NZ], lamj;
   int it, i, c;
   if (!(FMPC_QP_WARM && warm && fmpc_dual_start(s, d))) {
     s->k = 0;
@@ -410,7 +422,7 @@ static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
     int j = -1;
     fmpc_real most = FMPC_PRIMAL_TOL;
     for (i = 0; i < FMPC_M; ++i) {
-      const fmpc_real v = (fmpc_dot(&fmpc_Mu[i * FMPC_NZ], s->u, FMPC_NZ) - fmpc_d(d, i)) / fmpc_Mnorm[i];
+      const fmpc_real v = (fmpc_mrow_dot(i, s->u) - fmpc_d(d, i)) / fmpc_Mnorm[i];
       if (v > most) {
         most = v;
         j = i;
@@ -420,16 +432,14 @@ static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
     lamj = 0;
     for (; it < FMPC_MAX_QP_ITER; ++it) {
       /* n = -M_j'; r = (N'N)^{-1} N'n = (M_W M_W')^{-1} M_W M_j'; z = n - N r. */
-      const fmpc_real* mj = &fmpc_Mu[j * FMPC_NZ];
       fmpc_real zn, t1 = 1e30f, t2 = 1e30f, t;
       int l = -1;
-      for (i = 0; i < s->k; ++i) r[i] = fmpc_dot(&fmpc_Mu[s->rows[i] * FMPC_NZ], mj, FMPC_NZ);
+      for (c = 0; c < FMPC_NZ; ++c) mj[c] = 0;
+      fmpc_mrow_add(j, 1, mj);
+      for (i = 0; i < s->k; ++i) r[i] = fmpc_mrow_dot(s->rows[i], mj);
       if (s->k > 0) fmpc_chol_solve(s, r);
       for (c = 0; c < FMPC_NZ; ++c) z[c] = -mj[c];
-      for (i = 0; i < s->k; ++i) {
-        const fmpc_real* row = &fmpc_Mu[s->rows[i] * FMPC_NZ];
-        for (c = 0; c < FMPC_NZ; ++c) z[c] += r[i] * row[c];
-      }
+      for (i = 0; i < s->k; ++i) fmpc_mrow_add(s->rows[i], r[i], z);
       zn = -fmpc_dot(z, mj, FMPC_NZ);
       for (i = 0; i < s->k; ++i) {
         if (r[i] > 0 && s->lam[i] / r[i] < t1) {
@@ -490,10 +500,7 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
   for (i = 0; i < 3; ++i) v[i] = fmpc_dot6(&fmpc_Zx[i * 6], x);
   if (s->k > 0) {
     for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
-    for (l = 0; l < s->k; ++l) {
-      const fmpc_real* row = &fmpc_Mu[s->rows[l] * FMPC_NZ];
-      for (c = 0; c < FMPC_NZ; ++c) u[c] -= s->lam[l] * row[c];
-    }
+    for (l = 0; l < s->k; ++l) fmpc_mrow_sub(s->rows[l], s->lam[l], u);
     for (i = 0; i < 3; ++i) v[i] += fmpc_dot(&fmpc_Zu[i * FMPC_NZ], u, FMPC_NZ);
   }
   w3 = v[2] + FMPC_G;
@@ -605,7 +612,7 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   uint8_t in_opt[FMPC_MAX_TIGHT]; /* tight row i is in the QP's own set */
   for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
     const fmpc_real slack =
-        (fmpc_d(d, i) - fmpc_dot(&fmpc_Mu[i * FMPC_NZ], opt->u, FMPC_NZ)) / fmpc_Mnorm[i];
+        (fmpc_d(d, i) - fmpc_mrow_dot(i, opt->u)) / fmpc_Mnorm[i];
     if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
   }
   for (i = 0; i < nt; ++i) {

@@ -385,6 +385,19 @@ int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
   return dist2 <= kNearDistance * kNearDistance ? t.leaf[leaf] : -1;
 }
 
+SparseRows sparse_rows(const Eigen::MatrixXd& m) {
+  SparseRows out;
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    for (Eigen::Index j = 0; j < m.cols(); ++j) {
+      if (m(i, j) == 0.0) continue;
+      out.col.push_back(static_cast<uint8_t>(j));
+      out.val.push_back(m(i, j));
+    }
+    out.first.push_back(static_cast<uint16_t>(out.col.size()));
+  }
+  return out;
+}
+
 ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions) {
   // first[r]: region r's first entry (keys are sorted by region).
   std::vector<uint32_t> first(static_cast<std::size_t>(regions) + 1, 0);

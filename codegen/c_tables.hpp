@@ -24,6 +24,20 @@ struct LeastDistance {
   Eigen::VectorXd mnorm, mnorm2;  // |M_i| and |M_i|^2 (1 for a zero row)
 };
 
+// A matrix by its nonzeros, row by row: row i is val[p] at column col[p]
+// for p in [first[i], first[i + 1]), columns ascending. The C keeps M so
+// (session 22): where the problem decouples M is mostly zeros (the
+// quadcopter's axes meet only in S_v: 180 of its 540 entries are not
+// zero), and its row products are the QP's row scan and every KKT solve's
+// refinement. Only exact zeros are left out, so each product's sum is the
+// dense one's, to the bit. At most 256 columns and 65,535 nonzeros.
+struct SparseRows {
+  std::vector<uint16_t> first{0};
+  std::vector<uint8_t> col;
+  std::vector<double> val;
+};
+SparseRows sparse_rows(const Eigen::MatrixXd& m);
+
 // The walk's exceptions: the facets (region, row) where the move rule names
 // no region, or one that is not across, while a region lies just beyond the
 // facet. At a degenerate facet the region across differs by more than one

@@ -603,6 +603,33 @@ TEST(CExportTables, TheExceptionLayoutFindsEveryEntryInItsRegionsRunAndNoOther) 
   }
 }
 
+// The C's M by its nonzeros rebuilds M exactly: each row's entries in
+// ascending columns, no zero kept (a negative zero is a zero), every
+// nonzero kept however small, and empty rows (first repeats).
+TEST(CExportTables, TheSparseRowsOfAMatrixAreItsNonzerosInOrder) {
+  Eigen::MatrixXd m = Eigen::MatrixXd::Zero(5, 9);
+  m(0, 0) = 1.5;
+  m(0, 8) = -2.0;
+  m(1, 3) = 1e-300;  // tiny, not zero: kept
+  m(1, 4) = -0.0;    // a zero: left out
+  m(3, 1) = 4.0;
+  m(3, 2) = 5.0;
+  m(3, 7) = -6.0;
+  m(4, 5) = 3.25;  // row 2 stays empty
+  const codegen::internal::SparseRows s = codegen::internal::sparse_rows(m);
+  ASSERT_EQ(s.first, (std::vector<uint16_t>{0, 2, 3, 3, 6, 7}));
+  ASSERT_EQ(s.col, (std::vector<uint8_t>{0, 8, 3, 1, 2, 7, 5}));
+  ASSERT_EQ(s.val.size(), s.col.size());
+  Eigen::MatrixXd back = Eigen::MatrixXd::Zero(5, 9);
+  for (int i = 0; i < 5; ++i) {
+    for (int p = s.first[i]; p < s.first[i + 1]; ++p) {
+      if (p > s.first[i]) EXPECT_LT(s.col[p - 1], s.col[p]);
+      back(i, s.col[p]) = s.val[p];
+    }
+  }
+  EXPECT_TRUE((back.array() == m.array()).all());
+}
+
 // The paper's store (Np = 3) and Np = 2; under the sanitizers, where
 // building the paper's store takes minutes, Np = 2 only.
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
