@@ -175,16 +175,41 @@ static int fmpc_rows_of(const uint8_t* mask, int n, uint8_t* out) {
 /* The region with this mask of active rows, or -1: binary search in
    fmpc_by_mask, the regions ordered by their active masks read as numbers
    (the highest byte first). */
+#if FMPC_ABYTES >= 4
+/* The 4 bytes at p as a little-endian number (compilers make it one load). */
+static uint32_t fmpc_word(const uint8_t* p) {
+  return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+#endif
+
+/* Two active masks compared as numbers, the highest byte first: < 0, 0 or
+   > 0. By 4-byte words from the top (the last one may overlap the one
+   compared before it, whose bytes are then equal): the subset search looks
+   up hundreds of sets, and a byte at a time this was a seventh of its cost. */
+static int fmpc_mask_cmp(const uint8_t* a, const uint8_t* q) {
+#if FMPC_ABYTES >= 4
+  int at = FMPC_ABYTES - 4;
+  for (;;) {
+    const uint32_t x = fmpc_word(a + at), y = fmpc_word(q + at);
+    if (x != y) return x < y ? -1 : 1;
+    if (at == 0) return 0;
+    at = at >= 4 ? at - 4 : 0;
+  }
+#else
+  int i;
+  for (i = FMPC_ABYTES - 1; i > 0 && a[i] == q[i]; --i) {
+  }
+  return a[i] == q[i] ? 0 : (a[i] < q[i] ? -1 : 1);
+#endif
+}
+
 static int32_t fmpc_find_mask(const uint8_t* q) {
   int32_t lo = 0, hi = FMPC_REGIONS - 1;
-  int i;
   while (lo <= hi) {
     const int32_t mid = lo + (hi - lo) / 2;
-    const uint8_t* a = fmpc_record(fmpc_by_mask[mid]);
-    for (i = FMPC_ABYTES - 1; i > 0 && a[i] == q[i]; --i) {
-    }
-    if (a[i] == q[i]) return fmpc_by_mask[mid];
-    if (a[i] < q[i]) lo = mid + 1; else hi = mid - 1;
+    const int c = fmpc_mask_cmp(fmpc_record(fmpc_by_mask[mid]), q);
+    if (c == 0) return fmpc_by_mask[mid];
+    if (c < 0) lo = mid + 1; else hi = mid - 1;
   }
   return -1;
 }
