@@ -103,17 +103,21 @@ static int fmpc_factor(fmpc_kkt* s) {
   return 1;
 }
 
-/* Solves (L L') y = r in place (length s->k). */
+/* Solves (L L') y = r in place (length s->k). Each entry is summed in a
+   local: r may alias nothing here, but the compiler cannot know, and stored
+   it back at every step. */
 static void fmpc_chol_solve(const fmpc_kkt* s, fmpc_real* r) {
   int i, l;
   const int k = s->k;
   for (i = 0; i < k; ++i) {
-    for (l = 0; l < i; ++l) r[i] -= s->chol[i * FMPC_NZ + l] * r[l];
-    r[i] /= s->chol[i * FMPC_NZ + i];
+    fmpc_real v = r[i];
+    for (l = 0; l < i; ++l) v -= s->chol[i * FMPC_NZ + l] * r[l];
+    r[i] = v / s->chol[i * FMPC_NZ + i];
   }
   for (i = k - 1; i >= 0; --i) {
-    for (l = i + 1; l < k; ++l) r[i] -= s->chol[l * FMPC_NZ + i] * r[l];
-    r[i] /= s->chol[i * FMPC_NZ + i];
+    fmpc_real v = r[i];
+    for (l = i + 1; l < k; ++l) v -= s->chol[l * FMPC_NZ + i] * r[l];
+    r[i] = v / s->chol[i * FMPC_NZ + i];
   }
 }
 
