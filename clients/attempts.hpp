@@ -33,9 +33,13 @@ class Attempts {
     std::this_thread::sleep_until(
         std::min(deadline_, Clock::now() + seconds(options_.retry_pause_s)));
   }
+  // Milliseconds to wait (poll) for t to pass, rounded up: a wait rounded
+  // down ended up to 1 ms before its attempt's deadline, and then the query
+  // went again on a new connection in that last millisecond, even with
+  // resend_after_s 0 (once under TSan on a loaded machine, where the
+  // answer came back within it).
   static int ms_until(Clock::time_point t) {
-    const auto left =
-        std::chrono::duration_cast<std::chrono::milliseconds>(t - Clock::now()).count();
+    const auto left = std::chrono::ceil<std::chrono::milliseconds>(t - Clock::now()).count();
     return static_cast<int>(std::clamp<long long>(left, 0, 1 << 30));
   }
 
