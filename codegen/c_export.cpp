@@ -98,6 +98,8 @@ class Writer {
   }
   // Bytes of the tables written so far.
   std::size_t table_bytes() const { return bytes_; }
+  // The precision's unit roundoff (2^-24 or 2^-53).
+  double roundoff() const { return float_ ? 0x1p-24 : 0x1p-53; }
 
  private:
   bool float_;
@@ -278,7 +280,9 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
   c << "/* The region with no active row (-1: none), its facet values a x + b\n"
        "   (the walk's units) and their rows. */\n"
     << "#define FMPC_HUB " << t.hub.region << "\n#define FMPC_HUB_ROWS " << t.hub.row.size()
-    << "\n";
+    << "\n/* Where the largest a x + b lies within this of 0, the rows are computed\n"
+       "   again as the KKT test computes them (64 roundings of the largest term). */\n"
+    << "#define FMPC_HUB_BAND " << w.real(64.0 * t.hub.scale * 2.0 * w.roundoff()) << "\n";
   w.integers(c, "uint8_t", "fmpc_hub_row", t.hub.row);
   w.reals(c, "fmpc_hub_a", t.hub.a);
   w.reals(c, "fmpc_hub_b", t.hub.b);

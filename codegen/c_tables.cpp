@@ -246,7 +246,8 @@ std::vector<uint16_t> seed_grid(const index::Locator& locator, const Eigen::Vect
 
 // The region with no active row, and its facet values at the constraint
 // rows (the walk's units: (M_j u - d_j) / |M_j| at u = 0) as rows a x + b.
-HubRows hub_rows(const index::ExplicitMpc& mpc, const LeastDistance& qp, const Eigen::VectorXd& w) {
+HubRows hub_rows(const index::ExplicitMpc& mpc, const LeastDistance& qp, const Eigen::VectorXd& w,
+                 const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
   HubRows hub;
   for (int id = 0; id < mpc.num_regions() && hub.region < 0; ++id) {
     if (mpc.region(id).active.empty()) hub.region = id;
@@ -264,6 +265,9 @@ HubRows hub_rows(const index::ExplicitMpc& mpc, const LeastDistance& qp, const E
     hub.a.row(i) = -qp.D.row(j) / qp.mnorm(j);
     hub.b(i) = -w(j) / qp.mnorm(j);
   }
+  const Eigen::VectorXd x_max = lo.cwiseAbs().cwiseMax(hi.cwiseAbs());
+  for (Eigen::Index i = 0; i < n; ++i)
+    hub.scale = std::max(hub.scale, std::abs(hub.b(i)) + hub.a.row(i).cwiseAbs().dot(x_max));
   return hub;
 }
 
@@ -346,7 +350,7 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   t.grid = seed_grid(*point_query, t.lo, t.hi, t.scale, kGridCells);
   t.near = near_tree(centres, t.lo, t.hi);
   walk_exceptions(mpc, *point_query, &t.essential, &t.all);
-  t.hub = hub_rows(mpc, t.qp, q.w);
+  t.hub = hub_rows(mpc, t.qp, q.w, t.lo, t.hi);
   t.ctz8.assign(256, 0);
   for (int v = 1; v < 256; ++v) {
     while (!((v >> t.ctz8[v]) & 1)) ++t.ctz8[v];

@@ -107,11 +107,18 @@ int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
 // the runtime tests it with its rows written out (session 21): row f's value
 // a_f x + b_f in the walk's units, row[f] its row id; the rows of X are left
 // out (the search's x is clipped into X, where they hold). region -1: none.
+// a x + b rounds otherwise than the KKT test's (0 - (w_j + D_j x)) / |M_j|,
+// so at a state on a facet one could give 0 and the other 1e-13 (session
+// 22: 31 states on faces of X of the Np = 1 store, answered by another
+// region): where the largest value lies within `scale` times the
+// precision's rounding band of 0, the runtime computes the rows again the
+// KKT test's way. scale: the largest |b_f| + sum_i |a_fi| max|x_i| over X.
 struct HubRows {
   int region = -1;
   std::vector<uint8_t> row;
   Eigen::MatrixXd a;  // rows x 6
   Eigen::VectorXd b;
+  double scale = 0.0;
 };
 
 // Every table of the controller, for one store.
