@@ -92,18 +92,6 @@ std::vector<Query> sample_queries(const ExplicitMpc& mpc, unsigned seed, int uni
 constexpr double kBoundaryStep = 1e-6;
 constexpr double kFloatResolution = 1e-6;
 
-// Whether a step of kBoundaryStep along some axis changes x's status.
-bool near_feasible_boundary(const flatmpc::index::Locator& loc, const StateVector& x, bool inside) {
-  for (int i = 0; i < 6; ++i) {
-    for (double sign : {-1.0, 1.0}) {
-      StateVector y = x;
-      y(i) += sign * kBoundaryStep;
-      if ((loc.locate(y) >= 0) != inside) return true;
-    }
-  }
-  return false;
-}
-
 static_assert(std::endian::native == std::endian::little,
               "workload.bin is read as little-endian by the Cortex-M4");
 
@@ -179,7 +167,9 @@ int main(int argc, char** argv) {
     Control c;
     if (r >= 0) mpc.control_in(r, xf, psif, &c);
     e << ' ' << c.v(0) << ' ' << c.v(1) << ' ' << c.v(2) << ' ' << c.u.thrust << ' ' << c.u.roll
-      << ' ' << c.u.pitch << ' ' << (s.thin || near_feasible_boundary(*grid, xf, r >= 0) ? 1 : 0)
+      << ' ' << c.u.pitch << ' '
+      << (s.thin || flatmpc::index::near_feasible_boundary(*grid, xf, r >= 0, kBoundaryStep) ? 1
+                                                                                             : 0)
       << '\n';
   }
   std::printf(

@@ -62,4 +62,15 @@ std::vector<StateVector> facet_points(const ExplicitMpc& mpc, int id, const Stat
   return out;
 }
 
+bool near_feasible_boundary(const Locator& loc, const StateVector& x, bool inside, double step) {
+  for (int i = 0; i < kStateDim; ++i) {
+    for (const double sign : {-1.0, 1.0}) {
+      StateVector y = x;
+      y(i) += sign * step;
+      if ((loc.locate(y) >= 0) != inside) return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace flatmpc::index

@@ -7,7 +7,8 @@
 //           v, thrust, roll, pitch within 1e-9.
 //   float:  at most 0.2 % of states change status; v, thrust, roll, pitch
 //           within 1e-3.
-// Stores: the paper's (Np = 3) and Np = 2.
+// Stores: the paper's (Np = 3), Np = 2 and Np = 1 (35 regions, fewer than
+// 4 bytes of active mask: the runtime's other way of comparing masks).
 #include "flatmpc/codegen/c_export.hpp"
 
 #include <gtest/gtest.h>
@@ -419,8 +420,9 @@ TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
     ASSERT_LE(e, 1e-8) << "query " << i << ", region " << expected << " answered as "
                        << a[i].region;
   }
-  // The path is taken (else this case would test nothing new).
-  EXPECT_GT(missed, 0);
+  // The path is taken (else this case would test nothing new), where the
+  // walk ever fails: on the Np = 1 store (35 regions) it never does.
+  if (GetParam() >= 2) EXPECT_GT(missed, 0);
   std::printf("no flips: %d of %zu centres answered from the QP's optimum\n", missed, q.size());
 }
 
@@ -459,8 +461,12 @@ TEST_P(CExport, TheWalkAlongASegmentAnswersWhereTheQpSearchGaveUp) {
   }
   std::printf("without the subset search: %d centres called outside, %d with the line walk\n",
               lost_without, lost_with);
-  EXPECT_GT(lost_without, 0);  // else this case tests nothing
-  EXPECT_LT(lost_with, lost_without);
+  // Else this case tests nothing new (on the Np = 1 store, 35 regions, the
+  // walk finds every centre: nothing is lost either way).
+  if (GetParam() >= 2) {
+    EXPECT_GT(lost_without, 0);
+    EXPECT_LT(lost_with, lost_without);
+  }
 }
 
 // Float within its tolerances on the states of q (SPEC section 9: at most
@@ -468,7 +474,13 @@ TEST_P(CExport, TheWalkAlongASegmentAnswersWhereTheQpSearchGaveUp) {
 // thrust exceeds 0.5 m/s^2).
 // thin (optional, per query): the query's region is thinner than float
 // resolves (its Chebyshev radius is under kFloatResolution), so a status
-// change there is within the precision's tolerance and is counted apart.
+// change there is within the precision's tolerance and is counted apart;
+// so is one within kFloatResolution of the feasible set's boundary (a step
+// that long along an axis changes the library's status), as
+// scripts/embedded.sh counts it: SPEC section 2's tolerance (1e-7) is
+// below float's resolution of x there. Measured on the Np = 1 store (35
+// regions, most facets on that boundary): 43 such states of 13,500, each
+// held by the library at 2e-8 to 1e-7 beyond the feasible set.
 constexpr double kFloatResolution = 1e-6;
 void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
                              const std::vector<Answer>& a, const std::vector<bool>& thin = {});
@@ -489,13 +501,18 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
 void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
                              const std::vector<Answer>& a, const std::vector<bool>& thin) {
   ASSERT_EQ(a.size(), q.size());
-  int changed = 0, lost = 0, off = 0, thin_changed = 0;
+  int changed = 0, lost = 0, off = 0, thin_changed = 0, boundary_changed = 0;
   double worst = 0.0;
+  const auto locator = index::make_locator("rtree", mpc);
   for (size_t i = 0; i < q.size(); ++i) {
     const int expected = mpc.locate_first_hit(q[i].x);
     if (a[i].status != (expected >= 0 ? 0 : 1)) {
       if (i < thin.size() && thin[i]) {
         ++thin_changed;
+        continue;
+      }
+      if (index::near_feasible_boundary(*locator, q[i].x, expected >= 0, kFloatResolution)) {
+        ++boundary_changed;
         continue;
       }
       ++changed;
@@ -515,8 +532,9 @@ void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Qu
   EXPECT_LE(changed, static_cast<int>(q.size()) / 500) << changed << " of " << q.size();
   std::printf(
       "float: %d of %zu states changed status (%d inside became outside; %d more in regions "
-      "thinner than %g); worst control error %.3g\n",
-      changed, q.size(), lost, thin_changed, kFloatResolution, worst);
+      "thinner than %g, %d more within it of the feasible set's boundary); worst control error "
+      "%.3g\n",
+      changed, q.size(), lost, thin_changed, kFloatResolution, boundary_changed, worst);
 }
 
 TEST_P(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
@@ -630,12 +648,12 @@ TEST(CExportTables, TheSparseRowsOfAMatrixAreItsNonzerosInOrder) {
   EXPECT_TRUE((back.array() == m.array()).all());
 }
 
-// The paper's store (Np = 3) and Np = 2; under the sanitizers, where
-// building the paper's store takes minutes, Np = 2 only.
+// The paper's store (Np = 3), Np = 2 and Np = 1; under the sanitizers,
+// where building the paper's store takes minutes, Np = 2 and Np = 1 only.
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
-INSTANTIATE_TEST_SUITE_P(Stores, CExport, ::testing::Values(2));
+INSTANTIATE_TEST_SUITE_P(Stores, CExport, ::testing::Values(1, 2));
 #else
-INSTANTIATE_TEST_SUITE_P(Stores, CExport, ::testing::Values(2, 3));
+INSTANTIATE_TEST_SUITE_P(Stores, CExport, ::testing::Values(1, 2, 3));
 #endif
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/locator.hpp"
 
 namespace flatmpc::index {
 
@@ -42,5 +43,13 @@ int first_row_hit(const Eigen::VectorXd& rate, const Eigen::VectorXd& slack, dou
 
 std::vector<StateVector> facet_points(const ExplicitMpc& mpc, int id, const StateVector& centre,
                                       double inset = 1e-3);
+
+// Whether a step of `step` along some axis changes x's status (inside some
+// region or not, as loc finds it; `inside` is x's own): x lies within
+// `step` of the feasible set's boundary. Where `step` is the float export's
+// resolution (1e-6), SPEC section 2's tolerance (1e-7) lets the float
+// answer's status go either way there: scripts/embedded.sh's exempt states
+// and c_export_test's float checks count such a state apart.
+bool near_feasible_boundary(const Locator& loc, const StateVector& x, bool inside, double step);
 
 }  // namespace flatmpc::index
