@@ -299,14 +299,14 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
       }
     }
     /* a x + b rounds otherwise than the KKT test's (0 - d_j) / |M_j|: near
-       0, where holding x is decided, the rows are computed that way, so that
-       both tests decide alike (at a state on a facet one gave 0, the other
-       1e-13). */
+       0, where holding x is decided, the rows are computed as
+       fmpc_facet_top does (d holds x, as there), so that both tests decide
+       alike (at a state on a facet one gave 0, the other 1e-13). */
     if (top > -FMPC_HUB_BAND && top < FMPC_HUB_BAND) {
       top = -1e30f;
       for (f = 0; f < FMPC_HUB_ROWS; ++f) {
         const int j = fmpc_hub_row[f];
-        const fmpc_real v = (0 - (fmpc_w[j] + fmpc_dot6(&fmpc_D[j * 6], x))) / fmpc_Mnorm[j];
+        const fmpc_real v = (0 - fmpc_d(d, j)) / fmpc_Mnorm[j];
         if (v > top) {
           top = v;
           *worst = j;

@@ -30,7 +30,8 @@ struct LeastDistance {
 // quadcopter's axes meet only in S_v: 180 of its 540 entries are not
 // zero), and its row products are the QP's row scan and every KKT solve's
 // refinement. Only exact zeros are left out, so each product's sum is the
-// dense one's, to the bit. At most 256 columns and 65,535 nonzeros.
+// dense one's, to the bit. Columns fit a byte and nonzeros 16 bits because
+// exportable() allows at most 255 rows and 255 decisions (65,025 entries).
 struct SparseRows {
   std::vector<uint16_t> first{0};
   std::vector<uint8_t> col;
