@@ -23,7 +23,12 @@ inline constexpr int kMaxWalk = 48;
 // sampled classes meet); a second one (until session 18) only lengthened
 // the walks that fail (facet maximum 1,323,538 with two, 1,223,993 with one).
 inline constexpr int kMaxDetours = 1;
-inline constexpr int kMaxQpIterations = 300;
+// Dual QP iterations (300 until session 23). At every query of
+// scripts/embedded.sh's workload on the paper's store (its 40,250
+// adversarial states included) the generated C takes at most 30 in double
+// and 38 in float; a solve still running at 100 has not answered, and goes
+// the infeasible way, as one at the limit always did.
+inline constexpr int kMaxQpIterations = 100;
 inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
 // Rows of the QP's own set flipped, at most, in a subset tried: 299 sets of
 // 12 tight rows (every subset, 4,096, made the measured maximum). With the
