@@ -191,7 +191,9 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "\n#define FMPC_MAX_LINE " << kMaxLine << "\n#define FMPC_SEG_PUSH " << tol.seg_push
     << "\n#define FMPC_SEG_TOL " << tol.seg_tol << "\n#define FMPC_SEG_TIGHT_TOL " << tol.seg_tight
     << "\n#define FMPC_SEG_TIGHT " << kSegmentTight << "\n#define FMPC_MAX_SEG_DEGENERATE "
-    << kMaxSegmentDegenerate << "\n\n";
+    << kMaxSegmentDegenerate << "\n#define FMPC_MAX_SEG_PASSES " << kMaxSegmentPasses
+    << "\n#define FMPC_MAX_SUBSET_TESTS " << kMaxSubsetTests << "\n#define FMPC_MAX_DETOUR_TESTS "
+    << kMaxDetourTests << "\n\n";
 }
 
 // The worst case over every state (worst_case.hpp) and the stack of the

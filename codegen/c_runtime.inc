@@ -591,8 +591,8 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
 /* The walk went back and forth over facet row j of region r (active set
    in s): the facet is shared with several regions, and the one named across
    is not on x's side. The regions two rows away across it (r's set with j
-   and one more of its active or facet rows toggled, at most FMPC_NZ active)
-   are tried: the one holding x (its KKT point in *sp, *holds set), else the
+   and one more of its active or facet rows toggled, at most FMPC_NZ active;
+   at most FMPC_MAX_DETOUR_TESTS regions) are tried: the one holding x (its KKT point in *sp, *holds set), else the
    least violated one to walk on from (not r or avoid), else -1. */
 static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc_real* x,
                                  fmpc_rhs* d, int32_t avoid, fmpc_nearest* near, fmpc_kkt* sp,
@@ -602,10 +602,10 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
   fmpc_kkt t;
   fmpc_real best = 1e30f;
   int32_t best_r = -1;
-  int n = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, other), i, l, worst;
+  int n = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, other), i, l, worst, tests = 0;
   for (i = 0; i < s->k; ++i) other[n++] = s->rows[i];
   *holds = 0;
-  for (i = 0; i < n; ++i) {
+  for (i = 0; i < n && tests < FMPC_MAX_DETOUR_TESTS; ++i) {
     const int o = other[i];
     int32_t cand;
     int k = 0;
@@ -621,6 +621,7 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
     if (k > FMPC_NZ) continue;
     cand = fmpc_find_mask(q);
     if (cand < 0 || cand == avoid) continue;
+    ++tests;
     v = fmpc_violation(cand, x, d, &t, &worst, 1);
     if (v <= FMPC_HOLD_TOL) {
       *sp = t;
@@ -642,14 +643,15 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
    where four facets of S_v meet) several active sets satisfy the KKT
    conditions, and the builder kept one of them: a subset of the rows tight
    at the QP's optimum *opt. They are tried in turn, the QP's own set first,
-   then those with at most FMPC_MAX_FLIPS of its rows flipped (794 sets for
-   12 tight rows and 4 flips, where every subset was 4,096). The region that
+   then those with at most FMPC_MAX_FLIPS of its rows flipped (299 sets for
+   12 tight rows and 3 flips, where every subset is 4,096), at most
+   FMPC_MAX_SUBSET_TESTS of them stored regions, each tested. The region that
    holds x exactly, its KKT point in *sp; else -1, the others offered to
    near. */
 static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmpc_rhs* d,
                                     fmpc_nearest* near, fmpc_kkt* sp) {
   fmpc_kkt s;
-  int i, worst;
+  int i, worst, tests = 0;
   uint8_t tight[FMPC_MAX_TIGHT];
   int nt = 0, flips;
   uint32_t mask;
@@ -684,6 +686,8 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
     if (k > FMPC_NZ) continue;
     cand = fmpc_find(rows, k);
     if (cand < 0) continue;
+    if (tests == FMPC_MAX_SUBSET_TESTS) return -1;
+    ++tests;
     v = fmpc_violation(cand, x, d, &s, &worst, 0);
     if (v <= FMPC_HOLD_TOL) {
       *sp = s;
@@ -839,11 +843,12 @@ static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_rea
    with no slack there and active ones with no multiplier (within
    FMPC_SEG_TIGHT_TOL), every nonempty subset of at most FMPC_SEG_TIGHT of
    them toggled. The first that holds the exit point and goes on past t,
-   with its pass in *out and its KKT state in *beyond; -1 when none. */
+   with its pass in *out and its KKT state in *beyond; -1 when none, or when
+   the walk's *passes of such sets reach FMPC_MAX_SEG_PASSES. */
 static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, const fmpc_real* g,
                                      const fmpc_real* x, fmpc_rhs* dg, fmpc_rhs* dx, fmpc_real t,
                                      fmpc_real ts, int32_t named, fmpc_kkt* beyond,
-                                     fmpc_pass* out) {
+                                     fmpc_pass* out, int* passes) {
   fmpc_rhs dq;
   fmpc_kkt at = *s; /* r's set, factored by its pass: only the solve at q */
   uint8_t tight[FMPC_SEG_TIGHT], in[FMPC_M], rows[FMPC_M];
@@ -870,6 +875,8 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
     if (k > FMPC_NZ) continue;
     c = fmpc_find(rows, k);
     if (c < 0 || c == named) continue;
+    if (*passes == FMPC_MAX_SEG_PASSES) return -1;
+    ++*passes;
     *out = fmpc_segment_pass(c, g, x, dg, dx, beyond, ts);
     if (out->at_s <= FMPC_SEG_TOL && out->exit > t) return c;
   }
@@ -894,7 +901,7 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp) {
   fmpc_kkt s, beyond;
   fmpc_pass p;
   int32_t r = fmpc_grid[fmpc_cell_of(x, g)];
-  int i, step, worst, degenerate = 0;
+  int i, step, worst, degenerate = 0, passes = 0;
   for (i = 0; i < 6; ++i) len2 += (x[i] - g[i]) * (x[i] - g[i]);
   push = len2 > 0 ? FMPC_SEG_PUSH / FMPC_SQRT(len2) : 1;
   fmpc_rhs_at(&dg, g);
@@ -917,7 +924,7 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp) {
       if (degenerate == FMPC_MAX_SEG_DEGENERATE) return -1;
       ++degenerate;
       for (i = 0; i < 6; ++i) at[i] = g[i] + t * (x[i] - g[i]);
-      next = fmpc_cross_degenerate(&s, at, g, x, &dg, d, t, ts, next, &beyond, &q);
+      next = fmpc_cross_degenerate(&s, at, g, x, &dg, d, t, ts, next, &beyond, &q, &passes);
       if (next < 0) return -1;
     }
     r = next;

@@ -7,9 +7,10 @@ namespace flatmpc::codegen {
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                      const StepCosts& costs) {
   const long long step = costs.region_test + costs.find * (swap_search ? nz + 1 : 1);
-  // A detour tries the sets two rows away across a facet: one per other
-  // facet or active row.
-  const long long detour_tests = static_cast<long long>(facet_rows) + nz;
+  // A detour builds the sets two rows away across a facet, one per other
+  // facet or active row, and tests at most kMaxDetourTests of them.
+  const long long detour_sets = static_cast<long long>(facet_rows) + nz;
+  const long long detour_tests = std::min<long long>(detour_sets, kMaxDetourTests);
   // After the QP: the subsets of the tight rows at most kMaxFlips rows from
   // the QP's own set (optimal), or the set it ended on with each row added
   // (infeasible), whichever is longer.
@@ -19,16 +20,22 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
     subsets += choose;
     choose = choose * (tight - f) / (f + 1);
   }
-  const long long after_qp = std::max(subsets, m + 1LL);
+  // Each set built is a find; at most kMaxSubsetTests found are tested.
+  const long long subset_tests = std::min<long long>(subsets, kMaxSubsetTests);
+  const long long after_qp_cost = std::max(subsets * costs.find + subset_tests * costs.region_test,
+                                           (m + 1LL) * (costs.find + costs.region_test));
+  const long long after_qp_solves = std::max(subset_tests, m + 1LL);
   // The walk along a segment: a pass of the seed and of the region beyond
   // each crossing, each with at most one exact test (the answer's).
-  // At a degenerate crossing, the KKT point there and a scan of every row,
-  // then each toggled set found and passed.
+  // At a degenerate crossing, the KKT point there, a scan of every row and
+  // a find of each toggled set; at most kMaxSegmentPasses of those found
+  // passed, over the whole walk.
   const long long toggled = (1LL << kSegmentTight) - 1;
-  const long long line = (kMaxLine + 1LL) * (costs.segment_pass + costs.region_test) +
-                         kMaxLine * costs.find * (swap_search ? nz + 1 : 1) +
-                         kMaxSegmentDegenerate * (costs.region_test + m * costs.half_space +
-                                                  toggled * (costs.find + costs.segment_pass));
+  const long long line =
+      (kMaxLine + 1LL) * (costs.segment_pass + costs.region_test) +
+      kMaxLine * costs.find * (swap_search ? nz + 1 : 1) +
+      kMaxSegmentDegenerate * (costs.region_test + m * costs.half_space + toggled * costs.find) +
+      static_cast<long long>(kMaxSegmentPasses) * costs.segment_pass;
   // The QP's start (session 19): the least violated region tried solved at
   // x, then at most nz rows leaving, each a solve.
   const long long qp_start = 1LL + nz;
@@ -40,14 +47,14 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   WorstCase w;
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
-                 kMaxSegmentDegenerate * (1 + toggled) + qp_start + kMaxQpIterations + after_qp +
-                 loose_tests + loose_scaled + 2;
-  w.instructions = kMaxWalk * step + kMaxDetours * detour_tests * (costs.region_test + costs.find) +
+                 kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + kMaxQpIterations +
+                 after_qp_solves + loose_tests + loose_scaled + 2;
+  w.instructions = kMaxWalk * step +
+                   kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) +
                    line + krows * costs.half_space + qp_start * costs.region_test +
-                   kMaxQpIterations * costs.qp_iteration +
-                   after_qp * (costs.region_test + costs.find) + loose_tests * costs.region_test +
-                   loose_scaled * costs.scaled_test + costs.region_test + costs.scaled_test +
-                   costs.answer + costs.near_seed;
+                   kMaxQpIterations * costs.qp_iteration + after_qp_cost +
+                   loose_tests * costs.region_test + loose_scaled * costs.scaled_test +
+                   costs.region_test + costs.scaled_test + costs.answer + costs.near_seed;
   return w;
 }
 

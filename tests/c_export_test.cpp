@@ -10,6 +10,7 @@
 // Stores: the paper's (Np = 3), Np = 2 and Np = 1 (35 regions, fewer than
 // 4 bytes of active mask: the runtime's other way of comparing masks).
 #include "flatmpc/codegen/c_export.hpp"
+#include "flatmpc/codegen/worst_case.hpp"
 
 #include <gtest/gtest.h>
 
@@ -375,6 +376,37 @@ TEST_P(CExport, TheHubsRowsAnswerAsItsKktTest) {
   EXPECT_GT(at_hub, static_cast<int>(q.size()) / 10);
 }
 
+// The limits on the KKT tests of the subset search, of a detour and of the
+// walk along a segment (worst_case.hpp) are what make the stated bound
+// tight; they must not bind where the search finds the region. Lifted, every
+// region's centre is answered the same, bit for bit, in float (which tests
+// the most: 55 subset sets at the paper store's hardest state).
+TEST_P(CExport, TheSearchsTestLimitsBindAtNoRegionsCentre) {
+  const std::vector<Query> q = every_region();
+  const auto define = [](const char* name, int value) {
+    return std::string("#define ") + name + " " + std::to_string(value);
+  };
+  const auto lifted = edit_defines({
+      {define("FMPC_MAX_SUBSET_TESTS", codegen::kMaxSubsetTests),
+       define("FMPC_MAX_SUBSET_TESTS", 1 << 20)},
+      {define("FMPC_MAX_DETOUR_TESTS", codegen::kMaxDetourTests),
+       define("FMPC_MAX_DETOUR_TESTS", 1 << 20)},
+      {define("FMPC_MAX_SEG_PASSES", codegen::kMaxSegmentPasses),
+       define("FMPC_MAX_SEG_PASSES", 1 << 20)},
+  });
+  const std::vector<Answer> limited = run(codegen::Precision::kFloat, q, "limited");
+  const std::vector<Answer> unlimited = run(codegen::Precision::kFloat, q, "unlimited", {}, lifted);
+  ASSERT_EQ(limited.size(), q.size());
+  ASSERT_EQ(unlimited.size(), q.size());
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    ASSERT_EQ(limited[i].status, unlimited[i].status) << "query " << i;
+    if (limited[i].status != 0) continue;
+    ASSERT_EQ(limited[i].region, unlimited[i].region) << "query " << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(limited[i].v[k], unlimited[i].v[k]) << "query " << i;
+    ASSERT_EQ(limited[i].thrust, unlimited[i].thrust) << "query " << i;
+  }
+}
+
 // The QP started from the least violated region the walk tried ends where
 // the cold start ends: at every region's centre, in double, the same status
 // and the same controls whether it starts warm or cold. The subset search is
@@ -422,7 +454,9 @@ TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
   }
   // The path is taken (else this case would test nothing new), where the
   // walk ever fails: on the Np = 1 store (35 regions) it never does.
-  if (GetParam() >= 2) EXPECT_GT(missed, 0);
+  if (GetParam() >= 2) {
+    EXPECT_GT(missed, 0);
+  }
   std::printf("no flips: %d of %zu centres answered from the QP's optimum\n", missed, q.size());
 }
 
@@ -641,7 +675,9 @@ TEST(CExportTables, TheSparseRowsOfAMatrixAreItsNonzerosInOrder) {
   Eigen::MatrixXd back = Eigen::MatrixXd::Zero(5, 9);
   for (int i = 0; i < 5; ++i) {
     for (int p = s.first[i]; p < s.first[i + 1]; ++p) {
-      if (p > s.first[i]) EXPECT_LT(s.col[p - 1], s.col[p]);
+      if (p > s.first[i]) {
+        EXPECT_LT(s.col[p - 1], s.col[p]);
+      }
       back(i, s.col[p]) = s.val[p];
     }
   }

@@ -36,6 +36,14 @@ inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
 // region's centre of the paper's store (double, c_export_test); without
 // it, 4 were needed, and with it 2 name one centre's region wrongly.
 inline constexpr int kMaxFlips = 3;
+// KKT tests among the subset search's sets, at most: of the up to 299 sets
+// it builds, each costs a find and only the stored ones a test. At every
+// query of scripts/embedded.sh's workload at most 55 are tested in float
+// and 20 in double (session 23: the bound counted 299 tests).
+inline constexpr int kMaxSubsetTests = 96;
+// Regions tested in one detour, at most, of the sets two rows away across
+// the facet (up to the region's facets plus nz): the workload's most is 16.
+inline constexpr int kMaxDetourTests = 32;
 inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 // Crossings of the walk along a segment (from the grid cell's centre to x),
 // tried where the facet walk fails. Measured on the paper's store: at most
@@ -47,6 +55,9 @@ inline constexpr int kMaxLine = 32;
 // kMaxSegmentDegenerate of them in one walk.
 inline constexpr int kSegmentTight = 4;
 inline constexpr int kMaxSegmentDegenerate = 4;
+// Passes of the toggled sets found at those crossings, in one walk along a
+// segment, at most (the workload's most is 4; the bound counted 4 x 15).
+inline constexpr int kMaxSegmentPasses = 8;
 
 // Per-step costs in instructions (upper estimates, float build).
 struct StepCosts {
