@@ -376,34 +376,37 @@ TEST_P(CExport, TheHubsRowsAnswerAsItsKktTest) {
   EXPECT_GT(at_hub, static_cast<int>(q.size()) / 10);
 }
 
-// The limits on the KKT tests of the subset search, of a detour and of the
-// walk along a segment (worst_case.hpp) are what make the stated bound
-// tight; they must not bind where the search finds the region. Lifted, every
-// region's centre is answered the same, bit for bit, in float (which tests
-// the most: 55 subset sets at the paper store's hardest state).
-TEST_P(CExport, TheSearchsTestLimitsBindAtNoRegionsCentre) {
+// The QP's iteration limit and the limits on the KKT tests of the subset
+// search, of a detour and of the walk along a segment (worst_case.hpp) are
+// what make the stated bound tight; they must leave room where the search
+// finds the region. At every region's centre, in float (which tests the
+// most: 55 subset sets at the paper store's hardest state), every answer is
+// the same, bit for bit, with each limit halved and with all of them lifted.
+TEST_P(CExport, TheSearchsLimitsHaveTwiceTheRoomAtEveryRegionsCentre) {
   const std::vector<Query> q = every_region();
-  const auto define = [](const char* name, int value) {
-    return std::string("#define ") + name + " " + std::to_string(value);
+  const auto limits = [](int numerator, int denominator) {
+    std::vector<std::pair<std::string, std::string>> changes;
+    for (const auto& [name, value] : {std::pair{"FMPC_MAX_QP_ITER", codegen::kMaxQpIterations},
+                                      {"FMPC_MAX_SUBSET_TESTS", codegen::kMaxSubsetTests},
+                                      {"FMPC_MAX_DETOUR_TESTS", codegen::kMaxDetourTests},
+                                      {"FMPC_MAX_SEG_PASSES", codegen::kMaxSegmentPasses}}) {
+      const std::string define = std::string("#define ") + name + " ";
+      changes.emplace_back(define + std::to_string(value),
+                           define + std::to_string(value * numerator / denominator));
+    }
+    return edit_defines(changes);
   };
-  const auto lifted = edit_defines({
-      {define("FMPC_MAX_SUBSET_TESTS", codegen::kMaxSubsetTests),
-       define("FMPC_MAX_SUBSET_TESTS", 1 << 20)},
-      {define("FMPC_MAX_DETOUR_TESTS", codegen::kMaxDetourTests),
-       define("FMPC_MAX_DETOUR_TESTS", 1 << 20)},
-      {define("FMPC_MAX_SEG_PASSES", codegen::kMaxSegmentPasses),
-       define("FMPC_MAX_SEG_PASSES", 1 << 20)},
-  });
-  const std::vector<Answer> limited = run(codegen::Precision::kFloat, q, "limited");
-  const std::vector<Answer> unlimited = run(codegen::Precision::kFloat, q, "unlimited", {}, lifted);
-  ASSERT_EQ(limited.size(), q.size());
-  ASSERT_EQ(unlimited.size(), q.size());
+  const std::vector<Answer> halved = run(codegen::Precision::kFloat, q, "halved", {}, limits(1, 2));
+  const std::vector<Answer> lifted =
+      run(codegen::Precision::kFloat, q, "lifted", {}, limits(1 << 16, 1));
+  ASSERT_EQ(halved.size(), q.size());
+  ASSERT_EQ(lifted.size(), q.size());
   for (std::size_t i = 0; i < q.size(); ++i) {
-    ASSERT_EQ(limited[i].status, unlimited[i].status) << "query " << i;
-    if (limited[i].status != 0) continue;
-    ASSERT_EQ(limited[i].region, unlimited[i].region) << "query " << i;
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(limited[i].v[k], unlimited[i].v[k]) << "query " << i;
-    ASSERT_EQ(limited[i].thrust, unlimited[i].thrust) << "query " << i;
+    ASSERT_EQ(halved[i].status, lifted[i].status) << "query " << i;
+    if (halved[i].status != 0) continue;
+    ASSERT_EQ(halved[i].region, lifted[i].region) << "query " << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(halved[i].v[k], lifted[i].v[k]) << "query " << i;
+    ASSERT_EQ(halved[i].thrust, lifted[i].thrust) << "query " << i;
   }
 }
 
