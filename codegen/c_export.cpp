@@ -15,7 +15,7 @@
 namespace flatmpc::codegen {
 namespace {
 
-#include "c_runtime.inc"
+#include "runtime/parts.inc"
 
 // Tolerances of the generated code, per precision (docs/embedded.md).
 struct Tolerances {
@@ -331,7 +331,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   write_location(t, w, c);
   CExport out;
   write_walk_exceptions(t.essential, t.all, mpc.num_regions(), options.flash_budget, w, c, &out);
-  c << kCRuntime;
+  for (const char* part : kCRuntimeParts) c << part;
   state_bounds(t, is_float, &out);
   out.header = header_text(mpc, store_name, checksum, is_float, out.worst_case);
   out.source = c.str();

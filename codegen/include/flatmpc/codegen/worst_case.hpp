@@ -1,5 +1,5 @@
 // The C export's worst case over every state, by construction: every loop
-// of the generated point location (codegen/c_runtime.inc) has a fixed limit,
+// of the generated point location (codegen/runtime/) has a fixed limit,
 // so the longest path is the walk at its step limit, its detour, the QP at
 // its iteration limit, the subsets of the rows tight at a degenerate optimum
 // up to kMaxFlips rows from the QP's own, the nearest-region choice, and the

@@ -19,7 +19,7 @@ namespace flatmpc::index {
 // the toggle, else the active row dropped; a true return stops. The one
 // statement of the rule: the library's neighbour search and the C export's
 // exception table follow it, and the exported C (fmpc_across in
-// codegen/c_runtime.inc) renders it in C, checked by tests/c_export_test.cpp.
+// codegen/runtime/regions.inc) renders it in C, checked by tests/c_export_test.cpp.
 template <class Fn>
 void for_each_moved_set(std::span<const int> active, int j, Fn&& fn) {
   if (fn(-1)) return;

@@ -1,0 +1,145 @@
+// Part of the fixed C of the exported controller; c_export.cpp writes the
+// parts, in the order codegen/runtime/parts.inc lists them, after the tables.
+// The KKT system of an active set in least-distance form: its state (fmpc_kkt),
+// M by its nonzeros, the right-hand sides d(x) = w + D x formed when first
+// needed, the Cholesky factor of the Gram matrix from W = M M', its solves
+// and their refinement.
+static const char* const kCRuntimeKkt = R"C(
+/* ---- fixed code: point location and the law (flatmpc export) ---- */
+/* The loop limits FMPC_MAX_* and FMPC_NEAREST are written above from
+   codegen/worst_case.hpp, which states the bound they give. */
+
+
+typedef struct {
+  int32_t k;                              /* active rows */
+  uint8_t rows[FMPC_NZ];                  /* sorted row ids (< FMPC_M) */
+  fmpc_real chol[FMPC_NZ * FMPC_NZ];      /* Cholesky factor of M_A M_A' */
+  fmpc_real lam[FMPC_NZ];
+  fmpc_real u[FMPC_NZ];
+} fmpc_kkt;
+
+static fmpc_real fmpc_dot(const fmpc_real* a, const fmpc_real* b, int n) {
+  fmpc_real s = 0;
+  int i;
+  for (i = 0; i < n; ++i) s += a[i] * b[i];
+  return s;
+}
+
+static fmpc_real fmpc_dot6(const fmpc_real* a, const fmpc_real* b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
+}
+
+/* Row i of M times v, and v += a times row i, over the row's nonzeros
+   (fmpc_Mfirst): the zeros skipped, every sum is the dense product's. */
+static fmpc_real fmpc_mrow_dot(int i, const fmpc_real* v) {
+  fmpc_real s = 0;
+  int p;
+  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) s += fmpc_Mval[p] * v[fmpc_Mcol[p]];
+  return s;
+}
+
+static void fmpc_mrow_sub(int i, fmpc_real a, fmpc_real* v) {
+  int p;
+  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) v[fmpc_Mcol[p]] -= a * fmpc_Mval[p];
+}
+
+static void fmpc_mrow_add(int i, fmpc_real a, fmpc_real* v) {
+  int p;
+  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) v[fmpc_Mcol[p]] += a * fmpc_Mval[p];
+}
+
+/* The right-hand sides d(x) = w + D x, each computed when first needed (a
+   region needs its active and facet rows: about a third of them). */
+typedef struct {
+  const fmpc_real* x;
+  fmpc_real v[FMPC_M];
+  uint8_t known[FMPC_M];
+} fmpc_rhs;
+
+static void fmpc_rhs_at(fmpc_rhs* d, const fmpc_real* x) {
+  int i;
+  d->x = x;
+  for (i = 0; i < FMPC_M; ++i) d->known[i] = 0;
+}
+
+static fmpc_real fmpc_d(fmpc_rhs* d, int j) {
+  if (!d->known[j]) {
+    d->v[j] = fmpc_w[j] + fmpc_dot6(&fmpc_D[j * 6], d->x);
+    d->known[j] = 1;
+  }
+  return d->v[j];
+}
+
+/* Factors the Gram matrix of the rows in s->rows; 0 when they are dependent. */
+static int fmpc_factor(fmpc_kkt* s) {
+  int i, j, l;
+  const int k = s->k;
+  for (i = 0; i < k; ++i) {
+    for (j = 0; j <= i; ++j) {
+      fmpc_real v = fmpc_W[s->rows[i] * FMPC_M + s->rows[j]];
+      for (l = 0; l < j; ++l) v -= s->chol[i * FMPC_NZ + l] * s->chol[j * FMPC_NZ + l];
+      if (i == j) {
+        if (!(v > FMPC_PIVOT_TOL * fmpc_Mnorm2[s->rows[i]])) return 0;
+        s->chol[i * FMPC_NZ + i] = FMPC_SQRT(v);
+      } else {
+        s->chol[i * FMPC_NZ + j] = v / s->chol[j * FMPC_NZ + j];
+      }
+    }
+  }
+  return 1;
+}
+
+/* Solves (L L') y = r in place (length s->k). Each entry is summed in a
+   local: r may alias nothing here, but the compiler cannot know, and stored
+   it back at every step. */
+static void fmpc_chol_solve(const fmpc_kkt* s, fmpc_real* r) {
+  int i, l;
+  const int k = s->k;
+  for (i = 0; i < k; ++i) {
+    fmpc_real v = r[i];
+    for (l = 0; l < i; ++l) v -= s->chol[i * FMPC_NZ + l] * r[l];
+    r[i] = v / s->chol[i * FMPC_NZ + i];
+  }
+  for (i = k - 1; i >= 0; --i) {
+    fmpc_real v = r[i];
+    for (l = i + 1; l < k; ++l) v -= s->chol[l * FMPC_NZ + i] * r[l];
+    r[i] = v / s->chol[i * FMPC_NZ + i];
+  }
+}
+
+/* (M_A u)_i for u = -M_A' lam, from the Gram table W = M M'. */
+static fmpc_real fmpc_row_times_u(const fmpc_kkt* s, int j) {
+  const fmpc_real* w = &fmpc_W[j * FMPC_M];
+  fmpc_real v = 0;
+  int i;
+  for (i = 0; i < s->k; ++i) v -= s->lam[i] * w[s->rows[i]];
+  return v;
+}
+
+/* Refines the multipliers of s from the residual of M_A u = d_A (steps
+   times). The residual comes from u itself (rows of M), not from the rounded
+   Gram table: the plan is formed from u, and in float the two differ by more
+   than an ill-conditioned set tolerates. */
+static void fmpc_kkt_refine(fmpc_kkt* s, fmpc_rhs* d, int steps) {
+  fmpc_real e[FMPC_NZ];
+  int i, c, step;
+  for (step = 0; step < steps; ++step) {
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+    for (i = 0; i < s->k; ++i) fmpc_mrow_sub(s->rows[i], s->lam[i], s->u);
+    for (i = 0; i < s->k; ++i) e[i] = fmpc_mrow_dot(s->rows[i], s->u) - fmpc_d(d, s->rows[i]);
+    fmpc_chol_solve(s, e);
+    for (i = 0; i < s->k; ++i) s->lam[i] += e[i];
+  }
+}
+
+/* The multipliers of the active set in s->rows at d (the plan follows from
+   them: u = -M_A' lam), refined refine times; 0 when dependent. */
+static int fmpc_kkt_solve(fmpc_kkt* s, fmpc_rhs* d, int refine) {
+  int i;
+  if (!fmpc_factor(s)) return 0;
+  for (i = 0; i < s->k; ++i) s->lam[i] = -fmpc_d(d, s->rows[i]);
+  fmpc_chol_solve(s, s->lam);
+  fmpc_kkt_refine(s, d, refine);
+  return 1;
+}
+)C";

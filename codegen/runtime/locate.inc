@@ -1,0 +1,158 @@
+// Part of the fixed C of the exported controller; c_export.cpp writes the
+// parts, in the order codegen/runtime/parts.inc lists them, after the tables.
+// Point location in order (the walk, K's half-spaces, the loose answer, the
+// QP and its subset search, the segment walk) and fmpc_evaluate, the
+// interface.
+static const char* const kCRuntimeLocate = R"C(
+/* fmpc_qp started from the least violated region the walk tried, its
+   multipliers solved at x (the dual method from a set near the optimum
+   takes a few steps, not the seven to thirty a cold start takes at the
+   states where the walk fails); cold where there is none or its set is
+   dependent. */
+static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs* d,
+                          fmpc_kkt* s) {
+  int32_t from = -1;
+  fmpc_real least = 1e30f;
+  int i, worst;
+  for (i = 0; i < near->n; ++i) {
+    if (near->raw[i] < least) {
+      least = near->raw[i];
+      from = near->region[i];
+    }
+  }
+  s->k = 0;
+  if (from < 0 || fmpc_violation(from, x, d, s, &worst, 1) > 1e29f) return fmpc_qp(d, s, 0);
+  return fmpc_qp(d, s, 1);
+}
+
+/* Of the regions tried that came nearest, those within raw_limit in the
+   walk's units: the least violated in the library's units (lowest id on
+   ties), that violation in *best, and, when it is within FMPC_LOOSE_TOL
+   (an answer), its KKT point in *sp; -1 when none. */
+static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const fmpc_real* x,
+                          fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best) {
+  fmpc_kkt s;
+  int32_t best_r = -1;
+  int i, worst;
+  *best = 1e30f;
+  for (i = 0; i < near->n; ++i) {
+    fmpc_real v;
+    if (near->raw[i] > raw_limit) continue;
+    if (fmpc_violation(near->region[i], x, d, &s, &worst, 0) > 1e29f) continue;
+    v = fmpc_scaled_violation(near->region[i], x, d, &s);
+    if (v < *best || (v == *best && near->region[i] < best_r)) {
+      *best = v;
+      best_r = near->region[i];
+    }
+  }
+  if (best_r >= 0 && *best <= FMPC_LOOSE_TOL) (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+  return best_r;
+}
+
+static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
+  fmpc_kkt s, opt;
+  fmpc_nearest near;
+  fmpc_real best = 1e30f;
+  int32_t r, best_r = -1;
+  int i, worst, qp;
+  near.n = 0;
+
+  if (hint >= 0 && hint < FMPC_REGIONS) {
+    r = hint;
+  } else {
+    /* The region beside x, else the seed grid's: the region at the centre
+       of x's cell of X. */
+    r = fmpc_near_seed(x);
+    if (r < 0) r = fmpc_grid[fmpc_cell_of(x, 0)];
+  }
+  r = fmpc_walk(r, x, d, &near, sp);
+  if (r >= 0) return r;
+  /* The walk failed. Beyond a supporting half-space of the feasible set
+     (by more than the margin), x is outside: no QP needed. */
+  for (i = 0; i < FMPC_KROWS; ++i) {
+    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) return -1;
+  }
+  /* Else a region the walk tried may hold x within the library's
+     tolerance (a facet point of a thin region, which the walk's exact
+     test calls outside by round-off): as the loose answer below, before
+     the QP and its subset search pay for dozens of KKT solves. Only the
+     regions within FMPC_LOOSE_RAW in the walk's units are scaled here (a
+     KKT solve and six more each); the answer below scales every one. */
+  r = fmpc_loose(&near, FMPC_LOOSE_RAW, x, d, sp, &best);
+  if (r >= 0 && best <= FMPC_LOOSE_TOL) return r;
+  /* Else the QP names the optimal active set; it or a set one move away is
+     the region. */
+  qp = fmpc_qp_beside(&near, x, d, &s);
+  if (qp != 1 && s.k <= FMPC_NZ) {
+    /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
+       solve ended on, or that set with one more row, may still be the
+       region that holds x loosely. */
+    const fmpc_kkt last = s;
+    int add;
+    for (add = -1; add < FMPC_M; ++add) {
+      const int32_t cand = fmpc_moved(&last, -1, add);
+      if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst, 0));
+    }
+  } else {
+    const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp);
+    if (found >= 0) return found;
+    opt = s;
+  }
+  /* No region holds x exactly: as the library, the least violated region
+     within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
+     answers, of those tried that came nearest. */
+  best_r = fmpc_loose(&near, 1e30f, x, d, sp, &best);
+  if (best_r >= 0 && best <= FMPC_LOOSE_TOL) return best_r;
+  /* Last, along the segment from the cell's centre. */
+  r = fmpc_line_walk(x, d, sp);
+  if (r >= 0) return r;
+  /* The QP proved x feasible and found its optimum, but no region tried
+     holds x: the search's limits (FMPC_MAX_FLIPS, FMPC_MAX_TIGHT) left out
+     the set the builder kept. The optimum is the law's value at x (the QP
+     is strictly convex, so every region holding x gives it), so x is
+     answered from it, not called outside, and named by the least violated
+     region tried; where the precision's optimum is not accurate enough
+     (FMPC_QP_ANSWERS 0: float), x is called outside. */
+  if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0) {
+    /* Its multipliers refined as a region's (the solve's own are off by
+       its steps' round-off, in float by up to 5e-2 in v). */
+    fmpc_kkt_refine(&opt, d, FMPC_REFINE);
+    *sp = opt;
+    return best_r;
+  }
+  return -1;
+}
+
+int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {
+  fmpc_rhs d;
+  fmpc_real xq[6];
+  fmpc_kkt s;
+  int32_t r;
+  int i, clipped = 0, worst;
+  for (i = 0; i < 6; ++i) {
+    if (!(x[i] - x[i] == 0)) return FMPC_INVALID; /* NaN or infinite */
+  }
+  if (!(psi - psi == 0)) return FMPC_INVALID;
+  /* X is a box. A state beyond it by at most FMPC_LOOSE_TOL is located at
+     its nearest point of X (as the library's least violated region holds
+     that point), and the law is evaluated at the state itself. */
+  for (i = 0; i < 6; ++i) {
+    xq[i] = x[i];
+    if (x[i] < fmpc_xlo[i] - FMPC_LOOSE_TOL || x[i] > fmpc_xhi[i] + FMPC_LOOSE_TOL)
+      return FMPC_OUTSIDE;
+    if (x[i] < fmpc_xlo[i]) xq[i] = fmpc_xlo[i];
+    if (x[i] > fmpc_xhi[i]) xq[i] = fmpc_xhi[i];
+    clipped |= xq[i] != x[i];
+  }
+  fmpc_rhs_at(&d, xq);
+  r = fmpc_locate(xq, &d, hint, &s);
+  if (r < 0) return FMPC_OUTSIDE;
+  if (clipped) {
+    fmpc_rhs_at(&d, x);
+    (void)fmpc_violation(r, x, &d, &s, &worst, 0);
+    if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
+  }
+  fmpc_answer(r, x, psi, &s, out);
+  return FMPC_OK;
+}
+)C";

@@ -1,0 +1,276 @@
+// Part of the fixed C of the exported controller; c_export.cpp writes the
+// parts, in the order codegen/runtime/parts.inc lists them, after the tables.
+// A region as the runtime knows it: its record (active and facet masks), the
+// look-up of an active set by its mask (binary search over the mask order),
+// its facets' values at the KKT point, its violation at x (in the walk's
+// units and scaled as the library's), and the move rule's region across a
+// facet.
+static const char* const kCRuntimeRegions = R"C(
+/* Region r's record: a mask of its active rows (FMPC_ABYTES bytes; row j
+   is bit j % 8 of byte j / 8), then a mask of its facet rows (FMPC_FBYTES
+   bytes; ids >= FMPC_M are rows of X). Fixed size: found by an index. */
+static const uint8_t* fmpc_record(int32_t r) { return &fmpc_regions[r * FMPC_REC]; }
+
+/* The rows set in a mask of n bytes, ascending; their number. Each set bit
+   costs one step: the lowest is found by table (fmpc_ctz8) and cleared. */
+static int fmpc_rows_of(const uint8_t* mask, int n, uint8_t* out) {
+  int i, k = 0;
+  for (i = 0; i < n; ++i) {
+    unsigned v = mask[i];
+    while (v) {
+      out[k++] = (uint8_t)(8 * i + fmpc_ctz8[v]);
+      v &= v - 1u;
+    }
+  }
+  return k;
+}
+
+/* The region with this mask of active rows, or -1: binary search in
+   fmpc_by_mask, the regions ordered by their active masks read as numbers
+   (the highest byte first). */
+#if FMPC_ABYTES >= 4
+/* The 4 bytes at p as a little-endian number (compilers make it one load). */
+static uint32_t fmpc_word(const uint8_t* p) {
+  return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+#endif
+
+/* Two active masks compared as numbers, the highest byte first: < 0, 0 or
+   > 0. By 4-byte words from the top (the last one may overlap the one
+   compared before it, whose bytes are then equal): the subset search looks
+   up hundreds of sets, and a byte at a time this was a seventh of its cost. */
+static int fmpc_mask_cmp(const uint8_t* a, const uint8_t* q) {
+#if FMPC_ABYTES >= 4
+  int at = FMPC_ABYTES - 4;
+  for (;;) {
+    const uint32_t x = fmpc_word(a + at), y = fmpc_word(q + at);
+    if (x != y) return x < y ? -1 : 1;
+    if (at == 0) return 0;
+    at = at >= 4 ? at - 4 : 0;
+  }
+#else
+  int i;
+  for (i = FMPC_ABYTES - 1; i > 0 && a[i] == q[i]; --i) {
+  }
+  return a[i] == q[i] ? 0 : (a[i] < q[i] ? -1 : 1);
+#endif
+}
+
+static int32_t fmpc_find_mask(const uint8_t* q) {
+  int32_t lo = 0, hi = FMPC_REGIONS - 1;
+  while (lo <= hi) {
+    const int32_t mid = lo + (hi - lo) / 2;
+    const int c = fmpc_mask_cmp(fmpc_record(fmpc_by_mask[mid]), q);
+    if (c == 0) return fmpc_by_mask[mid];
+    if (c < 0) lo = mid + 1; else hi = mid - 1;
+  }
+  return -1;
+}
+
+/* The region with this active set (sorted rows), or -1. */
+static int32_t fmpc_find(const uint8_t* rows, int k) {
+  uint8_t q[FMPC_ABYTES];
+  int i;
+  for (i = 0; i < FMPC_ABYTES; ++i) q[i] = 0;
+  for (i = 0; i < k; ++i) q[rows[i] / 8] |= (uint8_t)(1u << (rows[i] % 8));
+  return fmpc_find_mask(q);
+}
+
+/* Facet row j's violation at the KKT point in s (a scaled distance: the
+   row of X, the multiplier of an active row, or the slack of another);
+   *pos walks s->rows, so the rows must come in ascending order. */
+static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, const fmpc_real* x, fmpc_rhs* d,
+                                  int* pos) {
+  if (j >= FMPC_M) {
+    /* X is a box: row j - FMPC_M is sign * x[axis] <= Xh. */
+    return fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
+  }
+  /* Facets and active rows are both ascending: merge (*pos walks s->rows). */
+  while (*pos < s->k && s->rows[*pos] < j) ++*pos;
+  return *pos < s->k && s->rows[*pos] == j
+             ? -s->lam[*pos] * fmpc_Mnorm[j]
+             : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
+}
+
+/* The largest violation of the facets (nf rows) at the KKT point in s
+   (scaled distances), and the facet attaining it. */
+static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
+                                const fmpc_real* x, fmpc_rhs* d, int* worst) {
+  fmpc_real top = -1e30f;
+  int f, pos = 0;
+  *worst = -1;
+  for (f = 0; f < nf; ++f) {
+    const int j = facet[f];
+    fmpc_real v;
+    /* fmpc_facet_value's, written out: the walk's hot loop (called, it
+       cost a region test a tenth more). */
+    if (j >= FMPC_M) {
+      v = fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
+    } else {
+      while (pos < s->k && s->rows[pos] < j) ++pos;
+      v = pos < s->k && s->rows[pos] == j
+              ? -s->lam[pos] * fmpc_Mnorm[j]
+              : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
+    }
+    if (v > top) {
+      top = v;
+      *worst = j;
+    }
+  }
+  return top;
+}
+
+/* The largest violation of region r's facets at x (scaled distances) and
+   the facet attaining it; a large value when its active set fails. With
+   steer, a region violated by more than FMPC_STEER_TOL before refinement is
+   left at that (a walk step only needs the facet to cross: refinement
+   moves a violation by far less), and the KKT point in s is unrefined; one
+   inside by more than that is refined without testing its facets again. */
+static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
+                                int* worst, int steer) {
+  const uint8_t* rec = fmpc_record(r);
+  uint8_t facet[8 * FMPC_FBYTES];
+  int nf;
+  fmpc_real top;
+  *worst = -1;
+  if (r == FMPC_HUB) {
+    /* No active row: u = 0 exactly, and each facet value is a row in x.
+       The rows of X are left out: the search's x is clipped into X. */
+    int f, c;
+    top = -1e30f;
+    s->k = 0;
+    for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
+    for (f = 0; f < FMPC_HUB_ROWS; ++f) {
+      const fmpc_real v = fmpc_dot6(&fmpc_hub_a[f * 6], x) + fmpc_hub_b[f];
+      if (v > top) {
+        top = v;
+        *worst = fmpc_hub_row[f];
+      }
+    }
+    /* a x + b rounds otherwise than the KKT test's (0 - d_j) / |M_j|: near
+       0, where holding x is decided, the rows are computed as
+       fmpc_facet_top does (d holds x, as there), so that both tests decide
+       alike (at a state on a facet one gave 0, the other 1e-13). */
+    if (top > -FMPC_HUB_BAND && top < FMPC_HUB_BAND) {
+      top = -1e30f;
+      for (f = 0; f < FMPC_HUB_ROWS; ++f) {
+        const int j = fmpc_hub_row[f];
+        const fmpc_real v = (0 - fmpc_d(d, j)) / fmpc_Mnorm[j];
+        if (v > top) {
+          top = v;
+          *worst = j;
+        }
+      }
+    }
+    return top;
+  }
+  nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
+  s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
+  if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
+  top = fmpc_facet_top(s, facet, nf, x, d, worst);
+  if (!steer || top > FMPC_STEER_TOL) return top;
+  fmpc_kkt_refine(s, d, FMPC_REFINE);
+  /* Inside by more than refinement can move: refined only for the answer. */
+  if (top < -FMPC_STEER_TOL) return top;
+  return fmpc_facet_top(s, facet, nf, x, d, worst);
+}
+
+/* max over region r's facets of its half-space row as the library stores
+   it (unit normal in x): the distance-like violation the loose answer is
+   chosen by. Precondition: s holds r's KKT point (fmpc_violation). */
+static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d,
+                                       const fmpc_kkt* s) {
+  fmpc_real P[FMPC_NZ * 6], col[FMPC_NZ];
+  uint8_t facet[8 * FMPC_FBYTES];
+  const int nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
+  fmpc_real top = -1e30f;
+  int f, i, c;
+  /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
+     gradient of -lambda_i. */
+  for (c = 0; c < 6; ++c) {
+    for (i = 0; i < s->k; ++i) col[i] = fmpc_D[s->rows[i] * 6 + c];
+    fmpc_chol_solve(s, col);
+    for (i = 0; i < s->k; ++i) P[i * 6 + c] = col[i];
+  }
+  for (f = 0; f < nf; ++f) {
+    const int j = facet[f];
+    fmpc_real v, grad[6], n2 = 0;
+    int pos = -1;
+    if (j >= FMPC_M) {
+      v = fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
+      if (v > top) top = v;
+      continue;
+    }
+    for (i = 0; i < s->k; ++i) {
+      if (s->rows[i] == j) pos = i;
+    }
+    if (pos >= 0) {
+      v = -s->lam[pos];
+      for (c = 0; c < 6; ++c) grad[c] = P[pos * 6 + c];
+    } else {
+      /* -slack_j = M_j u - d_j with u = -M_A' lambda: gradient
+         (M_j M_A') P - D_j. */
+      const fmpc_real* w = &fmpc_W[j * FMPC_M];
+      v = fmpc_row_times_u(s, j) - fmpc_d(d, j);
+      for (c = 0; c < 6; ++c) {
+        grad[c] = -fmpc_D[j * 6 + c];
+        for (i = 0; i < s->k; ++i) grad[c] += w[s->rows[i]] * P[i * 6 + c];
+      }
+    }
+    for (c = 0; c < 6; ++c) n2 += grad[c] * grad[c];
+    if (!(n2 > 0)) continue; /* a row constant in x is no facet */
+    v /= FMPC_SQRT(n2);
+    if (v > top) top = v;
+  }
+  return top;
+}
+
+/* The region whose active set is the set in s without row drop (-1: none)
+   and with row add (-1: none), or -1 when no region has that set. */
+static int32_t fmpc_moved(const fmpc_kkt* s, int drop, int add) {
+  uint8_t rows[FMPC_NZ + 1];
+  int i, k = 0;
+  for (i = 0; i < s->k; ++i) {
+    if (s->rows[i] == drop) continue;
+    if (add >= 0 && s->rows[i] > add) {
+      rows[k++] = (uint8_t)add;
+      add = -1;
+    }
+    rows[k++] = s->rows[i];
+  }
+  if (add >= 0) rows[k++] = (uint8_t)add;
+  if (k > FMPC_NZ) return -1;
+  return fmpc_find(rows, k);
+}
+
+/* The region across facet row j of region r (its active set in s): the
+   walk's exception for (r, j) when there is one (in r's own run), else the
+   builder's move rule: drop j when active, else add it, else (with the swap
+   search, when the budget left out part of the exceptions) swap it for an
+   active row. -1 when none is a region. */
+static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
+  const uint32_t block = (uint32_t)region / FMPC_EXC_BLOCK;
+  uint32_t e = fmpc_exc_base[block] + fmpc_exc_offset[region];
+  const uint32_t end = ((uint32_t)region + 1u) % FMPC_EXC_BLOCK
+                           ? fmpc_exc_base[block] + fmpc_exc_offset[region + 1]
+                           : fmpc_exc_base[block + 1];
+  int i;
+  if (j < 0 || j >= FMPC_M) return -1;
+  /* The region's own run of exceptions (a few at most), rows ascending. */
+  for (; e < end && fmpc_exc_row[e] <= j; ++e) {
+    if (fmpc_exc_row[e] == j) return fmpc_exc_across[e];
+  }
+  for (i = 0; i < s->k; ++i) {
+    if (s->rows[i] == j) return fmpc_moved(s, j, -1);
+  }
+#if FMPC_SWAP_SEARCH
+  {
+    int32_t r = fmpc_moved(s, -1, j);
+    for (i = 0; i < s->k && r < 0; ++i) r = fmpc_moved(s, s->rows[i], j);
+    return r;
+  }
+#else
+  return fmpc_moved(s, -1, j);
+#endif
+}
+)C";

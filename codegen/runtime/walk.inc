@@ -1,0 +1,187 @@
+// Part of the fixed C of the exported controller; c_export.cpp writes the
+// parts, in the order codegen/runtime/parts.inc lists them, after the tables.
+// The facet walk and its helpers: the nearest regions kept for the loose
+// answer, the detour at a shared facet, the subset search at a degenerate
+// optimum.
+static const char* const kCRuntimeWalk = R"C(
+/* The regions tried that came closest to holding x (smallest raw
+   violation), for the loose answer. */
+typedef struct {
+  int32_t n;
+  int32_t region[FMPC_NEAREST];
+  fmpc_real raw[FMPC_NEAREST];
+} fmpc_nearest;
+
+static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
+  int i, at;
+  for (i = 0; i < near->n; ++i) {
+    if (near->region[i] == r) return;
+  }
+  if (near->n < FMPC_NEAREST) {
+    at = near->n++;
+  } else {
+    at = 0;
+    for (i = 1; i < near->n; ++i) {
+      if (near->raw[i] > near->raw[at]) at = i;
+    }
+    if (!(raw < near->raw[at])) return;
+  }
+  near->region[at] = r;
+  near->raw[at] = raw;
+}
+
+/* The walk went back and forth over facet row j of region r (active set
+   in s): the facet is shared with several regions, and the one named across
+   is not on x's side. The regions two rows away across it (r's set with j
+   and one more of its active or facet rows toggled, at most FMPC_NZ active;
+   at most FMPC_MAX_DETOUR_TESTS regions) are tried: the one holding x (its KKT point in *sp, *holds set), else the
+   least violated one to walk on from (not r or avoid), else -1. */
+static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc_real* x,
+                                 fmpc_rhs* d, int32_t avoid, fmpc_nearest* near, fmpc_kkt* sp,
+                                 int* holds) {
+  const uint8_t* rec = fmpc_record(r);
+  uint8_t other[8 * FMPC_FBYTES + FMPC_NZ], q[FMPC_ABYTES];
+  fmpc_kkt t;
+  fmpc_real best = 1e30f;
+  int32_t best_r = -1;
+  int n = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, other), i, l, worst, tests = 0;
+  for (i = 0; i < s->k; ++i) other[n++] = s->rows[i];
+  *holds = 0;
+  for (i = 0; i < n && tests < FMPC_MAX_DETOUR_TESTS; ++i) {
+    const int o = other[i];
+    int32_t cand;
+    int k = 0;
+    fmpc_real v;
+    if (o == j || o >= FMPC_M) continue;
+    for (l = 0; l < FMPC_ABYTES; ++l) q[l] = rec[l];
+    q[j / 8] ^= (uint8_t)(1u << (j % 8));
+    q[o / 8] ^= (uint8_t)(1u << (o % 8));
+    for (l = 0; l < FMPC_ABYTES; ++l) {
+      unsigned b = q[l];
+      for (; b; b &= b - 1u) ++k;
+    }
+    if (k > FMPC_NZ) continue;
+    cand = fmpc_find_mask(q);
+    if (cand < 0 || cand == avoid) continue;
+    ++tests;
+    v = fmpc_violation(cand, x, d, &t, &worst, 1);
+    if (v <= FMPC_HOLD_TOL) {
+      *sp = t;
+      *holds = 1;
+      return cand;
+    }
+    fmpc_offer(near, cand, v);
+    if (v < best) {
+      best = v;
+      best_r = cand;
+    }
+  }
+  return best_r;
+}
+
+/* The region holding x (exactly, else the least violated within
+   FMPC_LOOSE_TOL), its KKT point in s; -1 when none. d = w + D x. */
+/* At a degenerate optimum (more rows tight than independent ones, as
+   where four facets of S_v meet) several active sets satisfy the KKT
+   conditions, and the builder kept one of them: a subset of the rows tight
+   at the QP's optimum *opt. They are tried in turn, the QP's own set first,
+   then those with at most FMPC_MAX_FLIPS of its rows flipped (299 sets for
+   12 tight rows and 3 flips, where every subset is 4,096), at most
+   FMPC_MAX_SUBSET_TESTS of them stored regions, each tested. The region that
+   holds x exactly, its KKT point in *sp; else -1, the others offered to
+   near. */
+static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmpc_rhs* d,
+                                    fmpc_nearest* near, fmpc_kkt* sp) {
+  fmpc_kkt s;
+  int i, worst, tests = 0;
+  uint8_t tight[FMPC_MAX_TIGHT];
+  int nt = 0, flips;
+  uint32_t mask;
+  uint8_t in_opt[FMPC_MAX_TIGHT]; /* tight row i is in the QP's own set */
+  for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
+    const fmpc_real slack =
+        (fmpc_d(d, i) - fmpc_mrow_dot(i, opt->u)) / fmpc_Mnorm[i];
+    if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
+  }
+  for (i = 0; i < nt; ++i) {
+    int l;
+    in_opt[i] = 0;
+    for (l = 0; l < opt->k; ++l) in_opt[i] |= opt->rows[l] == tight[i];
+  }
+  /* Fewest flips first: the kept set is most often the QP's own or one or
+     two rows away from it, and each set found costs a KKT solve. Each
+     count of flips visits its masks in increasing order by Gosper's rule
+     (the next larger number with as many bits set). */
+  for (flips = 0; flips <= nt && flips <= FMPC_MAX_FLIPS; ++flips)
+  for (mask = (1u << flips) - 1u; mask < (1u << nt);
+       mask = mask ? ((((mask + (mask & (0u - mask))) ^ mask) >> 2) / (mask & (0u - mask))) |
+                         (mask + (mask & (0u - mask)))
+                   : (1u << nt)) {
+    uint8_t rows[FMPC_MAX_TIGHT];
+    int k = 0;
+    int32_t cand;
+    fmpc_real v;
+    for (i = 0; i < nt; ++i) {
+      /* mask 0 is the QP's own set; other masks flip rows of it. */
+      if (((mask >> i) & 1u) ? !in_opt[i] : in_opt[i]) rows[k++] = tight[i];
+    }
+    if (k > FMPC_NZ) continue;
+    cand = fmpc_find(rows, k);
+    if (cand < 0) continue;
+    if (tests == FMPC_MAX_SUBSET_TESTS) return -1;
+    ++tests;
+    v = fmpc_violation(cand, x, d, &s, &worst, 0);
+    if (v <= FMPC_HOLD_TOL) {
+      *sp = s;
+      return cand;
+    }
+    fmpc_offer(near, cand, v);
+  }
+  return -1;
+}
+
+/* The walk from region r across the most violated facet (at most
+   FMPC_MAX_WALK steps and FMPC_MAX_DETOURS detours): the region that holds
+   x, its KKT point in *sp; -1 when the walk fails, the regions it tried
+   offered to near. */
+static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_nearest* near,
+                         fmpc_kkt* sp) {
+  fmpc_kkt s;
+  int32_t prev = -1;
+  int step, worst, detours = 0;
+  int32_t seen_r[FMPC_MAX_WALK], seen_prev[FMPC_MAX_WALK];
+  uint8_t seen_detours[FMPC_MAX_WALK];
+  for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
+    fmpc_real v;
+    int32_t next;
+    int k, again = 0;
+    /* A walk's next step depends on x, r, the region it came from and the
+       detours taken only, so a state seen before is a loop: from there the
+       walk repeats itself (offering nothing new) until its limit. */
+    for (k = 0; k < step; ++k) {
+      again |= seen_r[k] == r && seen_prev[k] == prev && seen_detours[k] == detours;
+    }
+    if (again) break;
+    seen_r[step] = r;
+    seen_prev[step] = prev;
+    seen_detours[step] = (uint8_t)detours;
+    v = fmpc_violation(r, x, d, &s, &worst, 1);
+    if (v <= FMPC_HOLD_TOL) {
+      *sp = s;
+      return r;
+    }
+    fmpc_offer(near, r, v);
+    next = worst >= FMPC_M ? -1 : fmpc_across(r, &s, worst);
+    if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
+      int holds;
+      ++detours;
+      next = fmpc_two_row_move(r, &s, worst, x, d, prev, near, sp, &holds);
+      if (holds) return next;
+    }
+    if (next == prev) break; /* back and forth over one facet */
+    prev = r;
+    r = next;
+  }
+  return -1;
+}
+)C";
