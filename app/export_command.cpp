@@ -75,6 +75,11 @@ int run_export(const ExportArgs& a) {
     nlohmann::ordered_json j = summary(c, mpc.value().num_regions(), a);
     j["walk_exceptions"] = c.exceptions;
     j["walk_exceptions_left_out"] = c.exceptions_left_out;
+    // The costs the bound counts for each step, in the runtime's order of
+    // its step marks (scripts/embedded.sh checks the board against them).
+    nlohmann::ordered_json steps = nlohmann::ordered_json::object();
+    for (const codegen::StepLimit& s : c.step_costs) steps[s.name] = s.instructions;
+    j["step_costs"] = steps;
     std::printf("%s\n", j.dump().c_str());
     return kExitOk;
   }

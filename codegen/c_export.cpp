@@ -205,6 +205,7 @@ void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   const int nz = t.nz, m = t.m;
   out->worst_case =
       worst_case(m, nz, t.facet_rows, static_cast<int>(t.Kh.size()), out->swap_search);
+  out->step_costs = step_limits(nz, static_cast<int>(t.Kh.size()), out->swap_search);
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
   const std::size_t rhs = sizeof(void*) + m * (real + 1);

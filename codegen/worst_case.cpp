@@ -4,6 +4,18 @@
 
 namespace flatmpc::codegen {
 
+std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const StepCosts& costs) {
+  return {{"test", costs.region_test},
+          {"find", costs.find},
+          {"move", costs.find * (swap_search ? nz + 1 : 1)},
+          {"scaled", costs.scaled_test},
+          {"qp_iteration", costs.qp_iteration},
+          {"segment_pass", costs.segment_pass},
+          {"k_rows", krows * costs.half_space},
+          {"answer", costs.answer},
+          {"near_seed", costs.near_seed}};
+}
+
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                      const StepCosts& costs) {
   const long long step = costs.region_test + costs.find * (swap_search ? nz + 1 : 1);

@@ -7,14 +7,18 @@
 # of every region and a point just inside a facet of each) under -icount
 # shift=0 so that SysTick counts executed instructions, compares every answer
 # with the library, checks every count against the worst case the exporter
-# states (flatmpc export --json) and writes out/embedded.json (flash, RAM,
-# instructions median / p99 / max per class, the bound, mismatches).
+# states (flatmpc export --json), runs the workload again with the step marks
+# compiled in (FMPC_MARK) to check each step's most instructions against the
+# cost the bound counts for it, and writes out/embedded.json (flash, RAM,
+# instructions median / p99 / max per class, the bound, the steps,
+# mismatches).
 #
 # Usage: scripts/embedded.sh [--build-dir build] [--store data/paper.fmpc]
 #        [--config data/paper.json] [--out out/embedded.json] [--check-targets]
 #        [--flash-budget KIB]   (flatmpc export's, default 768)
 # The store is built from --config when missing. Exit 1 when the answers
-# disagree (or, with --check-targets, when a target is missed).
+# disagree, a count exceeds the bound or a step its cost (or, with
+# --check-targets, when a target is missed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,7 +31,7 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift 2 ;;
     --check-targets) check=(--check-targets); shift ;;
     --flash-budget) budget=$2; shift 2 ;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) echo "embedded.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -69,7 +73,24 @@ if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -seri
   tail -3 "$work/qemu.out" >&2
   exit 1
 fi
+# Again with the step marks compiled in (FMPC_MARK, codegen/runtime/kkt.inc):
+# the most instructions each step the stated bound counts took, checked
+# against the per-step costs the bound uses. The marks' own calls are
+# counted in, so the figures are a little high; the first run's counts are
+# the plain build's.
+arm-none-eabi-gcc "${flags[@]}" '-DFMPC_MARK(step,phase)=fmpc_mark(step,phase)' \
+  -c "$work/flatmpc_controller.c" -o "$work/controller_steps.o"
+arm-none-eabi-gcc "${flags[@]}" -nostartfiles -T "$fw/stm32f405.ld" -Wl,--gc-sections \
+  "$work/main.o" "$work/startup.o" "$work/controller_steps.o" -lm -o "$work/firmware_steps.elf"
+if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial none \
+    -semihosting-config enable=on,target=native -icount shift=0 \
+    -kernel "$work/firmware_steps.elf" >"$work/qemu_steps.stdout" 2>"$work/qemu_steps.out"; then
+  echo "embedded.sh: the firmware with step marks did not finish; last lines:" >&2
+  tail -3 "$work/qemu_steps.out" >&2
+  exit 1
+fi
 python3 scripts/embedded_report.py --expected "$work/expected.txt" --qemu "$work/qemu.out" \
+  --steps-qemu "$work/qemu_steps.out" \
   --object "$work/controller.o" --store "$store" --export-json "$work/export.json" \
   --out "$out" "${check[@]}"
 echo "embedded.sh: wrote $out"

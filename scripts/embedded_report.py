@@ -6,7 +6,10 @@ exporter's stated worst case, mismatches. Exit 1 when the answers disagree
 beyond the float export's allowance (at most 0.2 % of states change status;
 v, thrust, roll, pitch within 1e-3, the angles only where the thrust
 exceeds 0.5 m/s^2), when any measured count exceeds the stated worst case,
-or, with --check-targets, when a checked footprint or time target is missed.
+when any step of the build with step marks (--steps-qemu) took more
+instructions than the per-step cost the bound counts for it (export --json's
+step_costs), or, with --check-targets, when a checked footprint or time
+target is missed.
 
 Targets: flash <= 768 KiB, RAM <= 32 KiB, median on uniform states <= 5,000
 and max over the sampled classes (uniform, constrained, near the bounds,
@@ -18,6 +21,7 @@ uniform states <= 2,000) are reported under "stretch_targets", not checked.
 
 Usage: embedded_report.py --expected F --qemu F --object controller.o
        --size arm-none-eabi-size --store S --export-json F --out out/embedded.json
+       [--steps-qemu F] [--check-targets]
 """
 import argparse
 import json
@@ -46,6 +50,24 @@ def as_float(hex_bits):
     return struct.unpack(">f", bytes.fromhex(hex_bits))[0]
 
 
+def step_costs(qemu_steps, stated, per_instruction):
+    """Per step the bound counts (export --json's step_costs, in the order of
+    the runtime's FMPC_STEP_* marks): the most instructions it took in the
+    build with step marks, and whether that is within the stated cost."""
+    if not qemu_steps:
+        return {}
+    most = {}
+    for line in open(qemu_steps, errors="replace"):
+        f = line.split()
+        if len(f) == 3 and f[0] == "M":
+            most[int(f[1])] = round(int(f[2]) / per_instruction)
+    if not most:
+        raise SystemExit("embedded: the build with step marks printed no step (M lines)")
+    return {name: {"stated": cost, "measured_max": most.get(i, 0),
+                   "holds": most.get(i, 0) <= cost}
+            for i, (name, cost) in enumerate(stated.items())}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--expected", required=True)
@@ -56,6 +78,8 @@ def main():
     ap.add_argument("--export-json", required=True,
                     help="flatmpc export --json's summary (the stated worst case)")
     ap.add_argument("--out", required=True)
+    ap.add_argument("--steps-qemu", default="",
+                    help="the output of the build with step marks (FMPC_MARK)")
     ap.add_argument("--check-targets", action="store_true")
     a = ap.parse_args()
 
@@ -117,7 +141,10 @@ def main():
                 first.append({"region": region, "answered": int(q[1]), "error": err})
 
     total = len(expected)
-    stated = json.load(open(a.export_json))["worst_case"]
+    exported = json.load(open(a.export_json))
+    stated = exported["worst_case"]
+    steps = step_costs(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
+    steps_over = [k for k, v in steps.items() if not v["holds"]]
     over_bound = sum(1 for n in instr if n > stated["instructions"])
     def worst_of(kinds):
         return max((max(by_class[k]) for k in kinds if k in by_class), default=0)
@@ -148,6 +175,7 @@ def main():
         "ticks_per_instruction": per_instruction,
         "worst_case": stated,
         "queries_over_worst_case": over_bound,
+        "step_costs": steps,
         "targets": {k: {"target": v, "measured": measured[k], "met": measured[k] <= v}
                     for k, v in TARGETS.items()},
         "open_targets": {k: {"target": v, "measured": open_measured[k],
@@ -175,6 +203,9 @@ def main():
     print(f"embedded: stated worst case {stated['instructions']} instructions "
           f"({stated['depth']} walk steps, {stated['kkt_solves']} KKT solves); "
           f"{over_bound} queries over it")
+    for k, v in steps.items():
+        print(f"embedded: step {k:12s} at most {v['measured_max']} instructions measured, "
+              f"{v['stated']} counted by the bound")
     for kind in ("open", "stretch"):
         for k, t in report[f"{kind}_targets"].items():
             print(f"embedded: {kind} target {k} <= {t['target']}: {t['measured']} "
@@ -182,6 +213,10 @@ def main():
     if over_bound:
         print("embedded: a measured count exceeds the exporter's stated worst case",
               file=sys.stderr)
+        return 1
+    if steps_over:
+        print(f"embedded: a step took more instructions than the bound counts for it: "
+              f"{', '.join(steps_over)}", file=sys.stderr)
         return 1
     if not report["correct"]:
         print("embedded: the firmware's answers disagree with the library", file=sys.stderr)

@@ -16,6 +16,7 @@
 
 #include <Eigen/LU>
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -607,6 +608,36 @@ TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
   EXPECT_NE(code.value().header.find("precision: float"), std::string::npos);
   EXPECT_NE(code.value().header.find("typedef float fmpc_real;"), std::string::npos);
   EXPECT_EQ(code.value().source.find("malloc"), std::string::npos);
+}
+
+// scripts/embedded.sh reads the step marks' maxima by index and names them
+// by export --json's step_costs: the runtime's FMPC_STEP_* enum must list
+// the steps step_limits costs, in its order, and each step must be marked
+// where it starts, so that the board times it. Every cost is positive, and
+// the bound is at least the walk's limit times one region test.
+TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
+  auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "some.fmpc");
+  ASSERT_TRUE(code);
+  const std::string& c = code.value().source;
+  const std::size_t at = c.find("enum {\n  FMPC_STEP_");
+  ASSERT_NE(at, std::string::npos);
+  const std::size_t end = c.find("FMPC_STEPS", at);
+  ASSERT_NE(end, std::string::npos);
+  std::vector<std::string> marks;
+  for (std::size_t p = c.find("FMPC_STEP_", at); p < end; p = c.find("FMPC_STEP_", p + 1)) {
+    const std::size_t e = c.find(',', p);
+    marks.push_back(c.substr(p + 10, e - p - 10));
+  }
+  const std::vector<codegen::StepLimit>& steps = code.value().step_costs;
+  ASSERT_EQ(marks.size(), steps.size());
+  for (std::size_t i = 0; i < steps.size(); ++i) {
+    std::string name = steps[i].name;
+    for (char& ch : name) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+    EXPECT_EQ(marks[i], name) << "step " << i;
+    EXPECT_GT(steps[i].instructions, 0) << name;
+    EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_" + name + ", 1)"), std::string::npos) << name;
+  }
+  EXPECT_GE(code.value().worst_case.instructions, codegen::kMaxWalk * steps[0].instructions);
 }
 
 // The runtime's look-up of a walk exception (fmpc_across: region r's run

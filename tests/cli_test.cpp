@@ -534,6 +534,18 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   EXPECT_EQ(files, 2);
   EXPECT_NE(slurp(cdir + "/flatmpc_controller.h").find("typedef float fmpc_real;"),
             std::string::npos);
+  // --json: the footprint, the bound (SPEC section 9) and the per-step costs
+  // it counts, which scripts/embedded.sh checks on the board.
+  const CliRun summary = run("export --json --store " + store + " --out " + cdir);
+  ASSERT_EQ(summary.exit_code, 0) << summary.err;
+  const auto sj = nlohmann::json::parse(summary.out);
+  EXPECT_GT(sj["flash_bytes"].get<long long>(), 0);
+  EXPECT_GT(sj["ram_bytes"].get<long long>(), 0);
+  for (const char* key : {"instructions", "depth", "kkt_solves"})
+    EXPECT_GT(sj["worst_case"][key].get<long long>(), 0) << key;
+  ASSERT_EQ(sj["step_costs"].size(), 9u);
+  for (const auto& [step, cost] : sj["step_costs"].items())
+    EXPECT_GT(cost.get<long long>(), 0) << step;
   const CliRun badprec = run("export --store " + store + " --out " + cdir + " --precision half");
   EXPECT_EQ(badprec.exit_code, 2);
   const CliRun nostore = run("export --store " + (dir / "none.fmpc").string() + " --out " + cdir);

@@ -11,6 +11,7 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
                         fmpc_output* out) {
   fmpc_real v[3], w3, thrust, roll = 0, pitch = 0;
   int i;
+  FMPC_MARK(FMPC_STEP_ANSWER, 1);
   /* v = Zu u + Zx x with u = -M_A' lam. (Forming u first loses fewer
      digits in float than the product Zu M' applied to large multipliers.) */
   fmpc_real u[FMPC_NZ];
@@ -34,5 +35,6 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
   out->thrust = fmpc_clamp(thrust, 0, FMPC_TMAX);
   out->roll = fmpc_clamp(roll, -FMPC_EPS_MAX, FMPC_EPS_MAX);
   out->pitch = fmpc_clamp(pitch, -FMPC_EPS_MAX, FMPC_EPS_MAX);
+  FMPC_MARK(FMPC_STEP_ANSWER, 0);
 }
 )C";

@@ -5,6 +5,29 @@
 // needed, the Cholesky factor of the Gram matrix from W = M M', its solves
 // and their refinement.
 static const char* const kCRuntimeKkt = R"C(
+/* Step marks: scripts/embedded.sh builds the controller a second time with
+   FMPC_MARK defined, to time each step the stated bound counts on the board
+   (the per-step costs of codegen/worst_case.hpp's step_limits, named as
+   these steps and in their order, are checked against them);
+   otherwise they compile to nothing. phase 1 starts a step, 0 ends it, 2
+   ends one and starts the next (the QP's iterations). */
+#ifdef FMPC_MARK
+void fmpc_mark(int step, int phase);
+#else
+#define FMPC_MARK(step, phase) ((void)0)
+#endif
+enum {
+  FMPC_STEP_TEST,           /* a region tested at x: a KKT solve and its facets */
+  FMPC_STEP_FIND,           /* an active set's mask built and found */
+  FMPC_STEP_MOVE,           /* the walk's move: the region across a facet */
+  FMPC_STEP_SCALED,         /* a region's violation in the library's units */
+  FMPC_STEP_QP_ITERATION,   /* one iteration of the dual QP */
+  FMPC_STEP_SEGMENT_PASS,   /* a region's pass along a segment */
+  FMPC_STEP_K_ROWS,         /* the supporting half-spaces of K, all of them */
+  FMPC_STEP_ANSWER,         /* the answer in the region found */
+  FMPC_STEP_NEAR_SEED,      /* the start beside x */
+  FMPC_STEPS
+};
 /* ---- fixed code: point location and the law (flatmpc export) ---- */
 /* The loop limits FMPC_MAX_* and FMPC_NEAREST are written above from
    codegen/worst_case.hpp, which states the bound they give. */

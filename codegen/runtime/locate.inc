@@ -69,9 +69,12 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
+  FMPC_MARK(FMPC_STEP_K_ROWS, 1);
   for (i = 0; i < FMPC_KROWS; ++i) {
-    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) return -1;
+    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) break;
   }
+  FMPC_MARK(FMPC_STEP_K_ROWS, 0);
+  if (i < FMPC_KROWS) return -1;
   /* Else a region the walk tried may hold x within the library's
      tolerance (a facet point of a thin region, which the walk's exact
      test calls outside by round-off): as the loose answer below, before

@@ -71,9 +71,13 @@ static int32_t fmpc_find_mask(const uint8_t* q) {
 static int32_t fmpc_find(const uint8_t* rows, int k) {
   uint8_t q[FMPC_ABYTES];
   int i;
+  int32_t r;
+  FMPC_MARK(FMPC_STEP_FIND, 1);
   for (i = 0; i < FMPC_ABYTES; ++i) q[i] = 0;
   for (i = 0; i < k; ++i) q[rows[i] / 8] |= (uint8_t)(1u << (rows[i] % 8));
-  return fmpc_find_mask(q);
+  r = fmpc_find_mask(q);
+  FMPC_MARK(FMPC_STEP_FIND, 0);
+  return r;
 }
 
 /* Facet row j's violation at the KKT point in s (a scaled distance: the
@@ -126,8 +130,8 @@ static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
    left at that (a walk step only needs the facet to cross: refinement
    moves a violation by far less), and the KKT point in s is unrefined; one
    inside by more than that is refined without testing its facets again. */
-static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
-                                int* worst, int steer) {
+static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
+                                  int* worst, int steer) {
   const uint8_t* rec = fmpc_record(r);
   uint8_t facet[8 * FMPC_FBYTES];
   int nf;
@@ -174,6 +178,14 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
   if (top < -FMPC_STEER_TOL) return top;
   return fmpc_facet_top(s, facet, nf, x, d, worst);
 }
+static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
+                                int* worst, int steer) {
+  fmpc_real v;
+  FMPC_MARK(FMPC_STEP_TEST, 1);
+  v = fmpc_test_region(r, x, d, s, worst, steer);
+  FMPC_MARK(FMPC_STEP_TEST, 0);
+  return v;
+}
 
 /* max over region r's facets of its half-space row as the library stores
    it (unit normal in x): the distance-like violation the loose answer is
@@ -185,6 +197,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
   const int nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   fmpc_real top = -1e30f;
   int f, i, c;
+  FMPC_MARK(FMPC_STEP_SCALED, 1);
   /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
      gradient of -lambda_i. */
   for (c = 0; c < 6; ++c) {
@@ -222,6 +235,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
     v /= FMPC_SQRT(n2);
     if (v > top) top = v;
   }
+  FMPC_MARK(FMPC_STEP_SCALED, 0);
   return top;
 }
 
@@ -248,7 +262,7 @@ static int32_t fmpc_moved(const fmpc_kkt* s, int drop, int add) {
    builder's move rule: drop j when active, else add it, else (with the swap
    search, when the budget left out part of the exceptions) swap it for an
    active row. -1 when none is a region. */
-static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
+static int32_t fmpc_region_across(int32_t region, const fmpc_kkt* s, int j) {
   const uint32_t block = (uint32_t)region / FMPC_EXC_BLOCK;
   uint32_t e = fmpc_exc_base[block] + fmpc_exc_offset[region];
   const uint32_t end = ((uint32_t)region + 1u) % FMPC_EXC_BLOCK
@@ -272,5 +286,12 @@ static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
 #else
   return fmpc_moved(s, -1, j);
 #endif
+}
+static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
+  int32_t r;
+  FMPC_MARK(FMPC_STEP_MOVE, 1);
+  r = fmpc_region_across(region, s, j);
+  FMPC_MARK(FMPC_STEP_MOVE, 0);
+  return r;
 }
 )C";

@@ -23,7 +23,7 @@ static int32_t fmpc_cell_of(const fmpc_real* x, fmpc_real* centre) {
    lies within FMPC_NEAR_DIST of x (in 1/256 of X's sides). -1 where none
    does, or no centre lies in x's cell of the occupancy grid (no descent):
    there, about the unconstrained region, the seed grid's start is better. */
-static int32_t fmpc_near_seed(const fmpc_real* x) {
+static int32_t fmpc_seed_beside(const fmpc_real* x) {
   uint16_t q[6];
   uint32_t cell = 0, node = 1, leaf;
   int32_t dist2 = 0;
@@ -46,6 +46,13 @@ static int32_t fmpc_near_seed(const fmpc_real* x) {
   }
   return dist2 <= FMPC_NEAR_DIST * FMPC_NEAR_DIST ? (int32_t)fmpc_near_leaf[leaf] : -1;
 }
+static int32_t fmpc_near_seed(const fmpc_real* x) {
+  int32_t r;
+  FMPC_MARK(FMPC_STEP_NEAR_SEED, 1);
+  r = fmpc_seed_beside(x);
+  FMPC_MARK(FMPC_STEP_NEAR_SEED, 0);
+  return r;
+}
 
 /* Region r along the segment g + t (x - g), t in [0, 1]: its worst facet
    at x (at_x) and at t = ts (at_s), and where (exit, least t over the
@@ -59,8 +66,8 @@ typedef struct {
   int row;
 } fmpc_pass;
 
-static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_real* x,
-                                   fmpc_rhs* dg, fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
+static fmpc_pass fmpc_pass_of(int32_t r, const fmpc_real* g, const fmpc_real* x, fmpc_rhs* dg,
+                              fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
   const uint8_t* rec = fmpc_record(r);
   uint8_t facet[8 * FMPC_FBYTES];
   fmpc_real at_g[8 * FMPC_FBYTES];
@@ -93,6 +100,14 @@ static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_rea
       }
     }
   }
+  return p;
+}
+static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_real* x,
+                                   fmpc_rhs* dg, fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
+  fmpc_pass p;
+  FMPC_MARK(FMPC_STEP_SEGMENT_PASS, 1);
+  p = fmpc_pass_of(r, g, x, dg, dx, s, ts);
+  FMPC_MARK(FMPC_STEP_SEGMENT_PASS, 0);
   return p;
 }
 

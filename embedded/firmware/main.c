@@ -19,6 +19,26 @@
 
 uint32_t stack_high_water(void);
 
+/* The step marks of a controller built with FMPC_MARK defined
+   (scripts/embedded.sh's second run): the most SysTick ticks each step took,
+   printed at the end as "M step ticks". Phase 1 starts a step, 0 ends it, 2
+   ends one and starts the next. Unreferenced, and so left out by the
+   linker, in the first run's build. */
+#define MAX_STEPS 16
+static uint32_t step_at[MAX_STEPS], step_most[MAX_STEPS];
+static int steps_marked;
+void fmpc_mark(int step, int phase);
+void fmpc_mark(int step, int phase) {
+  const uint32_t now = SYST_CVR;
+  if (step < 0 || step >= MAX_STEPS) return;
+  if (phase != 1) {
+    const uint32_t d = (step_at[step] - now) & 0xFFFFFFu;
+    if (d > step_most[step]) step_most[step] = d;
+  }
+  step_at[step] = now;
+  steps_marked = 1;
+}
+
 static int semihost(int op, const void* arg) {
   register int r0 __asm("r0") = op;
   register const void* r1 __asm("r1") = arg;
@@ -158,5 +178,13 @@ int main(void) {
   put_char(' ');
   put_uint(stack_high_water());
   flush();
+  for (i = 0; steps_marked && i < MAX_STEPS; ++i) {
+    put_char('M');
+    put_char(' ');
+    put_uint(i);
+    put_char(' ');
+    put_uint(step_most[i]);
+    flush();
+  }
   return 0;
 }

@@ -12,6 +12,8 @@
 // says how it is derived.
 #pragma once
 
+#include <vector>
+
 namespace flatmpc::codegen {
 
 // Loop limits of the runtime.
@@ -59,17 +61,34 @@ inline constexpr int kMaxSegmentDegenerate = 4;
 // segment, at most (the workload's most is 4; the bound counted 4 x 15).
 inline constexpr int kMaxSegmentPasses = 8;
 
-// Per-step costs in instructions (upper estimates, float build).
+// Per-step costs in instructions, float build: the most each step took on
+// the board in scripts/embedded.sh's build with step marks (every query of
+// its workload, the adversarial classes included, so every region's own
+// refined test), with half as much again for what the workload may not
+// reach (rows of d(x) all formed afresh, a wider set along a segment).
+// scripts/embedded.sh fails when a measured step exceeds its cost here.
+// Session 23's maxima: a region test 11,535, a find 423, a walk's move
+// 696, a scaled test 14,922, a QP iteration 4,750, a segment pass 8,095
+// (counted as a region test), K's 282 half-spaces 7,363, the answer 1,173,
+// the start beside x 369. Until session 23 these were about three times
+// the typical costs, and the scaled test's was below its maximum.
 struct StepCosts {
-  long long region_test = 12000;   // KKT solve (<= 9 rows), refinement, facet scans
+  long long region_test = 18000;   // KKT solve (<= 9 rows), refinement, facet scans
   long long find = 1500;           // a mask built and found by binary search
-  long long qp_iteration = 20000;  // one Goldfarb-Idnani step (row scan, factorisation)
+  long long qp_iteration = 8000;   // one Goldfarb-Idnani step (row scan, factorisation)
   long long half_space = 40;       // one supporting half-space of the feasible set
-  long long scaled_test = 12000;   // the library-scaled violation of one region
+  long long scaled_test = 24000;   // the library-scaled violation of one region
   long long segment_pass = 18000;  // a region along a segment: one factorisation, two solves
-  long long answer = 8000;         // entry checks, u = phi_psi(v), the clipped re-test
+  long long answer = 4000;         // entry checks, u = phi_psi(v)
   long long near_seed = 1500;      // the start beside x: quantization, one k-d descent
 };
+
+struct StepLimit {
+  const char* name;
+  long long instructions;
+};
+std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search,
+                                   const StepCosts& costs = {});
 
 struct WorstCase {
   long long instructions = 0;
