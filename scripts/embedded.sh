@@ -57,38 +57,37 @@ echo "embedded.sh: exported $(cat "$work/export.json")"
 flags=(-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2 -std=c99
        -ffunction-sections -fdata-sections -Wall -Wextra -Werror)
 fw=embedded/firmware
-arm-none-eabi-gcc "${flags[@]}" -c "$work/flatmpc_controller.c" -o "$work/controller.o"
 arm-none-eabi-gcc "${flags[@]}" -I"$work" -c "$fw/main.c" -o "$work/main.o"
 arm-none-eabi-gcc "${flags[@]}" -c "$fw/startup.c" -o "$work/startup.o"
-arm-none-eabi-gcc "${flags[@]}" -nostartfiles -T "$fw/stm32f405.ld" -Wl,--gc-sections \
-  "$work/main.o" "$work/startup.o" "$work/controller.o" -lm -o "$work/firmware.elf"
 
-# Semihosting output arrives on QEMU's standard error; the firmware reads the
-# workload (workload.bin) through semihosting too. Bounded in time: the
-# workload takes well under a minute.
-if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial none \
-    -semihosting-config enable=on,target=native -icount shift=0 \
-    -kernel "$work/firmware.elf" >"$work/qemu.stdout" 2>"$work/qemu.out"; then
-  echo "embedded.sh: the firmware did not finish (QEMU failed or a fault); last lines:" >&2
-  tail -3 "$work/qemu.out" >&2
-  exit 1
-fi
+# Builds the firmware with the controller compiled with the extra flags
+# given, runs the workload on it and leaves QEMU's semihosting output
+# (standard error) in $work/qemu$1.out. The firmware reads the workload
+# (workload.bin) through semihosting too. Bounded in time: the workload
+# takes well under a minute.
+run_firmware() {
+  local tag=$1
+  shift
+  arm-none-eabi-gcc "${flags[@]}" "$@" -c "$work/flatmpc_controller.c" \
+    -o "$work/controller$tag.o"
+  arm-none-eabi-gcc "${flags[@]}" -nostartfiles -T "$fw/stm32f405.ld" -Wl,--gc-sections \
+    "$work/main.o" "$work/startup.o" "$work/controller$tag.o" -lm -o "$work/firmware$tag.elf"
+  if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial none \
+      -semihosting-config enable=on,target=native -icount shift=0 \
+      -kernel "$work/firmware$tag.elf" >"$work/qemu$tag.stdout" 2>"$work/qemu$tag.out"; then
+    echo "embedded.sh: the firmware${tag:+ ($tag)} did not finish (QEMU failed or a fault);" \
+      "last lines:" >&2
+    tail -3 "$work/qemu$tag.out" >&2
+    exit 1
+  fi
+}
+run_firmware ""
 # Again with the step marks compiled in (FMPC_MARK, codegen/runtime/kkt.inc):
 # the most instructions each step the stated bound counts took, checked
 # against the per-step costs the bound uses. The marks' own calls are
 # counted in, so the figures are a little high; the first run's counts are
 # the plain build's.
-arm-none-eabi-gcc "${flags[@]}" '-DFMPC_MARK(step,phase)=fmpc_mark(step,phase)' \
-  -c "$work/flatmpc_controller.c" -o "$work/controller_steps.o"
-arm-none-eabi-gcc "${flags[@]}" -nostartfiles -T "$fw/stm32f405.ld" -Wl,--gc-sections \
-  "$work/main.o" "$work/startup.o" "$work/controller_steps.o" -lm -o "$work/firmware_steps.elf"
-if ! timeout 600 qemu-system-arm -M netduinoplus2 -nographic -monitor none -serial none \
-    -semihosting-config enable=on,target=native -icount shift=0 \
-    -kernel "$work/firmware_steps.elf" >"$work/qemu_steps.stdout" 2>"$work/qemu_steps.out"; then
-  echo "embedded.sh: the firmware with step marks did not finish; last lines:" >&2
-  tail -3 "$work/qemu_steps.out" >&2
-  exit 1
-fi
+run_firmware _steps '-DFMPC_MARK(step,phase)=fmpc_mark(step,phase)'
 python3 scripts/embedded_report.py --expected "$work/expected.txt" --qemu "$work/qemu.out" \
   --steps-qemu "$work/qemu_steps.out" \
   --object "$work/controller.o" --store "$store" --export-json "$work/export.json" \
