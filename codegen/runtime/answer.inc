@@ -11,11 +11,11 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
                         fmpc_output* out) {
   fmpc_real v[3], w3, thrust, roll = 0, pitch = 0;
   int i;
-  FMPC_MARK(FMPC_STEP_ANSWER, 1);
   /* v = Zu u + Zx x with u = -M_A' lam. (Forming u first loses fewer
      digits in float than the product Zu M' applied to large multipliers.) */
   fmpc_real u[FMPC_NZ];
   int l, c;
+  FMPC_MARK(FMPC_STEP_ANSWER, 1);
   for (i = 0; i < 3; ++i) v[i] = fmpc_dot6(&fmpc_Zx[i * 6], x);
   if (s->k > 0) {
     for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;

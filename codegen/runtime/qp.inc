@@ -43,8 +43,8 @@ static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
   FMPC_MARK(FMPC_STEP_QP_ITERATION, 1);
   for (it = 0; it < FMPC_MAX_QP_ITER; ++it) {
     int j = -1;
-    FMPC_MARK(FMPC_STEP_QP_ITERATION, 2);
     fmpc_real most = FMPC_PRIMAL_TOL;
+    FMPC_MARK(FMPC_STEP_QP_ITERATION, 2);
     for (i = 0; i < FMPC_M; ++i) {
       const fmpc_real v = (fmpc_mrow_dot(i, s->u) - fmpc_d(d, i)) / fmpc_Mnorm[i];
       if (v > most) {
@@ -55,10 +55,10 @@ static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
     if (j < 0) return 1;
     lamj = 0;
     for (; it < FMPC_MAX_QP_ITER; ++it) {
-      FMPC_MARK(FMPC_STEP_QP_ITERATION, 2);
       /* n = -M_j'; r = (N'N)^{-1} N'n = (M_W M_W')^{-1} M_W M_j'; z = n - N r. */
       fmpc_real zn, t1 = 1e30f, t2 = 1e30f, t;
       int l = -1;
+      FMPC_MARK(FMPC_STEP_QP_ITERATION, 2);
       for (c = 0; c < FMPC_NZ; ++c) mj[c] = 0;
       fmpc_mrow_add(j, 1, mj);
       for (i = 0; i < s->k; ++i) r[i] = fmpc_mrow_dot(s->rows[i], mj);

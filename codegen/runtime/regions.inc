@@ -178,6 +178,8 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
   if (top < -FMPC_STEER_TOL) return top;
   return fmpc_facet_top(s, facet, nf, x, d, worst);
 }
+
+/* The step above, marked (FMPC_MARK) for its time on the board. */
 static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
                                 int* worst, int steer) {
   fmpc_real v;
@@ -287,6 +289,8 @@ static int32_t fmpc_region_across(int32_t region, const fmpc_kkt* s, int j) {
   return fmpc_moved(s, -1, j);
 #endif
 }
+
+/* The step above, marked (FMPC_MARK) for its time on the board. */
 static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
   int32_t r;
   FMPC_MARK(FMPC_STEP_MOVE, 1);

@@ -46,6 +46,8 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
   }
   return dist2 <= FMPC_NEAR_DIST * FMPC_NEAR_DIST ? (int32_t)fmpc_near_leaf[leaf] : -1;
 }
+
+/* The step above, marked (FMPC_MARK) for its time on the board. */
 static int32_t fmpc_near_seed(const fmpc_real* x) {
   int32_t r;
   FMPC_MARK(FMPC_STEP_NEAR_SEED, 1);
@@ -102,6 +104,8 @@ static fmpc_pass fmpc_pass_of(int32_t r, const fmpc_real* g, const fmpc_real* x,
   }
   return p;
 }
+
+/* The step above, marked (FMPC_MARK) for its time on the board. */
 static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_real* x,
                                    fmpc_rhs* dg, fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
   fmpc_pass p;
