@@ -68,9 +68,11 @@ CLI::App* add_export(CLI::App& app, ExportArgs& a) {
                   "case) is included as far as it fits")
       ->check(CLI::Range(16, 1 << 20))
       ->capture_default_str();
-  cmd->add_flag("--json", a.json,
-                "Print {\"flash_bytes\", \"ram_bytes\", \"worst_case\": {\"instructions\", "
-                "\"depth\", \"kkt_solves\"}} (the bound over every state; docs/embedded.md)");
+  cmd->add_flag(
+      "--json", a.json,
+      "Print {\"flash_bytes\", \"ram_bytes\", \"worst_case\": {\"instructions\", "
+      "\"depth\", \"kkt_solves\"}, ...} (the bound over every state; with \"step_costs\", "
+      "the instructions it counts for each step: docs/embedded.md)");
   return cmd;
 }
 
