@@ -3,11 +3,20 @@
 #include <algorithm>
 
 namespace flatmpc::codegen {
+namespace {
+
+// The walk's move across a facet: one find, or with the swap search one per
+// active row and one more.
+long long move_cost(const StepCosts& costs, int nz, bool swap_search) {
+  return costs.find * (swap_search ? nz + 1 : 1);
+}
+
+}  // namespace
 
 std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const StepCosts& costs) {
   return {{"test", costs.region_test},
           {"find", costs.find},
-          {"move", costs.find * (swap_search ? nz + 1 : 1)},
+          {"move", move_cost(costs, nz, swap_search)},
           {"scaled", costs.scaled_test},
           {"qp_iteration", costs.qp_iteration},
           {"segment_pass", costs.segment_pass},
@@ -18,7 +27,7 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const St
 
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                      const StepCosts& costs) {
-  const long long step = costs.region_test + costs.find * (swap_search ? nz + 1 : 1);
+  const long long step = costs.region_test + move_cost(costs, nz, swap_search);
   // A detour builds the sets two rows away across a facet, one per other
   // facet or active row, and tests at most kMaxDetourTests of them.
   const long long detour_sets = static_cast<long long>(facet_rows) + nz;
@@ -45,7 +54,7 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   const long long toggled = (1LL << kSegmentTight) - 1;
   const long long line =
       (kMaxLine + 1LL) * (costs.segment_pass + costs.region_test) +
-      kMaxLine * costs.find * (swap_search ? nz + 1 : 1) +
+      kMaxLine * move_cost(costs, nz, swap_search) +
       kMaxSegmentDegenerate * (costs.region_test + m * costs.half_space + toggled * costs.find) +
       static_cast<long long>(kMaxSegmentPasses) * costs.segment_pass;
   // The QP's start (session 19): the least violated region tried solved at

@@ -53,7 +53,9 @@ def as_float(hex_bits):
 def step_costs(qemu_steps, stated, per_instruction):
     """Per step the bound counts (export --json's step_costs, in the order of
     the runtime's FMPC_STEP_* marks): the most instructions it took in the
-    build with step marks, and whether that is within the stated cost."""
+    build with step marks, and whether that is within the stated cost. A
+    step no query reached (0 ticks) is unchecked, not within its cost:
+    measured_max and holds are null."""
     if not qemu_steps:
         return {}
     most = {}
@@ -63,12 +65,14 @@ def step_costs(qemu_steps, stated, per_instruction):
             most[int(f[1])] = round(int(f[2]) / per_instruction)
     if not most:
         raise SystemExit("embedded: the build with step marks printed no step (M lines)")
-    return {name: {"stated": cost, "measured_max": most.get(i, 0),
-                   "holds": most.get(i, 0) <= cost}
-            for i, (name, cost) in enumerate(stated.items())}
+    out = {}
+    for i, (name, cost) in enumerate(stated.items()):
+        n = most.get(i, 0) or None
+        out[name] = {"stated": cost, "measured_max": n, "holds": None if n is None else n <= cost}
+    return out
 
 
-def main():
+def parse_args():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--expected", required=True)
     ap.add_argument("--qemu", required=True)
@@ -81,12 +85,15 @@ def main():
     ap.add_argument("--steps-qemu", default="",
                     help="the output of the build with step marks (FMPC_MARK)")
     ap.add_argument("--check-targets", action="store_true")
-    a = ap.parse_args()
+    return ap.parse_args()
 
-    expected = [line.split() for line in open(a.expected) if line.strip()]
-    calib = None
-    answers, stack = [], None
-    for line in open(a.qemu, errors="replace"):
+
+def read_firmware(path):
+    """The firmware's semihosting output: the calibration (ticks, instructions),
+    one answer a query (status, region, ticks, six IEEE-754 words) and the
+    stack's high-water mark; None where a line is missing."""
+    calib, answers, stack = None, [], None
+    for line in open(path, errors="replace"):
         f = line.split()
         if not f:
             continue
@@ -96,33 +103,25 @@ def main():
             answers.append(f[1:])
         elif f[0] == "S":
             stack = int(f[1])
-    if calib is None or stack is None or len(answers) != len(expected):
-        print(f"embedded: the firmware's output is incomplete ({len(answers)} of "
-              f"{len(expected)} answers)", file=sys.stderr)
-        return 1
-    per_instruction = calib[0] / calib[1]  # SysTick ticks per instruction
+    return calib, answers, stack
 
-    sizes = subprocess.run([a.size, "-B", a.object], capture_output=True, text=True,
-                           check=True).stdout.splitlines()[1].split()
-    text, data, bss = int(sizes[0]), int(sizes[1]), int(sizes[2])
 
-    changed, off, worst = 0, 0, 0.0
-    changed_by_class = {}
-    off_by_class = {}
-    boundary_changes = 0  # within float's resolution of a boundary: either status holds
-    instr, by_class = [], {}
-    first = []
+def compare(expected, answers, per_instruction):
+    """Every answer against the library's, and each query's instructions."""
+    c = {"changed": 0, "off": 0, "worst": 0.0, "changed_by_class": {}, "off_by_class": {},
+         # within float's resolution of a boundary: either status holds
+         "boundary_changes": 0, "instr": [], "by_class": {}, "first": []}
     for e, q in zip(expected, answers):
         kind, status, region = e[0], int(e[1]), int(e[2])
         n = round(int(q[2]) / per_instruction)
-        instr.append(n)
-        by_class.setdefault(kind, []).append(n)
+        c["instr"].append(n)
+        c["by_class"].setdefault(kind, []).append(n)
         if int(q[0]) != status:
-            changed_by_class[kind] = changed_by_class.get(kind, 0) + 1
+            c["changed_by_class"][kind] = c["changed_by_class"].get(kind, 0) + 1
             if len(e) > 9 and e[9] == "1":
-                boundary_changes += 1
+                c["boundary_changes"] += 1
             elif kind not in OPEN_CLASSES:
-                changed += 1
+                c["changed"] += 1
             continue
         if status != 0:
             continue
@@ -131,21 +130,21 @@ def main():
         err = max(abs(lib[i] - got[i]) for i in range(4))
         if lib[3] > 0.5:
             err = max(err, abs(lib[4] - got[4]), abs(lib[5] - got[5]))
-        worst = max(worst, err)
+        c["worst"] = max(c["worst"], err)
         if err > 1e-3:
-            off_by_class[kind] = off_by_class.get(kind, 0) + 1
+            c["off_by_class"][kind] = c["off_by_class"].get(kind, 0) + 1
             if kind in OPEN_CLASSES:
                 continue
-            off += 1
-            if len(first) < 5:
-                first.append({"region": region, "answered": int(q[1]), "error": err})
+            c["off"] += 1
+            if len(c["first"]) < 5:
+                c["first"].append({"region": region, "answered": int(q[1]), "error": err})
+    return c
 
-    total = len(expected)
-    exported = json.load(open(a.export_json))
-    stated = exported["worst_case"]
-    steps = step_costs(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
-    steps_over = [k for k, v in steps.items() if not v["holds"]]
-    over_bound = sum(1 for n in instr if n > stated["instructions"])
+
+def build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bound):
+    text, data, bss = footprint
+    instr, by_class = c["instr"], c["by_class"]
+
     def worst_of(kinds):
         return max((max(by_class[k]) for k in kinds if k in by_class), default=0)
     measured = {"flash_bytes": text + data, "ram_bytes": data + bss + stack,
@@ -155,7 +154,7 @@ def main():
                      "stated_worst_case": stated["instructions"]}
     report = {
         "store": a.store,
-        "queries": total,
+        "queries": len(instr),
         "flash_bytes": text + data,
         "ram_bytes": data + bss + stack,
         "stack_high_water_bytes": stack,
@@ -164,14 +163,14 @@ def main():
         "instructions_max": max(instr),
         "by_class": {k: {"queries": len(v), "median": percentile(v, 0.5),
                          "p99": percentile(v, 0.99), "max": max(v),
-                         "status_changed": changed_by_class.get(k, 0),
-                         "control_mismatches": off_by_class.get(k, 0)}
+                         "status_changed": c["changed_by_class"].get(k, 0),
+                         "control_mismatches": c["off_by_class"].get(k, 0)}
                      for k, v in sorted(by_class.items())},
-        "status_changed": changed,
-        "status_changed_at_the_boundary": boundary_changes,
-        "control_mismatches": off,
-        "worst_control_error": worst,
-        "first_mismatches": first,
+        "status_changed": c["changed"],
+        "status_changed_at_the_boundary": c["boundary_changes"],
+        "control_mismatches": c["off"],
+        "worst_control_error": c["worst"],
+        "first_mismatches": c["first"],
         "ticks_per_instruction": per_instruction,
         "worst_case": stated,
         "queries_over_worst_case": over_bound,
@@ -186,30 +185,60 @@ def main():
     }
     report["meets_targets"] = all(t["met"] for t in report["targets"].values())
     checked = sum(len(v) for k, v in by_class.items() if k not in OPEN_CLASSES)
-    report["correct"] = changed <= checked // 500 and off == 0
-    with open(a.out, "w") as f:
-        json.dump(report, f, indent=2)
-        f.write("\n")
-    print(f"embedded: {total} queries; flash {text + data} B, RAM {data + bss + stack} B "
-          f"(stack {stack} B); instructions median {report['instructions_median']}, "
-          f"p99 {report['instructions_p99']}, max {report['instructions_max']}; "
-          f"{changed} status changes (and {boundary_changes} within float's resolution of a "
-          f"boundary), {off} control mismatches (worst {worst:.3g}; classes "
-          f"{', '.join(OPEN_CLASSES)} reported, not checked)")
-    for k, v in sorted(report["by_class"].items()):
+    report["correct"] = c["changed"] <= checked // 500 and c["off"] == 0
+    return report
+
+
+def print_summary(r):
+    print(f"embedded: {r['queries']} queries; flash {r['flash_bytes']} B, RAM {r['ram_bytes']} B "
+          f"(stack {r['stack_high_water_bytes']} B); instructions median "
+          f"{r['instructions_median']}, p99 {r['instructions_p99']}, max "
+          f"{r['instructions_max']}; {r['status_changed']} status changes (and "
+          f"{r['status_changed_at_the_boundary']} within float's resolution of a boundary), "
+          f"{r['control_mismatches']} control mismatches (worst {r['worst_control_error']:.3g}; "
+          f"classes {', '.join(OPEN_CLASSES)} reported, not checked)")
+    for k, v in sorted(r["by_class"].items()):
         print(f"embedded:   {k:12s} {v['queries']:6d} queries, instructions median {v['median']}, "
               f"p99 {v['p99']}, max {v['max']}; {v['status_changed']} status changes, "
               f"{v['control_mismatches']} control mismatches")
+    stated = r["worst_case"]
     print(f"embedded: stated worst case {stated['instructions']} instructions "
           f"({stated['depth']} walk steps, {stated['kkt_solves']} KKT solves); "
-          f"{over_bound} queries over it")
-    for k, v in steps.items():
-        print(f"embedded: step {k:12s} at most {v['measured_max']} instructions measured, "
-              f"{v['stated']} counted by the bound")
+          f"{r['queries_over_worst_case']} queries over it")
+    for k, v in r["step_costs"].items():
+        measured = ("not reached by the workload, unchecked" if v["measured_max"] is None
+                    else f"at most {v['measured_max']} instructions measured")
+        print(f"embedded: step {k:12s} {measured}, {v['stated']} counted by the bound")
     for kind in ("open", "stretch"):
-        for k, t in report[f"{kind}_targets"].items():
+        for k, t in r[f"{kind}_targets"].items():
             print(f"embedded: {kind} target {k} <= {t['target']}: {t['measured']} "
                   f"({'met' if t['met'] else 'not met'})")
+
+
+def main():
+    a = parse_args()
+    expected = [line.split() for line in open(a.expected) if line.strip()]
+    calib, answers, stack = read_firmware(a.qemu)
+    if calib is None or stack is None or len(answers) != len(expected):
+        print(f"embedded: the firmware's output is incomplete ({len(answers)} of "
+              f"{len(expected)} answers)", file=sys.stderr)
+        return 1
+    per_instruction = calib[0] / calib[1]  # SysTick ticks per instruction
+    sizes = subprocess.run([a.size, "-B", a.object], capture_output=True, text=True,
+                           check=True).stdout.splitlines()[1].split()
+    footprint = (int(sizes[0]), int(sizes[1]), int(sizes[2]))  # text, data, bss
+
+    c = compare(expected, answers, per_instruction)
+    exported = json.load(open(a.export_json))
+    stated = exported["worst_case"]
+    steps = step_costs(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
+    steps_over = [k for k, v in steps.items() if v["holds"] is False]
+    over_bound = sum(1 for n in c["instr"] if n > stated["instructions"])
+    report = build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bound)
+    with open(a.out, "w") as f:
+        json.dump(report, f, indent=2)
+        f.write("\n")
+    print_summary(report)
     if over_bound:
         print("embedded: a measured count exceeds the exporter's stated worst case",
               file=sys.stderr)
