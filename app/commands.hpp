@@ -38,6 +38,9 @@ struct ExportArgs {
   std::string store, out;
   std::string precision = "float";
   int flash_budget_kib = 768;
+  // A query's allowance (0: the loop limits' own bound; -1: not given, the
+  // export's default).
+  long long max_instructions = -1;
   bool json = false;  // the summary as one JSON object (SPEC section 9)
 };
 int run_export(const ExportArgs& args);

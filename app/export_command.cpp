@@ -31,6 +31,10 @@ nlohmann::ordered_json summary(const codegen::CExport& c, int regions, const Exp
 
 // An mpqp or lti store: fmpc_solve (codegen/c_solve_export.hpp).
 int export_solution(const ExportArgs& a) {
+  if (a.max_instructions >= 0)
+    return fail("export",
+                "--max-instructions is for the quadcopter's export: fmpc_solve's cost is fixed "
+                "by its half-spaces (worst_case.half_spaces)");
   auto s = index::ExplicitSolution::load(a.store);
   if (!s) return fail("export", s.error().message);
   auto code = codegen::export_solution_c(s.value(), precision_of(a), a.store);
@@ -61,6 +65,7 @@ int run_export(const ExportArgs& a) {
   if (!mpc) return fail("export", mpc.error().message);
   codegen::ExportOptions options;
   options.flash_budget = static_cast<std::size_t>(a.flash_budget_kib) * 1024;
+  if (a.max_instructions >= 0) options.max_instructions = a.max_instructions;
   auto code = codegen::export_c(mpc.value(), precision_of(a), a.store, options);
   if (!code) return fail("export", code.error().message);
   const codegen::CExport& c = code.value();
@@ -73,6 +78,7 @@ int run_export(const ExportArgs& a) {
     return fail("export", s.error().message);
   if (a.json) {
     nlohmann::ordered_json j = summary(c, mpc.value().num_regions(), a);
+    j["worst_case"]["by_limits"] = c.worst_case.by_limits;
     j["walk_exceptions"] = c.exceptions;
     j["walk_exceptions_left_out"] = c.exceptions_left_out;
     // The costs the bound counts for each step, in the runtime's order of
@@ -90,9 +96,10 @@ int run_export(const ExportArgs& a) {
       c.header.size(), c.source.size(), c.flash_estimate / 1024, c.exceptions,
       c.exceptions_left_out);
   std::printf(
-      "worst case over every state (STM32F405, float build): at most %lld instructions, %d walk "
-      "steps, %lld KKT solves\n",
-      c.worst_case.instructions, c.worst_case.depth, c.worst_case.kkt_solves);
+      "worst case over every state (STM32F405, float build): at most %lld instructions (the loop "
+      "limits allow %lld), %d walk steps, %lld KKT solves\n",
+      c.worst_case.instructions, c.worst_case.by_limits, c.worst_case.depth,
+      c.worst_case.kkt_solves);
   return kExitOk;
 }
 

@@ -9,6 +9,7 @@
 
 #include "cli_util.hpp"
 #include "commands.hpp"
+#include "flatmpc/codegen/worst_case.hpp"
 
 namespace flatmpc::app {
 namespace {
@@ -68,6 +69,14 @@ CLI::App* add_export(CLI::App& app, ExportArgs& a) {
                   "case) is included as far as it fits")
       ->check(CLI::Range(16, 1 << 20))
       ->capture_default_str();
+  cmd->add_option("--max-instructions", a.max_instructions,
+                  "The most instructions a query may take, as the stated bound counts them\n"
+                  "(default " +
+                      std::to_string(codegen::kMaxInstructions) +
+                      "; 0: the loop limits' own bound): a query that would need\n"
+                      "more is answered FMPC_OUTSIDE once it is spent, and the bound is this\n"
+                      "(docs/embedded.md)")
+      ->check(CLI::Range(0LL, 2000000000LL));
   cmd->add_flag(
       "--json", a.json,
       "Print {\"flash_bytes\", \"ram_bytes\", \"worst_case\": {\"instructions\", "

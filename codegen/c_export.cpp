@@ -1,10 +1,13 @@
 #include "flatmpc/codegen/c_export.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <sstream>
+#include <string>
 
 #include "flatmpc/codegen/worst_case.hpp"
 #include "flatmpc/index/atomic_file.hpp"
@@ -201,10 +204,13 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
 // states live at once (evaluate, locate and the QP's optimum it keeps, the
 // subset search or the walk, a test), and the walk's record of the states
 // it saw (9 bytes a step).
-void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
+void state_bounds(const internal::CTables& t, bool is_float, long long max_instructions,
+                  CExport* out) {
   const int nz = t.nz, m = t.m;
-  out->worst_case =
-      worst_case(m, nz, t.facet_rows, static_cast<int>(t.Kh.size()), out->swap_search);
+  // The runtime counts the allowance in 32 bits.
+  const long long most = std::numeric_limits<std::int32_t>::max();
+  out->worst_case = worst_case(m, nz, t.facet_rows, static_cast<int>(t.Kh.size()), out->swap_search,
+                               {}, max_instructions > 0 ? max_instructions : most);
   out->step_costs = step_limits(nz, static_cast<int>(t.Kh.size()), out->swap_search);
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
@@ -214,6 +220,24 @@ void state_bounds(const internal::CTables& t, bool is_float, CExport* out) {
   // right-hand sides and a pass's facet values beside locate's.
   const std::size_t line = 2 * kkt + rhs + 8 * static_cast<std::size_t>(t.fbytes) * (real + 1);
   out->ram_estimate = 5 * kkt + rhs + std::max(seen, line) + 1024;
+}
+
+// What the searches pay for each step (the bound's per-step costs, named as
+// step_limits names them) and a query's allowance (runtime/kkt.inc's
+// fmpc_spend): the stated bound, less what every query pays outside it.
+void write_allowance(const CExport& out, std::ostringstream& c) {
+  const StepCosts costs;
+  c << "/* A query's allowance: the stated bound, in instructions as it counts\n"
+       "   them, and what each step costs in it. */\n"
+    << "#define FMPC_MAX_INSTRUCTIONS " << out.worst_case.instructions << "\n"
+    << "#define FMPC_COST_ALWAYS " << always_paid(costs) << "\n"
+    << "#define FMPC_COST_HALF_SPACE " << costs.half_space << "\n";
+  for (const StepLimit& s : out.step_costs) {
+    std::string name = s.name;
+    for (char& ch : name) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+    c << "#define FMPC_COST_" << name << " " << s.instructions << "\n";
+  }
+  c << "\n";
 }
 
 // The header: the interface, and which store, problem and precision.
@@ -232,10 +256,11 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << " *   precision: " << (is_float ? "float" : "double") << "\n"
     << " * Reentrant; no heap, no recursion, no mutable globals; tables are static\n"
     << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan) and <stdint.h>.\n"
-    << " * Worst case over every state, by construction (loop limits times\n"
-    << " * per-step costs, STM32F405 -O2 float; docs/embedded.md): at most " << worst.instructions
-    << "\n * instructions, " << worst.depth << " walk steps, " << worst.kkt_solves
-    << " KKT solves. */\n"
+    << " * Worst case over every state, by construction (each step paid from a\n"
+    << " * query's allowance at its cost, STM32F405 -O2 float; docs/embedded.md):\n"
+    << " * at most " << worst.instructions << " instructions (the loop limits allow "
+    << worst.by_limits << "), " << worst.depth << " walk steps,\n * " << worst.kkt_solves
+    << " KKT solves. A query the allowance cannot pay for is FMPC_OUTSIDE. */\n"
     << "#ifndef FLATMPC_CONTROLLER_H\n#define FLATMPC_CONTROLLER_H\n\n"
     << "#include <stdint.h>\n\n"
     << "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
@@ -248,8 +273,9 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << "/* x in m, m/s; psi in rad; hint: the previous answer's region or -1.\n"
     << "   FMPC_OK: out holds the region, the first flat input v = (v1, v2, v3)\n"
     << "   (m/s^2) and u = phi_psi(v) clamped into U (thrust m/s^2, roll and pitch\n"
-    << "   rad). FMPC_OUTSIDE: no region holds x (out untouched). FMPC_INVALID: a\n"
-    << "   non-finite input (out untouched). */\n"
+    << "   rad). FMPC_OUTSIDE: no region found holding x: x outside the feasible\n"
+    << "   set, or the search's limits or its allowance reached first (out\n"
+    << "   untouched). FMPC_INVALID: a non-finite input (out untouched). */\n"
     << "int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output *out);\n\n"
     << "#ifdef __cplusplus\n}\n#endif\n\n#endif /* FLATMPC_CONTROLLER_H */\n";
   return h.str();
@@ -295,6 +321,12 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
 
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
                                 const std::string& store_name, const ExportOptions& options) {
+  if (options.max_instructions != 0 && options.max_instructions < always_paid())
+    return index::make_error(index::ErrorCode::kInvalidArgument,
+                             "max_instructions " + std::to_string(options.max_instructions) +
+                                 " is below the " + std::to_string(always_paid()) +
+                                 " instructions every query pays (the start beside x and the "
+                                 "answer)");
   auto analysed = internal::analyse_store(mpc);
   if (!analysed) return analysed.error();
   const internal::CTables& t = analysed.value();
@@ -332,8 +364,9 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   write_location(t, w, c);
   CExport out;
   write_walk_exceptions(t.essential, t.all, mpc.num_regions(), options.flash_budget, w, c, &out);
+  state_bounds(t, is_float, options.max_instructions, &out);
+  write_allowance(out, c);
   for (const char* part : kCRuntimeParts) c << part;
-  state_bounds(t, is_float, &out);
   out.header = header_text(mpc, store_name, checksum, is_float, out.worst_case);
   out.source = c.str();
   out.flash_estimate = w.table_bytes() + kCodeBytes;

@@ -25,8 +25,12 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const St
           {"near_seed", costs.near_seed}};
 }
 
+long long always_paid(const StepCosts& costs) {
+  return costs.near_seed + costs.answer;
+}
+
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
-                     const StepCosts& costs) {
+                     const StepCosts& costs, long long max_instructions) {
   const long long step = costs.region_test + move_cost(costs, nz, swap_search);
   // A detour builds the sets two rows away across a facet, one per other
   // facet or active row, and tests at most kMaxDetourTests of them.
@@ -64,18 +68,23 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // walk's regions; once after the subset search): each of the kNearest
   // regions kept tested and scaled, then the least violated solved again.
   const long long loose_tests = 2LL * (kNearest + 1);
+  // The dual QP: its first scan, then at most kMaxQpIterations iterations
+  // (a step and the scan after it); in double, where its optimum answers,
+  // one test's worth for refining it.
+  const long long qp_iterations = kMaxQpIterations + 1LL;
   const long long loose_scaled = 2LL * kNearest;
   WorstCase w;
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
-                 kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + kMaxQpIterations +
-                 after_qp_solves + loose_tests + loose_scaled + 2;
-  w.instructions = kMaxWalk * step +
-                   kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) +
-                   line + krows * costs.half_space + qp_start * costs.region_test +
-                   kMaxQpIterations * costs.qp_iteration + after_qp_cost +
-                   loose_tests * costs.region_test + loose_scaled * costs.scaled_test +
-                   costs.region_test + costs.scaled_test + costs.answer + costs.near_seed;
+                 kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + qp_iterations +
+                 after_qp_solves + loose_tests + loose_scaled + 3;
+  w.by_limits = kMaxWalk * step +
+                kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) + line +
+                krows * costs.half_space + qp_start * costs.region_test +
+                qp_iterations * costs.qp_iteration + costs.region_test + after_qp_cost +
+                loose_tests * costs.region_test + loose_scaled * costs.scaled_test +
+                costs.region_test + costs.scaled_test + always_paid(costs);
+  w.instructions = max_instructions > 0 ? std::min(w.by_limits, max_instructions) : w.by_limits;
   return w;
 }
 

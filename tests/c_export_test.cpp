@@ -284,6 +284,15 @@ std::function<void(std::string*)> edit_defines(
   };
 }
 
+// Sets the value of a #define of the C, whatever it was.
+void set_define(std::string* c, const std::string& name, const std::string& value) {
+  const std::string define = "#define " + name + " ";
+  const std::size_t at = c->find(define);
+  ASSERT_NE(at, std::string::npos) << name;
+  const std::size_t end = c->find('\n', at);
+  c->replace(at + define.size(), end - at - define.size(), value);
+}
+
 // The walk's start beside x (fmpc_near_seed), answered in place of the
 // controller's answer, at every region's centre: the runtime's descent
 // gives the region the exporter's tables give (codegen::internal::near_seed,
@@ -378,12 +387,13 @@ TEST_P(CExport, TheHubsRowsAnswerAsItsKktTest) {
 }
 
 // The QP's iteration limit and the limits on the KKT tests of the subset
-// search, of a detour and of the walk along a segment (worst_case.hpp) are
-// what make the stated bound tight; they must leave room where the search
-// finds the region. At every region's centre, in float (which tests the
-// most: 55 subset sets at the paper store's hardest state), every answer is
-// the same, bit for bit, with each limit halved and with all of them lifted.
-TEST_P(CExport, TheSearchsLimitsHaveTwiceTheRoomAtEveryRegionsCentre) {
+// search, of a detour and of the walk along a segment, and a query's
+// allowance (worst_case.hpp), are what make the stated bound tight; they
+// must leave room where the search finds the region. At every region's
+// centre, in float (which tests the most: 55 subset sets at the paper
+// store's hardest state), every answer is the same, bit for bit, with each
+// limit and the allowance halved and with all of them lifted.
+TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
   const std::vector<Query> q = every_region();
   const auto limits = [](int numerator, int denominator) {
     std::vector<std::pair<std::string, std::string>> changes;
@@ -397,9 +407,17 @@ TEST_P(CExport, TheSearchsLimitsHaveTwiceTheRoomAtEveryRegionsCentre) {
     }
     return edit_defines(changes);
   };
-  const std::vector<Answer> halved = run(codegen::Precision::kFloat, q, "halved", {}, limits(1, 2));
+  codegen::ExportOptions half, none;
+  half.max_instructions = codegen::kMaxInstructions / 2;
+  none.max_instructions = 0;  // the loop limits' own bound, which lifting them lifts
+  const auto lift_allowance = [lift = limits(1 << 16, 1)](std::string* c) {
+    lift(c);
+    set_define(c, "FMPC_MAX_INSTRUCTIONS", "2000000000");
+  };
+  const std::vector<Answer> halved =
+      run(codegen::Precision::kFloat, q, "halved", half, limits(1, 2));
   const std::vector<Answer> lifted =
-      run(codegen::Precision::kFloat, q, "lifted", {}, limits(1 << 16, 1));
+      run(codegen::Precision::kFloat, q, "lifted", none, lift_allowance);
   ASSERT_EQ(halved.size(), q.size());
   ASSERT_EQ(lifted.size(), q.size());
   for (std::size_t i = 0; i < q.size(); ++i) {
@@ -595,6 +613,52 @@ TEST_P(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
       EXPECT_EQ(r.region, -7);  // the driver's sentinel: out untouched
     }
   }
+}
+
+// A query's allowance only ever turns an answer into FMPC_OUTSIDE, out
+// untouched: a search that cannot pay for its next step stops every search
+// after it. With no more than every query pays, no region is tested and
+// every region's centre is outside; with one walk step's worth, each centre
+// gets the answer it gets by default, bit for bit, or outside, and some
+// (those the first region tried does not hold) are cut. Non-finite input
+// is still invalid.
+TEST_P(CExport, AQueryOutOfItsAllowanceIsOutsideNeverAnotherAnswer) {
+  std::vector<Query> q = every_region();
+  const std::size_t centres = q.size();
+  Query bad;
+  bad.x = index::StateVector::Zero();
+  bad.x(2) = NAN;
+  q.push_back(bad);
+  const codegen::StepCosts costs;
+  codegen::ExportOptions least, one_step;
+  least.max_instructions = codegen::always_paid();
+  // A test and a move (with the swap search, a find per row and one more).
+  one_step.max_instructions =
+      codegen::always_paid() + costs.region_test + costs.find * (mpc().mpqp().num_decisions() + 1);
+  const std::vector<Answer> full = run(codegen::Precision::kFloat, q, "allowance_default");
+  const std::vector<Answer> none = run(codegen::Precision::kFloat, q, "allowance_least", least);
+  const std::vector<Answer> one = run(codegen::Precision::kFloat, q, "allowance_one", one_step);
+  ASSERT_EQ(full.size(), q.size());
+  ASSERT_EQ(none.size(), q.size());
+  ASSERT_EQ(one.size(), q.size());
+  int cut = 0;
+  for (std::size_t i = 0; i < centres; ++i) {
+    EXPECT_EQ(none[i].status, 1) << "query " << i;
+    EXPECT_EQ(none[i].region, -7) << "query " << i;  // the driver's sentinel: out untouched
+    if (one[i].status == 1 && full[i].status == 0) {
+      ++cut;
+      EXPECT_EQ(one[i].region, -7) << "query " << i;
+      continue;
+    }
+    ASSERT_EQ(one[i].status, full[i].status) << "query " << i;
+    if (one[i].status != 0) continue;
+    ASSERT_EQ(one[i].region, full[i].region) << "query " << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(one[i].v[k], full[i].v[k]) << "query " << i;
+    ASSERT_EQ(one[i].thrust, full[i].thrust) << "query " << i;
+  }
+  EXPECT_GT(cut, 0);
+  EXPECT_LT(cut, static_cast<int>(centres));
+  for (const std::vector<Answer>* a : {&full, &none, &one}) EXPECT_EQ(a->back().status, 2);
 }
 
 TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {

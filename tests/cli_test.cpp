@@ -546,6 +546,28 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   ASSERT_EQ(sj["step_costs"].size(), 9u);
   for (const auto& [step, cost] : sj["step_costs"].items())
     EXPECT_GT(cost.get<long long>(), 0) << step;
+  // The bound is the loop limits' or the allowance a query is given, the
+  // less; an allowance below what every query pays is refused.
+  EXPECT_LE(sj["worst_case"]["instructions"].get<long long>(),
+            sj["worst_case"]["by_limits"].get<long long>());
+  const CliRun allowed =
+      run("export --json --max-instructions 100000 --store " + store + " --out " + cdir);
+  ASSERT_EQ(allowed.exit_code, 0) << allowed.err;
+  const auto aj = nlohmann::json::parse(allowed.out);
+  EXPECT_EQ(aj["worst_case"]["instructions"].get<long long>(), 100000);
+  EXPECT_EQ(aj["worst_case"]["by_limits"], sj["worst_case"]["by_limits"]);
+  EXPECT_NE(slurp(cdir + "/flatmpc_controller.c").find("#define FMPC_MAX_INSTRUCTIONS 100000\n"),
+            std::string::npos);
+  const CliRun unlimited =
+      run("export --json --max-instructions 0 --store " + store + " --out " + cdir);
+  ASSERT_EQ(unlimited.exit_code, 0) << unlimited.err;
+  const auto uj = nlohmann::json::parse(unlimited.out);
+  EXPECT_EQ(uj["worst_case"]["instructions"], uj["worst_case"]["by_limits"]);
+  const CliRun tiny = run("export --max-instructions 10 --store " + store + " --out " + cdir);
+  EXPECT_EQ(tiny.exit_code, 1);
+  EXPECT_EQ(count_lines(tiny.err), 1) << tiny.err;
+  const CliRun negative = run("export --max-instructions -1 --store " + store + " --out " + cdir);
+  EXPECT_EQ(negative.exit_code, 2);
   const CliRun badprec = run("export --store " + store + " --out " + cdir + " --precision half");
   EXPECT_EQ(badprec.exit_code, 2);
   const CliRun nostore = run("export --store " + (dir / "none.fmpc").string() + " --out " + cdir);
@@ -633,6 +655,11 @@ TEST_P(PeerProblems, BuildCertifiedWithThePeersRegionCount) {
   ASSERT_EQ(exported.exit_code, 0) << exported.err;
   EXPECT_GT(nlohmann::json::parse(exported.out)["worst_case"]["half_spaces"].get<long long>(), 0);
   EXPECT_TRUE(std::filesystem::exists(c_dir + "/flatmpc_controller.c"));
+  // fmpc_solve's cost is fixed by its half-spaces: no allowance to give.
+  const CliRun allowance =
+      run("export --max-instructions 100000 --store " + store.string() + " --out " + c_dir);
+  EXPECT_EQ(allowance.exit_code, 1);
+  EXPECT_EQ(count_lines(allowance.err), 1) << allowance.err;
   std::filesystem::remove_all(c_dir);
   std::filesystem::remove(store);
 }

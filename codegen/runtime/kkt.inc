@@ -28,6 +28,22 @@ enum {
   FMPC_STEP_NEAR_SEED,      /* the start beside x */
   FMPC_STEPS
 };
+
+/* A query's instructions left, as the stated bound counts them (the costs
+   FMPC_COST_*, codegen/worst_case.hpp): fmpc_evaluate starts each query
+   with FMPC_MAX_INSTRUCTIONS less what it always pays (FMPC_COST_ALWAYS:
+   the start beside x and the answer), and every search, and the re-test of
+   a state clipped into X, pays a step's cost before it takes the step. A step the rest cannot pay for spends it
+   all: every search stops there, the not-found way (as at its own
+   limits), so no query takes more than FMPC_MAX_INSTRUCTIONS. */
+static int fmpc_spend(int32_t* left, int32_t cost) {
+  if (*left < cost) {
+    *left = 0;
+    return 0;
+  }
+  *left -= cost;
+  return 1;
+}
 /* ---- fixed code: point location and the law (flatmpc export) ---- */
 /* The loop limits FMPC_MAX_* and FMPC_NEAREST are written above from
    codegen/worst_case.hpp, which states the bound they give. */

@@ -7,10 +7,10 @@ static const char* const kCRuntimeLocate = R"C(
 /* fmpc_qp started from the least violated region the walk tried, its
    multipliers solved at x (the dual method from a set near the optimum
    takes a few steps, not the seven to thirty a cold start takes at the
-   states where the walk fails); cold where there is none or its set is
-   dependent. */
+   states where the walk fails); cold where there is none, its set is
+   dependent or *left cannot pay for its test. */
 static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs* d,
-                          fmpc_kkt* s) {
+                          fmpc_kkt* s, int32_t* left) {
   int32_t from = -1;
   fmpc_real least = 1e30f;
   int i, worst;
@@ -21,16 +21,20 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
     }
   }
   s->k = 0;
-  if (from < 0 || fmpc_violation(from, x, d, s, &worst, 1) > 1e29f) return fmpc_qp(d, s, 0);
-  return fmpc_qp(d, s, 1);
+  if (from < 0 || !fmpc_spend(left, FMPC_COST_TEST) ||
+      fmpc_violation(from, x, d, s, &worst, 1) > 1e29f)
+    return fmpc_qp(d, s, 0, left);
+  return fmpc_qp(d, s, 1, left);
 }
 
 /* Of the regions tried that came nearest, those within raw_limit in the
    walk's units: the least violated in the library's units (lowest id on
    ties), that violation in *best, and, when it is within FMPC_LOOSE_TOL
-   (an answer), its KKT point in *sp; -1 when none. */
+   (an answer), its KKT point in *sp; -1 when none, or when *left cannot
+   pay for the tests (a test and a scaled one a region, a test for the
+   answer). */
 static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const fmpc_real* x,
-                          fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best) {
+                          fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best, int32_t* left) {
   fmpc_kkt s;
   int32_t best_r = -1;
   int i, worst;
@@ -38,6 +42,7 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
   for (i = 0; i < near->n; ++i) {
     fmpc_real v;
     if (near->raw[i] > raw_limit) continue;
+    if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_SCALED)) break;
     if (fmpc_violation(near->region[i], x, d, &s, &worst, 0) > 1e29f) continue;
     v = fmpc_scaled_violation(near->region[i], x, d, &s);
     if (v < *best || (v == *best && near->region[i] < best_r)) {
@@ -45,11 +50,18 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
       best_r = near->region[i];
     }
   }
-  if (best_r >= 0 && *best <= FMPC_LOOSE_TOL) (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+  if (best_r >= 0 && *best <= FMPC_LOOSE_TOL) {
+    if (!fmpc_spend(left, FMPC_COST_TEST)) {
+      *best = 1e30f;
+      return -1;
+    }
+    (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+  }
   return best_r;
 }
 
-static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp) {
+static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
+                           int32_t* left) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
   fmpc_real best = 1e30f;
@@ -65,10 +77,11 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     r = fmpc_near_seed(x);
     if (r < 0) r = fmpc_grid[fmpc_cell_of(x, 0)];
   }
-  r = fmpc_walk(r, x, d, &near, sp);
+  r = fmpc_walk(r, x, d, &near, sp, left);
   if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
+  if (!fmpc_spend(left, FMPC_COST_K_ROWS)) return -1;
   FMPC_MARK(FMPC_STEP_K_ROWS, 1);
   for (i = 0; i < FMPC_KROWS; ++i) {
     if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) break;
@@ -81,33 +94,35 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      the QP and its subset search pay for dozens of KKT solves. Only the
      regions within FMPC_LOOSE_RAW in the walk's units are scaled here (a
      KKT solve and six more each); the answer below scales every one. */
-  r = fmpc_loose(&near, FMPC_LOOSE_RAW, x, d, sp, &best);
+  r = fmpc_loose(&near, FMPC_LOOSE_RAW, x, d, sp, &best, left);
   if (r >= 0 && best <= FMPC_LOOSE_TOL) return r;
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
-  qp = fmpc_qp_beside(&near, x, d, &s);
+  qp = fmpc_qp_beside(&near, x, d, &s, left);
   if (qp != 1 && s.k <= FMPC_NZ) {
     /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
        solve ended on, or that set with one more row, may still be the
        region that holds x loosely. */
     const fmpc_kkt last = s;
     int add;
-    for (add = -1; add < FMPC_M; ++add) {
+    for (add = -1; add < FMPC_M && fmpc_spend(left, FMPC_COST_FIND); ++add) {
       const int32_t cand = fmpc_moved(&last, -1, add);
-      if (cand >= 0) fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst, 0));
+      if (cand < 0) continue;
+      if (!fmpc_spend(left, FMPC_COST_TEST)) break;
+      fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst, 0));
     }
   } else {
-    const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp);
+    const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp, left);
     if (found >= 0) return found;
     opt = s;
   }
   /* No region holds x exactly: as the library, the least violated region
      within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
      answers, of those tried that came nearest. */
-  best_r = fmpc_loose(&near, 1e30f, x, d, sp, &best);
+  best_r = fmpc_loose(&near, 1e30f, x, d, sp, &best, left);
   if (best_r >= 0 && best <= FMPC_LOOSE_TOL) return best_r;
   /* Last, along the segment from the cell's centre. */
-  r = fmpc_line_walk(x, d, sp);
+  r = fmpc_line_walk(x, d, sp, left);
   if (r >= 0) return r;
   /* The QP proved x feasible and found its optimum, but no region tried
      holds x: the search's limits (FMPC_MAX_FLIPS, FMPC_MAX_TIGHT) left out
@@ -116,7 +131,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      answered from it, not called outside, and named by the least violated
      region tried; where the precision's optimum is not accurate enough
      (FMPC_QP_ANSWERS 0: float), x is called outside. */
-  if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0) {
+  if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0 && fmpc_spend(left, FMPC_COST_TEST)) {
     /* Its multipliers refined as a region's (the solve's own are off by
        its steps' round-off, in float by up to 5e-2 in v). */
     fmpc_kkt_refine(&opt, d, FMPC_REFINE);
@@ -130,7 +145,7 @@ int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output
   fmpc_rhs d;
   fmpc_real xq[6];
   fmpc_kkt s;
-  int32_t r;
+  int32_t r, left = FMPC_MAX_INSTRUCTIONS - FMPC_COST_ALWAYS;
   int i, clipped = 0, worst;
   for (i = 0; i < 6; ++i) {
     if (!(x[i] - x[i] == 0)) return FMPC_INVALID; /* NaN or infinite */
@@ -148,9 +163,10 @@ int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output
     clipped |= xq[i] != x[i];
   }
   fmpc_rhs_at(&d, xq);
-  r = fmpc_locate(xq, &d, hint, &s);
+  r = fmpc_locate(xq, &d, hint, &s, &left);
   if (r < 0) return FMPC_OUTSIDE;
   if (clipped) {
+    if (!fmpc_spend(&left, FMPC_COST_TEST + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
     fmpc_rhs_at(&d, x);
     (void)fmpc_violation(r, x, &d, &s, &worst, 0);
     if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;

@@ -8,8 +8,9 @@ static const char* const kCRuntimeQp = R"C(
    leave, the most negative first, until the rest have none; then u is the
    least-norm point of M_A u = d_A, which with multipliers >= 0 solves the
    subproblem of those rows, as the method's every step does. 0 (a cold
-   start) where a set is dependent. */
-static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d) {
+   start) where a set is dependent or *left cannot pay for a solve (a
+   test's cost each). */
+static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d, int32_t* left) {
   int i, c;
   for (;;) {
     int worst = -1;
@@ -23,7 +24,7 @@ static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d) {
     if (worst < 0) break;
     for (i = worst; i + 1 < s->k; ++i) s->rows[i] = s->rows[i + 1];
     --s->k;
-    if (!fmpc_kkt_solve(s, d, 0)) return 0;
+    if (!fmpc_spend(left, FMPC_COST_TEST) || !fmpc_kkt_solve(s, d, 0)) return 0;
   }
   for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
   for (i = 0; i < s->k; ++i) fmpc_mrow_sub(s->rows[i], s->lam[i], s->u);
@@ -32,19 +33,22 @@ static int fmpc_dual_start(fmpc_kkt* s, fmpc_rhs* d) {
 
 /* Dual active-set (Goldfarb-Idnani) solve of min |u|^2/2 s.t. M u <= d, the
    QP in least-distance form. 1: optimal (working set in s); 0: infeasible;
-   -1: out of iterations. */
-static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
+   -1: out of iterations, or of *left. An iteration is a step and the scan
+   for the most violated row after a full one: each is paid for (and
+   marked) at its step, the first scan before the loop, so a solve costs at
+   most FMPC_MAX_QP_ITER + 1 iterations. */
+static int fmpc_dual_qp(fmpc_rhs* d, fmpc_kkt* s, int warm, int32_t* left) {
   fmpc_real r[FMPC_NZ], z[FMPC_NZ], mj[FMPC_NZ], lamj;
   int it, i, c;
-  if (!(FMPC_QP_WARM && warm && fmpc_dual_start(s, d))) {
+  if (!(FMPC_QP_WARM && warm && fmpc_dual_start(s, d, left))) {
     s->k = 0;
     for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
   }
   FMPC_MARK(FMPC_STEP_QP_ITERATION, 1);
+  if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) return -1;
   for (it = 0; it < FMPC_MAX_QP_ITER; ++it) {
     int j = -1;
     fmpc_real most = FMPC_PRIMAL_TOL;
-    FMPC_MARK(FMPC_STEP_QP_ITERATION, 2);
     for (i = 0; i < FMPC_M; ++i) {
       const fmpc_real v = (fmpc_mrow_dot(i, s->u) - fmpc_d(d, i)) / fmpc_Mnorm[i];
       if (v > most) {
@@ -59,6 +63,7 @@ static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
       fmpc_real zn, t1 = 1e30f, t2 = 1e30f, t;
       int l = -1;
       FMPC_MARK(FMPC_STEP_QP_ITERATION, 2);
+      if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) return -1;
       for (c = 0; c < FMPC_NZ; ++c) mj[c] = 0;
       fmpc_mrow_add(j, 1, mj);
       for (i = 0; i < s->k; ++i) r[i] = fmpc_mrow_dot(s->rows[i], mj);
@@ -108,5 +113,12 @@ static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm) {
     }
   }
   return -1;
+}
+
+/* The solve above, its last iteration's mark ended on every way out. */
+static int fmpc_qp(fmpc_rhs* d, fmpc_kkt* s, int warm, int32_t* left) {
+  const int r = fmpc_dual_qp(d, s, warm, left);
+  FMPC_MARK(FMPC_STEP_QP_ITERATION, 0);
+  return r;
 }
 )C";

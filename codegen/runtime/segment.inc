@@ -122,16 +122,19 @@ static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_rea
    with no slack there and active ones with no multiplier (within
    FMPC_SEG_TIGHT_TOL), every nonempty subset of at most FMPC_SEG_TIGHT of
    them toggled. The first that holds the exit point and goes on past t,
-   with its pass in *out and its KKT state in *beyond; -1 when none, or when
-   the walk's *passes of such sets reach FMPC_MAX_SEG_PASSES. */
+   with its pass in *out and its KKT state in *beyond; -1 when none, when
+   the walk's *passes of such sets reach FMPC_MAX_SEG_PASSES, or when *left
+   cannot pay (for the solve at q and the scan of the rows, a find, a
+   pass). */
 static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, const fmpc_real* g,
                                      const fmpc_real* x, fmpc_rhs* dg, fmpc_rhs* dx, fmpc_real t,
                                      fmpc_real ts, int32_t named, fmpc_kkt* beyond,
-                                     fmpc_pass* out, int* passes) {
+                                     fmpc_pass* out, int* passes, int32_t* left) {
   fmpc_rhs dq;
   fmpc_kkt at = *s; /* r's set, factored by its pass: only the solve at q */
   uint8_t tight[FMPC_SEG_TIGHT], in[FMPC_M], rows[FMPC_M];
   int nt = 0, j, pos = 0, mask, b, k;
+  if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_M * FMPC_COST_HALF_SPACE)) return -1;
   fmpc_rhs_at(&dq, q);
   for (j = 0; j < at.k; ++j) at.lam[j] = -fmpc_d(&dq, at.rows[j]);
   fmpc_chol_solve(&at, at.lam);
@@ -152,9 +155,10 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
     }
     for (b = 0; b < nt; ++b) in[tight[b]] ^= (uint8_t)((mask >> b) & 1);
     if (k > FMPC_NZ) continue;
+    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
     c = fmpc_find(rows, k);
     if (c < 0 || c == named) continue;
-    if (*passes == FMPC_MAX_SEG_PASSES) return -1;
+    if (*passes == FMPC_MAX_SEG_PASSES || !fmpc_spend(left, FMPC_COST_SEGMENT_PASS)) return -1;
     ++*passes;
     *out = fmpc_segment_pass(c, g, x, dg, dx, beyond, ts);
     if (out->at_s <= FMPC_SEG_TOL && out->exit > t) return c;
@@ -170,11 +174,11 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
    the one fmpc_across names, taken when it holds the exit point
    (FMPC_SEG_PUSH past the crossing, within FMPC_SEG_TOL) and the segment
    goes on inside it: each step moves forward, so the walk cannot loop, and
-   a convex region meets a segment once. At most FMPC_MAX_LINE crossings;
-   -1 when it gives up. Before the QP it found the region at 64 % of the
+   a convex region meets a segment once. At most FMPC_MAX_LINE crossings,
+   each step's test, move and pass paid from *left; -1 when it gives up. Before the QP it found the region at 64 % of the
    states the facet walk failed at, but a walk of 10 to 30 crossings costs
    about what the QP does, and the rest paid both (docs/embedded.md). */
-static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp) {
+static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, int32_t* left) {
   fmpc_real g[6], len2 = 0, push, t = 0;
   fmpc_rhs dg;
   fmpc_kkt s, beyond;
@@ -184,18 +188,21 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp) {
   for (i = 0; i < 6; ++i) len2 += (x[i] - g[i]) * (x[i] - g[i]);
   push = len2 > 0 ? FMPC_SEG_PUSH / FMPC_SQRT(len2) : 1;
   fmpc_rhs_at(&dg, g);
+  if (!fmpc_spend(left, FMPC_COST_SEGMENT_PASS)) return -1;
   p = fmpc_segment_pass(r, g, x, &dg, d, &s, 0);
   if (p.at_s > FMPC_SEG_TOL) return -1; /* the seed does not hold the centre */
   for (step = 0;; ++step) {
     fmpc_pass q;
     int32_t next;
     fmpc_real ts;
+    if (!fmpc_spend(left, FMPC_COST_TEST)) return -1;
     /* The answer is decided as the facet walk's is (refined, exact). */
     if (p.at_x <= FMPC_SEG_TOL && fmpc_violation(r, x, d, sp, &worst, 1) <= FMPC_HOLD_TOL)
       return r;
     if (p.row < 0 || p.row >= FMPC_M || step == FMPC_MAX_LINE) return -1;
     if (p.exit > t) t = p.exit;
     ts = t + push < 1 ? t + push : 1;
+    if (!fmpc_spend(left, FMPC_COST_MOVE + FMPC_COST_SEGMENT_PASS)) return -1;
     next = fmpc_across(r, &s, p.row);
     if (next >= 0) q = fmpc_segment_pass(next, g, x, &dg, d, &beyond, ts);
     if (next < 0 || q.at_s > FMPC_SEG_TOL || !(q.exit > t)) {
@@ -203,7 +210,8 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp) {
       if (degenerate == FMPC_MAX_SEG_DEGENERATE) return -1;
       ++degenerate;
       for (i = 0; i < 6; ++i) at[i] = g[i] + t * (x[i] - g[i]);
-      next = fmpc_cross_degenerate(&s, at, g, x, &dg, d, t, ts, next, &beyond, &q, &passes);
+      next =
+          fmpc_cross_degenerate(&s, at, g, x, &dg, d, t, ts, next, &beyond, &q, &passes, left);
       if (next < 0) return -1;
     }
     r = next;

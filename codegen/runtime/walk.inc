@@ -34,11 +34,13 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
    in s): the facet is shared with several regions, and the one named across
    is not on x's side. The regions two rows away across it (r's set with j
    and one more of its active or facet rows toggled, at most FMPC_NZ active;
-   at most FMPC_MAX_DETOUR_TESTS regions) are tried: the one holding x (its KKT point in *sp, *holds set), else the
-   least violated one to walk on from (not r or avoid), else -1. */
+   at most FMPC_MAX_DETOUR_TESTS regions, each set's find and each test
+   paid from *left) are tried: the one holding x (its KKT point in *sp,
+   *holds set), else the least violated one to walk on from (not r or
+   avoid), else -1. */
 static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc_real* x,
                                  fmpc_rhs* d, int32_t avoid, fmpc_nearest* near, fmpc_kkt* sp,
-                                 int* holds) {
+                                 int* holds, int32_t* left) {
   const uint8_t* rec = fmpc_record(r);
   uint8_t other[8 * FMPC_FBYTES + FMPC_NZ], q[FMPC_ABYTES];
   fmpc_kkt t;
@@ -61,8 +63,10 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
       for (; b; b &= b - 1u) ++k;
     }
     if (k > FMPC_NZ) continue;
+    if (!fmpc_spend(left, FMPC_COST_FIND)) break;
     cand = fmpc_find_mask(q);
     if (cand < 0 || cand == avoid) continue;
+    if (!fmpc_spend(left, FMPC_COST_TEST)) break;
     ++tests;
     v = fmpc_violation(cand, x, d, &t, &worst, 1);
     if (v <= FMPC_HOLD_TOL) {
@@ -87,11 +91,11 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
    at the QP's optimum *opt. They are tried in turn, the QP's own set first,
    then those with at most FMPC_MAX_FLIPS of its rows flipped (299 sets for
    12 tight rows and 3 flips, where every subset is 4,096), at most
-   FMPC_MAX_SUBSET_TESTS of them stored regions, each tested. The region that
-   holds x exactly, its KKT point in *sp; else -1, the others offered to
-   near. */
+   FMPC_MAX_SUBSET_TESTS of them stored regions, each tested (each find and
+   test paid from *left). The region that holds x exactly, its KKT point in
+   *sp; else -1, the others offered to near. */
 static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmpc_rhs* d,
-                                    fmpc_nearest* near, fmpc_kkt* sp) {
+                                    fmpc_nearest* near, fmpc_kkt* sp, int32_t* left) {
   fmpc_kkt s;
   int i, worst, tests = 0;
   uint8_t tight[FMPC_MAX_TIGHT];
@@ -126,9 +130,10 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
       if (((mask >> i) & 1u) ? !in_opt[i] : in_opt[i]) rows[k++] = tight[i];
     }
     if (k > FMPC_NZ) continue;
+    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
     cand = fmpc_find(rows, k);
     if (cand < 0) continue;
-    if (tests == FMPC_MAX_SUBSET_TESTS) return -1;
+    if (tests == FMPC_MAX_SUBSET_TESTS || !fmpc_spend(left, FMPC_COST_TEST)) return -1;
     ++tests;
     v = fmpc_violation(cand, x, d, &s, &worst, 0);
     if (v <= FMPC_HOLD_TOL) {
@@ -141,11 +146,11 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
 }
 
 /* The walk from region r across the most violated facet (at most
-   FMPC_MAX_WALK steps and FMPC_MAX_DETOURS detours): the region that holds
-   x, its KKT point in *sp; -1 when the walk fails, the regions it tried
-   offered to near. */
+   FMPC_MAX_WALK steps, a test and a move each paid from *left, and
+   FMPC_MAX_DETOURS detours): the region that holds x, its KKT point in
+   *sp; -1 when the walk fails, the regions it tried offered to near. */
 static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_nearest* near,
-                         fmpc_kkt* sp) {
+                         fmpc_kkt* sp, int32_t* left) {
   fmpc_kkt s;
   int32_t prev = -1;
   int step, worst, detours = 0;
@@ -161,7 +166,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     for (k = 0; k < step; ++k) {
       again |= seen_r[k] == r && seen_prev[k] == prev && seen_detours[k] == detours;
     }
-    if (again) break;
+    if (again || !fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_MOVE)) break;
     seen_r[step] = r;
     seen_prev[step] = prev;
     seen_detours[step] = (uint8_t)detours;
@@ -175,7 +180,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
       int holds;
       ++detours;
-      next = fmpc_two_row_move(r, &s, worst, x, d, prev, near, sp, &holds);
+      next = fmpc_two_row_move(r, &s, worst, x, d, prev, near, sp, &holds, left);
       if (holds) return next;
     }
     if (next == prev) break; /* back and forth over one facet */

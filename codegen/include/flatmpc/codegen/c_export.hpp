@@ -20,6 +20,12 @@ struct ExportOptions {
   // is included, whole or its essential part, only as far as it fits; the
   // tables without it are written whatever their size (flash_estimate says).
   std::size_t flash_budget = 768 * 1024;
+  // The most instructions a query may take, as the stated bound counts them
+  // (worst_case.hpp): each search pays a step's cost before taking it, and
+  // a query that would need more stops there, the not-found way
+  // (FMPC_OUTSIDE). 0: no allowance but the loop limits. At least
+  // always_paid().
+  long long max_instructions = kMaxInstructions;
 };
 
 struct CExport {

@@ -61,6 +61,18 @@ inline constexpr int kMaxSegmentDegenerate = 4;
 // segment, at most (the workload's most is 4; the bound counted 4 x 15).
 inline constexpr int kMaxSegmentPasses = 8;
 
+// A query's allowance by default, in instructions as the bound counts them
+// (session 24): the stated bound, where the loop limits alone allow
+// 7,047,380 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float), the hardest region centre the
+// export answers takes 829,180 and the hardest facet point 1,990,580; the
+// 134 states it calls outside after every fallback (float's status
+// changes) spend up to 2,149,680 for nothing. 2,400,000 changes none of
+// the 42,550 answers in either precision, has a fifth more than the
+// hardest facet point takes and twice the room every region centre needs
+// (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 2400000;
+
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks (every query of
 // its workload, the adversarial classes included, so every region's own
@@ -68,14 +80,17 @@ inline constexpr int kMaxSegmentPasses = 8;
 // reach (rows of d(x) all formed afresh, a wider set along a segment).
 // scripts/embedded.sh fails when a measured step exceeds its cost here.
 // Session 23's maxima: a region test 11,535, a find 423, a walk's move
-// 696, a scaled test 14,922, a QP iteration 4,750, a segment pass 8,095
-// (counted as a region test), K's 282 half-spaces 7,363, the answer 1,173,
-// the start beside x 369. Until session 23 these were about three times
-// the typical costs, and the scaled test's was below its maximum.
+// 696, a scaled test 14,922, a segment pass 8,095 (counted as a region
+// test), K's 282 half-spaces 7,363, the answer 1,173, the start beside x
+// 369. Until session 23 these were about three times the typical costs,
+// and the scaled test's was below its maximum. A QP iteration was timed as
+// two halves, the step and the scan after it, each at most 4,750, while
+// the bound counted one per iteration; timed whole (session 24) it takes
+// at most 7,399, and counts 11,000 (8,000 before).
 struct StepCosts {
   long long region_test = 18000;   // KKT solve (<= 9 rows), refinement, facet scans
   long long find = 1500;           // a mask built and found by binary search
-  long long qp_iteration = 8000;   // one Goldfarb-Idnani step (row scan, factorisation)
+  long long qp_iteration = 11000;  // one Goldfarb-Idnani step and the row scan after it
   long long half_space = 40;       // one supporting half-space of the feasible set
   long long scaled_test = 24000;   // the library-scaled violation of one region
   long long segment_pass = 18000;  // a region along a segment: one factorisation, two solves
@@ -91,16 +106,27 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search,
                                    const StepCosts& costs = {});
 
 struct WorstCase {
+  // The stated bound: the longest path the loop limits allow, or the
+  // allowance a query is given (the export's max_instructions) when that is
+  // less. Each search pays every step's cost before it takes it (the
+  // runtime's fmpc_spend), so neither is ever exceeded.
   long long instructions = 0;
+  long long by_limits = 0;    // the longest path the loop limits allow
   int depth = 0;              // walk steps, detours and crossings on the longest path
   long long kkt_solves = 0;   // KKT solves on it (the QP's factorisations included)
   long long half_spaces = 0;  // rows evaluated on it (the other problem kinds' export)
 };
 
+// What every query pays outside its allowance: the start beside x and the
+// answer (with the entry checks).
+long long always_paid(const StepCosts& costs = {});
+
 // m constraint rows, nz decisions, at most facet_rows facet rows in a
 // region, krows supporting half-spaces; swap_search: the walk tries the
-// swaps of every active row where no exception names the region across.
+// swaps of every active row where no exception names the region across;
+// max_instructions: a query's allowance (0: none but the limits), at least
+// always_paid().
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
-                     const StepCosts& costs = {});
+                     const StepCosts& costs = {}, long long max_instructions = 0);
 
 }  // namespace flatmpc::codegen
