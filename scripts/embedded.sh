@@ -16,6 +16,8 @@
 # Usage: scripts/embedded.sh [--build-dir build] [--store data/paper.fmpc]
 #        [--config data/paper.json] [--out out/embedded.json] [--check-targets]
 #        [--flash-budget KIB]   (flatmpc export's, default 768)
+#        [--max-instructions N] (flatmpc export's: a query's allowance, the
+#                                stated bound; default the export's)
 # The store is built from --config when missing. Exit 1 when the answers
 # disagree, a count exceeds the bound or a step its cost (or, with
 # --check-targets, when a target is missed).
@@ -23,6 +25,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 build=build store=data/paper.fmpc config=data/paper.json out=out/embedded.json check=() budget=768
+allowance=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --build-dir) build=$2; shift 2 ;;
@@ -31,7 +34,8 @@ while [ $# -gt 0 ]; do
     --out) out=$2; shift 2 ;;
     --check-targets) check=(--check-targets); shift ;;
     --flash-budget) budget=$2; shift 2 ;;
-    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
+    --max-instructions) allowance=(--max-instructions "$2"); shift 2 ;;
+    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
     *) echo "embedded.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -50,7 +54,7 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 mkdir -p "$(dirname "$out")"
 "$build/app/flatmpc" export --store "$store" --out "$work" --precision float \
-  --flash-budget "$budget" --json >"$work/export.json"
+  --flash-budget "$budget" "${allowance[@]}" --json >"$work/export.json"
 echo "embedded.sh: exported $(cat "$work/export.json")"
 "$build/embedded/flatmpc_embedded_workload" --store "$store" --out "$work"
 
