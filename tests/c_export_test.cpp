@@ -677,8 +677,10 @@ TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
 // scripts/embedded.sh reads the step marks' maxima by index and names them
 // by export --json's step_costs: the runtime's FMPC_STEP_* enum must list
 // the steps step_limits costs, in its order, and each step must be marked
-// where it starts, so that the board times it. Every cost is positive, and
-// the bound is at least the walk's limit times one region test.
+// where it starts, so that the board times it, and costed in the C as the
+// bound costs it (what a search pays from a query's allowance, which is the
+// bound). Every cost is positive, and the bound is at least the walk's
+// limit times one region test.
 TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
   auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "some.fmpc");
   ASSERT_TRUE(code);
@@ -700,7 +702,15 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
     EXPECT_EQ(marks[i], name) << "step " << i;
     EXPECT_GT(steps[i].instructions, 0) << name;
     EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_" + name + ", 1)"), std::string::npos) << name;
+    // What the searches pay for the step from a query's allowance.
+    EXPECT_NE(
+        c.find("#define FMPC_COST_" + name + " " + std::to_string(steps[i].instructions) + "\n"),
+        std::string::npos)
+        << name;
   }
+  EXPECT_NE(c.find("#define FMPC_MAX_INSTRUCTIONS " +
+                   std::to_string(code.value().worst_case.instructions) + "\n"),
+            std::string::npos);
   EXPECT_GE(code.value().worst_case.instructions, codegen::kMaxWalk * steps[0].instructions);
 }
 
