@@ -227,9 +227,8 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
 // fmpc_spend): the stated bound, less what every query pays outside it.
 void write_allowance(const CExport& out, std::ostringstream& c) {
   const StepCosts costs;
-  c << "/* A query's allowance: the stated bound, in instructions as it counts\n"
-       "   them, and what each step costs in it. */\n"
-    << "#define FMPC_MAX_INSTRUCTIONS " << out.worst_case.instructions << "\n"
+  c << "/* What each step costs in a query's allowance (FMPC_MAX_INSTRUCTIONS, the\n"
+       "   stated bound, in the header), in instructions as the bound counts them. */\n"
     << "#define FMPC_COST_ALWAYS " << always_paid(costs) << "\n"
     << "#define FMPC_COST_HALF_SPACE " << costs.half_space << "\n";
   for (const StepLimit& s : out.step_costs) {
@@ -277,6 +276,21 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << "   set, or the search's limits or its allowance reached first (out\n"
     << "   untouched). FMPC_INVALID: a non-finite input (out untouched). */\n"
     << "int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output *out);\n\n"
+    << "/* The stated bound: no query is counted more instructions (the comment\n"
+    << "   above says how they are counted). */\n"
+    << "#define FMPC_MAX_INSTRUCTIONS " << worst.instructions << "\n"
+    << "/* What a query was counted, and whether it ran out of its allowance (then\n"
+    << "   FMPC_OUTSIDE says only that no region was found within it, not that x\n"
+    << "   is outside the feasible set; spent is then the whole allowance). */\n"
+    << "typedef struct { int32_t spent; int32_t out_of_allowance; } fmpc_spending;\n"
+    << "/* fmpc_evaluate with an allowance of its own, max_instructions (at most\n"
+    << "   FMPC_MAX_INSTRUCTIONS: a query that would need more is answered\n"
+    << "   FMPC_OUTSIDE once it is spent), reporting what the query was counted\n"
+    << "   into *spending (when not null). fmpc_evaluate is this with\n"
+    << "   FMPC_MAX_INSTRUCTIONS and no report. */\n"
+    << "int fmpc_evaluate_within(const fmpc_real x[6], fmpc_real psi, int32_t hint,\n"
+    << "                         int32_t max_instructions, fmpc_output *out,\n"
+    << "                         fmpc_spending *spending);\n\n"
     << "#ifdef __cplusplus\n}\n#endif\n\n#endif /* FLATMPC_CONTROLLER_H */\n";
   return h.str();
 }

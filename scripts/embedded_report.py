@@ -5,7 +5,9 @@ instructions per query (median / p99 / max, overall and per class), the
 exporter's stated worst case, mismatches. Exit 1 when the answers disagree
 beyond the float export's allowance (at most 0.2 % of states change status;
 v, thrust, roll, pitch within 1e-3, the angles only where the thrust
-exceeds 0.5 m/s^2), when any measured count exceeds the stated worst case,
+exceeds 0.5 m/s^2), when any measured count exceeds the stated worst case
+or what that query was counted (fmpc_evaluate_within's report: the sum of
+the per-step costs it paid from its allowance),
 when any step of the build with step marks (--steps-qemu) took more
 instructions than the per-step cost the bound counts for it (export --json's
 step_costs), or, with --check-targets, when a checked footprint or time
@@ -90,8 +92,9 @@ def parse_args():
 
 def read_firmware(path):
     """The firmware's semihosting output: the calibration (ticks, instructions),
-    one answer a query (status, region, ticks, six IEEE-754 words) and the
-    stack's high-water mark; None where a line is missing."""
+    one answer a query (status, region, ticks, six IEEE-754 words, the
+    instructions counted, out of allowance) and the stack's high-water mark;
+    None where a line is missing."""
     calib, answers, stack = None, [], None
     for line in open(path, errors="replace"):
         f = line.split()
@@ -110,12 +113,19 @@ def compare(expected, answers, per_instruction):
     """Every answer against the library's, and each query's instructions."""
     c = {"changed": 0, "off": 0, "worst": 0.0, "changed_by_class": {}, "off_by_class": {},
          # within float's resolution of a boundary: either status holds
-         "boundary_changes": 0, "instr": [], "by_class": {}, "first": []}
+         "boundary_changes": 0, "instr": [], "by_class": {}, "first": [],
+         # queries that took more than they were counted; the most of its
+         # count any query took; queries out of their allowance, by class
+         "over_count": 0, "most_of_count": 0.0, "ran_out_by_class": {}}
     for e, q in zip(expected, answers):
         kind, status, region = e[0], int(e[1]), int(e[2])
         n = round(int(q[2]) / per_instruction)
         c["instr"].append(n)
         c["by_class"].setdefault(kind, []).append(n)
+        counted, ran_out = int(q[9]), int(q[10])
+        c["over_count"] += n > counted
+        c["most_of_count"] = max(c["most_of_count"], n / max(counted, 1))
+        c["ran_out_by_class"][kind] = c["ran_out_by_class"].get(kind, 0) + ran_out
         if int(q[0]) != status:
             c["changed_by_class"][kind] = c["changed_by_class"].get(kind, 0) + 1
             if len(e) > 9 and e[9] == "1":
@@ -164,7 +174,8 @@ def build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bo
         "by_class": {k: {"queries": len(v), "median": percentile(v, 0.5),
                          "p99": percentile(v, 0.99), "max": max(v),
                          "status_changed": c["changed_by_class"].get(k, 0),
-                         "control_mismatches": c["off_by_class"].get(k, 0)}
+                         "control_mismatches": c["off_by_class"].get(k, 0),
+                         "out_of_allowance": c["ran_out_by_class"].get(k, 0)}
                      for k, v in sorted(by_class.items())},
         "status_changed": c["changed"],
         "status_changed_at_the_boundary": c["boundary_changes"],
@@ -174,6 +185,9 @@ def build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bo
         "ticks_per_instruction": per_instruction,
         "worst_case": stated,
         "queries_over_worst_case": over_bound,
+        # each query against what it was counted (the costs it paid)
+        "queries_over_their_count": c["over_count"],
+        "most_of_its_count_taken": round(c["most_of_count"], 4),
         "step_costs": steps,
         "targets": {k: {"target": v, "measured": measured[k], "met": measured[k] <= v}
                     for k, v in TARGETS.items()},
@@ -200,11 +214,14 @@ def print_summary(r):
     for k, v in sorted(r["by_class"].items()):
         print(f"embedded:   {k:12s} {v['queries']:6d} queries, instructions median {v['median']}, "
               f"p99 {v['p99']}, max {v['max']}; {v['status_changed']} status changes, "
-              f"{v['control_mismatches']} control mismatches")
+              f"{v['control_mismatches']} control mismatches, {v['out_of_allowance']} out of "
+              f"allowance")
     stated = r["worst_case"]
     print(f"embedded: stated worst case {stated['instructions']} instructions "
           f"({stated['depth']} walk steps, {stated['kkt_solves']} KKT solves); "
-          f"{r['queries_over_worst_case']} queries over it")
+          f"{r['queries_over_worst_case']} queries over it; {r['queries_over_their_count']} "
+          f"over what they were counted (at most {100 * r['most_of_its_count_taken']:.1f} % of "
+          f"it taken)")
     for k, v in r["step_costs"].items():
         measured = ("not reached by the workload, unchecked" if v["measured_max"] is None
                     else f"at most {v['measured_max']} instructions measured")
@@ -242,6 +259,10 @@ def main():
     if over_bound:
         print("embedded: a measured count exceeds the exporter's stated worst case",
               file=sys.stderr)
+        return 1
+    if report["queries_over_their_count"]:
+        print("embedded: a query took more instructions than the costs it paid from its "
+              "allowance", file=sys.stderr)
         return 1
     if steps_over:
         print(f"embedded: a step took more instructions than the bound counts for it: "

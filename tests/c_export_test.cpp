@@ -64,6 +64,38 @@ int main(int argc, char **argv) {
 }
 )C";
 
+// The same with an allowance of its own (TEST_ALLOWANCE, defined before
+// this text), each answer followed by what the query was counted and
+// whether it ran out of its allowance.
+constexpr const char* kDriverWithin = R"C(
+#include <stdio.h>
+#include "flatmpc_controller.h"
+int main(int argc, char **argv) {
+  FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
+  double q[8];
+  if (argc < 3 || !in || !out) return 2;
+  while (fscanf(in, "%lf %lf %lf %lf %lf %lf %lf %lf", &q[0], &q[1], &q[2], &q[3], &q[4], &q[5],
+                &q[6], &q[7]) == 8) {
+    fmpc_real x[6];
+    fmpc_output o = {-7, {0, 0, 0}, 0, 0, 0};
+    fmpc_spending spent = {-7, -7};
+    int i, status;
+    for (i = 0; i < 6; ++i) x[i] = (fmpc_real)q[i];
+    status = fmpc_evaluate_within(x, (fmpc_real)q[6], (int32_t)q[7], TEST_ALLOWANCE, &o, &spent);
+    fprintf(out, "%d %ld %.17g %.17g %.17g %.17g %.17g %.17g %ld %ld\n", status, (long)o.region,
+            (double)o.v[0], (double)o.v[1], (double)o.v[2], (double)o.thrust, (double)o.roll,
+            (double)o.pitch, (long)spent.spent, (long)spent.out_of_allowance);
+  }
+  fclose(in);
+  fclose(out);
+  return 0;
+}
+)C";
+
+std::string driver_within(long long allowance) {
+  return "#define TEST_ALLOWANCE " + std::to_string(allowance) + "\n" + kDriverWithin;
+}
+
 const Eigen::IOFormat kFull(Eigen::FullPrecision, 0, ",", ",");
 
 struct Query {
@@ -77,6 +109,7 @@ struct Answer {
   long region = -7;
   double v[3] = {0, 0, 0};
   double thrust = 0, roll = 0, pitch = 0;
+  long spent = -1, out_of_allowance = -1;  // kDriverWithin's report
 };
 
 class CExport : public ::testing::TestWithParam<int> {
@@ -94,11 +127,14 @@ class CExport : public ::testing::TestWithParam<int> {
   }
   const index::ExplicitMpc& mpc() const { return store(GetParam()); }
 
-  // Exports, compiles and runs the controller on the queries; edit
-  // (optional) changes the C source first.
+  // Exports, compiles and runs the controller on the queries with the
+  // driver (C source); edit and header_edit (optional) change the C source
+  // and header first.
   std::vector<Answer> run(codegen::Precision precision, const std::vector<Query>& queries,
                           const std::string& tag, const codegen::ExportOptions& options = {},
-                          const std::function<void(std::string*)>& edit = {}) const {
+                          const std::function<void(std::string*)>& edit = {},
+                          const std::string& driver = kDriver,
+                          const std::function<void(std::string*)>& header_edit = {}) const {
     namespace fs = std::filesystem;
     const std::string dir =
         testing::temp_path("c_export_" + tag + "_np" + std::to_string(GetParam()));
@@ -107,6 +143,7 @@ class CExport : public ::testing::TestWithParam<int> {
     EXPECT_TRUE(code) << code.error().message;
     if (!code) return {};
     if (edit) edit(&code.value().source);
+    if (header_edit) header_edit(&code.value().header);
     EXPECT_TRUE(codegen::write_c_export(code.value(), dir));
     {
       std::ofstream q(dir + "/queries.txt");
@@ -117,11 +154,11 @@ class CExport : public ::testing::TestWithParam<int> {
       }
     }
     std::vector<Answer> out;
-    for (const std::string& line : testing::run_c_driver(dir, kDriver, "-O2")) {
+    for (const std::string& line : testing::run_c_driver(dir, driver.c_str(), "-O2")) {
       // Reads back "nan"/"inf" too (for the untouched outputs).
       std::istringstream ls(line);
       Answer r;
-      std::string f[8];
+      std::string f[10];
       for (auto& s : f) ls >> s;
       r.status = std::atoi(f[0].c_str());
       r.region = std::atol(f[1].c_str());
@@ -129,6 +166,10 @@ class CExport : public ::testing::TestWithParam<int> {
       r.thrust = std::strtod(f[5].c_str(), nullptr);
       r.roll = std::strtod(f[6].c_str(), nullptr);
       r.pitch = std::strtod(f[7].c_str(), nullptr);
+      if (!f[9].empty()) {
+        r.spent = std::atol(f[8].c_str());
+        r.out_of_allowance = std::atol(f[9].c_str());
+      }
       out.push_back(r);
     }
     fs::remove_all(dir);
@@ -407,17 +448,15 @@ TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
     }
     return edit_defines(changes);
   };
-  codegen::ExportOptions half, none;
+  codegen::ExportOptions half;
   half.max_instructions = codegen::kMaxInstructions / 2;
-  none.max_instructions = 0;  // the loop limits' own bound, which lifting them lifts
-  const auto lift_allowance = [lift = limits(1 << 16, 1)](std::string* c) {
-    lift(c);
-    set_define(c, "FMPC_MAX_INSTRUCTIONS", "2000000000");
+  const auto lift_allowance = [](std::string* h) {
+    set_define(h, "FMPC_MAX_INSTRUCTIONS", "2000000000");
   };
   const std::vector<Answer> halved =
       run(codegen::Precision::kFloat, q, "halved", half, limits(1, 2));
   const std::vector<Answer> lifted =
-      run(codegen::Precision::kFloat, q, "lifted", none, lift_allowance);
+      run(codegen::Precision::kFloat, q, "lifted", {}, limits(1 << 16, 1), kDriver, lift_allowance);
   ASSERT_EQ(halved.size(), q.size());
   ASSERT_EQ(lifted.size(), q.size());
   for (std::size_t i = 0; i < q.size(); ++i) {
@@ -616,13 +655,16 @@ TEST_P(CExport, NonFiniteInputIsInvalidAndLeavesTheOutputAlone) {
 }
 
 // A query's allowance only ever turns an answer into FMPC_OUTSIDE, out
-// untouched: a search that cannot pay for its next step stops every search
-// after it. With no more than every query pays, no region is tested and
-// every region's centre is outside; with one walk step's worth, each centre
-// gets the answer it gets by default, bit for bit, or outside, and some
-// (those the first region tried does not hold) are cut. Non-finite input
-// is still invalid.
-TEST_P(CExport, AQueryOutOfItsAllowanceIsOutsideNeverAnotherAnswer) {
+// untouched, and says so: fmpc_evaluate_within at every region's centre,
+// against fmpc_evaluate. With the stated bound as the allowance, every
+// answer is fmpc_evaluate's, none runs out, and each is counted at most the
+// bound and at least what every query pays. With no more than every query
+// pays, no region is tested: every centre runs out, outside. With one walk
+// step's worth, each centre that does not run out gets fmpc_evaluate's
+// answer bit for bit, and each that does is outside; some (those the first
+// region tried does not hold) run out. Non-finite input is still invalid,
+// and counted what every query pays.
+TEST_P(CExport, AQueryOutOfItsAllowanceIsOutsideAndSaysSo) {
   std::vector<Query> q = every_region();
   const std::size_t centres = q.size();
   Query bad;
@@ -630,35 +672,53 @@ TEST_P(CExport, AQueryOutOfItsAllowanceIsOutsideNeverAnotherAnswer) {
   bad.x(2) = NAN;
   q.push_back(bad);
   const codegen::StepCosts costs;
-  codegen::ExportOptions least, one_step;
-  least.max_instructions = codegen::always_paid();
+  const long long bound =
+      codegen::export_c(mpc(), codegen::Precision::kFloat, "bound").value().worst_case.instructions;
   // A test and a move (with the swap search, a find per row and one more).
-  one_step.max_instructions =
+  const long long one_step =
       codegen::always_paid() + costs.region_test + costs.find * (mpc().mpqp().num_decisions() + 1);
-  const std::vector<Answer> full = run(codegen::Precision::kFloat, q, "allowance_default");
-  const std::vector<Answer> none = run(codegen::Precision::kFloat, q, "allowance_least", least);
-  const std::vector<Answer> one = run(codegen::Precision::kFloat, q, "allowance_one", one_step);
+  const auto with = [&](const std::string& tag, long long allowance) {
+    return run(codegen::Precision::kFloat, q, tag, {}, {}, driver_within(allowance));
+  };
+  const std::vector<Answer> plain = run(codegen::Precision::kFloat, q, "allowance_plain");
+  const std::vector<Answer> full = with("allowance_full", 2147483647LL);
+  const std::vector<Answer> none = with("allowance_none", codegen::always_paid());
+  const std::vector<Answer> one = with("allowance_one", one_step);
+  ASSERT_EQ(plain.size(), q.size());
   ASSERT_EQ(full.size(), q.size());
   ASSERT_EQ(none.size(), q.size());
   ASSERT_EQ(one.size(), q.size());
-  int cut = 0;
+  const auto same = [](const Answer& a, const Answer& b, std::size_t i) {
+    ASSERT_EQ(a.status, b.status) << "query " << i;
+    ASSERT_EQ(a.region, b.region) << "query " << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(a.v[k], b.v[k]) << "query " << i;
+    ASSERT_EQ(a.thrust, b.thrust) << "query " << i;
+  };
+  int ran_out = 0;
   for (std::size_t i = 0; i < centres; ++i) {
+    same(full[i], plain[i], i);
+    EXPECT_EQ(full[i].out_of_allowance, 0) << "query " << i;
+    EXPECT_LE(full[i].spent, bound) << "query " << i;
+    EXPECT_GE(full[i].spent, codegen::always_paid()) << "query " << i;
     EXPECT_EQ(none[i].status, 1) << "query " << i;
     EXPECT_EQ(none[i].region, -7) << "query " << i;  // the driver's sentinel: out untouched
-    if (one[i].status == 1 && full[i].status == 0) {
-      ++cut;
+    EXPECT_EQ(none[i].out_of_allowance, 1) << "query " << i;
+    if (one[i].out_of_allowance == 1) {
+      ++ran_out;
+      EXPECT_EQ(one[i].status, 1) << "query " << i;
       EXPECT_EQ(one[i].region, -7) << "query " << i;
+      EXPECT_EQ(one[i].spent, one_step) << "query " << i;
       continue;
     }
-    ASSERT_EQ(one[i].status, full[i].status) << "query " << i;
-    if (one[i].status != 0) continue;
-    ASSERT_EQ(one[i].region, full[i].region) << "query " << i;
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(one[i].v[k], full[i].v[k]) << "query " << i;
-    ASSERT_EQ(one[i].thrust, full[i].thrust) << "query " << i;
+    ASSERT_EQ(one[i].out_of_allowance, 0) << "query " << i;
+    EXPECT_LE(one[i].spent, one_step) << "query " << i;
+    same(one[i], plain[i], i);
   }
-  EXPECT_GT(cut, 0);
-  EXPECT_LT(cut, static_cast<int>(centres));
-  for (const std::vector<Answer>* a : {&full, &none, &one}) EXPECT_EQ(a->back().status, 2);
+  EXPECT_GT(ran_out, 0);
+  EXPECT_LT(ran_out, static_cast<int>(centres));
+  for (const std::vector<Answer>* a : {&plain, &full, &none, &one}) EXPECT_EQ(a->back().status, 2);
+  EXPECT_EQ(full.back().spent, codegen::always_paid());
+  EXPECT_EQ(full.back().out_of_allowance, 0);
 }
 
 TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
@@ -708,8 +768,8 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
         std::string::npos)
         << name;
   }
-  EXPECT_NE(c.find("#define FMPC_MAX_INSTRUCTIONS " +
-                   std::to_string(code.value().worst_case.instructions) + "\n"),
+  EXPECT_NE(code.value().header.find("#define FMPC_MAX_INSTRUCTIONS " +
+                                     std::to_string(code.value().worst_case.instructions) + "\n"),
             std::string::npos);
   EXPECT_GE(code.value().worst_case.instructions, codegen::kMaxWalk * steps[0].instructions);
 }

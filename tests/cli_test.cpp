@@ -556,7 +556,7 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   const auto aj = nlohmann::json::parse(allowed.out);
   EXPECT_EQ(aj["worst_case"]["instructions"].get<long long>(), 100000);
   EXPECT_EQ(aj["worst_case"]["by_limits"], sj["worst_case"]["by_limits"]);
-  EXPECT_NE(slurp(cdir + "/flatmpc_controller.c").find("#define FMPC_MAX_INSTRUCTIONS 100000\n"),
+  EXPECT_NE(slurp(cdir + "/flatmpc_controller.h").find("#define FMPC_MAX_INSTRUCTIONS 100000\n"),
             std::string::npos);
   const CliRun unlimited =
       run("export --json --max-instructions 0 --store " + store + " --out " + cdir);

@@ -30,15 +30,17 @@ enum {
 };
 
 /* A query's instructions left, as the stated bound counts them (the costs
-   FMPC_COST_*, codegen/worst_case.hpp): fmpc_evaluate starts each query
-   with FMPC_MAX_INSTRUCTIONS less what it always pays (FMPC_COST_ALWAYS:
-   the start beside x and the answer), and every search, and the re-test of
-   a state clipped into X, pays a step's cost before it takes the step. A step the rest cannot pay for spends it
-   all: every search stops there, the not-found way (as at its own
-   limits), so no query takes more than FMPC_MAX_INSTRUCTIONS. */
+   FMPC_COST_*, codegen/worst_case.hpp): fmpc_evaluate_within starts each
+   query with its allowance (at most FMPC_MAX_INSTRUCTIONS) less what it
+   always pays (FMPC_COST_ALWAYS: the start beside x and the answer), and
+   every search, and the re-test of a state clipped into X, pays a step's
+   cost before it takes the step. A step the rest cannot pay for forfeits
+   it (*left becomes -1, out of allowance): every search stops there, the
+   not-found way (as at its own limits), so no query takes more than its
+   allowance. */
 static int fmpc_spend(int32_t* left, int32_t cost) {
   if (*left < cost) {
-    *left = 0;
+    *left = -1;
     return 0;
   }
   *left -= cost;

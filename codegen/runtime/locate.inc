@@ -141,11 +141,14 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   return -1;
 }
 
-int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {
+/* fmpc_evaluate with *left the instructions left of the query's allowance
+   (-1 when it ran out), as fmpc_spend keeps it. */
+static int fmpc_evaluate_left(const fmpc_real x[6], fmpc_real psi, int32_t hint,
+                              fmpc_output* out, int32_t* left) {
   fmpc_rhs d;
   fmpc_real xq[6];
   fmpc_kkt s;
-  int32_t r, left = FMPC_MAX_INSTRUCTIONS - FMPC_COST_ALWAYS;
+  int32_t r;
   int i, clipped = 0, worst;
   for (i = 0; i < 6; ++i) {
     if (!(x[i] - x[i] == 0)) return FMPC_INVALID; /* NaN or infinite */
@@ -162,16 +165,37 @@ int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output
     if (x[i] > fmpc_xhi[i]) xq[i] = fmpc_xhi[i];
     clipped |= xq[i] != x[i];
   }
+  if (*left < 0) return FMPC_OUTSIDE;
   fmpc_rhs_at(&d, xq);
-  r = fmpc_locate(xq, &d, hint, &s, &left);
+  r = fmpc_locate(xq, &d, hint, &s, left);
   if (r < 0) return FMPC_OUTSIDE;
   if (clipped) {
-    if (!fmpc_spend(&left, FMPC_COST_TEST + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
+    if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
     fmpc_rhs_at(&d, x);
     (void)fmpc_violation(r, x, &d, &s, &worst, 0);
     if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
   }
   fmpc_answer(r, x, psi, &s, out);
   return FMPC_OK;
+}
+
+/* Every query pays for the start beside x and the answer (the entry checks
+   included), whether it gets that far or not; one that ran out is counted
+   its whole allowance. */
+int fmpc_evaluate_within(const fmpc_real x[6], fmpc_real psi, int32_t hint,
+                         int32_t max_instructions, fmpc_output* out, fmpc_spending* spending) {
+  const int32_t allowance =
+      max_instructions < FMPC_MAX_INSTRUCTIONS ? max_instructions : FMPC_MAX_INSTRUCTIONS;
+  int32_t left = allowance < FMPC_COST_ALWAYS ? -1 : allowance - FMPC_COST_ALWAYS;
+  const int status = fmpc_evaluate_left(x, psi, hint, out, &left);
+  if (spending) {
+    spending->out_of_allowance = left < 0;
+    spending->spent = left < 0 ? allowance : allowance - left;
+  }
+  return status;
+}
+
+int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {
+  return fmpc_evaluate_within(x, psi, hint, FMPC_MAX_INSTRUCTIONS, out, 0);
 }
 )C";

@@ -2,10 +2,13 @@
    the workload (workload.bin, from flatmpc_embedded_workload, read from the
    host through semihosting a block at a time, so that its size is not
    bound by the board's flash; workload.h names it), times each
-   fmpc_evaluate call with SysTick and prints, through semihosting, one line
-   a query (status, region, SysTick ticks, then the IEEE-754 bits of v1 v2 v3
-   thrust roll pitch in hex), then the calibration and the stack high-water
-   mark. Under qemu -icount shift=0 SysTick advances with executed
+   fmpc_evaluate call with SysTick, asks fmpc_evaluate_within (untimed,
+   with the stated bound as its allowance, as fmpc_evaluate has) what the
+   same query was counted, and prints, through semihosting, one line a
+   query (status, region, SysTick ticks, the IEEE-754 bits of v1 v2 v3
+   thrust roll pitch in hex, then the instructions the query was counted
+   and whether it ran out of its allowance), then the calibration and the
+   stack high-water mark. Under qemu -icount shift=0 SysTick advances with executed
    instructions, so ticks are converted to instructions by the calibration
    loop of a known instruction count. */
 #include <stdint.h>
@@ -140,6 +143,7 @@ int main(void) {
     for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i, ++at) {
       fmpc_real x[6];
       fmpc_output out = {-7, {0, 0, 0}, 0, 0, 0};
+      fmpc_spending spending = {0, 0};
       int k, status;
       if (at == have) {
         const int got = host_read(file, block, (int)sizeof block);
@@ -151,6 +155,11 @@ int main(void) {
       t0 = SYST_CVR;
       status = fmpc_evaluate(x, block[at].psi, block[at].hint, &out);
       t1 = SYST_CVR;
+      {
+        fmpc_output again;
+        (void)fmpc_evaluate_within(x, block[at].psi, block[at].hint, FMPC_MAX_INSTRUCTIONS, &again,
+                                   &spending);
+      }
       put_char('Q');
       put_char(' ');
       put_int(status);
@@ -170,6 +179,10 @@ int main(void) {
       put_real(out.roll);
       put_char(' ');
       put_real(out.pitch);
+      put_char(' ');
+      put_int(spending.spent);
+      put_char(' ');
+      put_int(spending.out_of_allowance);
       flush();
     }
     host_close(file);
