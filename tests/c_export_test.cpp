@@ -42,7 +42,9 @@ constexpr const char* kDriver = R"C(
 #include <stdio.h>
 #include "flatmpc_controller.h"
 /* One query per line: x1..x6 psi hint; one answer per line:
-   status region v1 v2 v3 thrust roll pitch. */
+   status region v1 v2 v3 thrust roll pitch. With TEST_ALLOWANCE defined
+   (driver_within), fmpc_evaluate_within with that allowance, each answer
+   followed by what the query was counted and whether it ran out. */
 int main(int argc, char **argv) {
   FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
   double q[8];
@@ -52,39 +54,22 @@ int main(int argc, char **argv) {
     fmpc_real x[6];
     fmpc_output o = {-7, {0, 0, 0}, 0, 0, 0};
     int i, status;
+#ifdef TEST_ALLOWANCE
+    fmpc_spending spent = {-7, -7};
+#endif
     for (i = 0; i < 6; ++i) x[i] = (fmpc_real)q[i];
+#ifdef TEST_ALLOWANCE
+    status = fmpc_evaluate_within(x, (fmpc_real)q[6], (int32_t)q[7], TEST_ALLOWANCE, &o, &spent);
+#else
     status = fmpc_evaluate(x, (fmpc_real)q[6], (int32_t)q[7], &o);
-    fprintf(out, "%d %ld %.17g %.17g %.17g %.17g %.17g %.17g\n", status, (long)o.region,
+#endif
+    fprintf(out, "%d %ld %.17g %.17g %.17g %.17g %.17g %.17g", status, (long)o.region,
             (double)o.v[0], (double)o.v[1], (double)o.v[2], (double)o.thrust, (double)o.roll,
             (double)o.pitch);
-  }
-  fclose(in);
-  fclose(out);
-  return 0;
-}
-)C";
-
-// The same with an allowance of its own (TEST_ALLOWANCE, defined before
-// this text), each answer followed by what the query was counted and
-// whether it ran out of its allowance.
-constexpr const char* kDriverWithin = R"C(
-#include <stdio.h>
-#include "flatmpc_controller.h"
-int main(int argc, char **argv) {
-  FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
-  double q[8];
-  if (argc < 3 || !in || !out) return 2;
-  while (fscanf(in, "%lf %lf %lf %lf %lf %lf %lf %lf", &q[0], &q[1], &q[2], &q[3], &q[4], &q[5],
-                &q[6], &q[7]) == 8) {
-    fmpc_real x[6];
-    fmpc_output o = {-7, {0, 0, 0}, 0, 0, 0};
-    fmpc_spending spent = {-7, -7};
-    int i, status;
-    for (i = 0; i < 6; ++i) x[i] = (fmpc_real)q[i];
-    status = fmpc_evaluate_within(x, (fmpc_real)q[6], (int32_t)q[7], TEST_ALLOWANCE, &o, &spent);
-    fprintf(out, "%d %ld %.17g %.17g %.17g %.17g %.17g %.17g %ld %ld\n", status, (long)o.region,
-            (double)o.v[0], (double)o.v[1], (double)o.v[2], (double)o.thrust, (double)o.roll,
-            (double)o.pitch, (long)spent.spent, (long)spent.out_of_allowance);
+#ifdef TEST_ALLOWANCE
+    fprintf(out, " %ld %ld", (long)spent.spent, (long)spent.out_of_allowance);
+#endif
+    fprintf(out, "\n");
   }
   fclose(in);
   fclose(out);
@@ -93,7 +78,7 @@ int main(int argc, char **argv) {
 )C";
 
 std::string driver_within(long long allowance) {
-  return "#define TEST_ALLOWANCE " + std::to_string(allowance) + "\n" + kDriverWithin;
+  return "#define TEST_ALLOWANCE " + std::to_string(allowance) + "\n" + kDriver;
 }
 
 const Eigen::IOFormat kFull(Eigen::FullPrecision, 0, ",", ",");
@@ -109,7 +94,7 @@ struct Answer {
   long region = -7;
   double v[3] = {0, 0, 0};
   double thrust = 0, roll = 0, pitch = 0;
-  long spent = -1, out_of_allowance = -1;  // kDriverWithin's report
+  long spent = -1, out_of_allowance = -1;  // driver_within's report
 };
 
 class CExport : public ::testing::TestWithParam<int> {
