@@ -181,11 +181,12 @@ static int fmpc_evaluate_left(const fmpc_real x[6], fmpc_real psi, int32_t hint,
 
 /* Every query pays for the start beside x and the answer (the entry checks
    included), whether it gets that far or not; one that ran out is counted
-   its whole allowance. */
+   its whole allowance (a negative max_instructions is none). */
 int fmpc_evaluate_within(const fmpc_real x[6], fmpc_real psi, int32_t hint,
                          int32_t max_instructions, fmpc_output* out, fmpc_spending* spending) {
-  const int32_t allowance =
-      max_instructions < FMPC_MAX_INSTRUCTIONS ? max_instructions : FMPC_MAX_INSTRUCTIONS;
+  const int32_t allowance = max_instructions < 0                       ? 0
+                            : max_instructions < FMPC_MAX_INSTRUCTIONS ? max_instructions
+                                                                       : FMPC_MAX_INSTRUCTIONS;
   int32_t left = allowance < FMPC_COST_ALWAYS ? -1 : allowance - FMPC_COST_ALWAYS;
   const int status = fmpc_evaluate_left(x, psi, hint, out, &left);
   if (spending) {
