@@ -774,6 +774,44 @@ int exception_across(const codegen::internal::ExceptionLayout& t,
   return -1;
 }
 
+// The bound's arithmetic (worst_case.hpp), on the paper store's shape: an
+// allowance caps the loop limits' bound and never raises it (0: none); what
+// every query pays is the start beside x and the answer; and each cost
+// counts as often as the runtime can pay it: a QP iteration 101 times (its
+// first scan, then 100 iterations of a step and the scan after it), a walk
+// step's test and move kMaxWalk times.
+TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
+  const int m = 60, nz = 9, facets = 36, krows = 282;
+  const codegen::StepCosts costs;
+  const codegen::WorstCase limits = codegen::worst_case(m, nz, facets, krows, false, costs);
+  EXPECT_EQ(limits.instructions, limits.by_limits);
+  EXPECT_EQ(codegen::worst_case(m, nz, facets, krows, false, costs, 0).instructions,
+            limits.by_limits);
+  EXPECT_EQ(codegen::worst_case(m, nz, facets, krows, false, costs, 100000).instructions, 100000);
+  EXPECT_EQ(codegen::worst_case(m, nz, facets, krows, false, costs, 100000).by_limits,
+            limits.by_limits);
+  EXPECT_EQ(codegen::worst_case(m, nz, facets, krows, false, costs, 1LL << 40).instructions,
+            limits.by_limits);
+  EXPECT_EQ(codegen::always_paid(costs), costs.near_seed + costs.answer);
+  const auto by_limits_with = [&](auto change) {
+    codegen::StepCosts c = costs;
+    change(c);
+    return codegen::worst_case(m, nz, facets, krows, false, c).by_limits;
+  };
+  EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.qp_iteration += 1; }) - limits.by_limits,
+            codegen::kMaxQpIterations + 1);
+  // A move is one find without the swap search, so a find counts once per
+  // walk step, per detour set, per subset set and per segment move or
+  // toggled set as well.
+  const long long finds =
+      by_limits_with([](codegen::StepCosts& c) { c.find += 1; }) - limits.by_limits;
+  EXPECT_GE(finds, codegen::kMaxWalk);
+  EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.near_seed += 1; }) - limits.by_limits, 1);
+  EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
+  EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
+            krows + codegen::kMaxSegmentDegenerate * m);
+}
+
 // Every entry is found in its region's run and no other (facet, region)
 // is, for a layout of 16 regions a block and for one whose runs do not fit
 // a byte's offsets in blocks of 16 (two regions holding 300 entries),
