@@ -210,7 +210,7 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
   // The runtime counts the allowance in 32 bits.
   const long long most = std::numeric_limits<std::int32_t>::max();
   out->worst_case = worst_case(m, nz, t.facet_rows, static_cast<int>(t.Kh.size()), out->swap_search,
-                               {}, max_instructions > 0 ? max_instructions : most);
+                               {}, max_instructions > 0 ? std::min(max_instructions, most) : most);
   out->step_costs = step_limits(nz, static_cast<int>(t.Kh.size()), out->swap_search);
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
@@ -222,9 +222,10 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
   out->ram_estimate = 5 * kkt + rhs + std::max(seen, line) + 1024;
 }
 
-// What the searches pay for each step (the bound's per-step costs, named as
-// step_limits names them) and a query's allowance (runtime/kkt.inc's
-// fmpc_spend): the stated bound, less what every query pays outside it.
+// What the searches pay for each step from a query's allowance (the bound's
+// per-step costs, named as step_limits names them; runtime/kkt.inc's
+// fmpc_spend) and what every query pays outside it. The allowance itself,
+// FMPC_MAX_INSTRUCTIONS, is the stated bound, in the header.
 void write_allowance(const CExport& out, std::ostringstream& c) {
   const StepCosts costs;
   c << "/* What each step costs in a query's allowance (FMPC_MAX_INSTRUCTIONS, the\n"

@@ -24,7 +24,7 @@ struct ExportOptions {
   // (worst_case.hpp): each search pays a step's cost before taking it, and
   // a query that would need more stops there, the not-found way
   // (FMPC_OUTSIDE). 0: no allowance but the loop limits. At least
-  // always_paid().
+  // always_paid(); above 2^31 - 1 (the runtime counts in 32 bits), that.
   long long max_instructions = kMaxInstructions;
 };
 
