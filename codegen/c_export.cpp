@@ -179,7 +179,8 @@ void write_walk_exceptions(const internal::WalkExceptions& essential,
 // The precision's maths functions, its tolerances, and the loop limits the
 // stated worst case is derived from (worst_case.hpp).
 void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
-  c << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
+  c << "#define FMPC_FLOAT " << (is_float ? 1 : 0) << "\n"
+    << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
                    "#define FMPC_ASIN asinf\n#define FMPC_ATAN atanf\n"
                  : "#define FMPC_SQRT sqrt\n#define FMPC_SIN sin\n#define FMPC_COS cos\n"
                    "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n")

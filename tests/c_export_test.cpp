@@ -578,6 +578,26 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
   expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_every"), thin);
 }
 
+// fmpc_evaluate takes any finite yaw, and the float export reduces it by
+// pi/2 itself (fmpc_sincos in codegen/runtime/answer.inc: exactly, at one
+// cost for every psi, where libm's reduction of a large angle is longer):
+// at yaws of every size, near multiples of pi/2 and at the largest floats,
+// both precisions give the library's answer at those yaws. Each yaw is a
+// float, so that both exports see the same angle (rounding 1e30 to float
+// moves it by 1e23 radians).
+TEST_P(CExport, EveryFiniteYawGivesTheLibrarysAnswer) {
+  const std::vector<double> yaws = {0.7853982,  -1.5707964, 3.1415927,    4.712389, 100.53096,
+                                    -804.24774, 12345.678,  -2.0e9,       1.0e14,   7.0e20,
+                                    -1.0e30,    3.0e38,     -3.4028235e38};
+  std::vector<Query> q;
+  const std::vector<Query> centres = every_region();
+  for (std::size_t i = 0; i < centres.size(); i += 1 + centres.size() / 50) {
+    for (const double yaw : yaws) q.push_back({centres[i].x, static_cast<float>(yaw), -1});
+  }
+  expect_library_answers(mpc(), q, run(codegen::Precision::kDouble, q, "double_yaw"));
+  expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_yaw"));
+}
+
 void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Query>& q,
                              const std::vector<Answer>& a, const std::vector<bool>& thin) {
   ASSERT_EQ(a.size(), q.size());
