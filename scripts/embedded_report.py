@@ -10,7 +10,8 @@ or what that query was counted (fmpc_evaluate_within's report: the sum of
 the per-step costs it paid from its allowance),
 when any step of the build with step marks (--steps-qemu) took more
 instructions than the per-step cost the bound counts for it (export --json's
-step_costs), or, with --check-targets, when a checked footprint or time
+step_costs; that build also runs every step on its longest path at each
+region a query named, fmpc_longest_paths), or, with --check-targets, when a checked footprint or time
 target is missed.
 
 Targets: flash <= 768 KiB, RAM <= 32 KiB, median on uniform states <= 5,000
@@ -72,6 +73,20 @@ def step_costs(qemu_steps, stated, per_instruction):
         n = most.get(i, 0) or None
         out[name] = {"stated": cost, "measured_max": n, "holds": None if n is None else n <= cost}
     return out
+
+
+def longest_paths(qemu_steps, regions):
+    """The regions whose steps the build with step marks ran on their longest
+    paths (fmpc_longest_paths, codegen/runtime/longest_paths.inc: each at the
+    states of the workload it answered), and of those the regions where the
+    steering test took its longest way; None without --steps-qemu."""
+    if not qemu_steps:
+        return None
+    for line in open(qemu_steps, errors="replace"):
+        f = line.split()
+        if len(f) == 3 and f[0] == "L":
+            return {"regions": int(f[1]), "steering": int(f[2]), "of": regions}
+    raise SystemExit("embedded: the build with step marks printed no longest paths (L line)")
 
 
 def parse_args():
@@ -151,7 +166,7 @@ def compare(expected, answers, per_instruction):
     return c
 
 
-def build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bound):
+def build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, over_bound):
     text, data, bss = footprint
     instr, by_class = c["instr"], c["by_class"]
 
@@ -189,6 +204,7 @@ def build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bo
         "queries_over_their_count": c["over_count"],
         "most_of_its_count_taken": round(c["most_of_count"], 4),
         "step_costs": steps,
+        "longest_paths": paths,
         "targets": {k: {"target": v, "measured": measured[k], "met": measured[k] <= v}
                     for k, v in TARGETS.items()},
         "open_targets": {k: {"target": v, "measured": open_measured[k],
@@ -226,6 +242,10 @@ def print_summary(r):
         measured = ("not reached by the workload, unchecked" if v["measured_max"] is None
                     else f"at most {v['measured_max']} instructions measured")
         print(f"embedded: step {k:12s} {measured}, {v['stated']} counted by the bound")
+    paths = r["longest_paths"]
+    if paths:
+        print(f"embedded: every step ran its longest path at {paths['regions']} of the "
+              f"{paths['of']} regions (the steering test's at {paths['steering']})")
     for kind in ("open", "stretch"):
         for k, t in r[f"{kind}_targets"].items():
             print(f"embedded: {kind} target {k} <= {t['target']}: {t['measured']} "
@@ -250,8 +270,10 @@ def main():
     stated = exported["worst_case"]
     steps = step_costs(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
     steps_over = [k for k, v in steps.items() if v["holds"] is False]
+    paths = longest_paths(a.steps_qemu, exported.get("regions"))
     over_bound = sum(1 for n in c["instr"] if n > stated["instructions"])
-    report = build_report(a, c, footprint, stack, per_instruction, stated, steps, over_bound)
+    report = build_report(a, c, footprint, stack, per_instruction, stated, steps, paths,
+                          over_bound)
     with open(a.out, "w") as f:
         json.dump(report, f, indent=2)
         f.write("\n")

@@ -44,7 +44,20 @@ constexpr const char* kDriver = R"C(
 /* One query per line: x1..x6 psi hint; one answer per line:
    status region v1 v2 v3 thrust roll pitch. With TEST_ALLOWANCE defined
    (driver_within), fmpc_evaluate_within with that allowance, each answer
-   followed by what the query was counted and whether it ran out. */
+   followed by what the query was counted and whether it ran out. With
+   TEST_LONGEST_PATHS (a controller built with FMPC_LONGEST_PATHS and its
+   step marks calling fmpc_mark), each answer followed by what
+   fmpc_longest_paths returned for its region (-1: not run) and the steps
+   it marked, a bit each. */
+#ifdef TEST_LONGEST_PATHS
+int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi);
+void fmpc_mark(int step, int phase);
+static unsigned long marked;
+void fmpc_mark(int step, int phase) {
+  (void)phase;
+  marked |= 1ul << step;
+}
+#endif
 int main(int argc, char **argv) {
   FILE *in = fopen(argv[1], "r"), *out = fopen(argv[2], "w");
   double q[8];
@@ -68,6 +81,11 @@ int main(int argc, char **argv) {
             (double)o.pitch);
 #ifdef TEST_ALLOWANCE
     fprintf(out, " %ld %ld", (long)spent.spent, (long)spent.out_of_allowance);
+#endif
+#ifdef TEST_LONGEST_PATHS
+    marked = 0;
+    i = status == 0 ? fmpc_longest_paths(o.region, x, (fmpc_real)q[6]) : -1;
+    fprintf(out, " %d %lu", i, marked);
 #endif
     fprintf(out, "\n");
   }
@@ -777,6 +795,50 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
                                      std::to_string(code.value().worst_case.instructions) + "\n"),
             std::string::npos);
   EXPECT_GE(code.value().worst_case.instructions, codegen::kMaxWalk * steps[0].instructions);
+}
+
+// The build with step marks of scripts/embedded.sh also runs every step
+// the bound counts on its longest path at the region that answered each
+// query (fmpc_longest_paths, codegen/runtime/longest_paths.inc), so that
+// the board times each step's worst case at every region the workload
+// names. At every region's centre and a point just inside a facet of each:
+// it runs (the region's set is independent), marks every step, and at some
+// of those points (within FMPC_STEER_TOL of the region's boundary) takes
+// the steering test's longest way. The flight build has none of it.
+TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
+  auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "some.fmpc");
+  ASSERT_TRUE(code);
+  const std::string& c = code.value().source;
+  ASSERT_NE(c.find("#ifdef FMPC_LONGEST_PATHS"), std::string::npos);
+  EXPECT_LT(c.find("#ifdef FMPC_LONGEST_PATHS"), c.find("fmpc_longest_paths("));
+  const unsigned long every_step = (1ul << code.value().step_costs.size()) - 1;
+  std::vector<Query> q = every_region();
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+  for (std::size_t id = 0; id < centres.size(); ++id) {  // and a point just inside a facet
+    const auto f = index::facet_points(mpc(), static_cast<int>(id), centres[id].x);
+    if (!f.empty()) q.push_back({f[id % f.size()], 0.3, -1});
+  }
+  const std::vector<Answer> a = run(
+      codegen::Precision::kFloat, q, "longest", {},
+      [](std::string* c) {
+        c->insert(0,
+                  "#define FMPC_LONGEST_PATHS\n#define FMPC_MARK(step, phase) "
+                  "fmpc_mark(step, phase)\n");
+      },
+      std::string("#define TEST_LONGEST_PATHS\n") + kDriver);
+  ASSERT_EQ(a.size(), q.size());
+  int answered = 0, steering = 0;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    if (a[i].status != 0) continue;
+    ++answered;
+    EXPECT_GE(a[i].spent, 1) << "point " << i << ", region " << a[i].region;
+    EXPECT_EQ(static_cast<unsigned long>(a[i].out_of_allowance), every_step) << "point " << i;
+    steering += a[i].spent == 2;
+  }
+  EXPECT_GT(answered, static_cast<int>(q.size()) * 99 / 100);
+  EXPECT_GT(steering, 0);
+  std::printf("longest paths: run at %d of %zu points, the steering test's at %d\n", answered,
+              q.size(), steering);
 }
 
 // The runtime's look-up of a walk exception (fmpc_across: region r's run

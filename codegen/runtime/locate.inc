@@ -60,13 +60,25 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
   return best_r;
 }
 
+/* 1 when x lies beyond one of K's supporting half-spaces by more than
+   FMPC_OUTSIDE_MARGIN: outside every region. */
+static int fmpc_beyond_k(const fmpc_real* x) {
+  int i;
+  FMPC_MARK(FMPC_STEP_K_ROWS, 1);
+  for (i = 0; i < FMPC_KROWS; ++i) {
+    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) break;
+  }
+  FMPC_MARK(FMPC_STEP_K_ROWS, 0);
+  return i < FMPC_KROWS;
+}
+
 static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
                            int32_t* left) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
   fmpc_real best = 1e30f;
   int32_t r, best_r = -1;
-  int i, worst, qp;
+  int worst, qp;
   near.n = 0;
 
   if (hint >= 0 && hint < FMPC_REGIONS) {
@@ -81,13 +93,7 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
-  if (!fmpc_spend(left, FMPC_COST_K_ROWS)) return -1;
-  FMPC_MARK(FMPC_STEP_K_ROWS, 1);
-  for (i = 0; i < FMPC_KROWS; ++i) {
-    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) break;
-  }
-  FMPC_MARK(FMPC_STEP_K_ROWS, 0);
-  if (i < FMPC_KROWS) return -1;
+  if (!fmpc_spend(left, FMPC_COST_K_ROWS) || fmpc_beyond_k(x)) return -1;
   /* Else a region the walk tried may hold x within the library's
      tolerance (a facet point of a thin region, which the walk's exact
      test calls outside by round-off): as the loose answer below, before

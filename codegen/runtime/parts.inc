@@ -27,7 +27,8 @@
 #include "walk.inc"
 #include "segment.inc"
 #include "locate.inc"
+#include "longest_paths.inc"
 
 static const char* const kCRuntimeParts[] = {kCRuntimeKkt,    kCRuntimeRegions, kCRuntimeQp,
                                              kCRuntimeAnswer, kCRuntimeWalk,    kCRuntimeSegment,
-                                             kCRuntimeLocate};
+                                             kCRuntimeLocate, kCRuntimeLongestPaths};

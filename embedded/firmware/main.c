@@ -7,8 +7,9 @@
    same query was counted, and prints, through semihosting, one line a
    query (status, region, SysTick ticks, the IEEE-754 bits of v1 v2 v3
    thrust roll pitch in hex, then the instructions the query was counted
-   and whether it ran out of its allowance), then the calibration and the
-   stack high-water mark. Under qemu -icount shift=0 SysTick advances with executed
+   and whether it ran out of its allowance), then the calibration, the
+   stack high-water mark, and in the build with step marks each step's most
+   ticks and the regions whose steps ran their longest paths. Under qemu -icount shift=0 SysTick advances with executed
    instructions, so ticks are converted to instructions by the calibration
    loop of a known instruction count. */
 #include <stdint.h>
@@ -40,6 +41,27 @@ void fmpc_mark(int step, int phase) {
   }
   step_at[step] = now;
   steps_marked = 1;
+}
+
+/* The controller of the build with step marks also has fmpc_longest_paths
+   (FMPC_LONGEST_PATHS, codegen/runtime/longest_paths.inc): every step the bound
+   counts, run once more on its longest path for the region that answered a
+   query, at its state. Weak: in the first run's build it is absent (null),
+   and not called. Printed at the end as "L regions steering": the regions
+   it ran for, and those where the steering test took its longest way. */
+int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) __attribute__((weak));
+static uint8_t walked[(FMPC_REGIONS + 7) / 8], steering[(FMPC_REGIONS + 7) / 8];
+
+static void longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) {
+  const int how = fmpc_longest_paths(r, x, psi);
+  if (how > 0) walked[r / 8] |= (uint8_t)(1u << (r % 8));
+  if (how > 1) steering[r / 8] |= (uint8_t)(1u << (r % 8));
+}
+
+static uint32_t bits_set(const uint8_t* bits, uint32_t n) {
+  uint32_t i, k = 0;
+  for (i = 0; i < n; ++i) k += (bits[i / 8] >> (i % 8)) & 1u;
+  return k;
 }
 
 static int semihost(int op, const void* arg) {
@@ -160,6 +182,7 @@ int main(void) {
         (void)fmpc_evaluate_within(x, block[at].psi, block[at].hint, FMPC_MAX_INSTRUCTIONS, &again,
                                    &spending);
       }
+      if (fmpc_longest_paths && status == FMPC_OK) longest_paths(out.region, x, block[at].psi);
       put_char('Q');
       put_char(' ');
       put_int(status);
@@ -191,6 +214,14 @@ int main(void) {
   put_char(' ');
   put_uint(stack_high_water());
   flush();
+  if (fmpc_longest_paths) {
+    put_char('L');
+    put_char(' ');
+    put_uint(bits_set(walked, FMPC_REGIONS));
+    put_char(' ');
+    put_uint(bits_set(steering, FMPC_REGIONS));
+    flush();
+  }
   for (i = 0; steps_marked && i < MAX_STEPS; ++i) {
     put_char('M');
     put_char(' ');
