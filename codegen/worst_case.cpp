@@ -47,8 +47,11 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   }
   // Each set built is a find; at most kMaxSubsetTests found are tested.
   const long long subset_tests = std::min<long long>(subsets, kMaxSubsetTests);
-  const long long after_qp_cost = std::max(subsets * costs.find + subset_tests * costs.region_test,
-                                           (m + 1LL) * (costs.find + costs.region_test));
+  // The optimal way first scans the m rows for the tight ones (paid as a
+  // QP iteration: a step and that very scan).
+  const long long after_qp_cost =
+      std::max(costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test,
+               (m + 1LL) * (costs.find + costs.region_test));
   const long long after_qp_solves = std::max(subset_tests, m + 1LL);
   // The walk along a segment: a pass of the seed and of the region beyond
   // each crossing, each with at most one exact test (the answer's).

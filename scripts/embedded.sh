@@ -91,7 +91,8 @@ run_firmware ""
 # against the per-step costs the bound uses. The marks' own calls are
 # counted in, so the figures are a little high; the first run's counts are
 # the plain build's.
-run_firmware _steps '-DFMPC_MARK(step,phase)=fmpc_mark(step,phase)' -DFMPC_LONGEST_PATHS
+run_firmware _steps '-DFMPC_MARK(step,phase)=fmpc_mark(step,phase)' \
+  '-DFMPC_PAID(cost)=fmpc_paid(cost)' -DFMPC_LONGEST_PATHS
 python3 scripts/embedded_report.py --expected "$work/expected.txt" --qemu "$work/qemu.out" \
   --steps-qemu "$work/qemu_steps.out" \
   --object "$work/controller.o" --store "$store" --export-json "$work/export.json" \

@@ -75,6 +75,31 @@ def step_costs(qemu_steps, stated, per_instruction):
     return out
 
 
+def spans(qemu_steps, stated, per_instruction):
+    """What ran between one payment from a query's allowance and the next
+    (the build with step marks' FMPC_PAID: a step's work and the search's
+    own around it), the most instructions per amount paid at the span's
+    start and per whether it ended the query, against what pays for it: the
+    amount (a query's start, -1, is paid by what every query pays, the start
+    beside x and the answer), and a span that ends the query also has the
+    answer's share. [] without --steps-qemu."""
+    if not qemu_steps:
+        return []
+    always = stated.get("near_seed", 0) + stated.get("answer", 0)
+    out = []
+    for line in open(qemu_steps, errors="replace"):
+        f = line.split()
+        if len(f) == 4 and f[0] == "P":
+            paid, final = int(f[1]), f[2] == "1"
+            n = round(int(f[3]) / per_instruction)
+            allowed = (always if paid < 0 else paid) + (always if final and paid >= 0 else 0)
+            out.append({"paid": paid, "final": final, "measured_max": n, "allowed": allowed,
+                        "holds": n <= allowed})
+    if not out:
+        raise SystemExit("embedded: the build with step marks printed no spans (P lines)")
+    return sorted(out, key=lambda v: (v["paid"], v["final"]))
+
+
 def longest_paths(qemu_steps, regions):
     """The regions whose steps the build with step marks ran on their longest
     paths (fmpc_longest_paths, codegen/runtime/longest_paths.inc: each at the
@@ -166,7 +191,8 @@ def compare(expected, answers, per_instruction):
     return c
 
 
-def build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, over_bound):
+def build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, paid,
+                 over_bound):
     text, data, bss = footprint
     instr, by_class = c["instr"], c["by_class"]
 
@@ -205,6 +231,7 @@ def build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, 
         "most_of_its_count_taken": round(c["most_of_count"], 4),
         "step_costs": steps,
         "longest_paths": paths,
+        "spans_between_payments": paid,
         "targets": {k: {"target": v, "measured": measured[k], "met": measured[k] <= v}
                     for k, v in TARGETS.items()},
         "open_targets": {k: {"target": v, "measured": open_measured[k],
@@ -242,6 +269,12 @@ def print_summary(r):
         measured = ("not reached by the workload, unchecked" if v["measured_max"] is None
                     else f"at most {v['measured_max']} instructions measured")
         print(f"embedded: step {k:12s} {measured}, {v['stated']} counted by the bound")
+    paid = r["spans_between_payments"]
+    if paid:
+        worst = max(paid, key=lambda v: v["measured_max"] / v["allowed"])
+        print(f"embedded: {len(paid)} kinds of span between payments, "
+              f"{sum(1 for v in paid if not v['holds'])} over what paid for them (the fullest "
+              f"{worst['measured_max']} of {worst['allowed']}, after paying {worst['paid']})")
     paths = r["longest_paths"]
     if paths:
         print(f"embedded: every step ran its longest path at {paths['regions']} of the "
@@ -271,8 +304,10 @@ def main():
     steps = step_costs(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
     steps_over = [k for k, v in steps.items() if v["holds"] is False]
     paths = longest_paths(a.steps_qemu, exported.get("regions"))
+    paid = spans(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
+    paid_over = [v for v in paid if not v["holds"]]
     over_bound = sum(1 for n in c["instr"] if n > stated["instructions"])
-    report = build_report(a, c, footprint, stack, per_instruction, stated, steps, paths,
+    report = build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, paid,
                           over_bound)
     with open(a.out, "w") as f:
         json.dump(report, f, indent=2)
@@ -285,6 +320,11 @@ def main():
     if report["queries_over_their_count"]:
         print("embedded: a query took more instructions than the costs it paid from its "
               "allowance", file=sys.stderr)
+        return 1
+    if paid_over:
+        print("embedded: more ran between payments than was paid: " +
+              ", ".join(f"{v['measured_max']} after paying {v['paid']}" for v in paid_over),
+              file=sys.stderr)
         return 1
     if steps_over:
         print(f"embedded: a step took more instructions than the bound counts for it: "

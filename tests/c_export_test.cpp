@@ -859,9 +859,10 @@ int exception_across(const codegen::internal::ExceptionLayout& t,
 // The bound's arithmetic (worst_case.hpp), on the paper store's shape: an
 // allowance caps the loop limits' bound and never raises it (0: none); what
 // every query pays is the start beside x and the answer; and each cost
-// counts as often as the runtime can pay it: a QP iteration 101 times (its
-// first scan, then 100 iterations of a step and the scan after it), a walk
-// step's test and move kMaxWalk times.
+// counts as often as the runtime can pay it: a QP iteration 102 times (its
+// first scan, then 100 iterations of a step and the scan after it, and the
+// subset search's scan for the tight rows, paid as one), a walk step's test
+// and move kMaxWalk times.
 TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
   const int m = 60, nz = 9, facets = 36, krows = 282;
   const codegen::StepCosts costs;
@@ -881,7 +882,7 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
     return codegen::worst_case(m, nz, facets, krows, false, c).by_limits;
   };
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.qp_iteration += 1; }) - limits.by_limits,
-            codegen::kMaxQpIterations + 1);
+            codegen::kMaxQpIterations + 2);
   // A move is one find without the swap search, so a find counts once per
   // walk step, per detour set, per subset set and per segment move or
   // toggled set as well.

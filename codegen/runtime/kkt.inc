@@ -37,13 +37,21 @@ enum {
    cost before it takes the step. A step the rest cannot pay for forfeits
    it (*left becomes -1, out of allowance): every search stops there, the
    not-found way (as at its own limits), so no query takes more than its
-   allowance. */
+   allowance. scripts/embedded.sh's build with step marks defines FMPC_PAID
+   too, to time what runs between one payment and the next (each step's
+   work and the searches' own between steps) against what was paid. */
+#ifdef FMPC_PAID
+void fmpc_paid(int32_t cost);
+#else
+#define FMPC_PAID(cost) ((void)0)
+#endif
 static int fmpc_spend(int32_t* left, int32_t cost) {
   if (*left < cost) {
     *left = -1;
     return 0;
   }
   *left -= cost;
+  FMPC_PAID(cost);
   return 1;
 }
 /* ---- fixed code: point location and the law (flatmpc export) ---- */

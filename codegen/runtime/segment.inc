@@ -124,8 +124,8 @@ static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_rea
    them toggled. The first that holds the exit point and goes on past t,
    with its pass in *out and its KKT state in *beyond; -1 when none, when
    the walk's *passes of such sets reach FMPC_MAX_SEG_PASSES, or when *left
-   cannot pay (for the solve at q and the scan of the rows, a find, a
-   pass). */
+   cannot pay (for the solve at q and the scan of the rows, a find for each
+   set built, a pass). */
 static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, const fmpc_real* g,
                                      const fmpc_real* x, fmpc_rhs* dg, fmpc_rhs* dx, fmpc_real t,
                                      fmpc_real ts, int32_t named, fmpc_kkt* beyond,
@@ -149,13 +149,15 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
   }
   for (mask = 1; mask < (1 << nt); ++mask) {
     int32_t c;
+    /* Each set is paid for (a find's worth) before it is built from the
+       rows, stored or too large. */
+    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
     for (b = 0; b < nt; ++b) in[tight[b]] ^= (uint8_t)((mask >> b) & 1);
     for (j = 0, k = 0; j < FMPC_M; ++j) {
       if (in[j]) rows[k++] = (uint8_t)j;
     }
     for (b = 0; b < nt; ++b) in[tight[b]] ^= (uint8_t)((mask >> b) & 1);
     if (k > FMPC_NZ) continue;
-    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
     c = fmpc_find(rows, k);
     if (c < 0 || c == named) continue;
     if (*passes == FMPC_MAX_SEG_PASSES || !fmpc_spend(left, FMPC_COST_SEGMENT_PASS)) return -1;

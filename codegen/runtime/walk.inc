@@ -54,6 +54,10 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
     int32_t cand;
     int k = 0;
     fmpc_real v;
+    /* Every row considered is paid for (a find's worth) before its set
+       is built, as the bound counts them: a set too large to be a region
+       has cost its count of rows by then. */
+    if (!fmpc_spend(left, FMPC_COST_FIND)) break;
     if (o == j || o >= FMPC_M) continue;
     for (l = 0; l < FMPC_ABYTES; ++l) q[l] = rec[l];
     q[j / 8] ^= (uint8_t)(1u << (j % 8));
@@ -63,7 +67,6 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
       for (; b; b &= b - 1u) ++k;
     }
     if (k > FMPC_NZ) continue;
-    if (!fmpc_spend(left, FMPC_COST_FIND)) break;
     cand = fmpc_find_mask(q);
     if (cand < 0 || cand == avoid) continue;
     if (!fmpc_spend(left, FMPC_COST_TEST)) break;
@@ -102,6 +105,9 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   int nt = 0, flips;
   uint32_t mask;
   uint8_t in_opt[FMPC_MAX_TIGHT]; /* tight row i is in the QP's own set */
+  /* The scan of the rows for the tight ones is paid for as a QP
+     iteration (a step and this very scan). */
+  if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) return -1;
   for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
     const fmpc_real slack =
         (fmpc_d(d, i) - fmpc_mrow_dot(i, opt->u)) / fmpc_Mnorm[i];
@@ -125,12 +131,13 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
     int k = 0;
     int32_t cand;
     fmpc_real v;
+    /* Every set built is paid for, a find's worth, stored or too large. */
+    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
     for (i = 0; i < nt; ++i) {
       /* mask 0 is the QP's own set; other masks flip rows of it. */
       if (((mask >> i) & 1u) ? !in_opt[i] : in_opt[i]) rows[k++] = tight[i];
     }
     if (k > FMPC_NZ) continue;
-    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
     cand = fmpc_find(rows, k);
     if (cand < 0) continue;
     if (tests == FMPC_MAX_SUBSET_TESTS || !fmpc_spend(left, FMPC_COST_TEST)) return -1;

@@ -64,6 +64,41 @@ static uint32_t bits_set(const uint8_t* bits, uint32_t n) {
   return k;
 }
 
+/* With FMPC_PAID (the same build): what ran between one payment from a
+   query's allowance and the next, the most ticks per amount paid at the
+   span's start (-1: the query's start, before any payment) and per
+   whether the span ended the query, printed as "P paid final ticks". Only
+   within fmpc_evaluate_within's call in the query loop (spans_open). */
+#define MAX_PAID 32
+static int32_t paid_cost[MAX_PAID];
+static uint8_t paid_final[MAX_PAID];
+static uint32_t paid_most[MAX_PAID];
+static int paid_kinds, spans_open;
+static uint32_t span_at;
+static int32_t span_paid;
+
+static void close_span(int final) {
+  const uint32_t now = SYST_CVR, d = (span_at - now) & 0xFFFFFFu;
+  int k;
+  for (k = 0; k < paid_kinds && !(paid_cost[k] == span_paid && paid_final[k] == final); ++k) {
+  }
+  if (k == paid_kinds && paid_kinds < MAX_PAID) {
+    paid_cost[k] = span_paid;
+    paid_final[k] = (uint8_t)final;
+    paid_most[k] = 0;
+    ++paid_kinds;
+  }
+  if (k < paid_kinds && d > paid_most[k]) paid_most[k] = d;
+}
+
+void fmpc_paid(int32_t cost);
+void fmpc_paid(int32_t cost) {
+  if (!spans_open) return;
+  close_span(0);
+  span_paid = cost;
+  span_at = SYST_CVR;
+}
+
 static int semihost(int op, const void* arg) {
   register int r0 __asm("r0") = op;
   register const void* r1 __asm("r1") = arg;
@@ -179,8 +214,13 @@ int main(void) {
       t1 = SYST_CVR;
       {
         fmpc_output again;
+        span_paid = -1;
+        spans_open = 1;
+        span_at = SYST_CVR;
         (void)fmpc_evaluate_within(x, block[at].psi, block[at].hint, FMPC_MAX_INSTRUCTIONS, &again,
                                    &spending);
+        close_span(1);
+        spans_open = 0;
       }
       if (fmpc_longest_paths && status == FMPC_OK) longest_paths(out.region, x, block[at].psi);
       put_char('Q');
@@ -214,6 +254,16 @@ int main(void) {
   put_char(' ');
   put_uint(stack_high_water());
   flush();
+  for (i = 0; i < (uint32_t)paid_kinds; ++i) {
+    put_char('P');
+    put_char(' ');
+    put_int(paid_cost[i]);
+    put_char(' ');
+    put_uint(paid_final[i]);
+    put_char(' ');
+    put_uint(paid_most[i]);
+    flush();
+  }
   if (fmpc_longest_paths) {
     put_char('L');
     put_char(' ');
