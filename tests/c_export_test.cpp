@@ -604,9 +604,10 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
 // float, so that both exports see the same angle (rounding 1e30 to float
 // moves it by 1e23 radians).
 TEST_P(CExport, EveryFiniteYawGivesTheLibrarysAnswer) {
-  const std::vector<double> yaws = {0.7853982,  -1.5707964, 3.1415927,    4.712389, 100.53096,
-                                    -804.24774, 12345.678,  -2.0e9,       1.0e14,   7.0e20,
-                                    -1.0e30,    3.0e38,     -3.4028235e38};
+  // Below 128 the yaw is reduced by pi/2 in two parts, beyond it exactly.
+  const std::vector<double> yaws = {
+      0.7853982,  -1.5707964, 3.1415927, 4.712389, 100.53096, 127.99999, -128.0, 201.06194,
+      -804.24774, 12345.678,  -2.0e9,    1.0e14,   7.0e20,    -1.0e30,   3.0e38, -3.4028235e38};
   std::vector<Query> q;
   const std::vector<Query> centres = every_region();
   for (std::size_t i = 0; i < centres.size(); i += 1 + centres.size() / 50) {

@@ -15,15 +15,16 @@ static uint32_t fmpc_shifted_limb(const uint32_t* p, int k, int a, int c) {
   return c ? (h << c) | (l >> (32 - c)) : h;
 }
 
-/* sin and cos of psi with its multiple of pi/2 taken off exactly, at a cost
-   that does not depend on psi's size: |psi|'s 24-bit significand times the
-   96 bits of 2/pi that matter at its exponent (three 32-bit products), the
-   integer part's last two bits the quadrant, the rest at most pi/4, whose
-   sine and cosine take libm's short way. libm's own reduction of a large
-   angle takes up to about 4,400 instructions more on the STM32F405 (at
-   |psi| near 1e14, varying with psi's bits), which no per-step cost could
-   be measured to cover; fmpc_evaluate takes any finite psi. Off from the
-   double sine and cosine of psi by at most 9e-8. */
+/* sin and cos of psi with its multiple of pi/2 taken off first, at a cost
+   that does not depend on psi's size: below 128 by pi/2 in two parts,
+   beyond it exactly, |psi|'s 24-bit significand times the 96 bits of 2/pi
+   that matter at its exponent (three 32-bit products), the integer part's
+   last two bits the quadrant. The rest, at most pi/4, takes sinf and
+   cosf's short way. libm's own reduction of a large angle takes up to
+   about 4,400 instructions more on the STM32F405 (at |psi| near 1e14,
+   varying with psi's bits), which no per-step cost could be measured to
+   cover; fmpc_evaluate takes any finite psi. Off from the double sine and
+   cosine of psi by at most 9e-8. */
 static void fmpc_sincos(float psi, float* sn, float* cs) {
   union {
     float f;
@@ -40,37 +41,47 @@ static void fmpc_sincos(float psi, float* sn, float* cs) {
     *cs = FMPC_COS(psi);
     return;
   }
-  /* |psi| = m 2^(e - 150). The bits of 2/pi before the window add
-     multiples of 4 to |psi| 2/pi, which leave sin and cos as they are. */
-  m = (b.u & 0x7FFFFFu) | 0x800000u;
-  o = e >= 152u ? e - 152u : 0u;
-  s = e >= 152u ? 94 : 246 - (int)e;
-  sh = o % 32u;
-  for (k = 0; k < 3; ++k) {
-    const uint32_t* t2 = &fmpc_two_over_pi[o / 32u + (uint32_t)k];
-    w[2 - k] = sh ? (t2[0] << sh) | (t2[1] >> (32u - sh)) : t2[0];
-  }
-  acc = (uint64_t)m * w[0];
-  p[0] = (uint32_t)acc;
-  acc = (acc >> 32) + (uint64_t)m * w[1];
-  p[1] = (uint32_t)acc;
-  acc = (acc >> 32) + (uint64_t)m * w[2];
-  p[2] = (uint32_t)acc;
-  p[3] = (uint32_t)(acc >> 32);
-  /* |psi| 2/pi = p 2^-s: shifted left by 128 - s, limb 4 holds the
-     integer part (its last two bits the quadrant), limbs 3 and 2 the
-     fraction's first 64 bits. */
-  n = (int)(fmpc_shifted_limb(p, 4, (128 - s) / 32, (128 - s) % 32) & 3u);
-  t_hi = fmpc_shifted_limb(p, 3, (128 - s) / 32, (128 - s) % 32);
-  t_lo = fmpc_shifted_limb(p, 2, (128 - s) / 32, (128 - s) % 32);
-  t = (uint64_t)t_hi << 32 | t_lo;
-  if (t >> 63) { /* a fraction past 1/2: the next quadrant, less the rest */
-    n = (n + 1) & 3;
-    r = -(float)(~t) - 1.0f;
+  if (e < 134u) {
+    /* |psi| < 128: the nearest multiple n of pi/2 taken off with pi/2 in
+       two parts, the first of 17 bits (so that n times it, n < 82, is
+       exact): off by 2e-10 at most. */
+    const float a = b.u >> 31 ? -psi : psi;
+    n = (int)(a * 0.636619772f + 0.5f);
+    r = (a - (float)n * 1.5707855225f) - (float)n * 1.0804334124e-05f;
+    n &= 3;
   } else {
-    r = (float)t;
+    /* |psi| = m 2^(e - 150). The bits of 2/pi before the window add
+       multiples of 4 to |psi| 2/pi, which leave sin and cos as they are. */
+    m = (b.u & 0x7FFFFFu) | 0x800000u;
+    o = e >= 152u ? e - 152u : 0u;
+    s = e >= 152u ? 94 : 246 - (int)e;
+    sh = o % 32u;
+    for (k = 0; k < 3; ++k) {
+      const uint32_t* t2 = &fmpc_two_over_pi[o / 32u + (uint32_t)k];
+      w[2 - k] = sh ? (t2[0] << sh) | (t2[1] >> (32u - sh)) : t2[0];
+    }
+    acc = (uint64_t)m * w[0];
+    p[0] = (uint32_t)acc;
+    acc = (acc >> 32) + (uint64_t)m * w[1];
+    p[1] = (uint32_t)acc;
+    acc = (acc >> 32) + (uint64_t)m * w[2];
+    p[2] = (uint32_t)acc;
+    p[3] = (uint32_t)(acc >> 32);
+    /* |psi| 2/pi = p 2^-s: shifted left by 128 - s, limb 4 holds the
+       integer part (its last two bits the quadrant), limbs 3 and 2 the
+       fraction's first 64 bits. */
+    n = (int)(fmpc_shifted_limb(p, 4, (128 - s) / 32, (128 - s) % 32) & 3u);
+    t_hi = fmpc_shifted_limb(p, 3, (128 - s) / 32, (128 - s) % 32);
+    t_lo = fmpc_shifted_limb(p, 2, (128 - s) / 32, (128 - s) % 32);
+    t = (uint64_t)t_hi << 32 | t_lo;
+    if (t >> 63) { /* a fraction past 1/2: the next quadrant, less the rest */
+      n = (n + 1) & 3;
+      r = -(float)(~t) - 1.0f;
+    } else {
+      r = (float)t;
+    }
+    r *= 5.42101086e-20f * 1.57079633f; /* 2^-64 pi/2 */
   }
-  r *= 5.42101086e-20f * 1.57079633f; /* 2^-64 pi/2 */
   sr = FMPC_SIN(r);
   cr = FMPC_COS(r);
   *sn = n == 0 ? sr : (n == 1 ? cr : (n == 2 ? -sr : -cr));
