@@ -6,9 +6,9 @@
 // walk along a segment at its crossing limit, one after another.
 // The limits below are the runtime's (c_export.cpp writes them into the C from here, so the bound
 // and the code cannot drift apart); the per-step costs are instruction counts for the STM32F405
-// build of scripts/embedded.sh (arm-none-eabi-gcc 12 -O2, float), measured typical costs times a
-// margin, checked against the measured counts of every query of that
-// script's workload (its adversarial classes included). docs/embedded.md
+// build of scripts/embedded.sh (arm-none-eabi-gcc 12 -O2, float), measured maxima with a margin,
+// checked on the board against every step of that script's workload, each step's longest path
+// at every region it names, and every span between two payments (StepCosts). docs/embedded.md
 // says how it is derived.
 #pragma once
 
@@ -63,30 +63,32 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 7,047,380 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float), the hardest region centre the
-// export answers takes 829,180 and the hardest facet point 1,990,580; the
-// 134 states it calls outside after every fallback (float's status
-// changes) spend up to 2,149,680 for nothing. 2,400,000 changes none of
-// the 42,550 answers in either precision, has a fifth more than the
+// 7,058,380 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 25), the hardest region
+// centre the export answers takes 829,180 and the hardest facet point
+// 2,028,580; the 134 states it calls outside after every fallback (float's
+// status changes) spend up to 2,163,680 for nothing. 2,400,000 changes none
+// of the 42,550 answers in either precision, has a sixth more than the
 // hardest facet point takes and twice the room every region centre needs
 // (c_export_test halves it).
 inline constexpr long long kMaxInstructions = 2400000;
 
 // Per-step costs in instructions, float build: the most each step took on
-// the board in scripts/embedded.sh's build with step marks (every query of
-// its workload, the adversarial classes included, so every region's own
-// refined test), with half as much again for what the workload may not
-// reach (rows of d(x) all formed afresh, a wider set along a segment).
-// scripts/embedded.sh fails when a measured step exceeds its cost here.
-// Session 23's maxima: a region test 11,535, a find 423, a walk's move
-// 696, a scaled test 14,922, a segment pass 8,095 (counted as a region
-// test), K's 282 half-spaces 7,363, the answer 1,173, the start beside x
-// 369. Until session 23 these were about three times the typical costs,
-// and the scaled test's was below its maximum. A QP iteration was timed as
-// two halves, the step and the scan after it, each at most 4,750, while
-// the bound counted one per iteration; timed whole (session 24) it takes
-// at most 7,399, and counts 11,000 (8,000 before).
+// the board in scripts/embedded.sh's build with step marks, with about half
+// as much again. That build times every step at every query of its
+// workload (the adversarial classes included) and, since session 25, once
+// more on its longest path at each region a query names
+// (fmpc_longest_paths: d(x) formed afresh, the steering test's second
+// scan, the answer at huge yaws); it also times every span between two
+// payments from a query's allowance, glue included, against the amount
+// that paid for it. scripts/embedded.sh fails when a step or a span
+// exceeds its cost. Session 25's maxima: a region test 11,535, a find 423,
+// a walk's move 696, a scaled test 16,898, a QP iteration 7,422 (a step
+// and the scan after it, timed whole since session 24), a segment pass
+// 10,315 (counted as a region test), K's 282 half-spaces 7,363, the answer
+// 1,208 (5,101 at a yaw of 3e38 before the float export reduced the yaw
+// itself), the start beside x 393; the fullest span 7,482 of the 11,000
+// paid for a QP iteration.
 struct StepCosts {
   long long region_test = 18000;   // KKT solve (<= 9 rows), refinement, facet scans
   long long find = 1500;           // a mask built and found by binary search
