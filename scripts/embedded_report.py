@@ -10,8 +10,8 @@ or what that query was counted (fmpc_evaluate_within's report: the sum of
 the per-step costs it paid from its allowance),
 when any step of the build with step marks (--steps-qemu) took more
 instructions than the per-step cost the bound counts for it (export --json's
-step_costs; that build also runs every step on its longest path at each
-region a query named, fmpc_longest_paths), or, with --check-targets, when a checked footprint or time
+step_costs; that build also runs every step on its longest path at every
+region's centre and facet point, fmpc_longest_paths), or, with --check-targets, when a checked footprint or time
 target is missed.
 
 Targets: flash <= 768 KiB, RAM <= 32 KiB, median on uniform states <= 5,000
@@ -102,9 +102,9 @@ def spans(qemu_steps, stated, per_instruction):
 
 def longest_paths(qemu_steps, regions):
     """The regions whose steps the build with step marks ran on their longest
-    paths (fmpc_longest_paths, codegen/runtime/longest_paths.inc: each at the
-    states of the workload it answered), and of those the regions where the
-    steering test took its longest way; None without --steps-qemu."""
+    paths (fmpc_longest_paths, codegen/runtime/longest_paths.inc: each at its
+    centre and its facet point), and of those the regions where the steering
+    test took its longest way; None without --steps-qemu."""
     if not qemu_steps:
         return None
     for line in open(qemu_steps, errors="replace"):

@@ -8,19 +8,19 @@ static const char* const kCRuntimeLongestPaths = R"C(
 /* Runs, for region r at x (a state r holds or nearly holds: its centre, a
    point just inside a facet), every step the bound counts once more on the
    longest path it can take there, so that the step marks time each step's
-   worst case at every region the workload names, not only as the queries
-   happened to reach it:
+   worst case at every region (scripts/embedded.sh runs it at each region's
+   centre and facet point), not only where the queries happened to take it:
    - every step starts with d(x) formed afresh (a step that finds rows of
      d known is shorter by their products);
    - a region test both ways: steering (at a state within FMPC_STEER_TOL of
      r's boundary it scans the facets unrefined, refines, and scans again)
      and refined (the answer's);
    - the scaled test, the segment pass from x's seed-grid cell's centre,
-     a find of r's own set (the binary search to its end), the move across
+     a find of r's own set, the move across
      each of r's facets, K's half-spaces (x inside K: none breaks the loop),
      the start beside x;
-   - the answer at psi and at huge angles (sin and cos reduce them the long
-     way: fmpc_evaluate takes any finite psi);
+   - the answer at psi and at huge yaws (fmpc_evaluate takes any finite
+     psi, and its reduction must cost the same at every one);
    - a cold QP at x, each iteration marked.
    0 where r is no region or its set is dependent (nothing run past the
    test); else 1, or 2 when x lay within FMPC_STEER_TOL of r's boundary, so

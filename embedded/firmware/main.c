@@ -44,11 +44,13 @@ void fmpc_mark(int step, int phase) {
 }
 
 /* The controller of the build with step marks also has fmpc_longest_paths
-   (FMPC_LONGEST_PATHS, codegen/runtime/longest_paths.inc): every step the bound
-   counts, run once more on its longest path for the region that answered a
-   query, at its state. Weak: in the first run's build it is absent (null),
-   and not called. Printed at the end as "L regions steering": the regions
-   it ran for, and those where the steering test took its longest way. */
+   (FMPC_LONGEST_PATHS, codegen/runtime/longest_paths.inc): every step the
+   bound counts, run on its longest path for a region at a state, here each
+   region at its centre and at its facet point (longest.bin, from
+   flatmpc_embedded_workload), after the queries. Weak: in the first run's
+   build it is absent (null), and not called. Printed at the end as
+   "L regions steering": the regions it ran for, and those where the
+   steering test took its longest way. */
 int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) __attribute__((weak));
 static uint8_t walked[(FMPC_REGIONS + 7) / 8], steering[(FMPC_REGIONS + 7) / 8];
 
@@ -222,7 +224,6 @@ int main(void) {
         close_span(1);
         spans_open = 0;
       }
-      if (fmpc_longest_paths && status == FMPC_OK) longest_paths(out.region, x, block[at].psi);
       put_char('Q');
       put_char(' ');
       put_int(status);
@@ -247,6 +248,27 @@ int main(void) {
       put_char(' ');
       put_int(spending.out_of_allowance);
       flush();
+    }
+    host_close(file);
+  }
+  if (fmpc_longest_paths) {
+    static fmpc_region_state states[32];
+    const int file = host_open(FMPC_LONGEST_FILE, (int)sizeof FMPC_LONGEST_FILE - 1);
+    uint32_t done = 0;
+    if (file < 0) semihost_exit(1);
+    while (done < FMPC_LONGEST_SIZE) {
+      const int got = host_read(file, states, (int)sizeof states);
+      uint32_t k, n;
+      if (got <= 0 || got % (int)sizeof states[0] != 0) semihost_exit(1);
+      n = (uint32_t)got / (uint32_t)sizeof states[0];
+      for (k = 0; k < n; ++k) {
+        fmpc_real x[6];
+        int c;
+        for (c = 0; c < 6; ++c) x[c] = states[k].x[c];
+        if (states[k].region >= 0 && states[k].region < FMPC_REGIONS)
+          longest_paths(states[k].region, x, states[k].psi);
+      }
+      done += n;
     }
     host_close(file);
   }

@@ -77,7 +77,7 @@ inline constexpr long long kMaxInstructions = 2400000;
 // the board in scripts/embedded.sh's build with step marks, with about half
 // as much again. That build times every step at every query of its
 // workload (the adversarial classes included) and, since session 25, once
-// more on its longest path at each region a query names
+// more on its longest path at every region's centre and facet point
 // (fmpc_longest_paths: d(x) formed afresh, the steering test's second
 // scan, the answer at huge yaws); it also times every span between two
 // payments from a query's allowance, glue included, against the amount
@@ -85,7 +85,7 @@ inline constexpr long long kMaxInstructions = 2400000;
 // exceeds its cost. Session 25's maxima: a region test 11,535, a find 423,
 // a walk's move 696, a scaled test 16,898, a QP iteration 7,422 (a step
 // and the scan after it, timed whole since session 24), a segment pass
-// 10,315 (counted as a region test), K's 282 half-spaces 7,363, the answer
+// 10,303 (counted as a region test), K's 282 half-spaces 7,363, the answer
 // 1,208 (5,101 at a yaw of 3e38 before the float export reduced the yaw
 // itself), the start beside x 393; the fullest span 7,482 of the 11,000
 // paid for a QP iteration.
