@@ -9,9 +9,11 @@
 # with the library, checks every count against the worst case the exporter
 # states (flatmpc export --json), runs the workload again with the step marks
 # compiled in (FMPC_MARK) to check each step's most instructions against the
-# cost the bound counts for it, and writes out/embedded.json (flash, RAM,
-# instructions median / p99 / max per class, the bound, the steps,
-# mismatches).
+# cost the bound counts for it (there, and on each step's longest path at
+# every region's centre and facet point, FMPC_LONGEST_PATHS) and every span
+# between two payments from a query's allowance against what paid for it
+# (FMPC_PAID), and writes out/embedded.json (flash, RAM, instructions median
+# / p99 / max per class, the bound, the steps, the spans, mismatches).
 #
 # Usage: scripts/embedded.sh [--build-dir build] [--store data/paper.fmpc]
 #        [--config data/paper.json] [--out out/embedded.json] [--check-targets]
@@ -19,7 +21,7 @@
 #        [--max-instructions N] (flatmpc export's: a query's allowance, the
 #                                stated bound; default the export's)
 # The store is built from --config when missing. Exit 1 when the answers
-# disagree, a count exceeds the bound or a step its cost (or, with
+# disagree, a count exceeds the bound, a step its cost or a span its payment (or, with
 # --check-targets, when a target is missed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,7 +37,7 @@ while [ $# -gt 0 ]; do
     --check-targets) check=(--check-targets); shift ;;
     --flash-budget) budget=$2; shift 2 ;;
     --max-instructions) allowance=(--max-instructions "$2"); shift 2 ;;
-    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) echo "embedded.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
