@@ -178,12 +178,9 @@ static void __attribute__((noinline)) known_loop(uint32_t n) {
       : "cc");
 }
 
-int main(void) {
-  uint32_t i, t0, t1;
-  SYST_RVR = 0xFFFFFFu;
-  SYST_CVR = 0;
-  SYST_CSR = 5u; /* processor clock, enabled, no interrupt */
-
+/* "C ticks instructions": the ticks of a loop of a known instruction count. */
+static void print_tick_calibration(void) {
+  uint32_t t0, t1;
   t0 = SYST_CVR;
   known_loop(100000u);
   t1 = SYST_CVR;
@@ -193,90 +190,99 @@ int main(void) {
   put_char(' ');
   put_uint(200000u);
   flush();
+}
 
-  {
-    static fmpc_query block[64];
-    const int file = host_open(FMPC_WORKLOAD_FILE, (int)sizeof FMPC_WORKLOAD_FILE - 1);
-    uint32_t have = 0, at = 0;
-    if (file < 0) semihost_exit(1);
-    for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i, ++at) {
-      fmpc_real x[6];
-      fmpc_output out = {-7, {0, 0, 0}, 0, 0, 0};
-      fmpc_spending spending = {0, 0};
-      int k, status;
-      if (at == have) {
-        const int got = host_read(file, block, (int)sizeof block);
-        if (got <= 0 || got % (int)sizeof block[0] != 0) semihost_exit(1);
-        have = (uint32_t)got / (uint32_t)sizeof block[0];
-        at = 0;
-      }
-      for (k = 0; k < 6; ++k) x[k] = block[at].x[k];
-      t0 = SYST_CVR;
-      status = fmpc_evaluate(x, block[at].psi, block[at].hint, &out);
-      t1 = SYST_CVR;
-      {
-        fmpc_output again;
-        span_paid = -1;
-        spans_open = 1;
-        span_at = SYST_CVR;
-        (void)fmpc_evaluate_within(x, block[at].psi, block[at].hint, FMPC_MAX_INSTRUCTIONS, &again,
-                                   &spending);
-        close_span(1);
-        spans_open = 0;
-      }
-      put_char('Q');
-      put_char(' ');
-      put_int(status);
-      put_char(' ');
-      put_int(out.region);
-      put_char(' ');
-      put_uint(ticks_between(t0, t1));
-      put_char(' ');
-      put_real(out.v[0]);
-      put_char(' ');
-      put_real(out.v[1]);
-      put_char(' ');
-      put_real(out.v[2]);
-      put_char(' ');
-      put_real(out.thrust);
-      put_char(' ');
-      put_real(out.roll);
-      put_char(' ');
-      put_real(out.pitch);
-      put_char(' ');
-      put_int(spending.spent);
-      put_char(' ');
-      put_int(spending.out_of_allowance);
-      flush();
-    }
-    host_close(file);
-  }
-  if (fmpc_longest_paths) {
-    static fmpc_region_state states[32];
-    const int file = host_open(FMPC_LONGEST_FILE, (int)sizeof FMPC_LONGEST_FILE - 1);
-    uint32_t done = 0;
-    if (file < 0) semihost_exit(1);
-    while (done < FMPC_LONGEST_SIZE) {
-      const int got = host_read(file, states, (int)sizeof states);
-      uint32_t k, n;
-      if (got <= 0 || got % (int)sizeof states[0] != 0) semihost_exit(1);
-      n = (uint32_t)got / (uint32_t)sizeof states[0];
-      for (k = 0; k < n; ++k) {
-        fmpc_real x[6];
-        int c;
-        for (c = 0; c < 6; ++c) x[c] = states[k].x[c];
-        if (states[k].region >= 0 && states[k].region < FMPC_REGIONS)
-          longest_paths(states[k].region, x, states[k].psi);
-      }
-      done += n;
-    }
-    host_close(file);
-  }
-  put_char('S');
+/* One query: fmpc_evaluate timed, then fmpc_evaluate_within (untimed, its
+   spans between payments kept) for what it was counted; its "Q" line. */
+static void run_query(const fmpc_query* q) {
+  fmpc_real x[6];
+  fmpc_output out = {-7, {0, 0, 0}, 0, 0, 0}, again;
+  fmpc_spending spending = {0, 0};
+  uint32_t t0, t1;
+  int k, status;
+  for (k = 0; k < 6; ++k) x[k] = q->x[k];
+  t0 = SYST_CVR;
+  status = fmpc_evaluate(x, q->psi, q->hint, &out);
+  t1 = SYST_CVR;
+  span_paid = -1;
+  spans_open = 1;
+  span_at = SYST_CVR;
+  (void)fmpc_evaluate_within(x, q->psi, q->hint, FMPC_MAX_INSTRUCTIONS, &again, &spending);
+  close_span(1);
+  spans_open = 0;
+  put_char('Q');
   put_char(' ');
-  put_uint(stack_high_water());
+  put_int(status);
+  put_char(' ');
+  put_int(out.region);
+  put_char(' ');
+  put_uint(ticks_between(t0, t1));
+  put_char(' ');
+  put_real(out.v[0]);
+  put_char(' ');
+  put_real(out.v[1]);
+  put_char(' ');
+  put_real(out.v[2]);
+  put_char(' ');
+  put_real(out.thrust);
+  put_char(' ');
+  put_real(out.roll);
+  put_char(' ');
+  put_real(out.pitch);
+  put_char(' ');
+  put_int(spending.spent);
+  put_char(' ');
+  put_int(spending.out_of_allowance);
   flush();
-  for (i = 0; i < (uint32_t)paid_kinds; ++i) {
+}
+
+/* Every query of workload.bin, read a block at a time. */
+static void run_queries(void) {
+  static fmpc_query block[64];
+  const int file = host_open(FMPC_WORKLOAD_FILE, (int)sizeof FMPC_WORKLOAD_FILE - 1);
+  uint32_t i, have = 0, at = 0;
+  if (file < 0) semihost_exit(1);
+  for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i, ++at) {
+    if (at == have) {
+      const int got = host_read(file, block, (int)sizeof block);
+      if (got <= 0 || got % (int)sizeof block[0] != 0) semihost_exit(1);
+      have = (uint32_t)got / (uint32_t)sizeof block[0];
+      at = 0;
+    }
+    run_query(&block[at]);
+  }
+  host_close(file);
+}
+
+/* The build with step marks: every region's steps on their longest paths,
+   at the states of longest.bin. */
+static void run_longest_paths(void) {
+  static fmpc_region_state states[32];
+  const int file = host_open(FMPC_LONGEST_FILE, (int)sizeof FMPC_LONGEST_FILE - 1);
+  uint32_t done = 0;
+  if (file < 0) semihost_exit(1);
+  while (done < FMPC_LONGEST_SIZE) {
+    const int got = host_read(file, states, (int)sizeof states);
+    uint32_t k, n;
+    if (got <= 0 || got % (int)sizeof states[0] != 0) semihost_exit(1);
+    n = (uint32_t)got / (uint32_t)sizeof states[0];
+    for (k = 0; k < n; ++k) {
+      fmpc_real x[6];
+      int c;
+      for (c = 0; c < 6; ++c) x[c] = states[k].x[c];
+      if (states[k].region >= 0 && states[k].region < FMPC_REGIONS)
+        longest_paths(states[k].region, x, states[k].psi);
+    }
+    done += n;
+  }
+  host_close(file);
+}
+
+/* The "P", "L" and "M" lines: spans between payments, the longest paths'
+   regions, the steps' most ticks (the last two in the build with marks). */
+static void print_steps(void) {
+  int i;
+  for (i = 0; i < paid_kinds; ++i) {
     put_char('P');
     put_char(' ');
     put_int(paid_cost[i]);
@@ -297,10 +303,24 @@ int main(void) {
   for (i = 0; steps_marked && i < MAX_STEPS; ++i) {
     put_char('M');
     put_char(' ');
-    put_uint(i);
+    put_uint((uint32_t)i);
     put_char(' ');
     put_uint(step_most[i]);
     flush();
   }
+}
+
+int main(void) {
+  SYST_RVR = 0xFFFFFFu;
+  SYST_CVR = 0;
+  SYST_CSR = 5u; /* processor clock, enabled, no interrupt */
+  print_tick_calibration();
+  run_queries();
+  if (fmpc_longest_paths) run_longest_paths();
+  put_char('S');
+  put_char(' ');
+  put_uint(stack_high_water());
+  flush();
+  print_steps();
   return 0;
 }
