@@ -16,9 +16,8 @@ static const char* const kCRuntimeLongestPaths = R"C(
      r's boundary it scans the facets unrefined, refines, and scans again)
      and refined (the answer's);
    - the scaled test, the segment pass from x's seed-grid cell's centre,
-     a find of r's own set, the move across
-     each of r's facets, K's half-spaces (x inside K: none breaks the loop),
-     the start beside x;
+     a find of r's own set, the move across each of r's facets, K's
+     half-spaces (x inside K: none breaks the loop), the start beside x;
    - the answer at psi and at huge yaws (fmpc_evaluate takes any finite
      psi, and its reduction must cost the same at every one);
    - a cold QP at x, each iteration marked.
