@@ -79,6 +79,8 @@ int run_export(const ExportArgs& a) {
   if (a.json) {
     nlohmann::ordered_json j = summary(c, mpc.value().num_regions(), a);
     j["worst_case"]["by_limits"] = c.worst_case.by_limits;
+    // What every query pays outside its allowance (FMPC_COST_ALWAYS).
+    j["worst_case"]["always_paid"] = codegen::always_paid();
     j["walk_exceptions"] = c.exceptions;
     j["walk_exceptions_left_out"] = c.exceptions_left_out;
     // The costs the bound counts for each step, in the runtime's order of

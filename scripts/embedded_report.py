@@ -75,17 +75,17 @@ def step_costs(qemu_steps, stated, per_instruction):
     return out
 
 
-def spans(qemu_steps, stated, per_instruction):
+def spans(qemu_steps, always, per_instruction):
     """What ran between one payment from a query's allowance and the next
     (the build with step marks' FMPC_PAID: a step's work and the search's
     own around it), the most instructions per amount paid at the span's
     start and per whether it ended the query, against what pays for it: the
     amount (a query's start, -1, is paid by what every query pays, the start
-    beside x and the answer), and a span that ends the query also has the
-    answer's share. [] without --steps-qemu."""
+    beside x and the answer: export --json's worst_case.always_paid), and a
+    span that ends the query also has the answer's share. [] without
+    --steps-qemu."""
     if not qemu_steps:
         return []
-    always = stated.get("near_seed", 0) + stated.get("answer", 0)
     out = []
     for line in open(qemu_steps, errors="replace"):
         f = line.split()
@@ -304,7 +304,9 @@ def main():
     steps = step_costs(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
     steps_over = [k for k, v in steps.items() if v["holds"] is False]
     paths = longest_paths(a.steps_qemu, exported.get("regions"))
-    paid = spans(a.steps_qemu, exported.get("step_costs", {}), per_instruction)
+    if a.steps_qemu and "always_paid" not in stated:
+        raise SystemExit("embedded: export --json states no worst_case.always_paid")
+    paid = spans(a.steps_qemu, stated.get("always_paid"), per_instruction)
     paid_over = [v for v in paid if not v["holds"]]
     over_bound = sum(1 for n in c["instr"] if n > stated["instructions"])
     report = build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, paid,
