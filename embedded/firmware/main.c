@@ -236,20 +236,24 @@ static void run_query(const fmpc_query* q) {
   flush();
 }
 
+/* The next records of a host file into buf (at most bytes), whole records
+   of size bytes each: their number; a short or failed read ends the run. */
+static uint32_t read_records(int file, void* buf, int bytes, int size) {
+  const int got = host_read(file, buf, bytes);
+  if (got <= 0 || got % size != 0) semihost_exit(1);
+  return (uint32_t)(got / size);
+}
+
 /* Every query of workload.bin, read a block at a time. */
 static void run_queries(void) {
   static fmpc_query block[64];
   const int file = host_open(FMPC_WORKLOAD_FILE, (int)sizeof FMPC_WORKLOAD_FILE - 1);
-  uint32_t i, have = 0, at = 0;
+  uint32_t done = 0, k, n;
   if (file < 0) semihost_exit(1);
-  for (i = 0; i < FMPC_WORKLOAD_SIZE; ++i, ++at) {
-    if (at == have) {
-      const int got = host_read(file, block, (int)sizeof block);
-      if (got <= 0 || got % (int)sizeof block[0] != 0) semihost_exit(1);
-      have = (uint32_t)got / (uint32_t)sizeof block[0];
-      at = 0;
-    }
-    run_query(&block[at]);
+  while (done < FMPC_WORKLOAD_SIZE) {
+    n = read_records(file, block, (int)sizeof block, (int)sizeof block[0]);
+    for (k = 0; k < n; ++k) run_query(&block[k]);
+    done += n;
   }
   host_close(file);
 }
@@ -259,13 +263,10 @@ static void run_queries(void) {
 static void run_longest_paths(void) {
   static fmpc_region_state states[32];
   const int file = host_open(FMPC_LONGEST_FILE, (int)sizeof FMPC_LONGEST_FILE - 1);
-  uint32_t done = 0;
+  uint32_t done = 0, k, n;
   if (file < 0) semihost_exit(1);
   while (done < FMPC_LONGEST_SIZE) {
-    const int got = host_read(file, states, (int)sizeof states);
-    uint32_t k, n;
-    if (got <= 0 || got % (int)sizeof states[0] != 0) semihost_exit(1);
-    n = (uint32_t)got / (uint32_t)sizeof states[0];
+    n = read_records(file, states, (int)sizeof states, (int)sizeof states[0]);
     for (k = 0; k < n; ++k) {
       fmpc_real x[6];
       int c;
