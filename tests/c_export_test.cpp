@@ -67,6 +67,9 @@ int main(int argc, char **argv) {
     fmpc_real x[6];
     fmpc_output o = {-7, {0, 0, 0}, 0, 0, 0};
     int i, status;
+#ifdef TEST_LONGEST_PATHS
+    int how;
+#endif
 #ifdef TEST_ALLOWANCE
     fmpc_spending spent = {-7, -7};
 #endif
@@ -84,8 +87,8 @@ int main(int argc, char **argv) {
 #endif
 #ifdef TEST_LONGEST_PATHS
     marked = 0;
-    i = status == 0 ? fmpc_longest_paths(o.region, x, (fmpc_real)q[6]) : -1;
-    fprintf(out, " %d %lu", i, marked);
+    how = status == 0 ? fmpc_longest_paths(o.region, x, (fmpc_real)q[6]) : -1;
+    fprintf(out, " %d %lu", how, marked);
 #endif
     fprintf(out, "\n");
   }
