@@ -129,14 +129,28 @@ int main(int argc, char** argv) {
   int uniform = 600, constrained = 500, near_bounds = 400, trajectories = 20, steps = 40;
   int per_region = 1 << 30;
   app.add_option("--store", store, "Region store")->required();
-  app.add_option("--out", out, "Output folder (must exist)")->required();
+  app.add_option("--out", out, "Output folder (must exist)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
   app.add_option("--seed", seed, "Random seed")->capture_default_str();
-  app.add_option("--uniform", uniform)->capture_default_str();
-  app.add_option("--constrained", constrained)->capture_default_str();
-  app.add_option("--near-bounds", near_bounds)->capture_default_str();
-  app.add_option("--trajectories", trajectories)->capture_default_str();
+  app.add_option("--uniform", uniform, "States drawn uniformly in X")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 30));
+  app.add_option("--constrained", constrained,
+                 "States whose region has at least three active constraint rows")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 30));
+  app.add_option("--near-bounds", near_bounds,
+                 "States with one coordinate within 1e-3 of X's bound")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 30));
+  app.add_option("--trajectories", trajectories,
+                 "Closed-loop trajectories of 40 steps, each query hinted with the step before")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 30));
   app.add_option("--per-region", per_region,
-                 "Regions whose centre and one facet point are queried (default: all)");
+                 "Regions whose centre and one facet point are queried (default: all)")
+      ->check(CLI::Range(0, 1 << 30));
   CLI11_PARSE(app, argc, argv);
 
   auto loaded = ExplicitMpc::load(store);
@@ -189,9 +203,15 @@ int main(int argc, char** argv) {
                                                                                              : 0)
       << '\n';
   }
+  h.close(), e.close(), b.close(), l.close();
+  if (!h || !e || !b || !l) {
+    std::fprintf(stderr, "flatmpc_embedded_workload: could not write the workload in %s\n",
+                 out.c_str());
+    return 1;
+  }
   std::printf(
       "%zu queries (%d uniform, %d constrained, %d near the bounds, trajectories, and per region "
       "its centre and a facet point)\n",
       q.size(), uniform, constrained, near_bounds);
-  return h && e && b && l ? 0 : 1;
+  return 0;
 }

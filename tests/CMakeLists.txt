@@ -93,6 +93,18 @@ flatmpc_test(c_solve_export_test SOURCES c_solve_export_test.cpp
   LIBS flatmpc::codegen flatmpc::partition)
 target_compile_definitions(c_solve_export_test PRIVATE FLATMPC_C_COMPILER="${FLATMPC_HOST_CC}")
 
+# The workload tool says why it cannot write, instead of printing its
+# summary and failing silently (a missing --out folder, a negative count).
+add_test(NAME embedded.workload_refuses_a_missing_folder
+  COMMAND flatmpc_embedded_workload --store ${PROJECT_SOURCE_DIR}/data/does-not-matter.fmpc
+    --out ${CMAKE_BINARY_DIR}/no-such-folder)
+set_tests_properties(embedded.workload_refuses_a_missing_folder PROPERTIES
+  PASS_REGULAR_EXPRESSION "Directory does not exist")
+add_test(NAME embedded.workload_refuses_a_negative_count
+  COMMAND flatmpc_embedded_workload --store x.fmpc --out ${CMAKE_BINARY_DIR} --uniform -1)
+set_tests_properties(embedded.workload_refuses_a_negative_count PROPERTIES
+  PASS_REGULAR_EXPRESSION "--uniform: Value -1 not in range")
+
 # The float export on the STM32F405 under QEMU (scripts/embedded.sh): the
 # firmware's answers against the library's, and the footprint and
 # instruction targets (counts, not time: -icount makes them deterministic). Needs the Arm toolchain and QEMU
