@@ -81,6 +81,11 @@ int run_export(const ExportArgs& a) {
     j["worst_case"]["by_limits"] = c.worst_case.by_limits;
     // What every query pays outside its allowance (FMPC_COST_ALWAYS).
     j["worst_case"]["always_paid"] = codegen::always_paid();
+    // Whose step costs the bound counts: the float build's, timed on the
+    // board by scripts/embedded.sh. A double build is not run there (the
+    // Cortex-M4 emulates double in software), so its figure is in the float
+    // build's units, not a measured bound of its own.
+    j["worst_case"]["costs_timed_for"] = "float, STM32F405 -O2";
     j["walk_exceptions"] = c.exceptions;
     j["walk_exceptions_left_out"] = c.exceptions_left_out;
     // The costs the bound counts for each step, in the runtime's order of
@@ -99,9 +104,12 @@ int run_export(const ExportArgs& a) {
       c.exceptions_left_out);
   std::printf(
       "worst case over every state (STM32F405, float build): at most %lld instructions (the loop "
-      "limits allow %lld), %d walk steps, %lld KKT solves\n",
+      "limits allow %lld), %d walk steps, %lld KKT solves%s\n",
       c.worst_case.instructions, c.worst_case.by_limits, c.worst_case.depth,
-      c.worst_case.kkt_solves);
+      c.worst_case.kkt_solves,
+      a.precision == "double"
+          ? "; counted at the float build's step costs: this double build is not timed"
+          : "");
   return kExitOk;
 }
 

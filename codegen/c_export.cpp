@@ -261,7 +261,12 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << " * query's allowance at its cost, STM32F405 -O2 float; docs/embedded.md):\n"
     << " * at most " << worst.instructions << " instructions (the loop limits allow "
     << worst.by_limits << "), " << worst.depth << " walk steps,\n * " << worst.kkt_solves
-    << " KKT solves. A query the allowance cannot pay for is FMPC_OUTSIDE. */\n"
+    << " KKT solves. A query the allowance cannot pay for is FMPC_OUTSIDE."
+    << (is_float ? ""
+                 : "\n * These counts are the float build's: this double build is not timed\n"
+                   " * (where double is emulated in software, as on the Cortex-M4, each\n"
+                   " * step takes many times the instructions counted).")
+    << " */\n"
     << "#ifndef FLATMPC_CONTROLLER_H\n#define FLATMPC_CONTROLLER_H\n\n"
     << "#include <stdint.h>\n\n"
     << "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"

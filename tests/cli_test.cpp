@@ -546,6 +546,18 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   ASSERT_EQ(sj["step_costs"].size(), 9u);
   for (const auto& [step, cost] : sj["step_costs"].items())
     EXPECT_GT(cost.get<long long>(), 0) << step;
+  // Whose costs those are: the float build's, timed on the board; a double
+  // export says its counts are in those units, not timed for itself.
+  EXPECT_EQ(sj["worst_case"]["costs_timed_for"], "float, STM32F405 -O2");
+  EXPECT_EQ(slurp(cdir + "/flatmpc_controller.h").find("this double build is not timed"),
+            std::string::npos);
+  const CliRun in_double =
+      run("export --json --precision double --store " + store + " --out " + cdir);
+  ASSERT_EQ(in_double.exit_code, 0) << in_double.err;
+  EXPECT_EQ(nlohmann::json::parse(in_double.out)["worst_case"]["costs_timed_for"],
+            "float, STM32F405 -O2");
+  EXPECT_NE(slurp(cdir + "/flatmpc_controller.h").find("this double build is not timed"),
+            std::string::npos);
   // The bound is the loop limits' or the allowance a query is given, the
   // less; an allowance below what every query pays is refused.
   EXPECT_LE(sj["worst_case"]["instructions"].get<long long>(),
