@@ -28,6 +28,7 @@
 
 #include "flatmpc/index/explicit_mpc.hpp"
 #include "flatmpc/index/locator.hpp"
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/problem.hpp"
 #include "flatmpc/index/region_points.hpp"
 
@@ -191,7 +192,7 @@ int main(int argc, char** argv) {
       l.write(reinterpret_cast<const char*>(rec), sizeof rec);
     }
     // The library answers the state the firmware sees (rounded to float).
-    const StateVector xf = s.x.cast<float>().cast<double>();
+    const StateVector xf = flatmpc::index::rounded_to_float(s.x);
     const double psif = static_cast<double>(static_cast<float>(s.psi));
     const int r = mpc.locate_first_hit(xf);
     e << s.kind << ' ' << (r >= 0 ? 0 : 1) << ' ' << r;

@@ -30,6 +30,7 @@
 #include "c_driver.hpp"
 #include "c_tables.hpp"
 #include "flatmpc/index/flatness.hpp"
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/region_points.hpp"
 #include "kkt_oracle.hpp"
 #include "state_samples.hpp"
@@ -627,13 +628,17 @@ void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Qu
   double worst = 0.0;
   const auto locator = index::make_locator("rtree", mpc);
   for (size_t i = 0; i < q.size(); ++i) {
-    const int expected = mpc.locate_first_hit(q[i].x);
+    // The library at the state float is given (x and psi rounded to float,
+    // as the driver passes them): across a region 5e-7 thin with gains of
+    // 1e5 rounding x alone moves v by 4e-3.
+    const Query qf{index::rounded_to_float(q[i].x), index::rounded_to_float(q[i].psi), q[i].hint};
+    const int expected = mpc.locate_first_hit(qf.x);
     if (a[i].status != (expected >= 0 ? 0 : 1)) {
       if (i < thin.size() && thin[i]) {
         ++thin_changed;
         continue;
       }
-      if (index::near_feasible_boundary(*locator, q[i].x, expected >= 0, kFloatResolution)) {
+      if (index::near_feasible_boundary(*locator, qf.x, expected >= 0, kFloatResolution)) {
         ++boundary_changed;
         continue;
       }
@@ -642,7 +647,7 @@ void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Qu
       continue;
     }
     if (expected < 0) continue;
-    const double e = control_error(kkt_control(mpc, expected, q[i]), a[i], kFloatApexThrust);
+    const double e = control_error(kkt_control(mpc, expected, qf), a[i], kFloatApexThrust);
     worst = std::max(worst, e);
     if (e > 1e-3) {
       ++off;

@@ -19,4 +19,21 @@ using ParamRow = Eigen::Matrix<double, 1, Eigen::Dynamic, Eigen::RowMajor, 1, kM
 // Half-spaces over th, one per row.
 using RowMatrixX = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+// x rounded to float entry by entry: the state a float controller sees.
+// Through a volatile float: GCC 12 at -O3 vectorizes such a loop over a
+// fixed 6-vector and drops the rounding of the last two entries (as Eigen
+// 3.4.0's x.cast<float>().cast<double>() does at -O2), so the embedded
+// workload's library answers and the float export's stored centres were
+// taken at states the float code never sees (tests/parameter_test.cpp).
+inline double rounded_to_float(double v) {
+  volatile float f = static_cast<float>(v);
+  return f;
+}
+template <class Vector>
+Vector rounded_to_float(const Vector& x) {
+  Vector y = x;
+  for (Eigen::Index i = 0; i < y.size(); ++i) y(i) = rounded_to_float(static_cast<double>(x(i)));
+  return y;
+}
+
 }  // namespace flatmpc::index
