@@ -310,13 +310,19 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
   w.integers(c, "uint16_t", "fmpc_grid", t.grid);
   c << "/* The walk's start beside x: a k-d tree over the regions' centres, their\n"
        "   coordinates quantized to 16 bits of X's sides (node k's children 2k and\n"
-       "   2k + 1), per leaf a region and its centre's coordinates to 8 bits; and a\n"
+       "   2k + 1; node k's axis in the nibble k % 2 of fmpc_near_dim[k / 2]), per\n"
+       "   leaf a region and its centre's coordinates to 8 bits; and a\n"
        "   bit per cell of a grid over X, set where a centre lies in the cell. */\n"
     << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_OCCUPANCY "
     << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST " << internal::kNearDistance << "\n";
   w.reals(c, "fmpc_near_scale", t.near.scale.transpose());
   w.integers(c, "uint16_t", "fmpc_near_cut", t.near.cut);
-  w.integers(c, "uint8_t", "fmpc_near_dim", t.near.dim);
+  // Two nodes' axes a byte (node k's in the low nibble when k is even):
+  // 8 KiB of flash, which the regions float cannot factor take instead.
+  std::vector<uint8_t> dims((t.near.dim.size() + 1) / 2, 0);
+  for (std::size_t k = 0; k < t.near.dim.size(); ++k)
+    dims[k / 2] |= static_cast<uint8_t>(t.near.dim[k] << (4 * (k % 2)));
+  w.integers(c, "uint8_t", "fmpc_near_dim", dims);
   w.integers(c, "uint16_t", "fmpc_near_leaf", t.near.leaf);
   w.integers(c, "uint8_t", "fmpc_near_point", t.near.point);
   w.integers(c, "uint8_t", "fmpc_near_occupied", t.near.occupied);

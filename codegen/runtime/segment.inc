@@ -36,7 +36,8 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
   }
   if (!((fmpc_near_occupied[cell >> 3] >> (cell & 7u)) & 1u)) return -1;
   for (i = 0; i < FMPC_NEAR_DEPTH; ++i) {
-    node = 2u * node + (q[fmpc_near_dim[node]] >= fmpc_near_cut[node] ? 1u : 0u);
+    const unsigned axis = (fmpc_near_dim[node >> 1] >> ((node & 1u) * 4u)) & 15u;
+    node = 2u * node + (q[axis] >= fmpc_near_cut[node] ? 1u : 0u);
   }
   leaf = node - (1u << FMPC_NEAR_DEPTH);
   if (fmpc_near_leaf[leaf] == 0xFFFFu) return -1;
