@@ -86,6 +86,8 @@ int run_export(const ExportArgs& a) {
     // Cortex-M4 emulates double in software), so its figure is in the float
     // build's units, not a measured bound of its own.
     j["worst_case"]["costs_timed_for"] = "float, STM32F405 -O2";
+    // The regions float cannot factor, stored with their rows (float only).
+    j["stored_regions"] = c.stored_regions.size();
     j["walk_exceptions"] = c.exceptions;
     j["walk_exceptions_left_out"] = c.exceptions_left_out;
     // The costs the bound counts for each step, in the runtime's order of

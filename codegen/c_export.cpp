@@ -181,9 +181,9 @@ void write_walk_exceptions(const internal::WalkExceptions& essential,
 void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
   c << "#define FMPC_FLOAT " << (is_float ? 1 : 0) << "\n"
     << (is_float ? "#define FMPC_SQRT sqrtf\n#define FMPC_SIN sinf\n#define FMPC_COS cosf\n"
-                   "#define FMPC_ASIN asinf\n#define FMPC_ATAN atanf\n"
+                   "#define FMPC_ASIN asinf\n#define FMPC_ATAN atanf\n#define FMPC_FMA fmaf\n"
                  : "#define FMPC_SQRT sqrt\n#define FMPC_SIN sin\n#define FMPC_COS cos\n"
-                   "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n")
+                   "#define FMPC_ASIN asin\n#define FMPC_ATAN atan\n#define FMPC_FMA fma\n")
     << "#define FMPC_PIVOT_TOL " << tol.pivot << "\n#define FMPC_PRIMAL_TOL " << tol.primal
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
@@ -211,7 +211,8 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
   // The runtime counts the allowance in 32 bits.
   const long long most = std::numeric_limits<std::int32_t>::max();
   out->worst_case = worst_case(m, nz, t.facet_rows, static_cast<int>(t.Kh.size()), out->swap_search,
-                               {}, max_instructions > 0 ? std::min(max_instructions, most) : most);
+                               {}, max_instructions > 0 ? std::min(max_instructions, most) : most,
+                               static_cast<int>(out->stored_regions.size()));
   out->step_costs = step_limits(nz, static_cast<int>(t.Kh.size()), out->swap_search);
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
   const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
@@ -256,7 +257,8 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << ", eps_max = " << model.eps_max << "\n"
     << " *   precision: " << (is_float ? "float" : "double") << "\n"
     << " * Reentrant; no heap, no recursion, no mutable globals; tables are static\n"
-    << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan) and <stdint.h>.\n"
+    << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan" << (is_float ? ", fma" : "")
+    << ") and <stdint.h>.\n"
     << " * Worst case over every state, by construction (each step paid from a\n"
     << " * query's allowance at its cost, STM32F405 -O2 float; docs/embedded.md):\n"
     << " * at most " << worst.instructions << " instructions (the loop limits allow "
@@ -344,6 +346,30 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
   w.reals(c, "fmpc_hub_b", t.hub.b);
 }
 
+// The regions float cannot factor, their rows and first move's law centred
+// at their centres (c_tables.hpp's StoredRegions); none in double.
+void write_stored(const internal::StoredRegions& st, Writer& w, std::ostringstream& c) {
+  c << "/* Regions whose active set float cannot factor: per region (ids\n"
+       "   ascending) its centre c, v(c), the first move's gains F (v = v(c) +\n"
+       "   F (x - c)) and their lo parts, and its facets' unit rows a and values\n"
+       "   b at c, each with its lo part (the region is b + a (x - c) <= 0),\n"
+       "   entries fmpc_st_first[s] .. fmpc_st_first[s + 1]; its box (the lower\n"
+       "   corner, then the upper, widened by float's rounding). */\n"
+    << "#define FMPC_STORED " << st.id.size() << "\n";
+  if (st.id.empty()) return;
+  c << "#define FMPC_STORED_K " << st.fewest_active << "\n";
+  w.integers(c, "uint16_t", "fmpc_st_id", st.id);
+  w.integers(c, "uint16_t", "fmpc_st_first", st.first);
+  w.reals(c, "fmpc_st_c", st.centre);
+  w.reals(c, "fmpc_st_box", st.box);
+  w.reals(c, "fmpc_st_v", st.law);
+  w.integers(c, "uint8_t", "fmpc_st_row", st.row);
+  w.reals(c, "fmpc_st_a", st.a);
+  w.reals(c, "fmpc_st_al", st.a_lo);
+  w.reals(c, "fmpc_st_b", st.b);
+  w.reals(c, "fmpc_st_bl", st.b_lo);
+}
+
 }  // namespace
 
 index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precision,
@@ -390,6 +416,11 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   write_sets(t, q.domain, w, c);
   write_location(t, w, c);
   CExport out;
+  const internal::StoredRegions stored =
+      is_float ? internal::float_unfactorable(mpc, t.qp, std::strtod(tol.pivot, nullptr), t.centres)
+               : internal::StoredRegions{};
+  write_stored(stored, w, c);
+  out.stored_regions.assign(stored.id.begin(), stored.id.end());
   write_walk_exceptions(t.essential, t.all, mpc.num_regions(), options.flash_budget, w, c, &out);
   state_bounds(t, is_float, options.max_instructions, &out);
   write_allowance(out, c);

@@ -10,6 +10,7 @@
 #include "flatmpc/index/locator.hpp"
 #include "flatmpc/index/median_cut.hpp"
 #include "flatmpc/index/move_rule.hpp"
+#include "flatmpc/index/parameter.hpp"
 #include "flatmpc/index/qp_solver.hpp"
 #include "flatmpc/index/region_points.hpp"
 
@@ -334,7 +335,8 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   box_rows(q.domain, &t.box_axis, &t.box_sign);
   // The regions' Chebyshev centres (an LP each), for K's probes and the
   // start beside x.
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc);
+  t.centres = index::region_centres(mpc);
+  const std::vector<index::InteriorPoint>& centres = t.centres;
   std::vector<index::StateVector> interior(centres.size(), index::StateVector::Constant(NAN));
   for (size_t r = 0; r < centres.size(); ++r) {
     if (centres[r].radius > 0) interior[r] = centres[r].x;
@@ -358,6 +360,105 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   for (int id = 0; id < mpc.num_regions(); ++id)
     t.facet_rows = std::max(t.facet_rows, static_cast<int>(mpc.region(id).facets.size()));
   return t;
+}
+
+namespace {
+
+// The least pivot of the runtime's Cholesky of W_AA (fmpc_factor), in float
+// from W rounded to float, in the runtime's order, relative to
+// pivot_tol |M_j|^2; at the first pivot at or below that, its value (the
+// runtime gives up there).
+double float_pivot_margin(const LeastDistance& qp, std::span<const int> active, double pivot_tol) {
+  const int k = static_cast<int>(active.size());
+  std::vector<float> L(static_cast<std::size_t>(k * k), 0.0f);
+  double least = INFINITY;
+  for (int i = 0; i < k; ++i) {
+    for (int j = 0; j <= i; ++j) {
+      float v = static_cast<float>(qp.W(active[i], active[j]));
+      for (int l = 0; l < j; ++l) {
+        const float p =
+            L[static_cast<std::size_t>(i * k + l)] * L[static_cast<std::size_t>(j * k + l)];
+        v = v - p;
+      }
+      if (i == j) {
+        const float tol = static_cast<float>(pivot_tol) * static_cast<float>(qp.mnorm2(active[i]));
+        least = std::min(least, static_cast<double>(v) / tol);
+        if (!(v > tol)) return least;
+        L[static_cast<std::size_t>(i * k + i)] = std::sqrt(v);
+      } else {
+        L[static_cast<std::size_t>(i * k + j)] = v / L[static_cast<std::size_t>(j * k + j)];
+      }
+    }
+  }
+  return least;
+}
+
+}  // namespace
+
+StoredRegions float_unfactorable(const index::ExplicitMpc& mpc, const LeastDistance& qp,
+                                 double pivot_tol,
+                                 const std::vector<index::InteriorPoint>& centres) {
+  StoredRegions out;
+  std::vector<int> ids;
+  for (int r = 0; r < mpc.num_regions(); ++r) {
+    const index::Region region = mpc.region(r);
+    if (region.active.empty() || !(centres[static_cast<std::size_t>(r)].radius > 0)) continue;
+    if (float_pivot_margin(qp, region.active, pivot_tol) < kStoredPivotMargin) ids.push_back(r);
+  }
+  int entries = 0;
+  for (int r : ids) entries += static_cast<int>(mpc.region(r).facets.size());
+  const auto n = static_cast<Eigen::Index>(ids.size());
+  constexpr int kF = index::kInputDim * index::kStateDim;
+  out.centre.resize(n, index::kStateDim);
+  out.box.resize(n, 2 * index::kStateDim);
+  out.law.resize(n, index::kInputDim + 2 * kF);
+  out.a.resize(entries, index::kStateDim);
+  out.a_lo.resize(entries, index::kStateDim);
+  out.b.resize(entries);
+  out.b_lo.resize(entries);
+  // A value as float's hi and the float nearest the rest.
+  auto hi = [](double v) { return index::rounded_to_float(v); };
+  auto lo = [&](double v) { return hi(v - hi(v)); };
+  out.first.push_back(0);
+  int e = 0;
+  for (Eigen::Index s = 0; s < n; ++s) {
+    const int r = ids[static_cast<std::size_t>(s)];
+    const index::Region region = mpc.region(r);
+    // The centre as the runtime holds it (rounded to float), so that the
+    // values at it are exact for the runtime's x - c.
+    const index::StateVector c = index::rounded_to_float(centres[static_cast<std::size_t>(r)].x);
+    out.id.push_back(static_cast<uint16_t>(r));
+    const int k = static_cast<int>(region.active.size());
+    out.fewest_active = s == 0 ? k : std::min(out.fewest_active, k);
+    out.centre.row(s) = c.transpose();
+    // The box widened by a little more than float's rounding of its
+    // corners (and of x), so that no state the region holds falls outside.
+    for (int i = 0; i < index::kStateDim; ++i) {
+      const double pad = 1e-6 * (1.0 + std::abs(region.lower(i)) + std::abs(region.upper(i)));
+      out.box(s, i) = region.lower(i) - pad;
+      out.box(s, index::kStateDim + i) = region.upper(i) + pad;
+    }
+    const index::InputVector vc = region.first_move(c);
+    for (int i = 0; i < index::kInputDim; ++i) {
+      out.law(s, i) = vc(i);
+      for (int j = 0; j < index::kStateDim; ++j) {
+        out.law(s, index::kInputDim + i * index::kStateDim + j) = hi(region.F(i, j));
+        out.law(s, index::kInputDim + kF + i * index::kStateDim + j) = lo(region.F(i, j));
+      }
+    }
+    for (Eigen::Index f = 0; f < region.H.rows(); ++f, ++e) {
+      out.row.push_back(static_cast<uint8_t>(region.facets[static_cast<std::size_t>(f)]));
+      for (int j = 0; j < index::kStateDim; ++j) {
+        out.a(e, j) = hi(region.H(f, j));
+        out.a_lo(e, j) = lo(region.H(f, j));
+      }
+      const double b = region.H.row(f).dot(c) - region.h(f);
+      out.b(e) = hi(b);
+      out.b_lo(e) = lo(b);
+    }
+    out.first.push_back(static_cast<uint16_t>(e));
+  }
+  return out;
 }
 
 std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& lo,

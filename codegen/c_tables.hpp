@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "flatmpc/index/explicit_mpc.hpp"
+#include "flatmpc/index/region_points.hpp"
 #include "flatmpc/index/status.hpp"
 
 namespace flatmpc::codegen::internal {
@@ -122,6 +123,39 @@ struct HubRows {
   double scale = 0.0;
 };
 
+// The regions whose active set float cannot factor (session 26): the
+// runtime's Cholesky of their Gram matrix, from W rounded to float, meets a
+// pivot below FMPC_PIVOT_TOL (emulated here in float, in the runtime's
+// order, with a margin: kStoredPivotMargin times the tolerance). On the
+// paper's store 8 regions of nine active rows, their Gram matrices'
+// condition 2.6e11; the next least pivot is 243 times the tolerance. No
+// factorization in float answers them well (docs/embedded-history.md,
+// session 25), so the float export stores their rows and their first
+// move's law, centred at their centres, and tests and answers them from
+// those: b_f + a_f (x - c) <= 0 for each facet f (the library's unit rows,
+// b_f their value at c), v = v(c) + F (x - c). They are slivers (Chebyshev
+// radius 4.7e-7, 0.9 long, gains of 1.1e5 across), so x - c is formed
+// exactly (two floats) and a_f, b_f and F are stored as two floats each
+// (hi, then lo = the rest), the sums taken in about twice float's
+// precision: a state 3e-8 from a facet is told on its side, and v is as
+// the library's anywhere in the region.
+constexpr double kStoredPivotMargin = 10.0;
+struct StoredRegions {
+  std::vector<uint16_t> id;     // ascending
+  std::vector<uint16_t> first;  // per region its first facet entry, then the total
+  int fewest_active = 0;        // the fewest active rows of a stored region
+  Eigen::MatrixXd centre;       // per region its centre c (rounded to float), 6 a row
+  Eigen::MatrixXd box;          // per region its bounding box: lower corner, upper (12)
+  Eigen::MatrixXd law;          // per region v(c) (3), F row by row (3 x 6), then F's lo parts
+  std::vector<uint8_t> row;     // per facet entry its candidate row id
+  Eigen::MatrixXd a, a_lo;      // per facet entry its unit row, 6, as two floats
+  Eigen::VectorXd b, b_lo;      // per facet entry a c - h, as two floats
+};
+// The regions of the store float cannot factor, stored as above.
+StoredRegions float_unfactorable(const index::ExplicitMpc& mpc, const LeastDistance& qp,
+                                 double pivot_tol,
+                                 const std::vector<index::InteriorPoint>& centres);
+
 // Every table of the controller, for one store.
 struct CTables {
   int nz = 0, m = 0, xrows = 0;  // decisions, constraint rows, rows of X
@@ -141,7 +175,8 @@ struct CTables {
   std::vector<uint8_t> ctz8;      // the lowest set bit of each byte
   WalkExceptions essential, all;
   HubRows hub;
-  int facet_rows = 0;  // the most facet rows of one region
+  std::vector<index::InteriorPoint> centres;  // the regions' Chebyshev centres
+  int facet_rows = 0;                         // the most facet rows of one region
 };
 
 // Fails when the store does not fit the tables' types (more than 255 rows

@@ -30,7 +30,7 @@ long long always_paid(const StepCosts& costs) {
 }
 
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
-                     const StepCosts& costs, long long max_instructions) {
+                     const StepCosts& costs, long long max_instructions, int stored) {
   const long long step = costs.region_test + move_cost(costs, nz, swap_search);
   // A detour builds the sets two rows away across a facet, one per other
   // facet or active row, and tests at most kMaxDetourTests of them.
@@ -80,13 +80,14 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
                  kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + qp_iterations +
-                 after_qp_solves + loose_tests + loose_scaled + 3;
+                 after_qp_solves + loose_tests + loose_scaled + stored + 3;
   w.by_limits = kMaxWalk * step +
                 kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) + line +
                 krows * costs.half_space + qp_start * costs.region_test +
                 qp_iterations * costs.qp_iteration + costs.region_test + after_qp_cost +
                 loose_tests * costs.region_test + loose_scaled * costs.scaled_test +
-                costs.region_test + costs.scaled_test + always_paid(costs);
+                costs.region_test + costs.scaled_test + always_paid(costs) +
+                static_cast<long long>(stored) * (costs.find + costs.region_test);
   w.instructions = max_instructions > 0 ? std::min(w.by_limits, max_instructions) : w.by_limits;
   return w;
 }

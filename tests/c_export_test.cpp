@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
+#include <Eigen/SVD>
 
 #include <cctype>
 #include <cmath>
@@ -25,6 +26,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <random>
 #include <sstream>
 
 #include "c_driver.hpp"
@@ -600,6 +602,91 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
   expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_every"), thin);
 }
 
+// The regions whose active set float cannot factor (a pivot of the
+// runtime's Cholesky, from the Gram table rounded to float, below its
+// tolerance: on the paper's store 8 slivers 0.9 long and 5e-7 thin, with
+// gains of 1e5) are stored with their rows and law in two floats each, and
+// float answers them as the library does anywhere in them: at their centres
+// and at points along each sliver (up to 80 % of its chord from the centre
+// either way along its long directions), each rounded to float and kept
+// where the library says the region holds it by more than 5e-8: every one
+// answered, by the region with v within 1e-6 of its law, or (at most one in
+// fifty) by a region beside whose float test holds it within 2e-7. Until
+// session 26 float answered none of their states.
+TEST_P(CExport, FloatAnswersTheRegionsItCannotFactorFromTheirStoredRows) {
+  auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "test store");
+  ASSERT_TRUE(code);
+  const std::vector<int>& stored = code.value().stored_regions;
+  if (GetParam() == 3) EXPECT_EQ(stored.size(), 8u);
+  auto in_double = codegen::export_c(mpc(), codegen::Precision::kDouble, "test store");
+  ASSERT_TRUE(in_double);
+  EXPECT_TRUE(in_double.value().stored_regions.empty());
+  if (stored.empty()) GTEST_SKIP() << "float factors every region of this store";
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+  std::mt19937_64 rng(26);
+  std::normal_distribution<double> normal;
+  std::vector<Query> q;
+  std::vector<int> region;
+  for (const int r : stored) {
+    // Along the sliver: its long directions are those its rows hardly see
+    // (the right singular vectors of H with the least singular values), and
+    // a state up to 80 % of the chord from the centre either way keeps a
+    // fifth of the centre's slack on every row.
+    const index::Region reg = mpc().region(r);
+    const index::StateVector c = centres[static_cast<std::size_t>(r)].x;
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(reg.H), Eigen::ComputeFullV);
+    std::uniform_real_distribution<double> unit(-0.8, 0.8);
+    for (int k = 0; k < 60; ++k) {
+      index::StateVector d = index::StateVector::Zero();
+      for (int j = 3; j < 6; ++j) d += normal(rng) * svd.matrixV().col(j);
+      double ahead = INFINITY, behind = INFINITY;
+      for (Eigen::Index f = 0; f < reg.H.rows(); ++f) {
+        const double rise = reg.H.row(f).dot(d), slack = reg.h(f) - reg.H.row(f).dot(c);
+        if (rise > 0) ahead = std::min(ahead, slack / rise);
+        if (rise < 0) behind = std::min(behind, -slack / rise);
+      }
+      const double u = k == 0 ? 0.0 : unit(rng);
+      const index::StateVector x =
+          index::rounded_to_float(index::StateVector(c + (u > 0 ? u * ahead : u * behind) * d));
+      if (!(reg.violation(x) < -5e-8)) continue;
+      q.push_back({x, 0.3, -1});
+      region.push_back(r);
+    }
+  }
+  // How far the states lie from their region's centre (X's units).
+  double farthest = 0.0;
+  for (std::size_t i = 0; i < q.size(); ++i)
+    farthest = std::max(farthest, (q[i].x - centres[static_cast<std::size_t>(region[i])].x).norm());
+  EXPECT_GT(farthest, 0.01);
+  ASSERT_GE(q.size(), stored.size() * 10);
+  const std::vector<Answer> a = run(codegen::Precision::kFloat, q, "float_stored");
+  ASSERT_EQ(a.size(), q.size());
+  double worst = 0.0;
+  int beside = 0;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    ASSERT_EQ(a[i].status, 0) << "query " << i << " in region " << region[i]
+                              << ", x = " << q[i].x.transpose().format(kFull);
+    if (a[i].region != region[i]) {
+      // A region beside the sliver whose own (float KKT) test holds x within
+      // float's resolution of that test: the sliver is 5e-7 thin.
+      ++beside;
+      ASSERT_GE(a[i].region, 0);
+      ASSERT_LT(a[i].region, static_cast<long>(mpc().regions().size()));
+      EXPECT_LE(mpc().regions()[a[i].region].violation(q[i].x), 2e-7) << "query " << i;
+      continue;
+    }
+    index::Control c;
+    mpc().control_in(region[i], q[i].x, q[i].psi, &c);
+    for (int j = 0; j < 3; ++j) worst = std::max(worst, std::abs(c.v(j) - a[i].v[j]));
+  }
+  EXPECT_LE(worst, 1e-6);
+  EXPECT_LE(beside, static_cast<int>(q.size()) / 50);
+  std::printf(
+      "%zu stored regions, %zu states up to %.2g from a centre: %d answered by a region beside, "
+      "the rest within %.2g of the library's v\n",
+      stored.size(), q.size(), farthest, beside, worst);
+}
+
 // fmpc_evaluate takes any finite yaw, and the float export reduces it by
 // pi/2 itself (fmpc_sincos in codegen/runtime/answer.inc: exactly, at one
 // cost for every psi, where libm's reduction of a large angle is longer):
@@ -630,7 +717,7 @@ void expect_float_tolerances(const index::ExplicitMpc& mpc, const std::vector<Qu
   for (size_t i = 0; i < q.size(); ++i) {
     // The library at the state float is given (x and psi rounded to float,
     // as the driver passes them): across a region 5e-7 thin with gains of
-    // 1e5 rounding x alone moves v by 4e-3.
+    // 1e5 (the ones float cannot factor) rounding x alone moves v by 4e-3.
     const Query qf{index::rounded_to_float(q[i].x), index::rounded_to_float(q[i].psi), q[i].hint};
     const int expected = mpc.locate_first_hit(qf.x);
     if (a[i].status != (expected >= 0 ? 0 : 1)) {
@@ -902,6 +989,11 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
             krows + codegen::kMaxSegmentDegenerate * m);
+  // Each region float cannot factor is considered (a find) and tested once
+  // after a failed walk.
+  const codegen::WorstCase stored = codegen::worst_case(m, nz, facets, krows, false, costs, 0, 8);
+  EXPECT_EQ(stored.by_limits - limits.by_limits, 8 * (costs.find + costs.region_test));
+  EXPECT_EQ(stored.kkt_solves - limits.kkt_solves, 8);
 }
 
 // Every entry is found in its region's run and no other (facet, region)

@@ -549,6 +549,7 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   // Whose costs those are: the float build's, timed on the board; a double
   // export says its counts are in those units, not timed for itself.
   EXPECT_EQ(sj["worst_case"]["costs_timed_for"], "float, STM32F405 -O2");
+  EXPECT_TRUE(sj["stored_regions"].is_number_unsigned());
   EXPECT_EQ(slurp(cdir + "/flatmpc_controller.h").find("this double build is not timed"),
             std::string::npos);
   const CliRun in_double =

@@ -108,9 +108,23 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
      digits in float than the product Zu M' applied to large multipliers.) */
   fmpc_real u[FMPC_NZ];
   int l, c;
+  const int slot = fmpc_stored(region);
   FMPC_MARK(FMPC_STEP_ANSWER, 1);
-  for (i = 0; i < 3; ++i) v[i] = fmpc_dot6(&fmpc_Zx[i * 6], x);
-  if (s->k > 0) {
+#if FMPC_STORED
+  if (slot >= 0) {
+    /* Float cannot factor its active set: its stored law, centred, in
+       about twice float's precision (gains of 1e5 along a sliver). */
+    fmpc_real e[6], t[6];
+    const fmpc_real* law = &fmpc_st_v[slot * 39];
+    fmpc_two_diff6(x, &fmpc_st_c[slot * 6], e, t);
+    for (i = 0; i < 3; ++i)
+      v[i] = fmpc_dot6_twofold(law[i], 0, &law[3 + 6 * i], &law[21 + 6 * i], e, t);
+  } else
+#endif
+  {
+    for (i = 0; i < 3; ++i) v[i] = fmpc_dot6(&fmpc_Zx[i * 6], x);
+  }
+  if (slot < 0 && s->k > 0) {
     for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
     for (l = 0; l < s->k; ++l) fmpc_mrow_sub(s->rows[l], s->lam[l], u);
     for (i = 0; i < 3; ++i) v[i] += fmpc_dot(&fmpc_Zu[i * FMPC_NZ], u, FMPC_NZ);

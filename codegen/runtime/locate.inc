@@ -8,7 +8,7 @@ static const char* const kCRuntimeLocate = R"C(
    multipliers solved at x (the dual method from a set near the optimum
    takes a few steps, not the seven to thirty a cold start takes at the
    states where the walk fails); cold where there is none, its set is
-   dependent or *left cannot pay for its test. */
+   dependent or stored, or *left cannot pay for its test. */
 static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs* d,
                           fmpc_kkt* s, int32_t* left) {
   int32_t from = -1;
@@ -21,7 +21,8 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
     }
   }
   s->k = 0;
-  if (from < 0 || !fmpc_spend(left, FMPC_COST_TEST) ||
+  /* A stored region (float cannot factor its set) gives no multipliers. */
+  if (from < 0 || fmpc_stored(from) >= 0 || !fmpc_spend(left, FMPC_COST_TEST) ||
       fmpc_violation(from, x, d, s, &worst, 1) > 1e29f)
     return fmpc_qp(d, s, 0, left);
   return fmpc_qp(d, s, 1, left);
@@ -41,7 +42,12 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
   *best = 1e30f;
   for (i = 0; i < near->n; ++i) {
     fmpc_real v;
-    if (near->raw[i] > raw_limit) continue;
+    /* A stored region's test (its raw violation) has no float rounding to
+       forgive, and its gains of 1e5 would turn FMPC_LOOSE_TOL into 1e-2 in
+       v: it answers only where it holds x. */
+    if (near->raw[i] > raw_limit ||
+        (near->raw[i] > FMPC_HOLD_TOL && fmpc_stored(near->region[i]) >= 0))
+      continue;
     if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_SCALED)) break;
     if (fmpc_violation(near->region[i], x, d, &s, &worst, 0) > 1e29f) continue;
     v = fmpc_scaled_violation(near->region[i], x, d, &s);
@@ -58,6 +64,31 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
     (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
   }
   return best_r;
+}
+
+/* The stored region holding x (its test exact), or -1: the regions float
+   cannot factor are slivers that the walk's float tests of the regions
+   beside them hardly lead into, and that the QP, whose factorization fails
+   there too, never names; so after a failed walk each whose box holds x is
+   tested (each considered paid a find's worth, each tested a test's). */
+static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp,
+                                   int32_t* left) {
+#if FMPC_STORED
+  int slot, i, worst;
+  for (slot = 0; slot < FMPC_STORED; ++slot) {
+    const fmpc_real* box = &fmpc_st_box[slot * 12];
+    int in = 1;
+    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
+    for (i = 0; i < 6; ++i) in &= x[i] >= box[i] && x[i] <= box[6 + i];
+    if (!in) continue;
+    if (!fmpc_spend(left, FMPC_COST_TEST)) return -1;
+    if (fmpc_violation(fmpc_st_id[slot], x, d, sp, &worst, 0) <= FMPC_HOLD_TOL)
+      return fmpc_st_id[slot];
+  }
+#else
+  (void)x, (void)d, (void)sp, (void)left;
+#endif
+  return -1;
 }
 
 /* 1 when x lies beyond one of K's supporting half-spaces by more than
@@ -94,6 +125,8 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
   if (!fmpc_spend(left, FMPC_COST_K_ROWS) || fmpc_beyond_k(x)) return -1;
+  r = fmpc_stored_holding(x, d, sp, left);
+  if (r >= 0) return r;
   /* Else a region the walk tried may hold x within the library's
      tolerance (a facet point of a thin region, which the walk's exact
      test calls outside by round-off): as the loose answer below, before

@@ -124,6 +124,73 @@ static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
   return top;
 }
 
+/* The slot of region r among the stored regions (those float cannot
+   factor: their rows and first move's law are stored, centred at their
+   centres), or -1. A binary search of a few ids, after one compare with
+   their range (a region test asks first whether r has FMPC_STORED_K
+   active rows, the fewest a stored region has: the hot path pays a
+   compare, not a search). */
+static int fmpc_stored(int32_t r) {
+#if FMPC_STORED
+  int lo = 0, hi = FMPC_STORED - 1;
+  if (r < fmpc_st_id[0] || r > fmpc_st_id[FMPC_STORED - 1]) return -1;
+  while (lo <= hi) {
+    const int mid = lo + (hi - lo) / 2;
+    if (fmpc_st_id[mid] == r) return mid;
+    if (fmpc_st_id[mid] < r) lo = mid + 1; else hi = mid - 1;
+  }
+#else
+  (void)r;
+#endif
+  return -1;
+}
+
+#if FMPC_STORED
+/* x - c as two floats, s + t exactly (Knuth's two-sum of x and -c). */
+static void fmpc_two_diff6(const fmpc_real* x, const fmpc_real* c, fmpc_real* s, fmpc_real* t) {
+  int i;
+  for (i = 0; i < 6; ++i) {
+    const fmpc_real d = x[i] - c[i], z = d - x[i];
+    s[i] = d;
+    t[i] = (x[i] - (d - z)) + (-c[i] - z);
+  }
+}
+
+/* (hi + lo) + (p + pl) (s + t) over 6 terms, in about twice float's
+   precision: each product p s exact (the fused multiply-add gives its
+   rounding error), the sum carried as two floats (two-sum), the terms of
+   the lo parts in float. A stored region is a sliver 0.9 long and 5e-7
+   thin, with gains of 1e5: float's own sums lose the facet and the law. */
+static fmpc_real fmpc_dot6_twofold(fmpc_real hi, fmpc_real lo, const fmpc_real* p,
+                                   const fmpc_real* pl, const fmpc_real* s, const fmpc_real* t) {
+  fmpc_real sum = hi, rest = lo;
+  int i;
+  for (i = 0; i < 6; ++i) {
+    const fmpc_real q = p[i] * s[i], n = sum + q, z = n - sum;
+    rest += ((sum - (n - z)) + (q - z)) + FMPC_FMA(p[i], s[i], -q) + p[i] * t[i] + pl[i] * s[i];
+    sum = n;
+  }
+  return sum + rest;
+}
+
+/* The largest of stored region slot's facet values at x, b + a (x - c)
+   (unit rows: the library's units), and the facet row attaining it. */
+static fmpc_real fmpc_stored_top(int slot, const fmpc_real* x, int* worst) {
+  fmpc_real s[6], t[6], top = -1e30f;
+  int f;
+  fmpc_two_diff6(x, &fmpc_st_c[slot * 6], s, t);
+  for (f = fmpc_st_first[slot]; f < fmpc_st_first[slot + 1]; ++f) {
+    const fmpc_real v = fmpc_dot6_twofold(fmpc_st_b[f], fmpc_st_bl[f], &fmpc_st_a[f * 6],
+                                          &fmpc_st_al[f * 6], s, t);
+    if (v > top) {
+      top = v;
+      *worst = fmpc_st_row[f];
+    }
+  }
+  return top;
+}
+#endif
+
 /* The largest violation of region r's facets at x (scaled distances) and
    the facet attaining it; a large value when its active set fails. With
    steer, a region violated by more than FMPC_STEER_TOL before refinement is
@@ -168,8 +235,17 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
     }
     return top;
   }
-  nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   s->k = fmpc_rows_of(rec, FMPC_ABYTES, s->rows);
+#if FMPC_STORED
+  {
+    /* Float cannot factor its active set: its stored rows decide, and s
+       holds its rows only (no factor, no multipliers: fmpc_answer and
+       fmpc_scaled_violation read the stored region, the QP starts cold). */
+    const int slot = s->k >= FMPC_STORED_K ? fmpc_stored(r) : -1;
+    if (slot >= 0) return fmpc_stored_top(slot, x, worst);
+  }
+#endif
+  nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
   top = fmpc_facet_top(s, facet, nf, x, d, worst);
   if (!steer || top > FMPC_STEER_TOL) return top;
@@ -200,6 +276,17 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
   fmpc_real top = -1e30f;
   int f, i, c;
   FMPC_MARK(FMPC_STEP_SCALED, 1);
+#if FMPC_STORED
+  {
+    /* A stored region's rows are the library's already. */
+    const int slot = fmpc_stored(r);
+    if (slot >= 0) {
+      top = fmpc_stored_top(slot, x, &f);
+      FMPC_MARK(FMPC_STEP_SCALED, 0);
+      return top;
+    }
+  }
+#endif
   /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
      gradient of -lambda_i. */
   for (c = 0; c < 6; ++c) {

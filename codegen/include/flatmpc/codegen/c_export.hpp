@@ -35,9 +35,12 @@ struct CExport {
   // Stack of the deepest call chain (the frames' KKT states and right-hand
   // sides, plus 1 KiB of frames and spills); the controller has no data.
   std::size_t ram_estimate = 0;
-  int exceptions = 0;                 // walk exceptions included
-  int exceptions_left_out = 0;        // ... and left out for the budget
-  bool swap_search = false;           // the C searches swaps where no exception says
+  int exceptions = 0;           // walk exceptions included
+  int exceptions_left_out = 0;  // ... and left out for the budget
+  bool swap_search = false;     // the C searches swaps where no exception says
+  // The regions whose rows and law are stored, centred, because float cannot
+  // factor their active sets (float exports only; docs/embedded.md).
+  std::vector<int> stored_regions;
   WorstCase worst_case;               // over every state (worst_case.hpp), in the header too
   std::vector<StepLimit> step_costs;  // the per-step costs it counts (step_limits)
 };

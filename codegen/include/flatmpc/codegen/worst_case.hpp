@@ -127,8 +127,10 @@ long long always_paid(const StepCosts& costs = {});
 // region, krows supporting half-spaces; swap_search: the walk tries the
 // swaps of every active row where no exception names the region across;
 // max_instructions: a query's allowance (0: none but the limits), at least
-// always_paid().
+// always_paid(); stored: the regions the float export stores because float
+// cannot factor them, each considered (a find's worth) and, where its box
+// holds x, tested once after a failed walk.
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
-                     const StepCosts& costs = {}, long long max_instructions = 0);
+                     const StepCosts& costs = {}, long long max_instructions = 0, int stored = 0);
 
 }  // namespace flatmpc::codegen
