@@ -259,6 +259,8 @@ std::string header_text(const index::ExplicitMpc& mpc, const std::string& store_
     << " * Reentrant; no heap, no recursion, no mutable globals; tables are static\n"
     << " * const. Needs <math.h> (sqrt, sin, cos, asin, atan" << (is_float ? ", fma" : "")
     << ") and <stdint.h>.\n"
+    << " * Compile it without -ffast-math: its tolerances and two-float sums rely\n"
+    << " * on IEEE rounding.\n"
     << " * Worst case over every state, by construction (each step paid from a\n"
     << " * query's allowance at its cost, STM32F405 -O2 float; docs/embedded.md):\n"
     << " * at most " << worst.instructions << " instructions (the loop limits allow "
