@@ -121,48 +121,11 @@ void adversarial_queries(const ExplicitMpc& mpc, int max_regions, std::vector<Qu
   q->insert(q->end(), facets.begin(), facets.end());
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"Write the embedded workload and the library's answers"};
-  std::string store, out;
-  unsigned seed = 7;
-  int uniform = 600, constrained = 500, near_bounds = 400, trajectories = 20, steps = 40;
-  int per_region = 1 << 30;
-  app.add_option("--store", store, "Region store")->required();
-  app.add_option("--out", out, "Output folder (must exist)")
-      ->required()
-      ->check(CLI::ExistingDirectory);
-  app.add_option("--seed", seed, "Random seed")->capture_default_str();
-  app.add_option("--uniform", uniform, "States drawn uniformly in X")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 1 << 30));
-  app.add_option("--constrained", constrained,
-                 "States whose region has at least three active constraint rows")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 1 << 30));
-  app.add_option("--near-bounds", near_bounds,
-                 "States with one coordinate within 1e-3 of X's bound")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 1 << 30));
-  app.add_option("--trajectories", trajectories,
-                 "Closed-loop trajectories of 40 steps, each query hinted with the step before")
-      ->capture_default_str()
-      ->check(CLI::Range(0, 1 << 30));
-  app.add_option("--per-region", per_region,
-                 "Regions whose centre and one facet point are queried (default: all)")
-      ->check(CLI::Range(0, 1 << 30));
-  CLI11_PARSE(app, argc, argv);
-
-  auto loaded = ExplicitMpc::load(store);
-  if (!loaded) {
-    std::fprintf(stderr, "flatmpc_embedded_workload: %s\n", loaded.error().message.c_str());
-    return 1;
-  }
-  const ExplicitMpc& mpc = loaded.value();
-  std::vector<Query> q =
-      sample_queries(mpc, seed, uniform, constrained, near_bounds, trajectories, steps);
-  if (per_region > 0) adversarial_queries(mpc, per_region, &q);
+// Writes out/workload.h, workload.bin, longest.bin and expected.txt (the
+// header comment's formats) for the queries q of store; false when a file
+// could not be written.
+bool write_workload(const ExplicitMpc& mpc, const std::string& store, const std::string& out,
+                    const std::vector<Query>& q) {
   const std::string bin = out + "/workload.bin", paths = out + "/longest.bin";
   std::ofstream h(out + "/workload.h"), e(out + "/expected.txt"), b(bin, std::ios::binary),
       l(paths, std::ios::binary);
@@ -193,7 +156,7 @@ int main(int argc, char** argv) {
     }
     // The library answers the state the firmware sees (rounded to float).
     const StateVector xf = flatmpc::index::rounded_to_float(s.x);
-    const double psif = static_cast<double>(static_cast<float>(s.psi));
+    const double psif = flatmpc::index::rounded_to_float(s.psi);
     const int r = mpc.locate_first_hit(xf);
     e << s.kind << ' ' << (r >= 0 ? 0 : 1) << ' ' << r;
     Control c;
@@ -205,7 +168,49 @@ int main(int argc, char** argv) {
       << '\n';
   }
   h.close(), e.close(), b.close(), l.close();
-  if (!h || !e || !b || !l) {
+  return h && e && b && l;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Write the embedded workload and the library's answers"};
+  std::string store, out;
+  unsigned seed = 7;
+  int uniform = 600, constrained = 500, near_bounds = 400, trajectories = 20, steps = 40;
+  int per_region = 1 << 30;
+  app.add_option("--store", store, "Region store")->required();
+  app.add_option("--out", out, "Output folder (must exist)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  app.add_option("--seed", seed, "Random seed")->capture_default_str();
+  // A count of states of one class: at least 0.
+  auto count = [&app](const char* name, int& n, const char* what) {
+    return app.add_option(name, n, what)->check(CLI::Range(0, 1 << 30));
+  };
+  count("--uniform", uniform, "States drawn uniformly in X")->capture_default_str();
+  count("--constrained", constrained,
+        "States whose region has at least three active constraint rows")
+      ->capture_default_str();
+  count("--near-bounds", near_bounds, "States with one coordinate within 1e-3 of X's bound")
+      ->capture_default_str();
+  count("--trajectories", trajectories,
+        "Closed-loop trajectories of 40 steps, each query hinted with the step before")
+      ->capture_default_str();
+  count("--per-region", per_region,
+        "Regions whose centre and one facet point are queried (default: all)");
+  CLI11_PARSE(app, argc, argv);
+
+  auto loaded = ExplicitMpc::load(store);
+  if (!loaded) {
+    std::fprintf(stderr, "flatmpc_embedded_workload: %s\n", loaded.error().message.c_str());
+    return 1;
+  }
+  const ExplicitMpc& mpc = loaded.value();
+  std::vector<Query> q =
+      sample_queries(mpc, seed, uniform, constrained, near_bounds, trajectories, steps);
+  if (per_region > 0) adversarial_queries(mpc, per_region, &q);
+  if (!write_workload(mpc, store, out, q)) {
     std::fprintf(stderr, "flatmpc_embedded_workload: could not write the workload in %s\n",
                  out.c_str());
     return 1;
