@@ -359,7 +359,8 @@ void write_stored(const internal::StoredRegions& st, Writer& w, std::ostringstre
        "   corner, then the upper, widened by float's rounding). */\n"
     << "#define FMPC_STORED " << st.id.size() << "\n";
   if (st.id.empty()) return;
-  c << "#define FMPC_STORED_K " << st.fewest_active << "\n";
+  c << "#define FMPC_STORED_K " << st.fewest_active << "\n#define FMPC_ST_LAW " << st.law.cols()
+    << "\n";
   w.integers(c, "uint16_t", "fmpc_st_id", st.id);
   w.integers(c, "uint16_t", "fmpc_st_first", st.first);
   w.reals(c, "fmpc_st_c", st.centre);

@@ -115,7 +115,7 @@ static void fmpc_answer(int32_t region, const fmpc_real* x, fmpc_real psi, const
     /* Float cannot factor its active set: its stored law, centred, in
        about twice float's precision (gains of 1e5 along a sliver). */
     fmpc_real e[6], t[6];
-    const fmpc_real* law = &fmpc_st_v[slot * 39];
+    const fmpc_real* law = &fmpc_st_v[slot * FMPC_ST_LAW]; /* v(c), F, F's lo parts */
     fmpc_two_diff6(x, &fmpc_st_c[slot * 6], e, t);
     for (i = 0; i < 3; ++i)
       v[i] = fmpc_dot6_twofold(law[i], 0, &law[3 + 6 * i], &law[21 + 6 * i], e, t);
