@@ -192,8 +192,9 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest
-    << "\n#define FMPC_MAX_LINE " << kMaxLine << "\n#define FMPC_SEG_PUSH " << tol.seg_push
-    << "\n#define FMPC_SEG_TOL " << tol.seg_tol << "\n#define FMPC_SEG_TIGHT_TOL " << tol.seg_tight
+    << "\n#define FMPC_STORED_PER_FIND " << kStoredBoxesPerFind << "\n#define FMPC_MAX_LINE "
+    << kMaxLine << "\n#define FMPC_SEG_PUSH " << tol.seg_push << "\n#define FMPC_SEG_TOL "
+    << tol.seg_tol << "\n#define FMPC_SEG_TIGHT_TOL " << tol.seg_tight
     << "\n#define FMPC_SEG_TIGHT " << kSegmentTight << "\n#define FMPC_MAX_SEG_DEGENERATE "
     << kMaxSegmentDegenerate << "\n#define FMPC_MAX_SEG_PASSES " << kMaxSegmentPasses
     << "\n#define FMPC_MAX_SUBSET_TESTS " << kMaxSubsetTests << "\n#define FMPC_MAX_DETOUR_TESTS "
@@ -356,7 +357,8 @@ void write_stored(const internal::StoredRegions& st, Writer& w, std::ostringstre
        "   F (x - c)) and their lo parts, and its facets' unit rows a and values\n"
        "   b at c, each with its lo part (the region is b + a (x - c) <= 0),\n"
        "   entries fmpc_st_first[s] .. fmpc_st_first[s + 1]; its box (the lower\n"
-       "   corner, then the upper, widened by float's rounding). */\n"
+       "   corner, then the upper, widened by float's rounding); fmpc_st_all, the\n"
+       "   box of those boxes (most states lie outside it and skip them). */\n"
     << "#define FMPC_STORED " << st.id.size() << "\n";
   if (st.id.empty()) return;
   c << "#define FMPC_STORED_K " << st.fewest_active << "\n#define FMPC_ST_LAW " << st.law.cols()
@@ -365,6 +367,11 @@ void write_stored(const internal::StoredRegions& st, Writer& w, std::ostringstre
   w.integers(c, "uint16_t", "fmpc_st_first", st.first);
   w.reals(c, "fmpc_st_c", st.centre);
   w.reals(c, "fmpc_st_box", st.box);
+  Eigen::MatrixXd all(1, st.box.cols());
+  const Eigen::Index half = st.box.cols() / 2;
+  all.leftCols(half) = st.box.leftCols(half).colwise().minCoeff();
+  all.rightCols(half) = st.box.rightCols(half).colwise().maxCoeff();
+  w.reals(c, "fmpc_st_all", all);
   w.reals(c, "fmpc_st_v", st.law);
   w.integers(c, "uint8_t", "fmpc_st_row", st.row);
   w.reals(c, "fmpc_st_a", st.a);

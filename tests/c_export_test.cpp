@@ -610,9 +610,11 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
 // and at points along each sliver (up to 80 % of its chord from the centre
 // either way along its long directions), each rounded to float and kept
 // where the library says the region holds it by more than 5e-8: every one
-// answered, by the region with v within 1e-6 of its law, or (at most one in
-// fifty) by a region beside whose float test holds it within 2e-7. Until
-// session 26 float answered none of their states.
+// answered by the region, with v within 1e-6 of its law. Until session 26
+// float answered none of their states; in session 26, 2 of 479 were
+// answered by a region beside whose float test held them within float's
+// resolution (and its law 3e-3 away): a stored region holding x now
+// answers, whichever region the search found.
 TEST_P(CExport, FloatAnswersTheRegionsItCannotFactorFromTheirStoredRows) {
   auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "test store");
   ASSERT_TRUE(code);
@@ -662,29 +664,19 @@ TEST_P(CExport, FloatAnswersTheRegionsItCannotFactorFromTheirStoredRows) {
   const std::vector<Answer> a = run(codegen::Precision::kFloat, q, "float_stored");
   ASSERT_EQ(a.size(), q.size());
   double worst = 0.0;
-  int beside = 0;
   for (std::size_t i = 0; i < q.size(); ++i) {
     ASSERT_EQ(a[i].status, 0) << "query " << i << " in region " << region[i]
                               << ", x = " << q[i].x.transpose().format(kFull);
-    if (a[i].region != region[i]) {
-      // A region beside the sliver whose own (float KKT) test holds x within
-      // float's resolution of that test: the sliver is 5e-7 thin.
-      ++beside;
-      ASSERT_GE(a[i].region, 0);
-      ASSERT_LT(a[i].region, static_cast<long>(mpc().regions().size()));
-      EXPECT_LE(mpc().regions()[a[i].region].violation(q[i].x), 2e-7) << "query " << i;
-      continue;
-    }
+    ASSERT_EQ(a[i].region, region[i]) << "query " << i;
     index::Control c;
     mpc().control_in(region[i], q[i].x, q[i].psi, &c);
     for (int j = 0; j < 3; ++j) worst = std::max(worst, std::abs(c.v(j) - a[i].v[j]));
   }
   EXPECT_LE(worst, 1e-6);
-  EXPECT_LE(beside, static_cast<int>(q.size()) / 50);
   std::printf(
-      "%zu stored regions, %zu states up to %.2g from a centre: %d answered by a region beside, "
-      "the rest within %.2g of the library's v\n",
-      stored.size(), q.size(), farthest, beside, worst);
+      "%zu stored regions, %zu states up to %.2g from a centre, each answered by its region "
+      "within %.2g of the library's v\n",
+      stored.size(), q.size(), farthest, worst);
 }
 
 // fmpc_evaluate takes any finite yaw, and the float export reduces it by
@@ -989,11 +981,17 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
             krows + codegen::kMaxSegmentDegenerate * m);
-  // Each region float cannot factor is considered (a find) and tested once
-  // after a failed walk.
-  const codegen::WorstCase stored = codegen::worst_case(m, nz, facets, krows, false, costs, 0, 8);
-  EXPECT_EQ(stored.by_limits - limits.by_limits, 8 * (costs.find + costs.region_test));
-  EXPECT_EQ(stored.kkt_solves - limits.kkt_solves, 8);
+  // The regions float cannot factor are scanned twice (after a failed walk,
+  // and after another region is found): their boxes a find's worth each
+  // kStoredBoxesPerFind, each region tested once a scan.
+  const int per_find = codegen::kStoredBoxesPerFind;
+  const codegen::WorstCase stored =
+      codegen::worst_case(m, nz, facets, krows, false, costs, 0, per_find);
+  EXPECT_EQ(stored.by_limits - limits.by_limits, 2 * (costs.find + per_find * costs.region_test));
+  EXPECT_EQ(stored.kkt_solves - limits.kkt_solves, 2 * per_find);
+  const codegen::WorstCase more =
+      codegen::worst_case(m, nz, facets, krows, false, costs, 0, per_find + 1);
+  EXPECT_EQ(more.by_limits - stored.by_limits, 2 * (costs.find + costs.region_test));
 }
 
 // Every entry is found in its region's run and no other (facet, region)

@@ -66,21 +66,32 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
   return best_r;
 }
 
-/* The stored region holding x (its test exact), or -1: the regions float
-   cannot factor are slivers that the walk's float tests of the regions
-   beside them hardly lead into, and that the QP, whose factorization fails
-   there too, never names; so after a failed walk each whose box holds x is
-   tested (each considered paid a find's worth, each tested a test's). */
+#if FMPC_STORED
+/* 1 when box (its lower corner, then its upper) holds x. */
+static int fmpc_in_box(const fmpc_real* box, const fmpc_real* x) {
+  int i;
+  for (i = 0; i < 6; ++i) {
+    if (!(x[i] >= box[i] && x[i] <= box[6 + i])) return 0;
+  }
+  return 1;
+}
+#endif
+
+/* The stored region holding x (its test exact), or -1. The regions float
+   cannot factor are slivers: the walk's float tests of the regions beside
+   them hardly lead into them, and the QP, whose factorization fails there
+   too, never names them; and a region beside one can hold x by float's
+   test where the sliver holds it exactly, its law up to 1e5 times the
+   distance off. So each whose box holds x is tested, after a failed walk
+   and after any other region is found (fmpc_locate): the boxes paid a
+   find's worth each FMPC_STORED_PER_FIND, each tested a test's. */
 static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp,
                                    int32_t* left) {
 #if FMPC_STORED
-  int slot, i, worst;
+  int slot, worst;
   for (slot = 0; slot < FMPC_STORED; ++slot) {
-    const fmpc_real* box = &fmpc_st_box[slot * 12];
-    int in = 1;
-    if (!fmpc_spend(left, FMPC_COST_FIND)) return -1;
-    for (i = 0; i < 6; ++i) in &= x[i] >= box[i] && x[i] <= box[6 + i];
-    if (!in) continue;
+    if (slot % FMPC_STORED_PER_FIND == 0 && !fmpc_spend(left, FMPC_COST_FIND)) return -1;
+    if (!fmpc_in_box(&fmpc_st_box[slot * 12], x)) continue;
     if (!fmpc_spend(left, FMPC_COST_TEST)) return -1;
     if (fmpc_violation(fmpc_st_id[slot], x, d, sp, &worst, 0) <= FMPC_HOLD_TOL)
       return fmpc_st_id[slot];
@@ -103,7 +114,7 @@ static int fmpc_beyond_k(const fmpc_real* x) {
   return i < FMPC_KROWS;
 }
 
-static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
+static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
                            int32_t* left) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
@@ -178,6 +189,30 @@ static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     return best_r;
   }
   return -1;
+}
+
+/* The region holding x (fmpc_search), or the stored region that holds it
+   exactly where the one found is another: a region beside a sliver holds
+   x by its float test within float's resolution of the sliver's facet,
+   where the sliver's law is already up to 3e-3 away (the paper's store).
+   The hub is no sliver's neighbour (it has no active row, a sliver nine),
+   so the states it holds, most of X, skip the boxes, as do the states
+   beyond the box of them all (fmpc_st_all). */
+static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
+                           int32_t* left) {
+  const int32_t r = fmpc_search(x, d, hint, sp, left);
+#if FMPC_STORED
+  if (r >= 0 && r != FMPC_HUB && fmpc_in_box(fmpc_st_all, x) && fmpc_stored(r) < 0) {
+    fmpc_kkt t;
+    const int32_t in = fmpc_stored_holding(x, d, &t, left);
+    if (*left < 0) return -1; /* out of its allowance: outside, as anywhere */
+    if (in >= 0) {
+      *sp = t;
+      return in;
+    }
+  }
+#endif
+  return r;
 }
 
 /* fmpc_evaluate with *left the instructions left of the query's allowance
