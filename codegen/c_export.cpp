@@ -25,12 +25,23 @@ struct Tolerances {
   const char* pivot;   // dependency test of the Gram matrix (relative)
   const char* primal;  // violation that makes the QP add a row (scaled)
   const char* hold;    // a region holds x when no facet is violated by more
-  const char* loose;   // else the least violated region within this answers
+  // Else the least violated region within this answers (in the library's
+  // units: unit rows in x). Double's is the library's, 1e-7; float's is
+  // 1e-6 since session 27, as 1e-7 is below float's resolution (x alone is
+  // rounded by up to 6e-8 in each coordinate of X's [-1.5, 1.5], and a
+  // region's float test by more): with 1e-7 float changed the status of 121
+  // of the paper store's facet points and 3 region centres (5 and none with
+  // 1e-6, below), most of them called outside for nothing. It was
+  // kept at 1e-7 while float could not factor 8 slivers beside regions of
+  // very different gains, which a wider loose answer then took (5e-2 off
+  // in v): those are stored and tested exactly now.
+  const char* loose;
   // Before the QP, a region the walk tried whose violation in the walk's
   // own units (scaled by |M_j|) exceeds this is not tested for the loose
-  // answer (in the library's units, a KKT solve and six more): 10^4 times
-  // loose, it is far from holding x. After the QP every one is tested (a
-  // limit there too changed 109 more facet points' status in float).
+  // answer (in the library's units, a KKT solve and six more): 10^3 to
+  // 10^4 times loose, it is far from holding x. After the QP every one is
+  // tested (a limit there too changed 109 more facet points' status in
+  // float).
   const char* loose_raw;
   const char* tight;  // a row this close to its bound at the QP's optimum may be active
   const char* steer;  // a walk step violated by more than this skips refinement
@@ -55,11 +66,24 @@ struct Tolerances {
   // A row this close to its bound (or multiplier this close to 0) at a
   // crossing is tight there: the sets toggling such rows are tried.
   const char* seg_tight;
+  // The library's loose tolerance (1e-7): a float state beyond X's box by
+  // more is outside (x and the bounds compare exactly), and where K's
+  // supporting half-spaces put x beyond the feasible set by more than
+  // k_rounding (float's rounding of a unit row's value at x in X), the
+  // loose answer takes this instead of loose: a state just beyond the
+  // feasible set stays outside, as the library has it (session 27). On the
+  // locator test sets, a third of whose states lie within 1e-6 of a facet
+  // on either side, float's loose tolerance alone turned 282, 420 and 946
+  // such states outside into answers (paper, Np = 2, Np = 1 stores: 6, 4 and
+  // 6 with 1e-7); clipped to X exactly, 80, 149 and 145; with K's rows too,
+  // 18, 77 and 45, and no state inside the feasible set is lost for it.
+  const char* library_loose;
+  const char* k_rounding;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-3", "1e-7", "1e-2",
-                                1,       1,       "1e-5", "1e-9", "1e-7", "1e-7"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-7f", "1e-3f", "1e-3f", "1e-2f",
-                               2,       0,       "1e-5f", "1e-6f", "1e-3f", "1e-3f"};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-3", "1e-7", "1e-2", 1,
+                                1,       "1e-5",  "1e-9", "1e-7", "1e-7", "1e-7", "1e-9"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-6f", "1e-3f", "1e-3f", "1e-2f", 2,
+                               0,       "1e-5f", "1e-6f", "1e-3f", "1e-3f", "1e-7f", "3e-7f"};
 
 class Writer {
  public:
@@ -188,7 +212,9 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "\n#define FMPC_HOLD_TOL " << tol.hold << "\n#define FMPC_LOOSE_TOL " << tol.loose
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
     << "\n#define FMPC_REFINE " << tol.refine << "\n#define FMPC_QP_ANSWERS " << tol.qp_answers
-    << "\n#define FMPC_LOOSE_RAW " << tol.loose_raw << "\n#define FMPC_QP_WARM 1\n"
+    << "\n#define FMPC_LIB_TOL " << tol.library_loose << "\n#define FMPC_K_ROUNDING "
+    << tol.k_rounding << "\n#define FMPC_LOOSE_RAW " << tol.loose_raw
+    << "\n#define FMPC_QP_WARM 1\n"
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest

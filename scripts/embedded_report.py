@@ -3,7 +3,8 @@
 library's and writes out/embedded.json: flash and RAM of the controller,
 instructions per query (median / p99 / max, overall and per class), the
 exporter's stated worst case, mismatches. Exit 1 when the answers disagree
-beyond the float export's allowance (at most 0.2 % of states change status;
+beyond the float export's allowance (at most 0.2 % of states change status,
+at a boundary or not, in every class together;
 v, thrust, roll, pitch within 1e-3, the angles only where the thrust
 exceeds 0.5 m/s^2), when any measured count exceeds the stated worst case
 or what that query was counted (fmpc_evaluate_within's report: the sum of
@@ -38,10 +39,6 @@ OPEN_TARGETS = {"adversarial_max": 50000, "stated_worst_case": 50000}
 STRETCH_TARGETS = {"flash_bytes": 512 * 1024, "uniform_median": 2000}
 SAMPLED = ("uniform", "constrained", "near_bounds", "trajectory")
 ADVERSARIAL = ("per_region", "facet")
-# Classes whose float answers are measured, not yet held to the allowance:
-# points just inside the facets of thin regions, where the float KKT test
-# can take the region across (3 of 20,125 answers off by up to 2.6e-3).
-OPEN_CLASSES = ("facet",)
 
 
 def percentile(values, p):
@@ -170,7 +167,7 @@ def compare(expected, answers, per_instruction):
             c["changed_by_class"][kind] = c["changed_by_class"].get(kind, 0) + 1
             if len(e) > 9 and e[9] == "1":
                 c["boundary_changes"] += 1
-            elif kind not in OPEN_CLASSES:
+            else:
                 c["changed"] += 1
             continue
         if status != 0:
@@ -183,8 +180,6 @@ def compare(expected, answers, per_instruction):
         c["worst"] = max(c["worst"], err)
         if err > 1e-3:
             c["off_by_class"][kind] = c["off_by_class"].get(kind, 0) + 1
-            if kind in OPEN_CLASSES:
-                continue
             c["off"] += 1
             if len(c["first"]) < 5:
                 c["first"].append({"region": region, "answered": int(q[1]), "error": err})
@@ -241,8 +236,11 @@ def build_report(a, c, footprint, stack, per_instruction, stated, steps, paths, 
                             for k, v in STRETCH_TARGETS.items()},
     }
     report["meets_targets"] = all(t["met"] for t in report["targets"].values())
-    checked = sum(len(v) for k, v in by_class.items() if k not in OPEN_CLASSES)
-    report["correct"] = c["changed"] <= checked // 500 and c["off"] == 0
+    # Every class is held to the allowance (the facet points too, since
+    # session 27), and every status change counts, at a boundary or not.
+    queries = sum(len(v) for v in by_class.values())
+    report["correct"] = (c["changed"] + c["boundary_changes"] <= queries // 500
+                         and c["off"] == 0)
     return report
 
 
@@ -252,8 +250,7 @@ def print_summary(r):
           f"{r['instructions_median']}, p99 {r['instructions_p99']}, max "
           f"{r['instructions_max']}; {r['status_changed']} status changes (and "
           f"{r['status_changed_at_the_boundary']} within float's resolution of a boundary), "
-          f"{r['control_mismatches']} control mismatches (worst {r['worst_control_error']:.3g}; "
-          f"classes {', '.join(OPEN_CLASSES)} reported, not checked)")
+          f"{r['control_mismatches']} control mismatches (worst {r['worst_control_error']:.3g})")
     for k, v in sorted(r["by_class"].items()):
         print(f"embedded:   {k:12s} {v['queries']:6d} queries, instructions median {v['median']}, "
               f"p99 {v['p99']}, max {v['max']}; {v['status_changed']} status changes, "

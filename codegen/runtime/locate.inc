@@ -30,12 +30,13 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
 
 /* Of the regions tried that came nearest, those within raw_limit in the
    walk's units: the least violated in the library's units (lowest id on
-   ties), that violation in *best, and, when it is within FMPC_LOOSE_TOL
-   (an answer), its KKT point in *sp; -1 when none, or when *left cannot
+   ties), that violation in *best, and, when it is within tol (an answer,
+   fmpc_loose_tol), its KKT point in *sp; -1 when none, or when *left cannot
    pay for the tests (a test and a scaled one a region, a test for the
    answer). */
-static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const fmpc_real* x,
-                          fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best, int32_t* left) {
+static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, fmpc_real tol,
+                          const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best,
+                          int32_t* left) {
   fmpc_kkt s;
   int32_t best_r = -1;
   int i, worst;
@@ -56,7 +57,7 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, const f
       best_r = near->region[i];
     }
   }
-  if (best_r >= 0 && *best <= FMPC_LOOSE_TOL) {
+  if (best_r >= 0 && *best <= tol) {
     if (!fmpc_spend(left, FMPC_COST_TEST)) {
       *best = 1e30f;
       return -1;
@@ -102,23 +103,36 @@ static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp
   return -1;
 }
 
-/* 1 when x lies beyond one of K's supporting half-spaces by more than
-   FMPC_OUTSIDE_MARGIN: outside every region. */
-static int fmpc_beyond_k(const fmpc_real* x) {
+/* How far x lies beyond K's supporting half-spaces: the most one is
+   exceeded, or the first excess over FMPC_OUTSIDE_MARGIN (then x is
+   outside every region). */
+static fmpc_real fmpc_beyond_k(const fmpc_real* x) {
   int i;
+  fmpc_real top = -1e30f;
   FMPC_MARK(FMPC_STEP_K_ROWS, 1);
-  for (i = 0; i < FMPC_KROWS; ++i) {
-    if (fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i] > FMPC_OUTSIDE_MARGIN) break;
+  for (i = 0; i < FMPC_KROWS && top <= FMPC_OUTSIDE_MARGIN; ++i) {
+    const fmpc_real e = fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i];
+    if (e > top) top = e;
   }
   FMPC_MARK(FMPC_STEP_K_ROWS, 0);
-  return i < FMPC_KROWS;
+  return top;
+}
+
+/* The loose answer's tolerance at x, which lies beyond K's half-spaces
+   by beyond: FMPC_LOOSE_TOL (float's resolution of a region's test) where
+   K's rows do not put x outside by more than float's rounding of them
+   (FMPC_K_ROUNDING), else the library's own, FMPC_LIB_TOL, so that a state
+   just beyond the feasible set stays outside, as the library has it. In
+   double the two are the library's. */
+static fmpc_real fmpc_loose_tol(fmpc_real beyond) {
+  return beyond > FMPC_K_ROUNDING ? FMPC_LIB_TOL : FMPC_LOOSE_TOL;
 }
 
 static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
                            int32_t* left) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
-  fmpc_real best = 1e30f;
+  fmpc_real best = 1e30f, beyond, tol;
   int32_t r, best_r = -1;
   int worst, qp;
   near.n = 0;
@@ -135,7 +149,10 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
-  if (!fmpc_spend(left, FMPC_COST_K_ROWS) || fmpc_beyond_k(x)) return -1;
+  if (!fmpc_spend(left, FMPC_COST_K_ROWS)) return -1;
+  beyond = fmpc_beyond_k(x);
+  if (beyond > FMPC_OUTSIDE_MARGIN) return -1;
+  tol = fmpc_loose_tol(beyond);
   r = fmpc_stored_holding(x, d, sp, left);
   if (r >= 0) return r;
   /* Else a region the walk tried may hold x within the library's
@@ -144,8 +161,8 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      the QP and its subset search pay for dozens of KKT solves. Only the
      regions within FMPC_LOOSE_RAW in the walk's units are scaled here (a
      KKT solve and six more each); the answer below scales every one. */
-  r = fmpc_loose(&near, FMPC_LOOSE_RAW, x, d, sp, &best, left);
-  if (r >= 0 && best <= FMPC_LOOSE_TOL) return r;
+  r = fmpc_loose(&near, FMPC_LOOSE_RAW, tol, x, d, sp, &best, left);
+  if (r >= 0 && best <= tol) return r;
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
   qp = fmpc_qp_beside(&near, x, d, &s, left);
@@ -169,8 +186,8 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   /* No region holds x exactly: as the library, the least violated region
      within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
      answers, of those tried that came nearest. */
-  best_r = fmpc_loose(&near, 1e30f, x, d, sp, &best, left);
-  if (best_r >= 0 && best <= FMPC_LOOSE_TOL) return best_r;
+  best_r = fmpc_loose(&near, 1e30f, tol, x, d, sp, &best, left);
+  if (best_r >= 0 && best <= tol) return best_r;
   /* Last, along the segment from the cell's centre. */
   r = fmpc_line_walk(x, d, sp, left);
   if (r >= 0) return r;
@@ -228,12 +245,14 @@ static int fmpc_evaluate_left(const fmpc_real x[6], fmpc_real psi, int32_t hint,
     if (!(x[i] - x[i] == 0)) return FMPC_INVALID; /* NaN or infinite */
   }
   if (!(psi - psi == 0)) return FMPC_INVALID;
-  /* X is a box. A state beyond it by at most FMPC_LOOSE_TOL is located at
-     its nearest point of X (as the library's least violated region holds
-     that point), and the law is evaluated at the state itself. */
+  /* X is a box. A state beyond it by at most the library's tolerance
+     (FMPC_LIB_TOL: x and X's bounds compare exactly, no rounding to
+     forgive) is located at its nearest point of X (as the library's least
+     violated region holds that point), and the law is evaluated at the
+     state itself. */
   for (i = 0; i < 6; ++i) {
     xq[i] = x[i];
-    if (x[i] < fmpc_xlo[i] - FMPC_LOOSE_TOL || x[i] > fmpc_xhi[i] + FMPC_LOOSE_TOL)
+    if (x[i] < fmpc_xlo[i] - FMPC_LIB_TOL || x[i] > fmpc_xhi[i] + FMPC_LIB_TOL)
       return FMPC_OUTSIDE;
     if (x[i] < fmpc_xlo[i]) xq[i] = fmpc_xlo[i];
     if (x[i] > fmpc_xhi[i]) xq[i] = fmpc_xhi[i];
@@ -247,7 +266,7 @@ static int fmpc_evaluate_left(const fmpc_real x[6], fmpc_real psi, int32_t hint,
     if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
     fmpc_rhs_at(&d, x);
     (void)fmpc_violation(r, x, &d, &s, &worst, 0);
-    if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LOOSE_TOL)) return FMPC_OUTSIDE;
+    if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LIB_TOL)) return FMPC_OUTSIDE;
   }
   fmpc_answer(r, x, psi, &s, out);
   return FMPC_OK;
