@@ -70,15 +70,17 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 7,058,380 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 25), the hardest region
-// centre the export answers takes 829,180 and the hardest facet point
-// 2,028,580; the 134 states it calls outside after every fallback (float's
-// status changes) spend up to 2,163,680 for nothing. 2,400,000 changes none
-// of the 42,550 answers in either precision, has a sixth more than the
-// hardest facet point takes and twice the room every region centre needs
-// (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 2400000;
+// 7,349,380 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 27), the hardest region
+// centre the export answers takes 1,012,280 and the hardest facet point
+// 1,573,780; the 5 states it calls outside after every fallback (float's
+// status changes, each within float's resolution of the feasible set's
+// boundary) spend up to 1,489,180 for nothing; double's hardest answer
+// takes 1,042,780. 2,200,000 (2,400,000 until session 27, when the hardest
+// facet point took 2,040,580) changes none of the 42,550 answers in either
+// precision, has two fifths more than the hardest facet point takes and
+// twice the room every region centre needs (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 2200000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
