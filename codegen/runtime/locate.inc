@@ -31,7 +31,7 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
 /* Of the regions tried that came nearest, those within raw_limit in the
    walk's units: the least violated in the library's units (lowest id on
    ties), that violation in *best, and, when it is within tol (an answer,
-   fmpc_loose_tol), its KKT point in *sp; -1 when none, or when *left cannot
+   fmpc_outside_k's), its KKT point in *sp; -1 when none, or when *left cannot
    pay for the tests (a test and a scaled one a region, a test for the
    answer). */
 static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, fmpc_real tol,
@@ -118,21 +118,27 @@ static fmpc_real fmpc_beyond_k(const fmpc_real* x) {
   return top;
 }
 
-/* The loose answer's tolerance at x, which lies beyond K's half-spaces
-   by beyond: FMPC_LOOSE_TOL (float's resolution of a region's test) where
-   K's rows do not put x outside by more than float's rounding of them
+/* After a failed walk: 1 when x lies beyond K's half-spaces by more than
+   FMPC_OUTSIDE_MARGIN (outside every region) or *left cannot pay for
+   them; else 0, and in *tol the loose answer's tolerance at x:
+   FMPC_LOOSE_TOL (float's resolution of a region's test) where K's rows do
+   not put x outside by more than float's rounding of them
    (FMPC_K_ROUNDING), else the library's own, FMPC_LIB_TOL, so that a state
    just beyond the feasible set stays outside, as the library has it. In
    double the two are the library's. */
-static fmpc_real fmpc_loose_tol(fmpc_real beyond) {
-  return beyond > FMPC_K_ROUNDING ? FMPC_LIB_TOL : FMPC_LOOSE_TOL;
+static int fmpc_outside_k(const fmpc_real* x, fmpc_real* tol, int32_t* left) {
+  fmpc_real beyond;
+  if (!fmpc_spend(left, FMPC_COST_K_ROWS)) return 1;
+  beyond = fmpc_beyond_k(x);
+  *tol = beyond > FMPC_K_ROUNDING ? FMPC_LIB_TOL : FMPC_LOOSE_TOL;
+  return beyond > FMPC_OUTSIDE_MARGIN;
 }
 
 static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
                            int32_t* left) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
-  fmpc_real best = 1e30f, beyond, tol;
+  fmpc_real best = 1e30f, tol;
   int32_t r, best_r = -1;
   int worst, qp;
   near.n = 0;
@@ -149,15 +155,12 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
-  if (!fmpc_spend(left, FMPC_COST_K_ROWS)) return -1;
-  beyond = fmpc_beyond_k(x);
-  if (beyond > FMPC_OUTSIDE_MARGIN) return -1;
-  tol = fmpc_loose_tol(beyond);
+  if (fmpc_outside_k(x, &tol, left)) return -1;
   r = fmpc_stored_holding(x, d, sp, left);
   if (r >= 0) return r;
-  /* Else a region the walk tried may hold x within the library's
-     tolerance (a facet point of a thin region, which the walk's exact
-     test calls outside by round-off): as the loose answer below, before
+  /* Else a region the walk tried may hold x within the loose tolerance
+     (a facet point of a thin region, which the walk's exact test calls
+     outside by round-off): as the loose answer below, before
      the QP and its subset search pay for dozens of KKT solves. Only the
      regions within FMPC_LOOSE_RAW in the walk's units are scaled here (a
      KKT solve and six more each); the answer below scales every one. */
@@ -184,7 +187,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     opt = s;
   }
   /* No region holds x exactly: as the library, the least violated region
-     within FMPC_LOOSE_TOL (in the library's units; lowest id on ties)
+     within the loose tolerance (in the library's units; lowest id on ties)
      answers, of those tried that came nearest. */
   best_r = fmpc_loose(&near, 1e30f, tol, x, d, sp, &best, left);
   if (best_r >= 0 && best <= tol) return best_r;
