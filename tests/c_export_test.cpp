@@ -602,6 +602,85 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
   expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_every"), thin);
 }
 
+// Float's loose answer takes a region that holds x within float's
+// resolution (FMPC_LOOSE_TOL, 1e-6), but keeps states beyond the feasible
+// set, which the library calls outside, out: X's box is compared at the
+// library's tolerance, and where K's supporting half-spaces put a state
+// beyond by more than float's rounding of them (FMPC_K_ROUNDING) the loose
+// answer takes the library's tolerance. States are placed along the normal
+// of a boundary facet of each region (the facet its centre's ray along the
+// normal leaves through, no region across by the move rule), 2e-6 and 5e-7
+// beyond it and inside it. Away from the feasible set's boundary (more than
+// float's resolution from it, where either status may hold) float changes
+// the status of at most 0.2 % of them, as everywhere (on the paper's store
+// 9 of 53,908; 17 with the library's loose tolerance, 1e-7). And 5e-7
+// beyond, where either may hold, K's rows keep at least two thirds of the
+// states that the loose answer alone would let in outside (on the paper's
+// store 258 let in of the 10,558 the library calls outside, against 5,062
+// with the rows not consulted: FMPC_K_ROUNDING past any excess).
+TEST_P(CExport, FloatKeepsStatesBeyondTheFeasibleSetOutside) {
+  constexpr double kNear = 5e-7;
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+  std::vector<Query> q;
+  std::vector<double> side;  // signed distance beyond the facet
+  for (int r = 0; r < mpc().num_regions(); ++r) {
+    const index::InteriorPoint& c = centres[static_cast<std::size_t>(r)];
+    if (!(c.radius > 1e-4)) continue;  // the ray's exit is not a corner's
+    const index::Region reg = mpc().region(r);
+    for (Eigen::Index f = 0; f < reg.H.rows(); ++f) {
+      if (reg.facet_neighbor[static_cast<std::size_t>(f)] >= 0) continue;
+      const index::StateVector d = reg.H.row(f).transpose();
+      double t = 0.0;
+      if (index::first_row_hit(reg.H * d, reg.h - reg.H * c.x, &t) != f) continue;
+      for (const double s : {2e-6, -2e-6, kNear, -kNear}) {
+        q.push_back({index::rounded_to_float(index::StateVector(c.x + (t + s) * d)),
+                     index::rounded_to_float(0.3), -1});
+        side.push_back(s);
+      }
+      break;
+    }
+  }
+  ASSERT_GE(q.size(), 40u);
+  std::vector<bool> held(q.size());
+  for (std::size_t i = 0; i < q.size(); ++i) held[i] = mpc().locate_first_hit(q[i].x) >= 0;
+  const auto locator = index::make_locator("rtree", mpc());
+  // Status changes away from the boundary; the near states beyond that the
+  // library calls outside, and how many of them float answers.
+  auto count = [&](const std::vector<Answer>& a, int* changed, int* near_out, int* let_in) {
+    ASSERT_EQ(a.size(), q.size());
+    *changed = *near_out = *let_in = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      const bool answered = a[i].status == 0;
+      if (answered != held[i] &&
+          !index::near_feasible_boundary(*locator, q[i].x, held[i], kFloatResolution))
+        ++*changed;
+      if (side[i] == kNear && !held[i]) {
+        ++*near_out;
+        *let_in += answered;
+      }
+    }
+  };
+  int changed = 0, near_out = 0, let_in = 0;
+  count(run(codegen::Precision::kFloat, q, "float_beyond"), &changed, &near_out, &let_in);
+  int ungated_changed = 0, ungated_out = 0, ungated_in = 0;
+  count(run(codegen::Precision::kFloat, q, "float_beyond_ungated", {},
+            [](std::string* c) {
+              const std::string key = "#define FMPC_K_ROUNDING ";
+              const auto at = c->find(key);
+              ASSERT_NE(at, std::string::npos);
+              c->replace(at, c->find('\n', at) - at, key + "1e30f");
+            }),
+        &ungated_changed, &ungated_out, &ungated_in);
+  EXPECT_LE(changed, static_cast<int>(q.size()) / 500) << "of " << q.size();
+  EXPECT_GT(near_out, 0);
+  EXPECT_LE(3 * let_in, ungated_in)
+      << let_in << " let in, " << ungated_in << " without K's rows, of " << near_out;
+  std::printf(
+      "%zu states along boundary facets: %d status changes away from the boundary; %g beyond, "
+      "%d the library calls outside, %d of them answered (%d with K's rows not consulted)\n",
+      q.size(), changed, kNear, near_out, let_in, ungated_in);
+}
+
 // The regions whose active set float cannot factor (a pivot of the
 // runtime's Cholesky, from the Gram table rounded to float, below its
 // tolerance: on the paper's store 8 slivers 0.9 long and 5e-7 thin, with
