@@ -664,12 +664,7 @@ TEST_P(CExport, FloatKeepsStatesBeyondTheFeasibleSetOutside) {
   count(run(codegen::Precision::kFloat, q, "float_beyond"), &changed, &near_out, &let_in);
   int ungated_changed = 0, ungated_out = 0, ungated_in = 0;
   count(run(codegen::Precision::kFloat, q, "float_beyond_ungated", {},
-            [](std::string* c) {
-              const std::string key = "#define FMPC_K_ROUNDING ";
-              const auto at = c->find(key);
-              ASSERT_NE(at, std::string::npos);
-              c->replace(at, c->find('\n', at) - at, key + "1e30f");
-            }),
+            [](std::string* c) { set_define(c, "FMPC_K_ROUNDING", "1e30f"); }),
         &ungated_changed, &ungated_out, &ungated_in);
   EXPECT_LE(changed, static_cast<int>(q.size()) / 500) << "of " << q.size();
   EXPECT_GT(near_out, 0);
