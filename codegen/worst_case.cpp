@@ -76,7 +76,8 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // one test's worth for refining it.
   const long long qp_iterations = kMaxQpIterations + 1LL;
   const long long loose_scaled = 2LL * kNearest;
-  // The stored regions, twice: their boxes scanned and each tested.
+  // The stored regions, once a query (after a failed walk, or else after
+  // another region is found): their boxes scanned and each tested.
   const long long stored_scan =
       (stored + kStoredBoxesPerFind - 1LL) / kStoredBoxesPerFind * costs.find +
       static_cast<long long>(stored) * costs.region_test;
@@ -84,13 +85,13 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
                  kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + qp_iterations +
-                 after_qp_solves + loose_tests + loose_scaled + 2LL * stored + 3;
+                 after_qp_solves + loose_tests + loose_scaled + stored + 3;
   w.by_limits = kMaxWalk * step +
                 kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) + line +
                 krows * costs.half_space + qp_start * costs.region_test +
                 qp_iterations * costs.qp_iteration + costs.region_test + after_qp_cost +
                 loose_tests * costs.region_test + loose_scaled * costs.scaled_test +
-                costs.region_test + costs.scaled_test + always_paid(costs) + 2 * stored_scan;
+                costs.region_test + costs.scaled_test + always_paid(costs) + stored_scan;
   w.instructions = max_instructions > 0 ? std::min(w.by_limits, max_instructions) : w.by_limits;
   return w;
 }

@@ -1055,17 +1055,17 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
             krows + codegen::kMaxSegmentDegenerate * m);
-  // The regions float cannot factor are scanned twice (after a failed walk,
-  // and after another region is found): their boxes a find's worth each
-  // kStoredBoxesPerFind, each region tested once a scan.
+  // The regions float cannot factor are scanned once a query (after a
+  // failed walk, or else after another region is found): their boxes a
+  // find's worth each kStoredBoxesPerFind, each region tested.
   const int per_find = codegen::kStoredBoxesPerFind;
   const codegen::WorstCase stored =
       codegen::worst_case(m, nz, facets, krows, false, costs, 0, per_find);
-  EXPECT_EQ(stored.by_limits - limits.by_limits, 2 * (costs.find + per_find * costs.region_test));
-  EXPECT_EQ(stored.kkt_solves - limits.kkt_solves, 2 * per_find);
+  EXPECT_EQ(stored.by_limits - limits.by_limits, costs.find + per_find * costs.region_test);
+  EXPECT_EQ(stored.kkt_solves - limits.kkt_solves, per_find);
   const codegen::WorstCase more =
       codegen::worst_case(m, nz, facets, krows, false, costs, 0, per_find + 1);
-  EXPECT_EQ(more.by_limits - stored.by_limits, 2 * (costs.find + costs.region_test));
+  EXPECT_EQ(more.by_limits - stored.by_limits, costs.find + costs.region_test);
 }
 
 // Every entry is found in its region's run and no other (facet, region)

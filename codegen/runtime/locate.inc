@@ -83,9 +83,10 @@ static int fmpc_in_box(const fmpc_real* box, const fmpc_real* x) {
    them hardly lead into them, and the QP, whose factorization fails there
    too, never names them; and a region beside one can hold x by float's
    test where the sliver holds it exactly, its law up to 1e5 times the
-   distance off. So each whose box holds x is tested, after a failed walk
-   and after any other region is found (fmpc_locate): the boxes paid a
-   find's worth each FMPC_STORED_PER_FIND, each tested a test's. */
+   distance off. So each whose box holds x is tested, once a query: after a
+   failed walk, or else after any other region is found (fmpc_locate): the
+   boxes paid a find's worth each FMPC_STORED_PER_FIND, each tested a
+   test's. */
 static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp,
                                    int32_t* left) {
 #if FMPC_STORED
@@ -134,8 +135,11 @@ static int fmpc_outside_k(const fmpc_real* x, fmpc_real* tol, int32_t* left) {
   return beyond > FMPC_OUTSIDE_MARGIN;
 }
 
+/* The region holding x, or -1; *scanned set when the stored regions were
+   tested (fmpc_stored_holding), so that fmpc_locate does not test them
+   again. */
 static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
-                           int32_t* left) {
+                           int32_t* left, int* scanned) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
   fmpc_real best = 1e30f, tol;
@@ -157,6 +161,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      (by more than the margin), x is outside: no QP needed. */
   if (fmpc_outside_k(x, &tol, left)) return -1;
   r = fmpc_stored_holding(x, d, sp, left);
+  *scanned = 1;
   if (r >= 0) return r;
   /* Else a region the walk tried may hold x within the loose tolerance
      (a facet point of a thin region, which the walk's exact test calls
@@ -217,12 +222,14 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
    where the sliver's law is already up to 3e-3 away (the paper's store).
    The hub is no sliver's neighbour (it has no active row, a sliver nine),
    so the states it holds, most of X, skip the boxes, as do the states
-   beyond the box of them all (fmpc_st_all). */
+   beyond the box of them all (fmpc_st_all) and those whose failed walk
+   has tested the stored regions already (none held x). */
 static int32_t fmpc_locate(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
                            int32_t* left) {
-  const int32_t r = fmpc_search(x, d, hint, sp, left);
+  int scanned = 0;
+  const int32_t r = fmpc_search(x, d, hint, sp, left, &scanned);
 #if FMPC_STORED
-  if (r >= 0 && r != FMPC_HUB && fmpc_in_box(fmpc_st_all, x) && fmpc_stored(r) < 0) {
+  if (r >= 0 && !scanned && r != FMPC_HUB && fmpc_in_box(fmpc_st_all, x) && fmpc_stored(r) < 0) {
     fmpc_kkt t;
     const int32_t in = fmpc_stored_holding(x, d, &t, left);
     if (*left < 0) return -1; /* out of its allowance: outside, as anywhere */

@@ -50,9 +50,10 @@ inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 // The stored regions' boxes (float: the regions float cannot factor) are
 // scanned for a find's worth each this many (8 box checks take about 300
 // instructions of a find's 1,500); a stored region whose box holds x is
-// then tested, a test's worth. The scan runs twice at most: after a failed
-// walk, and after any other region is found (a stored region holding x
-// answers it, session 27).
+// then tested, a test's worth. The scan runs once a query at most: after a
+// failed walk, or else after any other region is found (a stored region
+// holding x answers it, session 27; session 28 dropped the second scan
+// that repeated the first, to the same end, after a failed walk).
 inline constexpr int kStoredBoxesPerFind = 8;
 // Crossings of the walk along a segment (from the grid cell's centre to x),
 // tried where the facet walk fails. Measured on the paper's store: at most
@@ -138,8 +139,8 @@ long long always_paid(const StepCosts& costs = {});
 // max_instructions: a query's allowance (0: none but the limits), at least
 // always_paid(); stored: the regions the float export stores because float
 // cannot factor them, their boxes scanned (a find's worth each
-// kStoredBoxesPerFind) and each whose box holds x tested, twice: after a
-// failed walk and after another region is found.
+// kStoredBoxesPerFind) and each whose box holds x tested, once a query:
+// after a failed walk, or else after another region is found.
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                      const StepCosts& costs = {}, long long max_instructions = 0, int stored = 0);
 
