@@ -71,7 +71,7 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 7,349,380 on the paper's store. Counted so on the host at every query of
+// 7,203,880 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 27), the hardest region
 // centre the export answers takes 1,012,280 and the hardest facet point
 // 1,573,780; the 5 states it calls outside after every fallback (float's
