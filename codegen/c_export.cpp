@@ -266,7 +266,12 @@ void write_allowance(const CExport& out, std::ostringstream& c) {
     for (char& ch : name) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
     c << "#define FMPC_COST_" << name << " " << s.instructions << "\n";
   }
-  c << "\n";
+  // A region test's cost by the region's active rows (fmpc_cost_test).
+  c << "static const int32_t fmpc_cost_test_rows[FMPC_NZ + 1] = {";
+  for (const StepLimit& s : out.step_costs) {
+    if (s.name.rfind("test_rows_", 0) == 0) c << s.instructions << ", ";
+  }
+  c << "};\n\n";
 }
 
 // The header: the interface, and which store, problem and precision.

@@ -1,6 +1,7 @@
 #include "flatmpc/codegen/worst_case.hpp"
 
 #include <algorithm>
+#include <string>
 
 namespace flatmpc::codegen {
 namespace {
@@ -13,16 +14,24 @@ long long move_cost(const StepCosts& costs, int nz, bool swap_search) {
 
 }  // namespace
 
+long long test_cost(const StepCosts& costs, int rows) {
+  if (rows == 0) return costs.hub_test;
+  return std::min(costs.region_test, costs.test_base + costs.test_per_row * rows);
+}
+
 std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const StepCosts& costs) {
-  return {{"test", costs.region_test},
-          {"find", costs.find},
-          {"move", move_cost(costs, nz, swap_search)},
-          {"scaled", costs.scaled_test},
-          {"qp_iteration", costs.qp_iteration},
-          {"segment_pass", costs.segment_pass},
-          {"k_rows", krows * costs.half_space},
-          {"answer", costs.answer},
-          {"near_seed", costs.near_seed}};
+  std::vector<StepLimit> steps = {{"test", costs.region_test},
+                                  {"find", costs.find},
+                                  {"move", move_cost(costs, nz, swap_search)},
+                                  {"scaled", costs.scaled_test},
+                                  {"qp_iteration", costs.qp_iteration},
+                                  {"segment_pass", costs.segment_pass},
+                                  {"k_rows", krows * costs.half_space},
+                                  {"answer", costs.answer},
+                                  {"near_seed", costs.near_seed}};
+  for (int k = 0; k <= nz; ++k)
+    steps.push_back({"test_rows_" + std::to_string(k), test_cost(costs, k)});
+  return steps;
 }
 
 long long always_paid(const StepCosts& costs) {

@@ -939,20 +939,38 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
     const std::size_t e = c.find(',', p);
     marks.push_back(c.substr(p + 10, e - p - 10));
   }
+  // The last mark is a family: a region test by its active rows, 0 to nz,
+  // a step each (test_rows_0 ...), costed in the C's table by rows.
   const std::vector<codegen::StepLimit>& steps = code.value().step_costs;
-  ASSERT_EQ(marks.size(), steps.size());
+  const int nz = 3 * GetParam();  // three decisions a step of the horizon
+  ASSERT_FALSE(marks.empty());
+  ASSERT_EQ(marks.back(), "TEST_ROWS");
+  ASSERT_EQ(marks.size() - 1 + nz + 1, steps.size());
+  EXPECT_NE(c.find("FMPC_STEPS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1\n"), std::string::npos);
+  EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 1)"), std::string::npos);
+  std::string by_rows = "fmpc_cost_test_rows[FMPC_NZ + 1] = {";
   for (std::size_t i = 0; i < steps.size(); ++i) {
     std::string name = steps[i].name;
     for (char& ch : name) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
-    EXPECT_EQ(marks[i], name) << "step " << i;
     EXPECT_GT(steps[i].instructions, 0) << name;
-    EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_" + name + ", 1)"), std::string::npos) << name;
+    if (i + 1 < marks.size()) {
+      EXPECT_EQ(marks[i], name) << "step " << i;
+      EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_" + name + ", 1)"), std::string::npos) << name;
+    } else {
+      const int rows = static_cast<int>(i + 1 - marks.size());
+      EXPECT_EQ(name, "TEST_ROWS_" + std::to_string(rows)) << "step " << i;
+      // At most the test the bound counts, rising with the rows.
+      EXPECT_LE(steps[i].instructions, steps[0].instructions) << name;
+      if (rows > 0) EXPECT_GT(steps[i].instructions, steps[i - 1].instructions) << name;
+      by_rows += std::to_string(steps[i].instructions) + ", ";
+    }
     // What the searches pay for the step from a query's allowance.
     EXPECT_NE(
         c.find("#define FMPC_COST_" + name + " " + std::to_string(steps[i].instructions) + "\n"),
         std::string::npos)
         << name;
   }
+  EXPECT_NE(c.find(by_rows + "};\n"), std::string::npos) << by_rows;
   EXPECT_NE(code.value().header.find("#define FMPC_MAX_INSTRUCTIONS " +
                                      std::to_string(code.value().worst_case.instructions) + "\n"),
             std::string::npos);
@@ -964,7 +982,8 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
 // query (fmpc_longest_paths, codegen/runtime/longest_paths.inc), so that
 // the board times each step's worst case at every region the workload
 // names. At every region's centre and a point just inside a facet of each:
-// it runs (the region's set is independent), marks every step, and at some
+// it runs (the region's set is independent), marks every step (of the
+// tests by active rows, its region's own count), and at some
 // of those points (within FMPC_STEER_TOL of the region's boundary) takes
 // the steering test's longest way. The flight build has none of it.
 TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
@@ -973,7 +992,10 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
   const std::string& c = code.value().source;
   ASSERT_NE(c.find("#ifdef FMPC_LONGEST_PATHS"), std::string::npos);
   EXPECT_LT(c.find("#ifdef FMPC_LONGEST_PATHS"), c.find("fmpc_longest_paths("));
-  const unsigned long every_step = (1ul << code.value().step_costs.size()) - 1;
+  // Every step, of the tests by active rows (the last steps, 0 to nz rows)
+  // the one of the region's own count.
+  const std::size_t by_rows = 3 * GetParam() + 1;
+  const unsigned long every_step = (1ul << (code.value().step_costs.size() - by_rows)) - 1;
   std::vector<Query> q = every_region();
   const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
   for (std::size_t id = 0; id < centres.size(); ++id) {  // and a point just inside a facet
@@ -994,7 +1016,10 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
     if (a[i].status != 0) continue;
     ++answered;
     EXPECT_GE(a[i].spent, 1) << "point " << i << ", region " << a[i].region;
-    EXPECT_EQ(static_cast<unsigned long>(a[i].out_of_allowance), every_step) << "point " << i;
+    const std::size_t rows = mpc().region(a[i].region).active.size();
+    EXPECT_EQ(static_cast<unsigned long>(a[i].out_of_allowance),
+              every_step | 1ul << (code.value().step_costs.size() - by_rows + rows))
+        << "point " << i;
     steering += a[i].spent == 2;
   }
   EXPECT_GT(answered, static_cast<int>(q.size()) * 99 / 100);

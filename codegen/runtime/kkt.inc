@@ -13,8 +13,10 @@ static const char* const kCRuntimeKkt = R"C(
    ends one and starts the next (the QP's iterations). */
 #ifdef FMPC_MARK
 void fmpc_mark(int step, int phase);
+#define FMPC_MARKED 1
 #else
 #define FMPC_MARK(step, phase) ((void)0)
+#define FMPC_MARKED 0
 #endif
 enum {
   FMPC_STEP_TEST,           /* a region tested at x: a KKT solve and its facets */
@@ -26,7 +28,8 @@ enum {
   FMPC_STEP_K_ROWS,         /* the supporting half-spaces of K, all of them */
   FMPC_STEP_ANSWER,         /* the answer in the region found */
   FMPC_STEP_NEAR_SEED,      /* the start beside x */
-  FMPC_STEPS
+  FMPC_STEP_TEST_ROWS,      /* a region test as above, by its active rows: 0 to FMPC_NZ */
+  FMPC_STEPS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1
 };
 
 /* A query's instructions left, as the stated bound counts them (the costs

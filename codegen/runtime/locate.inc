@@ -22,7 +22,7 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
   }
   s->k = 0;
   /* A stored region (float cannot factor its set) gives no multipliers. */
-  if (from < 0 || fmpc_stored(from) >= 0 || !fmpc_spend(left, FMPC_COST_TEST) ||
+  if (from < 0 || fmpc_stored(from) >= 0 || !fmpc_spend(left, fmpc_cost_test(from)) ||
       fmpc_violation(from, x, d, s, &worst, 1) > 1e29f)
     return fmpc_qp(d, s, 0, left);
   return fmpc_qp(d, s, 1, left);
@@ -49,7 +49,7 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, fmpc_re
     if (near->raw[i] > raw_limit ||
         (near->raw[i] > FMPC_HOLD_TOL && fmpc_stored(near->region[i]) >= 0))
       continue;
-    if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_SCALED)) break;
+    if (!fmpc_spend(left, fmpc_cost_test(near->region[i]) + FMPC_COST_SCALED)) break;
     if (fmpc_violation(near->region[i], x, d, &s, &worst, 0) > 1e29f) continue;
     v = fmpc_scaled_violation(near->region[i], x, d, &s);
     if (v < *best || (v == *best && near->region[i] < best_r)) {
@@ -58,7 +58,7 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, fmpc_re
     }
   }
   if (best_r >= 0 && *best <= tol) {
-    if (!fmpc_spend(left, FMPC_COST_TEST)) {
+    if (!fmpc_spend(left, fmpc_cost_test(best_r))) {
       *best = 1e30f;
       return -1;
     }
@@ -94,7 +94,7 @@ static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp
   for (slot = 0; slot < FMPC_STORED; ++slot) {
     if (slot % FMPC_STORED_PER_FIND == 0 && !fmpc_spend(left, FMPC_COST_FIND)) return -1;
     if (!fmpc_in_box(&fmpc_st_box[slot * 12], x)) continue;
-    if (!fmpc_spend(left, FMPC_COST_TEST)) return -1;
+    if (!fmpc_spend(left, fmpc_cost_test(fmpc_st_id[slot]))) return -1;
     if (fmpc_violation(fmpc_st_id[slot], x, d, sp, &worst, 0) <= FMPC_HOLD_TOL)
       return fmpc_st_id[slot];
   }
@@ -183,7 +183,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     for (add = -1; add < FMPC_M && fmpc_spend(left, FMPC_COST_FIND); ++add) {
       const int32_t cand = fmpc_moved(&last, -1, add);
       if (cand < 0) continue;
-      if (!fmpc_spend(left, FMPC_COST_TEST)) break;
+      if (!fmpc_spend(left, fmpc_cost_test(cand))) break;
       fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst, 0));
     }
   } else {
@@ -273,7 +273,7 @@ static int fmpc_evaluate_left(const fmpc_real x[6], fmpc_real psi, int32_t hint,
   r = fmpc_locate(xq, &d, hint, &s, left);
   if (r < 0) return FMPC_OUTSIDE;
   if (clipped) {
-    if (!fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
+    if (!fmpc_spend(left, fmpc_cost_test(r) + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
     fmpc_rhs_at(&d, x);
     (void)fmpc_violation(r, x, &d, &s, &worst, 0);
     if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LIB_TOL)) return FMPC_OUTSIDE;

@@ -11,6 +11,24 @@ static const char* const kCRuntimeRegions = R"C(
    bytes; ids >= FMPC_M are rows of X). Fixed size: found by an index. */
 static const uint8_t* fmpc_record(int32_t r) { return &fmpc_regions[r * FMPC_REC]; }
 
+/* The number of region r's active rows (the bits set in its active mask). */
+static int fmpc_active_rows(int32_t r) {
+  const uint8_t* a = fmpc_record(r);
+  int l, k = 0;
+  for (l = 0; l < FMPC_ABYTES; ++l) {
+    unsigned b = a[l];
+    for (; b; b &= b - 1u) ++k;
+  }
+  return k;
+}
+
+/* What a test of region r costs in a query's allowance: the most a test of
+   a region with as many active rows took on the board, with margin
+   (codegen/worst_case.hpp's test_cost). */
+static int32_t fmpc_cost_test(int32_t r) {
+  return fmpc_cost_test_rows[r == FMPC_HUB ? 0 : fmpc_active_rows(r)];
+}
+
 /* The rows set in a mask of n bytes, ascending; their number. Each set bit
    costs one step: the lowest is found by table (fmpc_ctz8) and cleared. */
 static int fmpc_rows_of(const uint8_t* mask, int n, uint8_t* out) {
@@ -255,13 +273,21 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
   return fmpc_facet_top(s, facet, nf, x, d, worst);
 }
 
-/* The step above, marked (FMPC_MARK) for its time on the board. */
+/* The step above, marked (FMPC_MARK) for its time on the board: as a
+   test, and as a test of a region with its number of active rows. */
 static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
                                 int* worst, int steer) {
   fmpc_real v;
+#if FMPC_MARKED
+  const int rows = fmpc_active_rows(r);
+  FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 1);
+#endif
   FMPC_MARK(FMPC_STEP_TEST, 1);
   v = fmpc_test_region(r, x, d, s, worst, steer);
   FMPC_MARK(FMPC_STEP_TEST, 0);
+#if FMPC_MARKED
+  FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 0);
+#endif
   return v;
 }
 

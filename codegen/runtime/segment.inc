@@ -198,7 +198,7 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, int
     fmpc_pass q;
     int32_t next;
     fmpc_real ts;
-    if (!fmpc_spend(left, FMPC_COST_TEST)) return -1;
+    if (!fmpc_spend(left, fmpc_cost_test(r))) return -1;
     /* The answer is decided as the facet walk's is (refined, exact). */
     if (p.at_x <= FMPC_SEG_TOL && fmpc_violation(r, x, d, sp, &worst, 1) <= FMPC_HOLD_TOL)
       return r;

@@ -69,7 +69,7 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
     if (k > FMPC_NZ) continue;
     cand = fmpc_find_mask(q);
     if (cand < 0 || cand == avoid) continue;
-    if (!fmpc_spend(left, FMPC_COST_TEST)) break;
+    if (!fmpc_spend(left, fmpc_cost_test_rows[k])) break;
     ++tests;
     v = fmpc_violation(cand, x, d, &t, &worst, 1);
     if (v <= FMPC_HOLD_TOL) {
@@ -140,7 +140,7 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
     if (k > FMPC_NZ) continue;
     cand = fmpc_find(rows, k);
     if (cand < 0) continue;
-    if (tests == FMPC_MAX_SUBSET_TESTS || !fmpc_spend(left, FMPC_COST_TEST)) return -1;
+    if (tests == FMPC_MAX_SUBSET_TESTS || !fmpc_spend(left, fmpc_cost_test_rows[k])) return -1;
     ++tests;
     v = fmpc_violation(cand, x, d, &s, &worst, 0);
     if (v <= FMPC_HOLD_TOL) {
@@ -173,7 +173,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     for (k = 0; k < step; ++k) {
       again |= seen_r[k] == r && seen_prev[k] == prev && seen_detours[k] == detours;
     }
-    if (again || !fmpc_spend(left, FMPC_COST_TEST + FMPC_COST_MOVE)) break;
+    if (again || !fmpc_spend(left, fmpc_cost_test(r) + FMPC_COST_MOVE)) break;
     seen_r[step] = r;
     seen_prev[step] = prev;
     seen_detours[step] = (uint8_t)detours;

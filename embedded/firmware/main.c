@@ -28,7 +28,7 @@ uint32_t stack_high_water(void);
    printed at the end as "M step ticks". Phase 1 starts a step, 0 ends it, 2
    ends one and starts the next. Unreferenced, and so left out by the
    linker, in the first run's build. */
-#define MAX_STEPS 16
+#define MAX_STEPS 32
 static uint32_t step_at[MAX_STEPS], step_most[MAX_STEPS];
 static int steps_marked;
 void fmpc_mark(int step, int phase);
@@ -71,7 +71,7 @@ static uint32_t bits_set(const uint8_t* bits, uint32_t n) {
    span's start (-1: the query's start, before any payment) and per
    whether the span ended the query, printed as "P paid final ticks". Only
    within fmpc_evaluate_within's call in the query loop (spans_open). */
-#define MAX_PAID 32
+#define MAX_PAID 128
 static int32_t paid_cost[MAX_PAID];
 static uint8_t paid_final[MAX_PAID];
 static uint32_t paid_most[MAX_PAID];

@@ -12,6 +12,7 @@
 // says how it is derived.
 #pragma once
 
+#include <string>
 #include <vector>
 
 namespace flatmpc::codegen {
@@ -71,17 +72,17 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 7,203,880 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 27), the hardest region
-// centre the export answers takes 1,012,280 and the hardest facet point
-// 1,573,780; the 5 states it calls outside after every fallback (float's
-// status changes, each within float's resolution of the feasible set's
-// boundary) spend up to 1,489,180 for nothing; double's hardest answer
-// takes 1,042,780. 2,200,000 (2,400,000 until session 27, when the hardest
-// facet point took 2,040,580) changes none of the 42,550 answers in either
-// precision, has two fifths more than the hardest facet point takes and
-// twice the room every region centre needs (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 2200000;
+// 7,082,630 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 28: tests by their active
+// rows, a find 1,250), the hardest region centre the export answers takes
+// 834,830 and the hardest facet point 1,361,180; the 5 states it calls
+// outside after every fallback (float's status changes, each within
+// float's resolution of the feasible set's boundary) spend up to 1,247,380
+// for nothing; double's hardest answer takes 904,580. 1,800,000 (2,200,000
+// in session 27, 2,400,000 before) changes none of the 42,550 answers in
+// either precision, has a third more than the hardest facet point takes
+// and twice the room every region centre needs (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 1800000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -98,10 +99,20 @@ inline constexpr long long kMaxInstructions = 2200000;
 // 10,303 (counted as a region test), K's 282 half-spaces 7,363, the answer
 // 1,208 (5,101 at a yaw of 3e38 before the float export reduced the yaw
 // itself), the start beside x 393; the fullest span 7,482 of the 11,000
-// paid for a QP iteration.
+// paid for a QP iteration. Session 28: a find's span (the set built, its
+// find, the search's own glue) at most 809, so a find counts 1,250.
 struct StepCosts {
-  long long region_test = 18000;   // KKT solve (<= 9 rows), refinement, facet scans
-  long long find = 1500;           // a mask built and found by binary search
+  long long region_test = 18000;  // KKT solve (<= 9 rows), refinement, facet scans
+  // A region test by its active rows (test_cost, session 28): the hub's
+  // (no active row: its stored rows a x + b), else a KKT test's base and
+  // its share per row, never more than region_test. Measured maxima on the
+  // board, 0 to 9 rows: 2,167, 4,732, 5,357, 6,083, 7,357, 8,202, 8,143,
+  // 8,994, 9,875, 11,529; counted 3,500, 7,300, 8,600, ..., 17,700 (at
+  // least half as much again each).
+  long long hub_test = 3500;
+  long long test_base = 6000;
+  long long test_per_row = 1300;
+  long long find = 1250;           // a mask built and found by binary search
   long long qp_iteration = 11000;  // one Goldfarb-Idnani step and the row scan after it
   long long half_space = 40;       // one supporting half-space of the feasible set
   long long scaled_test = 24000;   // the library-scaled violation of one region
@@ -110,8 +121,12 @@ struct StepCosts {
   long long near_seed = 1500;      // the start beside x: quantization, one k-d descent
 };
 
+// What a test of a region with rows active rows costs (at most
+// region_test, which the bound counts for every test).
+long long test_cost(const StepCosts& costs, int rows);
+
 struct StepLimit {
-  const char* name;
+  std::string name;
   long long instructions;
 };
 std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search,
