@@ -347,7 +347,8 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
   c << "/* The walk's start beside x: a k-d tree over the regions' centres, their\n"
        "   coordinates quantized to 16 bits of X's sides (node k's children 2k and\n"
        "   2k + 1; node k's axis in the nibble k % 2 of fmpc_near_dim[k / 2]), per\n"
-       "   leaf a region and its centre's coordinates to 8 bits; and a\n"
+       "   leaf a region; per region its centre's coordinates to 4 bits (two a\n"
+       "   byte, coordinate d in the nibble d % 2 of byte 3 r + d / 2); and a\n"
        "   bit per cell of a grid over X, set where a centre lies in the cell. */\n"
     << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_OCCUPANCY "
     << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST " << internal::kNearDistance << "\n";
@@ -363,7 +364,8 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
   w.integers(c, "uint8_t", "fmpc_near_point", t.near.point);
   w.integers(c, "uint8_t", "fmpc_near_occupied", t.near.occupied);
   c << "/* Regions, by store id: per region the mask of its active rows,\n"
-       "   then the mask of its facet rows (ids >= FMPC_M are rows of X). */\n";
+       "   then the mask of its facet rows among the constraint rows (X's rows\n"
+       "   are never violated at a state clipped into X). */\n";
   w.integers(c, "uint8_t", "fmpc_regions", t.records);
   c << "/* The regions in the order of their active masks read as numbers. */\n";
   w.integers(c, "uint16_t", "fmpc_by_mask", t.by_mask);

@@ -112,16 +112,24 @@ index::Result<LeastDistance> least_distance(const index::CondensedMpqp& q) {
 }
 
 // One fixed-size record a region: the mask of its active rows (abytes),
-// then the mask of its facet rows.
+// then the mask of its facet rows among the constraint rows. X's rows are
+// left out (session 28): a state is clipped into X before it is located,
+// where no row of X is violated, so none is ever a region's most violated
+// facet or decides its test (the clipped state's re-test at itself is
+// within FMPC_LIB_TOL of X by the entry check), and a byte a region is
+// saved.
 index::Result<std::vector<uint8_t>> region_records(const index::ExplicitMpc& mpc, int abytes,
                                                    int fbytes) {
+  const int m = mpc.mpqp().num_constraints();
   const auto& regions = mpc.regions();
   std::vector<uint8_t> records(regions.size() * static_cast<size_t>(abytes + fbytes), 0);
   for (size_t id = 0; id < regions.size(); ++id) {
     const index::Region& r = regions[id];
     uint8_t* rec = &records[id * static_cast<size_t>(abytes + fbytes)];
     for (int a : r.active) rec[a / 8] |= static_cast<uint8_t>(1u << (a % 8));
-    for (int f : r.facets) rec[abytes + f / 8] |= static_cast<uint8_t>(1u << (f % 8));
+    for (int f : r.facets) {
+      if (f < m) rec[abytes + f / 8] |= static_cast<uint8_t>(1u << (f % 8));
+    }
   }
   return records;
 }
@@ -171,8 +179,6 @@ void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector
     }
     const std::size_t leaf = node - (std::size_t{1} << t->depth);
     t->leaf[leaf] = best < 0 ? 0xFFFF : static_cast<uint16_t>(ids[best]);
-    for (int d = 0; d < 6 && best >= 0; ++d)
-      t->point[6 * leaf + d] = static_cast<uint8_t>(q[best][d] >> 8);
     return;
   }
   const int dim =
@@ -207,12 +213,16 @@ NearTree near_tree(const std::vector<index::InteriorPoint>& centres, const Eigen
   t.cut.assign(std::size_t{1} << t.depth, 0);
   t.dim.assign(std::size_t{1} << t.depth, 0);
   t.leaf.assign(std::size_t{1} << t.depth, 0xFFFF);
-  t.point.assign(6 * (std::size_t{1} << t.depth), 0);
+  t.point.assign(3 * centres.size(), 0);
   std::size_t cells = 1;
   for (int d = 0; d < 6; ++d) cells *= kNearOccupancy;
   t.occupied.assign((cells + 7) / 8, 0);
   for (const auto& p : q)
     t.occupied[occupancy_cell(p) / 8] |= static_cast<uint8_t>(1u << (occupancy_cell(p) % 8));
+  for (int k = 0; k < n; ++k) {
+    for (int d = 0; d < 6; ++d)
+      t.point[3 * ids[k] + d / 2] |= static_cast<uint8_t>((q[k][d] >> 12) << (4 * (d % 2)));
+  }
   std::vector<int> order(n);
   for (int k = 0; k < n; ++k) order[k] = k;
   near_split(q, ids, order, 0, n, 0, 1, &t);
@@ -324,7 +334,7 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   if (!ld) return ld.error();
   t.qp = std::move(ld).value();
   t.abytes = (t.m + 7) / 8;
-  t.fbytes = (t.m + t.xrows + 7) / 8;
+  t.fbytes = (t.m + 7) / 8;
   auto records = region_records(mpc, t.abytes, t.fbytes);
   if (!records) return records.error();
   t.records = std::move(records).value();
@@ -357,8 +367,11 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   for (int v = 1; v < 256; ++v) {
     while (!((v >> t.ctz8[v]) & 1)) ++t.ctz8[v];
   }
-  for (int id = 0; id < mpc.num_regions(); ++id)
-    t.facet_rows = std::max(t.facet_rows, static_cast<int>(mpc.region(id).facets.size()));
+  for (int id = 0; id < mpc.num_regions(); ++id) {
+    const auto& facets = mpc.region(id).facets;
+    const auto rows = std::count_if(facets.begin(), facets.end(), [&](int f) { return f < t.m; });
+    t.facet_rows = std::max(t.facet_rows, static_cast<int>(rows));
+  }
   return t;
 }
 
@@ -461,6 +474,10 @@ StoredRegions float_unfactorable(const index::ExplicitMpc& mpc, const LeastDista
   return out;
 }
 
+int near_coordinate(const NearTree& t, int region, int d) {
+  return (((t.point[3 * region + d / 2] >> (4 * (d % 2))) & 15) << 4) | 8;
+}
+
 std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& lo,
                                       const Eigen::Ref<const Eigen::VectorXd>& x) {
   std::array<uint16_t, 6> q;
@@ -481,13 +498,14 @@ int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
   for (int level = 0; level < t.depth; ++level)
     node = 2 * node + (q[t.dim[node]] >= t.cut[node] ? 1 : 0);
   const std::size_t leaf = node - (std::size_t{1} << t.depth);
-  if (t.leaf[leaf] == 0xFFFF) return -1;
+  const int r = t.leaf[leaf];
+  if (r == 0xFFFF) return -1;
   int dist2 = 0;
   for (int d = 0; d < 6; ++d) {
-    const int e = (q[d] >> 8) - t.point[6 * leaf + d];
+    const int e = (q[d] >> 8) - near_coordinate(t, r, d);
     dist2 += e * e;
   }
-  return dist2 <= kNearDistance * kNearDistance ? t.leaf[leaf] : -1;
+  return dist2 <= kNearDistance * kNearDistance ? r : -1;
 }
 
 SparseRows sparse_rows(const Eigen::MatrixXd& m) {

@@ -14,8 +14,10 @@
 
 namespace flatmpc::codegen::internal {
 
-// Cells per axis of the seed grid: 5^6 = 15,625 cells (31 KiB of flash).
-constexpr int kGridCells = 5;
+// Cells per axis of the seed grid: 4^6 = 4,096 cells (8 KiB of flash; 5^6,
+// 31 KiB, until session 28, when the start beside x took more of the
+// flash: the walks and counts of the workload are as with 5^6).
+constexpr int kGridCells = 4;
 
 // The QP in least-distance form (as index::DenseQpSolver): H = R'R,
 // z = R^-1 u - H^-1 F x, and G z <= w + S x  <=>  M u <= w + D x with
@@ -75,16 +77,19 @@ ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions)
 // The walk's start beside x (docs/embedded.md, issue 26): a complete k-d
 // tree over the regions' Chebyshev centres, coordinates quantized to 16 bits
 // of X's sides, each leaf keeping one of its at most kNearLeafPoints
-// centres (the medoid) and that centre's coordinates to 8 bits, so that a
-// start farther than kNearDistance is refused; and an occupancy bitmap of
+// centres (the medoid), and per region its centre's coordinates to 4 bits
+// (session 28; per leaf to 8 bits before), so that a start farther than
+// kNearDistance is refused; and an occupancy bitmap of
 // kNearOccupancy^6 cells, set where a centre lies, which spares the descent
 // elsewhere. About the unconstrained region, every centre lies far (0.3 of
 // X's sides at the median), and a walk from one took 8 regions where the
 // seed grid's took 2. As the library's seed tree (index/seed_tree.hpp),
-// with one point a leaf, not eight (flash). Leaves of 2 centres (session
-// 21; of 4 before, until the exceptions' layout freed the flash for twice
-// the leaves): 16,384 for the paper's store, 185 KiB of tables.
-constexpr int kNearLeafPoints = 2;
+// with one point a leaf, not eight (flash). Leaves of 1 centre (session
+// 28, when the centres to 4 bits and the facet masks without X's rows
+// freed the flash; of 2 from session 21, of 4 before): 32,768 leaves for
+// the paper's store, 204 KiB of tables. Against 2 a leaf, the region
+// centres' walks took at most 12 steps at p99 (of 24, p99 12).
+constexpr int kNearLeafPoints = 1;
 constexpr int kNearOccupancy = 6;  // cells a side: 46,656 bits
 constexpr int kNearDistance = 26;  // in 1/256 of X's sides: 0.1
 struct NearTree {
@@ -93,12 +98,15 @@ struct NearTree {
   std::vector<uint16_t> cut;      // node 1 .. 2^depth - 1 (heap order; [0] unused)
   std::vector<uint8_t> dim;       // the axis node k cuts
   std::vector<uint16_t> leaf;     // the region per leaf; 0xFFFF: none
-  std::vector<uint8_t> point;     // per leaf its centre's coordinates >> 8 (6 each)
+  std::vector<uint8_t> point;     // per region its centre's coordinates >> 12, two a byte (3 each)
   std::vector<uint8_t> occupied;  // a bit per occupancy cell
 };
 // The quantized coordinates of x, as the runtime computes them.
 std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& lo,
                                       const Eigen::Ref<const Eigen::VectorXd>& x);
+// Coordinate d of region's centre as the runtime compares it: in 1/256 of
+// X's sides, the middle of its 4-bit bin.
+int near_coordinate(const NearTree& t, int region, int d);
 // The region the runtime's descent gives at x (-1: none), for the tests.
 int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
               const Eigen::Ref<const Eigen::VectorXd>& x);
@@ -176,7 +184,7 @@ struct CTables {
   WalkExceptions essential, all;
   HubRows hub;
   std::vector<index::InteriorPoint> centres;  // the regions' Chebyshev centres
-  int facet_rows = 0;                         // the most facet rows of one region
+  int facet_rows = 0;                         // the most constraint facet rows of one region
 };
 
 // Fails when the store does not fit the tables' types (more than 255 rows

@@ -500,14 +500,27 @@ TEST_P(CExport, TheWarmStartedQpAnswersAsTheColdOne) {
   }
 }
 
+// Edits of the C that make the facet walk fail at many region centres, for
+// the cases that test what comes after it: no start beside x (a distance
+// of 0 refuses every leaf's centre, so walks start from the seed grid), and
+// walks of at most 2 regions.
+const std::pair<std::string, std::string> kNoStartBeside = {"#define FMPC_NEAR_DIST 26",
+                                                            "#define FMPC_NEAR_DIST 0"};
+const std::pair<std::string, std::string> kShortWalk = {"#define FMPC_MAX_WALK 48",
+                                                        "#define FMPC_MAX_WALK 2"};
+
 TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
   const std::vector<Query> q = every_region();
   // No flips, and no walk along a segment after the QP (it would find most
-  // of these regions, and the path would not be taken).
+  // of these regions, and the path would not be taken); and walks that fail
+  // at many centres (from the seed grid's start, at most kShortWalk
+  // regions), since the start beside x finds nearly every centre's region.
   const std::vector<Answer> a =
       run(codegen::Precision::kDouble, q, "no_flips", {},
           edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
-                        {"#define FMPC_MAX_LINE 32", "#define FMPC_MAX_LINE 0"}}));
+                        {"#define FMPC_MAX_LINE 32", "#define FMPC_MAX_LINE 0"},
+                        kNoStartBeside,
+                        kShortWalk}));
   ASSERT_EQ(a.size(), q.size());
   int missed = 0;  // answered from the QP's optimum: the region named does not hold x
   for (size_t i = 0; i < q.size(); ++i) {
@@ -536,10 +549,13 @@ TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
 // that the export otherwise calls outside.
 TEST_P(CExport, TheWalkAlongASegmentAnswersWhereTheQpSearchGaveUp) {
   const std::vector<Query> q = every_region();
+  // Walks that fail at many centres, as above.
   const auto without_search = [](const char* line) {
     return edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
                          {"#define FMPC_QP_ANSWERS 1", "#define FMPC_QP_ANSWERS 0"},
-                         {"#define FMPC_MAX_LINE 32", line}});
+                         {"#define FMPC_MAX_LINE 32", line},
+                         kNoStartBeside,
+                         kShortWalk});
   };
   const std::vector<Answer> with =
       run(codegen::Precision::kDouble, q, "line", {}, without_search("#define FMPC_MAX_LINE 32"));
@@ -859,9 +875,11 @@ TEST_P(CExport, AQueryOutOfItsAllowanceIsOutsideAndSaysSo) {
   const codegen::StepCosts costs;
   const long long bound =
       codegen::export_c(mpc(), codegen::Precision::kFloat, "bound").value().worst_case.instructions;
-  // A test and a move (with the swap search, a find per row and one more).
-  const long long one_step =
-      codegen::always_paid() + costs.region_test + costs.find * (mpc().mpqp().num_decisions() + 1);
+  // A test of a region with one active row and a move (with the swap
+  // search, a find per row and one more): the hub and the regions of one
+  // row can pay for their first step, the others cannot.
+  const long long one_step = codegen::always_paid() + codegen::test_cost(costs, 1) +
+                             costs.find * (mpc().mpqp().num_decisions() + 1);
   const auto with = [&](const std::string& tag, long long allowance) {
     return run(codegen::Precision::kFloat, q, tag, {}, {}, driver_within(allowance));
   };

@@ -25,7 +25,7 @@ static int32_t fmpc_cell_of(const fmpc_real* x, fmpc_real* centre) {
    there, about the unconstrained region, the seed grid's start is better. */
 static int32_t fmpc_seed_beside(const fmpc_real* x) {
   uint16_t q[6];
-  uint32_t cell = 0, node = 1, leaf;
+  uint32_t cell = 0, node = 1, r;
   int32_t dist2 = 0;
   int i;
   for (i = 0; i < 6; ++i) {
@@ -39,13 +39,15 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
     const unsigned axis = (fmpc_near_dim[node >> 1] >> ((node & 1u) * 4u)) & 15u;
     node = 2u * node + (q[axis] >= fmpc_near_cut[node] ? 1u : 0u);
   }
-  leaf = node - (1u << FMPC_NEAR_DEPTH);
-  if (fmpc_near_leaf[leaf] == 0xFFFFu) return -1;
+  r = fmpc_near_leaf[node - (1u << FMPC_NEAR_DEPTH)];
+  if (r == 0xFFFFu) return -1;
+  /* The leaf's region's centre to 4 bits, compared at its bin's middle. */
   for (i = 0; i < 6; ++i) {
-    const int32_t e = (int32_t)(q[i] >> 8) - (int32_t)fmpc_near_point[6 * leaf + (uint32_t)i];
+    const uint32_t c = (fmpc_near_point[3u * r + (uint32_t)i / 2u] >> (((uint32_t)i & 1u) * 4u)) & 15u;
+    const int32_t e = (int32_t)(q[i] >> 8) - (int32_t)((c << 4) | 8u);
     dist2 += e * e;
   }
-  return dist2 <= FMPC_NEAR_DIST * FMPC_NEAR_DIST ? (int32_t)fmpc_near_leaf[leaf] : -1;
+  return dist2 <= FMPC_NEAR_DIST * FMPC_NEAR_DIST ? (int32_t)r : -1;
 }
 
 /* The step above, marked (FMPC_MARK) for its time on the board. */
