@@ -149,13 +149,11 @@ void write_qp_rows(const Eigen::MatrixXd& M, Writer& w, std::ostringstream& c) {
           Eigen::Map<const Eigen::VectorXd>(m.val.data(), static_cast<Eigen::Index>(m.val.size())));
 }
 
-// X as box rows, and the supporting half-spaces of the feasible set.
-void write_sets(const internal::CTables& t, const index::Polytope& X, Writer& w,
-                std::ostringstream& c) {
-  c << "/* The parameter set X, a box: row i is Xsign[i] * x[Xaxis[i]] <= Xh[i]. */\n";
-  w.integers(c, "uint8_t", "fmpc_Xaxis", t.box_axis);
-  w.reals(c, "fmpc_Xsign", t.box_sign);
-  w.reals(c, "fmpc_Xh", X.h);
+// X's bounds (a box: a state is clipped into it before it is located, so
+// its rows are no region's facets in the C), and the supporting
+// half-spaces of the feasible set.
+void write_sets(const internal::CTables& t, Writer& w, std::ostringstream& c) {
+  c << "/* The parameter set X, a box: xlo <= x <= xhi. */\n";
   w.reals(c, "fmpc_xlo", t.lo.transpose());
   w.reals(c, "fmpc_xhi", t.hi.transpose());
   w.reals(c, "fmpc_grid_scale", t.scale.transpose());
@@ -456,7 +454,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   c << "/* The first move v = Zu u + Zx x. */\n";
   w.reals(c, "fmpc_Zu", t.qp.Zu);
   w.reals(c, "fmpc_Zx", t.qp.Zx);
-  write_sets(t, q.domain, w, c);
+  write_sets(t, w, c);
   write_location(t, w, c);
   CExport out;
   const internal::StoredRegions stored =

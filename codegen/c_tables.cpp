@@ -306,21 +306,6 @@ index::Status exportable(const index::ExplicitMpc& mpc) {
   return index::Ok{};
 }
 
-// X as box rows: row i is sign(i) * x[axis[i]] <= X.h(i).
-void box_rows(const index::Polytope& X, std::vector<uint8_t>* axis, Eigen::VectorXd* sign) {
-  const int rows = X.rows();
-  axis->assign(static_cast<std::size_t>(rows), 0);
-  sign->resize(rows);
-  for (int i = 0; i < rows; ++i) {
-    for (int j = 0; j < index::kStateDim; ++j) {
-      if (X.H(i, j) != 0.0) {
-        (*axis)[static_cast<std::size_t>(i)] = static_cast<uint8_t>(j);
-        (*sign)(i) = X.H(i, j);
-      }
-    }
-  }
-}
-
 }  // namespace
 
 index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
@@ -342,7 +327,6 @@ index::Result<CTables> analyse_store(const index::ExplicitMpc& mpc) {
   q.domain.axis_bounds(&t.lo, &t.hi);
   t.scale.resize(index::kStateDim);
   for (int i = 0; i < index::kStateDim; ++i) t.scale(i) = kGridCells / (t.hi(i) - t.lo(i));
-  box_rows(q.domain, &t.box_axis, &t.box_sign);
   // The regions' Chebyshev centres (an LP each), for K's probes and the
   // start beside x.
   t.centres = index::region_centres(mpc);

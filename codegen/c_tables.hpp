@@ -170,9 +170,6 @@ struct CTables {
   int abytes = 0, fbytes = 0;    // bytes of a region's active and facet masks
   LeastDistance qp;
   Eigen::VectorXd lo, hi, scale;  // X's bounds; the seed grid's cells per unit
-  // X as box rows: row i is box_sign(i) * x[box_axis[i]] <= X.h(i).
-  std::vector<uint8_t> box_axis;
-  Eigen::VectorXd box_sign;
   // Supporting half-spaces of the feasible set: KH x <= Kh, unit rows.
   Eigen::MatrixXd KH;
   Eigen::VectorXd Kh;

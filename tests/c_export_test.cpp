@@ -979,7 +979,9 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
       EXPECT_EQ(name, "TEST_ROWS_" + std::to_string(rows)) << "step " << i;
       // At most the test the bound counts, rising with the rows.
       EXPECT_LE(steps[i].instructions, steps[0].instructions) << name;
-      if (rows > 0) EXPECT_GT(steps[i].instructions, steps[i - 1].instructions) << name;
+      if (rows > 0) {
+        EXPECT_GT(steps[i].instructions, steps[i - 1].instructions) << name;
+      }
       by_rows += std::to_string(steps[i].instructions) + ", ";
     }
     // What the searches pay for the step from a query's allowance.

@@ -53,7 +53,7 @@ int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) {
   (void)fmpc_cell_of(x, g);
   fmpc_rhs_at(&d, x);
   fmpc_rhs_at(&dg, g);
-  (void)fmpc_segment_pass(r, g, x, &dg, &d, &s, (fmpc_real)0.5);
+  (void)fmpc_segment_pass(r, &dg, &d, &s, (fmpc_real)0.5);
   (void)fmpc_beyond_k(x);
   (void)fmpc_near_seed(x);
   fmpc_rhs_at(&d, x);

@@ -7,8 +7,9 @@
 // facet.
 static const char* const kCRuntimeRegions = R"C(
 /* Region r's record: a mask of its active rows (FMPC_ABYTES bytes; row j
-   is bit j % 8 of byte j / 8), then a mask of its facet rows (FMPC_FBYTES
-   bytes; ids >= FMPC_M are rows of X). Fixed size: found by an index. */
+   is bit j % 8 of byte j / 8), then a mask of its facet rows among the
+   constraint rows (FMPC_FBYTES bytes; X's rows are left out, as no state
+   clipped into X violates them). Fixed size: found by an index. */
 static const uint8_t* fmpc_record(int32_t r) { return &fmpc_regions[r * FMPC_REC]; }
 
 /* The number of region r's active rows (the bits set in its active mask). */
@@ -99,14 +100,9 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
 }
 
 /* Facet row j's violation at the KKT point in s (a scaled distance: the
-   row of X, the multiplier of an active row, or the slack of another);
-   *pos walks s->rows, so the rows must come in ascending order. */
-static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, const fmpc_real* x, fmpc_rhs* d,
-                                  int* pos) {
-  if (j >= FMPC_M) {
-    /* X is a box: row j - FMPC_M is sign * x[axis] <= Xh. */
-    return fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
-  }
+   multiplier of an active row, or the slack of another); *pos walks
+   s->rows, so the rows must come in ascending order. */
+static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, fmpc_rhs* d, int* pos) {
   /* Facets and active rows are both ascending: merge (*pos walks s->rows). */
   while (*pos < s->k && s->rows[*pos] < j) ++*pos;
   return *pos < s->k && s->rows[*pos] == j
@@ -116,8 +112,8 @@ static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, const fmpc_real* x, 
 
 /* The largest violation of the facets (nf rows) at the KKT point in s
    (scaled distances), and the facet attaining it. */
-static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
-                                const fmpc_real* x, fmpc_rhs* d, int* worst) {
+static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf, fmpc_rhs* d,
+                                int* worst) {
   fmpc_real top = -1e30f;
   int f, pos = 0;
   *worst = -1;
@@ -126,14 +122,9 @@ static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
     fmpc_real v;
     /* fmpc_facet_value's, written out: the walk's hot loop (called, it
        cost a region test a tenth more). */
-    if (j >= FMPC_M) {
-      v = fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
-    } else {
-      while (pos < s->k && s->rows[pos] < j) ++pos;
-      v = pos < s->k && s->rows[pos] == j
-              ? -s->lam[pos] * fmpc_Mnorm[j]
-              : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
-    }
+    while (pos < s->k && s->rows[pos] < j) ++pos;
+    v = pos < s->k && s->rows[pos] == j ? -s->lam[pos] * fmpc_Mnorm[j]
+                                        : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
     if (v > top) {
       top = v;
       *worst = j;
@@ -265,12 +256,12 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
 #endif
   nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
-  top = fmpc_facet_top(s, facet, nf, x, d, worst);
+  top = fmpc_facet_top(s, facet, nf, d, worst);
   if (!steer || top > FMPC_STEER_TOL) return top;
   fmpc_kkt_refine(s, d, FMPC_REFINE);
   /* Inside by more than refinement can move: refined only for the answer. */
   if (top < -FMPC_STEER_TOL) return top;
-  return fmpc_facet_top(s, facet, nf, x, d, worst);
+  return fmpc_facet_top(s, facet, nf, d, worst);
 }
 
 /* The step above, marked (FMPC_MARK) for its time on the board: as a
@@ -301,6 +292,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
   const int nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   fmpc_real top = -1e30f;
   int f, i, c;
+  (void)x; /* read by the stored regions' rows only (float) */
   FMPC_MARK(FMPC_STEP_SCALED, 1);
 #if FMPC_STORED
   {
@@ -324,11 +316,6 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
     const int j = facet[f];
     fmpc_real v, grad[6], n2 = 0;
     int pos = -1;
-    if (j >= FMPC_M) {
-      v = fmpc_Xsign[j - FMPC_M] * x[fmpc_Xaxis[j - FMPC_M]] - fmpc_Xh[j - FMPC_M];
-      if (v > top) top = v;
-      continue;
-    }
     for (i = 0; i < s->k; ++i) {
       if (s->rows[i] == j) pos = i;
     }

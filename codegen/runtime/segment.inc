@@ -64,15 +64,15 @@ static int32_t fmpc_near_seed(const fmpc_real* x) {
    facets rising along the segment; 1e30 when none) and by which facet row
    (row, -1: none) the segment leaves it. Along a segment a region's facet
    values are affine (its multipliers and slacks are affine in x), so its
-   values at g and at x (one factorisation, two solves) give them all.
-   Leaves r's active set and its multipliers at x, unrefined, in s. */
+   values at g and at x (one factorisation, two solves, from the right-hand
+   sides there, dg and dx) give them all. Leaves r's active set and its
+   multipliers at x, unrefined, in s. */
 typedef struct {
   fmpc_real at_x, at_s, exit;
   int row;
 } fmpc_pass;
 
-static fmpc_pass fmpc_pass_of(int32_t r, const fmpc_real* g, const fmpc_real* x, fmpc_rhs* dg,
-                              fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
+static fmpc_pass fmpc_pass_of(int32_t r, fmpc_rhs* dg, fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
   const uint8_t* rec = fmpc_record(r);
   uint8_t facet[8 * FMPC_FBYTES];
   fmpc_real at_g[8 * FMPC_FBYTES];
@@ -89,11 +89,11 @@ static fmpc_pass fmpc_pass_of(int32_t r, const fmpc_real* g, const fmpc_real* x,
   }
   for (i = 0; i < s->k; ++i) s->lam[i] = -fmpc_d(dg, s->rows[i]);
   fmpc_chol_solve(s, s->lam);
-  for (f = 0, pos = 0; f < nf; ++f) at_g[f] = fmpc_facet_value(s, facet[f], g, dg, &pos);
+  for (f = 0, pos = 0; f < nf; ++f) at_g[f] = fmpc_facet_value(s, facet[f], dg, &pos);
   for (i = 0; i < s->k; ++i) s->lam[i] = -fmpc_d(dx, s->rows[i]);
   fmpc_chol_solve(s, s->lam);
   for (f = 0, pos = 0; f < nf; ++f) {
-    const fmpc_real v = fmpc_facet_value(s, facet[f], x, dx, &pos);
+    const fmpc_real v = fmpc_facet_value(s, facet[f], dx, &pos);
     const fmpc_real at = at_g[f] + ts * (v - at_g[f]);
     if (v > p.at_x) p.at_x = v;
     if (at > p.at_s) p.at_s = at;
@@ -109,11 +109,11 @@ static fmpc_pass fmpc_pass_of(int32_t r, const fmpc_real* g, const fmpc_real* x,
 }
 
 /* The step above, marked (FMPC_MARK) for its time on the board. */
-static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_real* x,
-                                   fmpc_rhs* dg, fmpc_rhs* dx, fmpc_kkt* s, fmpc_real ts) {
+static fmpc_pass fmpc_segment_pass(int32_t r, fmpc_rhs* dg, fmpc_rhs* dx, fmpc_kkt* s,
+                                   fmpc_real ts) {
   fmpc_pass p;
   FMPC_MARK(FMPC_STEP_SEGMENT_PASS, 1);
-  p = fmpc_pass_of(r, g, x, dg, dx, s, ts);
+  p = fmpc_pass_of(r, dg, dx, s, ts);
   FMPC_MARK(FMPC_STEP_SEGMENT_PASS, 0);
   return p;
 }
@@ -129,10 +129,10 @@ static fmpc_pass fmpc_segment_pass(int32_t r, const fmpc_real* g, const fmpc_rea
    the walk's *passes of such sets reach FMPC_MAX_SEG_PASSES, or when *left
    cannot pay (for the solve at q and the scan of the rows, a find for each
    set built, a pass). */
-static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, const fmpc_real* g,
-                                     const fmpc_real* x, fmpc_rhs* dg, fmpc_rhs* dx, fmpc_real t,
-                                     fmpc_real ts, int32_t named, fmpc_kkt* beyond,
-                                     fmpc_pass* out, int* passes, int32_t* left) {
+static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, fmpc_rhs* dg,
+                                     fmpc_rhs* dx, fmpc_real t, fmpc_real ts, int32_t named,
+                                     fmpc_kkt* beyond, fmpc_pass* out, int* passes,
+                                     int32_t* left) {
   fmpc_rhs dq;
   fmpc_kkt at = *s; /* r's set, factored by its pass: only the solve at q */
   uint8_t tight[FMPC_SEG_TIGHT], in[FMPC_M], rows[FMPC_M];
@@ -144,7 +144,7 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
   for (j = 0; j < FMPC_M; ++j) in[j] = 0;
   for (j = 0; j < at.k; ++j) in[at.rows[j]] = 1;
   for (j = 0; j < FMPC_M; ++j) {
-    const fmpc_real v = fmpc_facet_value(&at, j, q, &dq, &pos);
+    const fmpc_real v = fmpc_facet_value(&at, j, &dq, &pos);
     if (v >= -FMPC_SEG_TIGHT_TOL && v <= FMPC_SEG_TIGHT_TOL) {
       if (nt == FMPC_SEG_TIGHT) return -1; /* too degenerate: the QP decides */
       tight[nt++] = (uint8_t)j;
@@ -165,7 +165,7 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, cons
     if (c < 0 || c == named) continue;
     if (*passes == FMPC_MAX_SEG_PASSES || !fmpc_spend(left, FMPC_COST_SEGMENT_PASS)) return -1;
     ++*passes;
-    *out = fmpc_segment_pass(c, g, x, dg, dx, beyond, ts);
+    *out = fmpc_segment_pass(c, dg, dx, beyond, ts);
     if (out->at_s <= FMPC_SEG_TOL && out->exit > t) return c;
   }
   return -1;
@@ -194,7 +194,7 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, int
   push = len2 > 0 ? FMPC_SEG_PUSH / FMPC_SQRT(len2) : 1;
   fmpc_rhs_at(&dg, g);
   if (!fmpc_spend(left, FMPC_COST_SEGMENT_PASS)) return -1;
-  p = fmpc_segment_pass(r, g, x, &dg, d, &s, 0);
+  p = fmpc_segment_pass(r, &dg, d, &s, 0);
   if (p.at_s > FMPC_SEG_TOL) return -1; /* the seed does not hold the centre */
   for (step = 0;; ++step) {
     fmpc_pass q;
@@ -209,14 +209,14 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, int
     ts = t + push < 1 ? t + push : 1;
     if (!fmpc_spend(left, FMPC_COST_MOVE + FMPC_COST_SEGMENT_PASS)) return -1;
     next = fmpc_across(r, &s, p.row);
-    if (next >= 0) q = fmpc_segment_pass(next, g, x, &dg, d, &beyond, ts);
+    if (next >= 0) q = fmpc_segment_pass(next, &dg, d, &beyond, ts);
     if (next < 0 || q.at_s > FMPC_SEG_TOL || !(q.exit > t)) {
       fmpc_real at[6];
       if (degenerate == FMPC_MAX_SEG_DEGENERATE) return -1;
       ++degenerate;
       for (i = 0; i < 6; ++i) at[i] = g[i] + t * (x[i] - g[i]);
       next =
-          fmpc_cross_degenerate(&s, at, g, x, &dg, d, t, ts, next, &beyond, &q, &passes, left);
+          fmpc_cross_degenerate(&s, at, &dg, d, t, ts, next, &beyond, &q, &passes, left);
       if (next < 0) return -1;
     }
     r = next;

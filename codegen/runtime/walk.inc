@@ -58,7 +58,7 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
        is built, as the bound counts them: a set too large to be a region
        has cost its count of rows by then. */
     if (!fmpc_spend(left, FMPC_COST_FIND)) break;
-    if (o == j || o >= FMPC_M) continue;
+    if (o == j) continue;
     for (l = 0; l < FMPC_ABYTES; ++l) q[l] = rec[l];
     q[j / 8] ^= (uint8_t)(1u << (j % 8));
     q[o / 8] ^= (uint8_t)(1u << (o % 8));
@@ -183,7 +183,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
       return r;
     }
     fmpc_offer(near, r, v);
-    next = worst >= FMPC_M ? -1 : fmpc_across(r, &s, worst);
+    next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
     if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
       int holds;
       ++detours;
