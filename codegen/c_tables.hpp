@@ -87,8 +87,8 @@ ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions)
 // with one point a leaf, not eight (flash). Leaves of 1 centre (session
 // 28, when the centres to 4 bits and the facet masks without X's rows
 // freed the flash; of 2 from session 21, of 4 before): 32,768 leaves for
-// the paper's store, 204 KiB of tables. Against 2 a leaf, the region
-// centres' walks took at most 12 steps at p99 (of 24, p99 12).
+// the paper's store, 204 KiB of tables. With 2 centres a leaf the region
+// centres' walks took 12 steps at p99 and 24 at most; with 1, 7 and 17.
 constexpr int kNearLeafPoints = 1;
 constexpr int kNearOccupancy = 6;  // cells a side: 46,656 bits
 constexpr int kNearDistance = 26;  // in 1/256 of X's sides: 0.1
