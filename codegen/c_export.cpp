@@ -41,7 +41,13 @@ struct Tolerances {
   // answer (in the library's units, a KKT solve and six more): 10^3 to
   // 10^4 times loose, it is far from holding x. After the QP every one is
   // tested (a limit there too changed 109 more facet points' status in
-  // float).
+  // float). Float's is 1e-2 since session 28 (1e-3 before): where a walk
+  // ends at a facet of the feasible set's boundary that float's rounding
+  // calls violated (x within 1e-7 of it), the region it ended in holds x
+  // loosely but lay beyond 1e-3 in the walk's units, and the QP and its
+  // subset search ran instead (the paper store's region centres: at most 154,983
+  // instructions on the board with 1e-2, 368,739 with 1e-3; the same
+  // statuses, 50 facet points answered by another region holding them).
   const char* loose_raw;
   const char* tight;  // a row this close to its bound at the QP's optimum may be active
   const char* steer;  // a walk step violated by more than this skips refinement
@@ -82,7 +88,7 @@ struct Tolerances {
 };
 constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-3", "1e-7", "1e-2", 1,
                                 1,       "1e-5",  "1e-9", "1e-7", "1e-7", "1e-7", "1e-9"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-6f", "1e-3f", "1e-3f", "1e-2f", 2,
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-6f", "1e-2f", "1e-3f", "1e-2f", 2,
                                0,       "1e-5f", "1e-6f", "1e-3f", "1e-3f", "1e-7f", "3e-7f"};
 
 class Writer {

@@ -75,15 +75,17 @@ inline constexpr int kMaxSegmentPasses = 8;
 // 7,067,630 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 28: tests by their active
 // rows, a find 1,250, a leaf for every region centre in the start beside
-// x), the hardest region centre the export answers takes 856,830 and the
-// hardest facet point 1,131,330; the 3 states it calls outside after every
-// fallback (float's status changes, each within float's resolution of the
-// feasible set's boundary) spend up to 886,530 for nothing; double's
-// hardest answer takes 748,980. 1,800,000 (2,200,000 in session 27,
-// 2,400,000 before) changes none of the 42,550 answers in either
-// precision, has three fifths more than the hardest facet point takes and
-// twice the room every region centre needs (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 1800000;
+// x, the first loose answer's raw limit 1e-2), the hardest region centre
+// the export answers takes 465,930 and the hardest facet point 1,131,330;
+// the 3 states it calls outside after every fallback (float's status
+// changes, each within float's resolution of the feasible set's boundary)
+// spend up to 886,530 for nothing; double's hardest answer takes 748,980.
+// 1,500,000 (8.9 ms at 168 MHz, within a period of a 100 Hz loop;
+// 2,200,000 in session 27, 2,400,000 before) changes none of the 42,550
+// answers in either precision, has a third more than the hardest facet
+// point takes and three times what the hardest region centre needs
+// (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 1500000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
