@@ -12,16 +12,18 @@ static const char* const kCRuntimeRegions = R"C(
    clipped into X violates them). Fixed size: found by an index. */
 static const uint8_t* fmpc_record(int32_t r) { return &fmpc_regions[r * FMPC_REC]; }
 
-/* The number of region r's active rows (the bits set in its active mask). */
-static int fmpc_active_rows(int32_t r) {
-  const uint8_t* a = fmpc_record(r);
+/* The rows set in an active mask (FMPC_ABYTES bytes). */
+static int fmpc_mask_rows(const uint8_t* mask) {
   int l, k = 0;
   for (l = 0; l < FMPC_ABYTES; ++l) {
-    unsigned b = a[l];
+    unsigned b = mask[l];
     for (; b; b &= b - 1u) ++k;
   }
   return k;
 }
+
+/* The number of region r's active rows. */
+static int fmpc_active_rows(int32_t r) { return fmpc_mask_rows(fmpc_record(r)); }
 
 /* What a test of region r costs in a query's allowance: the most a test of
    a region with as many active rows took on the board, with margin

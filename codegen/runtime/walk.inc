@@ -52,7 +52,7 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
   for (i = 0; i < n && tests < FMPC_MAX_DETOUR_TESTS; ++i) {
     const int o = other[i];
     int32_t cand;
-    int k = 0;
+    int k;
     fmpc_real v;
     /* Every row considered is paid for (a find's worth) before its set
        is built, as the bound counts them: a set too large to be a region
@@ -62,10 +62,7 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
     for (l = 0; l < FMPC_ABYTES; ++l) q[l] = rec[l];
     q[j / 8] ^= (uint8_t)(1u << (j % 8));
     q[o / 8] ^= (uint8_t)(1u << (o % 8));
-    for (l = 0; l < FMPC_ABYTES; ++l) {
-      unsigned b = q[l];
-      for (; b; b &= b - 1u) ++k;
-    }
+    k = fmpc_mask_rows(q);
     if (k > FMPC_NZ) continue;
     cand = fmpc_find_mask(q);
     if (cand < 0 || cand == avoid) continue;
