@@ -104,12 +104,6 @@ class RegionAt {
   Control answer_;
 };
 
-// A bound on |fl(H_i x - h_i) - (H_i x - h_i)| in single precision, relative
-// to 1 + |x|_1 + max|h|: rows are unit vectors, so the seven products and
-// sums and the rounding of H, h and x to float each add at most 2^-24 of
-// that scale; 1e-5 leaves a margin of more than ten.
-constexpr double kFloatSlack = 1e-5;
-
 }  // namespace
 
 FacetWalk::FacetWalk(const ExplicitMpc& mpc, const Locator& point_query) : mpc_(mpc) {

@@ -83,6 +83,21 @@ class FacetWalk {
 
   static constexpr int kMaxSteps = 32;
 
+  // A bound on |fl(H_i x - h_i) - (H_i x - h_i)| in single precision, relative
+  // to 1 + |x|_1 + max|h|: a test whose float value lies beyond it decides
+  // without the double-precision one. With u = 2^-24: rounding a, x and h
+  // to float changes each product and h by at most 2u of its size (|a_d|
+  // <= 1, the rows are unit), and the seven terms' sum (a product each and
+  // six additions, in whatever order) adds at most 7u (1 + O(u)) of the
+  // terms' magnitudes, |x|_1 + |h_i| at most: 9u = 5.4e-7 in all, and
+  // 1.2e-6 leaves a margin of two. Why not a wider margin: with 1e-5, 24 %
+  // of the paper store's region centres lay within the bound of their own
+  // region's facets, and each paid the double-precision test's cache
+  // misses (its view's offsets, then its rows); with 1.2e-6 the per_region
+  // workload's locate takes 0.89 us at the median instead of 1.00 under a
+  // flushed cache (p90 1.5 instead of 1.9).
+  static constexpr double kFloatSlack = 1.2e-6;
+
  private:
   using Lanes = Query::Lanes;
   struct Block {

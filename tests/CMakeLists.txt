@@ -14,7 +14,7 @@ endfunction()
 flatmpc_test(index_test
   SOURCES active_set_table_test.cpp atomic_file_test.cpp flatness_test.cpp mpqp_test.cpp
     qp_solver_test.cpp online_mpc_test.cpp region_points_test.cpp line_walk_test.cpp
-    seed_tree_test.cpp parameter_test.cpp
+    seed_tree_test.cpp facet_walk_test.cpp parameter_test.cpp
   LIBS flatmpc::index flatmpc::partition)
 # The index library's internal headers (the load's tables), tested directly.
 target_include_directories(index_test PRIVATE ${PROJECT_SOURCE_DIR}/index)
