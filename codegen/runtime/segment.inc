@@ -200,10 +200,14 @@ static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, int
     fmpc_pass q;
     int32_t next;
     fmpc_real ts;
-    if (!fmpc_spend(left, fmpc_cost_test(r))) return -1;
-    /* The answer is decided as the facet walk's is (refined, exact). */
-    if (p.at_x <= FMPC_SEG_TOL && fmpc_violation(r, x, d, sp, &worst, 1) <= FMPC_HOLD_TOL)
-      return r;
+    /* The answer is decided as the facet walk's is (refined, exact), and
+       paid for only where it is tried: where the segment ends in r (until
+       session 29 every crossing paid a test it did not take, 14 of them at
+       the hardest facet point). */
+    if (p.at_x <= FMPC_SEG_TOL) {
+      if (!fmpc_spend(left, fmpc_cost_test(r))) return -1;
+      if (fmpc_violation(r, x, d, sp, &worst, 1) <= FMPC_HOLD_TOL) return r;
+    }
     if (p.row < 0 || p.row >= FMPC_M || step == FMPC_MAX_LINE) return -1;
     if (p.exit > t) t = p.exit;
     ts = t + push < 1 ? t + push : 1;

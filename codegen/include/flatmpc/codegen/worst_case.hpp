@@ -73,19 +73,22 @@ inline constexpr int kMaxSegmentPasses = 8;
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
 // 7,067,630 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 28: tests by their active
+// scripts/embedded.sh's workload (float, session 29: tests by their active
 // rows, a find 1,250, a leaf for every region centre in the start beside
-// x, the first loose answer's raw limit 1e-2), the hardest region centre
-// the export answers takes 465,930 and the hardest facet point 1,131,330;
-// the 3 states it calls outside after every fallback (float's status
-// changes, each within float's resolution of the feasible set's boundary)
-// spend up to 886,530 for nothing; double's hardest answer takes 748,980.
-// 1,500,000 (8.9 ms at 168 MHz, within a period of a 100 Hz loop;
-// 2,200,000 in session 27, 2,400,000 before) changes none of the 42,550
-// answers in either precision, has a third more than the hardest facet
-// point takes and three times what the hardest region centre needs
-// (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 1500000;
+// x, the first loose answer's raw limit 1e-2, and the walk along a segment
+// paying for a test only where it takes one), the hardest region centre
+// the export answers takes 465,930 and the hardest facet point 978,330
+// (1,131,330 in session 28, when each crossing paid a test); the 3 states
+// it calls outside after every fallback (float's status changes, each
+// within float's resolution of the feasible set's boundary) spend up to
+// 729,130 for nothing; double's hardest answer takes 748,980 and its
+// hardest state outside 1,200,580. 1,300,000 (7.7 ms at 168 MHz, within a
+// period of a 100 Hz loop; 1,500,000 in session 28, 2,200,000 in session
+// 27, 2,400,000 before) changes none of the 42,550 answers in either
+// precision, has a third more than the hardest facet point takes and
+// nearly three times what the hardest region centre needs (c_export_test
+// halves it).
+inline constexpr long long kMaxInstructions = 1300000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
