@@ -72,23 +72,23 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 7,067,630 on the paper's store. Counted so on the host at every query of
+// 6,944,630 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 29: tests by their active
 // rows, a find 1,250, a leaf for every region centre in the start beside
-// x, the first loose answer's raw limit 1e-2, and the walk along a segment
-// paying for a test only where it takes one), the hardest region centre
-// the export answers takes 465,930 and the hardest facet point 978,330
-// (1,131,330 in session 28, when each crossing paid a test); the 3 states
-// it calls outside after every fallback (float's status changes, each
-// within float's resolution of the feasible set's boundary) spend up to
-// 729,130 for nothing; double's hardest answer takes 748,980 and its
-// hardest state outside 1,200,580. 1,300,000 (7.7 ms at 168 MHz, within a
-// period of a 100 Hz loop; 1,500,000 in session 28, 2,200,000 in session
-// 27, 2,400,000 before) changes none of the 42,550 answers in either
-// precision, has a third more than the hardest facet point takes and
-// nearly three times what the hardest region centre needs (c_export_test
-// halves it).
-inline constexpr long long kMaxInstructions = 1300000;
+// x, the first loose answer's raw limit 1e-2, the walk along a segment
+// paying for a test only where it takes one, a pass 15,000), the hardest
+// region centre the export answers takes 465,930 and the hardest facet
+// point 930,330 (1,131,330 in session 28, when each crossing paid a test
+// and a pass 18,000); the 3 states it calls outside after every fallback
+// (float's status changes, each within float's resolution of the feasible
+// set's boundary) spend up to 687,130 for nothing; double's hardest answer
+// takes 748,980 and its hardest state outside 1,164,580. 1,250,000 (7.4 ms
+// at 168 MHz, within a period of a 100 Hz loop; 1,500,000 in session 28,
+// 2,200,000 in session 27, 2,400,000 before) changes none of the 42,550
+// answers in either precision, has a third more than the hardest facet
+// point takes and more than twice what the hardest region centre needs
+// (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 1250000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -102,7 +102,7 @@ inline constexpr long long kMaxInstructions = 1300000;
 // exceeds its cost. Session 25's maxima: a region test 11,535, a find 423,
 // a walk's move 696, a scaled test 16,898, a QP iteration 7,422 (a step
 // and the scan after it, timed whole since session 24), a segment pass
-// 10,303 (counted as a region test), K's 282 half-spaces 7,363, the answer
+// 10,303 (counted as a region test until session 29), K's 282 half-spaces 7,363, the answer
 // 1,208 (5,101 at a yaw of 3e38 before the float export reduced the yaw
 // itself), the start beside x 393; the fullest span 7,482 of the 11,000
 // paid for a QP iteration. Session 28: a find's span (the set built, its
@@ -122,9 +122,13 @@ struct StepCosts {
   long long qp_iteration = 11000;  // one Goldfarb-Idnani step and the row scan after it
   long long half_space = 40;       // one supporting half-space of the feasible set
   long long scaled_test = 24000;   // the library-scaled violation of one region
-  long long segment_pass = 18000;  // a region along a segment: one factorisation, two solves
-  long long answer = 4000;         // entry checks, u = phi_psi(v)
-  long long near_seed = 1500;      // the start beside x: quantization, one k-d descent
+  // A region along a segment: one factorisation, two solves, its facets
+  // scanned at both ends. Counted as a region test until session 29
+  // (18,000); its longest path at every region took at most 10,303 in
+  // session 25 and 9,678 in session 29, so 15,000 has half as much again.
+  long long segment_pass = 15000;
+  long long answer = 4000;     // entry checks, u = phi_psi(v)
+  long long near_seed = 1500;  // the start beside x: quantization, one k-d descent
 };
 
 // What a test of a region with rows active rows costs (at most
