@@ -9,8 +9,9 @@
 //   u = -M_A' lam,  (M_A M_A') lam = -d_A(x),  d(x) = w + D x,
 // gives the multipliers and the plan; x is in the region when every facet
 // row holds: lam_j >= 0 for a facet j in A, M_j u <= d_j for the others (x
-// is clipped into X first, so X's rows hold and are not stored). Point location walks from the hint (or the seed grid's
-// region) across the most violated facet: the region across is the walk's
+// is clipped into X first, so X's rows hold and are not stored). Point
+// location walks from the hint (or the seed grid's region) across the most
+// violated facet: the region across is the walk's
 // exception for that facet, else the one the move rule names (drop j if
 // active, else add it), found by binary search in the table of active masks;
 // where the walk would go back, the regions two rows away are tried. If the

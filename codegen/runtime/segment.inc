@@ -43,7 +43,8 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
   if (r == 0xFFFFu) return -1;
   /* The leaf's region's centre to 4 bits, compared at its bin's middle. */
   for (i = 0; i < 6; ++i) {
-    const uint32_t c = (fmpc_near_point[3u * r + (uint32_t)i / 2u] >> (((uint32_t)i & 1u) * 4u)) & 15u;
+    const uint32_t c =
+        (fmpc_near_point[3u * r + (uint32_t)i / 2u] >> (((uint32_t)i & 1u) * 4u)) & 15u;
     const int32_t e = (int32_t)(q[i] >> 8) - (int32_t)((c << 4) | 8u);
     dist2 += e * e;
   }
@@ -180,8 +181,9 @@ static int32_t fmpc_cross_degenerate(const fmpc_kkt* s, const fmpc_real* q, fmpc
    (FMPC_SEG_PUSH past the crossing, within FMPC_SEG_TOL) and the segment
    goes on inside it: each step moves forward, so the walk cannot loop, and
    a convex region meets a segment once. At most FMPC_MAX_LINE crossings,
-   each step's test, move and pass paid from *left; -1 when it gives up. Before the QP it found the region at 64 % of the
-   states the facet walk failed at, but a walk of 10 to 30 crossings costs
+   each step's move and pass paid from *left, and the exact test where the
+   segment ends in the region; -1 when it gives up. Before the QP it found
+   the region at 64 % of the states the facet walk failed at, but a walk of 10 to 30 crossings costs
    about what the QP does, and the rest paid both (docs/embedded.md). */
 static int32_t fmpc_line_walk(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, int32_t* left) {
   fmpc_real g[6], len2 = 0, push, t = 0;
