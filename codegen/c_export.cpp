@@ -155,6 +155,46 @@ void write_qp_rows(const Eigen::MatrixXd& M, Writer& w, std::ostringstream& c) {
           Eigen::Map<const Eigen::VectorXd>(m.val.data(), static_cast<Eigen::Index>(m.val.size())));
 }
 
+// Each row's violation (M_i u - d_i) / |M_i| as C, M's nonzeros and the
+// norm as constants.
+std::string row_violation(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, const Writer& w,
+                          Eigen::Index i) {
+  std::ostringstream c;
+  c << "(";
+  bool first = true;
+  for (Eigen::Index k = 0; k < M.cols(); ++k) {
+    const double a = M(i, k);
+    if (a == 0) continue;
+    c << (first ? (a < 0 ? "-" : "") : (a < 0 ? " - " : " + ")) << w.real(std::abs(a)) << " * u["
+      << k << "]";
+    first = false;
+  }
+  c << (first ? "0" : "") << " - dv[" << i << "]) / " << w.real(mnorm(i));
+  return c.str();
+}
+
+// The dual solve's row scan (codegen/runtime/qp.inc) and the rows'
+// violations at its optimum (the subset search's tight rows), written out
+// row by row (session 30): a loop over M's sparse rows took about 45
+// instructions a row, the written-out scan about 13.
+void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, const Writer& w,
+                   std::ostringstream& c) {
+  c << "/* The row most violated beyond *most, each row's violation (M_i u - d_i) / |M_i|,\n"
+       "   the first on ties: -1 when none, else its index, its violation in *most. */\n"
+       "static int fmpc_qp_scan(const fmpc_real* u, const fmpc_real* dv, fmpc_real* most) {\n"
+       "  int j = -1;\n  fmpc_real m = *most, v;\n";
+  for (Eigen::Index i = 0; i < M.rows(); ++i) {
+    c << "  v = " << row_violation(M, mnorm, w, i) << ";\n"
+      << "  if (v > m) {\n    m = v;\n    j = " << i << ";\n  }\n";
+  }
+  c << "  *most = m;\n  return j;\n}\n\n"
+    << "/* Every row's violation (M_i u - d_i) / |M_i|, as fmpc_qp_scan computes it. */\n"
+       "static void fmpc_qp_violations(const fmpc_real* u, const fmpc_real* dv, fmpc_real* v) {\n";
+  for (Eigen::Index i = 0; i < M.rows(); ++i)
+    c << "  v[" << i << "] = " << row_violation(M, mnorm, w, i) << ";\n";
+  c << "}\n\n";
+}
+
 // X's bounds (a box: a state is clipped into it before it is located, so
 // its rows are no region's facets in the C), and the supporting
 // half-spaces of the feasible set.
@@ -453,6 +493,7 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   write_qp_rows(t.qp.M, w, c);
   w.reals(c, "fmpc_Mnorm", t.qp.mnorm);
   w.reals(c, "fmpc_Mnorm2", t.qp.mnorm2);
+  write_qp_scan(t.qp.M, t.qp.mnorm, w, c);
   w.reals(c, "fmpc_w", q.w);
   w.reals(c, "fmpc_D", t.qp.D);
   c << "/* W = M M' (the Gram matrix of every pair of rows). */\n";

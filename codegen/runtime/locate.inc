@@ -208,7 +208,10 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      (FMPC_QP_ANSWERS 0: float), x is called outside. */
   if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0 && fmpc_spend(left, FMPC_COST_TEST)) {
     /* Its multipliers refined as a region's (the solve's own are off by
-       its steps' round-off, in float by up to 5e-2 in v). */
+       its steps' round-off, in float by up to 5e-2 in v), its set factored
+       in sorted order first (the solve's factor is in the order its rows
+       entered). */
+    if (!fmpc_factor(&opt)) return -1;
     fmpc_kkt_refine(&opt, d, FMPC_REFINE);
     *sp = opt;
     return best_r;

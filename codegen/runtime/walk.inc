@@ -102,13 +102,14 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   int nt = 0, flips;
   uint32_t mask;
   uint8_t in_opt[FMPC_MAX_TIGHT]; /* tight row i is in the QP's own set */
+  fmpc_real viol[FMPC_M];
   /* The scan of the rows for the tight ones is paid for as a QP
      iteration (a step and this very scan). */
   if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) return -1;
+  for (i = 0; i < FMPC_M; ++i) (void)fmpc_d(d, i);
+  fmpc_qp_violations(opt->u, d->v, viol);
   for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
-    const fmpc_real slack =
-        (fmpc_d(d, i) - fmpc_mrow_dot(i, opt->u)) / fmpc_Mnorm[i];
-    if (slack <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
+    if (-viol[i] <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
   }
   for (i = 0; i < nt; ++i) {
     int l;
