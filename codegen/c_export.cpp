@@ -129,8 +129,9 @@ class Writer {
     if (v.empty()) o << "0";
     o << "\n};\n";
   }
-  // Bytes of the tables written so far.
+  // Bytes of the tables written so far (and of code written from them).
   std::size_t table_bytes() const { return bytes_; }
+  void add_bytes(std::size_t n) { bytes_ += n; }
   // The precision's unit roundoff (2^-24 or 2^-53).
   double roundoff() const { return float_ ? 0x1p-24 : 0x1p-53; }
 
@@ -140,8 +141,9 @@ class Writer {
 };
 
 // Flash of the C runtime's code on a Cortex-M4 (Thumb-2, -O2), beside its
-// tables: about 9 KiB measured with arm-none-eabi-gcc 12.2; the budget
-// counts 16 KiB.
+// tables: about 13 KiB measured with arm-none-eabi-gcc 12.2 in session 30
+// (the QP's written-out scans, counted with the tables, besides); the
+// budget counts 16 KiB.
 constexpr std::size_t kCodeBytes = 16 * 1024;
 
 // M of the least-distance form by its nonzeros (internal::SparseRows).
@@ -177,8 +179,13 @@ std::string row_violation(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm
 // violations at its optimum (the subset search's tight rows), written out
 // row by row (session 30): a loop over M's sparse rows took about 45
 // instructions a row, the written-out scan about 13.
-void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, const Writer& w,
+void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, Writer& w,
                    std::ostringstream& c) {
+  // Their flash, counted with the tables: a nonzero's load and multiply-add
+  // and its constant, a row's load, divide and compare (the paper's store,
+  // 60 rows and 180 nonzeros: 5,580 bytes measured, 5,760 counted).
+  const std::size_t nonzeros = static_cast<std::size_t>((M.array() != 0).count());
+  w.add_bytes(2 * (10 * nonzeros + 18 * static_cast<std::size_t>(M.rows())));
   c << "/* The row most violated beyond *most, each row's violation (M_i u - d_i) / |M_i|,\n"
        "   the first on ties: -1 when none, else its index, its violation in *most. */\n"
        "static int fmpc_qp_scan(const fmpc_real* u, const fmpc_real* dv, fmpc_real* most) {\n"

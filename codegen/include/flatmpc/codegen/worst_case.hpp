@@ -72,23 +72,24 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 6,944,630 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 29: tests by their active
+// 6,281,630 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 30: tests by their active
 // rows, a find 1,250, a leaf for every region centre in the start beside
 // x, the first loose answer's raw limit 1e-2, the walk along a segment
-// paying for a test only where it takes one, a pass 15,000), the hardest
-// region centre the export answers takes 465,930 and the hardest facet
-// point 930,330 (1,131,330 in session 28, when each crossing paid a test
-// and a pass 18,000); the 3 states it calls outside after every fallback
-// (float's status changes, each within float's resolution of the feasible
-// set's boundary) spend up to 687,130 for nothing; double's hardest answer
-// takes 748,980 and its hardest state outside 1,164,580. 1,250,000 (7.4 ms
-// at 168 MHz, within a period of a 100 Hz loop; 1,500,000 in session 28,
-// 2,200,000 in session 27, 2,400,000 before) changes none of the 42,550
-// answers in either precision, has a third more than the hardest facet
-// point takes and more than twice what the hardest region centre needs
-// (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 1250000;
+// paying for a test only where it takes one, a pass 15,000, a QP iteration
+// 4,500 with its factor updated, not formed again), the hardest region
+// centre the export answers takes 387,930 and the hardest facet point
+// 732,430 (465,930 and 930,330 in session 29, when a QP iteration counted
+// 11,000); the 3 states it calls outside after every fallback (float's
+// status changes, each within float's resolution of the feasible set's
+// boundary) spend up to 654,630 for nothing; double's hardest answer takes
+// 732,180 and its hardest state outside 1,086,580. 1,000,000 (6.0 ms at
+// 168 MHz; 1,250,000 in session 29, 1,500,000 in session 28, 2,200,000 in
+// session 27, 2,400,000 before) changes none of the 42,550 answers in
+// either precision, has a third more than the hardest facet point takes
+// and more than twice what the hardest region centre needs (c_export_test
+// halves it).
+inline constexpr long long kMaxInstructions = 1000000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -118,10 +119,14 @@ struct StepCosts {
   long long hub_test = 3500;
   long long test_base = 6000;
   long long test_per_row = 1300;
-  long long find = 1250;           // a mask built and found by binary search
-  long long qp_iteration = 11000;  // one Goldfarb-Idnani step and the row scan after it
-  long long half_space = 40;       // one supporting half-space of the feasible set
-  long long scaled_test = 24000;   // the library-scaled violation of one region
+  long long find = 1250;  // a mask built and found by binary search
+  // One Goldfarb-Idnani step and the row scan after it. 11,000 until
+  // session 30, when each step formed the working rows' factor again and
+  // the scan looped over M's sparse rows (measured 7,422 in session 25);
+  // with the factor updated and the scan written out, 2,905 at most.
+  long long qp_iteration = 4500;
+  long long half_space = 40;      // one supporting half-space of the feasible set
+  long long scaled_test = 24000;  // the library-scaled violation of one region
   // A region along a segment: one factorisation, two solves, its facets
   // scanned at both ends. Counted as a region test until session 29
   // (18,000); its longest path at every region took at most 10,303 in
