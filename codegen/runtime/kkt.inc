@@ -122,6 +122,13 @@ static fmpc_real fmpc_d(fmpc_rhs* d, int j) {
   return d->v[j];
 }
 
+/* Every row of d known: the QP's scans and the subset search's tight rows
+   read them all (d->v). */
+static void fmpc_d_all(fmpc_rhs* d) {
+  int i;
+  for (i = 0; i < FMPC_M; ++i) (void)fmpc_d(d, i);
+}
+
 /* Factors the Gram matrix of the rows in s->rows; 0 when they are dependent. */
 static int fmpc_factor(fmpc_kkt* s) {
   int i, j, l;

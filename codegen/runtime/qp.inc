@@ -94,7 +94,7 @@ static int fmpc_dual_qp(fmpc_rhs* d, fmpc_kkt* s, int warm, int32_t* left) {
     s->k = 0;
     for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
   }
-  for (i = 0; i < FMPC_M; ++i) (void)fmpc_d(d, i);
+  fmpc_d_all(d);
   FMPC_MARK(FMPC_STEP_QP_ITERATION, 1);
   if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) return -1;
   for (it = 0; it < FMPC_MAX_QP_ITER; ++it) {

@@ -106,7 +106,7 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   /* The scan of the rows for the tight ones is paid for as a QP
      iteration (a step and this very scan). */
   if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) return -1;
-  for (i = 0; i < FMPC_M; ++i) (void)fmpc_d(d, i);
+  fmpc_d_all(d);
   fmpc_qp_violations(opt->u, d->v, viol);
   for (i = 0; i < FMPC_M && nt < FMPC_MAX_TIGHT; ++i) {
     if (-viol[i] <= FMPC_TIGHT_TOL) tight[nt++] = (uint8_t)i;
