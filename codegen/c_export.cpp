@@ -146,17 +146,6 @@ class Writer {
 // budget counts 16 KiB.
 constexpr std::size_t kCodeBytes = 16 * 1024;
 
-// M of the least-distance form by its nonzeros (internal::SparseRows).
-void write_qp_rows(const Eigen::MatrixXd& M, Writer& w, std::ostringstream& c) {
-  const internal::SparseRows m = internal::sparse_rows(M);
-  c << "/* M by its nonzeros: row i is Mval[p] at column Mcol[p], p in [Mfirst[i], "
-       "Mfirst[i + 1]). */\n";
-  w.integers(c, "uint16_t", "fmpc_Mfirst", m.first);
-  w.integers(c, "uint8_t", "fmpc_Mcol", m.col);
-  w.reals(c, "fmpc_Mval",
-          Eigen::Map<const Eigen::VectorXd>(m.val.data(), static_cast<Eigen::Index>(m.val.size())));
-}
-
 // Each row's violation (M_i u - d_i) / |M_i| as C, M's nonzeros and the
 // norm as constants.
 std::string row_violation(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, const Writer& w,
@@ -200,6 +189,39 @@ void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, Write
   for (Eigen::Index i = 0; i < M.rows(); ++i)
     c << "  v[" << i << "] = " << row_violation(M, mnorm, w, i) << ";\n";
   c << "}\n\n";
+}
+
+// Row i of M times v, and v -= a M_i', as switches on the row, M's
+// nonzeros as constants (session 31: the region test's refinement, its u,
+// and the QP's step direction): a loop over the row's nonzeros with their
+// look-ups took about 9 instructions a nonzero, a written-out one 3. Each
+// sums and rounds as that loop did (in column order, from 0), so every
+// result is the same to the bit.
+void write_row_kernels(const Eigen::MatrixXd& M, Writer& w, std::ostringstream& c) {
+  // Counted with the tables: a nonzero's load, multiply, add, store and
+  // constant in each, a row's case and its jump-table entry in each.
+  const std::size_t nonzeros = static_cast<std::size_t>((M.array() != 0).count());
+  w.add_bytes(2 * (16 * nonzeros + 12 * static_cast<std::size_t>(M.rows())));
+  c << "/* Row i of M times v, and v -= a M_i' (M's nonzeros as constants). */\n"
+       "static fmpc_real fmpc_mrow_dot(int i, const fmpc_real* v) {\n"
+       "  const fmpc_real z = 0;\n  switch (i) {\n";
+  for (Eigen::Index i = 0; i < M.rows(); ++i) {
+    c << "  case " << i << ":\n    return z";
+    for (Eigen::Index k = 0; k < M.cols(); ++k) {
+      if (M(i, k) != 0) c << " + " << w.real(M(i, k)) << " * v[" << k << "]";
+    }
+    c << ";\n";
+  }
+  c << "  default:\n    return z;\n  }\n}\n\n"
+       "static void fmpc_mrow_sub(int i, fmpc_real a, fmpc_real* v) {\n  switch (i) {\n";
+  for (Eigen::Index i = 0; i < M.rows(); ++i) {
+    c << "  case " << i << ":\n";
+    for (Eigen::Index k = 0; k < M.cols(); ++k) {
+      if (M(i, k) != 0) c << "    v[" << k << "] -= a * " << w.real(M(i, k)) << ";\n";
+    }
+    c << "    break;\n";
+  }
+  c << "  default:\n    break;\n  }\n}\n\n";
 }
 
 // X's bounds (a box: a state is clipped into it before it is located, so
@@ -281,8 +303,9 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
 // The worst case over every state (worst_case.hpp) and the stack of the
 // deepest call chain: fmpc_kkt and fmpc_rhs of the runtime, five KKT
 // states live at once (evaluate, locate and the QP's optimum it keeps, the
-// subset search or the walk, a test), and the walk's record of the states
-// it saw (9 bytes a step).
+// subset search or the walk, a test), the nearest regions with their KKT
+// points (session 31), the QP's own factor and vectors, and the walk's
+// record of the states it saw (9 bytes a step).
 void state_bounds(const internal::CTables& t, bool is_float, long long max_instructions,
                   CExport* out) {
   const int nz = t.nz, m = t.m;
@@ -293,13 +316,15 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
                                static_cast<int>(out->stored_regions.size()));
   out->step_costs = step_limits(nz, static_cast<int>(t.Kh.size()), out->swap_search);
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
-  const std::size_t kkt = 4 + nz + (nz * nz + 2 * nz) * real;
+  const std::size_t kkt = 8 + nz + (nz * nz + 2 * nz) * real;
   const std::size_t rhs = sizeof(void*) + m * (real + 1);
+  const std::size_t nearest = 4 + static_cast<std::size_t>(kNearest) * (kkt + 4 + real);
+  const std::size_t qp = nz + (nz * nz + 5 * nz) * real;
   const std::size_t seen = static_cast<std::size_t>(kMaxWalk) * (2 * sizeof(std::int32_t) + 1);
   // The walk along a segment keeps two more KKT states, the centre's
   // right-hand sides and a pass's facet values beside locate's.
   const std::size_t line = 2 * kkt + rhs + 8 * static_cast<std::size_t>(t.fbytes) * (real + 1);
-  out->ram_estimate = 5 * kkt + rhs + std::max(seen, line) + 1024;
+  out->ram_estimate = 5 * kkt + rhs + nearest + std::max({seen, line, qp}) + 1024;
 }
 
 // What the searches pay for each step from a query's allowance (the bound's
@@ -497,10 +522,10 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
     << "\n#define FMPC_EPS_MAX " << w.real(model.eps_max) << "\n";
   write_tuning(is_float, tol, c);
   c << "/* Least-distance form of the QP: M u <= w + D x, z = R^-1 u - H^-1 F x. */\n";
-  write_qp_rows(t.qp.M, w, c);
   w.reals(c, "fmpc_Mnorm", t.qp.mnorm);
   w.reals(c, "fmpc_Mnorm2", t.qp.mnorm2);
   write_qp_scan(t.qp.M, t.qp.mnorm, w, c);
+  write_row_kernels(t.qp.M, w, c);
   w.reals(c, "fmpc_w", q.w);
   w.reals(c, "fmpc_D", t.qp.D);
   c << "/* W = M M' (the Gram matrix of every pair of rows). */\n";

@@ -28,7 +28,8 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const St
                                   {"segment_pass", costs.segment_pass},
                                   {"k_rows", krows * costs.half_space},
                                   {"answer", costs.answer},
-                                  {"near_seed", costs.near_seed}};
+                                  {"near_seed", costs.near_seed},
+                                  {"refine", costs.refine}};
   for (int k = 0; k <= nz; ++k)
     steps.push_back({"test_rows_" + std::to_string(k), test_cost(costs, k)});
   return steps;
@@ -78,8 +79,10 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   const long long qp_start = 1LL + nz;
   // The loose answer, tried twice (session 21: once before the QP, from the
   // walk's regions; once after the subset search): each of the kNearest
-  // regions kept tested and scaled, then the least violated solved again.
-  const long long loose_tests = 2LL * (kNearest + 1);
+  // regions kept scaled, at its KKT point kept from its test (session 31),
+  // which is refined first where a walk step left it unrefined: once a
+  // region, and only the walk's regions (kept before the first) are.
+  const long long loose_refines = kNearest;
   // The dual QP: its first scan, then at most kMaxQpIterations iterations
   // (a step and the scan after it); in double, where its optimum answers,
   // one test's worth for refining it.
@@ -94,12 +97,12 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   w.depth = kMaxWalk + kMaxDetours + kMaxLine;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
                  kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + qp_iterations +
-                 after_qp_solves + loose_tests + loose_scaled + stored + 3;
+                 after_qp_solves + loose_refines + loose_scaled + stored + 3;
   w.by_limits = kMaxWalk * step +
                 kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) + line +
                 krows * costs.half_space + qp_start * costs.region_test +
                 qp_iterations * costs.qp_iteration + costs.region_test + after_qp_cost +
-                loose_tests * costs.region_test + loose_scaled * costs.scaled_test +
+                loose_refines * costs.refine + loose_scaled * costs.scaled_test +
                 costs.region_test + costs.scaled_test + always_paid(costs) + stored_scan;
   w.instructions = max_instructions > 0 ? std::min(w.by_limits, max_instructions) : w.by_limits;
   return w;

@@ -28,6 +28,7 @@ enum {
   FMPC_STEP_K_ROWS,         /* the supporting half-spaces of K, all of them */
   FMPC_STEP_ANSWER,         /* the answer in the region found */
   FMPC_STEP_NEAR_SEED,      /* the start beside x */
+  FMPC_STEP_REFINE,         /* a KKT point's refinement for the loose answer */
   FMPC_STEP_TEST_ROWS,      /* a region test as above, by its active rows: 0 to FMPC_NZ */
   FMPC_STEPS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1
 };
@@ -62,12 +63,22 @@ static int fmpc_spend(int32_t* left, int32_t cost) {
    codegen/worst_case.hpp, which states the bound they give. */
 
 
+/* Loops over at most FMPC_NZ rows, unrolled by GCC (session 31: the loop
+   overhead was half of a region test's instructions); the order of every
+   sum is the loop's, so each result is the same to the bit. */
+#if defined(__GNUC__) && !defined(__clang__)
+#define FMPC_UNROLL _Pragma("GCC unroll 12")
+#else
+#define FMPC_UNROLL
+#endif
+
 typedef struct {
   int32_t k;                              /* active rows */
   uint8_t rows[FMPC_NZ];                  /* sorted row ids (< FMPC_M) */
   fmpc_real chol[FMPC_NZ * FMPC_NZ];      /* Cholesky factor of M_A M_A' */
   fmpc_real lam[FMPC_NZ];
   fmpc_real u[FMPC_NZ];
+  int32_t partial; /* its multipliers not refined: a walk step's test of a region it leaves */
 } fmpc_kkt;
 
 static fmpc_real fmpc_dot(const fmpc_real* a, const fmpc_real* b, int n) {
@@ -81,24 +92,10 @@ static fmpc_real fmpc_dot6(const fmpc_real* a, const fmpc_real* b) {
   return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
 }
 
-/* Row i of M times v, and v += a times row i, over the row's nonzeros
-   (fmpc_Mfirst): the zeros skipped, every sum is the dense product's. */
-static fmpc_real fmpc_mrow_dot(int i, const fmpc_real* v) {
-  fmpc_real s = 0;
-  int p;
-  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) s += fmpc_Mval[p] * v[fmpc_Mcol[p]];
-  return s;
-}
-
-static void fmpc_mrow_sub(int i, fmpc_real a, fmpc_real* v) {
-  int p;
-  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) v[fmpc_Mcol[p]] -= a * fmpc_Mval[p];
-}
-
-static void fmpc_mrow_add(int i, fmpc_real a, fmpc_real* v) {
-  int p;
-  for (p = fmpc_Mfirst[i]; p < fmpc_Mfirst[i + 1]; ++p) v[fmpc_Mcol[p]] += a * fmpc_Mval[p];
-}
+/* Row i of M times v (fmpc_mrow_dot) and v -= a times row i
+   (fmpc_mrow_sub) are written out by the exporter, M's nonzeros as
+   constants; v += a times row i is v -= (-a) times it, to the bit. */
+static void fmpc_mrow_add(int i, fmpc_real a, fmpc_real* v) { fmpc_mrow_sub(i, -a, v); }
 
 /* The right-hand sides d(x) = w + D x, each computed when first needed (a
    region needs its active and facet rows: about a third of them). */
@@ -136,6 +133,7 @@ static int fmpc_factor(fmpc_kkt* s) {
   for (i = 0; i < k; ++i) {
     for (j = 0; j <= i; ++j) {
       fmpc_real v = fmpc_W[s->rows[i] * FMPC_M + s->rows[j]];
+      FMPC_UNROLL
       for (l = 0; l < j; ++l) v -= s->chol[i * FMPC_NZ + l] * s->chol[j * FMPC_NZ + l];
       if (i == j) {
         if (!(v > FMPC_PIVOT_TOL * fmpc_Mnorm2[s->rows[i]])) return 0;
@@ -156,11 +154,13 @@ static void fmpc_chol_solve(const fmpc_kkt* s, fmpc_real* r) {
   const int k = s->k;
   for (i = 0; i < k; ++i) {
     fmpc_real v = r[i];
+    FMPC_UNROLL
     for (l = 0; l < i; ++l) v -= s->chol[i * FMPC_NZ + l] * r[l];
     r[i] = v / s->chol[i * FMPC_NZ + i];
   }
   for (i = k - 1; i >= 0; --i) {
     fmpc_real v = r[i];
+    FMPC_UNROLL
     for (l = i + 1; l < k; ++l) v -= s->chol[l * FMPC_NZ + i] * r[l];
     r[i] = v / s->chol[i * FMPC_NZ + i];
   }
@@ -171,6 +171,7 @@ static fmpc_real fmpc_row_times_u(const fmpc_kkt* s, int j) {
   const fmpc_real* w = &fmpc_W[j * FMPC_M];
   fmpc_real v = 0;
   int i;
+  FMPC_UNROLL
   for (i = 0; i < s->k; ++i) v -= s->lam[i] * w[s->rows[i]];
   return v;
 }

@@ -28,18 +28,27 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
   return fmpc_qp(d, s, 1, left);
 }
 
+/* A KKT point a walk step's test left unrefined (s->partial), refined as
+   the test refines one, marked as a step. */
+static void fmpc_refine_kept(fmpc_kkt* s, fmpc_rhs* d) {
+  FMPC_MARK(FMPC_STEP_REFINE, 1);
+  fmpc_kkt_refine(s, d, FMPC_REFINE);
+  FMPC_MARK(FMPC_STEP_REFINE, 0);
+  s->partial = 0;
+}
+
 /* Of the regions tried that came nearest, those within raw_limit in the
    walk's units: the least violated in the library's units (lowest id on
    ties), that violation in *best, and, when it is within tol (an answer,
    fmpc_outside_k's), its KKT point in *sp; -1 when none, or when *left cannot
-   pay for the tests (a test and a scaled one a region, a test for the
-   answer). */
-static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, fmpc_real tol,
+   pay for a scaled test. Each region's KKT point is the one its test left
+   in near, refined first where that test did not (a walk step's; the
+   refined point is kept), as a test of it again would give it to the bit. */
+static int32_t fmpc_loose(fmpc_nearest* near, fmpc_real raw_limit, fmpc_real tol,
                           const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp, fmpc_real* best,
                           int32_t* left) {
-  fmpc_kkt s;
   int32_t best_r = -1;
-  int i, worst;
+  int i, at = -1;
   *best = 1e30f;
   for (i = 0; i < near->n; ++i) {
     fmpc_real v;
@@ -49,21 +58,24 @@ static int32_t fmpc_loose(const fmpc_nearest* near, fmpc_real raw_limit, fmpc_re
     if (near->raw[i] > raw_limit ||
         (near->raw[i] > FMPC_HOLD_TOL && fmpc_stored(near->region[i]) >= 0))
       continue;
-    if (!fmpc_spend(left, fmpc_cost_test(near->region[i]) + FMPC_COST_SCALED)) break;
-    if (fmpc_violation(near->region[i], x, d, &s, &worst, 0) > 1e29f) continue;
-    v = fmpc_scaled_violation(near->region[i], x, d, &s);
+    if (near->raw[i] > 1e29f) continue; /* its set is dependent */
+    if (!fmpc_spend(left, (near->kkt[i].partial ? FMPC_COST_REFINE : 0) + FMPC_COST_SCALED))
+      break;
+    if (near->kkt[i].partial) fmpc_refine_kept(&near->kkt[i], d);
+    v = fmpc_scaled_violation(near->region[i], x, d, &near->kkt[i]);
     if (v < *best || (v == *best && near->region[i] < best_r)) {
       *best = v;
       best_r = near->region[i];
+      at = i;
     }
   }
-  if (best_r >= 0 && *best <= tol) {
-    if (!fmpc_spend(left, fmpc_cost_test(best_r))) {
-      *best = 1e30f;
-      return -1;
-    }
-    (void)fmpc_violation(best_r, x, d, sp, &worst, 0);
+  /* Out of its allowance before every region was scaled: no answer (the
+     least violated of some is not the loose answer). */
+  if (*left < 0) {
+    *best = 1e30f;
+    return -1;
   }
+  if (best_r >= 0 && *best <= tol) *sp = near->kkt[at];
   return best_r;
 }
 
@@ -177,14 +189,21 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (qp != 1 && s.k <= FMPC_NZ) {
     /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
        solve ended on, or that set with one more row, may still be the
-       region that holds x loosely. */
+       region that holds x loosely. A row already in the set would name the
+       set itself again: it is skipped, unpaid (session 31: the hardest
+       facet points paid up to 12 tests of one region). */
     const fmpc_kkt last = s;
+    fmpc_real v;
     int add;
-    for (add = -1; add < FMPC_M && fmpc_spend(left, FMPC_COST_FIND); ++add) {
-      const int32_t cand = fmpc_moved(&last, -1, add);
+    for (add = -1; add < FMPC_M; ++add) {
+      int32_t cand;
+      if (add >= 0 && fmpc_in_set(&last, add)) continue;
+      if (!fmpc_spend(left, FMPC_COST_FIND)) break;
+      cand = fmpc_moved(&last, -1, add);
       if (cand < 0) continue;
       if (!fmpc_spend(left, fmpc_cost_test(cand))) break;
-      fmpc_offer(&near, cand, fmpc_violation(cand, x, d, &s, &worst, 0));
+      v = fmpc_violation(cand, x, d, &s, &worst, 0);
+      fmpc_offer(&near, cand, v, &s);
     }
   } else {
     const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp, left);

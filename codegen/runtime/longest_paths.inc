@@ -14,7 +14,8 @@ static const char* const kCRuntimeLongestPaths = R"C(
      d known is shorter by their products);
    - a region test both ways: steering (at a state within FMPC_STEER_TOL of
      r's boundary it scans the facets unrefined, refines, and scans again)
-     and refined (the answer's);
+     and refined (the answer's), and the loose answer's refinement of a
+     steering test's KKT point;
    - the scaled test, the segment pass from x's seed-grid cell's centre,
      a find of r's own set, the move across each of r's facets, K's
      half-spaces (x inside K: none breaks the loop), the start beside x;
@@ -42,6 +43,10 @@ int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) {
   fmpc_rhs_at(&d, x);
   top = fmpc_violation(r, x, &d, &s, &worst, 0);
   if (top > 1e29f) return 0;
+  fmpc_rhs_at(&d, x);
+  (void)fmpc_violation(r, x, &d, &qp, &worst, 1);
+  fmpc_rhs_at(&d, x);
+  fmpc_refine_kept(&qp, &d);
   (void)fmpc_find(s.rows, s.k);
   nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   for (f = 0; f < nf; ++f) (void)fmpc_across(r, &s, facet[f]);

@@ -215,6 +215,7 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
   int nf;
   fmpc_real top;
   *worst = -1;
+  s->partial = 0;
   if (r == FMPC_HUB) {
     /* No active row: u = 0 exactly, and each facet value is a row in x.
        The rows of X are left out: the search's x is clipped into X. */
@@ -259,7 +260,10 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
   nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
   top = fmpc_facet_top(s, facet, nf, d, worst);
-  if (!steer || top > FMPC_STEER_TOL) return top;
+  if (!steer || top > FMPC_STEER_TOL) {
+    s->partial = steer;
+    return top;
+  }
   fmpc_kkt_refine(s, d, FMPC_REFINE);
   /* Inside by more than refinement can move: refined only for the answer. */
   if (top < -FMPC_STEER_TOL) return top;
@@ -341,6 +345,15 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
   }
   FMPC_MARK(FMPC_STEP_SCALED, 0);
   return top;
+}
+
+/* 1 when row j is in the set in s. */
+static int fmpc_in_set(const fmpc_kkt* s, int j) {
+  int i;
+  for (i = 0; i < s->k; ++i) {
+    if (s->rows[i] == j) return 1;
+  }
+  return 0;
 }
 
 /* The region whose active set is the set in s without row drop (-1: none)

@@ -5,14 +5,16 @@
 // optimum.
 static const char* const kCRuntimeWalk = R"C(
 /* The regions tried that came closest to holding x (smallest raw
-   violation), for the loose answer. */
+   violation), for the loose answer, each with the KKT point at x its test
+   left (session 31: the loose answer tested each again). */
 typedef struct {
   int32_t n;
   int32_t region[FMPC_NEAREST];
   fmpc_real raw[FMPC_NEAREST];
+  fmpc_kkt kkt[FMPC_NEAREST];
 } fmpc_nearest;
 
-static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
+static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw, const fmpc_kkt* s) {
   int i, at;
   for (i = 0; i < near->n; ++i) {
     if (near->region[i] == r) return;
@@ -28,6 +30,7 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw) {
   }
   near->region[at] = r;
   near->raw[at] = raw;
+  near->kkt[at] = *s;
 }
 
 /* The walk went back and forth over facet row j of region r (active set
@@ -74,7 +77,7 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
       *holds = 1;
       return cand;
     }
-    fmpc_offer(near, cand, v);
+    fmpc_offer(near, cand, v, &t);
     if (v < best) {
       best = v;
       best_r = cand;
@@ -145,7 +148,7 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
       *sp = s;
       return cand;
     }
-    fmpc_offer(near, cand, v);
+    fmpc_offer(near, cand, v, &s);
   }
   return -1;
 }
@@ -180,7 +183,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
       *sp = s;
       return r;
     }
-    fmpc_offer(near, r, v);
+    fmpc_offer(near, r, v, &s);
     next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
     if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
       int holds;

@@ -72,24 +72,24 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 6,281,630 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 30: tests by their active
-// rows, a find 1,250, a leaf for every region centre in the start beside
-// x, the first loose answer's raw limit 1e-2, the walk along a segment
-// paying for a test only where it takes one, a pass 15,000, a QP iteration
-// 4,500 with its factor updated, not formed again), the hardest region
-// centre the export answers takes 387,930 and the hardest facet point
-// 732,430 (465,930 and 930,330 in session 29, when a QP iteration counted
-// 11,000); the 3 states it calls outside after every fallback (float's
+// 5,466,530 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 31: tests by their active
+// rows at 5,000 and 1,160 a row, a find 1,250, a QP iteration 3,800, the
+// loose answer scaling its regions at the KKT points their tests left, the
+// infeasible QP's offers skipping the rows already in its set), the hardest
+// region centre the export answers takes 341,210 and the hardest facet
+// point 654,990 (387,930 and 732,430 in session 30, 465,930 and 930,330 in
+// session 29); the 3 states it calls outside after every fallback (float's
 // status changes, each within float's resolution of the feasible set's
-// boundary) spend up to 654,630 for nothing; double's hardest answer takes
-// 732,180 and its hardest state outside 1,086,580. 1,000,000 (6.0 ms at
-// 168 MHz; 1,250,000 in session 29, 1,500,000 in session 28, 2,200,000 in
-// session 27, 2,400,000 before) changes none of the 42,550 answers in
-// either precision, has a third more than the hardest facet point takes
-// and more than twice what the hardest region centre needs (c_export_test
-// halves it).
-inline constexpr long long kMaxInstructions = 1000000;
+// boundary) spend up to 578,080 for nothing; double's hardest answer takes
+// 613,480, and the one state it calls outside that the library does not
+// (within float's resolution of the boundary too) 922,770, outside either
+// way. 875,000 (5.2 ms at 168 MHz; 1,000,000 in session 30, 1,250,000 in
+// session 29, 1,500,000 in session 28, 2,200,000 in session 27, 2,400,000
+// before) changes none of the 42,550 answers in either precision, has a
+// third more than the hardest facet point takes and more than twice what
+// the hardest region centre needs (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 875000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -109,22 +109,28 @@ inline constexpr long long kMaxInstructions = 1000000;
 // paid for a QP iteration. Session 28: a find's span (the set built, its
 // find, the search's own glue) at most 809, so a find counts 1,250.
 struct StepCosts {
-  long long region_test = 18000;  // KKT solve (<= 9 rows), refinement, facet scans
+  // KKT solve (<= 9 rows), refinement, facet scans: 18,000 until session 31
+  // (11,535 measured in session 25; 10,232 by rows, 9,446 as a test, in 31).
+  long long region_test = 15500;
   // A region test by its active rows (test_cost, session 28): the hub's
   // (no active row: its stored rows a x + b), else a KKT test's base and
   // its share per row, never more than region_test. Measured maxima on the
   // board, 0 to 9 rows: 2,167, 4,732, 5,357, 6,083, 7,357, 8,202, 8,143,
-  // 8,994, 9,875, 11,529; counted 3,500, 7,300, 8,600, ..., 17,700 (at
-  // least half as much again each).
+  // 8,994, 9,875, 11,529; counted 3,500, 7,300, 8,600, ..., 17,700. Session
+  // 31 (M's rows written out, the loops unrolled): 2,173, 3,940, 4,452,
+  // 5,220, 6,422, 6,940, 7,303, 8,107, 8,928, 10,232 at most, counted
+  // 3,500, 6,160, 7,320, ..., 15,440 (at least half as much again each).
   long long hub_test = 3500;
-  long long test_base = 6000;
-  long long test_per_row = 1300;
+  long long test_base = 5000;
+  long long test_per_row = 1160;
   long long find = 1250;  // a mask built and found by binary search
   // One Goldfarb-Idnani step and the row scan after it. 11,000 until
   // session 30, when each step formed the working rows' factor again and
   // the scan looped over M's sparse rows (measured 7,422 in session 25);
-  // with the factor updated and the scan written out, 2,905 at most.
-  long long qp_iteration = 4500;
+  // with the factor updated and the scan written out, 2,905 at most (4,500
+  // counted); with its solves unrolled and M's rows written out, 2,494 (its
+  // span 2,678) in session 31.
+  long long qp_iteration = 3800;
   long long half_space = 40;      // one supporting half-space of the feasible set
   long long scaled_test = 24000;  // the library-scaled violation of one region
   // A region along a segment: one factorisation, two solves, its facets
@@ -134,6 +140,9 @@ struct StepCosts {
   long long segment_pass = 15000;
   long long answer = 4000;     // entry checks, u = phi_psi(v)
   long long near_seed = 1500;  // the start beside x: quantization, one k-d descent
+  // The refinement of a KKT point a walk step's test left unrefined, for the
+  // loose answer (session 31: it tested the region again).
+  long long refine = 4700;
 };
 
 // What a test of a region with rows active rows costs (at most
