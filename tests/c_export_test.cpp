@@ -487,10 +487,16 @@ TEST_P(CExport, TheWarmStartedQpAnswersAsTheColdOne) {
     return edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
                          {"#define FMPC_QP_WARM 1", warm}});
   };
+  // Without flips the searches after the QP run longer than the default
+  // allowance was set for (a cold start's at one centre of the paper's
+  // store took between 860,000 and 875,000 in session 31): the loop limits
+  // alone bound these runs, so that only the start differs.
+  codegen::ExportOptions limits;
+  limits.max_instructions = 0;
   const std::vector<Answer> warm =
-      run(codegen::Precision::kDouble, q, "qp_warm", {}, with("#define FMPC_QP_WARM 1"));
+      run(codegen::Precision::kDouble, q, "qp_warm", limits, with("#define FMPC_QP_WARM 1"));
   const std::vector<Answer> cold =
-      run(codegen::Precision::kDouble, q, "qp_cold", {}, with("#define FMPC_QP_WARM 0"));
+      run(codegen::Precision::kDouble, q, "qp_cold", limits, with("#define FMPC_QP_WARM 0"));
   ASSERT_EQ(warm.size(), q.size());
   ASSERT_EQ(cold.size(), q.size());
   for (std::size_t i = 0; i < q.size(); ++i) {

@@ -332,10 +332,13 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
       /* -slack_j = M_j u - d_j with u = -M_A' lambda: gradient
          (M_j M_A') P - D_j. */
       const fmpc_real* w = &fmpc_W[j * FMPC_M];
+      fmpc_real wa[FMPC_NZ]; /* M_j M_A', read once */
       v = fmpc_row_times_u(s, j) - fmpc_d(d, j);
+      for (i = 0; i < s->k; ++i) wa[i] = w[s->rows[i]];
       for (c = 0; c < 6; ++c) {
         grad[c] = -fmpc_D[j * 6 + c];
-        for (i = 0; i < s->k; ++i) grad[c] += w[s->rows[i]] * P[i * 6 + c];
+        FMPC_UNROLL
+        for (i = 0; i < s->k; ++i) grad[c] += wa[i] * P[i * 6 + c];
       }
     }
     for (c = 0; c < 6; ++c) n2 += grad[c] * grad[c];

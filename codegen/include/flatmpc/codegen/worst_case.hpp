@@ -72,24 +72,25 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 5,466,530 on the paper's store. Counted so on the host at every query of
+// 5,437,730 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 31: tests by their active
-// rows at 5,000 and 1,160 a row, a find 1,250, a QP iteration 3,800, the
+// rows at 5,000 and 1,160 a row, a find 1,250, a QP iteration 3,800, a scaled
+// test 20,800, the
 // loose answer scaling its regions at the KKT points their tests left, the
 // infeasible QP's offers skipping the rows already in its set), the hardest
 // region centre the export answers takes 341,210 and the hardest facet
-// point 654,990 (387,930 and 732,430 in session 30, 465,930 and 930,330 in
+// point 642,190 (387,930 and 732,430 in session 30, 465,930 and 930,330 in
 // session 29); the 3 states it calls outside after every fallback (float's
 // status changes, each within float's resolution of the feasible set's
-// boundary) spend up to 578,080 for nothing; double's hardest answer takes
-// 613,480, and the one state it calls outside that the library does not
-// (within float's resolution of the boundary too) 922,770, outside either
-// way. 875,000 (5.2 ms at 168 MHz; 1,000,000 in session 30, 1,250,000 in
+// boundary) spend up to 565,280 for nothing; double's hardest answer takes
+// 601,920, and the one state it calls outside that the library does not
+// (within float's resolution of the boundary too) 909,970, outside either
+// way. 860,000 (5.1 ms at 168 MHz; 1,000,000 in session 30, 1,250,000 in
 // session 29, 1,500,000 in session 28, 2,200,000 in session 27, 2,400,000
 // before) changes none of the 42,550 answers in either precision, has a
 // third more than the hardest facet point takes and more than twice what
 // the hardest region centre needs (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 875000;
+inline constexpr long long kMaxInstructions = 860000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -132,7 +133,10 @@ struct StepCosts {
   // span 2,678) in session 31.
   long long qp_iteration = 3800;
   long long half_space = 40;      // one supporting half-space of the feasible set
-  long long scaled_test = 24000;  // the library-scaled violation of one region
+  // The library-scaled violation of one region: 24,000 until session 31
+  // (16,898 measured in session 25; 13,815 with M_j M_A' read once, its sums
+  // unrolled, in session 31).
+  long long scaled_test = 20800;
   // A region along a segment: one factorisation, two solves, its facets
   // scanned at both ends. Counted as a region test until session 29
   // (18,000); its longest path at every region took at most 10,303 in
