@@ -132,7 +132,7 @@ struct StepCosts {
   // counted); with its solves unrolled and M's rows written out, 2,494 (its
   // span 2,678) in session 31.
   long long qp_iteration = 3800;
-  long long half_space = 40;      // one supporting half-space of the feasible set
+  long long half_space = 40;  // one supporting half-space of the feasible set
   // The library-scaled violation of one region: 24,000 until session 31
   // (16,898 measured in session 25; 13,815 with M_j M_A' read once, its sums
   // unrolled, in session 31).
