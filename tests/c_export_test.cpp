@@ -489,8 +489,8 @@ TEST_P(CExport, TheWarmStartedQpAnswersAsTheColdOne) {
   };
   // Without flips the searches after the QP run longer than the default
   // allowance was set for (a cold start's at one centre of the paper's
-  // store took between 860,000 and 875,000 in session 31): the loop limits
-  // alone bound these runs, so that only the start differs.
+  // store took more than it in session 31): the loop limits alone bound
+  // these runs, so that only the start differs.
   codegen::ExportOptions limits;
   limits.max_instructions = 0;
   const std::vector<Answer> warm =

@@ -72,25 +72,25 @@ inline constexpr int kMaxSegmentPasses = 8;
 
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 5,437,730 on the paper's store. Counted so on the host at every query of
+// 5,170,630 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 31: tests by their active
-// rows at 5,000 and 1,160 a row, a find 1,250, a QP iteration 3,800, a scaled
-// test 20,800, the
+// rows at 4,700 and 1,100 a row, a find 1,250, a QP iteration 3,800, a scaled
+// test 20,800, a segment pass 13,600, the
 // loose answer scaling its regions at the KKT points their tests left, the
 // infeasible QP's offers skipping the rows already in its set), the hardest
-// region centre the export answers takes 341,210 and the hardest facet
-// point 642,190 (387,930 and 732,430 in session 30, 465,930 and 930,330 in
+// region centre the export answers takes 327,230 and the hardest facet
+// point 611,530 (387,930 and 732,430 in session 30, 465,930 and 930,330 in
 // session 29); the 3 states it calls outside after every fallback (float's
 // status changes, each within float's resolution of the feasible set's
-// boundary) spend up to 565,280 for nothing; double's hardest answer takes
-// 601,920, and the one state it calls outside that the library does not
-// (within float's resolution of the boundary too) 909,970, outside either
-// way. 860,000 (5.1 ms at 168 MHz; 1,000,000 in session 30, 1,250,000 in
+// boundary) spend up to 538,780 for nothing; double's hardest answer takes
+// 587,880, and the one state it calls outside that the library does not
+// (within float's resolution of the boundary too) 880,930, outside either
+// way. 820,000 (4.9 ms at 168 MHz; 1,000,000 in session 30, 1,250,000 in
 // session 29, 1,500,000 in session 28, 2,200,000 in session 27, 2,400,000
 // before) changes none of the 42,550 answers in either precision, has a
 // third more than the hardest facet point takes and more than twice what
 // the hardest region centre needs (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 860000;
+inline constexpr long long kMaxInstructions = 820000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -111,19 +111,19 @@ inline constexpr long long kMaxInstructions = 860000;
 // find, the search's own glue) at most 809, so a find counts 1,250.
 struct StepCosts {
   // KKT solve (<= 9 rows), refinement, facet scans: 18,000 until session 31
-  // (11,535 measured in session 25; 10,232 by rows, 9,446 as a test, in 31).
-  long long region_test = 15500;
+  // (11,535 measured in session 25; 9,488 by rows, 9,446 as a test, in 31).
+  long long region_test = 14600;
   // A region test by its active rows (test_cost, session 28): the hub's
   // (no active row: its stored rows a x + b), else a KKT test's base and
   // its share per row, never more than region_test. Measured maxima on the
   // board, 0 to 9 rows: 2,167, 4,732, 5,357, 6,083, 7,357, 8,202, 8,143,
   // 8,994, 9,875, 11,529; counted 3,500, 7,300, 8,600, ..., 17,700. Session
-  // 31 (M's rows written out, the loops unrolled): 2,173, 3,940, 4,452,
-  // 5,220, 6,422, 6,940, 7,303, 8,107, 8,928, 10,232 at most, counted
-  // 3,500, 6,160, 7,320, ..., 15,440 (at least half as much again each).
+  // 31 (M's rows written out, the loops unrolled): 2,167, 3,732, 4,214,
+  // 4,940, 6,059, 6,536, 6,875, 7,625, 8,381, 9,488 at most, counted 3,500,
+  // 5,800, 6,900, ..., 14,600 (at least half as much again each).
   long long hub_test = 3500;
-  long long test_base = 5000;
-  long long test_per_row = 1160;
+  long long test_base = 4700;
+  long long test_per_row = 1100;
   long long find = 1250;  // a mask built and found by binary search
   // One Goldfarb-Idnani step and the row scan after it. 11,000 until
   // session 30, when each step formed the working rows' factor again and
@@ -140,8 +140,9 @@ struct StepCosts {
   // A region along a segment: one factorisation, two solves, its facets
   // scanned at both ends. Counted as a region test until session 29
   // (18,000); its longest path at every region took at most 10,303 in
-  // session 25 and 9,678 in session 29, so 15,000 has half as much again.
-  long long segment_pass = 15000;
+  // session 25 and 9,678 in session 29, so 15,000 had half as much again;
+  // 9,029 in session 31 (M's rows written out), so 13,600.
+  long long segment_pass = 13600;
   long long answer = 4000;     // entry checks, u = phi_psi(v)
   long long near_seed = 1500;  // the start beside x: quantization, one k-d descent
   // The refinement of a KKT point a walk step's test left unrefined, for the
