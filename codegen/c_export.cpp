@@ -146,21 +146,18 @@ class Writer {
 // budget counts 16 KiB.
 constexpr std::size_t kCodeBytes = 16 * 1024;
 
-// Each row's violation (M_i u - d_i) / |M_i| as C, M's nonzeros and the
-// norm as constants.
-std::string row_violation(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, const Writer& w,
-                          Eigen::Index i) {
+// Each row's violation (M_i u - d_i) / |M_i| as C, M's nonzeros (m) and
+// the norm as constants.
+std::string row_violation(const internal::SparseRows& m, const Eigen::VectorXd& mnorm,
+                          const Writer& w, Eigen::Index i) {
   std::ostringstream c;
   c << "(";
-  bool first = true;
-  for (Eigen::Index k = 0; k < M.cols(); ++k) {
-    const double a = M(i, k);
-    if (a == 0) continue;
-    c << (first ? (a < 0 ? "-" : "") : (a < 0 ? " - " : " + ")) << w.real(std::abs(a)) << " * u["
-      << k << "]";
-    first = false;
+  for (int p = m.first[i]; p < m.first[i + 1]; ++p) {
+    const double a = m.val[p];
+    c << (p == m.first[i] ? (a < 0 ? "-" : "") : (a < 0 ? " - " : " + ")) << w.real(std::abs(a))
+      << " * u[" << static_cast<int>(m.col[p]) << "]";
   }
-  c << (first ? "0" : "") << " - dv[" << i << "]) / " << w.real(mnorm(i));
+  c << (m.first[i] == m.first[i + 1] ? "0" : "") << " - dv[" << i << "]) / " << w.real(mnorm(i));
   return c.str();
 }
 
@@ -173,21 +170,21 @@ void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, Write
   // Their flash, counted with the tables: a nonzero's load and multiply-add
   // and its constant, a row's load, divide and compare (the paper's store,
   // 60 rows and 180 nonzeros: 5,580 bytes measured, 5,760 counted).
-  const std::size_t nonzeros = static_cast<std::size_t>((M.array() != 0).count());
-  w.add_bytes(2 * (10 * nonzeros + 18 * static_cast<std::size_t>(M.rows())));
+  const internal::SparseRows m = internal::sparse_rows(M);
+  w.add_bytes(2 * (10 * m.col.size() + 18 * static_cast<std::size_t>(M.rows())));
   c << "/* The row most violated beyond *most, each row's violation (M_i u - d_i) / |M_i|,\n"
        "   the first on ties: -1 when none, else its index, its violation in *most. */\n"
        "static int fmpc_qp_scan(const fmpc_real* u, const fmpc_real* dv, fmpc_real* most) {\n"
        "  int j = -1;\n  fmpc_real m = *most, v;\n";
   for (Eigen::Index i = 0; i < M.rows(); ++i) {
-    c << "  v = " << row_violation(M, mnorm, w, i) << ";\n"
+    c << "  v = " << row_violation(m, mnorm, w, i) << ";\n"
       << "  if (v > m) {\n    m = v;\n    j = " << i << ";\n  }\n";
   }
   c << "  *most = m;\n  return j;\n}\n\n"
     << "/* Every row's violation (M_i u - d_i) / |M_i|, as fmpc_qp_scan computes it. */\n"
        "static void fmpc_qp_violations(const fmpc_real* u, const fmpc_real* dv, fmpc_real* v) {\n";
   for (Eigen::Index i = 0; i < M.rows(); ++i)
-    c << "  v[" << i << "] = " << row_violation(M, mnorm, w, i) << ";\n";
+    c << "  v[" << i << "] = " << row_violation(m, mnorm, w, i) << ";\n";
   c << "}\n\n";
 }
 
@@ -200,25 +197,23 @@ void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, Write
 void write_row_kernels(const Eigen::MatrixXd& M, Writer& w, std::ostringstream& c) {
   // Counted with the tables: a nonzero's load, multiply, add, store and
   // constant in each, a row's case and its jump-table entry in each.
-  const std::size_t nonzeros = static_cast<std::size_t>((M.array() != 0).count());
-  w.add_bytes(2 * (16 * nonzeros + 12 * static_cast<std::size_t>(M.rows())));
+  const internal::SparseRows m = internal::sparse_rows(M);
+  w.add_bytes(2 * (16 * m.col.size() + 12 * static_cast<std::size_t>(M.rows())));
   c << "/* Row i of M times v, and v -= a M_i' (M's nonzeros as constants). */\n"
        "static fmpc_real fmpc_mrow_dot(int i, const fmpc_real* v) {\n"
        "  const fmpc_real z = 0;\n  switch (i) {\n";
   for (Eigen::Index i = 0; i < M.rows(); ++i) {
     c << "  case " << i << ":\n    return z";
-    for (Eigen::Index k = 0; k < M.cols(); ++k) {
-      if (M(i, k) != 0) c << " + " << w.real(M(i, k)) << " * v[" << k << "]";
-    }
+    for (int p = m.first[i]; p < m.first[i + 1]; ++p)
+      c << " + " << w.real(m.val[p]) << " * v[" << static_cast<int>(m.col[p]) << "]";
     c << ";\n";
   }
   c << "  default:\n    return z;\n  }\n}\n\n"
        "static void fmpc_mrow_sub(int i, fmpc_real a, fmpc_real* v) {\n  switch (i) {\n";
   for (Eigen::Index i = 0; i < M.rows(); ++i) {
     c << "  case " << i << ":\n";
-    for (Eigen::Index k = 0; k < M.cols(); ++k) {
-      if (M(i, k) != 0) c << "    v[" << k << "] -= a * " << w.real(M(i, k)) << ";\n";
-    }
+    for (int p = m.first[i]; p < m.first[i + 1]; ++p)
+      c << "    v[" << static_cast<int>(m.col[p]) << "] -= a * " << w.real(m.val[p]) << ";\n";
     c << "    break;\n";
   }
   c << "  default:\n    break;\n  }\n}\n\n";

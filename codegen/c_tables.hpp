@@ -28,13 +28,13 @@ struct LeastDistance {
 };
 
 // A matrix by its nonzeros, row by row: row i is val[p] at column col[p]
-// for p in [first[i], first[i + 1]), columns ascending. The C keeps M so
-// (session 22): where the problem decouples M is mostly zeros (the
-// quadcopter's axes meet only in S_v: 180 of its 540 entries are not
-// zero), and its row products are the QP's row scan and every KKT solve's
-// refinement. Only exact zeros are left out, so each product's sum is the
-// dense one's, to the bit. Columns fit a byte and nonzeros 16 bits because
-// exportable() allows at most 255 rows and 255 decisions (65,025 entries).
+// for p in [first[i], first[i + 1]), columns ascending. The C's rows of M
+// are written out from it (the QP's scans since session 30, its row
+// products since session 31; a table of it from session 22): where the
+// problem decouples M is mostly zeros (the quadcopter's axes meet only in
+// S_v: 180 of its 540 entries are not zero). Only exact zeros are left out,
+// so each product's sum is the dense one's, to the bit. Columns fit a byte and nonzeros 16 bits
+// because exportable() allows at most 255 rows and 255 decisions (65,025 entries).
 struct SparseRows {
   std::vector<uint16_t> first{0};
   std::vector<uint8_t> col;

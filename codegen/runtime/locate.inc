@@ -147,6 +147,29 @@ static int fmpc_outside_k(const fmpc_real* x, fmpc_real* tol, int32_t* left) {
   return beyond > FMPC_OUTSIDE_MARGIN;
 }
 
+/* After an infeasible solve (perhaps by round-off beyond a boundary
+   facet), the set it ended on, *last, or that set with one more row, may
+   still be the region that holds x loosely: each is tested (a find and a
+   test paid from *left) and offered to near. A row already in the set
+   would name the set itself again: it is skipped, unpaid (session 31: the
+   hardest facet points paid up to 12 tests of one region). */
+static void fmpc_offer_ended_on(const fmpc_kkt* last, const fmpc_real* x, fmpc_rhs* d,
+                                fmpc_nearest* near, int32_t* left) {
+  fmpc_kkt s;
+  int add, worst;
+  for (add = -1; add < FMPC_M; ++add) {
+    int32_t cand;
+    fmpc_real v;
+    if (add >= 0 && fmpc_in_set(last, add)) continue;
+    if (!fmpc_spend(left, FMPC_COST_FIND)) break;
+    cand = fmpc_moved(last, -1, add);
+    if (cand < 0) continue;
+    if (!fmpc_spend(left, fmpc_cost_test(cand))) break;
+    v = fmpc_violation(cand, x, d, &s, &worst, 0);
+    fmpc_offer(near, cand, v, &s);
+  }
+}
+
 /* The region holding x, or -1; *scanned set when the stored regions were
    tested (fmpc_stored_holding), so that fmpc_locate does not test them
    again. */
@@ -156,7 +179,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   fmpc_nearest near;
   fmpc_real best = 1e30f, tol;
   int32_t r, best_r = -1;
-  int worst, qp;
+  int qp;
   near.n = 0;
 
   if (hint >= 0 && hint < FMPC_REGIONS) {
@@ -187,24 +210,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      the region. */
   qp = fmpc_qp_beside(&near, x, d, &s, left);
   if (qp != 1 && s.k <= FMPC_NZ) {
-    /* Infeasible, perhaps by round-off beyond a boundary facet: the set the
-       solve ended on, or that set with one more row, may still be the
-       region that holds x loosely. A row already in the set would name the
-       set itself again: it is skipped, unpaid (session 31: the hardest
-       facet points paid up to 12 tests of one region). */
-    const fmpc_kkt last = s;
-    fmpc_real v;
-    int add;
-    for (add = -1; add < FMPC_M; ++add) {
-      int32_t cand;
-      if (add >= 0 && fmpc_in_set(&last, add)) continue;
-      if (!fmpc_spend(left, FMPC_COST_FIND)) break;
-      cand = fmpc_moved(&last, -1, add);
-      if (cand < 0) continue;
-      if (!fmpc_spend(left, fmpc_cost_test(cand))) break;
-      v = fmpc_violation(cand, x, d, &s, &worst, 0);
-      fmpc_offer(&near, cand, v, &s);
-    }
+    fmpc_offer_ended_on(&s, x, d, &near, left);
   } else {
     const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp, left);
     if (found >= 0) return found;

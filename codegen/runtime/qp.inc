@@ -118,6 +118,27 @@ static int fmpc_qp_solves(const fmpc_real* L, const uint8_t* rows, const fmpc_re
   return l;
 }
 
+/* The solve's own copy of the start's k = s->k rows, at full size: the
+   factor L with the identity's rows past the set, its rows and
+   multipliers, 0 past the set, as y and r are. */
+static void fmpc_qp_padded(const fmpc_kkt* s, fmpc_real* L, uint8_t* rows, fmpc_real* lam,
+                           fmpc_real* y, fmpc_real* r) {
+  int i, c;
+  for (i = 0; i < FMPC_NZ * FMPC_NZ; ++i) L[i] = 0;
+  for (i = 0; i < FMPC_NZ; ++i) {
+    L[i * FMPC_NZ + i] = 1;
+    rows[i] = 0;
+    lam[i] = 0;
+    y[i] = 0;
+    r[i] = 0;
+  }
+  for (i = 0; i < s->k; ++i) {
+    for (c = 0; c <= i; ++c) L[i * FMPC_NZ + c] = s->chol[i * FMPC_NZ + c];
+    rows[i] = s->rows[i];
+    lam[i] = s->lam[i];
+  }
+}
+
 /* Dual active-set (Goldfarb-Idnani) solve of min |u|^2/2 s.t. M u <= d, the
    QP in least-distance form. 1: optimal (working set in s); 0: infeasible;
    -1: out of iterations, or of *left. An iteration is a step and the scan
@@ -138,19 +159,7 @@ static int fmpc_dual_qp(fmpc_rhs* d, fmpc_kkt* s, int warm, int32_t* left) {
     for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
   }
   k = s->k;
-  for (i = 0; i < FMPC_NZ * FMPC_NZ; ++i) L[i] = 0;
-  for (i = 0; i < FMPC_NZ; ++i) {
-    L[i * FMPC_NZ + i] = 1;
-    rows[i] = 0;
-    lam[i] = 0;
-    y[i] = 0;
-    r[i] = 0;
-  }
-  for (i = 0; i < k; ++i) {
-    for (c = 0; c <= i; ++c) L[i * FMPC_NZ + c] = s->chol[i * FMPC_NZ + c];
-    rows[i] = s->rows[i];
-    lam[i] = s->lam[i];
-  }
+  fmpc_qp_padded(s, L, rows, lam, y, r);
   fmpc_d_all(d);
   FMPC_MARK(FMPC_STEP_QP_ITERATION, 1);
   if (!fmpc_spend(left, FMPC_COST_QP_ITERATION)) goto done;
