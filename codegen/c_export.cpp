@@ -62,16 +62,9 @@ struct Tolerances {
   // Beyond a supporting half-space of the feasible set by more than this,
   // x is outside without a QP (well above loose: at a sharp corner a region
   // can hold x loosely although x is beyond such a plane by a little more).
+  // Where the QP then finds x infeasible, every row relaxed by this much
+  // (in the rows' units) names the candidates (fmpc_within_margin).
   const char* outside;
-  // The walk along a segment: a crossing's exit point is this far past it
-  // (in x's units), and the region beyond must hold it within seg_tol. Both
-  // only steer (the answer is decided as the facet walk's); in float they
-  // sit above the rounding of a facet's value along the segment.
-  const char* seg_push;
-  const char* seg_tol;
-  // A row this close to its bound (or multiplier this close to 0) at a
-  // crossing is tight there: the sets toggling such rows are tried.
-  const char* seg_tight;
   // The library's loose tolerance (1e-7): a float state beyond X's box by
   // more is outside (x and the bounds compare exactly), and where K's
   // supporting half-spaces put x beyond the feasible set by more than
@@ -86,10 +79,10 @@ struct Tolerances {
   const char* library_loose;
   const char* k_rounding;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-3", "1e-7", "1e-2", 1,
-                                1,       "1e-5",  "1e-9", "1e-7", "1e-7", "1e-7", "1e-9"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-6f", "1e-2f", "1e-3f", "1e-2f", 2,
-                               0,       "1e-5f", "1e-6f", "1e-3f", "1e-3f", "1e-7f", "3e-7f"};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-3", "1e-7",
+                                "1e-2",  1,       1,     "1e-5", "1e-7", "1e-9"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-6f", "1e-2f", "1e-3f",
+                               "1e-2f", 2,       0,      "1e-5f", "1e-7f", "3e-7f"};
 
 class Writer {
  public:
@@ -286,11 +279,7 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest
-    << "\n#define FMPC_STORED_PER_FIND " << kStoredBoxesPerFind << "\n#define FMPC_MAX_LINE "
-    << kMaxLine << "\n#define FMPC_SEG_PUSH " << tol.seg_push << "\n#define FMPC_SEG_TOL "
-    << tol.seg_tol << "\n#define FMPC_SEG_TIGHT_TOL " << tol.seg_tight
-    << "\n#define FMPC_SEG_TIGHT " << kSegmentTight << "\n#define FMPC_MAX_SEG_DEGENERATE "
-    << kMaxSegmentDegenerate << "\n#define FMPC_MAX_SEG_PASSES " << kMaxSegmentPasses
+    << "\n#define FMPC_STORED_PER_FIND " << kStoredBoxesPerFind
     << "\n#define FMPC_MAX_SUBSET_TESTS " << kMaxSubsetTests << "\n#define FMPC_MAX_DETOUR_TESTS "
     << kMaxDetourTests << "\n\n";
 }
@@ -299,8 +288,9 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
 // deepest call chain: fmpc_kkt and fmpc_rhs of the runtime, five KKT
 // states live at once (evaluate, locate and the QP's optimum it keeps, the
 // subset search or the walk, a test), the nearest regions with their KKT
-// points (session 31), the QP's own factor and vectors, and the walk's
-// record of the states it saw (9 bytes a step).
+// points (session 31), and the walk's record of the states it saw (9 bytes
+// a step) or the QP relaxed by K's margin: its right-hand sides, its KKT
+// state and the QP's own factor and vectors.
 void state_bounds(const internal::CTables& t, bool is_float, long long max_instructions,
                   CExport* out) {
   const int nz = t.nz, m = t.m;
@@ -316,10 +306,10 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
   const std::size_t nearest = 4 + static_cast<std::size_t>(kNearest) * (kkt + 4 + real);
   const std::size_t qp = nz + (nz * nz + 5 * nz) * real;
   const std::size_t seen = static_cast<std::size_t>(kMaxWalk) * (2 * sizeof(std::int32_t) + 1);
-  // The walk along a segment keeps two more KKT states, the centre's
-  // right-hand sides and a pass's facet values beside locate's.
-  const std::size_t line = 2 * kkt + rhs + 8 * static_cast<std::size_t>(t.fbytes) * (real + 1);
-  out->ram_estimate = 5 * kkt + rhs + nearest + std::max({seen, line, qp}) + 1024;
+  // The QP relaxed by K's margin (fmpc_within_margin) keeps its right-hand
+  // sides and a KKT state beside locate's, under its solve.
+  const std::size_t within_margin = rhs + kkt + qp;
+  out->ram_estimate = 5 * kkt + rhs + nearest + std::max({seen, within_margin}) + 1024;
 }
 
 // What the searches pay for each step from a query's allowance (the bound's

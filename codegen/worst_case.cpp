@@ -25,7 +25,6 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const St
                                   {"move", move_cost(costs, nz, swap_search)},
                                   {"scaled", costs.scaled_test},
                                   {"qp_iteration", costs.qp_iteration},
-                                  {"segment_pass", costs.segment_pass},
                                   {"k_rows", krows * costs.half_space},
                                   {"answer", costs.answer},
                                   {"near_seed", costs.near_seed},
@@ -63,17 +62,6 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
       std::max(costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test,
                (m + 1LL) * (costs.find + costs.region_test));
   const long long after_qp_solves = std::max(subset_tests, m + 1LL);
-  // The walk along a segment: a pass of the seed and of the region beyond
-  // each crossing, each with at most one exact test (the answer's).
-  // At a degenerate crossing, the KKT point there, a scan of every row and
-  // a find of each toggled set; at most kMaxSegmentPasses of those found
-  // passed, over the whole walk.
-  const long long toggled = (1LL << kSegmentTight) - 1;
-  const long long line =
-      (kMaxLine + 1LL) * (costs.segment_pass + costs.region_test) +
-      kMaxLine * move_cost(costs, nz, swap_search) +
-      kMaxSegmentDegenerate * (costs.region_test + m * costs.half_space + toggled * costs.find) +
-      static_cast<long long>(kMaxSegmentPasses) * costs.segment_pass;
   // The QP's start (session 19): the least violated region tried solved at
   // x, then at most nz rows leaving, each a solve.
   const long long qp_start = 1LL + nz;
@@ -85,8 +73,12 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   const long long loose_refines = kNearest;
   // The dual QP: its first scan, then at most kMaxQpIterations iterations
   // (a step and the scan after it); in double, where its optimum answers,
-  // one test's worth for refining it.
+  // one test's worth for refining it. Where it proves x infeasible, the QP
+  // relaxed by K's margin (session 32): as many iterations again, cold, and
+  // a subset search at its optimum.
   const long long qp_iterations = kMaxQpIterations + 1LL;
+  const long long subset_search =
+      costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test;
   const long long loose_scaled = 2LL * kNearest;
   // The stored regions, once a query (after a failed walk, or else after
   // another region is found): their boxes scanned and each tested.
@@ -94,16 +86,16 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
       (stored + kStoredBoxesPerFind - 1LL) / kStoredBoxesPerFind * costs.find +
       static_cast<long long>(stored) * costs.region_test;
   WorstCase w;
-  w.depth = kMaxWalk + kMaxDetours + kMaxLine;
-  w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + 2 * (kMaxLine + 1LL) +
-                 kMaxSegmentDegenerate + kMaxSegmentPasses + qp_start + qp_iterations +
-                 after_qp_solves + loose_refines + loose_scaled + stored + 3;
+  w.depth = kMaxWalk + kMaxDetours;
+  w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + qp_start + 2 * qp_iterations +
+                 after_qp_solves + subset_tests + loose_refines + loose_scaled + stored + 3;
   w.by_limits = kMaxWalk * step +
-                kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) + line +
-                krows * costs.half_space + qp_start * costs.region_test +
-                qp_iterations * costs.qp_iteration + costs.region_test + after_qp_cost +
-                loose_refines * costs.refine + loose_scaled * costs.scaled_test +
-                costs.region_test + costs.scaled_test + always_paid(costs) + stored_scan;
+                kMaxDetours * (detour_sets * costs.find + detour_tests * costs.region_test) +
+                qp_iterations * costs.qp_iteration + subset_search + krows * costs.half_space +
+                qp_start * costs.region_test + qp_iterations * costs.qp_iteration +
+                costs.region_test + after_qp_cost + loose_refines * costs.refine +
+                loose_scaled * costs.scaled_test + costs.region_test + costs.scaled_test +
+                always_paid(costs) + stored_scan;
   w.instructions = max_instructions > 0 ? std::min(w.by_limits, max_instructions) : w.by_limits;
   return w;
 }

@@ -437,8 +437,8 @@ TEST_P(CExport, TheHubsRowsAnswerAsItsKktTest) {
 }
 
 // The QP's iteration limit and the limits on the KKT tests of the subset
-// search, of a detour and of the walk along a segment, and a query's
-// allowance (worst_case.hpp), are what make the stated bound tight; they
+// search and of a detour, and a query's allowance (worst_case.hpp), are
+// what make the stated bound tight; they
 // must leave room where the search finds the region. At every region's
 // centre, in float (which tests the most: 55 subset sets at the paper
 // store's hardest state), every answer is the same, bit for bit, with each
@@ -449,8 +449,7 @@ TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
     std::vector<std::pair<std::string, std::string>> changes;
     for (const auto& [name, value] : {std::pair{"FMPC_MAX_QP_ITER", codegen::kMaxQpIterations},
                                       {"FMPC_MAX_SUBSET_TESTS", codegen::kMaxSubsetTests},
-                                      {"FMPC_MAX_DETOUR_TESTS", codegen::kMaxDetourTests},
-                                      {"FMPC_MAX_SEG_PASSES", codegen::kMaxSegmentPasses}}) {
+                                      {"FMPC_MAX_DETOUR_TESTS", codegen::kMaxDetourTests}}) {
       const std::string define = std::string("#define ") + name + " ";
       changes.emplace_back(define + std::to_string(value),
                            define + std::to_string(value * numerator / denominator));
@@ -512,21 +511,18 @@ TEST_P(CExport, TheWarmStartedQpAnswersAsTheColdOne) {
 // walks of at most 2 regions.
 const std::pair<std::string, std::string> kNoStartBeside = {"#define FMPC_NEAR_DIST 26",
                                                             "#define FMPC_NEAR_DIST 0"};
-const std::pair<std::string, std::string> kShortWalk = {"#define FMPC_MAX_WALK 48",
+const std::pair<std::string, std::string> kShortWalk = {"#define FMPC_MAX_WALK 32",
                                                         "#define FMPC_MAX_WALK 2"};
 
 TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
   const std::vector<Query> q = every_region();
-  // No flips, and no walk along a segment after the QP (it would find most
-  // of these regions, and the path would not be taken); and walks that fail
-  // at many centres (from the seed grid's start, at most kShortWalk
-  // regions), since the start beside x finds nearly every centre's region.
-  const std::vector<Answer> a =
-      run(codegen::Precision::kDouble, q, "no_flips", {},
-          edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
-                        {"#define FMPC_MAX_LINE 32", "#define FMPC_MAX_LINE 0"},
-                        kNoStartBeside,
-                        kShortWalk}));
+  // No flips; and walks that fail at many centres (from the seed grid's
+  // start, at most kShortWalk regions), since the start beside x finds
+  // nearly every centre's region.
+  const std::vector<Answer> a = run(
+      codegen::Precision::kDouble, q, "no_flips", {},
+      edit_defines(
+          {{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"}, kNoStartBeside, kShortWalk}));
   ASSERT_EQ(a.size(), q.size());
   int missed = 0;  // answered from the QP's optimum: the region named does not hold x
   for (size_t i = 0; i < q.size(); ++i) {
@@ -547,52 +543,6 @@ TEST_P(CExport, WhereTheSubsetSearchMissesTheQpsOptimumAnswers) {
     EXPECT_GT(missed, 0);
   }
   std::printf("no flips: %d of %zu centres answered from the QP's optimum\n", missed, q.size());
-}
-
-// The walk along a segment from the cell's centre, the last try before a
-// state is called outside: with the subset search after the QP and the
-// QP's own answer turned off, it answers, as the library, at region centres
-// that the export otherwise calls outside.
-TEST_P(CExport, TheWalkAlongASegmentAnswersWhereTheQpSearchGaveUp) {
-  const std::vector<Query> q = every_region();
-  // Walks that fail at many centres, as above.
-  const auto without_search = [](const char* line) {
-    return edit_defines({{"#define FMPC_MAX_FLIPS 3", "#define FMPC_MAX_FLIPS 0"},
-                         {"#define FMPC_QP_ANSWERS 1", "#define FMPC_QP_ANSWERS 0"},
-                         {"#define FMPC_MAX_LINE 32", line},
-                         kNoStartBeside,
-                         kShortWalk});
-  };
-  const std::vector<Answer> with =
-      run(codegen::Precision::kDouble, q, "line", {}, without_search("#define FMPC_MAX_LINE 32"));
-  const std::vector<Answer> without =
-      run(codegen::Precision::kDouble, q, "no_line", {}, without_search("#define FMPC_MAX_LINE 0"));
-  ASSERT_EQ(with.size(), q.size());
-  ASSERT_EQ(without.size(), q.size());
-  int lost_without = 0, lost_with = 0;
-  for (size_t i = 0; i < q.size(); ++i) {
-    const int expected = mpc().locate_first_hit(q[i].x);
-    if (expected < 0) continue;
-    lost_without += without[i].status != 0;
-    if (with[i].status != 0) {
-      ++lost_with;
-      continue;
-    }
-    ASSERT_LE(mpc().regions()[with[i].region].violation(q[i].x), index::kBoundaryTolerance)
-        << "query " << i;
-    ASSERT_LE(std::min(control_error(mpc(), q[i], expected, with[i]),
-                       control_error(kkt_control(mpc(), expected, q[i]), with[i])),
-              1e-8)
-        << "query " << i;
-  }
-  std::printf("without the subset search: %d centres called outside, %d with the line walk\n",
-              lost_without, lost_with);
-  // Else this case tests nothing new (on the Np = 1 store, 35 regions, the
-  // walk finds every centre: nothing is lost either way).
-  if (GetParam() >= 2) {
-    EXPECT_GT(lost_without, 0);
-    EXPECT_LT(lost_with, lost_without);
-  }
 }
 
 // Float within its tolerances on the states of q (SPEC section 9: at most
@@ -696,6 +646,83 @@ TEST_P(CExport, FloatKeepsStatesBeyondTheFeasibleSetOutside) {
       "%zu states along boundary facets: %d status changes away from the boundary; %g beyond, "
       "%d the library calls outside, %d of them answered (%d with K's rows not consulted)\n",
       q.size(), changed, kNear, near_out, let_in, ungated_in);
+}
+
+// The QP relaxed by K's margin (fmpc_within_margin), the last try before a
+// state is called outside: where float's QP proves infeasible a state that
+// lies inside the feasible set by less than float's resolution, the QP
+// with every row relaxed by FMPC_OUTSIDE_MARGIN names the candidates, and
+// the one found holds x by its exact test at x. States just inside a
+// boundary facet of each region (as FloatKeepsStatesBeyondTheFeasibleSetOutside
+// places them, 1e-7 to 1e-6 inside), walks that fail at many of them (as
+// above), float: with the relaxed QP no more states are lost than without
+// it, fewer where it is taken (the paper's store), every state it answers is
+// one the library holds, and every answer holds x within float's
+// resolution, with v within 1e-3 of the library's law.
+TEST_P(CExport, TheQpRelaxedByKsMarginAnswersWhereFloatsQpProvedInfeasibility) {
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+  std::vector<Query> q;
+  for (int r = 0; r < mpc().num_regions(); ++r) {
+    const index::InteriorPoint& c = centres[static_cast<std::size_t>(r)];
+    if (!(c.radius > 1e-4)) continue;
+    const index::Region reg = mpc().region(r);
+    for (Eigen::Index f = 0; f < reg.H.rows(); ++f) {
+      if (reg.facet_neighbor[static_cast<std::size_t>(f)] >= 0) continue;
+      const index::StateVector d = reg.H.row(f).transpose();
+      double t = 0.0;
+      if (index::first_row_hit(reg.H * d, reg.h - reg.H * c.x, &t) != f) continue;
+      for (const double s : {1e-7, 3e-7, 1e-6}) {
+        q.push_back({index::rounded_to_float(index::StateVector(c.x + (t - s) * d)),
+                     index::rounded_to_float(0.3), -1});
+      }
+      break;
+    }
+  }
+  ASSERT_GE(q.size(), 30u);
+  const std::string call = "  if (qp == 0) {\n    r = fmpc_within_margin(";
+  const auto search = [&](bool relaxed) {
+    return [relaxed, call](std::string* c) {
+      edit_defines({kNoStartBeside, kShortWalk})(c);
+      const std::size_t at = c->find(call);
+      ASSERT_NE(at, std::string::npos);
+      if (!relaxed) c->replace(at, call.size(), "  if (0) {\n    r = fmpc_within_margin(");
+    };
+  };
+  const std::vector<Answer> with =
+      run(codegen::Precision::kFloat, q, "within_margin", {}, search(true));
+  const std::vector<Answer> without =
+      run(codegen::Precision::kFloat, q, "no_margin", {}, search(false));
+  ASSERT_EQ(with.size(), q.size());
+  ASSERT_EQ(without.size(), q.size());
+  int lost_with = 0, lost_without = 0, held = 0, relaxed = 0;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    const int expected = mpc().locate_first_hit(q[i].x);
+    held += expected >= 0;
+    lost_with += expected >= 0 && with[i].status != 0;
+    lost_without += expected >= 0 && without[i].status != 0;
+    if (without[i].status == 0) {
+      // It runs only where the search would otherwise call x outside.
+      ASSERT_EQ(with[i].status, 0) << "query " << i;
+      ASSERT_EQ(with[i].region, without[i].region) << "query " << i;
+      for (int k = 0; k < 3; ++k) ASSERT_EQ(with[i].v[k], without[i].v[k]) << "query " << i;
+      continue;
+    }
+    if (with[i].status != 0) continue;
+    ++relaxed;
+    ASSERT_GE(expected, 0) << "query " << i << ": the library calls it outside";
+    ASSERT_LE(mpc().regions()[with[i].region].violation(q[i].x), kFloatResolution) << "query " << i;
+    index::Control law;
+    mpc().control_in(expected, q[i].x, q[i].psi, &law);
+    ASSERT_LE(control_error(law, with[i], kFloatApexThrust), 1e-3) << "query " << i;
+  }
+  std::printf(
+      "%zu states just inside boundary facets, %d held: %d called outside, %d without "
+      "the QP relaxed by K's margin (%d answered by it)\n",
+      q.size(), held, lost_with, lost_without, relaxed);
+  EXPECT_LE(lost_with, lost_without);
+  if (GetParam() == 3) {
+    EXPECT_LT(lost_with, lost_without);
+  }
 }
 
 // The regions whose active set float cannot factor (a pivot of the
@@ -1094,18 +1121,20 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
     change(c);
     return codegen::worst_case(m, nz, facets, krows, false, c).by_limits;
   };
+  // Twice (the QP, and the QP relaxed by K's margin where it proved x
+  // infeasible): its first scan, kMaxQpIterations iterations, and the
+  // subset search's scan for the tight rows, paid as one.
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.qp_iteration += 1; }) - limits.by_limits,
-            codegen::kMaxQpIterations + 2);
+            2 * (codegen::kMaxQpIterations + 2));
   // A move is one find without the swap search, so a find counts once per
-  // walk step, per detour set, per subset set and per segment move or
-  // toggled set as well.
+  // walk step, per detour set and per subset set as well.
   const long long finds =
       by_limits_with([](codegen::StepCosts& c) { c.find += 1; }) - limits.by_limits;
   EXPECT_GE(finds, codegen::kMaxWalk);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.near_seed += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
-            krows + codegen::kMaxSegmentDegenerate * m);
+            krows);
   // The regions float cannot factor are scanned once a query (after a
   // failed walk, or else after another region is found): their boxes a
   // find's worth each kStoredBoxesPerFind, each region tested.

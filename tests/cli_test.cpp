@@ -543,16 +543,17 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   EXPECT_GT(sj["ram_bytes"].get<long long>(), 0);
   for (const char* key : {"instructions", "depth", "kkt_solves"})
     EXPECT_GT(sj["worst_case"][key].get<long long>(), 0) << key;
-  // Ten steps (the loose answer's refinement since session 31), then a
-  // region test by its active rows: test_rows_0 to test_rows_nz (session
-  // 28), one more than the store's decisions.
-  ASSERT_GT(sj["step_costs"].size(), 10u);
+  // Nine steps (the loose answer's refinement since session 31; the
+  // segment pass until session 32), then a region test by its active rows:
+  // test_rows_0 to test_rows_nz (session 28), one more than the store's
+  // decisions.
+  ASSERT_GT(sj["step_costs"].size(), 9u);
   int by_rows = 0;
   for (const auto& [step, cost] : sj["step_costs"].items()) {
     EXPECT_GT(cost.get<long long>(), 0) << step;
     if (step.rfind("test_rows_", 0) == 0) EXPECT_EQ(step, "test_rows_" + std::to_string(by_rows++));
   }
-  EXPECT_EQ(sj["step_costs"].size(), 10u + by_rows);
+  EXPECT_EQ(sj["step_costs"].size(), 9u + by_rows);
   // Whose costs those are: the float build's, timed on the board; a double
   // export says its counts are in those units, not timed for itself.
   EXPECT_EQ(sj["worst_case"]["costs_timed_for"], "float, STM32F405 -O2");

@@ -24,7 +24,6 @@ enum {
   FMPC_STEP_MOVE,           /* the walk's move: the region across a facet */
   FMPC_STEP_SCALED,         /* a region's violation in the library's units */
   FMPC_STEP_QP_ITERATION,   /* one iteration of the dual QP */
-  FMPC_STEP_SEGMENT_PASS,   /* a region's pass along a segment */
   FMPC_STEP_K_ROWS,         /* the supporting half-spaces of K, all of them */
   FMPC_STEP_ANSWER,         /* the answer in the region found */
   FMPC_STEP_NEAR_SEED,      /* the start beside x */

@@ -1,8 +1,8 @@
 // Part of the fixed C of the exported controller; c_export.cpp writes the
 // parts, in the order codegen/runtime/parts.inc lists them, after the tables.
 // Point location in order (the walk, K's half-spaces, the loose answer, the
-// QP and its subset search, the segment walk) and fmpc_evaluate, the
-// interface.
+// QP and its subset search, the QP relaxed by K's margin) and fmpc_evaluate,
+// the interface.
 static const char* const kCRuntimeLocate = R"C(
 /* fmpc_qp started from the least violated region the walk tried, its
    multipliers solved at x (the dual method from a set near the optimum
@@ -170,6 +170,36 @@ static void fmpc_offer_ended_on(const fmpc_kkt* last, const fmpc_real* x, fmpc_r
   }
 }
 
+/* After an infeasible solve where K's half-spaces put x within
+   FMPC_OUTSIDE_MARGIN of the feasible set (else fmpc_outside_k called it
+   outside): the solve's own rounding may have proved infeasibility, as at
+   the paper store's facet points within float's resolution of the feasible
+   set's boundary (a dual ray at a row violated by 1e-4 where the working
+   rows are nearly dependent). The QP with every row relaxed by that margin,
+   d_j + FMPC_OUTSIDE_MARGIN |M_j| (x moved by at most the margin, in the
+   rows' units), is feasible there; its optimum lies within about the margin
+   of x's, and its set, or one near it where more rows are tight than it
+   holds, is tested at x itself by fmpc_degenerate_sets, exactly, as after
+   a feasible solve. So the answer is certified at x as any other, and the
+   relaxation only names the candidates. The region holding x, its KKT point
+   in *sp; else -1 (the sets tested offered to near). Session 32: in place
+   of the walk along a segment from the seed cell's centre, which answered
+   2 of the 42,550 queries of scripts/embedded.sh, each after 13 crossings
+   (250,000 instructions as the bound counts them); this answers those 2
+   and 2 more that float called outside. */
+static int32_t fmpc_within_margin(const fmpc_real* x, fmpc_rhs* d, fmpc_nearest* near,
+                                  fmpc_kkt* sp, int32_t* left) {
+  fmpc_rhs relaxed;
+  fmpc_kkt s;
+  int j;
+  fmpc_d_all(d);
+  relaxed = *d;
+  for (j = 0; j < FMPC_M; ++j) relaxed.v[j] += FMPC_OUTSIDE_MARGIN * fmpc_Mnorm[j];
+  s.k = 0;
+  if (fmpc_qp(&relaxed, &s, 0, left) != 1) return -1;
+  return fmpc_degenerate_sets(&s, x, d, near, sp, left);
+}
+
 /* The region holding x, or -1; *scanned set when the stored regions were
    tested (fmpc_stored_holding), so that fmpc_locate does not test them
    again. */
@@ -188,7 +218,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     /* The region beside x, else the seed grid's: the region at the centre
        of x's cell of X. */
     r = fmpc_near_seed(x);
-    if (r < 0) r = fmpc_grid[fmpc_cell_of(x, 0)];
+    if (r < 0) r = fmpc_grid[fmpc_cell_of(x)];
   }
   r = fmpc_walk(r, x, d, &near, sp, left);
   if (r >= 0) return r;
@@ -221,9 +251,12 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      answers, of those tried that came nearest. */
   best_r = fmpc_loose(&near, 1e30f, tol, x, d, sp, &best, left);
   if (best_r >= 0 && best <= tol) return best_r;
-  /* Last, along the segment from the cell's centre. */
-  r = fmpc_line_walk(x, d, sp, left);
-  if (r >= 0) return r;
+  /* Last, where the solve proved x infeasible, the QP relaxed by K's
+     margin names the candidates. */
+  if (qp == 0) {
+    r = fmpc_within_margin(x, d, &near, sp, left);
+    if (r >= 0) return r;
+  }
   /* The QP proved x feasible and found its optimum, but no region tried
      holds x: the search's limits (FMPC_MAX_FLIPS, FMPC_MAX_TIGHT) left out
      the set the builder kept. The optimum is the law's value at x (the QP

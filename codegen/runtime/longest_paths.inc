@@ -16,9 +16,9 @@ static const char* const kCRuntimeLongestPaths = R"C(
      r's boundary it scans the facets unrefined, refines, and scans again)
      and refined (the answer's), and the loose answer's refinement of a
      steering test's KKT point;
-   - the scaled test, the segment pass from x's seed-grid cell's centre,
-     a find of r's own set, the move across each of r's facets, K's
-     half-spaces (x inside K: none breaks the loop), the start beside x;
+   - the scaled test, a find of r's own set, the move across each of r's
+     facets, K's half-spaces (x inside K: none breaks the loop), the start
+     beside x;
    - the answer at psi and at huge yaws (fmpc_evaluate takes any finite
      psi, and its reduction must cost the same at every one);
    - a cold QP at x, each iteration marked.
@@ -29,10 +29,9 @@ int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi);
 int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) {
   static const fmpc_real angles[] = {(fmpc_real)3.0e38, (fmpc_real)-7.7e37, (fmpc_real)1.0e10,
                                      (fmpc_real)-4.0e4};
-  fmpc_rhs d, dg;
+  fmpc_rhs d;
   fmpc_kkt s, qp;
   fmpc_output out;
-  fmpc_real g[6];
   uint8_t facet[8 * FMPC_FBYTES];
   int32_t left = FMPC_MAX_INSTRUCTIONS;
   fmpc_real top;
@@ -55,10 +54,6 @@ int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) {
   fmpc_answer(r, x, psi, &s, &out);
   for (a = 0; a < (int)(sizeof angles / sizeof angles[0]); ++a)
     fmpc_answer(r, x, angles[a], &s, &out);
-  (void)fmpc_cell_of(x, g);
-  fmpc_rhs_at(&d, x);
-  fmpc_rhs_at(&dg, g);
-  (void)fmpc_segment_pass(r, &dg, &d, &s, (fmpc_real)0.5);
   (void)fmpc_beyond_k(x);
   (void)fmpc_near_seed(x);
   fmpc_rhs_at(&d, x);

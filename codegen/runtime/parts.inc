@@ -18,18 +18,19 @@
 // walk fails, a region it tried may hold x within FMPC_LOOSE_TOL; else a
 // dual active-set solve of the QP names the optimal active set, and it and
 // the sets near it are tested. The answer is the region found holding x,
-// else the least violated region tried within FMPC_LOOSE_TOL, else the
-// walk along a segment's, else FMPC_OUTSIDE.
+// else the least violated region tried within FMPC_LOOSE_TOL, else, where
+// the QP found x infeasible, a region named by the QP relaxed by K's margin
+// that holds x, else FMPC_OUTSIDE.
 
 #include "kkt.inc"
 #include "regions.inc"
 #include "qp.inc"
 #include "answer.inc"
 #include "walk.inc"
-#include "segment.inc"
+#include "start.inc"
 #include "locate.inc"
 #include "longest_paths.inc"
 
 static const char* const kCRuntimeParts[] = {kCRuntimeKkt,    kCRuntimeRegions, kCRuntimeQp,
-                                             kCRuntimeAnswer, kCRuntimeWalk,    kCRuntimeSegment,
+                                             kCRuntimeAnswer, kCRuntimeWalk,    kCRuntimeStart,
                                              kCRuntimeLocate, kCRuntimeLongestPaths};

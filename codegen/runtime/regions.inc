@@ -101,19 +101,9 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
   return r;
 }
 
-/* Facet row j's violation at the KKT point in s (a scaled distance: the
-   multiplier of an active row, or the slack of another); *pos walks
-   s->rows, so the rows must come in ascending order. */
-static fmpc_real fmpc_facet_value(const fmpc_kkt* s, int j, fmpc_rhs* d, int* pos) {
-  /* Facets and active rows are both ascending: merge (*pos walks s->rows). */
-  while (*pos < s->k && s->rows[*pos] < j) ++*pos;
-  return *pos < s->k && s->rows[*pos] == j
-             ? -s->lam[*pos] * fmpc_Mnorm[j]
-             : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
-}
-
-/* The largest violation of the facets (nf rows) at the KKT point in s
-   (scaled distances), and the facet attaining it. */
+/* The largest violation of the facets (nf rows, ascending) at the KKT
+   point in s, and the facet attaining it. A facet's violation is a scaled
+   distance: the multiplier of an active row, or the slack of another. */
 static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf, fmpc_rhs* d,
                                 int* worst) {
   fmpc_real top = -1e30f;
@@ -122,8 +112,9 @@ static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
   for (f = 0; f < nf; ++f) {
     const int j = facet[f];
     fmpc_real v;
-    /* fmpc_facet_value's, written out: the walk's hot loop (called, it
-       cost a region test a tenth more). */
+    /* Facets and active rows are both ascending: merge (pos walks
+       s->rows). Written out, not called: the walk's hot loop (a call cost
+       a region test a tenth more). */
     while (pos < s->k && s->rows[pos] < j) ++pos;
     v = pos < s->k && s->rows[pos] == j ? -s->lam[pos] * fmpc_Mnorm[j]
                                         : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];

@@ -3,7 +3,7 @@
 // so the longest path is the walk at its step limit, its detour, the QP at
 // its iteration limit, the subsets of the rows tight at a degenerate optimum
 // up to kMaxFlips rows from the QP's own, the nearest-region choice, and the
-// walk along a segment at its crossing limit, one after another.
+// QP relaxed by K's margin with its own subset search, one after another.
 // The limits below are the runtime's (c_export.cpp writes them into the C from here, so the bound
 // and the code cannot drift apart); the per-step costs are instruction counts for the STM32F405
 // build of scripts/embedded.sh (arm-none-eabi-gcc 12 -O2, float), measured maxima with a margin,
@@ -18,9 +18,12 @@
 namespace flatmpc::codegen {
 
 // Loop limits of the runtime.
-// Walk steps: a walk that loops stops at once (fmpc_walk), and the longest
-// of scripts/embedded.sh's 42,550 queries takes 44 (64 until session 18).
-inline constexpr int kMaxWalk = 48;
+// Walk steps: a walk that loops stops at once (fmpc_walk). 48 until session
+// 32 (64 until session 18, when the longest of scripts/embedded.sh's walks
+// took 44): with 32, every answer and every count of its 42,550 queries is
+// the same as with 48, in float and in double, so none walks further, and
+// a default allowance pays for a walk of 32 tests at their most.
+inline constexpr int kMaxWalk = 32;
 // Two-row moves at a shared facet: with none the constrained class's
 // maximum doubled (44,463 -> 96,515 instructions, over the 50,000 the
 // sampled classes meet); a second one (until session 18) only lengthened
@@ -34,10 +37,10 @@ inline constexpr int kMaxDetours = 1;
 inline constexpr int kMaxQpIterations = 100;
 inline constexpr int kMaxTight = 12;  // tight rows whose subsets are tried
 // Rows of the QP's own set flipped, at most, in a subset tried: 299 sets of
-// 12 tight rows (every subset, 4,096, made the measured maximum). With the
-// walk along a segment after it, 3 give the library's answer at every
-// region's centre of the paper's store (double, c_export_test); without
-// it, 4 were needed, and with it 2 name one centre's region wrongly.
+// 12 tight rows (every subset, 4,096, made the measured maximum). 3 give the
+// library's answer at every region's centre of the paper's store (double,
+// c_export_test; in session 23, without the loose answers, 4 were needed and
+// the walk along a segment, since replaced, found the rest).
 inline constexpr int kMaxFlips = 3;
 // KKT tests among the subset search's sets, at most: of the up to 299 sets
 // it builds, each costs a find and only the stored ones a test. At every
@@ -56,41 +59,28 @@ inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 // holding x answers it, session 27; session 28 dropped the second scan
 // that repeated the first, to the same end, after a failed walk).
 inline constexpr int kStoredBoxesPerFind = 8;
-// Crossings of the walk along a segment (from the grid cell's centre to x),
-// tried where the facet walk fails. Measured on the paper's store: at most
-// 23 crossings reach the region of any region's centre in the library.
-inline constexpr int kMaxLine = 32;
-// Crossings where the region named beyond does not go on (the paper's
-// store: 3.6 % of the library's crossings), each trying the sets that toggle
-// at most kSegmentTight rows tight there (2^4 - 1 = 15 sets), at most
-// kMaxSegmentDegenerate of them in one walk.
-inline constexpr int kSegmentTight = 4;
-inline constexpr int kMaxSegmentDegenerate = 4;
-// Passes of the toggled sets found at those crossings, in one walk along a
-// segment, at most (the workload's most is 4; the bound counted 4 x 15).
-inline constexpr int kMaxSegmentPasses = 8;
-
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 5,170,630 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 31: tests by their active
+// 6,111,180 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 32: tests by their active
 // rows at 4,700 and 1,100 a row, a find 1,250, a QP iteration 3,800, a scaled
-// test 20,800, a segment pass 13,600, the
-// loose answer scaling its regions at the KKT points their tests left, the
-// infeasible QP's offers skipping the rows already in its set), the hardest
-// region centre the export answers takes 327,230 and the hardest facet
-// point 611,530 (387,930 and 732,430 in session 30, 465,930 and 930,330 in
-// session 29); the 3 states it calls outside after every fallback (float's
-// status changes, each within float's resolution of the feasible set's
-// boundary) spend up to 538,780 for nothing; double's hardest answer takes
-// 587,880, and the one state it calls outside that the library does not
-// (within float's resolution of the boundary too) 880,930, outside either
-// way. 820,000 (4.9 ms at 168 MHz; 1,000,000 in session 30, 1,250,000 in
-// session 29, 1,500,000 in session 28, 2,200,000 in session 27, 2,400,000
-// before) changes none of the 42,550 answers in either precision, has a
-// third more than the hardest facet point takes and more than twice what
-// the hardest region centre needs (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 820000;
+// test 20,800, the loose answer scaling its regions at the KKT points their
+// tests left, the QP relaxed by K's margin where the walk along a segment
+// was), the hardest region centre the export answers takes 327,230 and the
+// hardest facet point 499,580 (611,530 in session 31, 732,430 in session 30,
+// 930,330 in session 29); the one state it calls outside after every
+// fallback (float's status change, within float's resolution of the
+// feasible set's boundary) spends 364,530 for nothing; double's hardest
+// answer takes 587,880, and the one state it calls outside that the library
+// does not (within float's resolution of the boundary too) runs out,
+// outside either way. 700,000 (4.2 ms at 168 MHz; 820,000 in session 31,
+// 1,000,000 in session 30, 1,250,000 in session 29, 1,500,000 in session
+// 28, 2,200,000 in session 27, 2,400,000 before) changes none of the 42,550
+// answers in either precision (nor does 500,000 in float, or 600,000 in
+// double), has two fifths more than float's hardest facet point takes, a
+// fifth more than double's hardest answer and more than twice what the
+// hardest region centre needs (c_export_test halves it).
+inline constexpr long long kMaxInstructions = 700000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -137,12 +127,6 @@ struct StepCosts {
   // (16,898 measured in session 25; 13,815 with M_j M_A' read once, its sums
   // unrolled, in session 31).
   long long scaled_test = 20800;
-  // A region along a segment: one factorisation, two solves, its facets
-  // scanned at both ends. Counted as a region test until session 29
-  // (18,000); its longest path at every region took at most 10,303 in
-  // session 25 and 9,678 in session 29, so 15,000 had half as much again;
-  // 9,029 in session 31 (M's rows written out), so 13,600.
-  long long segment_pass = 13600;
   long long answer = 4000;     // entry checks, u = phi_psi(v)
   long long near_seed = 1500;  // the start beside x: quantization, one k-d descent
   // The refinement of a KKT point a walk step's test left unrefined, for the
@@ -168,7 +152,7 @@ struct WorstCase {
   // runtime's fmpc_spend), so neither is ever exceeded.
   long long instructions = 0;
   long long by_limits = 0;    // the longest path the loop limits allow
-  int depth = 0;              // walk steps, detours and crossings on the longest path
+  int depth = 0;              // walk steps and detours on the longest path
   long long kkt_solves = 0;   // KKT solves on it (the QP's factorisations included)
   long long half_spaces = 0;  // rows evaluated on it (the other problem kinds' export)
 };
