@@ -476,6 +476,51 @@ TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
   }
 }
 
+// A walk with no detour left stops at a region it has tested before
+// (fmpc_walk, session 32): every region after it would be one it has tested
+// already. So the rule changes no answer and only ever saves instructions:
+// at every region's centre and a point just inside a facet of each, in
+// float, the answers are bit for bit those of the walk without the rule,
+// no query is counted more, and on the paper's store some are counted less.
+TEST_P(CExport, AWalkWithNoDetourLeftStopsAtARegionItHasTested) {
+  std::vector<Query> q = every_region();
+  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+  for (std::size_t id = 0; id < centres.size(); ++id) {
+    const auto f = index::facet_points(mpc(), static_cast<int>(id), centres[id].x);
+    if (!f.empty()) q.push_back({f[id % f.size()], 0.3, -1});
+  }
+  const std::string rule = "||\n                                  detours == FMPC_MAX_DETOURS)";
+  const auto without_rule = [&rule](std::string* c) {
+    const std::size_t at = c->find(rule);
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_EQ(c->find(rule, at + 1), std::string::npos);
+    c->replace(at, rule.size(), "|| 0)");
+  };
+  const std::string driver = driver_within(codegen::kMaxInstructions);
+  const std::vector<Answer> with = run(codegen::Precision::kFloat, q, "seen_stop", {}, {}, driver);
+  const std::vector<Answer> without =
+      run(codegen::Precision::kFloat, q, "seen_go_on", {}, without_rule, driver);
+  ASSERT_EQ(with.size(), q.size());
+  ASSERT_EQ(without.size(), q.size());
+  int fewer = 0;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    ASSERT_EQ(with[i].status, without[i].status) << "query " << i;
+    ASSERT_LE(with[i].spent, without[i].spent) << "query " << i;
+    fewer += with[i].spent < without[i].spent;
+    if (with[i].status != 0) continue;
+    ASSERT_EQ(with[i].region, without[i].region) << "query " << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(with[i].v[k], without[i].v[k]) << "query " << i;
+    ASSERT_EQ(with[i].thrust, without[i].thrust) << "query " << i;
+    ASSERT_EQ(with[i].roll, without[i].roll) << "query " << i;
+    ASSERT_EQ(with[i].pitch, without[i].pitch) << "query " << i;
+  }
+  std::printf("a region seen before with no detour left: %d of %zu queries counted less\n", fewer,
+              q.size());
+  if (GetParam() == 3) {
+    EXPECT_GT(fewer, 0);
+  }
+}
+
 // The QP started from the least violated region the walk tried ends where
 // the cold start ends: at every region's centre, in double, the same status
 // and the same controls whether it starts warm or cold. The subset search is

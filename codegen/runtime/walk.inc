@@ -170,9 +170,19 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     int k, again = 0;
     /* A walk's next step depends on x, r, the region it came from and the
        detours taken only, so a state seen before is a loop: from there the
-       walk repeats itself (offering nothing new) until its limit. */
+       walk repeats itself (offering nothing new) until its limit. With no
+       detour left, a region seen before is one (session 32): its move is
+       then the region across its most violated facet, whichever region the
+       walk came from, and that region was seen too (the move it made
+       before, or the region it came from where that move led back and a
+       detour was taken), so every region after it has been tested at x
+       already, and none held x. Until then, the walk of a facet point its
+       first region holds within float's resolution went round a cycle of
+       18 regions nearly twice, to its limit (counted 470,630; 303,080
+       now). */
     for (k = 0; k < step; ++k) {
-      again |= seen_r[k] == r && seen_prev[k] == prev && seen_detours[k] == detours;
+      again |= seen_r[k] == r && ((seen_prev[k] == prev && seen_detours[k] == detours) ||
+                                  detours == FMPC_MAX_DETOURS);
     }
     if (again || !fmpc_spend(left, fmpc_cost_test(r) + FMPC_COST_MOVE)) break;
     seen_r[step] = r;
