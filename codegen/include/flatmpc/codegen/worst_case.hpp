@@ -61,13 +61,14 @@ inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 inline constexpr int kStoredBoxesPerFind = 8;
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 6,111,180 on the paper's store. Counted so on the host at every query of
+// 5,857,580 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 32: tests by their active
 // rows at 4,700 and 1,100 a row, a find 1,250, a QP iteration 3,800, a scaled
 // test 20,800, the loose answer scaling its regions at the KKT points their
 // tests left, the QP relaxed by K's margin where the walk along a segment
-// was), the hardest region centre the export answers takes 327,230 and the
-// hardest facet point 499,580 (611,530 in session 31, 732,430 in session 30,
+// was, a walk with no detour left stopping at a region it has tested), the
+// hardest region centre the export answers takes 327,230 and the
+// hardest facet point 496,780 (611,530 in session 31, 732,430 in session 30,
 // 930,330 in session 29); the one state it calls outside after every
 // fallback (float's status change, within float's resolution of the
 // feasible set's boundary) spends 364,530 for nothing; double's hardest
