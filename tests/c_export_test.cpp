@@ -202,7 +202,62 @@ class CExport : public ::testing::TestWithParam<int> {
     for (const index::InteriorPoint& c : index::region_centres(mpc())) q.push_back({c.x, 0.3, -1});
     return q;
   }
+
+  // every_region(), then a point just inside a facet of each region (as
+  // scripts/embedded.sh's facet class).
+  std::vector<Query> every_region_and_a_facet_point() const {
+    std::vector<Query> q = every_region();
+    const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+    for (std::size_t id = 0; id < centres.size(); ++id) {
+      const auto f = index::facet_points(mpc(), static_cast<int>(id), centres[id].x);
+      if (!f.empty()) q.push_back({f[id % f.size()], 0.3, -1});
+    }
+    return q;
+  }
+
+  // States along the normal of a boundary facet of each region (the facet
+  // its centre's ray along the normal leaves through, with no region
+  // across), at each signed distance of beyond (positive: outside), rounded
+  // to float; *side gets each state's distance.
+  std::vector<Query> along_boundary_facets(const std::vector<double>& beyond,
+                                           std::vector<double>* side) const {
+    const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
+    std::vector<Query> q;
+    for (int r = 0; r < mpc().num_regions(); ++r) {
+      const index::InteriorPoint& c = centres[static_cast<std::size_t>(r)];
+      if (!(c.radius > 1e-4)) continue;  // the ray's exit is not a corner's
+      const index::Region reg = mpc().region(r);
+      for (Eigen::Index f = 0; f < reg.H.rows(); ++f) {
+        if (reg.facet_neighbor[static_cast<std::size_t>(f)] >= 0) continue;
+        const index::StateVector d = reg.H.row(f).transpose();
+        double t = 0.0;
+        if (index::first_row_hit(reg.H * d, reg.h - reg.H * c.x, &t) != f) continue;
+        for (const double s : beyond) {
+          q.push_back({index::rounded_to_float(index::StateVector(c.x + (t + s) * d)),
+                       index::rounded_to_float(0.3), -1});
+          side->push_back(s);
+        }
+        break;
+      }
+    }
+    return q;
+  }
 };
+
+// a and b give the same answers, bit for bit (status, and where answered
+// the region and every output).
+void expect_same_answers(const std::vector<Answer>& a, const std::vector<Answer>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].status, b[i].status) << "query " << i;
+    if (a[i].status != 0) continue;
+    ASSERT_EQ(a[i].region, b[i].region) << "query " << i;
+    for (int k = 0; k < 3; ++k) ASSERT_EQ(a[i].v[k], b[i].v[k]) << "query " << i;
+    ASSERT_EQ(a[i].thrust, b[i].thrust) << "query " << i;
+    ASSERT_EQ(a[i].roll, b[i].roll) << "query " << i;
+    ASSERT_EQ(a[i].pitch, b[i].pitch) << "query " << i;
+  }
+}
 
 // The largest difference in v, thrust, roll and pitch. Near the apex
 // v = (0, 0, -g) the thrust vanishes and the angles of phi_psi swing by
@@ -466,14 +521,7 @@ TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
   const std::vector<Answer> lifted =
       run(codegen::Precision::kFloat, q, "lifted", {}, limits(1 << 16, 1), kDriver, lift_allowance);
   ASSERT_EQ(halved.size(), q.size());
-  ASSERT_EQ(lifted.size(), q.size());
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    ASSERT_EQ(halved[i].status, lifted[i].status) << "query " << i;
-    if (halved[i].status != 0) continue;
-    ASSERT_EQ(halved[i].region, lifted[i].region) << "query " << i;
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(halved[i].v[k], lifted[i].v[k]) << "query " << i;
-    ASSERT_EQ(halved[i].thrust, lifted[i].thrust) << "query " << i;
-  }
+  expect_same_answers(halved, lifted);
 }
 
 // A walk with no detour left stops at a region it has tested before
@@ -483,12 +531,7 @@ TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
 // float, the answers are bit for bit those of the walk without the rule,
 // no query is counted more, and on the paper's store some are counted less.
 TEST_P(CExport, AWalkWithNoDetourLeftStopsAtARegionItHasTested) {
-  std::vector<Query> q = every_region();
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
-  for (std::size_t id = 0; id < centres.size(); ++id) {
-    const auto f = index::facet_points(mpc(), static_cast<int>(id), centres[id].x);
-    if (!f.empty()) q.push_back({f[id % f.size()], 0.3, -1});
-  }
+  const std::vector<Query> q = every_region_and_a_facet_point();
   const std::string rule = "||\n                                  detours == FMPC_MAX_DETOURS)";
   const auto without_rule = [&rule](std::string* c) {
     const std::size_t at = c->find(rule);
@@ -501,18 +544,11 @@ TEST_P(CExport, AWalkWithNoDetourLeftStopsAtARegionItHasTested) {
   const std::vector<Answer> without =
       run(codegen::Precision::kFloat, q, "seen_go_on", {}, without_rule, driver);
   ASSERT_EQ(with.size(), q.size());
-  ASSERT_EQ(without.size(), q.size());
+  expect_same_answers(with, without);
   int fewer = 0;
   for (std::size_t i = 0; i < q.size(); ++i) {
-    ASSERT_EQ(with[i].status, without[i].status) << "query " << i;
     ASSERT_LE(with[i].spent, without[i].spent) << "query " << i;
     fewer += with[i].spent < without[i].spent;
-    if (with[i].status != 0) continue;
-    ASSERT_EQ(with[i].region, without[i].region) << "query " << i;
-    for (int k = 0; k < 3; ++k) ASSERT_EQ(with[i].v[k], without[i].v[k]) << "query " << i;
-    ASSERT_EQ(with[i].thrust, without[i].thrust) << "query " << i;
-    ASSERT_EQ(with[i].roll, without[i].roll) << "query " << i;
-    ASSERT_EQ(with[i].pitch, without[i].pitch) << "query " << i;
   }
   std::printf("a region seen before with no detour left: %d of %zu queries counted less\n", fewer,
               q.size());
@@ -637,26 +673,8 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
 // with the rows not consulted: FMPC_K_ROUNDING past any excess).
 TEST_P(CExport, FloatKeepsStatesBeyondTheFeasibleSetOutside) {
   constexpr double kNear = 5e-7;
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
-  std::vector<Query> q;
   std::vector<double> side;  // signed distance beyond the facet
-  for (int r = 0; r < mpc().num_regions(); ++r) {
-    const index::InteriorPoint& c = centres[static_cast<std::size_t>(r)];
-    if (!(c.radius > 1e-4)) continue;  // the ray's exit is not a corner's
-    const index::Region reg = mpc().region(r);
-    for (Eigen::Index f = 0; f < reg.H.rows(); ++f) {
-      if (reg.facet_neighbor[static_cast<std::size_t>(f)] >= 0) continue;
-      const index::StateVector d = reg.H.row(f).transpose();
-      double t = 0.0;
-      if (index::first_row_hit(reg.H * d, reg.h - reg.H * c.x, &t) != f) continue;
-      for (const double s : {2e-6, -2e-6, kNear, -kNear}) {
-        q.push_back({index::rounded_to_float(index::StateVector(c.x + (t + s) * d)),
-                     index::rounded_to_float(0.3), -1});
-        side.push_back(s);
-      }
-      break;
-    }
-  }
+  const std::vector<Query> q = along_boundary_facets({2e-6, -2e-6, kNear, -kNear}, &side);
   ASSERT_GE(q.size(), 40u);
   std::vector<bool> held(q.size());
   for (std::size_t i = 0; i < q.size(); ++i) held[i] = mpc().locate_first_hit(q[i].x) >= 0;
@@ -705,24 +723,8 @@ TEST_P(CExport, FloatKeepsStatesBeyondTheFeasibleSetOutside) {
 // one the library holds, and every answer holds x within float's
 // resolution, with v within 1e-3 of the library's law.
 TEST_P(CExport, TheQpRelaxedByKsMarginAnswersWhereFloatsQpProvedInfeasibility) {
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
-  std::vector<Query> q;
-  for (int r = 0; r < mpc().num_regions(); ++r) {
-    const index::InteriorPoint& c = centres[static_cast<std::size_t>(r)];
-    if (!(c.radius > 1e-4)) continue;
-    const index::Region reg = mpc().region(r);
-    for (Eigen::Index f = 0; f < reg.H.rows(); ++f) {
-      if (reg.facet_neighbor[static_cast<std::size_t>(f)] >= 0) continue;
-      const index::StateVector d = reg.H.row(f).transpose();
-      double t = 0.0;
-      if (index::first_row_hit(reg.H * d, reg.h - reg.H * c.x, &t) != f) continue;
-      for (const double s : {1e-7, 3e-7, 1e-6}) {
-        q.push_back({index::rounded_to_float(index::StateVector(c.x + (t - s) * d)),
-                     index::rounded_to_float(0.3), -1});
-      }
-      break;
-    }
-  }
+  std::vector<double> inside;
+  const std::vector<Query> q = along_boundary_facets({-1e-7, -3e-7, -1e-6}, &inside);
   ASSERT_GE(q.size(), 30u);
   const std::string call = "  if (qp == 0) {\n    r = fmpc_within_margin(";
   const auto search = [&](bool relaxed) {
@@ -1094,12 +1096,7 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
   // the one of the region's own count.
   const std::size_t by_rows = 3 * GetParam() + 1;
   const unsigned long every_step = (1ul << (code.value().step_costs.size() - by_rows)) - 1;
-  std::vector<Query> q = every_region();
-  const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
-  for (std::size_t id = 0; id < centres.size(); ++id) {  // and a point just inside a facet
-    const auto f = index::facet_points(mpc(), static_cast<int>(id), centres[id].x);
-    if (!f.empty()) q.push_back({f[id % f.size()], 0.3, -1});
-  }
+  const std::vector<Query> q = every_region_and_a_facet_point();
   const std::vector<Answer> a = run(
       codegen::Precision::kFloat, q, "longest", {},
       [](std::string* c) {
