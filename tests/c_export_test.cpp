@@ -218,9 +218,9 @@ class CExport : public ::testing::TestWithParam<int> {
   // States along the normal of a boundary facet of each region (the facet
   // its centre's ray along the normal leaves through, with no region
   // across), at each signed distance of beyond (positive: outside), rounded
-  // to float; *side gets each state's distance.
+  // to float; *side (optional) gets each state's distance.
   std::vector<Query> along_boundary_facets(const std::vector<double>& beyond,
-                                           std::vector<double>* side) const {
+                                           std::vector<double>* side = nullptr) const {
     const std::vector<index::InteriorPoint> centres = index::region_centres(mpc());
     std::vector<Query> q;
     for (int r = 0; r < mpc().num_regions(); ++r) {
@@ -235,7 +235,7 @@ class CExport : public ::testing::TestWithParam<int> {
         for (const double s : beyond) {
           q.push_back({index::rounded_to_float(index::StateVector(c.x + (t + s) * d)),
                        index::rounded_to_float(0.3), -1});
-          side->push_back(s);
+          if (side) side->push_back(s);
         }
         break;
       }
@@ -723,8 +723,7 @@ TEST_P(CExport, FloatKeepsStatesBeyondTheFeasibleSetOutside) {
 // one the library holds, and every answer holds x within float's
 // resolution, with v within 1e-3 of the library's law.
 TEST_P(CExport, TheQpRelaxedByKsMarginAnswersWhereFloatsQpProvedInfeasibility) {
-  std::vector<double> inside;
-  const std::vector<Query> q = along_boundary_facets({-1e-7, -3e-7, -1e-6}, &inside);
+  const std::vector<Query> q = along_boundary_facets({-1e-7, -3e-7, -1e-6});
   ASSERT_GE(q.size(), 30u);
   const std::string call = "  if (qp == 0) {\n    r = fmpc_within_margin(";
   const auto search = [&](bool relaxed) {
