@@ -79,7 +79,9 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   const long long qp_iterations = kMaxQpIterations + 1LL;
   const long long subset_search =
       costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test;
-  const long long loose_scaled = 2LL * kNearest;
+  // In float one more, at the walk's first turn back (session 33), of a
+  // region kept, so refined at most once with them.
+  const long long loose_scaled = 2LL * kNearest + 1;
   // The stored regions, once a query (after a failed walk, or else after
   // another region is found): their boxes scanned and each tested.
   const long long stored_scan =

@@ -655,6 +655,60 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
   expect_float_tolerances(mpc(), q, run(codegen::Precision::kFloat, q, "float_every"), thin);
 }
 
+// At the walk's first turn back, in float, the least violated region it has
+// tried answers where it holds x within the loose tolerance (fmpc_loose_at_turn,
+// session 33), before the detour and the rest of the walk. Against the walk
+// without it, at every region's centre and a point just inside a facet of
+// each: the same status everywhere; where the answer differs, the region
+// named holds x within float's resolution by the library's own test, and
+// v, thrust, roll and pitch lie within float's 1e-3 of the other answer
+// (FloatStaysWithinItsTolerancesAtEveryRegion compares the answers with the
+// library's); and on the paper's store more queries are counted less than
+// more.
+TEST_P(CExport, TheWalksFirstTurnBackAnswersARegionHoldingXLoosely) {
+  const std::vector<Query> q = every_region_and_a_facet_point();
+  const std::string turn = "    if (next == prev && !turned) {";
+  const auto without_turn = [&turn](std::string* c) {
+    const std::size_t at = c->find(turn);
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_EQ(c->find(turn, at + 1), std::string::npos);
+    c->replace(at, turn.size(), "    if (0) {");
+  };
+  const std::string driver = driver_within(codegen::kMaxInstructions);
+  const std::vector<Answer> with = run(codegen::Precision::kFloat, q, "turn", {}, {}, driver);
+  const std::vector<Answer> without =
+      run(codegen::Precision::kFloat, q, "no_turn", {}, without_turn, driver);
+  ASSERT_EQ(with.size(), q.size());
+  ASSERT_EQ(without.size(), q.size());
+  int differ = 0, fewer = 0, more = 0;
+  double worst_violation = 0, worst_change = 0;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    ASSERT_EQ(with[i].status, without[i].status) << "query " << i;
+    fewer += with[i].spent < without[i].spent;
+    more += with[i].spent > without[i].spent;
+    if (with[i].status != 0 || with[i].region == without[i].region) continue;
+    ++differ;
+    ASSERT_GE(with[i].region, 0);
+    ASSERT_LT(with[i].region, static_cast<long>(mpc().regions().size()));
+    const double violation = mpc().regions()[with[i].region].violation(q[i].x);
+    worst_violation = std::max(worst_violation, violation);
+    ASSERT_LE(violation, kFloatResolution) << "query " << i << ", region " << with[i].region;
+    index::Control other;
+    for (int k = 0; k < 3; ++k) other.v(k) = without[i].v[k];
+    other.u = {without[i].thrust, without[i].roll, without[i].pitch};
+    const double change = control_error(other, with[i], kFloatApexThrust);
+    worst_change = std::max(worst_change, change);
+    ASSERT_LE(change, 1e-3) << "query " << i << ", region " << with[i].region;
+  }
+  std::printf(
+      "the walk's first turn back: %d of %zu answers name another region (violated by at most "
+      "%.2g, controls within %.2g), %d queries counted less, %d more\n",
+      differ, q.size(), worst_violation, worst_change, fewer, more);
+  if (GetParam() == 3) {
+    EXPECT_GT(fewer, more);
+  }
+}
+
 // Float's loose answer takes a region that holds x within float's
 // resolution (FMPC_LOOSE_TOL, 1e-6), but keeps states beyond the feasible
 // set, which the library calls outside, out: X's box is compared at the
@@ -1176,6 +1230,11 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
             krows);
+  // The loose answer's scaled test: each region kept, twice (after a failed
+  // walk, after the QP), a state clipped into X once at itself, and in float
+  // one more at the walk's first turn back.
+  EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.scaled_test += 1; }) - limits.by_limits,
+            2 * codegen::kNearest + 2);
   // The regions float cannot factor are scanned once a query (after a
   // failed walk, or else after another region is found): their boxes a
   // find's worth each kStoredBoxesPerFind, each region tested.

@@ -28,15 +28,6 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
   return fmpc_qp(d, s, 1, left);
 }
 
-/* A KKT point a walk step's test left unrefined (s->partial), refined as
-   the test refines one, marked as a step. */
-static void fmpc_refine_kept(fmpc_kkt* s, fmpc_rhs* d) {
-  FMPC_MARK(FMPC_STEP_REFINE, 1);
-  fmpc_kkt_refine(s, d, FMPC_REFINE);
-  FMPC_MARK(FMPC_STEP_REFINE, 0);
-  s->partial = 0;
-}
-
 /* Of the regions tried that came nearest, those within raw_limit in the
    walk's units: the least violated in the library's units (lowest id on
    ties), that violation in *best, and, when it is within tol (an answer,
@@ -116,37 +107,6 @@ static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp
   return -1;
 }
 
-/* How far x lies beyond K's supporting half-spaces: the most one is
-   exceeded, or the first excess over FMPC_OUTSIDE_MARGIN (then x is
-   outside every region). */
-static fmpc_real fmpc_beyond_k(const fmpc_real* x) {
-  int i;
-  fmpc_real top = -1e30f;
-  FMPC_MARK(FMPC_STEP_K_ROWS, 1);
-  for (i = 0; i < FMPC_KROWS && top <= FMPC_OUTSIDE_MARGIN; ++i) {
-    const fmpc_real e = fmpc_dot6(&fmpc_KH[i * 6], x) - fmpc_Kh[i];
-    if (e > top) top = e;
-  }
-  FMPC_MARK(FMPC_STEP_K_ROWS, 0);
-  return top;
-}
-
-/* After a failed walk: 1 when x lies beyond K's half-spaces by more than
-   FMPC_OUTSIDE_MARGIN (outside every region) or *left cannot pay for
-   them; else 0, and in *tol the loose answer's tolerance at x:
-   FMPC_LOOSE_TOL (float's resolution of a region's test) where K's rows do
-   not put x outside by more than float's rounding of them
-   (FMPC_K_ROUNDING), else the library's own, FMPC_LIB_TOL, so that a state
-   just beyond the feasible set stays outside, as the library has it. In
-   double the two are the library's. */
-static int fmpc_outside_k(const fmpc_real* x, fmpc_real* tol, int32_t* left) {
-  fmpc_real beyond;
-  if (!fmpc_spend(left, FMPC_COST_K_ROWS)) return 1;
-  beyond = fmpc_beyond_k(x);
-  *tol = beyond > FMPC_K_ROUNDING ? FMPC_LIB_TOL : FMPC_LOOSE_TOL;
-  return beyond > FMPC_OUTSIDE_MARGIN;
-}
-
 /* After an infeasible solve (perhaps by round-off beyond a boundary
    facet), the set it ended on, *last, or that set with one more row, may
    still be the region that holds x loosely: each is tested (a find and a
@@ -207,10 +167,13 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
                            int32_t* left, int* scanned) {
   fmpc_kkt s, opt;
   fmpc_nearest near;
-  fmpc_real best = 1e30f, tol;
+  fmpc_real best = 1e30f;
+  fmpc_k_side k;
   int32_t r, best_r = -1;
   int qp;
   near.n = 0;
+  k.known = k.outside = 0;
+  k.tol = FMPC_LIB_TOL;
 
   if (hint >= 0 && hint < FMPC_REGIONS) {
     r = hint;
@@ -220,11 +183,11 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
     r = fmpc_near_seed(x);
     if (r < 0) r = fmpc_grid[fmpc_cell_of(x)];
   }
-  r = fmpc_walk(r, x, d, &near, sp, left);
+  r = fmpc_walk(r, x, d, &near, &k, sp, left);
   if (r >= 0) return r;
   /* The walk failed. Beyond a supporting half-space of the feasible set
      (by more than the margin), x is outside: no QP needed. */
-  if (fmpc_outside_k(x, &tol, left)) return -1;
+  if (fmpc_outside_k(x, &k, left)) return -1;
   r = fmpc_stored_holding(x, d, sp, left);
   *scanned = 1;
   if (r >= 0) return r;
@@ -234,8 +197,8 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      the QP and its subset search pay for dozens of KKT solves. Only the
      regions within FMPC_LOOSE_RAW in the walk's units are scaled here (a
      KKT solve and six more each); the answer below scales every one. */
-  r = fmpc_loose(&near, FMPC_LOOSE_RAW, tol, x, d, sp, &best, left);
-  if (r >= 0 && best <= tol) return r;
+  r = fmpc_loose(&near, FMPC_LOOSE_RAW, k.tol, x, d, sp, &best, left);
+  if (r >= 0 && best <= k.tol) return r;
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
   qp = fmpc_qp_beside(&near, x, d, &s, left);
@@ -249,8 +212,8 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   /* No region holds x exactly: as the library, the least violated region
      within the loose tolerance (in the library's units; lowest id on ties)
      answers, of those tried that came nearest. */
-  best_r = fmpc_loose(&near, 1e30f, tol, x, d, sp, &best, left);
-  if (best_r >= 0 && best <= tol) return best_r;
+  best_r = fmpc_loose(&near, 1e30f, k.tol, x, d, sp, &best, left);
+  if (best_r >= 0 && best <= k.tol) return best_r;
   /* Last, where the solve proved x infeasible, the QP relaxed by K's
      margin names the candidates. */
   if (qp == 0) {

@@ -26,11 +26,12 @@
 #include "regions.inc"
 #include "qp.inc"
 #include "answer.inc"
+#include "feasible.inc"
 #include "walk.inc"
 #include "start.inc"
 #include "locate.inc"
 #include "longest_paths.inc"
 
-static const char* const kCRuntimeParts[] = {kCRuntimeKkt,    kCRuntimeRegions, kCRuntimeQp,
-                                             kCRuntimeAnswer, kCRuntimeWalk,    kCRuntimeStart,
-                                             kCRuntimeLocate, kCRuntimeLongestPaths};
+static const char* const kCRuntimeParts[] = {
+    kCRuntimeKkt,  kCRuntimeRegions, kCRuntimeQp,     kCRuntimeAnswer,      kCRuntimeFeasible,
+    kCRuntimeWalk, kCRuntimeStart,   kCRuntimeLocate, kCRuntimeLongestPaths};

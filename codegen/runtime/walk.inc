@@ -33,6 +33,51 @@ static void fmpc_offer(fmpc_nearest* near, int32_t r, fmpc_real raw, const fmpc_
   near->kkt[at] = *s;
 }
 
+/* A KKT point a walk step's test left unrefined (s->partial), refined as
+   the test refines one, marked as a step. */
+static void fmpc_refine_kept(fmpc_kkt* s, fmpc_rhs* d) {
+  FMPC_MARK(FMPC_STEP_REFINE, 1);
+  fmpc_kkt_refine(s, d, FMPC_REFINE);
+  FMPC_MARK(FMPC_STEP_REFINE, 0);
+  s->partial = 0;
+}
+
+#if FMPC_FLOAT
+/* The walk is about to go back over a facet: x lies on it within float's
+   resolution, where a facet point's region and the one beside it can each
+   call x outside by round-off, and the walk goes on around the corner to
+   its limit before the loose answer (fmpc_loose) takes one of them. So the
+   least violated region it has tried, in the walk's units (within
+   FMPC_LOOSE_RAW; not a stored one, whose test has no rounding to forgive),
+   answers at once where it holds x within the loose tolerance in the
+   library's units (K's side of x found first, as the loose answer's; the
+   refinement and the scaled test paid, the refined point kept in near).
+   Only at the walk's first turn back, and only one region: in session 33's
+   measurements a check at every turn, or of every region kept (as the
+   loose answer after a failed walk), paid more than it saved, and one
+   after a fixed number of steps answered a sliver's centre by the region
+   beside it, its law 1.4e-3 off. Float only: double's test decides as the
+   library's, which answers a region holding x exactly before any region
+   holding it loosely. */
+static int32_t fmpc_loose_at_turn(fmpc_nearest* near, const fmpc_real* x, fmpc_rhs* d,
+                                  fmpc_k_side* k, fmpc_kkt* sp, int32_t* left) {
+  int i, at = -1;
+  fmpc_kkt* s;
+  for (i = 0; i < near->n; ++i) {
+    if (near->raw[i] <= FMPC_LOOSE_RAW && fmpc_stored(near->region[i]) < 0 &&
+        (at < 0 || near->raw[i] < near->raw[at]))
+      at = i;
+  }
+  if (at < 0 || fmpc_outside_k(x, k, left)) return -1;
+  s = &near->kkt[at];
+  if (!fmpc_spend(left, (s->partial ? FMPC_COST_REFINE : 0) + FMPC_COST_SCALED)) return -1;
+  if (s->partial) fmpc_refine_kept(s, d);
+  if (!(fmpc_scaled_violation(near->region[at], x, d, s) <= k->tol)) return -1;
+  *sp = *s;
+  return near->region[at];
+}
+#endif
+
 /* The walk went back and forth over facet row j of region r (active set
    in s): the facet is shared with several regions, and the one named across
    is not on x's side. The regions two rows away across it (r's set with j
@@ -155,13 +200,18 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
 
 /* The walk from region r across the most violated facet (at most
    FMPC_MAX_WALK steps, a test and a move each paid from *left, and
-   FMPC_MAX_DETOURS detours): the region that holds x, its KKT point in
-   *sp; -1 when the walk fails, the regions it tried offered to near. */
+   FMPC_MAX_DETOURS detours): the region that holds x (in float, at its
+   first turn back, perhaps loosely: fmpc_loose_at_turn, which may find
+   K's side of x in *ks), its KKT point in *sp; -1 when the walk fails, the
+   regions it tried offered to near. */
 static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_nearest* near,
-                         fmpc_kkt* sp, int32_t* left) {
+                         fmpc_k_side* ks, fmpc_kkt* sp, int32_t* left) {
   fmpc_kkt s;
   int32_t prev = -1;
   int step, worst, detours = 0;
+#if FMPC_FLOAT
+  int turned = 0; /* the walk has turned back once (fmpc_loose_at_turn) */
+#endif
   int32_t seen_r[FMPC_MAX_WALK], seen_prev[FMPC_MAX_WALK];
   uint8_t seen_detours[FMPC_MAX_WALK];
   for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
@@ -195,6 +245,16 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     }
     fmpc_offer(near, r, v, &s);
     next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
+#if FMPC_FLOAT
+    if (next == prev && !turned) {
+      const int32_t loose = fmpc_loose_at_turn(near, x, d, ks, sp, left);
+      if (loose >= 0) return loose;
+      if (ks->known && ks->outside) return -1; /* beyond K: outside every region */
+    }
+    turned |= next == prev;
+#else
+    (void)ks;
+#endif
     if (next == prev && next >= 0 && detours < FMPC_MAX_DETOURS) {
       int holds;
       ++detours;
