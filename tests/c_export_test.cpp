@@ -557,6 +557,41 @@ TEST_P(CExport, AWalkWithNoDetourLeftStopsAtARegionItHasTested) {
   }
 }
 
+// Where the QP proves x infeasible (by round-off, at a boundary facet), the
+// first of the sets it ended on that holds x exactly answers (session 33),
+// not the loose answer after all were tested. At every region's centre and
+// a point just inside a facet of each, in both precisions, the answers are
+// bit for bit those of the offers without the stop, and no query is counted
+// more; on the paper's store some float queries are counted less.
+TEST_P(CExport, TheInfeasibleQpsOffersStopAtARegionHoldingX) {
+  const std::vector<Query> q = every_region_and_a_facet_point();
+  const std::string stop = "if (v <= FMPC_HOLD_TOL) { /* exactly: no loose answer needed */";
+  const auto without_stop = [&stop](std::string* c) {
+    const std::size_t at = c->find(stop);
+    ASSERT_NE(at, std::string::npos);
+    ASSERT_EQ(c->find(stop, at + 1), std::string::npos);
+    c->replace(at, stop.size(), "if (0) {");
+  };
+  const std::string driver = driver_within(codegen::kMaxInstructions);
+  for (const auto precision : {codegen::Precision::kFloat, codegen::Precision::kDouble}) {
+    const std::vector<Answer> with = run(precision, q, "offers_stop", {}, {}, driver);
+    const std::vector<Answer> without = run(precision, q, "offers_go_on", {}, without_stop, driver);
+    ASSERT_EQ(with.size(), q.size());
+    expect_same_answers(with, without);
+    int fewer = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      ASSERT_LE(with[i].spent, without[i].spent) << "query " << i;
+      fewer += with[i].spent < without[i].spent;
+    }
+    const bool is_float = precision == codegen::Precision::kFloat;
+    std::printf("the infeasible QP's offers, %s: %d of %zu queries counted less\n",
+                is_float ? "float" : "double", fewer, q.size());
+    if (GetParam() == 3 && is_float) {
+      EXPECT_GT(fewer, 0);
+    }
+  }
+}
+
 // The QP started from the least violated region the walk tried ends where
 // the cold start ends: at every region's centre, in double, the same status
 // and the same controls whether it starts warm or cold. The subset search is

@@ -109,12 +109,15 @@ static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp
 
 /* After an infeasible solve (perhaps by round-off beyond a boundary
    facet), the set it ended on, *last, or that set with one more row, may
-   still be the region that holds x loosely: each is tested (a find and a
-   test paid from *left) and offered to near. A row already in the set
-   would name the set itself again: it is skipped, unpaid (session 31: the
-   hardest facet points paid up to 12 tests of one region). */
-static void fmpc_offer_ended_on(const fmpc_kkt* last, const fmpc_real* x, fmpc_rhs* d,
-                                fmpc_nearest* near, int32_t* left) {
+   still be the region that holds x, exactly or loosely: each is tested (a
+   find and a test paid from *left) and offered to near. A row already in
+   the set would name the set itself again: it is skipped, unpaid (session
+   31: the hardest facet points paid up to 12 tests of one region). The
+   first that holds x exactly answers, its KKT point in *sp (session 33:
+   the rest were tested, and the loose answer then scaled four, for the
+   region already found); else -1. */
+static int32_t fmpc_offer_ended_on(const fmpc_kkt* last, const fmpc_real* x, fmpc_rhs* d,
+                                   fmpc_nearest* near, fmpc_kkt* sp, int32_t* left) {
   fmpc_kkt s;
   int add, worst;
   for (add = -1; add < FMPC_M; ++add) {
@@ -126,8 +129,13 @@ static void fmpc_offer_ended_on(const fmpc_kkt* last, const fmpc_real* x, fmpc_r
     if (cand < 0) continue;
     if (!fmpc_spend(left, fmpc_cost_test(cand))) break;
     v = fmpc_violation(cand, x, d, &s, &worst, 0);
+    if (v <= FMPC_HOLD_TOL) { /* exactly: no loose answer needed */
+      *sp = s;
+      return cand;
+    }
     fmpc_offer(near, cand, v, &s);
   }
+  return -1;
 }
 
 /* After an infeasible solve where K's half-spaces put x within
@@ -203,7 +211,8 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
      the region. */
   qp = fmpc_qp_beside(&near, x, d, &s, left);
   if (qp != 1 && s.k <= FMPC_NZ) {
-    fmpc_offer_ended_on(&s, x, d, &near, left);
+    r = fmpc_offer_ended_on(&s, x, d, &near, sp, left);
+    if (r >= 0) return r;
   } else {
     const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp, left);
     if (found >= 0) return found;
