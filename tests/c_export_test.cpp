@@ -398,6 +398,29 @@ void set_define(std::string* c, const std::string& name, const std::string& valu
   c->replace(at + define.size(), end - at - define.size(), value);
 }
 
+// A source edit for run(): the C's text `from`, found exactly once,
+// becomes `to` (a rule of the search turned off, to compare with).
+std::function<void(std::string*)> replace_once(std::string from, std::string to) {
+  return [from, to](std::string* c) {
+    const std::size_t at = c->find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    ASSERT_EQ(c->find(from, at + 1), std::string::npos) << from;
+    c->replace(at, from.size(), to);
+  };
+}
+
+// How many queries `with` counted less than `without`; none may count
+// more (a rule that only ever saves instructions).
+int counted_less(const std::vector<Answer>& with, const std::vector<Answer>& without) {
+  int fewer = 0;
+  EXPECT_EQ(with.size(), without.size());
+  for (std::size_t i = 0; i < with.size() && i < without.size(); ++i) {
+    EXPECT_LE(with[i].spent, without[i].spent) << "query " << i;
+    fewer += with[i].spent < without[i].spent;
+  }
+  return fewer;
+}
+
 // The walk's start beside x (fmpc_near_seed), answered in place of the
 // controller's answer, at every region's centre: the runtime's descent
 // gives the region the exporter's tables give (codegen::internal::near_seed,
@@ -532,24 +555,15 @@ TEST_P(CExport, TheLimitsAndTheAllowanceHaveTwiceTheRoomAtEveryRegionsCentre) {
 // no query is counted more, and on the paper's store some are counted less.
 TEST_P(CExport, AWalkWithNoDetourLeftStopsAtARegionItHasTested) {
   const std::vector<Query> q = every_region_and_a_facet_point();
-  const std::string rule = "||\n                                  detours == FMPC_MAX_DETOURS)";
-  const auto without_rule = [&rule](std::string* c) {
-    const std::size_t at = c->find(rule);
-    ASSERT_NE(at, std::string::npos);
-    ASSERT_EQ(c->find(rule, at + 1), std::string::npos);
-    c->replace(at, rule.size(), "|| 0)");
-  };
+  const auto without_rule =
+      replace_once("||\n                                  detours == FMPC_MAX_DETOURS)", "|| 0)");
   const std::string driver = driver_within(codegen::kMaxInstructions);
   const std::vector<Answer> with = run(codegen::Precision::kFloat, q, "seen_stop", {}, {}, driver);
   const std::vector<Answer> without =
       run(codegen::Precision::kFloat, q, "seen_go_on", {}, without_rule, driver);
   ASSERT_EQ(with.size(), q.size());
   expect_same_answers(with, without);
-  int fewer = 0;
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    ASSERT_LE(with[i].spent, without[i].spent) << "query " << i;
-    fewer += with[i].spent < without[i].spent;
-  }
+  const int fewer = counted_less(with, without);
   std::printf("a region seen before with no detour left: %d of %zu queries counted less\n", fewer,
               q.size());
   if (GetParam() == 3) {
@@ -565,24 +579,15 @@ TEST_P(CExport, AWalkWithNoDetourLeftStopsAtARegionItHasTested) {
 // more; on the paper's store some float queries are counted less.
 TEST_P(CExport, TheInfeasibleQpsOffersStopAtARegionHoldingX) {
   const std::vector<Query> q = every_region_and_a_facet_point();
-  const std::string stop = "if (v <= FMPC_HOLD_TOL) { /* exactly: no loose answer needed */";
-  const auto without_stop = [&stop](std::string* c) {
-    const std::size_t at = c->find(stop);
-    ASSERT_NE(at, std::string::npos);
-    ASSERT_EQ(c->find(stop, at + 1), std::string::npos);
-    c->replace(at, stop.size(), "if (0) {");
-  };
+  const auto without_stop =
+      replace_once("if (v <= FMPC_HOLD_TOL) { /* exactly: no loose answer needed */", "if (0) {");
   const std::string driver = driver_within(codegen::kMaxInstructions);
   for (const auto precision : {codegen::Precision::kFloat, codegen::Precision::kDouble}) {
     const std::vector<Answer> with = run(precision, q, "offers_stop", {}, {}, driver);
     const std::vector<Answer> without = run(precision, q, "offers_go_on", {}, without_stop, driver);
     ASSERT_EQ(with.size(), q.size());
     expect_same_answers(with, without);
-    int fewer = 0;
-    for (std::size_t i = 0; i < q.size(); ++i) {
-      ASSERT_LE(with[i].spent, without[i].spent) << "query " << i;
-      fewer += with[i].spent < without[i].spent;
-    }
+    const int fewer = counted_less(with, without);
     const bool is_float = precision == codegen::Precision::kFloat;
     std::printf("the infeasible QP's offers, %s: %d of %zu queries counted less\n",
                 is_float ? "float" : "double", fewer, q.size());
@@ -702,13 +707,7 @@ TEST_P(CExport, FloatStaysWithinItsTolerancesAtEveryRegion) {
 // more.
 TEST_P(CExport, TheWalksFirstTurnBackAnswersARegionHoldingXLoosely) {
   const std::vector<Query> q = every_region_and_a_facet_point();
-  const std::string turn = "    if (next == prev && !turned) {";
-  const auto without_turn = [&turn](std::string* c) {
-    const std::size_t at = c->find(turn);
-    ASSERT_NE(at, std::string::npos);
-    ASSERT_EQ(c->find(turn, at + 1), std::string::npos);
-    c->replace(at, turn.size(), "    if (0) {");
-  };
+  const auto without_turn = replace_once("    if (next == prev && !turned) {", "    if (0) {");
   const std::string driver = driver_within(codegen::kMaxInstructions);
   const std::vector<Answer> with = run(codegen::Precision::kFloat, q, "turn", {}, {}, driver);
   const std::vector<Answer> without =
