@@ -33,10 +33,11 @@ typedef struct {
    more than float's rounding of them (FMPC_K_ROUNDING), else the library's
    own, FMPC_LIB_TOL, so that a state just beyond the feasible set stays
    outside, as the library has it. In double the two are the library's.
-   Paid and computed the first time only. */
+   Paid and computed the first time only; a query out of its allowance
+   since is outside as well (its search has stopped). */
 static int fmpc_outside_k(const fmpc_real* x, fmpc_k_side* k, int32_t* left) {
   fmpc_real beyond;
-  if (k->known) return k->outside;
+  if (k->known) return k->outside || *left < 0;
   k->known = 1;
   k->outside = 1;
   k->tol = FMPC_LIB_TOL;

@@ -1,8 +1,8 @@
 // Part of the fixed C of the exported controller; c_export.cpp writes the
 // parts, in the order codegen/runtime/parts.inc lists them, after the tables.
-// Point location in order (the walk, K's half-spaces, the loose answer, the
-// QP and its subset search, the QP relaxed by K's margin) and fmpc_evaluate,
-// the interface.
+// Point location in order (the walk, K's half-spaces of feasible.inc, the
+// loose answer, the QP and its subset search, the QP relaxed by K's margin)
+// and fmpc_evaluate, the interface.
 static const char* const kCRuntimeLocate = R"C(
 /* fmpc_qp started from the least violated region the walk tried, its
    multipliers solved at x (the dual method from a set near the optimum
