@@ -58,9 +58,10 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   const long long subset_tests = std::min<long long>(subsets, kMaxSubsetTests);
   // The optimal way first scans the m rows for the tight ones (paid as a
   // QP iteration: a step and that very scan).
+  const long long subset_search =
+      costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test;
   const long long after_qp_cost =
-      std::max(costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test,
-               (m + 1LL) * (costs.find + costs.region_test));
+      std::max(subset_search, (m + 1LL) * (costs.find + costs.region_test));
   const long long after_qp_solves = std::max(subset_tests, m + 1LL);
   // The QP's start (session 19): the least violated region tried solved at
   // x, then at most nz rows leaving, each a solve.
@@ -77,8 +78,6 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // relaxed by K's margin (session 32): as many iterations again, cold, and
   // a subset search at its optimum.
   const long long qp_iterations = kMaxQpIterations + 1LL;
-  const long long subset_search =
-      costs.qp_iteration + subsets * costs.find + subset_tests * costs.region_test;
   // In float one more, at the walk's first turn back (session 33), of a
   // region kept, so refined at most once with them.
   const long long loose_scaled = 2LL * kNearest + 1;

@@ -50,10 +50,7 @@ static int32_t fmpc_loose(fmpc_nearest* near, fmpc_real raw_limit, fmpc_real tol
         (near->raw[i] > FMPC_HOLD_TOL && fmpc_stored(near->region[i]) >= 0))
       continue;
     if (near->raw[i] > 1e29f) continue; /* its set is dependent */
-    if (!fmpc_spend(left, (near->kkt[i].partial ? FMPC_COST_REFINE : 0) + FMPC_COST_SCALED))
-      break;
-    if (near->kkt[i].partial) fmpc_refine_kept(&near->kkt[i], d);
-    v = fmpc_scaled_violation(near->region[i], x, d, &near->kkt[i]);
+    if (!fmpc_kept_scaled(near, i, x, d, left, &v)) break;
     if (v < *best || (v == *best && near->region[i] < best_r)) {
       *best = v;
       best_r = near->region[i];

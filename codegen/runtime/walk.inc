@@ -42,6 +42,20 @@ static void fmpc_refine_kept(fmpc_kkt* s, fmpc_rhs* d) {
   s->partial = 0;
 }
 
+/* Kept region i's violation in the library's units, in *v, at the KKT point
+   its test left, refined first where that test did not refine it (the
+   refined point kept in near, as a test again would give it to the bit);
+   the refinement and the scaled test paid from *left. 0 when *left cannot
+   pay. */
+static int fmpc_kept_scaled(fmpc_nearest* near, int i, const fmpc_real* x, fmpc_rhs* d,
+                            int32_t* left, fmpc_real* v) {
+  fmpc_kkt* s = &near->kkt[i];
+  if (!fmpc_spend(left, (s->partial ? FMPC_COST_REFINE : 0) + FMPC_COST_SCALED)) return 0;
+  if (s->partial) fmpc_refine_kept(s, d);
+  *v = fmpc_scaled_violation(near->region[i], x, d, s);
+  return 1;
+}
+
 #if FMPC_FLOAT
 /* The walk is about to go back over a facet: x lies on it within float's
    resolution, where a facet point's region and the one beside it can each
@@ -62,18 +76,15 @@ static void fmpc_refine_kept(fmpc_kkt* s, fmpc_rhs* d) {
 static int32_t fmpc_loose_at_turn(fmpc_nearest* near, const fmpc_real* x, fmpc_rhs* d,
                                   fmpc_k_side* k, fmpc_kkt* sp, int32_t* left) {
   int i, at = -1;
-  fmpc_kkt* s;
+  fmpc_real v;
   for (i = 0; i < near->n; ++i) {
     if (near->raw[i] <= FMPC_LOOSE_RAW && fmpc_stored(near->region[i]) < 0 &&
         (at < 0 || near->raw[i] < near->raw[at]))
       at = i;
   }
   if (at < 0 || fmpc_outside_k(x, k, left)) return -1;
-  s = &near->kkt[at];
-  if (!fmpc_spend(left, (s->partial ? FMPC_COST_REFINE : 0) + FMPC_COST_SCALED)) return -1;
-  if (s->partial) fmpc_refine_kept(s, d);
-  if (!(fmpc_scaled_violation(near->region[at], x, d, s) <= k->tol)) return -1;
-  *sp = *s;
+  if (!fmpc_kept_scaled(near, at, x, d, left, &v) || !(v <= k->tol)) return -1;
+  *sp = near->kkt[at];
   return near->region[at];
 }
 #endif
