@@ -67,7 +67,8 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // x, then at most nz rows leaving, each a solve.
   const long long qp_start = 1LL + nz;
   // The loose answer, tried twice (session 21: once before the QP, from the
-  // walk's regions; once after the subset search): each of the kNearest
+  // walk's regions; once after the subset search), and once more after the
+  // QP relaxed by K's margin (below): each of the kNearest
   // regions kept scaled, at its KKT point kept from its test (session 31),
   // which is refined first where a walk step left it unrefined: once a
   // region, and only the walk's regions (kept before the first) are.
@@ -79,8 +80,10 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // a subset search at its optimum.
   const long long qp_iterations = kMaxQpIterations + 1LL;
   // In float one more, at the walk's first turn back (session 33), of a
-  // region kept, so refined at most once with them.
-  const long long loose_scaled = 2LL * kNearest + 1;
+  // region kept, so refined at most once with them; and where the QP
+  // relaxed by K's margin names no region holding x exactly, the loose
+  // answer a third time (session 34).
+  const long long loose_scaled = 3LL * kNearest + 1;
   // The stored regions, once a query (after a failed walk, or else after
   // another region is found): their boxes scanned and each tested.
   const long long stored_scan =

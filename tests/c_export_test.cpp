@@ -1264,11 +1264,12 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.answer += 1; }) - limits.by_limits, 1);
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.half_space += 1; }) - limits.by_limits,
             krows);
-  // The loose answer's scaled test: each region kept, twice (after a failed
-  // walk, after the QP), a state clipped into X once at itself, and in float
-  // one more at the walk's first turn back.
+  // The loose answer's scaled test: each region kept, three times (after a
+  // failed walk, after the QP, after the QP relaxed by K's margin), a state
+  // clipped into X once at itself, and in float one more at the walk's
+  // first turn back.
   EXPECT_EQ(by_limits_with([](codegen::StepCosts& c) { c.scaled_test += 1; }) - limits.by_limits,
-            2 * codegen::kNearest + 2);
+            3 * codegen::kNearest + 2);
   // The regions float cannot factor are scanned once a query (after a
   // failed walk, or else after another region is found): their boxes a
   // find's worth each kStoredBoxesPerFind, each region tested.

@@ -165,17 +165,73 @@ static int32_t fmpc_within_margin(const fmpc_real* x, fmpc_rhs* d, fmpc_nearest*
   return fmpc_degenerate_sets(&s, x, d, near, sp, left);
 }
 
+/* After the QP (qp: 1 optimal, its set in *s; else infeasible or out of
+   its allowance, the set it ended on in *s): the region holding x, or -1.
+   The optimal set, or one near it where more rows are tight than it holds,
+   is the region; after an infeasible solve, the set it ended on or that set
+   with a row more; else, as the library, the least violated region tried
+   within the loose tolerance k->tol; else, where the solve proved x
+   infeasible, a region the QP relaxed by K's margin names, exactly or
+   loosely. */
+static int32_t fmpc_after_qp(int qp, fmpc_kkt* s, const fmpc_real* x, fmpc_rhs* d,
+                             fmpc_nearest* near, const fmpc_k_side* k, fmpc_kkt* sp,
+                             int32_t* left) {
+  fmpc_real best = 1e30f;
+  int32_t r, best_r;
+  if (qp != 1 && s->k <= FMPC_NZ) {
+    r = fmpc_offer_ended_on(s, x, d, near, sp, left);
+    if (r >= 0) return r;
+  } else {
+    r = fmpc_degenerate_sets(s, x, d, near, sp, left);
+    if (r >= 0) return r;
+  }
+  /* No region holds x exactly: as the library, the least violated region
+     within the loose tolerance (in the library's units; lowest id on ties)
+     answers, of those tried that came nearest. */
+  best_r = fmpc_loose(near, 1e30f, k->tol, x, d, sp, &best, left);
+  if (best_r >= 0 && best <= k->tol) return best_r;
+  /* Last, where the solve proved x infeasible, the QP relaxed by K's
+     margin names the candidates, tested exactly and offered to near; one
+     of them may hold x loosely, as the loose answer then finds (session
+     34: the Np = 2 store's state at X's bound x1 = -1.4 whose relaxed set
+     was the library's region, held within 1.2e-6 in double, went on to be
+     called outside). */
+  if (qp == 0) {
+    r = fmpc_within_margin(x, d, near, sp, left);
+    if (r >= 0) return r;
+    r = fmpc_loose(near, 1e30f, k->tol, x, d, sp, &best, left);
+    return r >= 0 && best <= k->tol ? r : -1;
+  }
+  /* The QP proved x feasible and found its optimum, but no region tried
+     holds x: the search's limits (FMPC_MAX_FLIPS, FMPC_MAX_TIGHT) left out
+     the set the builder kept. The optimum is the law's value at x (the QP
+     is strictly convex, so every region holding x gives it), so x is
+     answered from it, not called outside, and named by the least violated
+     region tried; where the precision's optimum is not accurate enough
+     (FMPC_QP_ANSWERS 0: float), x is called outside. */
+  if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0 && fmpc_spend(left, FMPC_COST_TEST)) {
+    /* Its multipliers refined as a region's (the solve's own are off by
+       its steps' round-off, in float by up to 5e-2 in v), its set factored
+       in sorted order first (the solve's factor is in the order its rows
+       entered). */
+    if (!fmpc_factor(s)) return -1;
+    fmpc_kkt_refine(s, d, FMPC_REFINE);
+    *sp = *s;
+    return best_r;
+  }
+  return -1;
+}
+
 /* The region holding x, or -1; *scanned set when the stored regions were
    tested (fmpc_stored_holding), so that fmpc_locate does not test them
    again. */
 static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_kkt* sp,
                            int32_t* left, int* scanned) {
-  fmpc_kkt s, opt;
+  fmpc_kkt s;
   fmpc_nearest near;
   fmpc_real best = 1e30f;
   fmpc_k_side k;
-  int32_t r, best_r = -1;
-  int qp;
+  int32_t r;
   near.n = 0;
   k.known = k.outside = 0;
   k.tol = FMPC_LIB_TOL;
@@ -206,44 +262,7 @@ static int32_t fmpc_search(const fmpc_real* x, fmpc_rhs* d, int32_t hint, fmpc_k
   if (r >= 0 && best <= k.tol) return r;
   /* Else the QP names the optimal active set; it or a set one move away is
      the region. */
-  qp = fmpc_qp_beside(&near, x, d, &s, left);
-  if (qp != 1 && s.k <= FMPC_NZ) {
-    r = fmpc_offer_ended_on(&s, x, d, &near, sp, left);
-    if (r >= 0) return r;
-  } else {
-    const int32_t found = fmpc_degenerate_sets(&s, x, d, &near, sp, left);
-    if (found >= 0) return found;
-    opt = s;
-  }
-  /* No region holds x exactly: as the library, the least violated region
-     within the loose tolerance (in the library's units; lowest id on ties)
-     answers, of those tried that came nearest. */
-  best_r = fmpc_loose(&near, 1e30f, k.tol, x, d, sp, &best, left);
-  if (best_r >= 0 && best <= k.tol) return best_r;
-  /* Last, where the solve proved x infeasible, the QP relaxed by K's
-     margin names the candidates. */
-  if (qp == 0) {
-    r = fmpc_within_margin(x, d, &near, sp, left);
-    if (r >= 0) return r;
-  }
-  /* The QP proved x feasible and found its optimum, but no region tried
-     holds x: the search's limits (FMPC_MAX_FLIPS, FMPC_MAX_TIGHT) left out
-     the set the builder kept. The optimum is the law's value at x (the QP
-     is strictly convex, so every region holding x gives it), so x is
-     answered from it, not called outside, and named by the least violated
-     region tried; where the precision's optimum is not accurate enough
-     (FMPC_QP_ANSWERS 0: float), x is called outside. */
-  if (FMPC_QP_ANSWERS && qp == 1 && best_r >= 0 && fmpc_spend(left, FMPC_COST_TEST)) {
-    /* Its multipliers refined as a region's (the solve's own are off by
-       its steps' round-off, in float by up to 5e-2 in v), its set factored
-       in sorted order first (the solve's factor is in the order its rows
-       entered). */
-    if (!fmpc_factor(&opt)) return -1;
-    fmpc_kkt_refine(&opt, d, FMPC_REFINE);
-    *sp = opt;
-    return best_r;
-  }
-  return -1;
+  return fmpc_after_qp(fmpc_qp_beside(&near, x, d, &s, left), &s, x, d, &near, &k, sp, left);
 }
 
 /* The region holding x (fmpc_search), or the stored region that holds it

@@ -20,7 +20,7 @@
 // the sets near it are tested. The answer is the region found holding x,
 // else the least violated region tried within FMPC_LOOSE_TOL, else, where
 // the QP found x infeasible, a region named by the QP relaxed by K's margin
-// that holds x, else FMPC_OUTSIDE.
+// that holds x (exactly, else within FMPC_LOOSE_TOL), else FMPC_OUTSIDE.
 
 #include "kkt.inc"
 #include "regions.inc"

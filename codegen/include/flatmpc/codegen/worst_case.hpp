@@ -61,7 +61,7 @@ inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 inline constexpr int kStoredBoxesPerFind = 8;
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 5,878,380 on the paper's store. Counted so on the host at every query of
+// 5,961,580 on the paper's store. Counted so on the host at every query of
 // scripts/embedded.sh's workload (float, session 32: tests by their active
 // rows at 4,700 and 1,100 a row, a find 1,250, a QP iteration 3,800, a scaled
 // test 20,800, the loose answer scaling its regions at the KKT points their
