@@ -407,12 +407,14 @@ void write_location(const internal::CTables& t, Writer& w, std::ostringstream& c
   w.integers(c, "uint16_t", "fmpc_grid", t.grid);
   c << "/* The walk's start beside x: a k-d tree over the regions' centres, their\n"
        "   coordinates quantized to 16 bits of X's sides (node k's children 2k and\n"
-       "   2k + 1; node k's axis in the nibble k % 2 of fmpc_near_dim[k / 2]), per\n"
-       "   leaf a region; per region its centre's coordinates to 4 bits (two a\n"
+       "   2k + 1; node k's axis in the nibble k % 2 of fmpc_near_dim[k / 2]; the\n"
+       "   nodes from FMPC_NEAR_LEAVES on are leaves), per leaf a region; per\n"
+       "   region its centre's coordinates to 4 bits (two a\n"
        "   byte, coordinate d in the nibble d % 2 of byte 3 r + d / 2); and a\n"
        "   bit per cell of a grid over X, set where a centre lies in the cell. */\n"
-    << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_OCCUPANCY "
-    << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST " << internal::kNearDistance << "\n";
+    << "#define FMPC_NEAR_DEPTH " << t.near.depth << "\n#define FMPC_NEAR_LEAVES " << t.near.leaves
+    << "u\n#define FMPC_NEAR_OCCUPANCY " << internal::kNearOccupancy << "u\n#define FMPC_NEAR_DIST "
+    << internal::kNearDistance << "\n";
   w.reals(c, "fmpc_near_scale", t.near.scale.transpose());
   w.integers(c, "uint16_t", "fmpc_near_cut", t.near.cut);
   // Two nodes' axes a byte (node k's in the low nibble when k is even):

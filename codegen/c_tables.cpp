@@ -157,13 +157,29 @@ std::size_t occupancy_cell(const std::array<uint16_t, 6>& q) {
   return cell;
 }
 
-// Splits order[begin, end) at node `node` of level `level`, as
-// index/seed_tree.cpp does (median_cut.hpp: equal coordinates go one way),
-// the cut midway between the two sides' nearest points.
+// The leaves under node `node` of a heap-ordered tree of `leaves` leaves
+// (nodes 1 .. leaves - 1 cut, leaves .. 2 leaves - 1 are leaves).
+int leaves_under(std::size_t node, int leaves) {
+  const std::size_t n = static_cast<std::size_t>(leaves);
+  int count = 0;
+  for (std::size_t lo = node, hi = node; lo <= hi && lo < 2 * n; lo *= 2, hi = 2 * hi + 1) {
+    if (hi >= n) count += static_cast<int>(std::min(hi, 2 * n - 1) - std::max(lo, n) + 1);
+    if (lo >= n) break;
+    hi = std::min(hi, n - 1);  // only the nodes that cut have children
+  }
+  return count;
+}
+
+// Splits order[begin, end) at node `node` in proportion to the leaves under
+// each child, along the axis of widest spread, the cut midway between the
+// two sides' nearest points. Equal coordinates go one way (median_cut.hpp),
+// so where a run of them straddles that rank, the axis whose cut lands
+// nearest it is taken instead: a side given more centres than leaves loses
+// the extra ones as starts (with the widest axis always, 852 more of the
+// paper store's centres started outside their own region).
 void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector<int>& ids,
-                std::vector<int>& order, int begin, int end, int level, std::size_t node,
-                NearTree* t) {
-  if (level == t->depth) {
+                std::vector<int>& order, int begin, int end, std::size_t node, NearTree* t) {
+  if (node >= static_cast<std::size_t>(t->leaves)) {
     // The medoid of the leaf's points (least sum of squared distances).
     int best = -1;
     double least = 0.0;
@@ -177,13 +193,23 @@ void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector
       }
       if (best < 0 || sum < least) least = sum, best = order[a];
     }
-    const std::size_t leaf = node - (std::size_t{1} << t->depth);
+    const std::size_t leaf = node - static_cast<std::size_t>(t->leaves);
     t->leaf[leaf] = best < 0 ? 0xFFFF : static_cast<uint16_t>(ids[best]);
     return;
   }
-  const int dim =
-      index::widest_axis(order, begin, end, 6, [&](int p, int d) { return int{q[p][d]}; });
-  const int mid = index::median_cut(order, begin, end, [&](int p) { return q[p][dim]; });
+  const long long left = leaves_under(2 * node, t->leaves);
+  const int target = begin + static_cast<int>((end - begin) * left / leaves_under(node, t->leaves));
+  int dim = index::widest_axis(order, begin, end, 6, [&](int p, int d) { return int{q[p][d]}; });
+  int mid = index::rank_cut(order, begin, end, target, [&](int p) { return q[p][dim]; });
+  if (mid != target) {  // a run of equal coordinates straddles the rank
+    int best = dim, off = std::abs(mid - target);
+    for (int d = 0; d < 6 && off > 0; ++d) {
+      const int m = index::rank_cut(order, begin, end, target, [&](int p) { return q[p][d]; });
+      if (std::abs(m - target) < off) off = std::abs(m - target), best = d;
+    }
+    dim = best;
+    mid = index::rank_cut(order, begin, end, target, [&](int p) { return q[p][dim]; });
+  }
   // With nothing on the right (every point shares the coordinate), the cut
   // is the top: a query there finds an empty leaf and no start.
   int cut = mid < end ? q[order[mid]][dim] : 65535;
@@ -193,8 +219,8 @@ void near_split(const std::vector<std::array<uint16_t, 6>>& q, const std::vector
   }
   t->cut[node] = static_cast<uint16_t>(cut);
   t->dim[node] = static_cast<uint8_t>(dim);
-  near_split(q, ids, order, begin, mid, level + 1, 2 * node, t);
-  near_split(q, ids, order, mid, end, level + 1, 2 * node + 1, t);
+  near_split(q, ids, order, begin, mid, 2 * node, t);
+  near_split(q, ids, order, mid, end, 2 * node + 1, t);
 }
 
 NearTree near_tree(const std::vector<index::InteriorPoint>& centres, const Eigen::VectorXd& lo,
@@ -209,10 +235,12 @@ NearTree near_tree(const std::vector<index::InteriorPoint>& centres, const Eigen
     ids.push_back(id);
   }
   const int n = static_cast<int>(q.size());
-  while ((static_cast<long long>(kNearLeafPoints) << t.depth) < n) ++t.depth;
-  t.cut.assign(std::size_t{1} << t.depth, 0);
-  t.dim.assign(std::size_t{1} << t.depth, 0);
-  t.leaf.assign(std::size_t{1} << t.depth, 0xFFFF);
+  t.leaves =
+      std::max(1, (n + kNearLeafPoints - 1) / kNearLeafPoints * (100 + kNearSpareLeaves) / 100);
+  while ((1LL << t.depth) < t.leaves) ++t.depth;
+  t.cut.assign(static_cast<std::size_t>(t.leaves), 0);
+  t.dim.assign(static_cast<std::size_t>(t.leaves), 0);
+  t.leaf.assign(static_cast<std::size_t>(t.leaves), 0xFFFF);
   t.point.assign(3 * centres.size(), 0);
   std::size_t cells = 1;
   for (int d = 0; d < 6; ++d) cells *= kNearOccupancy;
@@ -225,7 +253,7 @@ NearTree near_tree(const std::vector<index::InteriorPoint>& centres, const Eigen
   }
   std::vector<int> order(n);
   for (int k = 0; k < n; ++k) order[k] = k;
-  near_split(q, ids, order, 0, n, 0, 1, &t);
+  near_split(q, ids, order, 0, n, 1, &t);
   return t;
 }
 
@@ -478,10 +506,10 @@ int near_seed(const NearTree& t, const Eigen::VectorXd& lo,
   const std::array<uint16_t, 6> q = near_quantize(t, lo, x);
   const std::size_t cell = occupancy_cell(q);
   if (!((t.occupied[cell / 8] >> (cell % 8)) & 1)) return -1;
+  const std::size_t leaves = static_cast<std::size_t>(t.leaves);
   std::size_t node = 1;
-  for (int level = 0; level < t.depth; ++level)
-    node = 2 * node + (q[t.dim[node]] >= t.cut[node] ? 1 : 0);
-  const std::size_t leaf = node - (std::size_t{1} << t.depth);
+  while (node < leaves) node = 2 * node + (q[t.dim[node]] >= t.cut[node] ? 1 : 0);
+  const std::size_t leaf = node - leaves;
   const int r = t.leaf[leaf];
   if (r == 0xFFFF) return -1;
   int dist2 = 0;

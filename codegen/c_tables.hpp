@@ -74,8 +74,8 @@ struct ExceptionLayout {
 };
 ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions);
 
-// The walk's start beside x (docs/embedded.md, issue 26): a complete k-d
-// tree over the regions' Chebyshev centres, coordinates quantized to 16 bits
+// The walk's start beside x (docs/embedded.md, issue 26): a k-d tree in
+// heap order over the regions' Chebyshev centres, coordinates quantized to 16 bits
 // of X's sides, each leaf keeping one of its at most kNearLeafPoints
 // centres (the medoid), and per region its centre's coordinates to 4 bits
 // (session 28; per leaf to 8 bits before), so that a start farther than
@@ -89,15 +89,24 @@ ExceptionLayout exception_layout(const std::vector<uint32_t>& keys, int regions)
 // freed the flash; of 2 from session 21, of 4 before): 32,768 leaves for
 // the paper's store, 204 KiB of tables. With 2 centres a leaf the region
 // centres' walks took 12 steps at p99 and 24 at most; with 1, 7 and 17.
+// Since session 34 the tree is not complete: in heap order, its leaves are
+// a tenth more than its centres (22,137 for the paper's store, not 32,768,
+// 12,643 of them empty; 162 KiB of tables, 209 before), the spare ones for
+// the runs of equal coordinates a cut cannot part. With none spare, or a
+// quarter, or a half, 3, 1 and 1 facet points of scripts/embedded.sh's
+// workload were called outside, two of the three out of allowance (1 with
+// the complete tree, 0 with a tenth).
 constexpr int kNearLeafPoints = 1;
-constexpr int kNearOccupancy = 6;  // cells a side: 46,656 bits
-constexpr int kNearDistance = 26;  // in 1/256 of X's sides: 0.1
+constexpr int kNearSpareLeaves = 10;  // in percent of the leaves the centres need
+constexpr int kNearOccupancy = 6;     // cells a side: 46,656 bits
+constexpr int kNearDistance = 26;     // in 1/256 of X's sides: 0.1
 struct NearTree {
-  int depth = 0;
+  int depth = 0;   // the deepest leaf's
+  int leaves = 0;  // heap order: nodes 1 .. leaves - 1 cut, leaves .. 2 leaves - 1 are leaves
   Eigen::VectorXd scale;          // 65535 / X's sides
-  std::vector<uint16_t> cut;      // node 1 .. 2^depth - 1 (heap order; [0] unused)
+  std::vector<uint16_t> cut;      // node 1 .. leaves - 1 ([0] unused)
   std::vector<uint8_t> dim;       // the axis node k cuts
-  std::vector<uint16_t> leaf;     // the region per leaf; 0xFFFF: none
+  std::vector<uint16_t> leaf;     // the region per leaf (node leaves + i); 0xFFFF: none
   std::vector<uint8_t> point;     // per region its centre's coordinates >> 12, two a byte (3 each)
   std::vector<uint8_t> occupied;  // a bit per occupancy cell
 };

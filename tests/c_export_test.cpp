@@ -469,7 +469,11 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
     // cuts between centres closer together; in double 19,540 centres start
     // beside x (the rest from the seed grid: the leaf's centre lies beyond
     // 0.1), 16,014 from their own region (1,354 and 1,019 of 1,523; 18,261
-    // and 8,182 of 20,125 before).
+    // and 8,182 of 20,125 before). Session 34's tree in heap order, a
+    // tenth of its leaves spare, each cut on the axis that parts its rank:
+    // in double 20,106 of the paper store's centres start beside x, 20,105
+    // from their own region (20,030 and 19,972 with the complete tree,
+    // whose cuts took the widest axis); in float 19,684 (19,294).
     std::printf(
         "%s: %d of %zu starts differ from the exporter's, %d start beside x, %d in "
         "their own region\n",
@@ -481,7 +485,21 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
     }
     EXPECT_GE(started, static_cast<int>(q.size()) * 4 / 5);
     EXPECT_GE(own, static_cast<int>(q.size()) * 3 / 5);
+    if (GetParam() == 3 && !is_float) EXPECT_GE(own, static_cast<int>(q.size()) * 99 / 100);
   }
+  // A leaf for each centre and a tenth more, in heap order: the nodes
+  // before the leaves cut, the leaves name distinct regions.
+  EXPECT_EQ(tree.cut.size(), static_cast<std::size_t>(tree.leaves));
+  EXPECT_EQ(tree.leaf.size(), static_cast<std::size_t>(tree.leaves));
+  EXPECT_LE(tree.leaves, mpc().num_regions() * (100 + codegen::internal::kNearSpareLeaves) / 100);
+  EXPECT_LE(1LL << (tree.depth - 1), tree.leaves);
+  EXPECT_GE(1LL << tree.depth, tree.leaves);
+  std::vector<int> named;
+  for (const uint16_t r : tree.leaf) {
+    if (r != 0xFFFF) named.push_back(r);
+  }
+  std::sort(named.begin(), named.end());
+  EXPECT_EQ(std::adjacent_find(named.begin(), named.end()), named.end());
 }
 
 // The region with no active row is tested from its rows written out (a

@@ -18,10 +18,12 @@ static int32_t fmpc_cell_of(const fmpc_real* x) {
 /* The region whose centre lies beside x, to start the walk from (the small
    regions crowd near the corners of X, where the seed grid's regions are
    about ten facets away): x quantized as the exporter quantized the
-   centres, one descent of the k-d tree, and the leaf's centre taken if it
-   lies within FMPC_NEAR_DIST of x (in 1/256 of X's sides). -1 where none
-   does, or no centre lies in x's cell of the occupancy grid (no descent):
-   there, about the unconstrained region, the seed grid's start is better. */
+   centres, one descent of the k-d tree (in heap order: FMPC_NEAR_LEAVES
+   leaves, a tenth more than the centres, at depth FMPC_NEAR_DEPTH or one
+   less), and the leaf's centre taken if it lies within FMPC_NEAR_DIST of x
+   (in 1/256 of X's sides). -1 where none does, or no centre lies in x's
+   cell of the occupancy grid (no descent): there, about the unconstrained
+   region, the seed grid's start is better. */
 static int32_t fmpc_seed_beside(const fmpc_real* x) {
   uint16_t q[6];
   uint32_t cell = 0, node = 1, r;
@@ -34,11 +36,11 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
     cell = cell * FMPC_NEAR_OCCUPANCY + (((uint32_t)q[i] * FMPC_NEAR_OCCUPANCY) >> 16);
   }
   if (!((fmpc_near_occupied[cell >> 3] >> (cell & 7u)) & 1u)) return -1;
-  for (i = 0; i < FMPC_NEAR_DEPTH; ++i) {
+  for (i = 0; i < FMPC_NEAR_DEPTH && node < FMPC_NEAR_LEAVES; ++i) {
     const unsigned axis = (fmpc_near_dim[node >> 1] >> ((node & 1u) * 4u)) & 15u;
     node = 2u * node + (q[axis] >= fmpc_near_cut[node] ? 1u : 0u);
   }
-  r = fmpc_near_leaf[node - (1u << FMPC_NEAR_DEPTH)];
+  r = fmpc_near_leaf[node - FMPC_NEAR_LEAVES];
   if (r == 0xFFFFu) return -1;
   /* The leaf's region's centre to 4 bits, compared at its bin's middle. */
   for (i = 0; i < 6; ++i) {

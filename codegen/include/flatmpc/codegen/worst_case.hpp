@@ -66,20 +66,19 @@ inline constexpr int kStoredBoxesPerFind = 8;
 // rows at 4,700 and 1,100 a row, a find 1,250, a QP iteration 3,800, a scaled
 // test 20,800, the loose answer scaling its regions at the KKT points their
 // tests left, the QP relaxed by K's margin where the walk along a segment
-// was, a walk with no detour left stopping at a region it has tested), the
-// hardest region centre the export answers takes 327,230 and the
-// hardest facet point 496,780 (611,530 in session 31, 732,430 in session 30,
-// 930,330 in session 29); the one state it calls outside after every
-// fallback (float's status change, within float's resolution of the
-// feasible set's boundary) spends 364,530 for nothing; double's hardest
-// answer takes 587,880, and the one state it calls outside that the library
-// does not (within float's resolution of the boundary too) runs out,
-// outside either way. 700,000 (4.2 ms at 168 MHz; 820,000 in session 31,
-// 1,000,000 in session 30, 1,250,000 in session 29, 1,500,000 in session
-// 28, 2,200,000 in session 27, 2,400,000 before) changes none of the 42,550
-// answers in either precision (nor does 500,000 in float, or 600,000 in
-// double), has two fifths more than float's hardest facet point takes, a
-// fifth more than double's hardest answer and more than twice what the
+// was, a walk with no detour left stopping at a region it has tested; session
+// 34: the start beside x's tree in heap order), the hardest region centre
+// the export answers takes 327,230 and the hardest facet point 481,830
+// (496,780 in session 33, 611,530 in session 31, 732,430 in session 30,
+// 930,330 in session 29); no state is called outside that the library
+// holds (one facet point within float's resolution of the feasible set's
+// boundary until session 34, which spent 364,530 for nothing); double's
+// hardest answer takes 374,130 (587,880 in session 33). 700,000 (4.2 ms at
+// 168 MHz; 820,000 in session 31, 1,000,000 in session 30, 1,250,000 in
+// session 29, 1,500,000 in session 28, 2,200,000 in session 27, 2,400,000
+// before) changes none of the 42,550 answers in either precision (nor does
+// 500,000), has two fifths more than float's hardest facet point takes,
+// nearly twice double's hardest answer and more than twice what the
 // hardest region centre needs (c_export_test halves it).
 inline constexpr long long kMaxInstructions = 700000;
 

@@ -35,15 +35,16 @@ int widest_axis(const std::vector<int>& order, int begin, int end, int axes, Coo
 
 // Sorts order[begin, end) by coord(point) (ties by point index, so that the
 // tree does not depend on the library's sort) and returns where its right
-// side starts: at the start or the end of the median's run of equal
-// coordinates, whichever is nearer the median (end: everything left, where
-// every point shares the coordinate).
+// side starts: near rank `target` (begin <= target <= end), at the start or
+// the end of the run of equal coordinates there, whichever is nearer (the
+// end where the run starts the range: a left side is kept; end: everything
+// left, where every point shares the coordinate).
 template <class Coord>
-int median_cut(std::vector<int>& order, int begin, int end, Coord coord) {
+int rank_cut(std::vector<int>& order, int begin, int end, int target, Coord coord) {
   std::sort(order.begin() + begin, order.begin() + end,
             [&](int p, int q) { return coord(p) < coord(q) || (coord(p) == coord(q) && p < q); });
-  int mid = begin + (end - begin) / 2;
-  if (begin < end) {
+  int mid = std::clamp(target, begin, end);
+  if (mid < end) {
     const auto v = coord(order[mid]);
     int first = mid, last = mid;
     while (first > begin && coord(order[first - 1]) == v) --first;
@@ -51,6 +52,12 @@ int median_cut(std::vector<int>& order, int begin, int end, Coord coord) {
     mid = (mid - first <= last - mid || last == end) && first > begin ? first : last;
   }
   return mid;
+}
+
+// rank_cut at the median.
+template <class Coord>
+int median_cut(std::vector<int>& order, int begin, int end, Coord coord) {
+  return rank_cut(order, begin, end, begin + (end - begin) / 2, coord);
 }
 
 }  // namespace flatmpc::index
