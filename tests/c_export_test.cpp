@@ -485,7 +485,9 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
     }
     EXPECT_GE(started, static_cast<int>(q.size()) * 4 / 5);
     EXPECT_GE(own, static_cast<int>(q.size()) * 3 / 5);
-    if (GetParam() == 3 && !is_float) EXPECT_GE(own, static_cast<int>(q.size()) * 99 / 100);
+    if (GetParam() == 3 && !is_float) {
+      EXPECT_GE(own, static_cast<int>(q.size()) * 99 / 100);
+    }
   }
   // A leaf for each centre and a tenth more, in heap order: the nodes
   // before the leaves cut, the leaves name distinct regions.
@@ -894,7 +896,9 @@ TEST_P(CExport, FloatAnswersTheRegionsItCannotFactorFromTheirStoredRows) {
   auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "test store");
   ASSERT_TRUE(code);
   const std::vector<int>& stored = code.value().stored_regions;
-  if (GetParam() == 3) EXPECT_EQ(stored.size(), 8u);
+  if (GetParam() == 3) {
+    EXPECT_EQ(stored.size(), 8u);
+  }
   auto in_double = codegen::export_c(mpc(), codegen::Precision::kDouble, "test store");
   ASSERT_TRUE(in_double);
   EXPECT_TRUE(in_double.value().stored_regions.empty());

@@ -551,7 +551,9 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   int by_rows = 0;
   for (const auto& [step, cost] : sj["step_costs"].items()) {
     EXPECT_GT(cost.get<long long>(), 0) << step;
-    if (step.rfind("test_rows_", 0) == 0) EXPECT_EQ(step, "test_rows_" + std::to_string(by_rows++));
+    if (step.rfind("test_rows_", 0) == 0) {
+      EXPECT_EQ(step, "test_rows_" + std::to_string(by_rows++));
+    }
   }
   EXPECT_EQ(sj["step_costs"].size(), 9u + by_rows);
   // Whose costs those are: the float build's, timed on the board; a double
