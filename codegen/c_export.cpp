@@ -78,11 +78,20 @@ struct Tolerances {
   // 18, 77 and 45, and no state inside the feasible set is lost for it.
   const char* library_loose;
   const char* k_rounding;
+  // Float only (session 35): a region held within the loose tolerance
+  // answers no state loosely where its gains times its violation exceed
+  // this (its law's value that far off the value at its nearest point):
+  // the controls' tolerance. The bound is loose where float's violation is
+  // its own rounding at a state the region holds: with a quarter of it, 14
+  // of scripts/embedded.sh's 42,550 queries changed status (their loose
+  // answers 3e-6 to 2.5e-4 off), with 1e-3 one. Double's loose answer is
+  // the library's.
+  const char* loose_law;
 };
-constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0", "1e-7", "1e-3", "1e-7",
-                                "1e-2",  1,       1,     "1e-5", "1e-7", "1e-9"};
-constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f", "1e-6f", "1e-2f", "1e-3f",
-                               "1e-2f", 2,       0,      "1e-5f", "1e-7f", "3e-7f"};
+constexpr Tolerances kDoubleTol{"1e-12", "1e-10", "0.0",  "1e-7", "1e-3", "1e-7", "1e-2",
+                                1,       1,       "1e-5", "1e-7", "1e-9", "0.0"};
+constexpr Tolerances kFloatTol{"1e-6f", "1e-5f", "0.0f",  "1e-6f", "1e-2f", "1e-3f", "1e-2f",
+                               2,       0,       "1e-5f", "1e-7f", "3e-7f", "1e-3f"};
 
 class Writer {
  public:
@@ -90,7 +99,10 @@ class Writer {
   std::string real(double v) const {
     char buf[40];
     if (float_) {
-      std::snprintf(buf, sizeof buf, "%.9gf", v);
+      // The float nearest v, to 9 digits: they name that float exactly (9
+      // digits of v itself can name the float beside it, and a table's
+      // low part v - float(v) is then off by a float's spacing).
+      std::snprintf(buf, sizeof buf, "%.9gf", static_cast<double>(static_cast<float>(v)));
     } else {
       std::snprintf(buf, sizeof buf, "%.17g", v);
     }
@@ -179,6 +191,14 @@ void write_qp_scan(const Eigen::MatrixXd& M, const Eigen::VectorXd& mnorm, Write
   for (Eigen::Index i = 0; i < M.rows(); ++i)
     c << "  v[" << i << "] = " << row_violation(m, mnorm, w, i) << ";\n";
   c << "}\n\n";
+}
+
+// The low parts of m's entries: float(v - float(v)), so that the float
+// literal and its low part hold v to about 48 bits.
+template <class Matrix>
+Eigen::MatrixXd float_lo_parts(const Matrix& m) {
+  return m.unaryExpr(
+      [](double v) { return static_cast<double>(static_cast<float>(v - static_cast<float>(v))); });
 }
 
 // Row i of M times v, and v -= a M_i', as switches on the row, M's
@@ -274,8 +294,8 @@ void write_tuning(bool is_float, const Tolerances& tol, std::ostringstream& c) {
     << "\n#define FMPC_TIGHT_TOL " << tol.tight << "\n#define FMPC_STEER_TOL " << tol.steer
     << "\n#define FMPC_REFINE " << tol.refine << "\n#define FMPC_QP_ANSWERS " << tol.qp_answers
     << "\n#define FMPC_LIB_TOL " << tol.library_loose << "\n#define FMPC_K_ROUNDING "
-    << tol.k_rounding << "\n#define FMPC_LOOSE_RAW " << tol.loose_raw
-    << "\n#define FMPC_QP_WARM 1\n"
+    << tol.k_rounding << "\n#define FMPC_LOOSE_RAW " << tol.loose_raw << "\n#define FMPC_LOOSE_LAW "
+    << tol.loose_law << "\n#define FMPC_QP_WARM 1\n"
     << "#define FMPC_MAX_WALK " << kMaxWalk << "\n#define FMPC_MAX_QP_ITER " << kMaxQpIterations
     << "\n#define FMPC_MAX_TIGHT " << kMaxTight << "\n#define FMPC_MAX_FLIPS " << kMaxFlips
     << "\n#define FMPC_MAX_DETOURS " << kMaxDetours << "\n#define FMPC_NEAREST " << kNearest
@@ -327,12 +347,17 @@ void write_allowance(const CExport& out, std::ostringstream& c) {
     for (char& ch : name) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
     c << "#define FMPC_COST_" << name << " " << s.instructions << "\n";
   }
-  // A region test's cost by the region's active rows (fmpc_cost_test).
-  c << "static const int32_t fmpc_cost_test_rows[FMPC_NZ + 1] = {";
-  for (const StepLimit& s : out.step_costs) {
-    if (s.name.rfind("test_rows_", 0) == 0) c << s.instructions << ", ";
+  // A region test's cost by the region's active rows (fmpc_cost_test), and
+  // a steering test's before it refines (fmpc_cost_steer).
+  for (const char* kind : {"test", "steer"}) {
+    const std::string prefix = std::string(kind) + "_rows_";
+    c << "static const int32_t fmpc_cost_" << kind << "_rows[FMPC_NZ + 1] = {";
+    for (const StepLimit& s : out.step_costs) {
+      if (s.name.rfind(prefix, 0) == 0) c << s.instructions << ", ";
+    }
+    c << "};\n";
   }
-  c << "};\n\n";
+  c << "\n";
 }
 
 // The header: the interface, and which store, problem and precision.
@@ -515,11 +540,27 @@ index::Result<CExport> export_c(const index::ExplicitMpc& mpc, Precision precisi
   write_row_kernels(t.qp.M, w, c);
   w.reals(c, "fmpc_w", q.w);
   w.reals(c, "fmpc_D", t.qp.D);
+  if (is_float) {
+    // The largest |w_j| + sum_c |D_jc| |x_c| over X: what float's own d_j
+    // rounds by, in units of its roundoff (regions.inc's fmpc_slack).
+    const Eigen::VectorXd xmax = t.lo.cwiseAbs().cwiseMax(t.hi.cwiseAbs());
+    const Eigen::VectorXd dscale = q.w.cwiseAbs() + t.qp.D.cwiseAbs() * xmax;
+    c << "/* w's and D's low parts: w + w_lo and D + D_lo to about 48 bits; per\n"
+         "   row the largest |w_j| + |D_j| |x| over X. */\n";
+    w.reals(c, "fmpc_w_lo", float_lo_parts(q.w));
+    w.reals(c, "fmpc_D_lo", float_lo_parts(t.qp.D));
+    w.reals(c, "fmpc_dscale", dscale);
+  }
   c << "/* W = M M' (the Gram matrix of every pair of rows). */\n";
   w.reals(c, "fmpc_W", t.qp.W);
   c << "/* The first move v = Zu u + Zx x. */\n";
   w.reals(c, "fmpc_Zu", t.qp.Zu);
   w.reals(c, "fmpc_Zx", t.qp.Zx);
+  if (is_float) {
+    c << "/* Zu M': the first move's gain of each row's multiplier (the loose\n"
+         "   answer's gains, fmpc_scaled_violation). */\n";
+    w.reals(c, "fmpc_ZuM", t.qp.Zu * t.qp.M.transpose());
+  }
   write_sets(t, w, c);
   write_location(t, w, c);
   CExport out;

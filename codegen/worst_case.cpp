@@ -19,6 +19,11 @@ long long test_cost(const StepCosts& costs, int rows) {
   return std::min(costs.region_test, costs.test_base + costs.test_per_row * rows);
 }
 
+long long steer_cost(const StepCosts& costs, int rows) {
+  if (rows == 0) return costs.hub_test;
+  return std::min(test_cost(costs, rows), costs.steer_base + costs.steer_per_row * rows);
+}
+
 std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const StepCosts& costs) {
   std::vector<StepLimit> steps = {{"test", costs.region_test},
                                   {"find", costs.find},
@@ -31,6 +36,8 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const St
                                   {"refine", costs.refine}};
   for (int k = 0; k <= nz; ++k)
     steps.push_back({"test_rows_" + std::to_string(k), test_cost(costs, k)});
+  for (int k = 0; k <= nz; ++k)
+    steps.push_back({"steer_rows_" + std::to_string(k), steer_cost(costs, k)});
   return steps;
 }
 

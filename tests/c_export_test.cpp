@@ -342,10 +342,14 @@ TEST_P(CExport, DoubleGivesTheLibrarysAnswers) {
 
 // The walk's exception table only shortens walks: with a flash budget too
 // small for it (the swap search on, every failed walk left to the QP), the
-// answers are the same.
+// answers are the same, given the allowance the longer searches take (on
+// the paper's store one state takes 550,830 as counted, above the default
+// 500,000 of session 35: a flight build without the table states a bound
+// it sets with --max-instructions).
 TEST_P(CExport, WithoutTheWalksExceptionsTheAnswersAreTheSame) {
   codegen::ExportOptions tight;
   tight.flash_budget = 16 * 1024;
+  tight.max_instructions = 2 * codegen::kMaxInstructions;
   auto code = codegen::export_c(mpc(), codegen::Precision::kDouble, "s", tight);
   ASSERT_TRUE(code);
   EXPECT_EQ(code.value().exceptions, 0);
@@ -421,13 +425,9 @@ int counted_less(const std::vector<Answer>& with, const std::vector<Answer>& wit
   return fewer;
 }
 
-// The walk's start beside x (fmpc_near_seed), answered in place of the
-// controller's answer, at every region's centre: the runtime's descent
-// gives the region the exporter's tables give (codegen::internal::near_seed,
-// in double: the same arithmetic), in double at every centre and in float
-// but where x's quantized coordinates round the other way; most centres
-// start there, a third or more from their own region.
-void answer_the_start_beside_x(std::string* c) {
+// The controller's fmpc_evaluate set aside (kept, unused) for one whose
+// body is body (C, with x, psi, hint and out in scope).
+void answer_instead(std::string* c, const std::string& body) {
   const std::string entry =
       "int fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {";
   const std::size_t at = c->find(entry);
@@ -435,10 +435,85 @@ void answer_the_start_beside_x(std::string* c) {
   c->replace(at, entry.size(),
              "static int fmpc_evaluate_unused(const fmpc_real x[6], fmpc_real psi, int32_t hint,\n"
              "                                fmpc_output* out) {");
-  *c +=
-      "\nint fmpc_evaluate(const fmpc_real x[6], fmpc_real psi, int32_t hint, fmpc_output* out) {\n"
-      "  (void)fmpc_evaluate_unused;\n  (void)psi;\n  (void)hint;\n"
-      "  out->region = fmpc_near_seed(x);\n  return 0;\n}\n";
+  *c += "\n" + entry + "\n  (void)fmpc_evaluate_unused;\n  (void)psi;\n  (void)hint;\n" + body +
+        "  return 0;\n}\n";
+}
+
+// The walk's start beside x (fmpc_near_seed), answered in place of the
+// controller's answer, at every region's centre: the runtime's descent
+// gives the region the exporter's tables give (codegen::internal::near_seed,
+// in double: the same arithmetic), in double at every centre and in float
+// but where x's quantized coordinates round the other way; most centres
+// start there, a third or more from their own region.
+void answer_the_start_beside_x(std::string* c) {
+  answer_instead(c, "  out->region = fmpc_near_seed(x);\n");
+}
+
+// The refined test of the region a query's hint names, answered in place
+// of the controller's answer: its reading (the largest scaled facet
+// violation, fmpc_test_region) in v[0].
+void answer_the_test_of_the_hint(std::string* c) {
+  answer_instead(c,
+                 "  fmpc_rhs d;\n  fmpc_kkt s;\n  int worst, refine = 0;\n  fmpc_rhs_at(&d, x);\n"
+                 "  out->region = hint;\n"
+                 "  out->v[0] = fmpc_test_region(hint, x, &d, &s, &worst, 0, &refine);\n");
+}
+
+// Float's refined test reads a region as double's does (session 35): at
+// every region's centre and a point just inside a facet of each, rounded
+// to float for both, where double's reading of the region itself (the
+// largest scaled facet violation) lies within 1e-2 of 0, where it decides,
+// float's is within 2e-2 of it, and within 1e-3 at all but 1 % of them.
+// Float formed d(x) = w + D x in its own sums until then: w_j and D_j x
+// cancel where constraints are active, and amplified by an
+// ill-conditioned set's multipliers the reading was off by up to 0.99
+// (against double's at the unrounded points: of the paper store's 20,148
+// such readings, 124 off by more than 1e-2 and 905 by more than 1e-3).
+// With d exact where the refinement and the slacks near 0 read it, none
+// and 42, the worst 9.5e-3 (here, 86 of 20,030). The hub (no KKT solve)
+// and the regions float cannot factor (stored, read in the library's
+// units) are left out.
+TEST_P(CExport, FloatsRefinedTestReadsARegionAsDoubleDoes) {
+  std::vector<Query> q = every_region_and_a_facet_point();
+  const int regions = mpc().num_regions();
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    q[i].x = q[i].x.cast<float>().cast<double>();
+    q[i].hint = static_cast<int>(i % static_cast<std::size_t>(regions));
+  }
+  auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "s");
+  ASSERT_TRUE(code);
+  const std::vector<int>& stored = code.value().stored_regions;
+  const std::vector<Answer> f =
+      run(codegen::Precision::kFloat, q, "test_float", {}, answer_the_test_of_the_hint);
+  const std::vector<Answer> d =
+      run(codegen::Precision::kDouble, q, "test_double", {}, answer_the_test_of_the_hint);
+  ASSERT_EQ(f.size(), q.size());
+  ASSERT_EQ(d.size(), q.size());
+  int compared = 0, over_1e3 = 0;
+  double worst = 0;
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    const int r = q[i].hint;
+    // Where double's reading lies within 1e-2 of 0, where the readings
+    // decide; beyond, only their size differs (the slacks far from 0 are
+    // read from the Gram table in float).
+    if (mpc().region(r).active.empty() ||
+        std::find(stored.begin(), stored.end(), r) != stored.end() ||
+        !(std::abs(d[i].v[0]) <= 1e-2))
+      continue;
+    ++compared;
+    const double e = std::abs(f[i].v[0] - d[i].v[0]);
+    over_1e3 += e > 1e-3;
+    worst = std::max(worst, e);
+    EXPECT_LE(e, 2e-2) << "region " << r
+                       << (i < static_cast<std::size_t>(regions) ? " centre" : " facet point")
+                       << ": float " << f[i].v[0] << ", double " << d[i].v[0];
+  }
+  std::printf(
+      "float's refined test against double's: %d readings, %d off by more than 1e-3, "
+      "the worst by %.3g\n",
+      compared, over_1e3, worst);
+  EXPECT_GE(compared, static_cast<int>(q.size()) / 4);
+  EXPECT_LE(over_1e3, compared / 100);
 }
 
 TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
@@ -606,7 +681,28 @@ TEST_P(CExport, TheInfeasibleQpsOffersStopAtARegionHoldingX) {
     const std::vector<Answer> with = run(precision, q, "offers_stop", {}, {}, driver);
     const std::vector<Answer> without = run(precision, q, "offers_go_on", {}, without_stop, driver);
     ASSERT_EQ(with.size(), q.size());
-    expect_same_answers(with, without);
+    ASSERT_EQ(without.size(), q.size());
+    // Where a set offered holds x by the test and the search without the
+    // stop ends elsewhere (another region holding x on their shared facet
+    // within the precision's rounding, or, in float, no loose answer whose
+    // law is within FMPC_LOOSE_LAW), the stop answers the set, as the
+    // library answers the first region holding x exactly: an answer may
+    // differ there only, and only to the library's region (session 35's
+    // float test, d exact: 2 of the paper store's 40,250 queries).
+    // Elsewhere bit for bit the same.
+    std::vector<Answer> same = without;
+    int moved = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      if (with[i].status != 0 || (without[i].status == 0 && with[i].region == without[i].region))
+        continue;
+      const index::StateVector x =
+          precision == codegen::Precision::kFloat ? index::rounded_to_float(q[i].x) : q[i].x;
+      EXPECT_EQ(with[i].region, mpc().locate_first_hit(x)) << "query " << i;
+      same[i] = with[i];
+      ++moved;
+    }
+    EXPECT_LE(moved, static_cast<int>(q.size()) / 10000);
+    expect_same_answers(with, same);
     const int fewer = counted_less(with, without);
     const bool is_float = precision == codegen::Precision::kFloat;
     std::printf("the infeasible QP's offers, %s: %d of %zu queries counted less\n",
@@ -1064,11 +1160,10 @@ TEST_P(CExport, AQueryOutOfItsAllowanceIsOutsideAndSaysSo) {
   const codegen::StepCosts costs;
   const long long bound =
       codegen::export_c(mpc(), codegen::Precision::kFloat, "bound").value().worst_case.instructions;
-  // A test of a region with one active row and a move (with the swap
-  // search, a find per row and one more): the hub and the regions of one
-  // row can pay for their first step, the others cannot.
-  const long long one_step = codegen::always_paid() + codegen::test_cost(costs, 1) +
-                             costs.find * (mpc().mpqp().num_decisions() + 1);
+  // A test of a region with one active row: the hub and the regions of
+  // one row can pay for their first test, the others cannot (the walk pays
+  // a step's move after its test since session 35, so none can move on).
+  const long long one_step = codegen::always_paid() + codegen::test_cost(costs, 1);
   const auto with = [&](const std::string& tag, long long allowance) {
     return run(codegen::Precision::kFloat, q, tag, {}, {}, driver_within(allowance));
   };
@@ -1132,46 +1227,57 @@ TEST_P(CExport, TheHeaderNamesTheStoreAndPrecision) {
 // where it starts, so that the board times it, and costed in the C as the
 // bound costs it (what a search pays from a query's allowance, which is the
 // bound). Every cost is positive, and the bound is at least the walk's
-// limit times one region test.
+// limit times one steering test and a move.
 TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
   auto code = codegen::export_c(mpc(), codegen::Precision::kFloat, "some.fmpc");
   ASSERT_TRUE(code);
   const std::string& c = code.value().source;
   const std::size_t at = c.find("enum {\n  FMPC_STEP_");
   ASSERT_NE(at, std::string::npos);
-  const std::size_t end = c.find("FMPC_STEPS", at);
+  const std::size_t end = c.find("FMPC_STEP_TEST_ROWS,", at);
   ASSERT_NE(end, std::string::npos);
   std::vector<std::string> marks;
   for (std::size_t p = c.find("FMPC_STEP_", at); p < end; p = c.find("FMPC_STEP_", p + 1)) {
     const std::size_t e = c.find(',', p);
     marks.push_back(c.substr(p + 10, e - p - 10));
   }
-  // The last mark is a family: a region test by its active rows, 0 to nz,
-  // a step each (test_rows_0 ...), costed in the C's table by rows.
+  // Then two families, a step each by the active rows, 0 to nz: a region
+  // test (test_rows_0 ...) and a steering test up to its decision to refine
+  // (steer_rows_0 ..., session 35), each costed in the C's table by rows.
+  EXPECT_NE(c.find("  FMPC_STEP_TEST_ROWS,", at), std::string::npos);
+  EXPECT_NE(c.find("  FMPC_STEP_STEER_ROWS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1,\n", at),
+            std::string::npos);
+  EXPECT_NE(c.find("  FMPC_STEPS = FMPC_STEP_STEER_ROWS + FMPC_NZ + 1\n", at), std::string::npos);
+  EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 1)"), std::string::npos);
+  EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_STEER_ROWS + rows, 1)"), std::string::npos);
   const std::vector<codegen::StepLimit>& steps = code.value().step_costs;
   const int nz = 3 * GetParam();  // three decisions a step of the horizon
   ASSERT_FALSE(marks.empty());
-  ASSERT_EQ(marks.back(), "TEST_ROWS");
-  ASSERT_EQ(marks.size() - 1 + nz + 1, steps.size());
-  EXPECT_NE(c.find("FMPC_STEPS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1\n"), std::string::npos);
-  EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 1)"), std::string::npos);
-  std::string by_rows = "fmpc_cost_test_rows[FMPC_NZ + 1] = {";
+  ASSERT_EQ(marks.size() + 2 * (nz + 1), steps.size());
+  std::string by_rows[2] = {"fmpc_cost_test_rows[FMPC_NZ + 1] = {",
+                            "fmpc_cost_steer_rows[FMPC_NZ + 1] = {"};
   for (std::size_t i = 0; i < steps.size(); ++i) {
     std::string name = steps[i].name;
     for (char& ch : name) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
     EXPECT_GT(steps[i].instructions, 0) << name;
-    if (i + 1 < marks.size()) {
+    if (i < marks.size()) {
       EXPECT_EQ(marks[i], name) << "step " << i;
       EXPECT_NE(c.find("FMPC_MARK(FMPC_STEP_" + name + ", 1)"), std::string::npos) << name;
     } else {
-      const int rows = static_cast<int>(i + 1 - marks.size());
-      EXPECT_EQ(name, "TEST_ROWS_" + std::to_string(rows)) << "step " << i;
-      // At most the test the bound counts, rising with the rows.
+      const int family = static_cast<int>(i - marks.size()) / (nz + 1);
+      const int rows = static_cast<int>(i - marks.size()) % (nz + 1);
+      EXPECT_EQ(name, (family == 0 ? "TEST_ROWS_" : "STEER_ROWS_") + std::to_string(rows))
+          << "step " << i;
+      // At most the test the bound counts, rising with the rows; a steering
+      // test's part at most the whole test of as many rows.
       EXPECT_LE(steps[i].instructions, steps[0].instructions) << name;
       if (rows > 0) {
         EXPECT_GT(steps[i].instructions, steps[i - 1].instructions) << name;
       }
-      by_rows += std::to_string(steps[i].instructions) + ", ";
+      if (family == 1) {
+        EXPECT_LE(steps[i].instructions, steps[i - (nz + 1)].instructions) << name;
+      }
+      by_rows[family] += std::to_string(steps[i].instructions) + ", ";
     }
     // What the searches pay for the step from a query's allowance.
     EXPECT_NE(
@@ -1179,11 +1285,16 @@ TEST_P(CExport, TheStepMarksAreTheStepsTheBoundCosts) {
         std::string::npos)
         << name;
   }
-  EXPECT_NE(c.find(by_rows + "};\n"), std::string::npos) << by_rows;
+  for (const std::string& table : by_rows) {
+    EXPECT_NE(c.find(table + "};\n"), std::string::npos) << table;
+  }
   EXPECT_NE(code.value().header.find("#define FMPC_MAX_INSTRUCTIONS " +
                                      std::to_string(code.value().worst_case.instructions) + "\n"),
             std::string::npos);
-  EXPECT_GE(code.value().worst_case.instructions, codegen::kMaxWalk * steps[0].instructions);
+  // A walk at its limit of steering tests at their most, each with a move.
+  ASSERT_EQ(steps[2].name, "move");
+  EXPECT_GE(code.value().worst_case.instructions,
+            codegen::kMaxWalk * (steps.back().instructions + steps[2].instructions));
 }
 
 // The build with step marks of scripts/embedded.sh also runs every step
@@ -1201,10 +1312,12 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
   const std::string& c = code.value().source;
   ASSERT_NE(c.find("#ifdef FMPC_LONGEST_PATHS"), std::string::npos);
   EXPECT_LT(c.find("#ifdef FMPC_LONGEST_PATHS"), c.find("fmpc_longest_paths("));
-  // Every step, of the tests by active rows (the last steps, 0 to nz rows)
-  // the one of the region's own count.
+  // Every step, of each family by active rows (the last steps: the tests,
+  // then the steering tests, 0 to nz rows each) the one of the region's
+  // own count.
   const std::size_t by_rows = 3 * GetParam() + 1;
-  const unsigned long every_step = (1ul << (code.value().step_costs.size() - by_rows)) - 1;
+  const std::size_t singles = code.value().step_costs.size() - 2 * by_rows;
+  const unsigned long every_step = (1ul << singles) - 1;
   const std::vector<Query> q = every_region_and_a_facet_point();
   const std::vector<Answer> a = run(
       codegen::Precision::kFloat, q, "longest", {},
@@ -1222,7 +1335,7 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
     EXPECT_GE(a[i].spent, 1) << "point " << i << ", region " << a[i].region;
     const std::size_t rows = mpc().region(a[i].region).active.size();
     EXPECT_EQ(static_cast<unsigned long>(a[i].out_of_allowance),
-              every_step | 1ul << (code.value().step_costs.size() - by_rows + rows))
+              every_step | 1ul << (singles + rows) | 1ul << (singles + by_rows + rows))
         << "point " << i;
     steering += a[i].spent == 2;
   }

@@ -546,16 +546,21 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   // Nine steps (the loose answer's refinement since session 31; the
   // segment pass until session 32), then a region test by its active rows:
   // test_rows_0 to test_rows_nz (session 28), one more than the store's
-  // decisions.
+  // decisions, and a steering test's part by them, steer_rows_0 to
+  // steer_rows_nz (session 35).
   ASSERT_GT(sj["step_costs"].size(), 9u);
-  int by_rows = 0;
+  int by_rows = 0, steer_by_rows = 0;
   for (const auto& [step, cost] : sj["step_costs"].items()) {
     EXPECT_GT(cost.get<long long>(), 0) << step;
     if (step.rfind("test_rows_", 0) == 0) {
       EXPECT_EQ(step, "test_rows_" + std::to_string(by_rows++));
     }
+    if (step.rfind("steer_rows_", 0) == 0) {
+      EXPECT_EQ(step, "steer_rows_" + std::to_string(steer_by_rows++));
+    }
   }
-  EXPECT_EQ(sj["step_costs"].size(), 9u + by_rows);
+  EXPECT_EQ(steer_by_rows, by_rows);
+  EXPECT_EQ(sj["step_costs"].size(), 9u + by_rows + steer_by_rows);
   // Whose costs those are: the float build's, timed on the board; a double
   // export says its counts are in those units, not timed for itself.
   EXPECT_EQ(sj["worst_case"]["costs_timed_for"], "float, STM32F405 -O2");

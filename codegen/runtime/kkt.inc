@@ -29,7 +29,9 @@ enum {
   FMPC_STEP_NEAR_SEED,      /* the start beside x */
   FMPC_STEP_REFINE,         /* a KKT point's refinement for the loose answer */
   FMPC_STEP_TEST_ROWS,      /* a region test as above, by its active rows: 0 to FMPC_NZ */
-  FMPC_STEPS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1
+  /* a steering test up to its decision to refine, by its active rows */
+  FMPC_STEP_STEER_ROWS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1,
+  FMPC_STEPS = FMPC_STEP_STEER_ROWS + FMPC_NZ + 1
 };
 
 /* A query's instructions left, as the stated bound counts them (the costs
@@ -97,7 +99,13 @@ static fmpc_real fmpc_dot6(const fmpc_real* a, const fmpc_real* b) {
 static void fmpc_mrow_add(int i, fmpc_real a, fmpc_real* v) { fmpc_mrow_sub(i, -a, v); }
 
 /* The right-hand sides d(x) = w + D x, each computed when first needed (a
-   region needs its active and facet rows: about a third of them). */
+   region needs its active and facet rows: about a third of them). In
+   float, a row the refinement or a slack near 0 reads is made exact
+   (fmpc_d_exact, session 35): w_j and D_j x cancel to a small d_j where
+   constraints are active, and float's own sum of them was off by enough
+   that, amplified by an ill-conditioned set's multipliers, a region test
+   at a state the region holds read it outside by up to 0.49. known[j]: 0
+   not yet, 1 in float, 2 exact. */
 typedef struct {
   const fmpc_real* x;
   fmpc_real v[FMPC_M];
@@ -117,6 +125,41 @@ static fmpc_real fmpc_d(fmpc_rhs* d, int j) {
   }
   return d->v[j];
 }
+
+#if FMPC_FLOAT
+/* (hi + lo) + (p + pl) (s + t) over 6 terms, in about twice float's
+   precision: each product p s exact (the fused multiply-add gives its
+   rounding error), the sum carried as two floats (two-sum), the terms of
+   the lo parts in float. Exact only as written: compiled without
+   contraction (-std=c99 or -ffp-contract=off, never -ffast-math). The
+   stored regions' rows and laws (a stored region is a sliver 0.9 long and
+   5e-7 thin, with gains of 1e5: float's own sums lose the facet and the
+   law) and d's exact rows. */
+static fmpc_real fmpc_dot6_twofold(fmpc_real hi, fmpc_real lo, const fmpc_real* p,
+                                   const fmpc_real* pl, const fmpc_real* s, const fmpc_real* t) {
+  fmpc_real sum = hi, rest = lo;
+  int i;
+  for (i = 0; i < 6; ++i) {
+    const fmpc_real q = p[i] * s[i], n = sum + q, z = n - sum;
+    rest += ((sum - (n - z)) + (q - z)) + FMPC_FMA(p[i], s[i], -q) + p[i] * t[i] + pl[i] * s[i];
+    sum = n;
+  }
+  return sum + rest;
+}
+
+/* d_j exact: w_j + D_j x from the tables' float parts and their low parts
+   (fmpc_w_lo, fmpc_D_lo), rounded to float once; it replaces float's own
+   d_j for every later reader. */
+static fmpc_real fmpc_d_exact(fmpc_rhs* d, int j) {
+  static const fmpc_real none[6] = {0, 0, 0, 0, 0, 0}; /* x is a float: no low part */
+  if (d->known[j] != 2) {
+    d->v[j] = fmpc_dot6_twofold(fmpc_w[j], fmpc_w_lo[j], &fmpc_D[j * 6], &fmpc_D_lo[j * 6], d->x,
+                                none);
+    d->known[j] = 2;
+  }
+  return d->v[j];
+}
+#endif
 
 /* Every row of d known: the QP's scans and the subset search's tight rows
    read them all (d->v). */
@@ -175,17 +218,36 @@ static fmpc_real fmpc_row_times_u(const fmpc_kkt* s, int j) {
   return v;
 }
 
+/* u = -M_A' lam, the plan of the multipliers in s. */
+static void fmpc_plan(const fmpc_kkt* s, fmpc_real* u) {
+  int i, c;
+  for (c = 0; c < FMPC_NZ; ++c) u[c] = 0;
+  for (i = 0; i < s->k; ++i) fmpc_mrow_sub(s->rows[i], s->lam[i], u);
+}
+
+/* Row j's residual M_j u - d_j; in float against d_j exact
+   (fmpc_d_exact), so that iterative refinement converges to the
+   multipliers of d's exact value, not of float's sum of w and D x
+   (session 35). */
+static fmpc_real fmpc_residual(int j, const fmpc_real* u, fmpc_rhs* d) {
+#if FMPC_FLOAT
+  const fmpc_real dj = fmpc_d_exact(d, j);
+#else
+  const fmpc_real dj = fmpc_d(d, j);
+#endif
+  return fmpc_mrow_dot(j, u) - dj;
+}
+
 /* Refines the multipliers of s from the residual of M_A u = d_A (steps
    times). The residual comes from u itself (rows of M), not from the rounded
    Gram table: the plan is formed from u, and in float the two differ by more
    than an ill-conditioned set tolerates. */
 static void fmpc_kkt_refine(fmpc_kkt* s, fmpc_rhs* d, int steps) {
   fmpc_real e[FMPC_NZ];
-  int i, c, step;
+  int i, step;
   for (step = 0; step < steps; ++step) {
-    for (c = 0; c < FMPC_NZ; ++c) s->u[c] = 0;
-    for (i = 0; i < s->k; ++i) fmpc_mrow_sub(s->rows[i], s->lam[i], s->u);
-    for (i = 0; i < s->k; ++i) e[i] = fmpc_mrow_dot(s->rows[i], s->u) - fmpc_d(d, s->rows[i]);
+    fmpc_plan(s, s->u);
+    for (i = 0; i < s->k; ++i) e[i] = fmpc_residual(s->rows[i], s->u, d);
     fmpc_chol_solve(s, e);
     for (i = 0; i < s->k; ++i) s->lam[i] += e[i];
   }

@@ -22,8 +22,8 @@ static int fmpc_qp_beside(const fmpc_nearest* near, const fmpc_real* x, fmpc_rhs
   }
   s->k = 0;
   /* A stored region (float cannot factor its set) gives no multipliers. */
-  if (from < 0 || fmpc_stored(from) >= 0 || !fmpc_spend(left, fmpc_cost_test(from)) ||
-      fmpc_violation(from, x, d, s, &worst, 1) > 1e29f)
+  if (from < 0 || fmpc_stored(from) >= 0 || !fmpc_spend(left, fmpc_cost_steer(from)) ||
+      fmpc_violation(from, x, d, s, &worst, 1, left) > 1e29f)
     return fmpc_qp(d, s, 0, left);
   return fmpc_qp(d, s, 1, left);
 }
@@ -95,7 +95,7 @@ static int32_t fmpc_stored_holding(const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* sp
     if (slot % FMPC_STORED_PER_FIND == 0 && !fmpc_spend(left, FMPC_COST_FIND)) return -1;
     if (!fmpc_in_box(&fmpc_st_box[slot * 12], x)) continue;
     if (!fmpc_spend(left, fmpc_cost_test(fmpc_st_id[slot]))) return -1;
-    if (fmpc_violation(fmpc_st_id[slot], x, d, sp, &worst, 0) <= FMPC_HOLD_TOL)
+    if (fmpc_violation(fmpc_st_id[slot], x, d, sp, &worst, 0, left) <= FMPC_HOLD_TOL)
       return fmpc_st_id[slot];
   }
 #else
@@ -125,7 +125,7 @@ static int32_t fmpc_offer_ended_on(const fmpc_kkt* last, const fmpc_real* x, fmp
     cand = fmpc_moved(last, -1, add);
     if (cand < 0) continue;
     if (!fmpc_spend(left, fmpc_cost_test(cand))) break;
-    v = fmpc_violation(cand, x, d, &s, &worst, 0);
+    v = fmpc_violation(cand, x, d, &s, &worst, 0, left);
     if (v <= FMPC_HOLD_TOL) { /* exactly: no loose answer needed */
       *sp = s;
       return cand;
@@ -324,8 +324,8 @@ static int fmpc_evaluate_left(const fmpc_real x[6], fmpc_real psi, int32_t hint,
   if (clipped) {
     if (!fmpc_spend(left, fmpc_cost_test(r) + FMPC_COST_SCALED)) return FMPC_OUTSIDE;
     fmpc_rhs_at(&d, x);
-    (void)fmpc_violation(r, x, &d, &s, &worst, 0);
-    if (!(fmpc_scaled_violation(r, x, &d, &s) <= FMPC_LIB_TOL)) return FMPC_OUTSIDE;
+    (void)fmpc_violation(r, x, &d, &s, &worst, 0, left);
+    if (!(fmpc_scaled_violation(r, x, &d, &s, 0) <= FMPC_LIB_TOL)) return FMPC_OUTSIDE;
   }
   fmpc_answer(r, x, psi, &s, out);
   return FMPC_OK;

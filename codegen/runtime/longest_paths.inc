@@ -34,23 +34,23 @@ int fmpc_longest_paths(int32_t r, const fmpc_real x[6], fmpc_real psi) {
   fmpc_output out;
   uint8_t facet[8 * FMPC_FBYTES];
   int32_t left = FMPC_MAX_INSTRUCTIONS;
-  fmpc_real top;
+  fmpc_real top, gain;
   int worst, f, nf, a;
   if (r < 0 || r >= FMPC_REGIONS) return 0;
   fmpc_rhs_at(&d, x);
-  (void)fmpc_violation(r, x, &d, &s, &worst, 1);
+  (void)fmpc_violation(r, x, &d, &s, &worst, 1, &left);
   fmpc_rhs_at(&d, x);
-  top = fmpc_violation(r, x, &d, &s, &worst, 0);
+  top = fmpc_violation(r, x, &d, &s, &worst, 0, &left);
   if (top > 1e29f) return 0;
   fmpc_rhs_at(&d, x);
-  (void)fmpc_violation(r, x, &d, &qp, &worst, 1);
+  (void)fmpc_violation(r, x, &d, &qp, &worst, 1, &left);
   fmpc_rhs_at(&d, x);
   fmpc_refine_kept(&qp, &d);
   (void)fmpc_find(s.rows, s.k);
   nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   for (f = 0; f < nf; ++f) (void)fmpc_across(r, &s, facet[f]);
   fmpc_rhs_at(&d, x);
-  (void)fmpc_scaled_violation(r, x, &d, &s);
+  (void)fmpc_scaled_violation(r, x, &d, &s, &gain);
   fmpc_answer(r, x, psi, &s, &out);
   for (a = 0; a < (int)(sizeof angles / sizeof angles[0]); ++a)
     fmpc_answer(r, x, angles[a], &s, &out);

@@ -32,6 +32,12 @@ static int32_t fmpc_cost_test(int32_t r) {
   return fmpc_cost_test_rows[r == FMPC_HUB ? 0 : fmpc_active_rows(r)];
 }
 
+/* What a steering test of region r costs before it refines (the rest of
+   fmpc_cost_test is paid where it refines: fmpc_test_region). */
+static int32_t fmpc_cost_steer(int32_t r) {
+  return fmpc_cost_steer_rows[r == FMPC_HUB ? 0 : fmpc_active_rows(r)];
+}
+
 /* The rows set in a mask of n bytes, ascending; their number. Each set bit
    costs one step: the lowest is found by table (fmpc_ctz8) and cleared. */
 static int fmpc_rows_of(const uint8_t* mask, int n, uint8_t* out) {
@@ -101,13 +107,57 @@ static int32_t fmpc_find(const uint8_t* rows, int k) {
   return r;
 }
 
+#if FMPC_FLOAT
+/* How far from 0 the Gram table's slack of row j, fmpc_row_times_u - d_j,
+   may lie by float's rounding: (k + 2) roundings of each term of
+   sum_i |lam_i| |M_i| |M_j| (|W_ji| <= |M_i| |M_j|) and of d_j's terms,
+   at most fmpc_dscale[j] = |w_j| + |D_j| |x| over X, doubled twice. lam1
+   is sum_i |lam_i| |M_i| (fmpc_lam1). */
+#define FMPC_SLACK_ROUND (4.0f * (FMPC_NZ + 2) * 5.96046448e-8f)
+
+static fmpc_real fmpc_lam1(const fmpc_kkt* s) {
+  fmpc_real a = 0;
+  int i;
+  for (i = 0; i < s->k; ++i) a += (s->lam[i] < 0 ? -s->lam[i] : s->lam[i]) * fmpc_Mnorm[s->rows[i]];
+  return a;
+}
+
+/* Inactive row j's slack side M_j u - d_j at the KKT point in s, given as
+   g from the Gram table: where g lies within its rounding of 0, where
+   holding x is decided, again from the plan u itself and d_j exact
+   (fmpc_residual, as the refinement that made u consistent with the
+   active rows reads them; session 35: the Gram table's slack, with float's
+   own d_j, changed the status of 2 to 5 of scripts/embedded.sh's facet
+   points and answered one 1.2e-3 off in v). u is formed once a test, in
+   *u. */
+static fmpc_real fmpc_slack(const fmpc_kkt* s, int j, fmpc_real g, fmpc_rhs* d, fmpc_real lam1,
+                            fmpc_real* u, int* have_u) {
+  if (!(g > -FMPC_SLACK_ROUND * (lam1 * fmpc_Mnorm[j] + fmpc_dscale[j]))) return g;
+  if (!*have_u) {
+    fmpc_plan(s, u);
+    *have_u = 1;
+  }
+  return fmpc_residual(j, u, d);
+}
+#endif
+
 /* The largest violation of the facets (nf rows, ascending) at the KKT
    point in s, and the facet attaining it. A facet's violation is a scaled
-   distance: the multiplier of an active row, or the slack of another. */
+   distance: the multiplier of an active row, or the slack of another.
+   exact: s's multipliers are refined, and in float the slacks near 0 are
+   computed again from the plan and d exact (fmpc_slack); a walk's
+   steering reads them from the Gram table alone. */
 static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf, fmpc_rhs* d,
-                                int* worst) {
+                                int exact, int* worst) {
   fmpc_real top = -1e30f;
   int f, pos = 0;
+#if FMPC_FLOAT
+  fmpc_real u[FMPC_NZ];
+  int have_u = 0;
+  const fmpc_real lam1 = exact ? fmpc_lam1(s) : 0;
+#else
+  (void)exact;
+#endif
   *worst = -1;
   for (f = 0; f < nf; ++f) {
     const int j = facet[f];
@@ -116,8 +166,15 @@ static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
        s->rows). Written out, not called: the walk's hot loop (a call cost
        a region test a tenth more). */
     while (pos < s->k && s->rows[pos] < j) ++pos;
-    v = pos < s->k && s->rows[pos] == j ? -s->lam[pos] * fmpc_Mnorm[j]
-                                        : (fmpc_row_times_u(s, j) - fmpc_d(d, j)) / fmpc_Mnorm[j];
+    if (pos < s->k && s->rows[pos] == j) {
+      v = -s->lam[pos] * fmpc_Mnorm[j];
+    } else {
+      v = fmpc_row_times_u(s, j) - fmpc_d(d, j);
+#if FMPC_FLOAT
+      if (exact) v = fmpc_slack(s, j, v, d, lam1, u, &have_u);
+#endif
+      v /= fmpc_Mnorm[j];
+    }
     if (v > top) {
       top = v;
       *worst = j;
@@ -158,23 +215,6 @@ static void fmpc_two_diff6(const fmpc_real* x, const fmpc_real* c, fmpc_real* s,
   }
 }
 
-/* (hi + lo) + (p + pl) (s + t) over 6 terms, in about twice float's
-   precision: each product p s exact (the fused multiply-add gives its
-   rounding error), the sum carried as two floats (two-sum), the terms of
-   the lo parts in float. A stored region is a sliver 0.9 long and 5e-7
-   thin, with gains of 1e5: float's own sums lose the facet and the law. */
-static fmpc_real fmpc_dot6_twofold(fmpc_real hi, fmpc_real lo, const fmpc_real* p,
-                                   const fmpc_real* pl, const fmpc_real* s, const fmpc_real* t) {
-  fmpc_real sum = hi, rest = lo;
-  int i;
-  for (i = 0; i < 6; ++i) {
-    const fmpc_real q = p[i] * s[i], n = sum + q, z = n - sum;
-    rest += ((sum - (n - z)) + (q - z)) + FMPC_FMA(p[i], s[i], -q) + p[i] * t[i] + pl[i] * s[i];
-    sum = n;
-  }
-  return sum + rest;
-}
-
 /* The largest of stored region slot's facet values at x, b + a (x - c)
    (unit rows: the library's units), and the facet row attaining it. */
 static fmpc_real fmpc_stored_top(int slot, const fmpc_real* x, int* worst) {
@@ -197,10 +237,11 @@ static fmpc_real fmpc_stored_top(int slot, const fmpc_real* x, int* worst) {
    the facet attaining it; a large value when its active set fails. With
    steer, a region violated by more than FMPC_STEER_TOL before refinement is
    left at that (a walk step only needs the facet to cross: refinement
-   moves a violation by far less), and the KKT point in s is unrefined; one
-   inside by more than that is refined without testing its facets again. */
+   moves a violation by far less), and the KKT point in s is unrefined;
+   else *refine is set, and fmpc_test_refine finishes the test (paid for
+   apart: fmpc_violation). */
 static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
-                                  int* worst, int steer) {
+                                  int* worst, int steer, int* refine) {
   const uint8_t* rec = fmpc_record(r);
   uint8_t facet[8 * FMPC_FBYTES];
   int nf;
@@ -250,28 +291,54 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
 #endif
   nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
-  top = fmpc_facet_top(s, facet, nf, d, worst);
+  top = fmpc_facet_top(s, facet, nf, d, !steer, worst);
   if (!steer || top > FMPC_STEER_TOL) {
     s->partial = steer;
     return top;
   }
-  fmpc_kkt_refine(s, d, FMPC_REFINE);
-  /* Inside by more than refinement can move: refined only for the answer. */
-  if (top < -FMPC_STEER_TOL) return top;
-  return fmpc_facet_top(s, facet, nf, d, worst);
+  *refine = 1;
+  return top;
 }
 
-/* The step above, marked (FMPC_MARK) for its time on the board: as a
-   test, and as a test of a region with its number of active rows. */
+/* The rest of a steering test of region r whose unrefined reading top
+   lay within FMPC_STEER_TOL of 0: refined, and its facets read again
+   unless it lies inside by more than refinement can move (then refined
+   only for the answer). */
+static fmpc_real fmpc_test_refine(int32_t r, fmpc_rhs* d, fmpc_kkt* s, fmpc_real top,
+                                  int* worst) {
+  uint8_t facet[8 * FMPC_FBYTES];
+  int nf;
+  fmpc_kkt_refine(s, d, FMPC_REFINE);
+  if (top < -FMPC_STEER_TOL) return top;
+  nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
+  return fmpc_facet_top(s, facet, nf, d, 1, worst);
+}
+
+/* The test above, marked (FMPC_MARK) for its time on the board: as a
+   test, as a test of a region with its number of active rows, and with
+   steer its part up to the decision to refine. A steering test's caller
+   pays fmpc_cost_steer(r); where it goes on to refine, it pays the rest
+   of fmpc_cost_test(r) from *left (session 35: a walk step that leaves
+   its region paid for a refinement it did not run), and where *left
+   cannot pay, it has spent the allowance and holds nothing. */
 static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
-                                int* worst, int steer) {
+                                int* worst, int steer, int32_t* left) {
   fmpc_real v;
+  int refine = 0;
 #if FMPC_MARKED
   const int rows = fmpc_active_rows(r);
   FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 1);
+  if (steer) FMPC_MARK(FMPC_STEP_STEER_ROWS + rows, 1);
 #endif
   FMPC_MARK(FMPC_STEP_TEST, 1);
-  v = fmpc_test_region(r, x, d, s, worst, steer);
+  v = fmpc_test_region(r, x, d, s, worst, steer, &refine);
+#if FMPC_MARKED
+  if (steer) FMPC_MARK(FMPC_STEP_STEER_ROWS + rows, 0);
+#endif
+  if (refine) {
+    const int32_t rest = fmpc_cost_test_rows[s->k] - fmpc_cost_steer_rows[s->k];
+    v = rest <= 0 || fmpc_spend(left, rest) ? fmpc_test_refine(r, d, s, v, worst) : 1e30f;
+  }
   FMPC_MARK(FMPC_STEP_TEST, 0);
 #if FMPC_MARKED
   FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 0);
@@ -281,15 +348,24 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
 
 /* max over region r's facets of its half-space row as the library stores
    it (unit normal in x): the distance-like violation the loose answer is
-   chosen by. Precondition: s holds r's KKT point (fmpc_violation). */
+   chosen by. In float, with gain, also the largest row sum of the first
+   move's gains dv/dx = Zx + Zu M_A' P in *gain (0 for a stored region,
+   which answers no state loosely). Precondition: s holds r's KKT point
+   (fmpc_violation). */
 static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d,
-                                       const fmpc_kkt* s) {
+                                       const fmpc_kkt* s, fmpc_real* gain) {
   fmpc_real P[FMPC_NZ * 6], col[FMPC_NZ];
   uint8_t facet[8 * FMPC_FBYTES];
   const int nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   fmpc_real top = -1e30f;
   int f, i, c;
+#if FMPC_FLOAT
+  fmpc_real u[FMPC_NZ];
+  int have_u = 0;
+  fmpc_real lam1;
+#endif
   (void)x; /* read by the stored regions' rows only (float) */
+  if (gain) *gain = 0;
   FMPC_MARK(FMPC_STEP_SCALED, 1);
 #if FMPC_STORED
   {
@@ -302,6 +378,9 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
     }
   }
 #endif
+#if FMPC_FLOAT
+  lam1 = fmpc_lam1(s);
+#endif
   /* P = (M_A M_A')^-1 D_A: lambda(x) = -P x - const, so row i of P is the
      gradient of -lambda_i. */
   for (c = 0; c < 6; ++c) {
@@ -309,6 +388,21 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
     fmpc_chol_solve(s, col);
     for (i = 0; i < s->k; ++i) P[i * 6 + c] = col[i];
   }
+#if FMPC_FLOAT
+  if (gain) {
+    /* (Zu M_A' P)_ic = sum_l (Zu_i . M_l) P_lc, Zu M' tabled (fmpc_ZuM). */
+    for (i = 0; i < 3; ++i) {
+      fmpc_real row = 0;
+      for (c = 0; c < 6; ++c) {
+        fmpc_real g = fmpc_Zx[i * 6 + c];
+        int l;
+        for (l = 0; l < s->k; ++l) g += fmpc_ZuM[i * FMPC_M + s->rows[l]] * P[l * 6 + c];
+        row += g < 0 ? -g : g;
+      }
+      if (row > *gain) *gain = row;
+    }
+  }
+#endif
   for (f = 0; f < nf; ++f) {
     const int j = facet[f];
     fmpc_real v, grad[6], n2 = 0;
@@ -325,6 +419,9 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
       const fmpc_real* w = &fmpc_W[j * FMPC_M];
       fmpc_real wa[FMPC_NZ]; /* M_j M_A', read once */
       v = fmpc_row_times_u(s, j) - fmpc_d(d, j);
+#if FMPC_FLOAT
+      v = fmpc_slack(s, j, v, d, lam1, u, &have_u);
+#endif
       for (i = 0; i < s->k; ++i) wa[i] = w[s->rows[i]];
       for (c = 0; c < 6; ++c) {
         grad[c] = -fmpc_D[j * 6 + c];

@@ -52,7 +52,21 @@ static int fmpc_kept_scaled(fmpc_nearest* near, int i, const fmpc_real* x, fmpc_
   fmpc_kkt* s = &near->kkt[i];
   if (!fmpc_spend(left, (s->partial ? FMPC_COST_REFINE : 0) + FMPC_COST_SCALED)) return 0;
   if (s->partial) fmpc_refine_kept(s, d);
-  *v = fmpc_scaled_violation(near->region[i], x, d, s);
+  {
+    fmpc_real gain;
+    *v = fmpc_scaled_violation(near->region[i], x, d, s, &gain);
+#if FMPC_FLOAT
+    /* Held within the loose tolerance, a region answers with its law's
+       value at x, about its gains times the violation off the value at
+       its nearest point: one whose law would be off by more than
+       FMPC_LOOSE_LAW answers no state loosely (session 35: a state of the
+       paper's store 1e-6 beyond a region of gains 2,000 was answered 2.2e-3
+       off in v, as its float violation lay just within the tolerance). */
+    if (*v > 0 && *v * gain > FMPC_LOOSE_LAW) *v = 1e30f;
+#else
+    (void)gain;
+#endif
+  }
   return 1;
 }
 
@@ -125,9 +139,10 @@ static int32_t fmpc_two_row_move(int32_t r, const fmpc_kkt* s, int j, const fmpc
     if (k > FMPC_NZ) continue;
     cand = fmpc_find_mask(q);
     if (cand < 0 || cand == avoid) continue;
-    if (!fmpc_spend(left, fmpc_cost_test_rows[k])) break;
+    if (!fmpc_spend(left, fmpc_cost_steer_rows[k])) break;
     ++tests;
-    v = fmpc_violation(cand, x, d, &t, &worst, 1);
+    v = fmpc_violation(cand, x, d, &t, &worst, 1, left);
+    if (*left < 0) break;
     if (v <= FMPC_HOLD_TOL) {
       *sp = t;
       *holds = 1;
@@ -199,7 +214,7 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
     if (cand < 0) continue;
     if (tests == FMPC_MAX_SUBSET_TESTS || !fmpc_spend(left, fmpc_cost_test_rows[k])) return -1;
     ++tests;
-    v = fmpc_violation(cand, x, d, &s, &worst, 0);
+    v = fmpc_violation(cand, x, d, &s, &worst, 0, left);
     if (v <= FMPC_HOLD_TOL) {
       *sp = s;
       return cand;
@@ -228,7 +243,7 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
   for (step = 0; step < FMPC_MAX_WALK && r >= 0; ++step) {
     fmpc_real v;
     int32_t next;
-    int k, again = 0;
+    int k, steer, again = 0;
     /* A walk's next step depends on x, r, the region it came from and the
        detours taken only, so a state seen before is a loop: from there the
        walk repeats itself (offering nothing new) until its limit. With no
@@ -245,16 +260,28 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
       again |= seen_r[k] == r && ((seen_prev[k] == prev && seen_detours[k] == detours) ||
                                   detours == FMPC_MAX_DETOURS);
     }
-    if (again || !fmpc_spend(left, fmpc_cost_test(r) + FMPC_COST_MOVE)) break;
+    steer = !FMPC_FLOAT || step > 0;
+    if (again || !fmpc_spend(left, steer ? fmpc_cost_steer(r) : fmpc_cost_test(r))) break;
     seen_r[step] = r;
     seen_prev[step] = prev;
     seen_detours[step] = (uint8_t)detours;
-    v = fmpc_violation(r, x, d, &s, &worst, 1);
+    /* In float the first region, most often the one holding x (the start
+       beside x starts 98 % of the paper store's region centres in their
+       own), is tested refined: float's unrefined reading of an
+       ill-conditioned set can be off by 0.1, and the walk then left the
+       region that holds x for the QP and every fallback after it (session
+       35: 28 of 42,550 queries of scripts/embedded.sh). Double's reading
+       decides as the refined one. */
+    v = fmpc_violation(r, x, d, &s, &worst, steer, left);
+    if (*left < 0) break; /* its refinement could not be paid */
     if (v <= FMPC_HOLD_TOL) {
       *sp = s;
       return r;
     }
     fmpc_offer(near, r, v, &s);
+    /* The move, paid after the test: a steering test that refines pays
+       the rest of its cost in between (fmpc_violation). */
+    if (!fmpc_spend(left, FMPC_COST_MOVE)) break;
     next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
 #if FMPC_FLOAT
     if (next == prev && !turned) {

@@ -61,26 +61,27 @@ inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 inline constexpr int kStoredBoxesPerFind = 8;
 // A query's allowance by default, in instructions as the bound counts them
 // (session 24): the stated bound, where the loop limits alone allow
-// 5,961,580 on the paper's store. Counted so on the host at every query of
-// scripts/embedded.sh's workload (float, session 32: tests by their active
-// rows at 4,700 and 1,100 a row, a find 1,250, a QP iteration 3,800, a scaled
-// test 20,800, the loose answer scaling its regions at the KKT points their
-// tests left, the QP relaxed by K's margin where the walk along a segment
-// was, a walk with no detour left stopping at a region it has tested; session
-// 34: the start beside x's tree in heap order), the hardest region centre
-// the export answers takes 327,230 and the hardest facet point 481,830
-// (496,780 in session 33, 611,530 in session 31, 732,430 in session 30,
-// 930,330 in session 29); no state is called outside that the library
-// holds (one facet point within float's resolution of the feasible set's
-// boundary until session 34, which spent 364,530 for nothing); double's
-// hardest answer takes 374,130 (587,880 in session 33). 700,000 (4.2 ms at
-// 168 MHz; 820,000 in session 31, 1,000,000 in session 30, 1,250,000 in
+// 6,976,580 on the paper's store. Counted so on the host at every query of
+// scripts/embedded.sh's workload (float, session 35: tests by their active
+// rows at 5,200 and 1,450 a row, steering tests at 3,100 and 550 a row and
+// the rest of a test only where one refines, a find 1,250, a QP iteration
+// 3,800, a scaled test 20,800, the loose answer scaling its regions at the
+// KKT points their tests left, the QP relaxed by K's margin, a walk with no
+// detour left stopping at a region it has tested, the start beside x's
+// tree in heap order, float's refinement against d exact), the hardest
+// region centre the export answers takes 232,830 and the hardest facet
+// point 346,080 (481,830 in session 34, 496,780 in session 33, 611,530 in
+// session 31, 732,430 in session 30, 930,330 in session 29); no state is
+// called outside that the library holds; double's hardest answer takes
+// 350,030 (374,130 in session 34). 500,000 (3.0 ms at 168 MHz; 700,000 in
+// session 34, 820,000 in session 31, 1,000,000 in session 30, 1,250,000 in
 // session 29, 1,500,000 in session 28, 2,200,000 in session 27, 2,400,000
 // before) changes none of the 42,550 answers in either precision (nor does
-// 500,000), has two fifths more than float's hardest facet point takes,
-// nearly twice double's hardest answer and more than twice what the
-// hardest region centre needs (c_export_test halves it).
-inline constexpr long long kMaxInstructions = 700000;
+// 400,000 in float), has two fifths more than float's hardest facet point
+// and double's hardest answer take, more than twice what the hardest
+// region centre needs (c_export_test halves it), and pays for a walk at
+// its limit of 32 steering tests at their most.
+inline constexpr long long kMaxInstructions = 500000;
 
 // Per-step costs in instructions, float build: the most each step took on
 // the board in scripts/embedded.sh's build with step marks, with about half
@@ -101,8 +102,10 @@ inline constexpr long long kMaxInstructions = 700000;
 // find, the search's own glue) at most 809, so a find counts 1,250.
 struct StepCosts {
   // KKT solve (<= 9 rows), refinement, facet scans: 18,000 until session 31
-  // (11,535 measured in session 25; 9,488 by rows, 9,446 as a test, in 31).
-  long long region_test = 14600;
+  // (11,535 measured in session 25; 9,488 by rows, 9,446 as a test, in 31),
+  // 14,600 until session 35 (11,958 by rows with d exact where the
+  // refinement and the slacks near 0 read it).
+  long long region_test = 18250;
   // A region test by its active rows (test_cost, session 28): the hub's
   // (no active row: its stored rows a x + b), else a KKT test's base and
   // its share per row, never more than region_test. Measured maxima on the
@@ -110,10 +113,22 @@ struct StepCosts {
   // 8,994, 9,875, 11,529; counted 3,500, 7,300, 8,600, ..., 17,700. Session
   // 31 (M's rows written out, the loops unrolled): 2,167, 3,732, 4,214,
   // 4,940, 6,059, 6,536, 6,875, 7,625, 8,381, 9,488 at most, counted 3,500,
-  // 5,800, 6,900, ..., 14,600 (at least half as much again each).
+  // 5,800, 6,900, ..., 14,600 (at least half as much again each). Session
+  // 35 (float's refinement and its slacks near 0 against d exact): 2,167,
+  // 4,422, 4,803, 6,053, 7,018, 8,149, 8,512, 10,107, 10,643, 11,958,
+  // counted 3,500, 6,650, 8,100, ..., 18,250 (base 5,200 and 1,450 a row).
   long long hub_test = 3500;
-  long long test_base = 4700;
-  long long test_per_row = 1100;
+  long long test_base = 5200;
+  long long test_per_row = 1450;
+  // A steering test (a walk step's, a detour's, the QP's start) by its
+  // active rows, up to its decision to refine (session 35; steer_cost):
+  // paid before the test, and the rest of test_cost only where it goes on
+  // to refine, so that a walk step that leaves its region pays for what
+  // it ran. Measured maxima, 1 to 9 rows: 2,375, 2,601, 2,815, 3,381,
+  // 3,738, 3,821, 4,149, 4,607, 5,303; counted 3,650, 4,200, ..., 8,050
+  // (the hub's, no row, as its test).
+  long long steer_base = 3100;
+  long long steer_per_row = 550;
   long long find = 1250;  // a mask built and found by binary search
   // One Goldfarb-Idnani step and the row scan after it. 11,000 until
   // session 30, when each step formed the working rows' factor again and
@@ -130,13 +145,17 @@ struct StepCosts {
   long long answer = 4000;     // entry checks, u = phi_psi(v)
   long long near_seed = 1500;  // the start beside x: quantization, one k-d descent
   // The refinement of a KKT point a walk step's test left unrefined, for the
-  // loose answer (session 31: it tested the region again).
-  long long refine = 4700;
+  // loose answer (session 31: it tested the region again): 4,700 until
+  // session 35, when d exact for its active rows took it to 4,369.
+  long long refine = 6600;
 };
 
 // What a test of a region with rows active rows costs (at most
 // region_test, which the bound counts for every test).
 long long test_cost(const StepCosts& costs, int rows);
+// What a steering test of such a region costs before it refines (at most
+// test_cost).
+long long steer_cost(const StepCosts& costs, int rows);
 
 struct StepLimit {
   std::string name;
