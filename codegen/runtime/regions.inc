@@ -346,6 +346,26 @@ static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc
   return v;
 }
 
+#if FMPC_FLOAT
+/* The largest row sum of the first move's gains dv/dx = Zx + Zu M_A' P at
+   the KKT point in s, P = (M_A M_A')^-1 D_A (fmpc_scaled_violation's):
+   (Zu M_A' P)_ic = sum_l (Zu_i . M_l) P_lc, Zu M' tabled (fmpc_ZuM). */
+static fmpc_real fmpc_law_gain(const fmpc_kkt* s, const fmpc_real* P) {
+  fmpc_real most = 0;
+  int i, c, l;
+  for (i = 0; i < 3; ++i) {
+    fmpc_real row = 0;
+    for (c = 0; c < 6; ++c) {
+      fmpc_real g = fmpc_Zx[i * 6 + c];
+      for (l = 0; l < s->k; ++l) g += fmpc_ZuM[i * FMPC_M + s->rows[l]] * P[l * 6 + c];
+      row += g < 0 ? -g : g;
+    }
+    if (row > most) most = row;
+  }
+  return most;
+}
+#endif
+
 /* max over region r's facets of its half-space row as the library stores
    it (unit normal in x): the distance-like violation the loose answer is
    chosen by. In float, with gain, also the largest row sum of the first
@@ -389,19 +409,7 @@ static fmpc_real fmpc_scaled_violation(int32_t r, const fmpc_real* x, fmpc_rhs* 
     for (i = 0; i < s->k; ++i) P[i * 6 + c] = col[i];
   }
 #if FMPC_FLOAT
-  if (gain) {
-    /* (Zu M_A' P)_ic = sum_l (Zu_i . M_l) P_lc, Zu M' tabled (fmpc_ZuM). */
-    for (i = 0; i < 3; ++i) {
-      fmpc_real row = 0;
-      for (c = 0; c < 6; ++c) {
-        fmpc_real g = fmpc_Zx[i * 6 + c];
-        int l;
-        for (l = 0; l < s->k; ++l) g += fmpc_ZuM[i * FMPC_M + s->rows[l]] * P[l * 6 + c];
-        row += g < 0 ? -g : g;
-      }
-      if (row > *gain) *gain = row;
-    }
-  }
+  if (gain) *gain = fmpc_law_gain(s, P);
 #endif
   for (f = 0; f < nf; ++f) {
     const int j = facet[f];
