@@ -569,7 +569,7 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
   EXPECT_EQ(tree.cut.size(), static_cast<std::size_t>(tree.leaves));
   EXPECT_EQ(tree.leaf.size(), static_cast<std::size_t>(tree.leaves));
   EXPECT_LE(tree.leaves, mpc().num_regions() * (100 + codegen::internal::kNearSpareLeaves) / 100);
-  EXPECT_LE(1LL << (tree.depth - 1), tree.leaves);
+  EXPECT_LE(tree.depth > 0 ? 1LL << (tree.depth - 1) : 1LL, tree.leaves);
   EXPECT_GE(1LL << tree.depth, tree.leaves);
   std::vector<int> named;
   for (const uint16_t r : tree.leaf) {
