@@ -33,7 +33,8 @@ std::vector<StepLimit> step_limits(int nz, int krows, bool swap_search, const St
                                   {"k_rows", krows * costs.half_space},
                                   {"answer", costs.answer},
                                   {"near_seed", costs.near_seed},
-                                  {"refine", costs.refine}};
+                                  {"refine", costs.refine},
+                                  {"stored_test", costs.stored_test}};
   for (int k = 0; k <= nz; ++k)
     steps.push_back({"test_rows_" + std::to_string(k), test_cost(costs, k)});
   for (int k = 0; k <= nz; ++k)
@@ -47,7 +48,9 @@ long long always_paid(const StepCosts& costs) {
 
 WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
                      const StepCosts& costs, long long max_instructions, int stored) {
-  const long long step = costs.region_test + move_cost(costs, nz, swap_search);
+  // A walk step: its test, the set with every violated facet flipped found
+  // (session 36), and where that is no region the move rule's.
+  const long long step = costs.region_test + costs.find + move_cost(costs, nz, swap_search);
   // A detour builds the sets two rows away across a facet, one per other
   // facet or active row, and tests at most kMaxDetourTests of them.
   const long long detour_sets = static_cast<long long>(facet_rows) + nz;
@@ -95,7 +98,7 @@ WorstCase worst_case(int m, int nz, int facet_rows, int krows, bool swap_search,
   // another region is found): their boxes scanned and each tested.
   const long long stored_scan =
       (stored + kStoredBoxesPerFind - 1LL) / kStoredBoxesPerFind * costs.find +
-      static_cast<long long>(stored) * costs.region_test;
+      static_cast<long long>(stored) * costs.stored_test;
   WorstCase w;
   w.depth = kMaxWalk + kMaxDetours;
   w.kkt_solves = kMaxWalk + kMaxDetours * detour_tests + qp_start + 2 * qp_iterations +

@@ -543,12 +543,13 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
   EXPECT_GT(sj["ram_bytes"].get<long long>(), 0);
   for (const char* key : {"instructions", "depth", "kkt_solves"})
     EXPECT_GT(sj["worst_case"][key].get<long long>(), 0) << key;
-  // Nine steps (the loose answer's refinement since session 31; the
-  // segment pass until session 32), then a region test by its active rows:
+  // Ten steps (the loose answer's refinement since session 31, a stored
+  // region's test since session 36; the segment pass until session 32),
+  // then a region test by its active rows:
   // test_rows_0 to test_rows_nz (session 28), one more than the store's
   // decisions, and a steering test's part by them, steer_rows_0 to
   // steer_rows_nz (session 35).
-  ASSERT_GT(sj["step_costs"].size(), 9u);
+  ASSERT_GT(sj["step_costs"].size(), 10u);
   int by_rows = 0, steer_by_rows = 0;
   for (const auto& [step, cost] : sj["step_costs"].items()) {
     EXPECT_GT(cost.get<long long>(), 0) << step;
@@ -560,7 +561,7 @@ TEST_F(CliSmallStore, ExportWritesTwoCFilesAndRefusesBadArguments) {
     }
   }
   EXPECT_EQ(steer_by_rows, by_rows);
-  EXPECT_EQ(sj["step_costs"].size(), 9u + by_rows + steer_by_rows);
+  EXPECT_EQ(sj["step_costs"].size(), 10u + by_rows + steer_by_rows);
   // Whose costs those are: the float build's, timed on the board; a double
   // export says its counts are in those units, not timed for itself.
   EXPECT_EQ(sj["worst_case"]["costs_timed_for"], "float, STM32F405 -O2");

@@ -28,6 +28,7 @@ enum {
   FMPC_STEP_ANSWER,         /* the answer in the region found */
   FMPC_STEP_NEAR_SEED,      /* the start beside x */
   FMPC_STEP_REFINE,         /* a KKT point's refinement for the loose answer */
+  FMPC_STEP_STORED_TEST,    /* a stored region tested at x, by its stored rows */
   FMPC_STEP_TEST_ROWS,      /* a region test as above, by its active rows: 0 to FMPC_NZ */
   /* a steering test up to its decision to refine, by its active rows */
   FMPC_STEP_STEER_ROWS = FMPC_STEP_TEST_ROWS + FMPC_NZ + 1,
@@ -80,6 +81,12 @@ typedef struct {
   fmpc_real lam[FMPC_NZ];
   fmpc_real u[FMPC_NZ];
   int32_t partial; /* its multipliers not refined: a walk step's test of a region it leaves */
+  /* The facets its last scan found violated at x, as a mask of rows
+     (fmpc_facet_top; none for the hub and the stored regions), and their
+     number: the walk flips them all at once where there are several
+     (fmpc_flipped). */
+  uint8_t over[FMPC_ABYTES];
+  int32_t nover;
 } fmpc_kkt;
 
 static fmpc_real fmpc_dot(const fmpc_real* a, const fmpc_real* b, int n) {

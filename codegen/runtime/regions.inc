@@ -25,17 +25,33 @@ static int fmpc_mask_rows(const uint8_t* mask) {
 /* The number of region r's active rows. */
 static int fmpc_active_rows(int32_t r) { return fmpc_mask_rows(fmpc_record(r)); }
 
+static int fmpc_stored(int32_t r);
+
+/* Region r is a stored one (float cannot factor it: its rows decide, no
+   KKT solve). A compare first: no stored region has fewer than
+   FMPC_STORED_K active rows. */
+static int fmpc_is_stored(int32_t r, int rows) {
+#if FMPC_STORED
+  return rows >= FMPC_STORED_K && fmpc_stored(r) >= 0;
+#else
+  (void)r, (void)rows;
+  return 0;
+#endif
+}
+
 /* What a test of region r costs in a query's allowance: the most a test of
    a region with as many active rows took on the board, with margin
-   (codegen/worst_case.hpp's test_cost). */
+   (codegen/worst_case.hpp's test_cost), and a stored region's by its rows. */
 static int32_t fmpc_cost_test(int32_t r) {
-  return fmpc_cost_test_rows[r == FMPC_HUB ? 0 : fmpc_active_rows(r)];
+  const int rows = r == FMPC_HUB ? 0 : fmpc_active_rows(r);
+  return fmpc_is_stored(r, rows) ? FMPC_COST_STORED_TEST : fmpc_cost_test_rows[rows];
 }
 
 /* What a steering test of region r costs before it refines (the rest of
    fmpc_cost_test is paid where it refines: fmpc_test_region). */
 static int32_t fmpc_cost_steer(int32_t r) {
-  return fmpc_cost_steer_rows[r == FMPC_HUB ? 0 : fmpc_active_rows(r)];
+  const int rows = r == FMPC_HUB ? 0 : fmpc_active_rows(r);
+  return fmpc_is_stored(r, rows) ? FMPC_COST_STORED_TEST : fmpc_cost_steer_rows[rows];
 }
 
 /* The rows set in a mask of n bytes, ascending; their number. Each set bit
@@ -146,11 +162,14 @@ static fmpc_real fmpc_slack(const fmpc_kkt* s, int j, fmpc_real g, fmpc_rhs* d, 
    distance: the multiplier of an active row, or the slack of another.
    exact: s's multipliers are refined, and in float the slacks near 0 are
    computed again from the plan and d exact (fmpc_slack); a walk's
-   steering reads them from the Gram table alone. */
-static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf, fmpc_rhs* d,
+   steering reads them from the Gram table alone. The facets violated are
+   kept in s->over and s->nover. */
+static fmpc_real fmpc_facet_top(fmpc_kkt* s, const uint8_t* facet, int nf, fmpc_rhs* d,
                                 int exact, int* worst) {
   fmpc_real top = -1e30f;
   int f, pos = 0;
+  for (f = 0; f < FMPC_ABYTES; ++f) s->over[f] = 0;
+  s->nover = 0;
 #if FMPC_FLOAT
   fmpc_real u[FMPC_NZ];
   int have_u = 0;
@@ -174,6 +193,10 @@ static fmpc_real fmpc_facet_top(const fmpc_kkt* s, const uint8_t* facet, int nf,
       if (exact) v = fmpc_slack(s, j, v, d, lam1, u, &have_u);
 #endif
       v /= fmpc_Mnorm[j];
+    }
+    if (v > 0) {
+      s->over[j / 8] |= (uint8_t)(1u << (j % 8));
+      ++s->nover;
     }
     if (v > top) {
       top = v;
@@ -248,6 +271,7 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
   fmpc_real top;
   *worst = -1;
   s->partial = 0;
+  s->nover = 0;
   if (r == FMPC_HUB) {
     /* No active row: u = 0 exactly, and each facet value is a row in x.
        The rows of X are left out: the search's x is clipped into X. */
@@ -286,7 +310,12 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
        holds its rows only (no factor, no multipliers: fmpc_answer and
        fmpc_scaled_violation read the stored region, the QP starts cold). */
     const int slot = s->k >= FMPC_STORED_K ? fmpc_stored(r) : -1;
-    if (slot >= 0) return fmpc_stored_top(slot, x, worst);
+    if (slot >= 0) {
+      FMPC_MARK(FMPC_STEP_STORED_TEST, 1);
+      top = fmpc_stored_top(slot, x, worst);
+      FMPC_MARK(FMPC_STEP_STORED_TEST, 0);
+      return top;
+    }
   }
 #endif
   nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
@@ -511,5 +540,25 @@ static int32_t fmpc_across(int32_t region, const fmpc_kkt* s, int j) {
   r = fmpc_region_across(region, s, j);
   FMPC_MARK(FMPC_STEP_MOVE, 0);
   return r;
+}
+
+/* The region whose active set is region r's with every facet its test
+   found violated at x flipped at once (each dropped if active, else
+   added), where there are two or more, marked as a find; -1 where that set
+   is no region, or is prev, the region the walk came from. Near the
+   corners of X, where regions crowd about a lower-dimensional face, the
+   walk crossed them one facet a step (session 36: this move took the
+   queries of scripts/embedded.sh counted over 50,000 from 2,567 to
+   1,968 on the host). */
+static int32_t fmpc_flipped(int32_t r, const fmpc_kkt* s, int32_t prev) {
+  const uint8_t* rec = fmpc_record(r);
+  uint8_t q[FMPC_ABYTES];
+  int32_t found = -1;
+  int l;
+  FMPC_MARK(FMPC_STEP_FIND, 1);
+  for (l = 0; l < FMPC_ABYTES; ++l) q[l] = (uint8_t)(rec[l] ^ s->over[l]);
+  if (fmpc_mask_rows(q) <= FMPC_NZ) found = fmpc_find_mask(q);
+  FMPC_MARK(FMPC_STEP_FIND, 0);
+  return found == prev ? -1 : found;
 }
 )C";

@@ -225,7 +225,8 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
 }
 
 /* The walk from region r across the most violated facet (at most
-   FMPC_MAX_WALK steps, a test and a move each paid from *left, and
+   FMPC_MAX_WALK steps, a test and a move (and a find, where the set
+   with every violated facet flipped is no region) each paid from *left, and
    FMPC_MAX_DETOURS detours): the region that holds x (in float, at its
    first turn back, perhaps loosely: fmpc_loose_at_turn, which may find
    K's side of x in *ks), its KKT point in *sp; -1 when the walk fails, the
@@ -249,10 +250,11 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
        walk repeats itself (offering nothing new) until its limit. With no
        detour left, a region seen before is one (session 32): its move is
        then the region across its most violated facet, whichever region the
-       walk came from, and that region was seen too (the move it made
-       before, or the region it came from where that move led back and a
-       detour was taken), so every region after it has been tested at x
-       already, and none held x. Until then, the walk of a facet point its
+       walk came from (but where the set with all its violated facets
+       flipped is that region: fmpc_flipped), and that region was seen too
+       (the move it made before, or the region it came from where that
+       move led back and a detour was taken), so every region after it has
+       most often been tested at x already, and none held x. Until then, the walk of a facet point its
        first region holds within float's resolution went round a cycle of
        18 regions nearly twice, to its limit (counted 470,630; 303,080
        now). */
@@ -280,9 +282,16 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     }
     fmpc_offer(near, r, v, &s);
     /* The move, paid after the test: a steering test that refines pays
-       the rest of its cost in between (fmpc_violation). */
+       the rest of its cost in between (fmpc_violation). Where several
+       facets are violated, all of them flipped at once first, and the
+       move rule's single facet only where that set is no region (paid
+       as a find more). */
     if (!fmpc_spend(left, FMPC_COST_MOVE)) break;
-    next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
+    next = s.nover >= 2 ? fmpc_flipped(r, &s, prev) : -1;
+    if (next < 0) {
+      if (s.nover >= 2 && !fmpc_spend(left, FMPC_COST_FIND)) break;
+      next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
+    }
 #if FMPC_FLOAT
     if (next == prev && !turned) {
       const int32_t loose = fmpc_loose_at_turn(near, x, d, ks, sp, left);

@@ -126,9 +126,13 @@ struct StepCosts {
   // to refine, so that a walk step that leaves its region pays for what
   // it ran. Measured maxima, 1 to 9 rows: 2,375, 2,601, 2,815, 3,381,
   // 3,738, 3,821, 4,149, 4,607, 5,303; counted 3,650, 4,200, ..., 8,050
-  // (the hub's, no row, as its test).
-  long long steer_base = 3100;
-  long long steer_per_row = 550;
+  // (the hub's, no row, as its test). Session 36 (the scan keeps the
+  // facets it finds violated, for the walk's move that flips them all):
+  // 2,607, 2,732, 2,940, 3,512, 3,863, 3,934, 4,250, 4,696, 5,387, and the
+  // span from a 1-row steering test's payment to the next 3,649 of its
+  // 3,650; counted 3,920, 4,440, ..., 8,080.
+  long long steer_base = 3400;
+  long long steer_per_row = 520;
   long long find = 1250;  // a mask built and found by binary search
   // One Goldfarb-Idnani step and the row scan after it. 11,000 until
   // session 30, when each step formed the working rows' factor again and
@@ -148,6 +152,11 @@ struct StepCosts {
   // loose answer (session 31: it tested the region again): 4,700 until
   // session 35, when d exact for its active rows took it to 4,369.
   long long refine = 6600;
+  // A stored region (one float cannot factor) tested by its stored rows,
+  // each a two-fold product, no KKT solve (session 36: until then it was
+  // counted as a KKT test of its 9 active rows, 18,250). Measured at most
+  // 2,268 on the board, counted half as much again.
+  long long stored_test = 3450;
 };
 
 // What a test of a region with rows active rows costs (at most
