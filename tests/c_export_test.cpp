@@ -1314,10 +1314,16 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
   EXPECT_LT(c.find("#ifdef FMPC_LONGEST_PATHS"), c.find("fmpc_longest_paths("));
   // Every step, of each family by active rows (the last steps: the tests,
   // then the steering tests, 0 to nz rows each) the one of the region's
-  // own count.
+  // own count; a stored region's test at the stored regions only.
   const std::size_t by_rows = 3 * GetParam() + 1;
-  const std::size_t singles = code.value().step_costs.size() - 2 * by_rows;
-  const unsigned long every_step = (1ul << singles) - 1;
+  const std::vector<codegen::StepLimit>& steps = code.value().step_costs;
+  const std::size_t singles = steps.size() - 2 * by_rows;
+  const auto stored_step = std::find_if(steps.begin(), steps.end(),
+                                        [](const auto& s) { return s.name == "stored_test"; });
+  ASSERT_NE(stored_step, steps.end());
+  const unsigned long stored_bit = 1ul << (stored_step - steps.begin());
+  const unsigned long every_step = ((1ul << singles) - 1) & ~stored_bit;
+  const std::vector<int>& stored = code.value().stored_regions;
   const std::vector<Query> q = every_region_and_a_facet_point();
   const std::vector<Answer> a = run(
       codegen::Precision::kFloat, q, "longest", {},
@@ -1334,8 +1340,10 @@ TEST_P(CExport, TheLongestPathsRunEveryStepAtEveryRegion) {
     ++answered;
     EXPECT_GE(a[i].spent, 1) << "point " << i << ", region " << a[i].region;
     const std::size_t rows = mpc().region(a[i].region).active.size();
+    const bool is_stored = std::count(stored.begin(), stored.end(), a[i].region) > 0;
     EXPECT_EQ(static_cast<unsigned long>(a[i].out_of_allowance),
-              every_step | 1ul << (singles + rows) | 1ul << (singles + by_rows + rows))
+              every_step | (is_stored ? stored_bit : 0) | 1ul << (singles + rows) |
+                  1ul << (singles + by_rows + rows))
         << "point " << i;
     steering += a[i].spent == 2;
   }
@@ -1407,15 +1415,16 @@ TEST(CExportBound, TheAllowanceCapsTheLoopLimitsBound) {
             3 * codegen::kNearest + 2);
   // The regions float cannot factor are scanned once a query (after a
   // failed walk, or else after another region is found): their boxes a
-  // find's worth each kStoredBoxesPerFind, each region tested.
+  // find's worth each kStoredBoxesPerFind, each region tested by its
+  // stored rows (a step of its own since session 36).
   const int per_find = codegen::kStoredBoxesPerFind;
   const codegen::WorstCase stored =
       codegen::worst_case(m, nz, facets, krows, false, costs, 0, per_find);
-  EXPECT_EQ(stored.by_limits - limits.by_limits, costs.find + per_find * costs.region_test);
+  EXPECT_EQ(stored.by_limits - limits.by_limits, costs.find + per_find * costs.stored_test);
   EXPECT_EQ(stored.kkt_solves - limits.kkt_solves, per_find);
   const codegen::WorstCase more =
       codegen::worst_case(m, nz, facets, krows, false, costs, 0, per_find + 1);
-  EXPECT_EQ(more.by_limits - stored.by_limits, costs.find + costs.region_test);
+  EXPECT_EQ(more.by_limits - stored.by_limits, costs.find + costs.stored_test);
 }
 
 // Every entry is found in its region's run and no other (facet, region)
