@@ -494,8 +494,13 @@ std::array<uint16_t, 6> near_quantize(const NearTree& t, const Eigen::VectorXd& 
                                       const Eigen::Ref<const Eigen::VectorXd>& x) {
   std::array<uint16_t, 6> q;
   for (int d = 0; d < 6; ++d) {
-    const double v = std::clamp((x(d) - lo(d)) * t.scale(d), 0.0, 65535.0);
-    q[d] = static_cast<uint16_t>(v + 0.5);
+    // In float, step by step as the runtime's fmpc_seed_beside (volatile:
+    // no fused or wider arithmetic), in both precisions.
+    volatile float v = static_cast<float>(x(d)) - static_cast<float>(lo(d));
+    v = v * static_cast<float>(t.scale(d));
+    const float c = std::clamp(static_cast<float>(v), 0.0f, 65535.0f);
+    volatile float h = c + 0.5f;
+    q[d] = static_cast<uint16_t>(h);
   }
   return q;
 }

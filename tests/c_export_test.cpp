@@ -548,16 +548,15 @@ TEST_P(CExport, TheRuntimesStartBesideXIsTheExportersAtEveryRegion) {
     // tenth of its leaves spare, each cut on the axis that parts its rank:
     // in double 20,106 of the paper store's centres start beside x, 20,105
     // from their own region (20,030 and 19,972 with the complete tree,
-    // whose cuts took the widest axis); in float 19,684 (19,294).
+    // whose cuts took the widest axis); in float 19,684 (19,294). Since
+    // session 36 both precisions quantize x in float, as the exporter
+    // quantizes the centres, and none differs: 20,105 start beside x, 20,104
+    // from their own region, in either precision.
     std::printf(
         "%s: %d of %zu starts differ from the exporter's, %d start beside x, %d in "
         "their own region\n",
         is_float ? "float" : "double", differ, q.size(), started, own);
-    if (is_float) {
-      EXPECT_LE(differ, static_cast<int>(q.size()) / 12) << differ << " of " << q.size();
-    } else {
-      EXPECT_EQ(differ, 0);
-    }
+    EXPECT_EQ(differ, 0);
     EXPECT_GE(started, static_cast<int>(q.size()) * 4 / 5);
     EXPECT_GE(own, static_cast<int>(q.size()) * 3 / 5);
     if (GetParam() == 3 && !is_float) {

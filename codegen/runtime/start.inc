@@ -30,9 +30,14 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
   int32_t dist2 = 0;
   int i;
   for (i = 0; i < 6; ++i) {
-    fmpc_real t = (x[i] - fmpc_xlo[i]) * fmpc_near_scale[i];
-    t = t < 0 ? 0 : (t > (fmpc_real)65535 ? (fmpc_real)65535 : t);
-    q[i] = (uint16_t)(t + (fmpc_real)0.5);
+    /* In float in both precisions, step by step as the exporter
+       quantized the centres (session 36: float quantized its own x, the
+       exporter the centres in double, and 421 of the paper store's region
+       centres fell a unit across a cut, beside another region's centre or
+       none). */
+    float t = ((float)x[i] - (float)fmpc_xlo[i]) * (float)fmpc_near_scale[i];
+    t = t < 0 ? 0 : (t > 65535.0f ? 65535.0f : t);
+    q[i] = (uint16_t)(t + 0.5f);
     cell = cell * FMPC_NEAR_OCCUPANCY + (((uint32_t)q[i] * FMPC_NEAR_OCCUPANCY) >> 16);
   }
   if (!((fmpc_near_occupied[cell >> 3] >> (cell & 7u)) & 1u)) return -1;
