@@ -104,8 +104,9 @@ struct StepCosts {
   // KKT solve (<= 9 rows), refinement, facet scans: 18,000 until session 31
   // (11,535 measured in session 25; 9,488 by rows, 9,446 as a test, in 31),
   // 14,600 until session 35 (11,958 by rows with d exact where the
-  // refinement and the slacks near 0 read it).
-  long long region_test = 18250;
+  // refinement and the slacks near 0 read it), 18,250 until session 36
+  // (test_cost below).
+  long long region_test = 18450;
   // A region test by its active rows (test_cost, session 28): the hub's
   // (no active row: its stored rows a x + b), else a KKT test's base and
   // its share per row, never more than region_test. Measured maxima on the
@@ -117,9 +118,15 @@ struct StepCosts {
   // 35 (float's refinement and its slacks near 0 against d exact): 2,167,
   // 4,422, 4,803, 6,053, 7,018, 8,149, 8,512, 10,107, 10,643, 11,958,
   // counted 3,500, 6,650, 8,100, ..., 18,250 (base 5,200 and 1,450 a row).
+  // Session 36: 4,970, 5,327, ..., 12,327, but what runs after a steering
+  // test pays the rest of its count (the refinement, the facets read
+  // again, up to the next payment) took 3,042 of the 2,730 a 1-row test's
+  // rest came to, and 0.86 to 0.92 of it at 2 to 5 rows: counted 7,650,
+  // 9,000, ..., 18,450 (base 6,300 and 1,350 a row), so that the rest is
+  // 2,900 and 830 a row, a quarter more than those spans at least.
   long long hub_test = 3500;
-  long long test_base = 5200;
-  long long test_per_row = 1450;
+  long long test_base = 6300;
+  long long test_per_row = 1350;
   // A steering test (a walk step's, a detour's, the QP's start) by its
   // active rows, up to its decision to refine (session 35; steer_cost):
   // paid before the test, and the rest of test_cost only where it goes on
