@@ -32,9 +32,9 @@ static int32_t fmpc_seed_beside(const fmpc_real* x) {
   for (i = 0; i < 6; ++i) {
     /* In float in both precisions, step by step as the exporter
        quantized the centres (session 36: float quantized its own x, the
-       exporter the centres in double, and 421 of the paper store's region
-       centres fell a unit across a cut, beside another region's centre or
-       none). */
+       exporter the centres in double, a unit apart at a cut, and 420
+       fewer of the paper store's region centres started in their own
+       region). */
     float t = ((float)x[i] - (float)fmpc_xlo[i]) * (float)fmpc_near_scale[i];
     t = t < 0 ? 0 : (t > 65535.0f ? 65535.0f : t);
     q[i] = (uint16_t)(t + 0.5f);
