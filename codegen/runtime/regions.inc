@@ -262,12 +262,11 @@ static fmpc_real fmpc_stored_top(int slot, const fmpc_real* x, int* worst) {
    left at that (a walk step only needs the facet to cross: refinement
    moves a violation by far less), and the KKT point in s is unrefined;
    else *refine is set, and fmpc_test_refine finishes the test (paid for
-   apart: fmpc_violation). */
+   apart: fmpc_violation) from r's facet rows, which this test leaves in
+   facet[0 .. *nf) (session 36: it listed them again). */
 static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
-                                  int* worst, int steer, int* refine) {
+                                  int* worst, int steer, int* refine, uint8_t* facet, int* nf) {
   const uint8_t* rec = fmpc_record(r);
-  uint8_t facet[8 * FMPC_FBYTES];
-  int nf;
   fmpc_real top;
   *worst = -1;
   s->partial = 0;
@@ -318,9 +317,9 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
     }
   }
 #endif
-  nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
+  *nf = fmpc_rows_of(rec + FMPC_ABYTES, FMPC_FBYTES, facet);
   if (!fmpc_kkt_solve(s, d, steer ? 0 : FMPC_REFINE)) return 1e30f;
-  top = fmpc_facet_top(s, facet, nf, d, !steer, worst);
+  top = fmpc_facet_top(s, facet, *nf, d, !steer, worst);
   if (!steer || top > FMPC_STEER_TOL) {
     s->partial = steer;
     return top;
@@ -330,16 +329,14 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
 }
 
 /* The rest of a steering test of region r whose unrefined reading top
-   lay within FMPC_STEER_TOL of 0: refined, and its facets read again
-   unless it lies inside by more than refinement can move (then refined
-   only for the answer). */
-static fmpc_real fmpc_test_refine(int32_t r, fmpc_rhs* d, fmpc_kkt* s, fmpc_real top,
-                                  int* worst) {
-  uint8_t facet[8 * FMPC_FBYTES];
-  int nf;
+   lay within FMPC_STEER_TOL of 0: refined, and its facets (nf rows in
+   facet, as the steering part listed them) read again unless it lies
+   inside by more than refinement can move (then refined only for the
+   answer). */
+static fmpc_real fmpc_test_refine(fmpc_rhs* d, fmpc_kkt* s, fmpc_real top, const uint8_t* facet,
+                                  int nf, int* worst) {
   fmpc_kkt_refine(s, d, FMPC_REFINE);
   if (top < -FMPC_STEER_TOL) return top;
-  nf = fmpc_rows_of(fmpc_record(r) + FMPC_ABYTES, FMPC_FBYTES, facet);
   return fmpc_facet_top(s, facet, nf, d, 1, worst);
 }
 
@@ -353,20 +350,22 @@ static fmpc_real fmpc_test_refine(int32_t r, fmpc_rhs* d, fmpc_kkt* s, fmpc_real
 static fmpc_real fmpc_violation(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_kkt* s,
                                 int* worst, int steer, int32_t* left) {
   fmpc_real v;
-  int refine = 0;
+  uint8_t facet[8 * FMPC_FBYTES];
+  int refine = 0, nf = 0;
 #if FMPC_MARKED
   const int rows = fmpc_active_rows(r);
   FMPC_MARK(FMPC_STEP_TEST_ROWS + rows, 1);
   if (steer) FMPC_MARK(FMPC_STEP_STEER_ROWS + rows, 1);
 #endif
   FMPC_MARK(FMPC_STEP_TEST, 1);
-  v = fmpc_test_region(r, x, d, s, worst, steer, &refine);
+  v = fmpc_test_region(r, x, d, s, worst, steer, &refine, facet, &nf);
 #if FMPC_MARKED
   if (steer) FMPC_MARK(FMPC_STEP_STEER_ROWS + rows, 0);
 #endif
   if (refine) {
     const int32_t rest = fmpc_cost_test_rows[s->k] - fmpc_cost_steer_rows[s->k];
-    v = rest <= 0 || fmpc_spend(left, rest) ? fmpc_test_refine(r, d, s, v, worst) : 1e30f;
+    v = rest <= 0 || fmpc_spend(left, rest) ? fmpc_test_refine(d, s, v, facet, nf, worst)
+                                             : 1e30f;
   }
   FMPC_MARK(FMPC_STEP_TEST, 0);
 #if FMPC_MARKED

@@ -254,10 +254,10 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
        flipped is that region: fmpc_flipped), and that region was seen too
        (the move it made before, or the region it came from where that
        move led back and a detour was taken), so every region after it has
-       most often been tested at x already, and none held x. Until then, the walk of a facet point its
-       first region holds within float's resolution went round a cycle of
-       18 regions nearly twice, to its limit (counted 470,630; 303,080
-       now). */
+       most often been tested at x already, and none held x. Until then,
+       the walk of a facet point its first region holds within float's
+       resolution went round a cycle of 18 regions nearly twice, to its
+       limit (counted 470,630; 303,080 in session 32). */
     for (k = 0; k < step; ++k) {
       again |= seen_r[k] == r && ((seen_prev[k] == prev && seen_detours[k] == detours) ||
                                   detours == FMPC_MAX_DETOURS);
