@@ -321,7 +321,8 @@ void state_bounds(const internal::CTables& t, bool is_float, long long max_instr
                                static_cast<int>(out->stored_regions.size()));
   out->step_costs = step_limits(nz, static_cast<int>(t.Kh.size()), out->swap_search);
   const std::size_t real = is_float ? sizeof(float) : sizeof(double);
-  // (its violated facets' mask and count since session 36)
+  // fmpc_kkt: with the mask and count of the facets its scan found violated
+  // since session 36.
   const std::size_t kkt = 12 + nz + t.abytes + (nz * nz + 2 * nz) * real;
   const std::size_t rhs = sizeof(void*) + m * (real + 1);
   const std::size_t nearest = 4 + static_cast<std::size_t>(kNearest) * (kkt + 4 + real);
