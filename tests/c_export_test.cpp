@@ -453,10 +453,12 @@ void answer_the_start_beside_x(std::string* c) {
 // of the controller's answer: its reading (the largest scaled facet
 // violation, fmpc_test_region) in v[0].
 void answer_the_test_of_the_hint(std::string* c) {
-  answer_instead(c,
-                 "  fmpc_rhs d;\n  fmpc_kkt s;\n  int worst, refine = 0;\n  fmpc_rhs_at(&d, x);\n"
-                 "  out->region = hint;\n"
-                 "  out->v[0] = fmpc_test_region(hint, x, &d, &s, &worst, 0, &refine);\n");
+  answer_instead(
+      c,
+      "  fmpc_rhs d;\n  fmpc_kkt s;\n  uint8_t facet[8 * FMPC_FBYTES];\n"
+      "  int worst, refine = 0, nf = 0;\n  fmpc_rhs_at(&d, x);\n"
+      "  out->region = hint;\n"
+      "  out->v[0] = fmpc_test_region(hint, x, &d, &s, &worst, 0, &refine, facet, &nf);\n");
 }
 
 // Float's refined test reads a region as double's does (session 35): at
