@@ -224,6 +224,19 @@ static int32_t fmpc_degenerate_sets(const fmpc_kkt* opt, const fmpc_real* x, fmp
   return -1;
 }
 
+/* The walk's move from region r, whose test left its KKT point in s and
+   its most violated facet worst: where two or more facets are violated,
+   the set with all of them flipped at once, if it is a region other than
+   prev (fmpc_flipped, session 36); else the move rule's region across
+   worst, paid as a find more from *left where the flipped set was looked
+   up (-1 where none, or where *left cannot pay: then *left is -1). */
+static int32_t fmpc_move(int32_t r, const fmpc_kkt* s, int worst, int32_t prev, int32_t* left) {
+  const int32_t flipped = s->nover >= 2 ? fmpc_flipped(r, s, prev) : -1;
+  if (flipped >= 0) return flipped;
+  if (s->nover >= 2 && !fmpc_spend(left, FMPC_COST_FIND)) return -1;
+  return fmpc_across(r, s, worst); /* -1 where worst is -1 (no facet) */
+}
+
 /* The walk from region r across the most violated facet (at most
    FMPC_MAX_WALK steps, a test and a move (and a find, where the set
    with every violated facet flipped is no region) each paid from *left, and
@@ -282,16 +295,10 @@ static int32_t fmpc_walk(int32_t r, const fmpc_real* x, fmpc_rhs* d, fmpc_neares
     }
     fmpc_offer(near, r, v, &s);
     /* The move, paid after the test: a steering test that refines pays
-       the rest of its cost in between (fmpc_violation). Where several
-       facets are violated, all of them flipped at once first, and the
-       move rule's single facet only where that set is no region (paid
-       as a find more). */
+       the rest of its cost in between (fmpc_violation). */
     if (!fmpc_spend(left, FMPC_COST_MOVE)) break;
-    next = s.nover >= 2 ? fmpc_flipped(r, &s, prev) : -1;
-    if (next < 0) {
-      if (s.nover >= 2 && !fmpc_spend(left, FMPC_COST_FIND)) break;
-      next = fmpc_across(r, &s, worst); /* -1 where worst is -1 (no facet) */
-    }
+    next = fmpc_move(r, &s, worst, prev, left);
+    if (*left < 0) break;
 #if FMPC_FLOAT
     if (next == prev && !turned) {
       const int32_t loose = fmpc_loose_at_turn(near, x, d, ks, sp, left);
