@@ -60,11 +60,11 @@ inline constexpr int kNearest = 4;  // nearest regions kept for the loose answer
 // that repeated the first, to the same end, after a failed walk).
 inline constexpr int kStoredBoxesPerFind = 8;
 // A query's allowance by default, in instructions as the bound counts them:
-// the stated bound, where the loop limits alone allow 6,951,780 on the
+// the stated bound, where the loop limits alone allow 6,948,680 on the
 // paper's store. Counted on the host at every query of scripts/embedded.sh's
-// workload (session 36), the hardest region centre the float export answers
-// takes 106,950 and the hardest facet point 359,960; double's hardest answer
-// 356,960. 500,000 (3.0 ms at 168 MHz) changes none of the 42,550 answers in
+// workload (session 37), the hardest region centre the float export answers
+// takes 103,850 and the hardest facet point 356,860; double's hardest answer
+// 353,860. 500,000 (3.0 ms at 168 MHz) changes none of the 42,550 answers in
 // either precision, has two fifths more than the hardest of them, more than
 // twice what the hardest centre needs (c_export_test halves it), and pays for
 // a walk at its limit of 32 steering tests at their most. docs/embedded.md,
@@ -109,8 +109,13 @@ struct StepCosts {
   // The library-scaled violation of one region, with its first move's gains
   // (16,303: 1.28 times).
   long long scaled_test = 20800;
-  long long answer = 4000;     // entry checks, u = phi_psi(v) (994)
-  long long near_seed = 1500;  // the start beside x: quantization, one k-d descent (577)
+  // Entry checks and u = phi_psi(v) at any finite yaw (994; 4,000 until
+  // session 37, from before the export reduced the yaw itself, when a yaw
+  // of 3e38 took 5,101).
+  long long answer = 1500;
+  // The start beside x: quantization, the occupancy bit, one k-d descent
+  // (577; 1,500 until session 37).
+  long long near_seed = 900;
   // The refinement of a KKT point a walk step's test left unrefined, for the
   // loose answer (4,369).
   long long refine = 6600;
