@@ -27,15 +27,15 @@ static int fmpc_active_rows(int32_t r) { return fmpc_mask_rows(fmpc_record(r)); 
 
 static int fmpc_stored(int32_t r);
 
-/* Region r is a stored one (float cannot factor it: its rows decide, no
-   KKT solve). A compare first: no stored region has fewer than
-   FMPC_STORED_K active rows. */
-static int fmpc_is_stored(int32_t r, int rows) {
+/* Region r's slot among the stored regions (float cannot factor it: its
+   rows decide, no KKT solve), given its active rows, or -1. A compare
+   first: no stored region has fewer than FMPC_STORED_K active rows. */
+static int fmpc_stored_slot(int32_t r, int rows) {
 #if FMPC_STORED
-  return rows >= FMPC_STORED_K && fmpc_stored(r) >= 0;
+  return rows >= FMPC_STORED_K ? fmpc_stored(r) : -1;
 #else
   (void)r, (void)rows;
-  return 0;
+  return -1;
 #endif
 }
 
@@ -44,14 +44,14 @@ static int fmpc_is_stored(int32_t r, int rows) {
    (codegen/worst_case.hpp's test_cost), and a stored region's by its rows. */
 static int32_t fmpc_cost_test(int32_t r) {
   const int rows = r == FMPC_HUB ? 0 : fmpc_active_rows(r);
-  return fmpc_is_stored(r, rows) ? FMPC_COST_STORED_TEST : fmpc_cost_test_rows[rows];
+  return fmpc_stored_slot(r, rows) >= 0 ? FMPC_COST_STORED_TEST : fmpc_cost_test_rows[rows];
 }
 
 /* What a steering test of region r costs before it refines (the rest of
    fmpc_cost_test is paid where it refines: fmpc_test_region). */
 static int32_t fmpc_cost_steer(int32_t r) {
   const int rows = r == FMPC_HUB ? 0 : fmpc_active_rows(r);
-  return fmpc_is_stored(r, rows) ? FMPC_COST_STORED_TEST : fmpc_cost_steer_rows[rows];
+  return fmpc_stored_slot(r, rows) >= 0 ? FMPC_COST_STORED_TEST : fmpc_cost_steer_rows[rows];
 }
 
 /* The rows set in a mask of n bytes, ascending; their number. Each set bit
@@ -308,7 +308,7 @@ static fmpc_real fmpc_test_region(int32_t r, const fmpc_real* x, fmpc_rhs* d, fm
     /* Float cannot factor its active set: its stored rows decide, and s
        holds its rows only (no factor, no multipliers: fmpc_answer and
        fmpc_scaled_violation read the stored region, the QP starts cold). */
-    const int slot = s->k >= FMPC_STORED_K ? fmpc_stored(r) : -1;
+    const int slot = fmpc_stored_slot(r, s->k);
     if (slot >= 0) {
       FMPC_MARK(FMPC_STEP_STORED_TEST, 1);
       top = fmpc_stored_top(slot, x, worst);
