@@ -170,6 +170,7 @@ std::uint32_t FacetWalk::rows_of(int region) const {
   return static_cast<std::uint32_t>(first) << 8 | static_cast<std::uint32_t>(count);
 }
 
+template <bool kStopBeyond>
 FacetWalk::Probe FacetWalk::test(const Query& q, int at, int begin, int end) const {
   // The most violated row, and the most violated one with a region behind
   // it: a facet on the boundary of the feasible set is no way on when x
@@ -181,6 +182,10 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at, int begin, int end) con
     const Block& blk = blocks_[k];
     const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
                     blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
+    if constexpr (kStopBeyond) {
+      const auto beyond = s > q.slack;
+      if (beyond[0] | beyond[1] | beyond[2] | beyond[3]) return {.complete = false};
+    }
     for (int lane = 0; lane < 4; ++lane) {
       const float v = s[lane];
       worst = std::max(worst, v);
@@ -200,6 +205,11 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at, int begin, int end) con
 FacetWalk::Probe FacetWalk::probe(const Query& q, int region) const {
   if (region < 0 || region + 1 >= static_cast<int>(first_.size())) return {};
   return test(q, region);
+}
+
+FacetWalk::Probe FacetWalk::probe_holds(const Query& q, int region) const {
+  if (region < 0 || region + 1 >= static_cast<int>(first_.size())) return {};
+  return test<true>(q, region);
 }
 
 int FacetWalk::walk(const Query& q, int start, LocateStats* stats, int* ended,

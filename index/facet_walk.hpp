@@ -59,8 +59,15 @@ class FacetWalk {
     int row = -1;
     float violation = 0.0f;
     int next = -1;
+    bool complete = true;  // false: stopped early, only inside (false) holds
   };
   Probe probe(const Query& q, int region) const;
+  // The same, stopped at the first row that puts x beyond region by more
+  // than the rounding bound (complete false, inside false): where the test
+  // is only asked whether region holds x. The hub, which the grid asks
+  // first, has dozens of rows, and a state near a corner of X lies beyond
+  // one of the first few (per_region: about 130 cycles a query saved).
+  Probe probe_holds(const Query& q, int region) const;
 
   // The region holding x exactly (max_i H_i x - h_i < 0), reached from
   // start; -1 when the walk leaves the partition, cannot go on, or takes
@@ -106,10 +113,12 @@ class FacetWalk {
     std::int32_t next[4];  // the region beyond each row, or -1
   };
   static_assert(sizeof(Block) == 128);
+  template <bool kStopBeyond = false>
   Probe test(const Query& q, int region) const {  // region in range
-    return test(q, region, first_[region], first_[region + 1]);
+    return test<kStopBeyond>(q, region, first_[region], first_[region + 1]);
   }
   // The same, with region's blocks [begin, end) given.
+  template <bool kStopBeyond = false>
   Probe test(const Query& q, int region, int begin, int end) const;
 
   const ExplicitMpc& mpc_;

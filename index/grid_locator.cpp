@@ -319,7 +319,7 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
     if (id >= 0) return id;
   }
   if (stats) ++stats->candidates;
-  FacetWalk::Probe p = walk_.probe(q, hub_.seed);
+  FacetWalk::Probe p = walk_.probe_holds(q, hub_.seed);
   if (p.inside) return hub_.seed;
   // Near a region's centre (the small regions crowd near the corners of
   // X), the walk starts from that region; elsewhere (the thin layers about
@@ -338,6 +338,8 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
     if (stats) ++stats->candidates;
     p = walk_.probe(q, e.seed);
     if (p.inside) return e.seed;
+  } else if (!p.complete) {
+    p = walk_.probe(q, hub_.seed);  // the exit table needs its most violated row
   }
   const int exit = exit_region(e, p);
   const int start = exit >= 0 ? exit : p.next;

@@ -4,7 +4,8 @@
 // precision, at states placed on either side of every facet by less than
 // and more than the float rounding bound (kFloatSlack), where a bound too
 // tight would let float's rounding decide wrongly; and at states far from
-// the origin, where the bound grows with |x|_1.
+// the origin, where the bound grows with |x|_1. probe_holds, which stops at
+// the first row x lies surely beyond, decides alike.
 #include "facet_walk.hpp"
 
 #include <gtest/gtest.h>
@@ -26,7 +27,7 @@ TEST(FacetWalk, SinglePrecisionDecidesAsDoublePrecisionOnEitherSideOfEveryFacet)
   // Offsets along a facet's normal, in and out: below, near and beyond the
   // bound's size at these states (about 1.2e-6 (1 + |x|_1 + max|h|)).
   const double offsets[] = {1e-9, 1e-8, 1e-7, 3e-7, 1e-6, 3e-6, 1e-5, 1e-4};
-  long long tested = 0, inside = 0, outside = 0;
+  long long tested = 0, inside = 0, outside = 0, stopped = 0;
   for (int r = 0; r < mpc.num_regions(); ++r) {
     if (centres[r].radius <= 0.0) continue;
     const index::Region region = mpc.region(r);
@@ -41,9 +42,16 @@ TEST(FacetWalk, SinglePrecisionDecidesAsDoublePrecisionOnEitherSideOfEveryFacet)
           for (const double side : {-1.0, 1.0}) {
             const index::StateVector x = scale * on + side * off * region.H.row(i).transpose();
             const bool exact = region.violation(x) < 0.0;
-            const index::internal::FacetWalk::Probe p = walk.probe(walk.query(x), r);
+            const index::internal::FacetWalk::Query q = walk.query(x);
+            const index::internal::FacetWalk::Probe p = walk.probe(q, r);
             ASSERT_EQ(p.inside, exact)
                 << "region " << r << " row " << i << " offset " << side * off << " scale " << scale;
+            // The test that stops at the first row x lies surely beyond
+            // decides alike, and stops only where x is outside.
+            const index::internal::FacetWalk::Probe held = walk.probe_holds(q, r);
+            ASSERT_EQ(held.inside, exact) << "region " << r << " row " << i;
+            ASSERT_TRUE(held.complete || !exact) << "region " << r << " row " << i;
+            stopped += held.complete ? 0 : 1;
             ++tested;
             (exact ? inside : outside) += 1;
           }
@@ -55,6 +63,7 @@ TEST(FacetWalk, SinglePrecisionDecidesAsDoublePrecisionOnEitherSideOfEveryFacet)
   EXPECT_GT(tested, 100000);
   EXPECT_GT(inside, tested / 20);
   EXPECT_GT(outside, tested / 4);
+  EXPECT_GT(stopped, outside / 4);
 }
 
 }  // namespace
