@@ -37,8 +37,10 @@ SeedTree::SeedTree(const std::vector<StateVector>& points, const std::vector<int
   for (int k = 0; k < n; ++k) pts[k] = scaled(points[k]);
   occupied_.assign((std::size_t{1} << (kOccupancyBits * kStateDim)) / 64, 0);
   for (const Point& p : pts) {
-    const std::size_t cell = occupancy_cell(p);
+    const std::size_t cell = occupancy_cell<kOccupancyBits>(p);
     occupied_[cell / 64] |= std::uint64_t{1} << (cell % 64);
+    const std::size_t coarse = occupancy_cell<kCoarseBits>(p);
+    coarse_[coarse / 64] |= std::uint64_t{1} << (coarse % 64);
   }
   std::vector<int> order(n);
   std::iota(order.begin(), order.end(), 0);
@@ -132,11 +134,15 @@ SeedTree::Point SeedTree::scaled(const StateVector& x) const {
   return p;
 }
 
+template <int bits>
 std::size_t SeedTree::occupancy_cell(const Point& p) {
+  // Scaled by a power of two, exactly: a cell of 2^bits a side is the union
+  // of the 2^(6k) cells of 2^(bits + k) a side within it.
+  constexpr float kSide = 1 << bits;
   std::size_t cell = 0;
   for (int d = 0; d < kStateDim; ++d) {
-    const auto i = static_cast<std::size_t>(std::min(p[d] * kOccupancy, kOccupancy - 1.0f));
-    cell = (cell << kOccupancyBits) | i;
+    const auto i = static_cast<std::size_t>(std::min(p[d] * kSide, kSide - 1.0f));
+    cell = (cell << bits) | i;
   }
   return cell;
 }
@@ -192,12 +198,14 @@ void SeedTree::split(const std::vector<Point>& pts, const std::vector<int>& ids,
 int SeedTree::seed(const StateVector& x, float max_distance, std::uint32_t* tag) const {
   if (leaves_.empty() || !(max_distance >= 0.0f)) return -1;
   const Point q = scaled(x);
+  const std::size_t coarse = occupancy_cell<kCoarseBits>(q);
+  if (!(coarse_[coarse / 64] >> (coarse % 64) & 1)) return -1;
   std::uint16_t at[kStateDim];
   const std::uint32_t key = key_of(fine_cell(q, at));
   const std::size_t first = bucket_of(key);
   // The bucket's miss overlaps the occupancy grid's.
   __builtin_prefetch(&hash_[first]);
-  const std::size_t cell = occupancy_cell(q);
+  const std::size_t cell = occupancy_cell<kOccupancyBits>(q);
   if (!(occupied_[cell / 64] >> (cell % 64) & 1)) return -1;
   if (max_distance >= kFineDiagonal) {
     if (const int id = hashed(key, at, first, tag); id >= 0) return id;
@@ -235,7 +243,8 @@ int SeedTree::descend(const Point& q, float max_distance, std::uint32_t* tag) co
 
 std::size_t SeedTree::memory_bytes() const {
   return blocks_.size() * sizeof(Block) + leaves_.size() * sizeof(Leaf) +
-         occupied_.size() * sizeof(std::uint64_t) + hash_.size() * sizeof(Bucket);
+         occupied_.size() * sizeof(std::uint64_t) + sizeof(coarse_) +
+         hash_.size() * sizeof(Bucket);
 }
 
 }  // namespace flatmpc::index::internal

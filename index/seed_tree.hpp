@@ -67,6 +67,15 @@ class SeedTree {
   // most queries that miss the hub pay no descent.
   static constexpr int kOccupancyBits = 3;
   static constexpr int kOccupancy = 1 << kOccupancyBits;
+  // In front of it, the same at 4^6 cells (512 bytes, so it stays in
+  // cache where the 32 KB grid's word is a miss): on the paper's store 659
+  // of its 4,096 cells hold a centre, and 66 % of the states with an active
+  // constraint lie in none, so they learn that no start lies near without
+  // the miss (a state in the thin layers about the hub asked the 32 KB grid
+  // for about 400 cycles of its 1,100 with the caches flushed). Each coarse
+  // cell is the union of 2^6 cells of the grid behind it, so the answer is
+  // the same.
+  static constexpr int kCoarseBits = 2;
   // The fine cells of the hash in front of the tree: 2^kFineBits a side
   // (1/64 of X's side), a cell's points (at most kPerCell; a fuller cell
   // is left to the tree) in one 64-byte bucket.
@@ -108,6 +117,8 @@ class SeedTree {
   static_assert(sizeof(Block) == 64 && sizeof(Leaf) == 256 && sizeof(Bucket) == 64);
 
   Point scaled(const StateVector& x) const;
+  // p's cell of the grid with 2^bits cells a side.
+  template <int bits>
   static std::size_t occupancy_cell(const Point& p);
   // x's fine cell (its index) and x's place in it, to 16 bits a side.
   static std::uint64_t fine_cell(const Point& p, std::uint16_t at[kStateDim]);
@@ -130,6 +141,8 @@ class SeedTree {
   std::vector<Block> blocks_;
   std::vector<Leaf> leaves_;
   std::vector<std::uint64_t> occupied_;  // a bit per occupancy cell
+  std::array<std::uint64_t, (std::size_t{1} << (kCoarseBits * kStateDim)) / 64>
+      coarse_{};  // a bit per coarse cell
   std::vector<Bucket> hash_;             // open addressing, linear probing
 };
 

@@ -8,8 +8,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "splitmix64.hpp"
 
@@ -99,6 +101,46 @@ TEST(SeedTree, AnswersLieWithinTheDistanceAskedAndStatesNearAPointAreAnswered) {
   // A state anywhere is answered only where a point lies in its cell of the
   // occupancy grid: in six dimensions, seldom.
   EXPECT_LT(far_answered, 200);
+}
+
+// A seed comes exactly where x's cell of the occupancy grid (8 a side)
+// holds a point, whichever of the two grids in front of the tree (4 and 8
+// cells a side) says no: counted here by brute force over the points.
+TEST(SeedTree, ASeedComesExactlyWhereTheOccupancyCellHoldsAPoint) {
+  const Cloud c = lattice_cloud(400, 16, 13);
+  const SeedTree tree(c.points, c.ids, c.lo, c.hi);
+  auto cell_of = [&](const StateVector& x) {
+    long long cell = 0;
+    for (int d = 0; d < index::kStateDim; ++d) {
+      const double t = std::clamp((x(d) - c.lo(d)) / (c.hi(d) - c.lo(d)), 0.0, 1.0);
+      cell = cell * SeedTree::kOccupancy + std::min(static_cast<int>(t * SeedTree::kOccupancy),
+                                                    SeedTree::kOccupancy - 1);
+    }
+    return cell;
+  };
+  std::vector<long long> held;
+  for (const StateVector& p : c.points) held.push_back(cell_of(p));
+  std::sort(held.begin(), held.end());
+  index::internal::SplitMix64 random(17);
+  int seeded = 0, empty = 0;
+  for (int q = 0; q < 20000; ++q) {
+    // A third of the states near a point (mostly in its occupancy cell), a
+    // third beside one (mostly in its coarse cell only), a third anywhere.
+    StateVector x;
+    const StateVector& p = c.points[q % c.points.size()];
+    const double spread = q % 3 == 0 ? 0.02 : 0.25;
+    for (int d = 0; d < index::kStateDim; ++d) {
+      const double side = c.hi(d) - c.lo(d);
+      x(d) = q % 3 < 2 ? p(d) + (random.unit() - 0.5) * spread * side
+                       : c.lo(d) + random.unit() * side;
+    }
+    const bool holds = std::binary_search(held.begin(), held.end(), cell_of(x));
+    const int got = tree.seed(x, 10.0f);
+    ASSERT_EQ(got >= 0, holds) << "query " << q;
+    (holds ? seeded : empty) += 1;
+  }
+  EXPECT_GT(seeded, 3000);
+  EXPECT_GT(empty, 3000);
 }
 
 TEST(SeedTree, ThroughTheFineCellsEveryPointLeadsToItsOwnRegionWithItsTag) {
