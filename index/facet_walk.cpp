@@ -1,5 +1,6 @@
 #include "facet_walk.hpp"
 
+#include <immintrin.h>
 #include <algorithm>
 #include <atomic>
 #include <cassert>
@@ -41,6 +42,11 @@ std::optional<StateVector> point_beyond_facet(const Region& r, int i, const Stat
 }
 
 namespace {
+
+// Whether any of four lanes' comparisons holds.
+bool any(const std::int32_t __attribute__((vector_size(16))) mask) {
+  return _mm_movemask_ps(reinterpret_cast<__m128>(mask)) != 0;
+}
 
 // Region ids by active set (the QP's answers are looked up in it).
 class ActiveSetIndex {
@@ -174,21 +180,24 @@ template <bool kStopBeyond>
 FacetWalk::Probe FacetWalk::test(const Query& q, int at, int begin, int end) const {
   // The most violated row, and the most violated one with a region behind
   // it: a facet on the boundary of the feasible set is no way on when x
-  // lies inside (the feasible set is convex).
+  // lies inside (the feasible set is convex). The rows' maximum is kept in
+  // lanes, and a block's rows are looked at one by one only where one of
+  // them exceeds the most violated row so far (never, in a region that
+  // holds x: the walk's last test, and the hub's at most states).
   Probe p;
-  float worst = -INFINITY;
   const Lanes* xs = q.lanes;
+  Lanes top = Lanes{-INFINITY, -INFINITY, -INFINITY, -INFINITY};
   for (int k = begin; k < end; ++k) {
     const Block& blk = blocks_[k];
     const Lanes s = blk.a[0] * xs[0] + blk.a[1] * xs[1] + blk.a[2] * xs[2] + blk.a[3] * xs[3] +
                     blk.a[4] * xs[4] + blk.a[5] * xs[5] - blk.b;
+    top = s > top ? s : top;
+    if (!any(s > p.violation)) continue;
     if constexpr (kStopBeyond) {
-      const auto beyond = s > q.slack;
-      if (beyond[0] | beyond[1] | beyond[2] | beyond[3]) return {.complete = false};
+      if (any(s > q.slack)) return {.complete = false};
     }
     for (int lane = 0; lane < 4; ++lane) {
       const float v = s[lane];
-      worst = std::max(worst, v);
       if (v > p.violation && blk.next[lane] >= 0) {
         p.violation = v;
         p.next = blk.next[lane];
@@ -196,6 +205,7 @@ FacetWalk::Probe FacetWalk::test(const Query& q, int at, int begin, int end) con
       }
     }
   }
+  const float worst = std::max(std::max(top[0], top[1]), std::max(top[2], top[3]));
   // Inside exactly: the answer, unless a lower-id region holds x too (x on a
   // shared facet), which the caller's cold locator settles.
   p.inside = worst < -q.slack || (worst <= q.slack && mpc_.region(at).violation(q.x) < 0.0);

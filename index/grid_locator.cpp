@@ -319,6 +319,11 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
     if (id >= 0) return id;
   }
   if (stats) ++stats->candidates;
+  // The hub is only asked whether it holds x (its test stops at the first
+  // row x lies beyond); the exit table's path below reads its most
+  // violated row. (Choosing the whole test where no centre lies near x, by
+  // the 512-byte grid, saved constrained states the second test but cost
+  // every cold state 40 ns at the median: 80 -> 120 ns in the bench.)
   FacetWalk::Probe p = walk_.probe_holds(q, hub_.seed);
   if (p.inside) return hub_.seed;
   // Near a region's centre (the small regions crowd near the corners of
@@ -343,6 +348,7 @@ int GridWalkLocator::locate(const StateVector& x, int hint, LocateStats* stats) 
   }
   const int exit = exit_region(e, p);
   const int start = exit >= 0 ? exit : p.next;
+  if (start >= 0) prefetch_law(start);  // most walks from there end where they start
   int ended = -1;
   if (start >= 0) {
     if (stats) ++stats->walk_steps;

@@ -113,8 +113,8 @@ TEST(SeedTree, ASeedComesExactlyWhereTheOccupancyCellHoldsAPoint) {
     long long cell = 0;
     for (int d = 0; d < index::kStateDim; ++d) {
       const double t = std::clamp((x(d) - c.lo(d)) / (c.hi(d) - c.lo(d)), 0.0, 1.0);
-      cell = cell * SeedTree::kOccupancy + std::min(static_cast<int>(t * SeedTree::kOccupancy),
-                                                    SeedTree::kOccupancy - 1);
+      cell = cell * SeedTree::kOccupancy +
+             std::min(static_cast<int>(t * SeedTree::kOccupancy), SeedTree::kOccupancy - 1);
     }
     return cell;
   };
@@ -131,8 +131,8 @@ TEST(SeedTree, ASeedComesExactlyWhereTheOccupancyCellHoldsAPoint) {
     const double spread = q % 3 == 0 ? 0.02 : 0.25;
     for (int d = 0; d < index::kStateDim; ++d) {
       const double side = c.hi(d) - c.lo(d);
-      x(d) = q % 3 < 2 ? p(d) + (random.unit() - 0.5) * spread * side
-                       : c.lo(d) + random.unit() * side;
+      x(d) =
+          q % 3 < 2 ? p(d) + (random.unit() - 0.5) * spread * side : c.lo(d) + random.unit() * side;
     }
     const bool holds = std::binary_search(held.begin(), held.end(), cell_of(x));
     const int got = tree.seed(x, 10.0f);
