@@ -1,6 +1,5 @@
 #include "facet_walk.hpp"
 
-#include <immintrin.h>
 #include <algorithm>
 #include <atomic>
 #include <cassert>
@@ -8,6 +7,10 @@
 #include <mutex>
 #include <optional>
 #include <span>
+
+#if defined(__SSE__)
+#include <immintrin.h>
+#endif
 
 #include "active_set_table.hpp"
 #include "flatmpc/index/online_mpc.hpp"
@@ -43,9 +46,13 @@ std::optional<StateVector> point_beyond_facet(const Region& r, int i, const Stat
 
 namespace {
 
-// Whether any of four lanes' comparisons holds.
+// Whether any of four lanes' comparisons holds (one movemask on x86).
 bool any(const std::int32_t __attribute__((vector_size(16))) mask) {
+#if defined(__SSE__)
   return _mm_movemask_ps(reinterpret_cast<__m128>(mask)) != 0;
+#else
+  return (mask[0] | mask[1] | mask[2] | mask[3]) != 0;
+#endif
 }
 
 // Region ids by active set (the QP's answers are looked up in it).

@@ -66,7 +66,7 @@ class FacetWalk {
   // than the rounding bound (complete false, inside false): where the test
   // is only asked whether region holds x. The hub, which the grid asks
   // first, has dozens of rows, and a state near a corner of X lies beyond
-  // one of the first few (per_region: about 130 cycles a query saved).
+  // one of the first few (per_region: about 120 cycles a query saved).
   Probe probe_holds(const Query& q, int region) const;
 
   // The region holding x exactly (max_i H_i x - h_i < 0), reached from
