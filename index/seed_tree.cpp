@@ -243,8 +243,7 @@ int SeedTree::descend(const Point& q, float max_distance, std::uint32_t* tag) co
 
 std::size_t SeedTree::memory_bytes() const {
   return blocks_.size() * sizeof(Block) + leaves_.size() * sizeof(Leaf) +
-         occupied_.size() * sizeof(std::uint64_t) + sizeof(coarse_) +
-         hash_.size() * sizeof(Bucket);
+         occupied_.size() * sizeof(std::uint64_t) + sizeof(coarse_) + hash_.size() * sizeof(Bucket);
 }
 
 }  // namespace flatmpc::index::internal

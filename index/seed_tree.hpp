@@ -141,9 +141,9 @@ class SeedTree {
   std::vector<Block> blocks_;
   std::vector<Leaf> leaves_;
   std::vector<std::uint64_t> occupied_;  // a bit per occupancy cell
-  std::array<std::uint64_t, (std::size_t{1} << (kCoarseBits * kStateDim)) / 64>
-      coarse_{};  // a bit per coarse cell
   std::vector<Bucket> hash_;             // open addressing, linear probing
+  // A bit per coarse cell.
+  std::array<std::uint64_t, (std::size_t{1} << (kCoarseBits * kStateDim)) / 64> coarse_{};
 };
 
 }  // namespace flatmpc::index::internal
