@@ -78,9 +78,9 @@ inline constexpr long long kMaxInstructions = 500000;
 // facet point, fmpc_longest_paths), with about half as much again.
 // scripts/embedded.sh fails when a step, or a span between two payments
 // from a query's allowance, exceeds what it was counted. The maxima quoted
-// are session 36's final build; docs/embedded.md, "The cost of each step,
-// measured on the board", has them all, docs/embedded-history.md how each
-// cost came to be.
+// are session 37's final build (session 36's code; a build moves them by a
+// few tens); docs/embedded.md, "The cost of each step, measured on the
+// board", has them all, docs/embedded-history.md how each cost came to be.
 struct StepCosts {
   // A KKT test at most (9 active rows: 12,178 measured; test_cost below).
   long long region_test = 18450;
